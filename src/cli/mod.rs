@@ -1,0 +1,51 @@
+//! Command-line front end: one subcommand per file, each a thin layer over the library.
+
+use std::process::ExitCode;
+
+use clap::{Parser, Subcommand};
+
+pub mod ctl;
+pub mod demo;
+pub mod plan;
+pub mod run;
+pub mod simulate;
+pub mod solve;
+
+/// North finding for an indexed FOG + accelerometer borehole sonde.
+#[derive(Debug, Parser)]
+#[command(name = "northfinder", version, about)]
+pub struct Cli {
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// The subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Run one full survey against the built-in simulated sonde and print it beside the truth.
+    Demo(demo::Args),
+    /// Run the survey daemon on a sonde.
+    Run(run::Args),
+    /// Talk to a running daemon over its control socket.
+    Ctl(ctl::Args),
+    /// Solve logged captures offline (CSV in, JSON lines out).
+    Solve(solve::Args),
+    /// Predict the accuracy of a survey for a sensor spec and dwell time.
+    Plan(plan::Args),
+    /// Run a simulated sonde on a pseudo-terminal.
+    Simulate(simulate::Args),
+}
+
+/// Parses the command line and runs the chosen subcommand.
+pub fn main() -> ExitCode {
+    let cli = Cli::parse();
+    match cli.command {
+        Command::Demo(args) => demo::run(args),
+        Command::Run(args) => run::run(args),
+        Command::Ctl(args) => ctl::run(args),
+        Command::Solve(args) => solve::run(args),
+        Command::Plan(args) => plan::run(args),
+        Command::Simulate(args) => simulate::run(args),
+    }
+}

@@ -1,0 +1,1 @@
+//! The control socket: JSON-lines requests and replies, server and client. STUB.

@@ -1,0 +1,1 @@
+//! The daemon: survey triggers, the sequencer driven over the device, the journal. STUB.

@@ -1,0 +1,1 @@
+//! Device IO: the serial port and the codec, driven by tokio. STUB.

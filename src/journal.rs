@@ -1,0 +1,1 @@
+//! STUB laid down with the crate skeleton: the durable JSON-lines survey journal.

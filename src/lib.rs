@@ -1,0 +1,17 @@
+//! northfinder: north finding for an indexed 1-axis FOG + 2-axis accelerometer borehole sonde.
+//!
+//! The crate is split so that the maths and the protocol are pure (no IO, no clock) and the
+//! async shell around them is thin; see `ARCHITECTURE.md` for the code map and invariants.
+#![warn(missing_docs)]
+
+pub mod cli;
+pub mod config;
+pub mod control;
+pub mod daemon;
+pub mod device;
+pub mod journal;
+pub mod protocol;
+pub mod sequencer;
+pub mod sim;
+pub mod solver;
+pub mod units;

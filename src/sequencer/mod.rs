@@ -1,0 +1,1 @@
+//! Survey sequencer: a pure state machine (events in, commands out). STUB.

@@ -1,0 +1,1 @@
+//! The simulated sonde: physics, motor, faults, and a pseudo-terminal front. STUB.
