@@ -68,6 +68,10 @@ pub enum MotorState {
         target: u8,
     },
     /// Locked at index `position`; `angle_rad` is the board angle its encoder measured.
+    ///
+    /// Board angle θ is defined by v_board = Rz(−θ)·v_body with the passive Rz of
+    /// `docs/CONVENTIONS.md` (so index n of a positive-turning motor is nominally θ = n·π/2 and
+    /// gives the paper's C_n).
     Locked {
         /// Index position reached.
         position: u8,
