@@ -1,0 +1,870 @@
+//! The control-socket protocol: request and reply types, and a pure, size-capped parser for one
+//! JSON request line.
+//!
+//! One request is one JSON object on one line (`\n`-terminated, at most
+//! [`MAX_REQUEST_LINE_BYTES`] bytes before the newline); one reply is one JSON object on one
+//! line. Replies always carry `"ok"`: `{"ok":true,"reply":KIND,...}` on success,
+//! `{"ok":false,"error":TEXT}` otherwise. The parser is strict on purpose — unknown commands,
+//! unknown or duplicated fields, wrong types and out-of-range values are errors — so that an
+//! operator's typo is answered with a reason instead of being half-understood.
+
+use std::fmt;
+
+use serde::de::{self, Deserializer, MapAccess, Visitor};
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use crate::protocol::frame::Identity;
+
+/// Largest request line accepted, in bytes, not counting the terminating newline.
+///
+/// The biggest legitimate request (a survey with a maximal label) is well under 1 KiB; 4 KiB
+/// leaves room for whitespace while bounding what a misbehaving client can make us buffer.
+pub const MAX_REQUEST_LINE_BYTES: usize = 4096;
+
+/// Longest survey label accepted, in characters (Unicode scalar values).
+pub const MAX_LABEL_CHARS: usize = 200;
+
+/// Largest measured depth accepted, metres. The deepest boreholes drilled are ~12.3 km; 20 km
+/// catches a unit slip (feet for metres, millimetres) without refusing any real well.
+pub const MAX_DEPTH_M: f64 = 20_000.0;
+
+/// A request from a control client.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Request {
+    /// Queue a survey.
+    Survey(SurveyRequest),
+    /// Report the daemon's state.
+    Status,
+    /// Report the last journal record.
+    Last,
+    /// Cancel the survey in progress (recorded as `aborted`) and drop queued ones.
+    Cancel,
+}
+
+/// Parameters of a survey request.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct SurveyRequest {
+    /// Hold the reply until the survey has ended and answer with its final journal record.
+    pub wait: bool,
+    /// Free text stored in the journal record (validated: ≤ [`MAX_LABEL_CHARS`], no control
+    /// characters, not empty).
+    pub label: Option<String>,
+    /// Measured depth of the survey station, metres (validated: finite, 0 ≤ d ≤
+    /// [`MAX_DEPTH_M`]).
+    pub depth_m: Option<f64>,
+}
+
+impl Request {
+    /// The command name as written in the `cmd` field.
+    pub fn command_name(&self) -> &'static str {
+        match self {
+            Request::Survey(_) => "survey",
+            Request::Status => "status",
+            Request::Last => "last",
+            Request::Cancel => "cancel",
+        }
+    }
+
+    /// This request as a JSON object (the inverse of [`parse_request`]).
+    pub fn to_json(&self) -> Value {
+        let mut object = serde_json::Map::new();
+        object.insert("cmd".into(), Value::from(self.command_name()));
+        if let Request::Survey(survey) = self {
+            if survey.wait {
+                object.insert("wait".into(), Value::Bool(true));
+            }
+            if let Some(label) = &survey.label {
+                object.insert("label".into(), Value::from(label.as_str()));
+            }
+            if let Some(depth_m) = survey.depth_m {
+                object.insert("depth_m".into(), Value::from(depth_m));
+            }
+        }
+        Value::Object(object)
+    }
+
+    /// This request as one line of the protocol, newline included.
+    pub fn to_line(&self) -> String {
+        let mut line = self.to_json().to_string();
+        line.push('\n');
+        line
+    }
+}
+
+/// Why a request line was refused. The `Display` text is what goes into the error reply.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum RequestError {
+    /// The line is longer than [`MAX_REQUEST_LINE_BYTES`].
+    #[error("request line too long: more than {max_bytes} bytes")]
+    TooLong {
+        /// The cap.
+        max_bytes: usize,
+    },
+    /// The line is empty or only whitespace.
+    #[error("empty request: send one JSON object per line, e.g. {{\"cmd\":\"status\"}}")]
+    Empty,
+    /// The line is not UTF-8.
+    #[error("request is not valid UTF-8 (byte {valid_up_to})")]
+    NotUtf8 {
+        /// Length of the valid UTF-8 prefix.
+        valid_up_to: usize,
+    },
+    /// The line is not valid JSON (or has a duplicated key).
+    #[error("malformed JSON: {reason}")]
+    Json {
+        /// serde_json's description, with line and column.
+        reason: String,
+    },
+    /// The JSON value is not an object.
+    #[error("request must be a JSON object, got {found}")]
+    NotObject {
+        /// What was found instead (`array`, `string`, ...).
+        found: &'static str,
+    },
+    /// No `cmd` field.
+    #[error("missing field `cmd` (one of: {COMMANDS})")]
+    MissingCommand,
+    /// `cmd` names no command.
+    #[error("unknown command `{cmd}` (one of: {COMMANDS})")]
+    UnknownCommand {
+        /// The command given (truncated to 64 characters).
+        cmd: String,
+    },
+    /// A field the command does not take.
+    #[error("unknown field `{field}` for command `{cmd}` (allowed: {allowed})")]
+    UnknownField {
+        /// The command.
+        cmd: &'static str,
+        /// The field given (truncated to 64 characters).
+        field: String,
+        /// The fields the command takes.
+        allowed: &'static str,
+    },
+    /// A field of the wrong JSON type.
+    #[error("field `{field}` must be {expected}, got {found}")]
+    WrongType {
+        /// The field.
+        field: &'static str,
+        /// The type it must have.
+        expected: &'static str,
+        /// The type it had.
+        found: &'static str,
+    },
+    /// A field whose value is out of range.
+    #[error("field `{field}` out of range: {reason}")]
+    OutOfRange {
+        /// The field.
+        field: &'static str,
+        /// Why.
+        reason: String,
+    },
+}
+
+const COMMANDS: &str = "survey, status, last, cancel";
+const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m";
+const NO_FIELDS: &str = "cmd";
+
+/// Parses one request line (without or with its trailing `\n` / `\r\n`).
+///
+/// Pure and total: any byte string gives a [`Request`] or a [`RequestError`], never a panic,
+/// and lines over [`MAX_REQUEST_LINE_BYTES`] are refused before any parsing.
+pub fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
+    let line = line.strip_suffix(b"\n").unwrap_or(line);
+    let line = line.strip_suffix(b"\r").unwrap_or(line);
+    if line.len() > MAX_REQUEST_LINE_BYTES {
+        return Err(RequestError::TooLong { max_bytes: MAX_REQUEST_LINE_BYTES });
+    }
+    let text = std::str::from_utf8(line)
+        .map_err(|e| RequestError::NotUtf8 { valid_up_to: e.valid_up_to() })?;
+    if text.trim().is_empty() {
+        return Err(RequestError::Empty);
+    }
+    let value: StrictValue =
+        serde_json::from_str(text).map_err(|e| RequestError::Json { reason: e.to_string() })?;
+    let StrictValue(value) = value;
+    let Value::Object(mut object) = value else {
+        return Err(RequestError::NotObject { found: json_type(&value) });
+    };
+    let cmd = match object.remove("cmd") {
+        None => return Err(RequestError::MissingCommand),
+        Some(Value::String(cmd)) => cmd,
+        Some(other) => {
+            return Err(RequestError::WrongType {
+                field: "cmd",
+                expected: "a string",
+                found: json_type(&other),
+            });
+        }
+    };
+    match cmd.as_str() {
+        "survey" => parse_survey(object).map(Request::Survey),
+        "status" => no_fields("status", object).map(|()| Request::Status),
+        "last" => no_fields("last", object).map(|()| Request::Last),
+        "cancel" => no_fields("cancel", object).map(|()| Request::Cancel),
+        _ => Err(RequestError::UnknownCommand { cmd: truncate_for_message(&cmd) }),
+    }
+}
+
+fn no_fields(
+    cmd: &'static str,
+    object: serde_json::Map<String, Value>,
+) -> Result<(), RequestError> {
+    match object.into_iter().next() {
+        None => Ok(()),
+        Some((field, _)) => Err(RequestError::UnknownField {
+            cmd,
+            field: truncate_for_message(&field),
+            allowed: NO_FIELDS,
+        }),
+    }
+}
+
+fn parse_survey(object: serde_json::Map<String, Value>) -> Result<SurveyRequest, RequestError> {
+    let mut survey = SurveyRequest::default();
+    for (field, value) in object {
+        match field.as_str() {
+            "wait" => match value {
+                Value::Bool(wait) => survey.wait = wait,
+                other => return Err(wrong_type("wait", "a boolean", &other)),
+            },
+            "label" => match value {
+                Value::Null => {}
+                Value::String(label) => survey.label = Some(validate_label(label)?),
+                other => return Err(wrong_type("label", "a string", &other)),
+            },
+            "depth_m" => match value {
+                Value::Null => {}
+                Value::Number(number) => {
+                    // Every JSON number converts to f64 (possibly rounded or infinite).
+                    let depth_m = number.as_f64().unwrap_or(f64::NAN);
+                    survey.depth_m = Some(validate_depth_m(depth_m)?);
+                }
+                other => return Err(wrong_type("depth_m", "a number (metres)", &other)),
+            },
+            _ => {
+                return Err(RequestError::UnknownField {
+                    cmd: "survey",
+                    field: truncate_for_message(&field),
+                    allowed: SURVEY_FIELDS,
+                });
+            }
+        }
+    }
+    Ok(survey)
+}
+
+/// Checks a survey label: not empty, at most [`MAX_LABEL_CHARS`] characters, no control
+/// characters (they would corrupt log lines and terminals).
+pub fn validate_label(label: String) -> Result<String, RequestError> {
+    let chars = label.chars().count();
+    if label.trim().is_empty() {
+        return Err(RequestError::OutOfRange {
+            field: "label",
+            reason: "must not be empty (omit it instead)".into(),
+        });
+    }
+    if chars > MAX_LABEL_CHARS {
+        return Err(RequestError::OutOfRange {
+            field: "label",
+            reason: format!("{chars} characters, at most {MAX_LABEL_CHARS} allowed"),
+        });
+    }
+    if let Some(position) = label.chars().position(char::is_control) {
+        return Err(RequestError::OutOfRange {
+            field: "label",
+            reason: format!("control character at character {position}"),
+        });
+    }
+    Ok(label)
+}
+
+/// Checks a measured depth: finite and within 0..=[`MAX_DEPTH_M`] metres.
+pub fn validate_depth_m(depth_m: f64) -> Result<f64, RequestError> {
+    if !depth_m.is_finite() {
+        return Err(RequestError::OutOfRange {
+            field: "depth_m",
+            reason: "must be a finite number of metres".into(),
+        });
+    }
+    if !(0.0..=MAX_DEPTH_M).contains(&depth_m) {
+        return Err(RequestError::OutOfRange {
+            field: "depth_m",
+            reason: format!("{depth_m} m is outside 0..={MAX_DEPTH_M} m"),
+        });
+    }
+    Ok(depth_m)
+}
+
+fn wrong_type(field: &'static str, expected: &'static str, found: &Value) -> RequestError {
+    RequestError::WrongType { field, expected, found: json_type(found) }
+}
+
+/// The JSON type name of a value, for error messages.
+fn json_type(value: &Value) -> &'static str {
+    match value {
+        Value::Null => "null",
+        Value::Bool(_) => "a boolean",
+        Value::Number(_) => "a number",
+        Value::String(_) => "a string",
+        Value::Array(_) => "an array",
+        Value::Object(_) => "an object",
+    }
+}
+
+/// Client-supplied text echoed in an error is cut short so that replies stay small.
+fn truncate_for_message(text: &str) -> String {
+    const MAX_ECHO_CHARS: usize = 64;
+    let mut out: String =
+        text.chars().take(MAX_ECHO_CHARS).map(|c| if c.is_control() { '?' } else { c }).collect();
+    if text.chars().count() > MAX_ECHO_CHARS {
+        out.push('…');
+    }
+    out
+}
+
+/// A JSON value whose objects, at any depth, have no duplicated keys: `{"cmd":"status",
+/// "cmd":"cancel"}` is ambiguous and refused rather than resolved silently to the last key.
+struct StrictValue(Value);
+
+impl<'de> Deserialize<'de> for StrictValue {
+    fn deserialize<D: Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        deserializer.deserialize_any(StrictVisitor).map(StrictValue)
+    }
+}
+
+struct StrictVisitor;
+
+impl<'de> Visitor<'de> for StrictVisitor {
+    type Value = Value;
+
+    fn expecting(&self, formatter: &mut fmt::Formatter) -> fmt::Result {
+        formatter.write_str("a JSON value")
+    }
+    fn visit_bool<E>(self, v: bool) -> Result<Value, E> {
+        Ok(Value::Bool(v))
+    }
+    fn visit_i64<E>(self, v: i64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_u64<E>(self, v: u64) -> Result<Value, E> {
+        Ok(Value::from(v))
+    }
+    fn visit_f64<E>(self, v: f64) -> Result<Value, E> {
+        // serde_json never hands out a non-finite f64; Null is the safe fallback if it did.
+        Ok(serde_json::Number::from_f64(v).map_or(Value::Null, Value::Number))
+    }
+    fn visit_str<E>(self, v: &str) -> Result<Value, E> {
+        Ok(Value::String(v.to_owned()))
+    }
+    fn visit_string<E>(self, v: String) -> Result<Value, E> {
+        Ok(Value::String(v))
+    }
+    fn visit_unit<E>(self) -> Result<Value, E> {
+        Ok(Value::Null)
+    }
+    fn visit_none<E>(self) -> Result<Value, E> {
+        Ok(Value::Null)
+    }
+    fn visit_seq<A: de::SeqAccess<'de>>(self, mut seq: A) -> Result<Value, A::Error> {
+        let mut items = Vec::new();
+        while let Some(StrictValue(item)) = seq.next_element()? {
+            items.push(item);
+        }
+        Ok(Value::Array(items))
+    }
+    fn visit_map<A: MapAccess<'de>>(self, mut map: A) -> Result<Value, A::Error> {
+        let mut object = serde_json::Map::new();
+        while let Some(key) = map.next_key::<String>()? {
+            if object.contains_key(&key) {
+                return Err(de::Error::custom(format_args!(
+                    "duplicate key `{}`",
+                    truncate_for_message(&key)
+                )));
+            }
+            let StrictValue(value) = map.next_value()?;
+            object.insert(key, value);
+        }
+        Ok(Value::Object(object))
+    }
+}
+
+/// A reply to a control client.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reply {
+    /// The request was carried out; the body says what came of it.
+    Ok(ReplyBody),
+    /// The request was refused or failed; nothing was changed.
+    Error(String),
+}
+
+/// The payload of a successful reply. On the wire its fields sit beside `"ok":true`, with
+/// `"reply"` naming the variant (`queued`, `survey`, `status`, `last`, `cancelled`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "reply", rename_all = "snake_case")]
+pub enum ReplyBody {
+    /// `survey` without `wait`: the survey is queued (or started, if the daemon was idle).
+    Queued {
+        /// The survey id its journal records will carry.
+        survey_id: String,
+        /// Surveys ahead of it (0 = it starts now).
+        ahead: usize,
+    },
+    /// `survey` with `wait`: the survey has ended.
+    Survey {
+        /// The survey id.
+        survey_id: String,
+        /// The survey's final journal record (its last attempt), as written to the journal.
+        record: Value,
+    },
+    /// `status`.
+    Status(Box<StatusReport>),
+    /// `last`: the newest journal record, if any.
+    Last {
+        /// The newest record, `null` if the journal is empty.
+        record: Option<Value>,
+    },
+    /// `cancel`.
+    Cancelled {
+        /// Ids of the surveys cancelled (the one in progress first, then dropped queued ones);
+        /// empty if there was nothing to cancel.
+        survey_ids: Vec<String>,
+    },
+}
+
+/// What the daemon is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DaemonState {
+    /// Opening the port and identifying the device (at start or after a link loss).
+    Connecting,
+    /// Connected and waiting for a trigger.
+    Idle,
+    /// A survey is running.
+    Surveying,
+    /// Shutting down.
+    Stopping,
+}
+
+/// Answer to `status`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatusReport {
+    /// What the daemon is doing.
+    pub state: DaemonState,
+    /// Id of the survey in progress, if any.
+    pub survey_id: Option<String>,
+    /// Surveys waiting behind the one in progress.
+    pub queued: usize,
+    /// Index position the board is at or moving to, if known.
+    pub board_position: Option<u8>,
+    /// Whether the board is locked at `board_position`.
+    pub board_locked: bool,
+    /// Whether the serial link to the sonde is open and identified.
+    pub connected: bool,
+    /// The configured device path.
+    pub device_path: String,
+    /// The identity the sonde reported, if connected.
+    pub device: Option<Identity>,
+    /// Counters since the daemon started.
+    pub counters: Counters,
+    /// Health of the journal.
+    pub journal: JournalHealth,
+    /// Summary of the newest journal record, if any.
+    pub last_result: Option<ResultSummary>,
+    /// Seconds since the daemon started.
+    pub uptime_s: f64,
+}
+
+/// Counters since the daemon started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Counters {
+    /// Frames received and decoded.
+    pub frames: u64,
+    /// Frames rejected (bad checksum, undecodable) plus errors the device reported.
+    pub errors: u64,
+    /// Re-captures: shaken dwells captured again plus survey attempts repeated on S.
+    pub retries: u64,
+    /// Samples missing according to sequence-number gaps.
+    pub sequence_gaps: u64,
+    /// Times the link was lost and reopened.
+    pub reconnects: u64,
+    /// Surveys ended (any status).
+    pub surveys: u64,
+}
+
+/// Health of the journal.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct JournalHealth {
+    /// Journal file path.
+    pub path: String,
+    /// Whether the last write (or the open at start) succeeded.
+    pub ok: bool,
+    /// Records appended and fsynced since the daemon started.
+    pub records_written: u64,
+    /// Failed writes since the daemon started.
+    pub write_errors: u64,
+    /// The last write error, if any (kept after recovery, with `ok` back to `true`).
+    pub last_error: Option<String>,
+}
+
+/// The headline of a journal record, for `status`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ResultSummary {
+    /// Survey id.
+    pub survey_id: Option<String>,
+    /// UTC time of the record.
+    pub time_utc: Option<String>,
+    /// Attempt number.
+    pub attempt: Option<u64>,
+    /// `accepted`, `rejected`, `aborted` or `failed`.
+    pub status: Option<String>,
+    /// Error text, if any.
+    pub error: Option<String>,
+    /// Azimuth, degrees.
+    pub azimuth_deg: Option<f64>,
+    /// Inclination, degrees.
+    pub inclination_deg: Option<f64>,
+    /// Toolface, degrees.
+    pub toolface_deg: Option<f64>,
+    /// 1-sigma heading accuracy, degrees.
+    pub sigma_heading_deg: Option<f64>,
+    /// The chi-square integrity statistic.
+    pub s: Option<f64>,
+}
+
+impl ResultSummary {
+    /// Picks the headline fields out of a journal record serialised as JSON (missing or
+    /// mistyped fields become `None`, so a record format change degrades `status`, never
+    /// breaks it). A numeric survey id is rendered as a string.
+    pub fn from_record(record: &Value) -> Self {
+        let text = |key: &str| match record.get(key) {
+            Some(Value::String(s)) => Some(s.clone()),
+            Some(Value::Number(n)) => Some(n.to_string()),
+            _ => None,
+        };
+        let number = |key: &str| record.get(key).and_then(Value::as_f64);
+        ResultSummary {
+            survey_id: text("survey_id"),
+            time_utc: text("time_utc"),
+            attempt: record.get("attempt").and_then(Value::as_u64),
+            status: text("status"),
+            error: text("error"),
+            azimuth_deg: number("azimuth_deg"),
+            inclination_deg: number("inclination_deg"),
+            toolface_deg: number("toolface_deg"),
+            sigma_heading_deg: number("sigma_heading_deg"),
+            s: number("s"),
+        }
+    }
+}
+
+/// Why a reply line could not be understood (client side).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReplyError {
+    /// Not JSON.
+    #[error("reply is not valid JSON: {0}")]
+    Json(String),
+    /// JSON, but not a reply object.
+    #[error("reply is not a protocol reply: {0}")]
+    Shape(String),
+}
+
+impl Reply {
+    /// An error reply.
+    pub fn error(text: impl Into<String>) -> Self {
+        Reply::Error(text.into())
+    }
+
+    /// Whether this is a success reply.
+    pub fn is_ok(&self) -> bool {
+        matches!(self, Reply::Ok(_))
+    }
+
+    /// This reply as a JSON object.
+    pub fn to_json(&self) -> Value {
+        match self {
+            Reply::Ok(body) => {
+                // A ReplyBody is a map of plain fields, so this serialisation cannot fail;
+                // the fallback keeps the reply well-formed regardless.
+                let mut object = match serde_json::to_value(body) {
+                    Ok(Value::Object(object)) => object,
+                    Ok(_) | Err(_) => {
+                        return Reply::error("internal error: reply not serialisable").to_json();
+                    }
+                };
+                let mut with_ok = serde_json::Map::new();
+                with_ok.insert("ok".into(), Value::Bool(true));
+                with_ok.append(&mut object);
+                Value::Object(with_ok)
+            }
+            Reply::Error(text) => serde_json::json!({ "ok": false, "error": text }),
+        }
+    }
+
+    /// This reply as one line of the protocol, newline included.
+    pub fn to_line(&self) -> String {
+        let mut line = self.to_json().to_string();
+        line.push('\n');
+        line
+    }
+
+    /// Reads a reply from its JSON object (the inverse of [`Reply::to_json`]).
+    pub fn from_json(value: Value) -> Result<Self, ReplyError> {
+        let Value::Object(mut object) = value else {
+            return Err(ReplyError::Shape("not a JSON object".into()));
+        };
+        match object.remove("ok") {
+            Some(Value::Bool(true)) => serde_json::from_value(Value::Object(object))
+                .map(Reply::Ok)
+                .map_err(|e| ReplyError::Shape(e.to_string())),
+            Some(Value::Bool(false)) => match object.remove("error") {
+                Some(Value::String(text)) => Ok(Reply::Error(text)),
+                _ => Err(ReplyError::Shape("error reply without an `error` text".into())),
+            },
+            _ => Err(ReplyError::Shape("missing boolean `ok`".into())),
+        }
+    }
+
+    /// Reads a reply from one line.
+    pub fn from_line(line: &str) -> Result<Self, ReplyError> {
+        let value: Value =
+            serde_json::from_str(line.trim_end()).map_err(|e| ReplyError::Json(e.to_string()))?;
+        Reply::from_json(value)
+    }
+}
+
+impl From<RequestError> for Reply {
+    fn from(error: RequestError) -> Self {
+        Reply::Error(error.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    fn parse(text: &str) -> Result<Request, RequestError> {
+        parse_request(text.as_bytes())
+    }
+
+    #[test]
+    fn parses_every_command() {
+        assert_eq!(parse(r#"{"cmd":"status"}"#), Ok(Request::Status));
+        assert_eq!(parse("{\"cmd\":\"last\"}\r\n"), Ok(Request::Last));
+        assert_eq!(parse(r#" { "cmd" : "cancel" } "#), Ok(Request::Cancel));
+        assert_eq!(
+            parse(r#"{"cmd":"survey","wait":true,"label":"stn 12","depth_m":123.4}"#),
+            Ok(Request::Survey(SurveyRequest {
+                wait: true,
+                label: Some("stn 12".into()),
+                depth_m: Some(123.4),
+            }))
+        );
+        assert_eq!(
+            parse(r#"{"cmd":"survey","depth_m":0}"#),
+            Ok(Request::Survey(SurveyRequest { depth_m: Some(0.0), ..Default::default() }))
+        );
+        assert_eq!(
+            parse(r#"{"cmd":"survey","label":null,"depth_m":null,"wait":false}"#),
+            Ok(Request::Survey(SurveyRequest::default()))
+        );
+    }
+
+    #[test]
+    fn refuses_malformed_and_unknown() {
+        let cases: &[(&str, &str)] = &[
+            ("", "empty request"),
+            ("   ", "empty request"),
+            ("{", "malformed JSON"),
+            ("garbage", "malformed JSON"),
+            (r#"{"cmd":"status"} trailing"#, "malformed JSON"),
+            ("[1,2]", "must be a JSON object, got an array"),
+            ("{}", "missing field `cmd`"),
+            (r#"{"cmd":7}"#, "field `cmd` must be a string, got a number"),
+            (r#"{"cmd":"reboot"}"#, "unknown command `reboot`"),
+            (r#"{"cmd":"status","x":1}"#, "unknown field `x` for command `status`"),
+            (r#"{"cmd":"survey","wiat":true}"#, "unknown field `wiat`"),
+            (r#"{"cmd":"status","cmd":"cancel"}"#, "duplicate key `cmd`"),
+            (r#"{"cmd":"survey","wait":"yes"}"#, "field `wait` must be a boolean"),
+            (r#"{"cmd":"survey","label":5}"#, "field `label` must be a string"),
+            (r#"{"cmd":"survey","depth_m":"12"}"#, "field `depth_m` must be a number"),
+            (r#"{"cmd":"survey","depth_m":-1}"#, "outside 0..=20000 m"),
+            (r#"{"cmd":"survey","depth_m":1e400}"#, "malformed JSON"),
+            (r#"{"cmd":"survey","depth_m":NaN}"#, "malformed JSON"),
+            (r#"{"cmd":"survey","depth_m":25000}"#, "outside"),
+            (r#"{"cmd":"survey","label":""}"#, "must not be empty"),
+            (r#"{"cmd":"survey","label":"a\u0007b"}"#, "control character at character 1"),
+            (r#"{"cmd":"survey","label":"a\nb"}"#, "control character"),
+        ];
+        for (line, expected) in cases {
+            let error = parse(line).expect_err(line).to_string();
+            assert!(error.contains(expected), "{line:?} gave {error:?}, wanted {expected:?}");
+        }
+        let long_label = format!(r#"{{"cmd":"survey","label":"{}"}}"#, "é".repeat(201));
+        assert!(parse(&long_label).unwrap_err().to_string().contains("201 characters"));
+        let ok_label = format!(r#"{{"cmd":"survey","label":"{}"}}"#, "é".repeat(200));
+        assert!(parse(&ok_label).is_ok());
+        assert_eq!(
+            parse_request(b"{\"cmd\":\"st\xffatus\"}"),
+            Err(RequestError::NotUtf8 { valid_up_to: 10 })
+        );
+    }
+
+    #[test]
+    fn enforces_the_line_cap_before_parsing() {
+        // Exactly at the cap (padding whitespace) is accepted, one byte more is not.
+        let body = r#"{"cmd":"status"}"#;
+        let at_cap = format!("{body}{}", " ".repeat(MAX_REQUEST_LINE_BYTES - body.len()));
+        assert_eq!(parse(&format!("{at_cap}\n")), Ok(Request::Status));
+        let over = format!("{at_cap} ");
+        assert_eq!(parse(&over), Err(RequestError::TooLong { max_bytes: MAX_REQUEST_LINE_BYTES }));
+    }
+
+    #[test]
+    fn echoed_client_text_is_bounded_and_sanitised() {
+        let cmd = format!("x\u{1b}{}", "y".repeat(500));
+        let line = serde_json::json!({ "cmd": cmd }).to_string();
+        let error = parse(&line).unwrap_err().to_string();
+        assert!(error.len() < 200, "{error}");
+        assert!(!error.contains('\u{1b}'));
+    }
+
+    fn sample_status() -> StatusReport {
+        StatusReport {
+            state: DaemonState::Surveying,
+            survey_id: Some("s-7".into()),
+            queued: 1,
+            board_position: Some(2),
+            board_locked: true,
+            connected: true,
+            device_path: "/dev/northfinder-sonde".into(),
+            device: Some(Identity {
+                model: "NF-1".into(),
+                serial: "0042".into(),
+                firmware: "1.2.0".into(),
+                protocol_version: 1,
+            }),
+            counters: Counters { frames: 1000, errors: 2, retries: 1, ..Default::default() },
+            journal: JournalHealth {
+                path: "/var/lib/northfinder/journal.jsonl".into(),
+                ok: false,
+                records_written: 3,
+                write_errors: 1,
+                last_error: Some("No space left on device".into()),
+            },
+            last_result: Some(ResultSummary::from_record(&serde_json::json!({
+                "survey_id": 6, "status": "accepted", "azimuth_deg": 12.5, "attempt": 1
+            }))),
+            uptime_s: 12.0,
+        }
+    }
+
+    #[test]
+    fn replies_round_trip_with_ok_beside_the_fields() {
+        let replies = [
+            Reply::Ok(ReplyBody::Queued { survey_id: "s-1".into(), ahead: 0 }),
+            Reply::Ok(ReplyBody::Survey {
+                survey_id: "s-1".into(),
+                record: serde_json::json!({"status": "accepted", "azimuth_deg": 1.5}),
+            }),
+            Reply::Ok(ReplyBody::Status(Box::new(sample_status()))),
+            Reply::Ok(ReplyBody::Last { record: None }),
+            Reply::Ok(ReplyBody::Cancelled { survey_ids: vec!["s-1".into()] }),
+            Reply::error("nope"),
+        ];
+        for reply in replies {
+            let line = reply.to_line();
+            assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));
+            assert_eq!(Reply::from_line(&line), Ok(reply.clone()), "{line}");
+            let value: Value = serde_json::from_str(&line).unwrap();
+            assert_eq!(value["ok"], Value::Bool(reply.is_ok()));
+        }
+        let status = Reply::Ok(ReplyBody::Status(Box::new(sample_status()))).to_json();
+        assert_eq!(status["reply"], "status");
+        assert_eq!(status["state"], "surveying");
+        assert_eq!(status["counters"]["frames"], 1000);
+        assert_eq!(status["last_result"]["survey_id"], "6");
+        assert_eq!(status["last_result"]["azimuth_deg"], 12.5);
+    }
+
+    #[test]
+    fn reply_parser_refuses_non_replies() {
+        assert!(matches!(Reply::from_line("nope"), Err(ReplyError::Json(_))));
+        assert!(matches!(Reply::from_line("[]"), Err(ReplyError::Shape(_))));
+        assert!(matches!(Reply::from_line(r#"{"ok":false}"#), Err(ReplyError::Shape(_))));
+        assert!(matches!(
+            Reply::from_line(r#"{"ok":true,"reply":"bogus"}"#),
+            Err(ReplyError::Shape(_))
+        ));
+    }
+
+    /// serde_json's default (fast) float parser may be one ulp off the shortest-representation
+    /// text it printed, so depths are compared to 1e-9 m, far below any measurement.
+    fn normalise_depth(request: Result<Request, RequestError>) -> Result<Request, RequestError> {
+        request.map(|request| match request {
+            Request::Survey(mut survey) => {
+                survey.depth_m = survey.depth_m.map(|d| (d * 1e9).round() / 1e9);
+                Request::Survey(survey)
+            }
+            other => other,
+        })
+    }
+
+    fn arb_request() -> impl Strategy<Value = Request> {
+        let survey = (
+            any::<bool>(),
+            proptest::option::of("[a-zA-Z0-9 éø_./-]{1,200}"),
+            proptest::option::of(0.0..=MAX_DEPTH_M),
+        )
+            .prop_filter("label not blank", |(_, label, _)| {
+                label.as_ref().is_none_or(|l| !l.trim().is_empty())
+            })
+            .prop_map(|(wait, label, depth_m)| {
+                Request::Survey(SurveyRequest { wait, label, depth_m })
+            });
+        prop_oneof![survey, Just(Request::Status), Just(Request::Last), Just(Request::Cancel)]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(2000))]
+
+        /// Arbitrary bytes never panic; whatever parses re-serialises to an equal request.
+        #[test]
+        fn arbitrary_bytes_never_panic(bytes in proptest::collection::vec(any::<u8>(), 0..6000)) {
+            if let Ok(request) = parse_request(&bytes) {
+                prop_assert_eq!(
+                    normalise_depth(parse_request(request.to_line().as_bytes())),
+                    normalise_depth(Ok(request))
+                );
+            }
+            if bytes.len() > MAX_REQUEST_LINE_BYTES + 2 {
+                prop_assert!(parse_request(&bytes).is_err());
+            }
+        }
+
+        /// JSON-shaped noise (the interesting part of the input space) never panics either.
+        #[test]
+        fn json_shaped_noise_never_panics(
+            line in r#"\{("(cmd|wait|label|depth_m|x)":(true|null|-?[0-9.e+]{1,8}|"[a-z\\u0-9]{0,8}"|\[\]|\{\}),?){0,5}\}"#
+        ) {
+            if let Ok(request) = parse_request(line.as_bytes()) {
+                prop_assert_eq!(
+                    normalise_depth(parse_request(request.to_line().as_bytes())),
+                    normalise_depth(Ok(request))
+                );
+            }
+        }
+
+        /// Every valid request survives the wire.
+        #[test]
+        fn valid_requests_round_trip(request in arb_request()) {
+            let line = request.to_line();
+            prop_assert!(line.len() <= MAX_REQUEST_LINE_BYTES);
+            prop_assert_eq!(
+                normalise_depth(parse_request(line.as_bytes())),
+                normalise_depth(Ok(request))
+            );
+        }
+    }
+}
