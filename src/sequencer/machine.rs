@@ -1,0 +1,566 @@
+//! The survey state machine: for each position, index, wait for the lock, settle, dwell, check.
+//!
+//! Pure and clock-free: host time arrives as a `Duration` since any fixed origin with every
+//! event, device time comes from the sample timestamps, and everything the machine wants done
+//! leaves through [`Sequencer::poll_action`]. The dwell and the settling period are measured in
+//! device time, the lock and silence timeouts in host time.
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use serde::Serialize;
+
+use super::accumulate::{DwellAccumulator, DwellStats};
+use super::plan::SurveyPlan;
+use super::stillness::{self, DwellRejection};
+use crate::protocol::{Command, CommandKind, Message, MotorState, Sample};
+use crate::solver::{Capture, IndexAverage};
+
+/// Something that happened, with the host time it happened at.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Event {
+    /// Begin a capture pass (ignored if one is running).
+    Start {
+        /// Host time.
+        at: Duration,
+    },
+    /// Abandon the running capture pass (ignored when idle).
+    Cancel {
+        /// Host time.
+        at: Duration,
+    },
+    /// A frame decoded from the sonde.
+    Message {
+        /// The frame.
+        message: Message,
+        /// Host time it arrived.
+        at: Duration,
+    },
+    /// A line from the sonde was rejected by the codec.
+    DecodeError {
+        /// Host time it arrived.
+        at: Duration,
+    },
+    /// Time passed; fires timeouts. Send one at (or after) [`Sequencer::poll_timeout`].
+    Tick {
+        /// Host time now.
+        at: Duration,
+    },
+}
+
+/// Where the machine is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(tag = "phase", rename_all = "snake_case")]
+pub enum Phase {
+    /// No capture pass running.
+    Idle,
+    /// Waiting for the motor to lock at `index`.
+    Moving {
+        /// Slot in the sequence (0-based).
+        slot: usize,
+        /// Index position commanded.
+        index: u8,
+    },
+    /// Locked; discarding the settling period.
+    Settling {
+        /// Slot in the sequence (0-based).
+        slot: usize,
+        /// Index position.
+        index: u8,
+    },
+    /// Averaging the dwell.
+    Dwelling {
+        /// Slot in the sequence (0-based).
+        slot: usize,
+        /// Index position.
+        index: u8,
+    },
+}
+
+/// Everything recorded about one finished position.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PositionStats {
+    /// Slot in the sequence (0-based).
+    pub slot: usize,
+    /// Index position.
+    pub index: u8,
+    /// Board angle the motor reported at lock, rad.
+    pub board_angle_rad: f64,
+    /// The dwell that was averaged in.
+    pub dwell: DwellStats,
+    /// Samples lost (by sequence number) while at this position, motor travel included.
+    pub seq_gaps: u64,
+    /// Samples dropped as duplicated or out of order (seq or device time going backwards).
+    pub out_of_order: u64,
+    /// Lines rejected by the codec while at this position.
+    pub rejected_frames: u64,
+    /// Settling samples discarded (all settling periods, re-captures included).
+    pub settle_discarded: u64,
+    /// Dwells rejected and re-captured at this position.
+    pub dwell_retries: u32,
+    /// Why each rejected dwell was rejected.
+    pub rejections: Vec<DwellRejection>,
+    /// Host time from the index command to the lock report, s.
+    pub lock_wait_s: f64,
+    /// Host time from the index command to the end of the dwell, s.
+    pub wall_s: f64,
+}
+
+/// A finished capture pass.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CaptureResult {
+    /// The dwell averages, ready for the solver.
+    pub capture: Capture,
+    /// Per-position statistics, in the order measured.
+    pub positions: Vec<PositionStats>,
+    /// Host time of the whole pass, s.
+    pub wall_s: f64,
+}
+
+/// Why a capture pass ended without a capture.
+#[derive(Debug, Clone, PartialEq, Serialize, thiserror::Error)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Failure {
+    /// The motor did not report a lock at the commanded index in time.
+    #[error("motor did not lock at index {index} within {timeout_s:.1} s")]
+    LockTimeout {
+        /// Index commanded.
+        index: u8,
+        /// The timeout, s.
+        timeout_s: f64,
+    },
+    /// The sonde reported a motor fault.
+    #[error("motor fault while at index {index}: {text}")]
+    MotorFault {
+        /// Index commanded.
+        index: u8,
+        /// The sonde's description.
+        text: String,
+    },
+    /// The motor reported moving while the board should have stood still.
+    #[error("motor started moving (to index {target}) during the dwell at index {index}")]
+    UnexpectedMotion {
+        /// Index being measured.
+        index: u8,
+        /// Where the motor said it was going.
+        target: u8,
+    },
+    /// The sonde refused a command.
+    #[error("sonde refused the {command:?} command: {reason}")]
+    Refused {
+        /// The command refused.
+        command: CommandKind,
+        /// Its reason.
+        reason: String,
+    },
+    /// Every dwell at a position was shaken.
+    #[error("sonde not still at index {index}: {dwells} dwells rejected, last: {last}")]
+    NotStill {
+        /// Index position.
+        index: u8,
+        /// Dwells rejected.
+        dwells: u32,
+        /// The last rejection.
+        last: DwellRejection,
+    },
+    /// Nothing arrived for the silence timeout: the link is presumed lost.
+    #[error("no {what} from the sonde for {timeout_s:.1} s (at index {index})")]
+    Silent {
+        /// "sample" or "frame".
+        what: &'static str,
+        /// Index position.
+        index: u8,
+        /// The timeout, s.
+        timeout_s: f64,
+    },
+}
+
+impl Failure {
+    /// Whether this failure means the link is gone (journaled `aborted`, then reconnect)
+    /// rather than a fault of the measurement (journaled `failed`).
+    pub fn is_link_loss(&self) -> bool {
+        matches!(self, Failure::Silent { .. })
+    }
+}
+
+/// Something the machine wants done or reported.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Action {
+    /// Write this command to the sonde.
+    Send(Command),
+    /// The motor locked at a position.
+    Locked {
+        /// Slot in the sequence.
+        slot: usize,
+        /// Index position.
+        index: u8,
+        /// Board angle reported, rad.
+        angle_rad: f64,
+        /// Host time from the index command, s.
+        wait_s: f64,
+    },
+    /// Settling is over and the dwell starts with the sample at `device_time_us`.
+    DwellStarted {
+        /// Slot in the sequence.
+        slot: usize,
+        /// Index position.
+        index: u8,
+        /// Device time of its first sample, µs.
+        device_time_us: u64,
+    },
+    /// A dwell was shaken and is re-captured after a new settling period.
+    DwellRejected {
+        /// Slot in the sequence.
+        slot: usize,
+        /// Index position.
+        index: u8,
+        /// Which re-capture this will be (1 for the first).
+        retry: u32,
+        /// Why.
+        reason: DwellRejection,
+        /// The rejected dwell.
+        stats: DwellStats,
+    },
+    /// A position is done.
+    PositionDone(PositionStats),
+    /// The pass is done: solve this capture. The machine is idle again.
+    CaptureReady(CaptureResult),
+    /// The pass failed. The machine is idle again.
+    Failed {
+        /// Why.
+        failure: Failure,
+        /// Positions finished before the failure.
+        positions: Vec<PositionStats>,
+    },
+    /// The pass was cancelled. The machine is idle again.
+    Cancelled {
+        /// Positions finished before the cancel.
+        positions: Vec<PositionStats>,
+    },
+}
+
+#[derive(Debug, Clone)]
+enum Step {
+    Moving { deadline: Duration },
+    Settling { angle_rad: f64, start_us: Option<u64> },
+    Dwelling { angle_rad: f64, end_us: u64, acc: DwellAccumulator },
+}
+
+/// Counters of the position in progress.
+#[derive(Debug, Clone, Default)]
+struct PositionCounters {
+    seq_gaps: u64,
+    out_of_order: u64,
+    rejected_frames: u64,
+    settle_discarded: u64,
+    rejections: Vec<DwellRejection>,
+    index_sent_at: Duration,
+    locked_at: Duration,
+}
+
+#[derive(Debug, Clone)]
+struct Pass {
+    started_at: Duration,
+    slot: usize,
+    step: Step,
+    counters: PositionCounters,
+    finished: Vec<PositionStats>,
+    averages: Vec<IndexAverage>,
+    last_seq: Option<u32>,
+    last_device_us: Option<u64>,
+    last_sample_at: Duration,
+    last_frame_at: Duration,
+}
+
+/// The survey sequencer. Feed it [`Event`]s, drain [`Action`]s, wake it at
+/// [`poll_timeout`](Self::poll_timeout).
+#[derive(Debug, Clone)]
+pub struct Sequencer {
+    plan: SurveyPlan,
+    pass: Option<Pass>,
+    actions: VecDeque<Action>,
+}
+
+impl Sequencer {
+    /// An idle sequencer following `plan` (validate it first with [`SurveyPlan::validate`]).
+    pub fn new(plan: SurveyPlan) -> Self {
+        Self { plan, pass: None, actions: VecDeque::new() }
+    }
+
+    /// The plan in force.
+    pub fn plan(&self) -> &SurveyPlan {
+        &self.plan
+    }
+
+    /// Replaces the plan; takes effect at the next [`Event::Start`].
+    pub fn set_plan(&mut self, plan: SurveyPlan) {
+        self.plan = plan;
+    }
+
+    /// Whether no pass is running.
+    pub fn is_idle(&self) -> bool {
+        self.pass.is_none()
+    }
+
+    /// Where the machine is.
+    pub fn phase(&self) -> Phase {
+        let Some(pass) = &self.pass else { return Phase::Idle };
+        let slot = pass.slot;
+        let index = self.plan.positions[slot];
+        match pass.step {
+            Step::Moving { .. } => Phase::Moving { slot, index },
+            Step::Settling { .. } => Phase::Settling { slot, index },
+            Step::Dwelling { .. } => Phase::Dwelling { slot, index },
+        }
+    }
+
+    /// The next action, if any.
+    pub fn poll_action(&mut self) -> Option<Action> {
+        self.actions.pop_front()
+    }
+
+    /// The host time at which the machine wants an [`Event::Tick`], if any.
+    pub fn poll_timeout(&self) -> Option<Duration> {
+        let pass = self.pass.as_ref()?;
+        let silence = self.plan.silence_timeout();
+        Some(match pass.step {
+            Step::Moving { deadline } => deadline.min(pass.last_frame_at + silence),
+            _ => pass.last_sample_at.max(pass.counters.locked_at) + silence,
+        })
+    }
+
+    /// Handles one event; its consequences are queued for [`poll_action`](Self::poll_action).
+    pub fn handle(&mut self, event: Event) {
+        match event {
+            Event::Start { at } => self.start(at),
+            Event::Cancel { .. } => {
+                if let Some(pass) = self.pass.take() {
+                    self.actions.push_back(Action::Send(Command::Stream { rate_hz: 0 }));
+                    self.actions.push_back(Action::Cancelled { positions: pass.finished });
+                }
+            }
+            Event::Message { message, at } => self.on_message(message, at),
+            Event::DecodeError { .. } => {
+                if let Some(pass) = &mut self.pass {
+                    pass.counters.rejected_frames += 1;
+                }
+            }
+            Event::Tick { at } => self.on_tick(at),
+        }
+    }
+
+    fn start(&mut self, at: Duration) {
+        if self.pass.is_some() {
+            return;
+        }
+        let first = self.plan.positions[0];
+        self.pass = Some(Pass {
+            started_at: at,
+            slot: 0,
+            step: Step::Moving { deadline: at + self.plan.lock_timeout() },
+            counters: PositionCounters { index_sent_at: at, locked_at: at, ..Default::default() },
+            finished: Vec::new(),
+            averages: Vec::new(),
+            last_seq: None,
+            last_device_us: None,
+            last_sample_at: at,
+            last_frame_at: at,
+        });
+        self.actions.push_back(Action::Send(Command::Stream { rate_hz: self.plan.sample_rate_hz }));
+        self.actions.push_back(Action::Send(Command::Index { position: first }));
+    }
+
+    fn fail(&mut self, failure: Failure) {
+        if let Some(pass) = self.pass.take() {
+            self.actions.push_back(Action::Send(Command::Stream { rate_hz: 0 }));
+            self.actions.push_back(Action::Failed { failure, positions: pass.finished });
+        }
+    }
+
+    fn current_index(&self) -> u8 {
+        self.pass.as_ref().map_or(0, |pass| self.plan.positions[pass.slot])
+    }
+
+    fn on_tick(&mut self, at: Duration) {
+        let Some(pass) = &self.pass else { return };
+        let index = self.plan.positions[pass.slot];
+        let silence = self.plan.silence_timeout();
+        let failure = match pass.step {
+            Step::Moving { deadline } if at >= deadline => {
+                Some(Failure::LockTimeout { index, timeout_s: self.plan.lock_timeout_s })
+            }
+            Step::Moving { .. } if at >= pass.last_frame_at + silence => Some(Failure::Silent {
+                what: "frame",
+                index,
+                timeout_s: self.plan.silence_timeout_s,
+            }),
+            Step::Settling { .. } | Step::Dwelling { .. }
+                if at >= pass.last_sample_at.max(pass.counters.locked_at) + silence =>
+            {
+                Some(Failure::Silent {
+                    what: "sample",
+                    index,
+                    timeout_s: self.plan.silence_timeout_s,
+                })
+            }
+            _ => None,
+        };
+        if let Some(failure) = failure {
+            self.fail(failure);
+        }
+    }
+
+    fn on_message(&mut self, message: Message, at: Duration) {
+        let Some(pass) = &mut self.pass else { return };
+        pass.last_frame_at = at;
+        let index = self.plan.positions[pass.slot];
+        match message {
+            Message::Sample(sample) => self.on_sample(&sample, at),
+            Message::Motor(MotorState::Locked { position, angle_rad }) => {
+                if let Step::Moving { .. } = pass.step {
+                    // A lock elsewhere (a stale report) is not ours; the lock timeout still runs.
+                    if position == index {
+                        pass.step = Step::Settling { angle_rad, start_us: None };
+                        pass.counters.locked_at = at;
+                        let wait_s = (at.saturating_sub(pass.counters.index_sent_at)).as_secs_f64();
+                        let slot = pass.slot;
+                        self.actions.push_back(Action::Locked { slot, index, angle_rad, wait_s });
+                    }
+                }
+            }
+            Message::Motor(MotorState::Moving { target }) => {
+                if !matches!(pass.step, Step::Moving { .. }) {
+                    self.fail(Failure::UnexpectedMotion { index, target });
+                }
+            }
+            Message::Motor(MotorState::Fault { text }) => {
+                self.fail(Failure::MotorFault { index: self.current_index(), text });
+            }
+            Message::Nak { command, reason } => self.fail(Failure::Refused { command, reason }),
+            // Identity, acknowledgements, status and device error reports are the daemon's to
+            // log; they do not move the survey.
+            Message::Identity(_) | Message::Ack(_) | Message::Status(_) | Message::Error { .. } => {
+            }
+        }
+    }
+
+    fn on_sample(&mut self, sample: &Sample, at: Duration) {
+        let Some(pass) = &mut self.pass else { return };
+        let missing = match pass.last_seq {
+            None => 0,
+            Some(last) => {
+                let step = sample.seq.wrapping_sub(last);
+                // A step of 0 is a duplicate; one past half the range is an older frame.
+                if step == 0 || step > u32::MAX / 2 {
+                    pass.counters.out_of_order += 1;
+                    return;
+                }
+                u64::from(step - 1)
+            }
+        };
+        if pass.last_device_us.is_some_and(|last| sample.device_time_us < last) {
+            pass.counters.out_of_order += 1;
+            return;
+        }
+        pass.last_seq = Some(sample.seq);
+        pass.last_device_us = Some(sample.device_time_us);
+        pass.last_sample_at = at;
+        pass.counters.seq_gaps += missing;
+        let t = sample.device_time_us;
+        match &mut pass.step {
+            Step::Moving { .. } => {}
+            Step::Dwelling { end_us, acc, .. } if t < *end_us => acc.push(sample, missing),
+            Step::Dwelling { .. } => {
+                self.finish_dwell(at);
+                // The closing sample lies after the dwell: it may open the next settling period.
+                if let Some(Pass { step: Step::Settling { .. }, .. }) = &self.pass {
+                    self.settle(sample);
+                }
+            }
+            Step::Settling { .. } => self.settle(sample),
+        }
+    }
+
+    /// A sample while settling: discard it, or open the dwell with it once settled.
+    fn settle(&mut self, sample: &Sample) {
+        let settle_us = self.plan.settle_us();
+        let dwell_us = self.plan.dwell_us();
+        let Some(pass) = &mut self.pass else { return };
+        let Step::Settling { angle_rad, start_us } = &mut pass.step else { return };
+        let t = sample.device_time_us;
+        let start = *start_us.get_or_insert(t);
+        if t - start < settle_us {
+            pass.counters.settle_discarded += 1;
+            return;
+        }
+        let mut acc = DwellAccumulator::default();
+        acc.push(sample, 0);
+        pass.step = Step::Dwelling { angle_rad: *angle_rad, end_us: t + dwell_us, acc };
+        let slot = pass.slot;
+        let index = self.plan.positions[slot];
+        self.actions.push_back(Action::DwellStarted { slot, index, device_time_us: t });
+    }
+
+    fn finish_dwell(&mut self, at: Duration) {
+        let Some(pass) = &mut self.pass else { return };
+        let Step::Dwelling { angle_rad, acc, .. } = &pass.step else { return };
+        let angle_rad = *angle_rad;
+        let stats = acc.stats();
+        let slot = pass.slot;
+        let index = self.plan.positions[slot];
+        if let Err(reason) =
+            stillness::check(&stats, &self.plan.stillness, self.plan.min_dwell_samples)
+        {
+            pass.counters.rejections.push(reason.clone());
+            let rejected = pass.counters.rejections.len() as u32;
+            if rejected > self.plan.max_dwell_retries {
+                self.fail(Failure::NotStill { index, dwells: rejected, last: reason });
+                return;
+            }
+            pass.step = Step::Settling { angle_rad, start_us: None };
+            let retry = rejected;
+            self.actions.push_back(Action::DwellRejected { slot, index, retry, reason, stats });
+            return;
+        }
+        let counters = std::mem::take(&mut pass.counters);
+        let position = PositionStats {
+            slot,
+            index,
+            board_angle_rad: angle_rad,
+            dwell: stats,
+            seq_gaps: counters.seq_gaps,
+            out_of_order: counters.out_of_order,
+            rejected_frames: counters.rejected_frames,
+            settle_discarded: counters.settle_discarded,
+            dwell_retries: counters.rejections.len() as u32,
+            rejections: counters.rejections,
+            lock_wait_s: counters.locked_at.saturating_sub(counters.index_sent_at).as_secs_f64(),
+            wall_s: at.saturating_sub(counters.index_sent_at).as_secs_f64(),
+        };
+        pass.averages.push(IndexAverage {
+            index,
+            board_angle_rad: Some(angle_rad),
+            gyro_rad_s: stats.gyro_mean_rad_s,
+            accel_x_m_s2: stats.accel_x_mean_m_s2,
+            accel_y_m_s2: stats.accel_y_mean_m_s2,
+        });
+        pass.finished.push(position.clone());
+        self.actions.push_back(Action::PositionDone(position));
+        if slot + 1 < self.plan.positions.len() {
+            pass.slot = slot + 1;
+            pass.step = Step::Moving { deadline: at + self.plan.lock_timeout() };
+            pass.counters =
+                PositionCounters { index_sent_at: at, locked_at: at, ..Default::default() };
+            let next = self.plan.positions[slot + 1];
+            self.actions.push_back(Action::Send(Command::Index { position: next }));
+        } else {
+            let pass = self.pass.take().expect("a pass is running");
+            self.actions.push_back(Action::Send(Command::Stream { rate_hz: 0 }));
+            self.actions.push_back(Action::CaptureReady(CaptureResult {
+                capture: Capture { positions: pass.averages },
+                positions: pass.finished,
+                wall_s: at.saturating_sub(pass.started_at).as_secs_f64(),
+            }));
+        }
+    }
+}

@@ -1,0 +1,161 @@
+//! The survey plan the sequencer follows: index sequence, times, limits, and their validation.
+
+use std::time::Duration;
+
+/// Expected per-sample noise of a still sonde and how much more scatter a dwell may show.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StillnessLimits {
+    /// 1-sigma of one gyro sample of a still sonde at the plan's rate, rad/s.
+    pub gyro_sample_sigma_rad_s: f64,
+    /// 1-sigma of one accelerometer sample (each axis) of a still sonde, m/s².
+    pub accel_sample_sigma_m_s2: f64,
+    /// A dwell whose sample scatter exceeds `factor` × the expected sigma on any channel was
+    /// shaken and is re-captured.
+    pub factor: f64,
+}
+
+/// What one capture pass does: which positions, how long to settle and dwell, when to give up.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SurveyPlan {
+    /// Index positions in the order measured (default 0, 1, 2, 3).
+    pub positions: Vec<u8>,
+    /// Sample stream rate requested from the sonde, Hz.
+    pub sample_rate_hz: u32,
+    /// Device time discarded after the lock, from the first sample after it, s.
+    pub settle_s: f64,
+    /// Device time averaged per position, s.
+    pub dwell_s: f64,
+    /// Host time allowed from an index command to its lock report, s.
+    pub lock_timeout_s: f64,
+    /// Host time without a sample (or, while the motor moves, without any frame) that ends
+    /// the attempt as a link loss, s.
+    pub silence_timeout_s: f64,
+    /// How many times a shaken dwell is re-captured at one position before the attempt fails.
+    pub max_dwell_retries: u32,
+    /// Fewest samples a dwell must hold to be averaged.
+    pub min_dwell_samples: u64,
+    /// Stillness check parameters.
+    pub stillness: StillnessLimits,
+}
+
+/// Why a survey plan cannot be used.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PlanError {
+    /// The index sequence is empty.
+    #[error("the index sequence is empty")]
+    NoPositions,
+    /// A time or rate is zero, negative or not finite.
+    #[error("{name} must be a positive finite number, got {value}")]
+    NotPositive {
+        /// Which setting.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// The settle time is negative or not finite.
+    #[error("settle_s must be zero or positive, got {0}")]
+    NegativeSettle(f64),
+}
+
+impl Default for SurveyPlan {
+    /// The paper's survey: 4 positions, 20 s dwells at 100 Hz, its sensors' per-sample noise.
+    fn default() -> Self {
+        use crate::units::*;
+        let rate_hz = 100.0;
+        // Paper sensors: 0.5 °/h per 20 s average (ARW 0.5 °/h·√(20 s)), 30 µg per 20 s.
+        let arw = arw_deg_rt_h_to_rad_rt_s(0.5 * (20.0_f64 / 3600.0).sqrt());
+        let accel_density = 30.0 * MICRO_G_M_S2 * 20.0_f64.sqrt();
+        Self {
+            positions: vec![0, 1, 2, 3],
+            sample_rate_hz: 100,
+            settle_s: 2.0,
+            dwell_s: 20.0,
+            lock_timeout_s: 15.0,
+            silence_timeout_s: 5.0,
+            max_dwell_retries: 2,
+            min_dwell_samples: 10,
+            stillness: StillnessLimits {
+                gyro_sample_sigma_rad_s: white_noise_sample_sigma(arw, rate_hz),
+                accel_sample_sigma_m_s2: white_noise_sample_sigma(accel_density, rate_hz),
+                factor: 3.0,
+            },
+        }
+    }
+}
+
+impl SurveyPlan {
+    /// Checks the plan is usable (the config layer reports its own key-level errors first).
+    pub fn validate(&self) -> Result<(), PlanError> {
+        if self.positions.is_empty() {
+            return Err(PlanError::NoPositions);
+        }
+        let positive = [
+            ("sample_rate_hz", f64::from(self.sample_rate_hz)),
+            ("dwell_s", self.dwell_s),
+            ("lock_timeout_s", self.lock_timeout_s),
+            ("silence_timeout_s", self.silence_timeout_s),
+            ("gyro sample sigma", self.stillness.gyro_sample_sigma_rad_s),
+            ("accel sample sigma", self.stillness.accel_sample_sigma_m_s2),
+            ("stillness factor", self.stillness.factor),
+        ];
+        for (name, value) in positive {
+            if !(value.is_finite() && value > 0.0) {
+                return Err(PlanError::NotPositive { name, value });
+            }
+        }
+        if !(self.settle_s.is_finite() && self.settle_s >= 0.0) {
+            return Err(PlanError::NegativeSettle(self.settle_s));
+        }
+        Ok(())
+    }
+
+    /// Settle time in device microseconds.
+    pub fn settle_us(&self) -> u64 {
+        seconds_to_us(self.settle_s)
+    }
+
+    /// Dwell time in device microseconds.
+    pub fn dwell_us(&self) -> u64 {
+        seconds_to_us(self.dwell_s)
+    }
+
+    /// Lock timeout as a host duration.
+    pub fn lock_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.lock_timeout_s.max(0.0))
+    }
+
+    /// Silence timeout as a host duration.
+    pub fn silence_timeout(&self) -> Duration {
+        Duration::from_secs_f64(self.silence_timeout_s.max(0.0))
+    }
+}
+
+fn seconds_to_us(seconds: f64) -> u64 {
+    // Saturating float-to-int cast: a validated plan never gets near the limits.
+    (seconds * 1e6).round() as u64
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn default_plan_is_valid_and_matches_the_paper_noise() {
+        let plan = SurveyPlan::default();
+        plan.validate().unwrap();
+        // 30 µg per 20 s average at 100 Hz: per sample 30 µg·√2000.
+        let expected = 30.0 * crate::units::MICRO_G_M_S2 * 2000f64.sqrt();
+        assert!((plan.stillness.accel_sample_sigma_m_s2 - expected).abs() < 1e-12);
+        assert_eq!(plan.dwell_us(), 20_000_000);
+    }
+
+    #[test]
+    fn bad_plans_are_named() {
+        let plan = SurveyPlan { dwell_s: -1.0, ..SurveyPlan::default() };
+        assert_eq!(plan.validate(), Err(PlanError::NotPositive { name: "dwell_s", value: -1.0 }));
+        let plan = SurveyPlan { positions: vec![], ..SurveyPlan::default() };
+        assert_eq!(plan.validate(), Err(PlanError::NoPositions));
+        let plan = SurveyPlan { settle_s: f64::NAN, ..SurveyPlan::default() };
+        assert!(matches!(plan.validate(), Err(PlanError::NegativeSettle(_))));
+    }
+}

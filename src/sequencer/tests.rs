@@ -1,0 +1,403 @@
+//! Scripted-event tests of the sequencer: a fake sonde written as a list of frames and times.
+
+use std::time::Duration;
+
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Normal};
+
+use super::*;
+use crate::protocol::{Command, CommandKind, Message, MotorState, Sample};
+
+const GYRO_SIGMA: f64 = 1e-4;
+const ACCEL_SIGMA: f64 = 3e-3;
+
+/// A short plan: 1 s settle and 2 s dwell at 100 Hz (200 samples per dwell).
+fn plan() -> SurveyPlan {
+    SurveyPlan {
+        positions: vec![0, 1, 2, 3],
+        sample_rate_hz: 100,
+        settle_s: 1.0,
+        dwell_s: 2.0,
+        lock_timeout_s: 10.0,
+        silence_timeout_s: 3.0,
+        max_dwell_retries: 2,
+        min_dwell_samples: 10,
+        stillness: StillnessLimits {
+            gyro_sample_sigma_rad_s: GYRO_SIGMA,
+            accel_sample_sigma_m_s2: ACCEL_SIGMA,
+            factor: 3.0,
+        },
+    }
+}
+
+/// The true means the fake sonde shows at each index (distinct per index and channel).
+fn truth(index: u8) -> (f64, f64, f64) {
+    let n = f64::from(index);
+    (1e-5 * (n + 1.0), 0.5 - 0.25 * n, -0.3 + 0.2 * n)
+}
+
+/// A scripted sonde: keeps host time, device time and the sequence counter.
+struct Sonde {
+    seq: Sequencer,
+    host: Duration,
+    device_us: u64,
+    next_seq: u32,
+    rng: ChaCha8Rng,
+    actions: Vec<Action>,
+}
+
+impl Sonde {
+    fn new(plan: SurveyPlan) -> Self {
+        plan.validate().unwrap();
+        Self {
+            seq: Sequencer::new(plan),
+            host: Duration::from_secs(100),
+            device_us: 5_000_000,
+            next_seq: 7,
+            rng: ChaCha8Rng::seed_from_u64(42),
+            actions: Vec::new(),
+        }
+    }
+
+    fn event(&mut self, event: Event) {
+        self.seq.handle(event);
+        while let Some(action) = self.seq.poll_action() {
+            self.actions.push(action);
+        }
+    }
+
+    fn start(&mut self) {
+        self.event(Event::Start { at: self.host });
+    }
+
+    fn message(&mut self, message: Message) {
+        self.event(Event::Message { message, at: self.host });
+    }
+
+    fn lock(&mut self, index: u8) {
+        self.message(Message::Motor(MotorState::Locked {
+            position: index,
+            angle_rad: f64::from(index) * std::f64::consts::FRAC_PI_2 + 1e-3,
+        }));
+    }
+
+    /// `count` samples of index `index`'s truth with `noise` × the nominal sigma, spaced
+    /// `period_us` in device time and 10 ms in host time.
+    fn samples(&mut self, index: u8, count: usize, noise: f64, period_us: u64) {
+        let (g, ax, ay) = truth(index);
+        let gyro = Normal::new(0.0, GYRO_SIGMA * noise).unwrap();
+        let accel = Normal::new(0.0, ACCEL_SIGMA * noise).unwrap();
+        for _ in 0..count {
+            let sample = Sample {
+                seq: self.next_seq,
+                device_time_us: self.device_us,
+                gyro_rad_s: g + gyro.sample(&mut self.rng),
+                accel_x_m_s2: ax + accel.sample(&mut self.rng),
+                accel_y_m_s2: ay + accel.sample(&mut self.rng),
+                temperature_c: 25.0,
+            };
+            self.next_seq = self.next_seq.wrapping_add(1);
+            self.device_us += period_us;
+            self.host += Duration::from_millis(10);
+            self.message(Message::Sample(sample));
+        }
+    }
+
+    /// Lock at `index` and stream enough still samples to settle and dwell there.
+    fn still_position(&mut self, index: u8) {
+        self.lock(index);
+        self.samples(index, 100 + 200 + 1, 1.0, 10_000);
+    }
+
+    fn sent(&self) -> Vec<Command> {
+        self.actions
+            .iter()
+            .filter_map(|a| if let Action::Send(c) = a { Some(c.clone()) } else { None })
+            .collect()
+    }
+
+    fn capture(&self) -> Option<&CaptureResult> {
+        self.actions
+            .iter()
+            .find_map(|a| if let Action::CaptureReady(c) = a { Some(c) } else { None })
+    }
+
+    fn failure(&self) -> Option<&Failure> {
+        self.actions
+            .iter()
+            .find_map(|a| if let Action::Failed { failure, .. } = a { Some(failure) } else { None })
+    }
+}
+
+#[test]
+fn a_clean_pass_averages_every_position_in_order() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
+    for index in 0..4 {
+        // Samples while the motor moves are not averaged (they carry another index's truth).
+        sonde.samples(3 - index, 50, 1.0, 10_000);
+        sonde.still_position(index);
+    }
+    assert!(sonde.seq.is_idle());
+    assert_eq!(
+        sonde.sent(),
+        vec![
+            Command::Stream { rate_hz: 100 },
+            Command::Index { position: 0 },
+            Command::Index { position: 1 },
+            Command::Index { position: 2 },
+            Command::Index { position: 3 },
+            Command::Stream { rate_hz: 0 },
+        ]
+    );
+    let capture = sonde.capture().expect("capture ready");
+    assert_eq!(capture.capture.positions.len(), 4);
+    for (n, (avg, stats)) in capture.capture.positions.iter().zip(&capture.positions).enumerate() {
+        let (g, ax, ay) = truth(n as u8);
+        assert_eq!(avg.index, n as u8);
+        assert_eq!(avg.board_angle_rad, Some(n as f64 * std::f64::consts::FRAC_PI_2 + 1e-3));
+        // 200 samples: the mean's sigma is sigma/√200 ≈ 0.07 sigma; 5 of those bound it.
+        let tol = 5.0 / 200f64.sqrt();
+        assert!((avg.gyro_rad_s - g).abs() < tol * GYRO_SIGMA, "{avg:?}");
+        assert!((avg.accel_x_m_s2 - ax).abs() < tol * ACCEL_SIGMA, "{avg:?}");
+        assert!((avg.accel_y_m_s2 - ay).abs() < tol * ACCEL_SIGMA, "{avg:?}");
+        // Settle 1 s at 100 Hz = 100 samples discarded; a 2 s dwell holds 200.
+        assert_eq!(stats.settle_discarded, 100);
+        assert_eq!(stats.dwell.samples, 200);
+        assert_eq!(stats.seq_gaps, 0);
+        assert_eq!(stats.dwell_retries, 0);
+        // The sample scatter estimates the per-sample sigma (±5/√(2·200) relative).
+        assert!((stats.dwell.accel_x_std_m_s2 / ACCEL_SIGMA - 1.0).abs() < 0.25);
+    }
+}
+
+#[test]
+fn the_dwell_is_measured_in_device_time_not_host_time() {
+    // Samples 0.5 s apart in device time (but 10 ms apart in host time): a 2 s dwell holds
+    // 4 of them and the 1 s settle discards 2, whatever the host clock did.
+    let mut sonde = Sonde::new(SurveyPlan { min_dwell_samples: 2, ..plan() });
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 2, 1.0, 500_000);
+    assert!(matches!(sonde.seq.phase(), Phase::Settling { .. }));
+    sonde.samples(0, 1, 1.0, 500_000);
+    assert!(matches!(sonde.seq.phase(), Phase::Dwelling { .. }));
+    sonde.samples(0, 4, 1.0, 500_000);
+    let done = sonde
+        .actions
+        .iter()
+        .find_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
+        .expect("position 0 done");
+    assert_eq!(done.settle_discarded, 2);
+    assert_eq!(done.dwell.samples, 4);
+    assert!((done.dwell.device_span_s - 1.5).abs() < 1e-9);
+    // Host time of the whole position: 7 samples × 10 ms, far shorter than the dwell.
+    assert!(done.wall_s < 0.1);
+}
+
+#[test]
+fn a_motor_that_never_locks_times_out_in_host_time() {
+    let mut sonde = Sonde::new(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
+    sonde.start();
+    let deadline = sonde.host + Duration::from_secs(10);
+    // The sonde keeps streaming (so it is not silent) but never reports the lock.
+    for _ in 0..9 {
+        sonde.samples(0, 100, 1.0, 10_000);
+        assert_eq!(sonde.seq.poll_timeout(), Some(deadline));
+        let now = sonde.host;
+        sonde.event(Event::Tick { at: now });
+        assert!(sonde.failure().is_none());
+    }
+    sonde.event(Event::Tick { at: deadline });
+    let failure = sonde.failure().expect("lock timeout");
+    assert_eq!(failure, &Failure::LockTimeout { index: 0, timeout_s: 10.0 });
+    assert!(!failure.is_link_loss());
+    assert_eq!(failure.to_string(), "motor did not lock at index 0 within 10.0 s");
+    assert_eq!(sonde.sent().last(), Some(&Command::Stream { rate_hz: 0 }));
+    assert!(sonde.seq.is_idle());
+}
+
+#[test]
+fn a_lock_at_another_index_is_not_taken_for_ours() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.lock(2);
+    assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
+}
+
+#[test]
+fn a_shaken_dwell_is_recaptured_not_averaged_in() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.still_position(0);
+    sonde.lock(1);
+    sonde.samples(1, 100, 1.0, 10_000); // settle
+    // A dwell shaken at 10× the noise, with its mean offset to show it is not averaged in.
+    let shaken_start = sonde.actions.len();
+    sonde.samples(1, 200, 10.0, 10_000);
+    sonde.samples(1, 301, 1.0, 10_000); // the closing sample, a new settle, a still dwell
+    let rejected: Vec<_> = sonde.actions[shaken_start..]
+        .iter()
+        .filter_map(|a| {
+            if let Action::DwellRejected { retry, reason, .. } = a {
+                Some((*retry, reason.clone()))
+            } else {
+                None
+            }
+        })
+        .collect();
+    assert_eq!(rejected.len(), 1, "{:?}", sonde.actions);
+    assert_eq!(rejected[0].0, 1);
+    match &rejected[0].1 {
+        DwellRejection::Shaken { ratio, .. } => assert!(*ratio > 5.0, "{ratio}"),
+        other => panic!("{other:?}"),
+    }
+    let done: Vec<PositionStats> = sonde
+        .actions
+        .iter()
+        .filter_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
+        .collect();
+    assert_eq!(done.len(), 2);
+    let p1 = &done[1];
+    assert_eq!(p1.dwell_retries, 1);
+    assert_eq!(p1.rejections.len(), 1);
+    assert_eq!(p1.dwell.samples, 200);
+    // The averaged dwell is the still one: its scatter is the nominal sigma, not 10×.
+    assert!(p1.dwell.accel_x_std_m_s2 < 1.3 * ACCEL_SIGMA);
+    assert!(p1.dwell.gyro_std_rad_s < 1.3 * GYRO_SIGMA);
+}
+
+#[test]
+fn a_sonde_that_never_holds_still_fails_the_pass() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.lock(0);
+    // Settle, then 3 shaken dwells (1 + max_dwell_retries = 2) each with its own settle.
+    sonde.samples(0, 100, 1.0, 10_000);
+    for _ in 0..3 {
+        sonde.samples(0, 200 + 100, 10.0, 10_000);
+    }
+    sonde.samples(0, 1, 10.0, 10_000);
+    match sonde.failure() {
+        Some(Failure::NotStill { index: 0, dwells: 3, .. }) => {}
+        other => panic!("{other:?} {:?}", sonde.actions),
+    }
+    assert!(sonde.seq.is_idle());
+}
+
+#[test]
+fn sequence_gaps_and_rejected_frames_are_counted() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 150, 1.0, 10_000); // settle, 50 into the dwell
+    sonde.next_seq += 3; // 3 frames lost inside the dwell
+    sonde.device_us += 30_000;
+    sonde.event(Event::DecodeError { at: sonde.host });
+    sonde.event(Event::DecodeError { at: sonde.host });
+    sonde.samples(0, 200, 1.0, 10_000);
+    let done = sonde
+        .actions
+        .iter()
+        .find_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
+        .expect("done");
+    assert_eq!(done.seq_gaps, 3);
+    assert_eq!(done.dwell.seq_gaps, 3);
+    assert_eq!(done.rejected_frames, 2);
+    // The dwell spans 2 s of device time: 200 slots, 3 of them lost.
+    assert_eq!(done.dwell.samples, 197);
+}
+
+#[test]
+fn duplicated_and_stale_samples_are_dropped_and_seq_wraps_cleanly() {
+    let mut sonde = Sonde::new(plan());
+    sonde.next_seq = u32::MAX - 50; // wraps inside the settle
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 120, 1.0, 10_000);
+    // Replay the last sample (duplicate) and an older one.
+    for back in [1u32, 5] {
+        sonde.message(Message::Sample(Sample {
+            seq: sonde.next_seq.wrapping_sub(back),
+            device_time_us: sonde.device_us - 10_000 * u64::from(back),
+            gyro_rad_s: 1.0,
+            accel_x_m_s2: 1.0,
+            accel_y_m_s2: 1.0,
+            temperature_c: 25.0,
+        }));
+    }
+    sonde.samples(0, 200, 1.0, 10_000);
+    let done = sonde
+        .actions
+        .iter()
+        .find_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
+        .expect("done");
+    assert_eq!(done.seq_gaps, 0);
+    assert_eq!(done.out_of_order, 2);
+    assert!(done.dwell.gyro_std_rad_s < 1.3 * GYRO_SIGMA);
+}
+
+#[test]
+fn silence_is_a_link_loss() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 10, 1.0, 10_000);
+    let deadline = sonde.host + Duration::from_secs(3);
+    assert_eq!(sonde.seq.poll_timeout(), Some(deadline));
+    sonde.event(Event::Tick { at: deadline - Duration::from_millis(1) });
+    assert!(sonde.failure().is_none());
+    sonde.event(Event::Tick { at: deadline });
+    let failure = sonde.failure().expect("silent");
+    assert!(failure.is_link_loss());
+    assert!(failure.to_string().contains("no sample from the sonde for 3.0 s"), "{failure}");
+}
+
+#[test]
+fn motor_faults_refusals_and_motion_during_a_dwell_fail_the_pass() {
+    type Expect = fn(&Failure) -> bool;
+    let cases: Vec<(Message, Expect)> = vec![
+        (
+            Message::Motor(MotorState::Fault { text: "stall".into() }),
+            |f| matches!(f, Failure::MotorFault { index: 0, text } if text == "stall"),
+        ),
+        (Message::Nak { command: CommandKind::Index, reason: "busy".into() }, |f| {
+            matches!(f, Failure::Refused { command: CommandKind::Index, .. })
+        }),
+        (Message::Motor(MotorState::Moving { target: 2 }), |f| {
+            matches!(f, Failure::UnexpectedMotion { index: 0, target: 2 })
+        }),
+    ];
+    for (message, expected) in cases {
+        let mut sonde = Sonde::new(plan());
+        sonde.start();
+        sonde.lock(0);
+        sonde.samples(0, 120, 1.0, 10_000);
+        sonde.message(message.clone());
+        let failure = sonde.failure().unwrap_or_else(|| panic!("{message:?} did not fail"));
+        assert!(expected(failure), "{message:?} gave {failure:?}");
+        assert!(sonde.seq.is_idle());
+    }
+}
+
+#[test]
+fn cancel_stops_the_stream_and_reports_finished_positions() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.still_position(0);
+    sonde.lock(1);
+    sonde.event(Event::Cancel { at: sonde.host });
+    match sonde.actions.last() {
+        Some(Action::Cancelled { positions }) => assert_eq!(positions.len(), 1),
+        other => panic!("{other:?}"),
+    }
+    assert_eq!(sonde.sent().last(), Some(&Command::Stream { rate_hz: 0 }));
+    // Idle: nothing more happens, and a new pass can start.
+    sonde.samples(1, 10, 1.0, 10_000);
+    assert!(sonde.seq.is_idle());
+    assert_eq!(sonde.seq.poll_timeout(), None);
+    sonde.start();
+    assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
+}
