@@ -2,7 +2,10 @@
 //!
 //! The wire format itself is specified in `docs/PROTOCOL.md`; this module is its executable form.
 
+mod checksum;
 pub mod codec;
+mod fields;
 pub mod frame;
+mod sentences;
 
 pub use frame::{Command, CommandKind, DeviceStatus, Identity, Message, MotorState, Sample};
