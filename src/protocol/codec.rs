@@ -385,7 +385,7 @@ mod tests {
             Message::Ack(CommandKind::Index),
             Message::Nak { command: CommandKind::Stream, reason: "rate 0..=10000 Hz".into() },
             Message::Motor(MotorState::Moving { target: 3 }),
-            Message::Motor(MotorState::Locked { position: 2, angle_rad: 3.141_592_654 }),
+            Message::Motor(MotorState::Locked { position: 2, angle_rad: 3.150_001_234 }),
             Message::Motor(MotorState::Fault { text: "stall at 47°".into() }),
             Message::Status(DeviceStatus {
                 motor: MotorState::Locked { position: 0, angle_rad: -0.000_001_5 },

@@ -95,10 +95,9 @@ impl<'a> Fields<'a> {
         let raw = self.next(spec.name)?;
         match parse_signed(raw) {
             Some(v) if (spec.min..=spec.max).contains(&v) => Ok(v as f64 / spec.per_si),
-            Some(_) => Err(self.malformed(
-                spec.name,
-                &format!("out of range {}..={}", spec.min, spec.max),
-            )),
+            Some(_) => {
+                Err(self.malformed(spec.name, &format!("out of range {}..={}", spec.min, spec.max)))
+            }
             None => Err(self.malformed(spec.name, "not a decimal integer")),
         }
     }
