@@ -1,0 +1,349 @@
+//! Range and consistency checks of a parsed config, each failure tied to its dotted key.
+
+use std::path::Path;
+
+use super::{Config, ConfigWarning, parse_octal_mode};
+
+/// One problem found in a config.
+#[derive(Debug, Clone, PartialEq)]
+pub(crate) struct Issue {
+    /// Dotted key path.
+    pub key: String,
+    /// What is wrong.
+    pub reason: String,
+}
+
+/// The latitude range the solver is specified for; beyond it the heading sigma (∝ sec φ) grows
+/// past any useful figure.
+const RATED_LATITUDE_DEG: f64 = 85.0;
+
+/// Upper bound of dwell, settle and timeout values: longer is a typo (and keeps every value
+/// representable as a `Duration`).
+const HOUR_S: f64 = 3600.0;
+/// Upper bound of the survey interval.
+const YEAR_S: f64 = 366.0 * 86_400.0;
+
+/// Every problem in `config`, in file order (an empty list means valid).
+pub(crate) fn check(config: &Config) -> Vec<Issue> {
+    let mut checks = Checks::default();
+    let c = &mut checks;
+
+    let serial = &config.serial;
+    c.path("serial.device", &serial.device);
+    c.require("serial.baud_rate", serial.baud_rate > 0, "must be positive, bit/s");
+    c.require(
+        "serial.data_bits",
+        (5..=8).contains(&serial.data_bits),
+        &format!("{} is not a character size: use 5, 6, 7 or 8", serial.data_bits),
+    );
+    c.require(
+        "serial.stop_bits",
+        matches!(serial.stop_bits, 1 | 2),
+        &format!("{} is not a stop-bit count: use 1 or 2", serial.stop_bits),
+    );
+    c.seconds("serial.reply_timeout_s", serial.reply_timeout_s, HOUR_S);
+    c.seconds("serial.reconnect_min_s", serial.reconnect_min_s, HOUR_S);
+    if c.seconds("serial.reconnect_max_s", serial.reconnect_max_s, HOUR_S) {
+        c.require(
+            "serial.reconnect_max_s",
+            serial.reconnect_max_s >= serial.reconnect_min_s,
+            &format!(
+                "{} s is below serial.reconnect_min_s = {} s",
+                serial.reconnect_max_s, serial.reconnect_min_s
+            ),
+        );
+    }
+
+    let site = &config.site;
+    if c.finite("site.latitude_deg", site.latitude_deg) {
+        c.require(
+            "site.latitude_deg",
+            site.latitude_deg.abs() <= 90.0,
+            &format!(
+                "{}° is not a latitude: it must lie within -90..=90° (the rated range is \
+                 ±{RATED_LATITUDE_DEG}°)",
+                number(site.latitude_deg)
+            ),
+        );
+    }
+    if c.finite("site.height_m", site.height_m) {
+        c.require(
+            "site.height_m",
+            (-12_000.0..=10_000.0).contains(&site.height_m),
+            &format!("{} m is not a height on Earth (-12000..=10000 m)", number(site.height_m)),
+        );
+    }
+    if let Some(gravity) = site.gravity_m_s2.filter(|g| c.finite("site.gravity_m_s2", *g)) {
+        c.require(
+            "site.gravity_m_s2",
+            (9.7..=9.9).contains(&gravity),
+            &format!("{gravity} m/s² is not Earth surface gravity (9.7..=9.9 m/s²)"),
+        );
+    }
+
+    let sensors = &config.sensors;
+    c.require(
+        "sensors.sample_rate_hz",
+        (1..=100_000).contains(&sensors.sample_rate_hz),
+        &format!("{} Hz is outside 1..=100000 Hz", sensors.sample_rate_hz),
+    );
+    c.positive("sensors.gyro_arw_deg_rt_h", sensors.gyro_arw_deg_rt_h);
+    c.positive("sensors.accel_noise_ug_rt_hz", sensors.accel_noise_ug_rt_hz);
+    if let Some(sigma) = sensors.gyro_average_sigma_rad_s {
+        c.positive("sensors.gyro_average_sigma_rad_s", sigma);
+    }
+    if let Some(sigma) = sensors.accel_average_sigma_m_s2 {
+        c.positive("sensors.accel_average_sigma_m_s2", sigma);
+    }
+    if c.finite("sensors.stillness_factor", sensors.stillness_factor) {
+        c.require(
+            "sensors.stillness_factor",
+            sensors.stillness_factor > 1.0,
+            &format!(
+                "{} must exceed 1: at or below 1 every still dwell would be rejected about \
+                 half the time",
+                sensors.stillness_factor
+            ),
+        );
+    }
+
+    let calibration = &config.calibration;
+    let survey = &config.survey;
+    for (n, angle) in calibration.index_angles_deg.iter().enumerate() {
+        let key = format!("calibration.index_angles_deg[{n}]");
+        if c.finite(&key, *angle) {
+            c.require(&key, angle.abs() <= 360.0, &format!("{angle}° is outside -360..=360°"));
+        }
+    }
+    c.matrix("calibration.gyro_matrix", &calibration.gyro_matrix);
+    c.matrix("calibration.accel_matrix", &calibration.accel_matrix);
+
+    c.require(
+        "survey.positions",
+        survey.positions.len() >= 3,
+        &format!(
+            "{} position(s) given: at least 3 distinct ones are needed to separate attitude \
+             from the three sensor biases",
+            survey.positions.len()
+        ),
+    );
+    for (n, position) in survey.positions.iter().enumerate() {
+        let key = format!("survey.positions[{n}]");
+        c.require(&key, *position <= 3, &format!("{position} is not an index position (0..=3)"));
+        c.require(
+            &key,
+            !survey.positions[..n].contains(position),
+            &format!("position {position} is listed twice"),
+        );
+    }
+    // Only once every position is valid is the highest one a meaningful index.
+    let highest = survey.positions.iter().max().filter(|&&p| p <= 3);
+    if let Some(&highest) = highest {
+        c.require(
+            "calibration.index_angles_deg",
+            usize::from(highest) < calibration.index_angles_deg.len(),
+            &format!(
+                "has {} entries but survey.positions uses index {highest}: give one angle per \
+                 index number 0..={highest}",
+                calibration.index_angles_deg.len()
+            ),
+        );
+    }
+    if c.finite("survey.settle_s", survey.settle_s) {
+        let settle = number(survey.settle_s);
+        c.require("survey.settle_s", survey.settle_s >= 0.0, &format!("{settle} s is negative"));
+        c.require(
+            "survey.settle_s",
+            survey.settle_s <= HOUR_S,
+            &format!("{settle} s exceeds the limit of {HOUR_S} s"),
+        );
+    }
+    if c.seconds("survey.dwell_s", survey.dwell_s, HOUR_S) {
+        let samples = survey.dwell_s * f64::from(sensors.sample_rate_hz);
+        c.require(
+            "survey.dwell_s",
+            samples >= 10.0,
+            &format!(
+                "{} s at sensors.sample_rate_hz = {} gives {samples:.1} samples; at least 10 are \
+                 needed to judge a dwell's scatter",
+                survey.dwell_s, sensors.sample_rate_hz
+            ),
+        );
+    }
+    c.seconds("survey.lock_timeout_s", survey.lock_timeout_s, HOUR_S);
+    if c.seconds("survey.silence_timeout_s", survey.silence_timeout_s, HOUR_S) {
+        let sample_period_s = 1.0 / f64::from(sensors.sample_rate_hz.max(1));
+        c.require(
+            "survey.silence_timeout_s",
+            survey.silence_timeout_s >= 5.0 * sample_period_s,
+            &format!(
+                "{} s is under 5 sample periods at {} Hz: normal jitter would end surveys",
+                survey.silence_timeout_s, sensors.sample_rate_hz
+            ),
+        );
+    }
+    c.require("survey.max_attempts", survey.max_attempts >= 1, "must be at least 1");
+
+    let solver = &config.solver;
+    if let Some(azimuth) =
+        solver.expected_azimuth_deg.filter(|a| c.finite("solver.expected_azimuth_deg", *a))
+    {
+        c.require(
+            "solver.expected_azimuth_deg",
+            (-360.0..=360.0).contains(&azimuth),
+            &format!("{azimuth}° is outside -360..=360°"),
+        );
+    }
+    if let Some(threshold) = solver.s_threshold {
+        c.positive("solver.s_threshold", threshold);
+    }
+    if let Some(p) = solver.false_alarm_probability {
+        c.require(
+            "solver.false_alarm_probability",
+            p > 0.0 && p < 1.0,
+            &format!("{p} is not a probability strictly between 0 and 1"),
+        );
+    }
+    c.require(
+        "solver.s_threshold",
+        solver.s_threshold.is_none() || solver.false_alarm_probability.is_none(),
+        "give either solver.s_threshold or solver.false_alarm_probability, not both",
+    );
+
+    c.path("journal.path", &config.journal.path);
+    c.path("raw.directory", &config.raw.directory);
+
+    if let Err(error) = tracing_subscriber::EnvFilter::builder().parse(&config.log.level) {
+        c.fail("log.level", &format!("{:?} is not a log filter: {error}", config.log.level));
+    }
+
+    if let Some(interval) = config.trigger.interval_s {
+        c.seconds("trigger.interval_s", interval, YEAR_S);
+    }
+
+    let control = &config.control;
+    c.path("control.socket_path", &control.socket_path);
+    if let Some(group) = &control.socket_group {
+        c.require("control.socket_group", !group.trim().is_empty(), "must not be empty");
+    }
+    c.require(
+        "control.socket_mode",
+        parse_octal_mode(&control.socket_mode).is_some(),
+        &format!(
+            "{:?} is not an octal permission mode such as \"0660\" (at most \"0777\")",
+            control.socket_mode
+        ),
+    );
+
+    checks.issues
+}
+
+/// Accepted values worth a warning at start.
+pub(crate) fn warnings(config: &Config) -> Vec<ConfigWarning> {
+    let mut warnings = Vec::new();
+    let latitude = config.site.latitude_deg;
+    if latitude.abs() > RATED_LATITUDE_DEG {
+        warnings.push(ConfigWarning {
+            key: "site.latitude_deg".to_owned(),
+            message: format!(
+                "{latitude}° is outside the rated range ±{RATED_LATITUDE_DEG}°: the horizontal \
+                 Earth rate is small there and heading accuracy degrades as sec(latitude)"
+            ),
+        });
+    }
+    if let Some(interval) = config.trigger.interval_s {
+        let survey = &config.survey;
+        let dwell_time_s = survey.positions.len() as f64 * (survey.settle_s + survey.dwell_s);
+        if interval < dwell_time_s {
+            warnings.push(ConfigWarning {
+                key: "trigger.interval_s".to_owned(),
+                message: format!(
+                    "{interval} s is shorter than one survey's settle and dwell time \
+                     ({dwell_time_s} s): surveys will run back to back"
+                ),
+            });
+        }
+    }
+    if parse_octal_mode(&config.control.socket_mode).is_some_and(|mode| mode & 0o002 != 0) {
+        warnings.push(ConfigWarning {
+            key: "control.socket_mode".to_owned(),
+            message: format!(
+                "{:?} lets every local user command the daemon",
+                config.control.socket_mode
+            ),
+        });
+    }
+    warnings
+}
+
+/// A user's number for a message: plain when of ordinary size, else in exponent form (so 1e300
+/// does not print as 301 digits).
+fn number(value: f64) -> String {
+    if value == 0.0 || (1e-4..1e7).contains(&value.abs()) || !value.is_finite() {
+        format!("{value}")
+    } else {
+        format!("{value:e}")
+    }
+}
+
+/// Collects issues; the helpers return whether their own check passed so dependent checks can
+/// be skipped (no "negative" complaint after a "not a number" one).
+#[derive(Default)]
+struct Checks {
+    issues: Vec<Issue>,
+}
+
+impl Checks {
+    fn fail(&mut self, key: &str, reason: &str) {
+        self.issues.push(Issue { key: key.to_owned(), reason: reason.to_owned() });
+    }
+
+    fn require(&mut self, key: &str, ok: bool, reason: &str) -> bool {
+        if !ok {
+            self.fail(key, reason);
+        }
+        ok
+    }
+
+    fn finite(&mut self, key: &str, value: f64) -> bool {
+        self.require(key, value.is_finite(), &format!("{} is not a finite number", number(value)))
+    }
+
+    fn positive(&mut self, key: &str, value: f64) -> bool {
+        self.finite(key, value)
+            && self.require(key, value > 0.0, &format!("{} must be > 0", number(value)))
+    }
+
+    /// A positive, finite time of at most `max_s` (so it always fits a `Duration`).
+    fn seconds(&mut self, key: &str, value: f64, max_s: f64) -> bool {
+        self.positive(key, value)
+            && self.require(
+                key,
+                value <= max_s,
+                &format!("{} s exceeds the limit of {max_s} s", number(value)),
+            )
+    }
+
+    fn path(&mut self, key: &str, path: &Path) -> bool {
+        self.require(key, !path.as_os_str().is_empty(), "must not be an empty path")
+    }
+
+    fn matrix(&mut self, key: &str, rows: &[[f64; 3]; 3]) {
+        if !rows.iter().flatten().all(|x| x.is_finite()) {
+            self.fail(key, "every element must be a finite number");
+            return;
+        }
+        let m = nalgebra::Matrix3::from_fn(|r, col| rows[r][col]);
+        let determinant = m.determinant();
+        // A scale-factor/misalignment matrix is near identity; one this far from it is a typo
+        // (a missing row, a zero scale) and would make the model singular.
+        self.require(
+            key,
+            (0.5..=2.0).contains(&determinant),
+            &format!(
+                "determinant {determinant:.4} is far from 1: a scale-factor/misalignment matrix \
+                 is close to identity"
+            ),
+        );
+    }
+}
