@@ -1,13 +1,180 @@
-//! `northfinder ctl`. STUB laid down with the crate skeleton.
+//! `northfinder ctl`: sends one request to a running daemon's control socket and prints the
+//! reply as JSON.
+//!
+//! Exit status: 0 the daemon carried the request out (for `survey --wait`: and the survey was
+//! accepted); 1 the daemon answered with an error; 2 bad arguments; 3 the daemon could not be
+//! reached or did not answer in time; 4 `survey --wait` ended with a survey that was not
+//! accepted (rejected, aborted or failed; the record is printed all the same).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::Subcommand;
+
+use crate::control::client;
+use crate::control::protocol::{self, Reply, ReplyBody, Request, SurveyRequest};
+use crate::control::server::DEFAULT_SOCKET_PATH;
+
+/// How long a request other than `survey --wait` waits for its reply unless `--timeout-s` says.
+const DEFAULT_TIMEOUT_S: f64 = 10.0;
 
 /// Arguments of `northfinder ctl`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The daemon's control socket.
+    #[arg(long, value_name = "PATH", default_value = DEFAULT_SOCKET_PATH)]
+    pub socket: PathBuf,
+    /// Seconds to wait for the reply [default: 10; `survey --wait` waits for the survey to end
+    /// however long it takes].
+    #[arg(long, value_name = "S")]
+    pub timeout_s: Option<f64>,
+    /// Print the reply on one line instead of pretty-printed.
+    #[arg(long)]
+    pub compact: bool,
+    /// The request.
+    #[command(subcommand)]
+    pub command: CtlCommand,
+}
+
+/// The requests `ctl` can send.
+#[derive(Debug, Clone, PartialEq, Subcommand)]
+pub enum CtlCommand {
+    /// Queue a survey (it starts at once if the daemon is idle).
+    Survey {
+        /// Wait for the survey to end and print its final journal record.
+        #[arg(long)]
+        wait: bool,
+        /// Text stored with the survey's journal records (at most 200 characters).
+        #[arg(long, value_name = "TEXT")]
+        label: Option<String>,
+        /// Measured depth of the station, metres.
+        #[arg(long, value_name = "D", allow_negative_numbers = true)]
+        depth_m: Option<f64>,
+    },
+    /// Show what the daemon is doing: state, board position, link, device, counters, journal
+    /// health, last result.
+    Status,
+    /// Print the newest journal record.
+    Last,
+    /// Cancel the survey in progress (recorded as aborted) and drop queued ones.
+    Cancel,
+}
+
+impl CtlCommand {
+    /// The protocol request for this command, with the same validation the daemon applies (so
+    /// a bad label or depth is refused before anything is sent).
+    pub fn to_request(&self) -> Result<Request, protocol::RequestError> {
+        Ok(match self {
+            CtlCommand::Survey { wait, label, depth_m } => Request::Survey(SurveyRequest {
+                wait: *wait,
+                label: label.clone().map(protocol::validate_label).transpose()?,
+                depth_m: depth_m.map(protocol::validate_depth_m).transpose()?,
+            }),
+            CtlCommand::Status => Request::Status,
+            CtlCommand::Last => Request::Last,
+            CtlCommand::Cancel => Request::Cancel,
+        })
+    }
+}
 
 /// Runs `northfinder ctl`.
-pub fn run(_args: Args) -> ExitCode {
-    eprintln!("northfinder ctl: not implemented yet");
-    ExitCode::FAILURE
+pub fn run(args: Args) -> ExitCode {
+    let request = match args.command.to_request() {
+        Ok(request) => request,
+        Err(error) => {
+            eprintln!("northfinder ctl: {error}");
+            return ExitCode::from(2);
+        }
+    };
+    let waits = matches!(&request, Request::Survey(survey) if survey.wait);
+    let timeout = match args.timeout_s {
+        Some(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Some(Duration::from_secs_f64(s)),
+        Some(s) => {
+            eprintln!("northfinder ctl: --timeout-s {s}: must be a positive number of seconds");
+            return ExitCode::from(2);
+        }
+        None if waits => None,
+        None => Some(Duration::from_secs_f64(DEFAULT_TIMEOUT_S)),
+    };
+    let exchange = match client::request(&args.socket, &request, timeout) {
+        Ok(exchange) => exchange,
+        Err(error) => {
+            eprintln!("northfinder ctl: {error}");
+            return ExitCode::from(3);
+        }
+    };
+    let printed = if args.compact {
+        exchange.raw.to_string()
+    } else {
+        serde_json::to_string_pretty(&exchange.raw).unwrap_or_else(|_| exchange.raw.to_string())
+    };
+    println!("{printed}");
+    match &exchange.reply {
+        Reply::Error(text) => {
+            eprintln!("northfinder ctl: the daemon refused the request: {text}");
+            ExitCode::FAILURE
+        }
+        Reply::Ok(ReplyBody::Survey { survey_id, record }) => {
+            let status = record.get("status").and_then(|s| s.as_str());
+            if status == Some("accepted") {
+                ExitCode::SUCCESS
+            } else {
+                let error = record.get("error").and_then(|e| e.as_str()).unwrap_or("");
+                eprintln!(
+                    "northfinder ctl: survey {survey_id} ended {}{}{error}",
+                    status.unwrap_or("without a status"),
+                    if error.is_empty() { "" } else { ": " }
+                );
+                ExitCode::from(4)
+            }
+        }
+        Reply::Ok(_) => ExitCode::SUCCESS,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Debug, Parser)]
+    struct Wrapper {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn parse(argv: &[&str]) -> Result<Args, clap::Error> {
+        Wrapper::try_parse_from(std::iter::once("ctl").chain(argv.iter().copied())).map(|w| w.args)
+    }
+
+    #[test]
+    fn the_contract_flags_parse_into_requests() {
+        let args = parse(&["survey", "--wait", "--label", "stn 4", "--depth-m", "1234.5"]).unwrap();
+        assert_eq!(args.socket, PathBuf::from(DEFAULT_SOCKET_PATH));
+        assert_eq!(
+            args.command.to_request().unwrap(),
+            Request::Survey(SurveyRequest {
+                wait: true,
+                label: Some("stn 4".into()),
+                depth_m: Some(1234.5),
+            })
+        );
+        let args = parse(&["--socket", "/tmp/x.sock", "--compact", "status"]).unwrap();
+        assert_eq!(args.socket, PathBuf::from("/tmp/x.sock"));
+        assert!(args.compact);
+        assert_eq!(args.command.to_request().unwrap(), Request::Status);
+        assert_eq!(parse(&["last"]).unwrap().command.to_request().unwrap(), Request::Last);
+        assert_eq!(parse(&["cancel"]).unwrap().command.to_request().unwrap(), Request::Cancel);
+        assert!(parse(&["reboot"]).is_err());
+    }
+
+    #[test]
+    fn bad_values_are_refused_before_sending() {
+        let args = parse(&["survey", "--depth-m", "-3"]).unwrap();
+        assert!(args.command.to_request().unwrap_err().to_string().contains("depth_m"));
+        let args = parse(&["survey", "--label", "a\tb"]).unwrap();
+        assert!(args.command.to_request().unwrap_err().to_string().contains("control character"));
+        assert!(parse(&["survey", "--depth-m", "deep"]).is_err());
+    }
 }
