@@ -84,6 +84,17 @@ impl ServerSettings {
     }
 }
 
+impl ServerSettings {
+    /// The settings of the config's `[control]` section, with the default timeouts and limits.
+    pub fn from_config(control: &crate::config::ControlConfig) -> Self {
+        ServerSettings {
+            socket_group: control.socket_group.clone(),
+            socket_mode: control.socket_mode_bits(),
+            ..ServerSettings::new(&control.socket_path)
+        }
+    }
+}
+
 /// Why the control socket could not be set up.
 #[derive(Debug, thiserror::Error)]
 pub enum ServerError {
@@ -554,6 +565,23 @@ mod tests {
 
         drop(socket);
         assert!(!path.exists(), "dropping the socket removes its file");
+    }
+
+    #[test]
+    fn settings_follow_the_config_section() {
+        let control = crate::config::ControlConfig {
+            socket_path: "/tmp/x.sock".into(),
+            socket_group: Some("surveyors".into()),
+            socket_mode: "0640".into(),
+            ..Default::default()
+        };
+        let settings = ServerSettings::from_config(&control);
+        assert_eq!(settings.socket_path, PathBuf::from("/tmp/x.sock"));
+        assert_eq!(settings.socket_group.as_deref(), Some("surveyors"));
+        assert_eq!(settings.socket_mode, 0o640);
+        let defaults = ServerSettings::from_config(&Default::default());
+        assert_eq!(defaults.socket_path, PathBuf::from(DEFAULT_SOCKET_PATH));
+        assert_eq!(defaults.socket_mode, DEFAULT_SOCKET_MODE);
     }
 
     #[test]
