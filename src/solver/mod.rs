@@ -1,11 +1,28 @@
 //! Orientation solver: attitude, biases, accuracy and integrity from indexed dwell averages.
 //!
-//! Pure: no IO, no clock. STUB laid down with the crate skeleton; the types below are the
-//! contract the sequencer, daemon and CLI build against. The solver issue fills in the bodies and
-//! may add fields (config structs keep a `Default`).
+//! Pure: no IO, no clock. The types below are the contract the sequencer, daemon and CLI build
+//! against; the work is done in the submodules (one job each):
+//! [`model`] forward model and Jacobian, [`closed_form`] the bias-free start,
+//! [`gauss_newton`] the weighted iteration on SO(3) with three biases, [`mirror`] the mirror
+//! candidate and the prior, [`angles`] Euler and survey angles with propagated sigmas,
+//! [`integrity`] the χ² threshold, [`classic`] the level-assumption baseline, [`plan`] predicted
+//! accuracy (Cramér-Rao) and [`csv`] the input format of `northfinder solve`.
+//! Frames and sign conventions: `docs/CONVENTIONS.md`.
 
 use nalgebra::Matrix3;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
+
+pub mod angles;
+pub mod classic;
+pub mod closed_form;
+pub mod csv;
+pub mod gauss_newton;
+pub mod integrity;
+pub mod mirror;
+pub mod model;
+pub mod plan;
+
+pub use integrity::{CHI2_9_QUANTILE_99, DEFAULT_FALSE_ALARM};
 
 /// Dwell averages at one board index position.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -52,6 +69,27 @@ pub struct Noise {
     pub gyro_sigma_rad_s: f64,
     /// Each accelerometer axis, m/s².
     pub accel_sigma_m_s2: f64,
+}
+
+impl Noise {
+    /// The 1-sigma of one dwell average from white-noise densities and the dwell time.
+    ///
+    /// `gyro_density_rad_rt_s` is the angle random walk in rad/√s (= rad/s/√Hz),
+    /// `accel_density_m_s2_rt_hz` the accelerometer noise density; the convention of
+    /// [`crate::units::white_noise_mean_sigma`] applies (σ of the mean = density/√T).
+    pub fn from_densities(
+        gyro_density_rad_rt_s: f64,
+        accel_density_m_s2_rt_hz: f64,
+        dwell_s: f64,
+    ) -> Self {
+        Self {
+            gyro_sigma_rad_s: crate::units::white_noise_mean_sigma(gyro_density_rad_rt_s, dwell_s),
+            accel_sigma_m_s2: crate::units::white_noise_mean_sigma(
+                accel_density_m_s2_rt_hz,
+                dwell_s,
+            ),
+        }
+    }
 }
 
 /// Which way the indexing motor turns the board for increasing index numbers.
@@ -125,6 +163,13 @@ pub enum Threshold {
     FalseAlarm(f64),
 }
 
+impl Default for Threshold {
+    /// The product's specification: the 99 % quantile of χ²(9), S = 21.67.
+    fn default() -> Self {
+        Threshold::FalseAlarm(DEFAULT_FALSE_ALARM)
+    }
+}
+
 /// Estimation method.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -153,40 +198,273 @@ pub struct SolverConfig {
     pub method: Method,
 }
 
-/// A solved capture. Serialises to the fields of `northfinder solve`'s output (but `capture`).
-#[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct Solution {
+/// Estimated sensor biases (board frame, the same additive value at every index) and their
+/// 1-sigma from the covariance of the fit.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Biases {
+    /// Gyro bias, rad/s.
+    pub gyro_rad_s: f64,
+    /// Accelerometer x bias, m/s².
+    pub accel_x_m_s2: f64,
+    /// Accelerometer y bias, m/s².
+    pub accel_y_m_s2: f64,
+    /// 1-sigma of the gyro bias, rad/s.
+    pub sigma_gyro_rad_s: f64,
+    /// 1-sigma of the accelerometer x bias, m/s².
+    pub sigma_accel_x_m_s2: f64,
+    /// 1-sigma of the accelerometer y bias, m/s².
+    pub sigma_accel_y_m_s2: f64,
+}
+
+/// Residual of one dwell at the solution: measured minus predicted (biases included).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Residual {
+    /// Index position of the dwell.
+    pub index: u8,
+    /// Gyro residual, rad/s.
+    pub gyro_rad_s: f64,
+    /// Accelerometer x residual, m/s².
+    pub accel_x_m_s2: f64,
+    /// Accelerometer y residual, m/s².
+    pub accel_y_m_s2: f64,
+}
+
+/// The other mirror candidate: it fits the same data (exactly so with the default calibration);
+/// only a prior tells the two apart.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Candidate {
     /// Local (NWU) to body DCM, rows.
     pub dcm_local_to_body: [[f64; 3]; 3],
+    /// Roll, degrees (paper's convention, see [`Solution::roll_deg`]).
+    pub roll_deg: f64,
+    /// Pitch, degrees.
+    pub pitch_deg: f64,
+    /// Yaw, degrees (North toward West).
+    pub yaw_deg: f64,
     /// Inclination of the tool axis from the upward vertical, degrees.
     pub inclination_deg: f64,
     /// Azimuth of the tool axis, degrees clockwise from true North, 0..360.
     pub azimuth_deg: f64,
-    /// Gravity toolface, degrees.
+    /// Gravity toolface, degrees, 0..360.
     pub toolface_deg: f64,
+    /// Heading of the board x axis (index 0), degrees clockwise from true North, 0..360.
+    pub heading_deg: f64,
+    /// S of this candidate.
+    pub s: f64,
+    /// `s <= s_threshold`.
+    pub accepted: bool,
+}
+
+/// A solved capture. Serialises to the fields of `northfinder solve`'s output (but `capture`).
+///
+/// Angle definitions are in `docs/CONVENTIONS.md`. Sigmas are 1-sigma from (J'WJ)⁻¹ at the
+/// solution, propagated linearly; the sigma of a circular angle is capped at 180° (undefined,
+/// e.g. azimuth of a vertical tool or Euler yaw at gimbal lock).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Solution {
+    /// Local (NWU) to body DCM, rows.
+    pub dcm_local_to_body: [[f64; 3]; 3],
+    /// Roll φ, degrees: C_LB = Rx(φ)·Ry(θ)·Rz(ψ) (paper eq. 10), −180..180.
+    pub roll_deg: f64,
+    /// Pitch θ, degrees, −90..90.
+    pub pitch_deg: f64,
+    /// Yaw ψ, degrees, −180..180, North toward West (counter-clockwise seen from above).
+    pub yaw_deg: f64,
+    /// Inclination of the tool axis from the upward vertical, degrees.
+    pub inclination_deg: f64,
+    /// Azimuth of the tool axis, degrees clockwise from true North, 0..360.
+    pub azimuth_deg: f64,
+    /// Gravity toolface, degrees, 0..360.
+    pub toolface_deg: f64,
+    /// Heading of the board x axis (index 0), degrees clockwise from true North, 0..360; the
+    /// useful heading when the tool is near vertical.
+    pub heading_deg: f64,
     /// 1-sigma heading error about the local vertical, degrees.
     pub sigma_heading_deg: f64,
-    /// 1-sigma tilt error, degrees.
+    /// 1-sigma tilt error (of the inclination), degrees.
     pub sigma_tilt_deg: f64,
+    /// 1-sigma of roll, degrees.
+    pub sigma_roll_deg: f64,
+    /// 1-sigma of pitch, degrees.
+    pub sigma_pitch_deg: f64,
+    /// 1-sigma of yaw, degrees.
+    pub sigma_yaw_deg: f64,
+    /// 1-sigma of the azimuth, degrees.
+    pub sigma_azimuth_deg: f64,
+    /// 1-sigma of the gravity toolface, degrees.
+    pub sigma_toolface_deg: f64,
     /// Weighted residual square sum S = v'Wv.
     pub s: f64,
-    /// Degrees of freedom of S.
+    /// Degrees of freedom of S (observations − 6 unknowns).
     pub dof: u32,
     /// Threshold in force.
     pub s_threshold: f64,
     /// `s <= s_threshold`.
     pub accepted: bool,
+    /// Method that produced this solution.
+    pub method: Method,
+    /// Gauss-Newton iterations used (0 for the classic method).
+    pub iterations: u32,
+    /// Estimated sensor biases.
+    pub biases: Biases,
+    /// Residual of each dwell, in input order.
+    pub residuals: Vec<Residual>,
+    /// Whether the prior clearly picks this candidate over `alternate` (false: e.g. a z-axis prior
+    /// with the tool axis near horizontal; the choice is then a guess, check `alternate`).
+    pub prior_decisive: bool,
+    /// Rotation angle between this solution and `alternate`, degrees (0: the candidates coincide).
+    pub mirror_separation_deg: f64,
+    /// The mirror candidate not chosen.
+    pub alternate: Candidate,
 }
 
 /// Why a capture could not be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
-    /// Placeholder until the solver is written.
+    /// Placeholder kept for compatibility; never returned.
     #[error("solver not implemented")]
     Unimplemented,
+    /// The input (capture or configuration) is not usable.
+    #[error("invalid input: {reason}")]
+    InvalidInput {
+        /// What is wrong.
+        reason: String,
+    },
+    /// A dwell's index has no calibrated board angle and no measured one.
+    #[error("index {index} has no calibrated board angle ({calibrated} calibrated)")]
+    MissingPosition {
+        /// The index number.
+        index: u8,
+        /// How many index angles the calibration has.
+        calibrated: usize,
+    },
+    /// The normal matrix is (near-)singular: the attitude is not observable from these data.
+    #[error(
+        "normal matrix near-singular (reciprocal condition {rcond:.2e}): attitude not observable \
+         here (pole, too few distinct board angles, or tool axis horizontal pointing East-West)"
+    )]
+    Singular {
+        /// Estimated reciprocal condition number of the Jacobi-scaled normal matrix.
+        rcond: f64,
+    },
+    /// Gauss-Newton did not converge.
+    #[error(
+        "Gauss-Newton did not converge in {iterations} iterations (last step {step_rad:.2e} rad)"
+    )]
+    NotConverged {
+        /// Iterations run.
+        iterations: u32,
+        /// Size of the last rotation step, rad.
+        step_rad: f64,
+    },
+}
+
+/// Checks a configuration without solving anything (the CLI and daemon validate up front).
+pub fn validate(config: &SolverConfig) -> Result<(), SolveError> {
+    model::validate_config(config)?;
+    integrity::threshold_value(config.threshold).map(|_| ())
 }
 
 /// Solves one capture.
-pub fn solve(_capture: &Capture, _config: &SolverConfig) -> Result<Solution, SolveError> {
-    Err(SolveError::Unimplemented)
+pub fn solve(capture: &Capture, config: &SolverConfig) -> Result<Solution, SolveError> {
+    let problem = model::Problem::new(capture, config)?;
+    let threshold = integrity::threshold_value(config.threshold)?;
+    let (primary, mirrored, accuracy) = match config.method {
+        Method::GaussNewton => {
+            let (a, b) = gauss_newton::fit_both(&problem)?;
+            let acc_a = gauss_newton::accuracy(&problem, &a)?;
+            let acc_b = gauss_newton::accuracy(&problem, &b)?;
+            (a, b, (acc_a, acc_b))
+        }
+        Method::Classic => {
+            let (a, b) = classic::fit_both(&problem)?;
+            let acc_a = classic::accuracy(&problem, &a)?;
+            let acc_b = classic::accuracy(&problem, &b)?;
+            (a, b, (acc_a, acc_b))
+        }
+    };
+    let choice = mirror::choose(&config.prior, &primary, &accuracy.0, &mirrored, &accuracy.1);
+    let (chosen, chosen_acc, other) = if choice.first {
+        (primary, accuracy.0, mirrored)
+    } else {
+        (mirrored, accuracy.1, primary)
+    };
+    Ok(assemble(&problem, config.method, threshold, &chosen, &chosen_acc, &other, choice))
+}
+
+fn assemble(
+    problem: &model::Problem,
+    method: Method,
+    threshold: f64,
+    fit: &model::Fit,
+    accuracy: &angles::Accuracy,
+    other: &model::Fit,
+    choice: mirror::Choice,
+) -> Solution {
+    let a = angles::Angles::of(&fit.dcm);
+    let b = angles::Angles::of(&other.dcm);
+    let residuals = problem
+        .residuals(&fit.dcm, &fit.biases)
+        .map(|(index, r)| Residual {
+            index,
+            gyro_rad_s: r[0],
+            accel_x_m_s2: r[1],
+            accel_y_m_s2: r[2],
+        })
+        .collect();
+    Solution {
+        dcm_local_to_body: rows(&fit.dcm),
+        roll_deg: a.roll_deg,
+        pitch_deg: a.pitch_deg,
+        yaw_deg: a.yaw_deg,
+        inclination_deg: a.inclination_deg,
+        azimuth_deg: a.azimuth_deg,
+        toolface_deg: a.toolface_deg,
+        heading_deg: a.heading_deg,
+        sigma_heading_deg: accuracy.sigma_heading_deg,
+        sigma_tilt_deg: accuracy.sigma_tilt_deg,
+        sigma_roll_deg: accuracy.sigma_roll_deg,
+        sigma_pitch_deg: accuracy.sigma_pitch_deg,
+        sigma_yaw_deg: accuracy.sigma_yaw_deg,
+        sigma_azimuth_deg: accuracy.sigma_azimuth_deg,
+        sigma_toolface_deg: accuracy.sigma_toolface_deg,
+        s: fit.s,
+        dof: integrity::dof(problem.n_obs()),
+        s_threshold: threshold,
+        accepted: fit.s <= threshold,
+        method,
+        iterations: fit.iterations,
+        biases: Biases {
+            gyro_rad_s: fit.biases[0],
+            accel_x_m_s2: fit.biases[1],
+            accel_y_m_s2: fit.biases[2],
+            sigma_gyro_rad_s: accuracy.sigma_biases[0],
+            sigma_accel_x_m_s2: accuracy.sigma_biases[1],
+            sigma_accel_y_m_s2: accuracy.sigma_biases[2],
+        },
+        residuals,
+        prior_decisive: choice.decisive,
+        mirror_separation_deg: angles::rotation_angle_deg(&fit.dcm, &other.dcm),
+        alternate: Candidate {
+            dcm_local_to_body: rows(&other.dcm),
+            roll_deg: b.roll_deg,
+            pitch_deg: b.pitch_deg,
+            yaw_deg: b.yaw_deg,
+            inclination_deg: b.inclination_deg,
+            azimuth_deg: b.azimuth_deg,
+            toolface_deg: b.toolface_deg,
+            heading_deg: b.heading_deg,
+            s: other.s,
+            accepted: other.s <= threshold,
+        },
+    }
+}
+
+/// A DCM as an array of rows (the JSON layout).
+pub fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+    [
+        [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
+        [m[(1, 0)], m[(1, 1)], m[(1, 2)]],
+        [m[(2, 0)], m[(2, 1)], m[(2, 2)]],
+    ]
 }

@@ -1,0 +1,230 @@
+//! Euler angles (the paper's convention) and the survey angles users work in, from a DCM, and
+//! their 1-sigma by linear propagation of a covariance. Definitions: `docs/CONVENTIONS.md`.
+
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
+use super::model::exp_so3;
+
+/// Sigmas above this are reported as this: a 1-sigma of 180° means "undefined here".
+pub const SIGMA_CAP_DEG: f64 = 180.0;
+
+/// All angles reported for one attitude, degrees.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Angles {
+    /// Roll φ of C_LB = Rx(φ)·Ry(θ)·Rz(ψ), −180..180.
+    pub roll_deg: f64,
+    /// Pitch θ, −90..90.
+    pub pitch_deg: f64,
+    /// Yaw ψ, −180..180 (North toward West).
+    pub yaw_deg: f64,
+    /// Angle between body z and local Up, 0..180.
+    pub inclination_deg: f64,
+    /// Azimuth of the horizontal projection of body z, clockwise from true North, 0..360.
+    pub azimuth_deg: f64,
+    /// Gravity toolface: angle from the high side to body x about +z (right-handed), 0..360.
+    pub toolface_deg: f64,
+    /// Heading of body x (board x at index 0), clockwise from true North, 0..360.
+    pub heading_deg: f64,
+}
+
+/// 1-sigma of the reported angles (degrees) and biases.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Accuracy {
+    /// Heading error about the local vertical.
+    pub sigma_heading_deg: f64,
+    /// Inclination (tilt) error.
+    pub sigma_tilt_deg: f64,
+    /// Roll.
+    pub sigma_roll_deg: f64,
+    /// Pitch.
+    pub sigma_pitch_deg: f64,
+    /// Yaw.
+    pub sigma_yaw_deg: f64,
+    /// Azimuth.
+    pub sigma_azimuth_deg: f64,
+    /// Gravity toolface.
+    pub sigma_toolface_deg: f64,
+    /// Gyro (rad/s), accel x, accel y (m/s²) biases.
+    pub sigma_biases: [f64; 3],
+}
+
+fn wrap_360(deg: f64) -> f64 {
+    let w = deg.rem_euclid(360.0);
+    // rem_euclid can return 360.0 for tiny negative inputs.
+    if w >= 360.0 { 0.0 } else { w }
+}
+
+/// Euler angles (roll, pitch, yaw) in radians of C = Rx(φ)·Ry(θ)·Rz(ψ). At gimbal lock
+/// (|pitch| = 90°) roll is set to 0 and yaw carries the remaining rotation.
+pub fn euler_rad(c: &Matrix3<f64>) -> (f64, f64, f64) {
+    let cos_pitch = c[(1, 2)].hypot(c[(2, 2)]);
+    let pitch = (-c[(0, 2)]).atan2(cos_pitch);
+    if cos_pitch < 1e-12 {
+        (0.0, pitch, (-c[(1, 0)]).atan2(c[(1, 1)]))
+    } else {
+        (c[(1, 2)].atan2(c[(2, 2)]), pitch, c[(0, 1)].atan2(c[(0, 0)]))
+    }
+}
+
+impl Angles {
+    /// The angles of a local (NWU) to body DCM.
+    pub fn of(c: &Matrix3<f64>) -> Self {
+        let (roll, pitch, yaw) = euler_rad(c);
+        // Body z in local coordinates (third row) and local Up in body coordinates (third column).
+        let (z_n, z_w, z_u) = (c[(2, 0)], c[(2, 1)], c[(2, 2)]);
+        let (up_x, up_y) = (c[(0, 2)], c[(1, 2)]);
+        let (x_n, x_w) = (c[(0, 0)], c[(0, 1)]);
+        Self {
+            roll_deg: roll.to_degrees(),
+            pitch_deg: pitch.to_degrees(),
+            yaw_deg: yaw.to_degrees(),
+            inclination_deg: z_n.hypot(z_w).atan2(z_u).to_degrees(),
+            azimuth_deg: wrap_360((-z_w).atan2(z_n).to_degrees()),
+            toolface_deg: wrap_360((-up_y).atan2(up_x).to_degrees()),
+            heading_deg: wrap_360((-x_w).atan2(x_n).to_degrees()),
+        }
+    }
+}
+
+/// Rotation angle between two DCMs, degrees (0..180).
+pub fn rotation_angle_deg(a: &Matrix3<f64>, b: &Matrix3<f64>) -> f64 {
+    let r = a * b.transpose();
+    let v = Vector3::new(r[(2, 1)] - r[(1, 2)], r[(0, 2)] - r[(2, 0)], r[(1, 0)] - r[(0, 1)]);
+    (0.5 * v.norm()).atan2(0.5 * (r.trace() - 1.0)).to_degrees()
+}
+
+/// Signed difference a − b of two angles in degrees, wrapped to −180..180.
+pub fn angle_diff_deg(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(360.0);
+    if d > 180.0 { d - 360.0 } else { d }
+}
+
+/// The propagated quantities at a perturbed DCM, relative to the base: the local-frame rotation
+/// ε (N, W, Up components, rad; perturbed = base·(I + [ε×])) and the differences of the five
+/// Euler and survey angles (rad).
+fn deltas(base: &Matrix3<f64>, base_angles: &Angles, perturbed: &Matrix3<f64>) -> [f64; 8] {
+    let r = base.transpose() * perturbed;
+    let a = Angles::of(perturbed);
+    [
+        0.5 * (r[(2, 1)] - r[(1, 2)]),
+        0.5 * (r[(0, 2)] - r[(2, 0)]),
+        0.5 * (r[(1, 0)] - r[(0, 1)]),
+        angle_diff_deg(a.roll_deg, base_angles.roll_deg).to_radians(),
+        (a.pitch_deg - base_angles.pitch_deg).to_radians(),
+        angle_diff_deg(a.yaw_deg, base_angles.yaw_deg).to_radians(),
+        angle_diff_deg(a.azimuth_deg, base_angles.azimuth_deg).to_radians(),
+        angle_diff_deg(a.toolface_deg, base_angles.toolface_deg).to_radians(),
+    ]
+}
+
+fn capped_deg(variance_rad2: f64) -> f64 {
+    let deg = variance_rad2.max(0.0).sqrt().to_degrees();
+    if deg.is_finite() { deg.min(SIGMA_CAP_DEG) } else { SIGMA_CAP_DEG }
+}
+
+/// Linear propagation: `perturb(i, h)` is the DCM with parameter i moved by h; `steps[i]` the
+/// difference step and `cov` the parameters' covariance.
+///
+/// Heading sigma is that of ε_Up, the rotation about the local vertical. Tilt sigma is that of
+/// the inclination, ΔI = ε·a with a the unit horizontal axis perpendicular to the tool axis's
+/// vertical plane; for an exactly vertical tool axis (where the inclination is not differentiable)
+/// it is the per-axis value √((σ_N² + σ_W²)/2).
+pub fn propagate<const N: usize>(
+    base: &Matrix3<f64>,
+    perturb: impl Fn(usize, f64) -> Matrix3<f64>,
+    steps: &[f64; N],
+    cov: &SMatrix<f64, N, N>,
+) -> Accuracy {
+    let base_angles = Angles::of(base);
+    // grad[q][i] = d quantity q / d parameter i (central differences).
+    let mut grad = SMatrix::<f64, 8, N>::zeros();
+    for (i, &h) in steps.iter().enumerate() {
+        let plus = deltas(base, &base_angles, &perturb(i, h));
+        let minus = deltas(base, &base_angles, &perturb(i, -h));
+        for q in 0..8 {
+            grad[(q, i)] = (plus[q] - minus[q]) / (2.0 * h);
+        }
+    }
+    let p = grad * cov * grad.transpose();
+    let (z_n, z_w) = (base[(2, 0)], base[(2, 1)]);
+    let horizontal = z_n.hypot(z_w);
+    let tilt_var = if horizontal > 1e-12 {
+        let a = nalgebra::Vector2::new(z_w / horizontal, -z_n / horizontal);
+        let p_h = p.fixed_view::<2, 2>(0, 0);
+        (a.transpose() * p_h * a)[(0, 0)]
+    } else {
+        0.5 * (p[(0, 0)] + p[(1, 1)])
+    };
+    Accuracy {
+        sigma_heading_deg: capped_deg(p[(2, 2)]),
+        sigma_tilt_deg: capped_deg(tilt_var),
+        sigma_roll_deg: capped_deg(p[(3, 3)]),
+        sigma_pitch_deg: capped_deg(p[(4, 4)]),
+        sigma_yaw_deg: capped_deg(p[(5, 5)]),
+        sigma_azimuth_deg: capped_deg(p[(6, 6)]),
+        sigma_toolface_deg: capped_deg(p[(7, 7)]),
+        sigma_biases: [0.0; 3],
+    }
+}
+
+/// Propagates the covariance of the left rotation error δ (C_true = Exp(δ)·C) to every angle.
+pub fn rotation_accuracy(c: &Matrix3<f64>, cov_rot: &SMatrix<f64, 3, 3>) -> Accuracy {
+    // 1e-6 rad: linearisation error ~1e-12, rounding error of the difference ~1e-10 relative.
+    const STEP_RAD: f64 = 1e-6;
+    propagate(
+        c,
+        |i, h| {
+            let mut d = Vector3::zeros();
+            d[i] = h;
+            exp_so3(&d) * c
+        },
+        &[STEP_RAD; 3],
+        cov_rot,
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::model::dcm_from_euler;
+
+    #[test]
+    fn euler_round_trip_including_gimbal_lock() {
+        for &(r, p, y) in
+            &[(10.0, 20.0, 30.0), (-170.0, 89.0, 179.0), (0.0, 90.0, 35.0), (0.0, -90.0, -120.0)]
+        {
+            let c = dcm_from_euler(f64::to_radians(r), f64::to_radians(p), f64::to_radians(y));
+            let (r2, p2, y2) = euler_rad(&c);
+            let c2 = dcm_from_euler(r2, p2, y2);
+            assert!((c - c2).abs().max() < 1e-12, "({r},{p},{y})");
+        }
+    }
+
+    #[test]
+    fn survey_angles_of_simple_attitudes() {
+        // Level, yaw 30° (North toward West): board x points 30° West of North = heading 330°.
+        let a = Angles::of(&dcm_from_euler(0.0, 0.0, 30f64.to_radians()));
+        assert!((a.heading_deg - 330.0).abs() < 1e-9);
+        assert!(a.inclination_deg.abs() < 1e-9);
+        // Pitch 90° (tool axis horizontal), yaw 0: body z = Rᵀe_z = (1, 0, 0) North.
+        let a = Angles::of(&dcm_from_euler(0.0, 90f64.to_radians(), 0.0));
+        assert!((a.inclination_deg - 90.0).abs() < 1e-9);
+        assert!(a.azimuth_deg.abs() < 1e-9 || (a.azimuth_deg - 360.0).abs() < 1e-9);
+        // Pitch 90°, yaw 90° (toward West): body z points West = azimuth 270°.
+        let a = Angles::of(&dcm_from_euler(0.0, 90f64.to_radians(), 90f64.to_radians()));
+        assert!((a.azimuth_deg - 270.0).abs() < 1e-9);
+        // Roll 30°: body z tilted; up in body = (0, sin 30, cos 30): high side along +y, so
+        // body x is 90° clockwise-about-z... toolface = atan2(−0.5, 0) = 270°.
+        let a = Angles::of(&dcm_from_euler(30f64.to_radians(), 0.0, 0.0));
+        assert!((a.toolface_deg - 270.0).abs() < 1e-9);
+        assert!((a.inclination_deg - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn rotation_angle_is_exact_for_known_rotations() {
+        let a = dcm_from_euler(0.1, 0.2, 0.3);
+        let b = exp_so3(&Vector3::new(0.0, 0.0, 0.25)) * a;
+        assert!((rotation_angle_deg(&a, &b) - 0.25f64.to_degrees()).abs() < 1e-10);
+        assert!(rotation_angle_deg(&a, &a) < 1e-10);
+    }
+}

@@ -1,0 +1,429 @@
+//! Input format of `northfinder solve`: CSV rows of dwell averages grouped into captures.
+//!
+//! Header (any column order): `capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2` with
+//! `capture` and `board_angle_deg` optional. Rows of one capture are contiguous. Without a
+//! `capture` column a new capture starts whenever an index already present in the current one
+//! appears again, and captures are numbered 1, 2, … Blank lines and lines starting with `#` are
+//! skipped. Pure: the caller reads the lines (and caps their length, [`MAX_LINE_BYTES`]).
+
+use std::collections::HashSet;
+
+use serde::Serialize;
+
+use super::{Capture, IndexAverage};
+
+/// Longest accepted input line, bytes (a valid row is well under 200).
+pub const MAX_LINE_BYTES: usize = 4096;
+
+/// A bad input line: always says which line and what is wrong.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum CsvError {
+    /// The input has no header line.
+    #[error(
+        "input is empty: expected a header line `capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2`"
+    )]
+    Empty,
+    /// A line is longer than [`MAX_LINE_BYTES`].
+    #[error("line {line}: longer than {max} bytes")]
+    LineTooLong {
+        /// Line number (1-based).
+        line: usize,
+        /// The cap.
+        max: usize,
+    },
+    /// A line is not UTF-8.
+    #[error("line {line}: not valid UTF-8 text")]
+    NotUtf8 {
+        /// Line number.
+        line: usize,
+    },
+    /// The header names a column this format does not have.
+    #[error(
+        "line {line}: unknown column `{name}` (known: capture, index, gyro_rad_s, accel_x_m_s2, accel_y_m_s2, board_angle_deg)"
+    )]
+    UnknownColumn {
+        /// Line number.
+        line: usize,
+        /// The column name.
+        name: String,
+    },
+    /// The header names a column twice.
+    #[error("line {line}: column `{name}` appears twice")]
+    DuplicateColumn {
+        /// Line number.
+        line: usize,
+        /// The column name.
+        name: String,
+    },
+    /// The header lacks a required column.
+    #[error("line {line}: header lacks the required column `{name}`")]
+    MissingColumn {
+        /// Line number.
+        line: usize,
+        /// The column name.
+        name: &'static str,
+    },
+    /// A row has the wrong number of fields.
+    #[error("line {line}: {got} fields, the header has {expected}")]
+    FieldCount {
+        /// Line number.
+        line: usize,
+        /// Fields in the header.
+        expected: usize,
+        /// Fields in the row.
+        got: usize,
+    },
+    /// A field is not a number.
+    #[error("line {line}: column `{column}`: `{value}` is not a number")]
+    NotANumber {
+        /// Line number.
+        line: usize,
+        /// Column name.
+        column: &'static str,
+        /// The text (truncated).
+        value: String,
+    },
+    /// A field is NaN or infinite.
+    #[error("line {line}: column `{column}`: value must be finite, got `{value}`")]
+    NotFinite {
+        /// Line number.
+        line: usize,
+        /// Column name.
+        column: &'static str,
+        /// The text.
+        value: String,
+    },
+    /// An index is not a calibrated board position.
+    #[error("line {line}: index `{value}` out of range: expected an integer 0..={max}")]
+    IndexOutOfRange {
+        /// Line number.
+        line: usize,
+        /// The text.
+        value: String,
+        /// Largest valid index.
+        max: usize,
+    },
+    /// A capture id is empty.
+    #[error("line {line}: empty capture id")]
+    EmptyCapture {
+        /// Line number.
+        line: usize,
+    },
+    /// Rows of one capture are not contiguous.
+    #[error(
+        "line {line}: capture `{capture}` appeared earlier; rows of one capture must be together"
+    )]
+    CaptureNotContiguous {
+        /// Line number.
+        line: usize,
+        /// The capture id.
+        capture: String,
+    },
+}
+
+/// Column positions of a parsed header.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Header {
+    capture: Option<usize>,
+    index: usize,
+    gyro: usize,
+    accel_x: usize,
+    accel_y: usize,
+    board_angle: Option<usize>,
+    fields: usize,
+}
+
+/// How a capture is named in the output: the CSV's id (a number if it is one) or its ordinal.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize)]
+#[serde(untagged)]
+pub enum CaptureId {
+    /// A numeric id.
+    Number(u64),
+    /// Any other id.
+    Text(String),
+}
+
+impl CaptureId {
+    fn parse(text: &str) -> Self {
+        // Only canonical decimal numbers become numbers, so the id round-trips exactly.
+        match text.parse::<u64>() {
+            Ok(n) if n.to_string() == text => CaptureId::Number(n),
+            _ => CaptureId::Text(text.to_owned()),
+        }
+    }
+}
+
+impl std::fmt::Display for CaptureId {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            CaptureId::Number(n) => write!(f, "{n}"),
+            CaptureId::Text(t) => write!(f, "{t}"),
+        }
+    }
+}
+
+/// One parsed data row.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Row {
+    /// Capture id text, if the file has a capture column.
+    pub capture: Option<String>,
+    /// The dwell average.
+    pub average: IndexAverage,
+}
+
+/// Whether a line carries nothing (blank or `#` comment).
+pub fn is_skippable(line: &str) -> bool {
+    let t = line.trim();
+    t.is_empty() || t.starts_with('#')
+}
+
+fn truncated(text: &str) -> String {
+    const MAX: usize = 40;
+    match text.char_indices().nth(MAX) {
+        Some((i, _)) => format!("{}…", &text[..i]),
+        None => text.to_owned(),
+    }
+}
+
+/// Parses the header line.
+pub fn parse_header(line: &str, line_no: usize) -> Result<Header, CsvError> {
+    let mut cols: [Option<usize>; 6] = [None; 6];
+    const NAMES: [&str; 6] =
+        ["capture", "index", "gyro_rad_s", "accel_x_m_s2", "accel_y_m_s2", "board_angle_deg"];
+    let mut fields = 0;
+    for (i, raw) in line.split(',').enumerate() {
+        fields += 1;
+        let name = raw.trim();
+        let slot = NAMES
+            .iter()
+            .position(|n| *n == name)
+            .ok_or_else(|| CsvError::UnknownColumn { line: line_no, name: truncated(name) })?;
+        if cols[slot].replace(i).is_some() {
+            return Err(CsvError::DuplicateColumn { line: line_no, name: name.to_owned() });
+        }
+    }
+    let required = |slot: usize| {
+        cols[slot].ok_or(CsvError::MissingColumn { line: line_no, name: NAMES[slot] })
+    };
+    Ok(Header {
+        capture: cols[0],
+        index: required(1)?,
+        gyro: required(2)?,
+        accel_x: required(3)?,
+        accel_y: required(4)?,
+        board_angle: cols[5],
+        fields,
+    })
+}
+
+impl Header {
+    /// Whether the file names its captures.
+    pub fn has_capture_column(&self) -> bool {
+        self.capture.is_some()
+    }
+}
+
+fn number(text: &str, column: &'static str, line: usize) -> Result<f64, CsvError> {
+    let v: f64 =
+        text.parse().map_err(|_| CsvError::NotANumber { line, column, value: truncated(text) })?;
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(CsvError::NotFinite { line, column, value: truncated(text) })
+    }
+}
+
+/// Parses a data row; `index_count` is the number of calibrated index positions (an index at or
+/// beyond it is accepted only with a measured `board_angle_deg`).
+pub fn parse_row(
+    header: &Header,
+    line: &str,
+    line_no: usize,
+    index_count: usize,
+) -> Result<Row, CsvError> {
+    let mut fields: [&str; 6] = [""; 6];
+    let mut got = 0;
+    for (i, f) in line.split(',').enumerate() {
+        if i < fields.len() {
+            fields[i] = f.trim();
+        }
+        got += 1;
+    }
+    if got != header.fields {
+        return Err(CsvError::FieldCount { line: line_no, expected: header.fields, got });
+    }
+    let board_angle_rad = match header.board_angle {
+        Some(c) if !fields[c].is_empty() => {
+            Some(number(fields[c], "board_angle_deg", line_no)?.to_radians())
+        }
+        _ => None,
+    };
+    let index_text = fields[header.index];
+    let max = if board_angle_rad.is_some() {
+        usize::from(u8::MAX)
+    } else {
+        index_count.saturating_sub(1)
+    };
+    let out_of_range =
+        || CsvError::IndexOutOfRange { line: line_no, value: truncated(index_text), max };
+    let index: u8 = index_text.parse().map_err(|_| out_of_range())?;
+    if usize::from(index) > max || (board_angle_rad.is_none() && index_count == 0) {
+        return Err(out_of_range());
+    }
+    let capture = match header.capture {
+        Some(c) if fields[c].is_empty() => return Err(CsvError::EmptyCapture { line: line_no }),
+        Some(c) => Some(fields[c].to_owned()),
+        None => None,
+    };
+    Ok(Row {
+        capture,
+        average: IndexAverage {
+            index,
+            board_angle_rad,
+            gyro_rad_s: number(fields[header.gyro], "gyro_rad_s", line_no)?,
+            accel_x_m_s2: number(fields[header.accel_x], "accel_x_m_s2", line_no)?,
+            accel_y_m_s2: number(fields[header.accel_y], "accel_y_m_s2", line_no)?,
+        },
+    })
+}
+
+/// A complete capture read from the file.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ParsedCapture {
+    /// Its id.
+    pub id: CaptureId,
+    /// Line number of its first row.
+    pub first_line: usize,
+    /// The dwells.
+    pub capture: Capture,
+}
+
+/// Groups rows into captures (rows of one capture contiguous).
+#[derive(Debug, Default)]
+pub struct Assembler {
+    current: Option<(String, ParsedCapture)>,
+    seen: HashSet<String>,
+    ordinal: u64,
+}
+
+impl Assembler {
+    /// Adds a row; returns the previous capture when this row starts a new one.
+    pub fn push(&mut self, row: Row, line_no: usize) -> Result<Option<ParsedCapture>, CsvError> {
+        let starts_new = match (&self.current, &row.capture) {
+            (None, _) => true,
+            (Some((key, _)), Some(id)) => key != id,
+            (Some((_, pc)), None) => {
+                pc.capture.positions.iter().any(|p| p.index == row.average.index)
+            }
+        };
+        if !starts_new {
+            if let Some((_, pc)) = self.current.as_mut() {
+                pc.capture.positions.push(row.average);
+            }
+            return Ok(None);
+        }
+        self.ordinal += 1;
+        let (key, id) = match row.capture {
+            Some(text) => {
+                if !self.seen.insert(text.clone()) {
+                    return Err(CsvError::CaptureNotContiguous {
+                        line: line_no,
+                        capture: truncated(&text),
+                    });
+                }
+                let id = CaptureId::parse(&text);
+                (text, id)
+            }
+            None => (String::new(), CaptureId::Number(self.ordinal)),
+        };
+        let next = ParsedCapture {
+            id,
+            first_line: line_no,
+            capture: Capture { positions: vec![row.average] },
+        };
+        Ok(self.current.replace((key, next)).map(|(_, pc)| pc))
+    }
+
+    /// The last capture, at end of input.
+    pub fn finish(&mut self) -> Option<ParsedCapture> {
+        self.current.take().map(|(_, pc)| pc)
+    }
+}
+
+/// Calibrated index positions (0..`index_count`) a capture has no dwell at.
+pub fn missing_indexes(capture: &Capture, index_count: usize) -> Vec<usize> {
+    (0..index_count)
+        .filter(|&n| !capture.positions.iter().any(|p| usize::from(p.index) == n))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn header_in_any_order_with_optional_columns() {
+        let h = parse_header("index, accel_y_m_s2,gyro_rad_s,accel_x_m_s2", 1).unwrap();
+        assert!(!h.has_capture_column());
+        let r = parse_row(&h, "2,0.5,1e-5,-0.25", 2, 4).unwrap();
+        assert_eq!(r.average.index, 2);
+        assert_eq!(r.average.accel_y_m_s2, 0.5);
+        assert_eq!(r.average.gyro_rad_s, 1e-5);
+        assert_eq!(r.average.accel_x_m_s2, -0.25);
+    }
+
+    #[test]
+    fn header_errors_name_the_problem() {
+        assert!(matches!(
+            parse_header("capture,index,gyro,accel_x_m_s2,accel_y_m_s2", 3),
+            Err(CsvError::UnknownColumn { line: 3, .. })
+        ));
+        assert!(matches!(
+            parse_header("index,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2", 1),
+            Err(CsvError::DuplicateColumn { .. })
+        ));
+        assert!(matches!(
+            parse_header("index,gyro_rad_s,accel_x_m_s2", 1),
+            Err(CsvError::MissingColumn { name: "accel_y_m_s2", .. })
+        ));
+    }
+
+    #[test]
+    fn row_errors_name_line_and_column() {
+        let h = parse_header("capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2", 1).unwrap();
+        let e = parse_row(&h, "1,0,abc,0,0", 7, 4).unwrap_err();
+        assert_eq!(e.to_string(), "line 7: column `gyro_rad_s`: `abc` is not a number");
+        assert!(matches!(parse_row(&h, "1,0,NaN,0,0", 2, 4), Err(CsvError::NotFinite { .. })));
+        assert!(matches!(parse_row(&h, "1,0,inf,0,0", 2, 4), Err(CsvError::NotFinite { .. })));
+        assert!(matches!(parse_row(&h, "1,4,0,0,0", 2, 4), Err(CsvError::IndexOutOfRange { .. })));
+        assert!(matches!(parse_row(&h, "1,-1,0,0,0", 2, 4), Err(CsvError::IndexOutOfRange { .. })));
+        assert!(matches!(parse_row(&h, "1,0,0,0", 2, 4), Err(CsvError::FieldCount { .. })));
+        assert!(matches!(parse_row(&h, ",0,0,0,0", 2, 4), Err(CsvError::EmptyCapture { .. })));
+    }
+
+    #[test]
+    fn captures_group_by_id_or_by_repeated_index() {
+        let h = parse_header("index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2", 1).unwrap();
+        let mut a = Assembler::default();
+        let mut done = Vec::new();
+        for (i, line) in
+            ["0,0,0,0", "1,0,0,0", "2,0,0,0", "3,0,0,0", "0,0,0,0", "1,0,0,0"].iter().enumerate()
+        {
+            if let Some(c) = a.push(parse_row(&h, line, i + 2, 4).unwrap(), i + 2).unwrap() {
+                done.push(c);
+            }
+        }
+        done.extend(a.finish());
+        assert_eq!(done.len(), 2);
+        assert_eq!(done[0].id, CaptureId::Number(1));
+        assert_eq!(done[1].capture.positions.len(), 2);
+        assert_eq!(missing_indexes(&done[1].capture, 4), vec![2, 3]);
+
+        let h = parse_header("capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2", 1).unwrap();
+        let mut a = Assembler::default();
+        assert!(a.push(parse_row(&h, "a,0,0,0,0", 2, 4).unwrap(), 2).unwrap().is_none());
+        assert!(a.push(parse_row(&h, "b,0,0,0,0", 3, 4).unwrap(), 3).unwrap().is_some());
+        let e = a.push(parse_row(&h, "a,1,0,0,0", 4, 4).unwrap(), 4).unwrap_err();
+        assert!(matches!(e, CsvError::CaptureNotContiguous { line: 4, .. }));
+    }
+}
