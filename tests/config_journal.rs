@@ -329,3 +329,237 @@ fn survey_settings_give_per_sample_limits() {
     // 134 µg/√Hz at 100 Hz is 1.34 mg per sample.
     assert!((per_sample.accel_m_s2 / 9.806_65e-3 - 1.341_64).abs() < 1e-5);
 }
+
+// ---------------------------------------------------------------------------------------------
+// Journal
+
+mod journal {
+    use std::fs;
+    use std::io::Write;
+    use std::os::unix::fs::PermissionsExt;
+    use std::sync::Arc;
+
+    use northfinder::journal::{
+        Journal, JournalError, PositionRecord, Record, Status, read_journal,
+    };
+    use serde_json::json;
+
+    /// A record with every kind of field filled, numbered `n` through its attempt.
+    fn record(n: u32) -> Record {
+        let time = time::macros::datetime!(2026-12-14 01:15:30.25 UTC);
+        let mut record = Record::at(time, "20261214T011530Z-a3f9c2", n, Status::Rejected, "abc");
+        record.error = Some("S = 40.1 exceeds 21.67".into());
+        record.label = Some("station 12".into());
+        record.depth_m = Some(1234.5);
+        record.qc_flags = vec!["seq_gaps: 3 at index 1".into()];
+        record.positions = vec![PositionRecord {
+            index: 1,
+            board_angle_deg: 90.01,
+            sample_count: 2000,
+            gyro_rad_s: 3.5e-5,
+            accel_x_m_s2: 0.012,
+            accel_y_m_s2: -9.8,
+            gyro_std_rad_s: 1.1e-4,
+            accel_x_std_m_s2: 1.3e-2,
+            accel_y_std_m_s2: 1.3e-2,
+            expected_gyro_std_rad_s: 1.08e-4,
+            expected_accel_std_m_s2: 1.31e-2,
+            temperature_c: 41.5,
+            dwell_span_s: 19.99,
+            seq_gaps: 3,
+            out_of_order: 0,
+            rejected_frames: 1,
+            dwell_retries: 1,
+            dwell_rejections: vec!["gyro scatter too large".into()],
+            lock_wait_s: 1.2,
+        }];
+        record.set_solution_value(json!({
+            "dcm_local_to_body": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            "azimuth_deg": 12.5, "s": 40.1, "accepted": false,
+            "alternate": {"azimuth_deg": 167.5},
+        }));
+        record
+    }
+
+    #[test]
+    fn appended_records_read_back_with_flattened_solution() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("state/deeper/journal.jsonl");
+        let journal = Journal::open(&path).unwrap();
+        for n in 1..=3 {
+            journal.append(&record(n)).unwrap();
+        }
+        // Durable means written through: another handle sees every line as soon as append
+        // returns (no user-space buffer), with one record per line.
+        let text = fs::read_to_string(&path).unwrap();
+        assert_eq!(text.lines().count(), 3);
+        let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+        assert_eq!(first["status"], "rejected");
+        assert_eq!(first["time_utc"], "2026-12-14T01:15:30.25Z");
+        assert_eq!(first["azimuth_deg"], 12.5, "solution fields sit at the top level");
+        assert_eq!(first["alternate"]["azimuth_deg"], 167.5);
+        assert_eq!(first["positions"][0]["sample_count"], 2000);
+
+        let read = read_journal(&path).unwrap();
+        assert!(read.skipped.is_empty(), "{:?}", read.skipped);
+        assert_eq!(read.records, (1..=3).map(record).collect::<Vec<_>>());
+        assert_eq!(read.last().unwrap().attempt, 3);
+
+        let mode = fs::metadata(&path).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode & !0o640, 0, "journal mode {mode:o} grants more than 0640");
+        let dir_mode = fs::metadata(path.parent().unwrap()).unwrap().permissions().mode();
+        assert_eq!(dir_mode & 0o007, 0, "directory mode {dir_mode:o} open to others");
+    }
+
+    #[test]
+    fn torn_last_line_is_skipped_reported_and_isolated() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        {
+            let journal = Journal::open(&path).unwrap();
+            for n in 1..=3 {
+                journal.append(&record(n)).unwrap();
+            }
+        }
+        // A power cut in the middle of the 4th write: part of its line, no newline.
+        let torn = record(4).to_line().unwrap();
+        fs::OpenOptions::new()
+            .append(true)
+            .open(&path)
+            .unwrap()
+            .write_all(&torn.as_bytes()[..torn.len() / 2])
+            .unwrap();
+        let read = read_journal(&path).unwrap();
+        assert_eq!(read.records, (1..=3).map(record).collect::<Vec<_>>());
+        assert_eq!(read.skipped.len(), 1);
+        assert_eq!(read.skipped[0].0, 4);
+        assert!(read.skipped[0].1.contains("incomplete last line"), "{:?}", read.skipped);
+
+        // After restart the next record starts on a fresh line: it is read, and the torn line
+        // is still the only one skipped (now as a corrupt complete line).
+        let journal = Journal::open(&path).unwrap();
+        journal.append(&record(5)).unwrap();
+        let read = read_journal(&path).unwrap();
+        let attempts: Vec<u32> = read.records.iter().map(|r| r.attempt).collect();
+        assert_eq!(attempts, [1, 2, 3, 5]);
+        assert_eq!(read.skipped.len(), 1);
+        assert_eq!(read.skipped[0].0, 4);
+    }
+
+    #[test]
+    fn corrupt_lines_anywhere_never_cost_a_good_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let mut text = String::new();
+        text.push_str(&record(1).to_line().unwrap());
+        text.push_str("{\"survey_id\": \"x\"}\n"); // valid JSON, not a record
+        text.push_str("\n   \n"); // blank lines: ignored, not reported
+        text.push_str(&record(2).to_line().unwrap());
+        let mut bytes = text.into_bytes();
+        bytes.extend_from_slice(b"\xff\xfe garbage\n");
+        bytes.extend(std::iter::repeat_n(b'x', 1_100_000));
+        bytes.push(b'\n');
+        bytes.extend_from_slice(record(3).to_line().unwrap().as_bytes());
+        fs::write(&path, bytes).unwrap();
+
+        let read = read_journal(&path).unwrap();
+        let attempts: Vec<u32> = read.records.iter().map(|r| r.attempt).collect();
+        assert_eq!(attempts, [1, 2, 3]);
+        let lines: Vec<usize> = read.skipped.iter().map(|(line, _)| *line).collect();
+        assert_eq!(lines, [2, 6, 7], "{:?}", read.skipped);
+        assert!(read.skipped[1].1.contains("UTF-8"));
+        assert!(read.skipped[2].1.contains("longer than"));
+    }
+
+    #[test]
+    fn non_finite_numbers_do_not_make_a_record_unreadable() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let mut failed = record(1);
+        failed.status = Status::Failed;
+        failed.positions[0].gyro_std_rad_s = f64::NAN;
+        failed.positions[0].lock_wait_s = f64::INFINITY;
+        Journal::open(&path).unwrap().append(&failed).unwrap();
+        let read = read_journal(&path).unwrap();
+        assert!(read.skipped.is_empty(), "{:?}", read.skipped);
+        assert!(read.records[0].positions[0].gyro_std_rad_s.is_nan());
+        assert!(read.records[0].positions[0].lock_wait_s.is_nan());
+        assert_eq!(read.records[0].positions[0].sample_count, 2000);
+    }
+
+    #[test]
+    fn concurrent_appends_are_whole_lines() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let journal = Arc::new(Journal::open(&path).unwrap());
+        // Records of ~10 kB, bigger than a page, so a write split in pieces would interleave.
+        let threads: Vec<_> = (0..8u32)
+            .map(|thread| {
+                let journal = Arc::clone(&journal);
+                std::thread::spawn(move || {
+                    for n in 0..25u32 {
+                        let mut r = record(thread * 1000 + n);
+                        r.label = Some(format!("{thread}").repeat(10_000));
+                        journal.append(&r).unwrap();
+                    }
+                })
+            })
+            .collect();
+        for thread in threads {
+            thread.join().unwrap();
+        }
+        let read = read_journal(&path).unwrap();
+        assert!(read.skipped.is_empty(), "{:?}", &read.skipped[..1]);
+        assert_eq!(read.records.len(), 200);
+        for r in &read.records {
+            let thread = r.attempt / 1000;
+            assert_eq!(r.label.as_deref(), Some(format!("{thread}").repeat(10_000).as_str()));
+        }
+    }
+
+    #[test]
+    fn write_failure_is_typed_and_appends_resume_when_the_disk_recovers() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let good = dir.path().join("good.jsonl");
+        {
+            let journal = Journal::open(&good).unwrap();
+            journal.append(&record(1)).unwrap();
+        }
+        // The "disk" is full: the journal path leads to /dev/full, where every write fails
+        // with ENOSPC.
+        std::os::unix::fs::symlink("/dev/full", &path).unwrap();
+        let journal = Journal::open(&path).unwrap();
+        for attempt in 2..=3 {
+            match journal.append(&record(attempt)) {
+                Err(JournalError::Write { source, .. }) => {
+                    assert_eq!(source.raw_os_error(), Some(28), "ENOSPC expected: {source}");
+                }
+                other => panic!("expected a write error, got {other:?}"),
+            }
+        }
+        let message = journal.append(&record(3)).unwrap_err().to_string();
+        assert!(message.contains(&path.display().to_string()), "{message}");
+        // Space comes back (here: the path leads to a real file again, the one with the
+        // earlier record): the same Journal appends again, and nothing earlier is lost.
+        fs::rename(&good, &path).unwrap();
+        journal.append(&record(4)).unwrap();
+        let read = read_journal(&path).unwrap();
+        let attempts: Vec<u32> = read.records.iter().map(|r| r.attempt).collect();
+        assert_eq!(attempts, [1, 4]);
+        assert!(read.skipped.is_empty());
+    }
+
+    #[test]
+    fn unopenable_journal_is_a_typed_error_naming_the_path() {
+        let dir = tempfile::tempdir().unwrap();
+        let blocker = dir.path().join("file");
+        fs::write(&blocker, "not a directory").unwrap();
+        let path = blocker.join("journal.jsonl");
+        let error = Journal::open(&path).unwrap_err();
+        assert!(matches!(error, JournalError::CreateDir { .. } | JournalError::Open { .. }));
+        assert!(error.to_string().contains(&path.display().to_string()), "{error}");
+        let error = read_journal(&dir.path().join("absent.jsonl")).unwrap_err();
+        assert!(matches!(error, JournalError::Read { .. }), "{error}");
+    }
+}

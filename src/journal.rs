@@ -1,1 +1,0 @@
-//! STUB laid down with the crate skeleton: the durable JSON-lines survey journal.

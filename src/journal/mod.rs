@@ -1,0 +1,192 @@
+//! The survey journal: durable JSON lines, one [`Record`] per survey attempt.
+//!
+//! Durability: [`Journal::append`] writes the whole line with one `write_all` on a file opened
+//! `O_APPEND`, then `fdatasync`s it, and only then returns `Ok`; the daemon reports a survey
+//! done only after that. A power cut can therefore leave at most one partial line, the last,
+//! which [`read_journal`] skips and reports; on the next open a fresh line is started after it
+//! so it stays isolated. The full argument is in `docs/JOURNAL.md`.
+//!
+//! Files: `mod.rs` (here) writes, [`record`] defines the record, [`read`] reads.
+
+use std::fs::{DirBuilder, File, OpenOptions};
+use std::io::Write;
+use std::os::unix::fs::{DirBuilderExt, FileExt, OpenOptionsExt};
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+pub mod read;
+pub mod record;
+
+pub use read::{JournalRead, read_journal};
+pub use record::{PositionRecord, Record, Status, format_utc, new_survey_id};
+
+/// Permission bits of a journal file the daemon creates (owner rw, group r).
+pub const JOURNAL_FILE_MODE: u32 = 0o640;
+/// Permission bits of directories the daemon creates for it.
+pub const JOURNAL_DIR_MODE: u32 = 0o750;
+
+/// Why the journal could not be opened, written or read.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalError {
+    /// The journal's directory could not be created.
+    #[error("journal {}: cannot create directory {}: {source}", path.display(), dir.display())]
+    CreateDir {
+        /// The journal file.
+        path: PathBuf,
+        /// The directory that failed.
+        dir: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The journal file could not be opened (or created).
+    #[error("journal {}: cannot open: {source}", path.display())]
+    Open {
+        /// The journal file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A record could not be written or synced to disk (disk full, read-only, I/O error). The
+    /// record is not durable; the journal stays usable for later appends.
+    #[error("journal {}: cannot write record: {source}", path.display())]
+    Write {
+        /// The journal file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// A record could not be turned into JSON.
+    #[error("journal: cannot serialise record: {0}")]
+    Serialize(#[from] serde_json::Error),
+    /// The journal could not be read.
+    #[error("journal {}: cannot read: {source}", path.display())]
+    Read {
+        /// The journal file.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+}
+
+/// An open journal, appendable from several threads (`&self`; appends are serialised and each
+/// record is one whole line).
+#[derive(Debug)]
+pub struct Journal {
+    path: PathBuf,
+    state: Mutex<Writer>,
+}
+
+#[derive(Debug)]
+struct Writer {
+    /// The open file; `None` after a failed append until it is reopened.
+    file: Option<File>,
+    /// The file may end without a newline (torn write): look before appending.
+    check_tail: bool,
+}
+
+impl Journal {
+    /// Opens the journal at `path` for appending, creating missing directories (mode 0750)
+    /// and the file (mode 0640; the directory is fsynced so the new entry is durable).
+    pub fn open(path: &Path) -> Result<Journal, JournalError> {
+        let file = open_file(path)?;
+        Ok(Journal {
+            path: path.to_owned(),
+            state: Mutex::new(Writer { file: Some(file), check_tail: true }),
+        })
+    }
+
+    /// The journal file's path.
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
+    /// Appends `record` as one line and syncs it to disk; `Ok` means it is durable.
+    ///
+    /// On error the record is not durable (part of it may be in the file: readers skip such a
+    /// line) and the file is reopened on the next call, so appends resume once the disk
+    /// recovers (space freed, remounted read-write, file replaced).
+    pub fn append(&self, record: &Record) -> Result<(), JournalError> {
+        let line = record.to_line()?;
+        let mut writer = self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
+        let result = writer.append(&self.path, line.as_bytes());
+        if result.is_err() {
+            writer.file = None;
+            writer.check_tail = true;
+        }
+        result
+    }
+}
+
+impl Writer {
+    fn append(&mut self, path: &Path, line: &[u8]) -> Result<(), JournalError> {
+        let file = self.file.take().map_or_else(|| open_file(path), Ok)?;
+        let file = self.file.insert(file);
+        let write_error = |source| JournalError::Write { path: path.to_owned(), source };
+        let mut buffer = Vec::with_capacity(line.len() + 1);
+        if self.check_tail {
+            if !ends_with_newline(file).map_err(write_error)? {
+                // Isolate a torn last line: our record must not be glued onto it.
+                buffer.push(b'\n');
+            }
+            self.check_tail = false;
+        }
+        buffer.extend_from_slice(line);
+        // One write_all of the whole line on an O_APPEND file: lines never interleave.
+        (&*file).write_all(&buffer).map_err(write_error)?;
+        file.sync_data().map_err(write_error)
+    }
+}
+
+/// Whether the file is empty or its last byte is a newline.
+fn ends_with_newline(file: &File) -> std::io::Result<bool> {
+    let length = file.metadata()?.len();
+    if length == 0 {
+        return Ok(true);
+    }
+    let mut last = [0u8];
+    match file.read_at(&mut last, length - 1)? {
+        0 => Ok(true), // not a regular file (a device): nothing to isolate
+        _ => Ok(last[0] == b'\n'),
+    }
+}
+
+/// Opens (creating if needed) the journal file for appending.
+fn open_file(path: &Path) -> Result<File, JournalError> {
+    let open_error = |source| JournalError::Open { path: path.to_owned(), source };
+    if path.as_os_str().is_empty() {
+        return Err(open_error(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "empty path",
+        )));
+    }
+    let dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir.to_owned(),
+        _ => PathBuf::from("."),
+    };
+    if !dir.is_dir() {
+        let missing: Vec<&Path> = dir.ancestors().take_while(|a| !a.exists()).collect();
+        DirBuilder::new().recursive(true).mode(JOURNAL_DIR_MODE).create(&dir).map_err(
+            |source| JournalError::CreateDir { path: path.to_owned(), dir: dir.clone(), source },
+        )?;
+        // Make each new directory's entry durable in its parent (best effort: a failure here
+        // weakens only the durability of the directories themselves).
+        for created in missing {
+            if let Some(parent) = created.parent().filter(|p| !p.as_os_str().is_empty()) {
+                let _ = File::open(parent).and_then(|d| d.sync_all());
+            }
+        }
+    }
+    let existed = path.exists();
+    let file = OpenOptions::new()
+        .read(true)
+        .append(true)
+        .create(true)
+        .mode(JOURNAL_FILE_MODE)
+        .open(path)
+        .map_err(open_error)?;
+    if !existed {
+        // The new directory entry must survive a power cut as well as the data.
+        File::open(&dir).and_then(|d| d.sync_all()).map_err(open_error)?;
+    }
+    Ok(file)
+}

@@ -1,0 +1,375 @@
+//! The journal record: one survey attempt, with its per-position statistics, QC flags, the
+//! config digest and every field of the solution (see `docs/JOURNAL.md`).
+
+use serde::{Deserialize, Deserializer, Serialize};
+use serde_json::{Map, Value};
+use time::OffsetDateTime;
+use time::format_description::well_known::Rfc3339;
+
+use crate::protocol::Identity;
+use crate::sequencer::{PositionStats, StillnessLimits};
+use crate::solver::Solution;
+
+/// How a survey attempt ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Solved with S within the threshold: the survey's result.
+    Accepted,
+    /// Solved, but S exceeded the threshold (another attempt follows if any are left).
+    Rejected,
+    /// Interrupted: link lost, cancelled, or the daemon stopping.
+    Aborted,
+    /// The measurement itself failed: motor fault or lock timeout, not still, unsolvable.
+    Failed,
+}
+
+impl Status {
+    /// The text written in the journal (`accepted`, `rejected`, `aborted`, `failed`).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Status::Accepted => "accepted",
+            Status::Rejected => "rejected",
+            Status::Aborted => "aborted",
+            Status::Failed => "failed",
+        }
+    }
+}
+
+/// One journal line: one attempt of one survey.
+///
+/// The solution's fields are not typed here: [`Record::set_solution`] flattens whatever the
+/// solver serialises (`dcm_local_to_body`, `roll_deg`, ..., `s`, `accepted`, `alternate`) into
+/// [`Record::solution`], which sits at the top level of the JSON object. On reading, every key
+/// that is not a named field lands in `solution`, so records written by newer versions still
+/// read.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Record {
+    /// Identifies the survey; shared by all its attempts (see [`new_survey_id`]).
+    pub survey_id: String,
+    /// When the attempt ended, UTC, RFC 3339 (e.g. `2026-12-14T01:15:30.123Z`).
+    pub time_utc: String,
+    /// Attempt number within the survey, from 1.
+    pub attempt: u32,
+    /// How the attempt ended.
+    pub status: Status,
+    /// What went wrong, for `aborted` and `failed` (and a solver error).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
+    /// What started the survey (`start`, `interval`, `sigusr1`, `control`), if known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub trigger: Option<String>,
+    /// The sonde that measured, as it identified itself (absent if never identified).
+    #[serde(default)]
+    pub device: Option<Identity>,
+    /// Operator's label (`ctl survey --label`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub label: Option<String>,
+    /// Measured depth of the station, m (`ctl survey --depth-m`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth_m: Option<f64>,
+    /// Host time the attempt took, s.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    /// The positions measured, in order (fewer than planned if the attempt ended early).
+    #[serde(default)]
+    pub positions: Vec<PositionRecord>,
+    /// Quality flags, short snake_case words with detail (e.g. `seq_gaps: 3 at index 1`).
+    #[serde(default)]
+    pub qc_flags: Vec<String>,
+    /// `Config::digest()` of the configuration in force.
+    pub config_digest: String,
+    /// Every field of the solution, flattened into the record (empty if not solved).
+    #[serde(flatten)]
+    pub solution: Map<String, Value>,
+}
+
+/// Names of [`Record`]'s own fields: a solution field of the same name would be ambiguous, so
+/// [`Record::set_solution`] stores it as `solution_<name>`.
+const RECORD_FIELDS: [&str; 13] = [
+    "survey_id",
+    "time_utc",
+    "attempt",
+    "status",
+    "error",
+    "trigger",
+    "device",
+    "label",
+    "depth_m",
+    "duration_s",
+    "positions",
+    "qc_flags",
+    "config_digest",
+];
+
+impl Record {
+    /// A record stamped with the current UTC time, no positions, flags or solution yet.
+    pub fn new(survey_id: &str, attempt: u32, status: Status, config_digest: &str) -> Record {
+        Record::at(OffsetDateTime::now_utc(), survey_id, attempt, status, config_digest)
+    }
+
+    /// A record stamped with `time` (converted to UTC).
+    pub fn at(
+        time: OffsetDateTime,
+        survey_id: &str,
+        attempt: u32,
+        status: Status,
+        config_digest: &str,
+    ) -> Record {
+        Record {
+            survey_id: survey_id.to_owned(),
+            time_utc: format_utc(time),
+            attempt,
+            status,
+            error: None,
+            trigger: None,
+            device: None,
+            label: None,
+            depth_m: None,
+            duration_s: None,
+            positions: Vec::new(),
+            qc_flags: Vec::new(),
+            config_digest: config_digest.to_owned(),
+            solution: Map::new(),
+        }
+    }
+
+    /// Flattens `solution` (whatever fields it serialises) into [`Record::solution`].
+    pub fn set_solution(&mut self, solution: &Solution) {
+        self.set_solution_value(serde_json::to_value(solution).unwrap_or(Value::Null));
+    }
+
+    /// Flattens a JSON object into [`Record::solution`], replacing what was there. Keys that
+    /// clash with the record's own fields get a `solution_` prefix; a non-object is stored
+    /// under `solution`.
+    pub fn set_solution_value(&mut self, value: Value) {
+        self.solution.clear();
+        match value {
+            Value::Object(fields) => {
+                for (key, value) in fields {
+                    let key = if RECORD_FIELDS.contains(&key.as_str()) {
+                        format!("solution_{key}")
+                    } else {
+                        key
+                    };
+                    self.solution.insert(key, value);
+                }
+            }
+            Value::Null => {}
+            other => {
+                self.solution.insert("solution".to_owned(), other);
+            }
+        }
+    }
+
+    /// The record as one JSON line, newline included (what [`crate::journal::Journal`] writes).
+    pub fn to_line(&self) -> Result<String, serde_json::Error> {
+        let mut line = serde_json::to_string(self)?;
+        line.push('\n');
+        Ok(line)
+    }
+}
+
+/// A time as the journal writes it: UTC, RFC 3339, e.g. `2026-12-14T01:15:30.123456789Z`.
+pub fn format_utc(time: OffsetDateTime) -> String {
+    let utc = time.to_offset(time::UtcOffset::UTC);
+    // RFC 3339 formatting fails only for years outside 0..=9999.
+    utc.format(&Rfc3339).unwrap_or_else(|_| utc.to_string())
+}
+
+/// A survey id: the UTC start time to the second and 6 hex digits of `random`, e.g.
+/// `20261214T011530Z-a3f9c2`. Readable, sorts by time, safe in file names; two surveys would
+/// have to start in the same second and draw the same 24 bits to collide.
+pub fn new_survey_id(start: OffsetDateTime, random: u32) -> String {
+    let utc = start.to_offset(time::UtcOffset::UTC);
+    format!(
+        "{:04}{:02}{:02}T{:02}{:02}{:02}Z-{:06x}",
+        utc.year(),
+        u8::from(utc.month()),
+        utc.day(),
+        utc.hour(),
+        utc.minute(),
+        utc.second(),
+        random & 0xff_ffff
+    )
+}
+
+/// What the journal keeps of one measured position.
+///
+/// Floating-point fields that are not finite (e.g. a scatter of fewer than two samples) are
+/// written as JSON `null` and read back as NaN, so such a record is never unreadable.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PositionRecord {
+    /// Index position.
+    pub index: u8,
+    /// Board angle the motor reported at lock, degrees.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub board_angle_deg: f64,
+    /// Samples averaged in the dwell.
+    #[serde(default)]
+    pub sample_count: u64,
+    /// Mean gyro rate, rad/s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub gyro_rad_s: f64,
+    /// Mean accelerometer x, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub accel_x_m_s2: f64,
+    /// Mean accelerometer y, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub accel_y_m_s2: f64,
+    /// Sample standard deviation of the gyro, rad/s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub gyro_std_rad_s: f64,
+    /// Sample standard deviation of accelerometer x, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub accel_x_std_m_s2: f64,
+    /// Sample standard deviation of accelerometer y, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub accel_y_std_m_s2: f64,
+    /// Sample standard deviation of the gyro a still sonde gives (white noise alone), rad/s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub expected_gyro_std_rad_s: f64,
+    /// Same for each accelerometer axis, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub expected_accel_std_m_s2: f64,
+    /// Mean board temperature over the dwell, °C.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub temperature_c: f64,
+    /// Device time from the first to the last sample averaged, s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub dwell_span_s: f64,
+    /// Samples lost by sequence number while at this position (travel included).
+    #[serde(default)]
+    pub seq_gaps: u64,
+    /// Samples dropped as duplicated or out of order.
+    #[serde(default)]
+    pub out_of_order: u64,
+    /// Lines the codec rejected while at this position.
+    #[serde(default)]
+    pub rejected_frames: u64,
+    /// Dwells rejected as not still and captured again.
+    #[serde(default)]
+    pub dwell_retries: u32,
+    /// Why each rejected dwell was rejected.
+    #[serde(default)]
+    pub dwell_rejections: Vec<String>,
+    /// Host time from the index command to the lock report, s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub lock_wait_s: f64,
+}
+
+impl PositionRecord {
+    /// The record of one position from the sequencer's statistics and the stillness limits in
+    /// force (for the expected scatter).
+    pub fn from_stats(stats: &PositionStats, limits: &StillnessLimits) -> PositionRecord {
+        let dwell = &stats.dwell;
+        PositionRecord {
+            index: stats.index,
+            board_angle_deg: stats.board_angle_rad.to_degrees(),
+            sample_count: dwell.samples,
+            gyro_rad_s: dwell.gyro_mean_rad_s,
+            accel_x_m_s2: dwell.accel_x_mean_m_s2,
+            accel_y_m_s2: dwell.accel_y_mean_m_s2,
+            gyro_std_rad_s: dwell.gyro_std_rad_s,
+            accel_x_std_m_s2: dwell.accel_x_std_m_s2,
+            accel_y_std_m_s2: dwell.accel_y_std_m_s2,
+            expected_gyro_std_rad_s: limits.gyro_sample_sigma_rad_s,
+            expected_accel_std_m_s2: limits.accel_sample_sigma_m_s2,
+            temperature_c: dwell.temperature_mean_c,
+            dwell_span_s: dwell.device_span_s,
+            seq_gaps: stats.seq_gaps,
+            out_of_order: stats.out_of_order,
+            rejected_frames: stats.rejected_frames,
+            dwell_retries: stats.dwell_retries,
+            dwell_rejections: stats.rejections.iter().map(ToString::to_string).collect(),
+            lock_wait_s: stats.lock_wait_s,
+        }
+    }
+}
+
+fn nan() -> f64 {
+    f64::NAN
+}
+
+/// A number, or `null` (how serde_json writes NaN and infinities) read as NaN.
+fn f64_or_nan<'de, D: Deserializer<'de>>(deserializer: D) -> Result<f64, D::Error> {
+    Ok(Option::<f64>::deserialize(deserializer)?.unwrap_or(f64::NAN))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn survey_ids_sort_by_time_and_fit_file_names() {
+        let t = time::macros::datetime!(2026-12-14 01:15:30.999 +02:00);
+        let id = new_survey_id(t, 0x1a3f9c2);
+        assert_eq!(id, "20261213T231530Z-a3f9c2");
+        assert!(id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-'));
+        assert_eq!(format_utc(t), "2026-12-13T23:15:30.999Z");
+    }
+
+    #[test]
+    fn clashing_solution_keys_are_prefixed_not_lost() {
+        let mut record = Record::new("x", 1, Status::Accepted, "d");
+        record.set_solution_value(serde_json::json!({"s": 3.5, "status": "odd", "error": null}));
+        let line = record.to_line().unwrap();
+        let back: Record = serde_json::from_str(&line).unwrap();
+        assert_eq!(back.status, Status::Accepted);
+        assert_eq!(back.error, None);
+        assert_eq!(back.solution["s"], 3.5);
+        assert_eq!(back.solution["solution_status"], "odd");
+        assert!(back.solution.contains_key("solution_error"));
+    }
+
+    #[test]
+    fn position_record_carries_the_sequencer_statistics() {
+        use crate::sequencer::{DwellRejection, DwellStats};
+        let stats = PositionStats {
+            slot: 2,
+            index: 3,
+            board_angle_rad: std::f64::consts::FRAC_PI_2 * 3.0,
+            dwell: DwellStats {
+                samples: 1999,
+                seq_gaps: 1,
+                device_start_us: 5,
+                device_span_s: 19.98,
+                gyro_mean_rad_s: 1.0,
+                gyro_std_rad_s: 2.0,
+                accel_x_mean_m_s2: 3.0,
+                accel_x_std_m_s2: 4.0,
+                accel_y_mean_m_s2: 5.0,
+                accel_y_std_m_s2: 6.0,
+                temperature_mean_c: 40.0,
+            },
+            seq_gaps: 7,
+            out_of_order: 8,
+            rejected_frames: 9,
+            settle_discarded: 200,
+            dwell_retries: 1,
+            rejections: vec![DwellRejection::TooFewSamples { samples: 3, required: 10 }],
+            lock_wait_s: 1.5,
+            wall_s: 25.0,
+        };
+        let limits = StillnessLimits {
+            gyro_sample_sigma_rad_s: 0.1,
+            accel_sample_sigma_m_s2: 0.2,
+            factor: 3.0,
+        };
+        let record = PositionRecord::from_stats(&stats, &limits);
+        assert_eq!(record.index, 3);
+        assert!((record.board_angle_deg - 270.0).abs() < 1e-12);
+        assert_eq!(record.sample_count, 1999);
+        let means = (record.gyro_rad_s, record.accel_x_m_s2, record.accel_y_m_s2);
+        assert_eq!(means, (1.0, 3.0, 5.0));
+        let stds = (record.gyro_std_rad_s, record.accel_x_std_m_s2, record.accel_y_std_m_s2);
+        assert_eq!(stds, (2.0, 4.0, 6.0));
+        assert_eq!((record.expected_gyro_std_rad_s, record.expected_accel_std_m_s2), (0.1, 0.2));
+        assert_eq!((record.seq_gaps, record.out_of_order, record.rejected_frames), (7, 8, 9));
+        assert_eq!(record.dwell_rejections, ["only 3 samples in the dwell, at least 10 needed"]);
+        assert_eq!(
+            (record.temperature_c, record.dwell_span_s, record.lock_wait_s),
+            (40.0, 19.98, 1.5)
+        );
+    }
+}
