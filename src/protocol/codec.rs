@@ -142,15 +142,14 @@ pub fn encode_message(message: &Message, out: &mut Vec<u8>) {
     finish_frame(out, start);
 }
 
-/// Checks the framing and checksum of one complete line (from `$`, terminator removed) and
+/// Checks the framing and checksum of one complete line (after its `$`, LF removed) and
 /// parses its body.
 fn decode_line<F: Decode>(line: &[u8]) -> Result<F, DecodeError> {
     let line = line.strip_suffix(b"\r").unwrap_or(line);
-    // line[0] is the '$'.
     let Some(star) = line.iter().position(|&b| b == b'*') else {
         return Err(DecodeError::Malformed { what: "no '*' before the checksum".into() });
     };
-    let body = &line[1..star];
+    let body = &line[..star];
     let received = match line[star + 1..] {
         [a, b, c, d] => [a, b, c, d]
             .into_iter()
@@ -174,7 +173,7 @@ fn decode_line<F: Decode>(line: &[u8]) -> Result<F, DecodeError> {
 enum State {
     /// Outside a frame, skipping bytes until a `$`.
     Seeking,
-    /// Inside a frame; the line buffer holds it from its `$`.
+    /// Inside a frame; the line buffer holds what came after its `$`.
     InLine,
     /// Skipping the rest of an overlong line up to `\n` or `$`.
     Discarding,
@@ -189,7 +188,8 @@ enum State {
 pub struct Decoder<F> {
     stats: DecodeStats,
     state: State,
-    /// The current line from its `$`, terminator excluded; shorter than `MAX_FRAME_LEN`.
+    /// The current line after its `$`, terminator excluded; shorter than `MAX_FRAME_LEN`.
+    /// Empty while a line lies wholly inside `pending`, which is then decoded in place.
     line: Vec<u8>,
     /// Bytes pushed but not yet scanned start at `pending[scanned..]`.
     pending: Vec<u8>,
@@ -261,7 +261,6 @@ impl<F: Decode> Decoder<F> {
                     self.stats.garbage_bytes += i as u64;
                     self.scanned += i + 1;
                     self.line.clear();
-                    self.line.push(b'$');
                     self.state = State::InLine;
                     None
                 }
@@ -274,18 +273,25 @@ impl<F: Decode> Decoder<F> {
             State::InLine => {
                 let end = rest.iter().position(|&b| b == b'\n' || b == b'$');
                 let taken = end.unwrap_or(rest.len());
-                if self.line.len() + taken >= MAX_FRAME_LEN {
+                // Length so far counts the '$'.
+                if 1 + self.line.len() + taken >= MAX_FRAME_LEN {
                     // Too long whatever follows: the terminator would make it exceed the limit.
                     self.state = State::Discarding;
                     self.line.clear();
                     Some(Err(DecodeError::Overlong))
                 } else {
-                    self.line.extend_from_slice(&rest[..taken]);
                     match end.map(|i| rest[i]) {
                         Some(b'\n') => {
-                            self.scanned += taken + 1;
                             self.state = State::Seeking;
-                            Some(decode_line(&self.line))
+                            // The common case, a line within one push, is decoded in place.
+                            let result = if self.line.is_empty() {
+                                decode_line(&rest[..taken])
+                            } else {
+                                self.line.extend_from_slice(&rest[..taken]);
+                                decode_line(&self.line)
+                            };
+                            self.scanned += taken + 1;
+                            Some(result)
                         }
                         Some(_) => {
                             // A '$': leave it to start the next line.
@@ -294,6 +300,7 @@ impl<F: Decode> Decoder<F> {
                             Some(Err(DecodeError::Truncated))
                         }
                         None => {
+                            self.line.extend_from_slice(&rest[..taken]);
                             self.scanned += taken;
                             None
                         }
@@ -327,7 +334,8 @@ impl<F: Decode> Decoder<F> {
 
     /// Bytes held inside the decoder (partial line plus pushed bytes not yet scanned).
     pub fn buffered_len(&self) -> usize {
-        self.line.len() + self.pending.len() - self.scanned
+        usize::from(self.state == State::InLine) + self.line.len() + self.pending.len()
+            - self.scanned
     }
 }
 
