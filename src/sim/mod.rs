@@ -1,1 +1,69 @@
-//! The simulated sonde: physics, motor, faults, and a pseudo-terminal front. STUB.
+//! The simulated sonde: a physical model of the instrument behind the wire protocol.
+//!
+//! - [`config`]: every setting ([`SimConfig`], TOML, units in the key names);
+//! - [`physics`]: rotations, Earth rate and gravity on the indexed board, sensor errors;
+//! - [`motor`]: the indexing motor; [`faults`]: the injectable faults;
+//! - [`sonde`]: the sans-IO device ([`Sonde`]: commands and device time in, messages out);
+//! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front.
+//!
+//! In-process use (the demo, end-to-end tests):
+//!
+//! ```no_run
+//! # async fn demo() -> Result<(), northfinder::sim::SimError> {
+//! use northfinder::sim::{SimConfig, Simulator, TimeScale};
+//! let mut config = SimConfig::default();
+//! config.time_scale = TimeScale::Max;
+//! let sim = Simulator::start(config, std::path::Path::new("/tmp/sonde"))?; // link exists now
+//! let truth = sim.truth().clone();
+//! let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+//! let task = tokio::spawn(sim.run(async { let _ = stopped.await; }));
+//! // ... open /tmp/sonde as a serial port, survey, compare with `truth` ...
+//! let _ = stop.send(());
+//! let report = task.await.expect("simulator task")?;
+//! # let _ = (truth, report); Ok(()) }
+//! ```
+
+pub mod config;
+pub mod faults;
+pub mod motor;
+pub mod physics;
+pub mod pty;
+pub mod sonde;
+pub mod truth;
+
+pub use config::{SimConfig, SimConfigError, TimeScale};
+pub use pty::{SimReport, Simulator, run};
+pub use sonde::Sonde;
+pub use truth::Truth;
+
+/// Why the simulator could not start or stopped with an error.
+#[derive(Debug, thiserror::Error)]
+pub enum SimError {
+    /// The configuration was refused.
+    #[error(transparent)]
+    Config(#[from] SimConfigError),
+    /// The pseudo-terminal could not be set up.
+    #[error("pseudo-terminal: {0}")]
+    Pty(String),
+    /// The link could not be published.
+    #[error("{}: {reason}", path.display())]
+    Link {
+        /// The link path.
+        path: std::path::PathBuf,
+        /// Why.
+        reason: String,
+    },
+    /// Reading or writing the pty failed.
+    #[error("cannot {what}: {source}")]
+    Io {
+        /// What was being done.
+        what: &'static str,
+        /// The underlying error.
+        source: std::io::Error,
+    },
+}
+
+/// The truth a simulator with `config` plays (without starting it).
+pub fn truth_of(config: &SimConfig) -> Result<Truth, SimConfigError> {
+    Ok(Sonde::new(config)?.truth().clone())
+}

@@ -1,0 +1,449 @@
+//! The pseudo-terminal front: serves a [`Sonde`] on a pty whose slave is published at a stable
+//! symlink, paces device time against wall time (or as fast as the line carries frames), and
+//! applies the line faults (corrupted bytes) and the unplug fault.
+//!
+//! One tokio task owns the master fd through `AsyncFd`; each turn of its loop polls the reader
+//! first (`biased` select), so a writer kept busy by a fast stream never starves commands.
+
+use std::fs::File;
+use std::future::Future;
+use std::io::{ErrorKind, Read, Write};
+use std::os::fd::{AsFd, OwnedFd};
+use std::path::{Path, PathBuf};
+use std::pin::Pin;
+use std::time::Duration;
+
+use nix::fcntl::{FcntlArg, OFlag, fcntl};
+use nix::sys::termios::{SetArg, cfmakeraw, tcgetattr, tcsetattr};
+use tokio::io::unix::AsyncFd;
+use tokio::time::Instant;
+
+use super::SimError;
+use super::config::{SimConfig, TimeScale};
+use super::faults::{self, ByteCorruptor, Window};
+use super::sonde::{RngStream, Sonde, SondeStats, rng_for};
+use super::truth::Truth;
+use crate::protocol::codec::{Decoder, encode_message};
+use crate::protocol::{Command, Message};
+
+/// In max mode, how many bytes are generated before the loop turns round to the reader.
+const MAX_MODE_CHUNK_BYTES: usize = 4096;
+
+/// In max mode, the most sonde events processed before the loop turns round (bounds the work
+/// between two looks at the reader when events produce no bytes, e.g. all frames dropped).
+const MAX_MODE_CHUNK_EVENTS: usize = 1024;
+
+/// In paced modes, unwritten output beyond this is discarded, as a UART's output is lost when
+/// nobody listens, instead of piling up in memory.
+const PACED_BACKLOG_LIMIT_BYTES: usize = 256 * 1024;
+
+/// What the simulator did, returned when it stops.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+pub struct SimReport {
+    /// The sonde's counters.
+    pub sonde: SondeStats,
+    /// Bytes written to the pty.
+    pub bytes_written: u64,
+    /// Bytes discarded because nobody read them (paced modes only).
+    pub bytes_discarded: u64,
+    /// Bytes corrupted by the corruption fault.
+    pub bytes_corrupted: u64,
+    /// Command lines the sonde could not decode.
+    pub bad_commands: u64,
+    /// Times the tty was unplugged.
+    pub unplugs: u64,
+    /// Device time reached, µs.
+    pub device_time_us: u64,
+}
+
+/// One open pseudo-terminal: the master we serve, the slave we keep open (so the master never
+/// reads EIO between clients), and the slave's path.
+#[derive(Debug)]
+struct Pty {
+    master: File,
+    _slave: OwnedFd,
+    slave_path: PathBuf,
+}
+
+fn open_pty() -> Result<Pty, SimError> {
+    let pair = nix::pty::openpty(None, None).map_err(|e| SimError::Pty(format!("openpty: {e}")))?;
+    let slave_path = nix::unistd::ttyname(pair.slave.as_fd())
+        .map_err(|e| SimError::Pty(format!("ttyname of the pty slave: {e}")))?;
+    // Raw: no echo, no CR/LF translation, no signals from control characters.
+    let mut termios =
+        tcgetattr(pair.slave.as_fd()).map_err(|e| SimError::Pty(format!("tcgetattr: {e}")))?;
+    cfmakeraw(&mut termios);
+    tcsetattr(pair.slave.as_fd(), SetArg::TCSANOW, &termios)
+        .map_err(|e| SimError::Pty(format!("tcsetattr: {e}")))?;
+    tcsetattr(pair.master.as_fd(), SetArg::TCSANOW, &termios)
+        .map_err(|e| SimError::Pty(format!("tcsetattr on the master: {e}")))?;
+    fcntl(pair.master.as_fd(), FcntlArg::F_SETFL(OFlag::O_NONBLOCK))
+        .map_err(|e| SimError::Pty(format!("set O_NONBLOCK: {e}")))?;
+    Ok(Pty { master: File::from(pair.master), _slave: pair.slave, slave_path })
+}
+
+/// The published symlink; removed on drop if it still points at our slave.
+#[derive(Debug)]
+struct Link {
+    path: PathBuf,
+    target: PathBuf,
+}
+
+impl Link {
+    /// Publishes `target` at `path`, replacing a symlink there (stale from an earlier run) but
+    /// refusing to clobber anything else.
+    fn publish(path: &Path, target: &Path) -> Result<Self, SimError> {
+        let refuse = |reason: String| SimError::Link { path: path.to_path_buf(), reason };
+        match std::fs::symlink_metadata(path) {
+            Ok(meta) if !meta.file_type().is_symlink() => {
+                return Err(refuse("exists and is not a symlink; refusing to replace it".into()));
+            }
+            Ok(_) | Err(_) => {}
+        }
+        // Create beside it and rename over: the path never points nowhere mid-replacement.
+        let file_name = path.file_name().ok_or_else(|| refuse("has no file name".into()))?;
+        let mut tmp_name = std::ffi::OsString::from(".");
+        tmp_name.push(file_name);
+        tmp_name.push(format!(".tmp{}", std::process::id()));
+        let tmp = path.with_file_name(tmp_name);
+        let _ = std::fs::remove_file(&tmp);
+        std::os::unix::fs::symlink(target, &tmp)
+            .map_err(|e| refuse(format!("cannot create a symlink beside it: {e}")))?;
+        std::fs::rename(&tmp, path).map_err(|e| {
+            let _ = std::fs::remove_file(&tmp);
+            refuse(format!("cannot move the symlink into place: {e}"))
+        })?;
+        Ok(Self { path: path.to_path_buf(), target: target.to_path_buf() })
+    }
+}
+
+impl Drop for Link {
+    fn drop(&mut self) {
+        if std::fs::read_link(&self.path).is_ok_and(|t| t == self.target) {
+            let _ = std::fs::remove_file(&self.path);
+        }
+    }
+}
+
+/// Maps wall time to device time at a fixed rate from an anchor.
+#[derive(Debug, Clone, Copy)]
+struct Pacer {
+    scale: f64,
+    wall0: Instant,
+    dev0_us: u64,
+}
+
+impl Pacer {
+    fn new(scale: f64, dev0_us: u64) -> Self {
+        Self { scale, wall0: Instant::now(), dev0_us }
+    }
+
+    fn device_now_us(&self) -> u64 {
+        let elapsed = self.wall0.elapsed().as_secs_f64();
+        self.dev0_us + (elapsed * self.scale * 1e6) as u64
+    }
+
+    fn wall_at(&self, dev_us: u64) -> Instant {
+        let ahead_s = dev_us.saturating_sub(self.dev0_us) as f64 * 1e-6 / self.scale;
+        // Cap far-future wakes: the loop recomputes them anyway.
+        self.wall0 + Duration::from_secs_f64(ahead_s.min(3600.0))
+    }
+}
+
+enum Outcome {
+    Shutdown,
+    Unplug(Window),
+}
+
+/// A simulated sonde on a pseudo-terminal.
+///
+/// [`Simulator::start`] opens the pty and publishes the link (it exists when `start` returns);
+/// [`Simulator::run`] serves it until the shutdown future completes, then removes the link.
+#[derive(Debug)]
+pub struct Simulator {
+    sonde: Sonde,
+    link_path: PathBuf,
+    pty: Option<Pty>,
+    link: Option<Link>,
+    time_scale: TimeScale,
+    corruptor: ByteCorruptor,
+    unplug: Option<Window>,
+    report: SimReport,
+}
+
+impl Simulator {
+    /// Validates `config`, builds the sonde, opens a pty and publishes its slave at `link`.
+    pub fn start(config: SimConfig, link: &Path) -> Result<Self, SimError> {
+        let sonde = Sonde::new(&config)?;
+        let pty = open_pty()?;
+        let published = Link::publish(link, &pty.slave_path)?;
+        tracing::info!(
+            link = %link.display(),
+            slave = %pty.slave_path.display(),
+            seed = config.seed,
+            time_scale = ?config.time_scale,
+            "simulated sonde listening"
+        );
+        Ok(Self {
+            corruptor: ByteCorruptor::new(
+                &config.faults,
+                rng_for(config.seed, RngStream::Corruption),
+            ),
+            unplug: faults::unplug_window(&config),
+            time_scale: config.time_scale,
+            sonde,
+            link_path: link.to_path_buf(),
+            pty: Some(pty),
+            link: Some(published),
+            report: SimReport::default(),
+        })
+    }
+
+    /// The truth the simulator plays.
+    pub fn truth(&self) -> &Truth {
+        self.sonde.truth()
+    }
+
+    /// The path of the current pty slave (what the link points at).
+    pub fn slave_path(&self) -> Option<&Path> {
+        self.pty.as_ref().map(|p| p.slave_path.as_path())
+    }
+
+    /// Serves the sonde until `shutdown` completes; removes the link before returning.
+    pub async fn run(mut self, shutdown: impl Future<Output = ()>) -> Result<SimReport, SimError> {
+        let mut shutdown = std::pin::pin!(shutdown);
+        let result = self.serve_all(shutdown.as_mut()).await;
+        self.link = None;
+        self.pty = None;
+        self.report.sonde = self.sonde.stats();
+        self.report.bytes_corrupted = self.corruptor.corrupted();
+        self.report.device_time_us = self.sonde.now_us();
+        tracing::info!(report = ?self.report, "simulated sonde stopped");
+        result.map(|()| self.report)
+    }
+
+    async fn serve_all(
+        &mut self,
+        mut shutdown: Pin<&mut impl Future<Output = ()>>,
+    ) -> Result<(), SimError> {
+        loop {
+            let pty = self.pty.take().expect("a pty while serving");
+            match self.serve(pty, shutdown.as_mut()).await? {
+                Outcome::Shutdown => return Ok(()),
+                Outcome::Unplug(window) => {
+                    self.link = None;
+                    self.report.unplugs += 1;
+                    let away_s = (window.end_us - window.start_us) as f64 * 1e-6;
+                    let wall_s = match self.time_scale {
+                        TimeScale::Factor(x) => away_s / x,
+                        TimeScale::Max => away_s,
+                    };
+                    tracing::warn!(away_s, link = %self.link_path.display(), "fault: tty unplugged");
+                    tokio::select! {
+                        _ = tokio::time::sleep(Duration::from_secs_f64(wall_s)) => {}
+                        _ = shutdown.as_mut() => return Ok(()),
+                    }
+                    // The sonde ran on while unplugged; what it sent is lost.
+                    drop(self.sonde.advance(window.end_us));
+                    let pty = open_pty()?;
+                    self.link = Some(Link::publish(&self.link_path, &pty.slave_path)?);
+                    tracing::warn!(slave = %pty.slave_path.display(), "fault: tty plugged back in");
+                    self.pty = Some(pty);
+                }
+            }
+        }
+    }
+
+    fn encode(&mut self, messages: &[Message], out: &mut Vec<u8>) {
+        let start = out.len();
+        for m in messages {
+            encode_message(m, out);
+        }
+        self.corruptor.apply(&mut out[start..]);
+    }
+
+    /// Serves one pty until shutdown or until the unplug fault takes it away.
+    async fn serve(
+        &mut self,
+        pty: Pty,
+        mut shutdown: Pin<&mut impl Future<Output = ()>>,
+    ) -> Result<Outcome, SimError> {
+        let io_err =
+            |what: &'static str| move |source: std::io::Error| SimError::Io { what, source };
+        // SAFETY: the `File` owns the master fd and nothing replaces or closes it while the
+        // `AsyncFd` holds it (it is dropped, fd and registration together, when we return).
+        let master = unsafe { AsyncFd::register(pty.master) }
+            .map_err(|e| io_err("register the pty master")(e.into_parts().1))?;
+        let _slave = pty._slave;
+        let slave_path = pty.slave_path;
+        let mut decoder = Decoder::<Command>::new();
+        let mut out: Vec<u8> = Vec::with_capacity(2 * MAX_MODE_CHUNK_BYTES);
+        let mut written = 0usize;
+        let mut messages: Vec<Message> = Vec::new();
+        let mut read_buf = [0u8; 4096];
+        // Factor mode: one pacer for the whole connection. Max mode: a 1× pacer only while the
+        // sonde is silent (nothing on the line, so nothing to run ahead of).
+        let mut pacer = match self.time_scale {
+            TimeScale::Factor(x) => Some(Pacer::new(x, self.sonde.now_us())),
+            TimeScale::Max => None,
+        };
+        loop {
+            if let Some(w) = self.unplug.filter(|w| self.sonde.now_us() >= w.start_us) {
+                self.unplug = None;
+                // Close both ends: a client's reads see EOF/EIO and the slave path goes away.
+                drop(master);
+                drop(_slave);
+                tracing::debug!(slave = %slave_path.display(), "closing the pty");
+                return Ok(Outcome::Unplug(w));
+            }
+            let mut wake: Option<Instant> = None;
+            match self.time_scale {
+                TimeScale::Factor(_) => {
+                    let p = pacer.expect("pacer in factor mode");
+                    let mut target = p.device_now_us().max(self.sonde.now_us());
+                    if let Some(w) = self.unplug {
+                        target = target.min(w.start_us.max(self.sonde.now_us()));
+                    }
+                    messages.clear();
+                    self.sonde.advance_into(target, &mut messages);
+                    if out.len() - written > PACED_BACKLOG_LIMIT_BYTES {
+                        let mut dropped = Vec::new();
+                        self.encode(&messages, &mut dropped);
+                        self.report.bytes_discarded += dropped.len() as u64;
+                    } else {
+                        let msgs = std::mem::take(&mut messages);
+                        self.encode(&msgs, &mut out);
+                        messages = msgs;
+                    }
+                    let next = self.sonde.next_event_us();
+                    let next = match (next, self.unplug) {
+                        (Some(a), Some(w)) => Some(a.min(w.start_us)),
+                        (a, w) => a.or(w.map(|w| w.start_us)),
+                    };
+                    wake = next.map(|t| p.wall_at(t));
+                }
+                TimeScale::Max if written == out.len() => {
+                    out.clear();
+                    written = 0;
+                    if let Some(end) = self.sonde.silent_until_us() {
+                        let p = *pacer.get_or_insert_with(|| Pacer::new(1.0, self.sonde.now_us()));
+                        let target = p.device_now_us().min(end).max(self.sonde.now_us());
+                        drop(self.sonde.advance(target));
+                        if target >= end {
+                            pacer = None;
+                            continue;
+                        }
+                        wake = Some(p.wall_at(end));
+                    } else {
+                        pacer = None;
+                        let mut events = 0;
+                        while out.len() < MAX_MODE_CHUNK_BYTES && events < MAX_MODE_CHUNK_EVENTS {
+                            events += 1;
+                            let Some(mut t) = self.sonde.next_event_us() else { break };
+                            if let Some(w) = self.unplug {
+                                t = t.min(w.start_us.max(self.sonde.now_us()));
+                            }
+                            messages.clear();
+                            self.sonde.advance_into(t, &mut messages);
+                            let msgs = std::mem::take(&mut messages);
+                            self.encode(&msgs, &mut out);
+                            messages = msgs;
+                            let unplug_due = self.unplug.is_some_and(|w| t >= w.start_us);
+                            if unplug_due || self.sonde.silent_until_us().is_some() {
+                                break;
+                            }
+                        }
+                    }
+                }
+                TimeScale::Max => {}
+            }
+            let pending = written < out.len();
+            // Max mode with work due but nothing to write (all dropped, or a silence or the unplug
+            // just reached): turn round at once, still checking the reader first.
+            let spin = matches!(self.time_scale, TimeScale::Max)
+                && !pending
+                && pacer.is_none()
+                && (self.sonde.next_event_us().is_some() || self.sonde.silent_until_us().is_some());
+            let sleep_until = wake.unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
+            tokio::select! {
+                biased;
+                () = shutdown.as_mut() => {
+                    return Ok(Outcome::Shutdown);
+                }
+                guard = master.readable() => {
+                    let mut guard = guard.map_err(io_err("wait for the pty master"))?;
+                    loop {
+                        match guard.try_io(|f| f.get_ref().read(&mut read_buf)) {
+                            Ok(Ok(0)) => break,
+                            Ok(Ok(n)) => decoder.push(&read_buf[..n]),
+                            Ok(Err(e)) if e.kind() == ErrorKind::Interrupted => continue,
+                            // EIO: no slave open right now (cannot happen while we hold ours).
+                            Ok(Err(e)) if e.raw_os_error() == Some(nix::libc::EIO) => {
+                                guard.clear_ready();
+                                break;
+                            }
+                            Ok(Err(e)) => return Err(SimError::Io { what: "read the pty master", source: e }),
+                            Err(_would_block) => break,
+                        }
+                    }
+                    messages.clear();
+                    // Paced modes: commands act at the device time of their arrival.
+                    if let Some(p) = pacer {
+                        let now = p.device_now_us().max(self.sonde.now_us());
+                        let capped = match self.unplug {
+                            Some(w) => now.min(w.start_us.max(self.sonde.now_us())),
+                            None => now,
+                        };
+                        self.sonde.advance_into(capped, &mut messages);
+                    }
+                    while let Some(frame) = decoder.next_frame() {
+                        match frame {
+                            Ok(command) => {
+                                tracing::debug!(?command, device_time_us = self.sonde.now_us(), "command");
+                                self.sonde.handle_into(&command, &mut messages);
+                            }
+                            Err(e) => {
+                                self.report.bad_commands += 1;
+                                tracing::debug!(error = %e, "undecodable command line");
+                                messages.extend(self.sonde.bad_command(&e.to_string()));
+                            }
+                        }
+                    }
+                    let msgs = std::mem::take(&mut messages);
+                    self.encode(&msgs, &mut out);
+                    messages = msgs;
+                }
+                guard = master.writable(), if pending => {
+                    let mut guard = guard.map_err(io_err("wait for the pty master"))?;
+                    while written < out.len() {
+                        match guard.try_io(|f| f.get_ref().write(&out[written..])) {
+                            Ok(Ok(n)) => {
+                                written += n;
+                                self.report.bytes_written += n as u64;
+                            }
+                            Ok(Err(e)) if e.kind() == ErrorKind::Interrupted => continue,
+                            Ok(Err(e)) => return Err(SimError::Io { what: "write the pty master", source: e }),
+                            Err(_would_block) => break,
+                        }
+                    }
+                    if written == out.len() {
+                        out.clear();
+                        written = 0;
+                    }
+                }
+                () = tokio::time::sleep_until(sleep_until), if wake.is_some() => {}
+                () = std::future::ready(()), if spin => {}
+            }
+        }
+    }
+}
+
+/// Runs a simulated sonde with `config` on a pty published at `link` until `shutdown`
+/// completes. The link exists once the pty is open and is removed before this returns.
+pub async fn run(
+    config: SimConfig,
+    link: &Path,
+    shutdown: impl Future<Output = ()>,
+) -> Result<SimReport, SimError> {
+    Simulator::start(config, link)?.run(shutdown).await
+}
