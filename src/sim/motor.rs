@@ -3,7 +3,7 @@
 //!
 //! Pure: device time (µs) is a parameter.
 
-use std::f64::consts::{FRAC_PI_2, PI, TAU};
+use std::f64::consts::{FRAC_PI_2, FRAC_PI_4, PI, TAU};
 
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -87,9 +87,11 @@ impl Motor {
     /// The state as the sonde reports it.
     pub fn state(&self) -> MotorState {
         match &self.phase {
-            Phase::Locked { position, reported_rad, .. } => {
-                MotorState::Locked { position: *position, angle_rad: *reported_rad }
-            }
+            Phase::Locked { position, reported_rad, .. } => MotorState::Locked {
+                position: *position,
+                // PROTOCOL.md §5: reported in [−π/4, 2π − π/4), i.e. near n·π/2.
+                angle_rad: (reported_rad + FRAC_PI_4).rem_euclid(TAU) - FRAC_PI_4,
+            },
             Phase::Moving { target, .. } | Phase::Stalled { target, .. } => {
                 MotorState::Moving { target: *target }
             }
@@ -139,15 +141,11 @@ impl Motor {
         }
     }
 
-    /// Starts a move to `position` at `now_us` (the caller has checked the position exists).
-    /// Returns the state to report now: `Moving`, or `Locked` at once if already there.
+    /// Starts a move to `position` at `now_us` (the caller has checked the position exists and
+    /// that the motor is not moving). Returns the state to report now, `Moving`; a command to
+    /// the position it is locked at re-locks (a short move with a fresh stop error).
     pub fn command_index(&mut self, position: u8, now_us: u64, stall: Option<Stall>) -> MotorState {
         let from_rad = self.angle_at(now_us);
-        let already_there =
-            matches!(self.phase, Phase::Locked { position: p, .. } if p == position);
-        if stall.is_none() && already_there {
-            return self.state();
-        }
         self.phase = match stall {
             Some(stall) => Phase::Stalled {
                 target: position,
@@ -242,7 +240,9 @@ mod tests {
         let end = m.next_event_us().unwrap();
         let (_, state) = m.poll(end).unwrap();
         let MotorState::Locked { angle_rad, .. } = state else { panic!() };
-        assert!((angle_rad.to_degrees() + 90.0).abs() < 0.2);
+        // −90° reported in [−45°, 315°) as 270°; the true (continuous) angle stays −90°.
+        assert!((angle_rad.to_degrees() - 270.0).abs() < 0.2);
+        assert!((m.angle_at(end).to_degrees() + 90.0).abs() < 0.2);
     }
 
     #[test]

@@ -231,7 +231,6 @@ impl Simulator {
             match self.serve(pty, shutdown.as_mut()).await? {
                 Outcome::Shutdown => return Ok(()),
                 Outcome::Unplug(window) => {
-                    self.link = None;
                     self.report.unplugs += 1;
                     let away_s = (window.end_us - window.start_us) as f64 * 1e-6;
                     let wall_s = match self.time_scale {
@@ -244,7 +243,8 @@ impl Simulator {
                         _ = shutdown.as_mut() => return Ok(()),
                     }
                     // The sonde ran on while unplugged; what it sent is lost.
-                    drop(self.sonde.advance(window.end_us));
+                    // (The window is [start, end): what is due at `end` goes to the new pty.)
+                    drop(self.sonde.advance(window.end_us.saturating_sub(1)));
                     let pty = open_pty()?;
                     self.link = Some(Link::publish(&self.link_path, &pty.slave_path)?);
                     tracing::warn!(slave = %pty.slave_path.display(), "fault: tty plugged back in");
@@ -290,7 +290,9 @@ impl Simulator {
         loop {
             if let Some(w) = self.unplug.filter(|w| self.sonde.now_us() >= w.start_us) {
                 self.unplug = None;
-                // Close both ends: a client's reads see EOF/EIO and the slave path goes away.
+                // Take the link away first, then close both ends: a client that sees EOF/EIO
+                // finds the path gone.
+                self.link = None;
                 drop(master);
                 drop(_slave);
                 tracing::debug!(slave = %slave_path.display(), "closing the pty");
@@ -328,7 +330,13 @@ impl Simulator {
                     if let Some(end) = self.sonde.silent_until_us() {
                         let p = *pacer.get_or_insert_with(|| Pacer::new(1.0, self.sonde.now_us()));
                         let target = p.device_now_us().min(end).max(self.sonde.now_us());
-                        drop(self.sonde.advance(target));
+                        // The sonde mutes what falls inside the silence; what is due at its end
+                        // goes out.
+                        messages.clear();
+                        self.sonde.advance_into(target, &mut messages);
+                        let msgs = std::mem::take(&mut messages);
+                        self.encode(&msgs, &mut out);
+                        messages = msgs;
                         if target >= end {
                             pacer = None;
                             continue;
@@ -405,7 +413,7 @@ impl Simulator {
                             Err(e) => {
                                 self.report.bad_commands += 1;
                                 tracing::debug!(error = %e, "undecodable command line");
-                                messages.extend(self.sonde.bad_command(&e.to_string()));
+                                messages.extend(self.sonde.bad_command(&e));
                             }
                         }
                     }

@@ -15,13 +15,18 @@ use super::faults::{self, FrameDropper, MotorStaller, VibrationBursts, Window};
 use super::motor::Motor;
 use super::physics::{self, SensorModel};
 use super::truth::Truth;
+use crate::protocol::codec::{DecodeError, PROTOCOL_VERSION};
 use crate::protocol::{Command, CommandKind, DeviceStatus, Identity, Message, MotorState, Sample};
 
-/// Protocol version the simulated sonde speaks.
-pub const PROTOCOL_VERSION: u16 = 1;
-
-/// Error code of [`Message::Error`] for a command line the sonde could not decode.
-pub const ERROR_BAD_COMMAND: u16 = 1;
+/// `NFERR` code for a command line the sonde could not decode (`docs/PROTOCOL.md` §7).
+pub fn error_code(error: &DecodeError) -> u16 {
+    match error {
+        DecodeError::BadChecksum { .. } => 1,
+        DecodeError::Overlong => 2,
+        DecodeError::Truncated | DecodeError::Malformed { .. } => 3,
+        DecodeError::UnknownSentence { .. } => 4,
+    }
+}
 
 /// RNG stream numbers: one per random subsystem, so each draws independently of the others.
 #[derive(Debug, Clone, Copy)]
@@ -94,6 +99,8 @@ pub struct Sonde {
     now_us: u64,
     stream: Option<Stream>,
     seq: u32,
+    /// The unsolicited power-up report (`NFIDN` then `NFMOT`) is still to be sent.
+    power_up_pending: bool,
     stats: SondeStats,
 }
 
@@ -120,6 +127,7 @@ impl Sonde {
             now_us: 0,
             stream: None,
             seq: 0,
+            power_up_pending: true,
             stats: SondeStats::default(),
             truth,
             config: config.clone(),
@@ -159,6 +167,9 @@ impl Sonde {
     /// Device time of the next thing the sonde will do on its own (a sample, a motor report),
     /// or `None` when it is idle until a command arrives.
     pub fn next_event_us(&self) -> Option<u64> {
+        if self.power_up_pending {
+            return Some(self.now_us);
+        }
         let sample = self.stream.map(|s| s.next_us());
         match (sample, self.motor.next_event_us()) {
             (Some(a), Some(b)) => Some(a.min(b)),
@@ -220,6 +231,13 @@ impl Sonde {
                     });
                     return;
                 }
+                if matches!(self.motor.state(), MotorState::Moving { .. }) {
+                    out.push(Message::Nak {
+                        command: CommandKind::Index,
+                        reason: "motor busy: still moving".into(),
+                    });
+                    return;
+                }
                 out.push(Message::Ack(CommandKind::Index));
                 let stall = self.staller.next_index();
                 let state = self.motor.command_index(position, now, stall);
@@ -234,20 +252,25 @@ impl Sonde {
                     });
                     return;
                 }
+                if rate_hz > 0 && self.stream.is_none() {
+                    // A stream started from the stopped state restarts seq (PROTOCOL.md §5); a
+                    // rate change of a running stream keeps counting.
+                    self.seq = 0;
+                }
                 self.stream = (rate_hz > 0).then_some(Stream { rate_hz, start_us: now, next: 1 });
                 out.push(Message::Ack(CommandKind::Stream));
             }
         }
     }
 
-    /// What the sonde says about a command line it could not decode (`what` describes it),
-    /// at the current device time; nothing during a silence.
-    pub fn bad_command(&mut self, what: &str) -> Option<Message> {
+    /// The `NFERR` report of a command line the sonde could not decode, at the current device
+    /// time; nothing during a silence.
+    pub fn bad_command(&mut self, error: &DecodeError) -> Option<Message> {
         if self.is_silent(self.now_us) {
             self.stats.commands_ignored += 1;
             return None;
         }
-        Some(Message::Error { code: ERROR_BAD_COMMAND, text: format!("bad command: {what}") })
+        Some(Message::Error { code: error_code(error), text: format!("command ignored: {error}") })
     }
 
     /// Runs device time forward to `until_us` and returns what the sonde sends meanwhile.
@@ -259,6 +282,16 @@ impl Sonde {
 
     /// Like [`Self::advance`], appending to `out`.
     pub fn advance_into(&mut self, until_us: u64, out: &mut Vec<Message>) {
+        if self.power_up_pending {
+            // PROTOCOL.md §6: an unsolicited identity on power-up, then the motor state.
+            self.power_up_pending = false;
+            let mut report = Vec::with_capacity(2);
+            self.handle_into(&Command::Identify, &mut report);
+            report.push(Message::Motor(self.motor.state()));
+            for message in report {
+                self.emit(0, message, out);
+            }
+        }
         loop {
             let sample_us = self.stream.map_or(u64::MAX, |s| s.next_us());
             let motor_us = self.motor.next_event_us().unwrap_or(u64::MAX);
@@ -360,6 +393,7 @@ mod tests {
     /// Indexes to `position`, waits for the lock, streams `n` samples at `rate_hz`, stops.
     fn dwell(sonde: &mut Sonde, position: u8, rate_hz: u32, n: u64) -> Vec<Sample> {
         let now = sonde.now_us();
+        let _power_up_report = sonde.advance(now);
         let reply = sonde.handle(&Command::Index { position }, now);
         assert_eq!(reply[0], Message::Ack(CommandKind::Index));
         if let Some(lock) = sonde.next_event_us() {
@@ -377,6 +411,13 @@ mod tests {
     #[test]
     fn identifies_acks_and_naks() {
         let mut s = Sonde::new(&SimConfig::default()).unwrap();
+        // Power-up report first (PROTOCOL.md §6), once.
+        let out = s.advance(0);
+        assert!(
+            matches!(&out[..], [Message::Identity(i), Message::Motor(MotorState::Locked { position: 0, .. })]
+            if i.model == "NF-SIM" && i.protocol_version == PROTOCOL_VERSION),
+            "{out:?}"
+        );
         let out = s.handle(&Command::Identify, 0);
         assert!(matches!(&out[..], [Message::Identity(i)] if i.model == "NF-SIM"));
         let out = s.handle(&Command::Index { position: 4 }, 0);
@@ -387,6 +428,44 @@ mod tests {
         let [Message::Status(st)] = &out[..] else { panic!("{out:?}") };
         assert_eq!(st.device_time_us, 5);
         assert_eq!(st.motor, MotorState::Locked { position: 0, angle_rad: 0.0 });
+    }
+
+    #[test]
+    fn index_while_moving_is_refused_and_the_same_index_relocks() {
+        let mut s = Sonde::new(&SimConfig::default()).unwrap();
+        s.advance(0);
+        let out = s.handle(&Command::Index { position: 1 }, 0);
+        assert_eq!(
+            out,
+            [Message::Ack(CommandKind::Index), Message::Motor(MotorState::Moving { target: 1 })]
+        );
+        let out = s.handle(&Command::Index { position: 2 }, 10);
+        assert!(matches!(&out[..], [Message::Nak { command: CommandKind::Index, .. }]), "{out:?}");
+        let lock = s.next_event_us().unwrap();
+        s.advance(lock);
+        let out = s.handle(&Command::Index { position: 1 }, lock);
+        assert_eq!(out[1], Message::Motor(MotorState::Moving { target: 1 }), "{out:?}");
+        let relock = s.next_event_us().unwrap();
+        let out = s.advance(relock);
+        assert!(
+            matches!(&out[..], [Message::Motor(MotorState::Locked { position: 1, .. })]),
+            "{out:?}"
+        );
+    }
+
+    #[test]
+    fn restarting_a_stream_restarts_seq_but_a_rate_change_does_not() {
+        let mut s = Sonde::new(&SimConfig::default()).unwrap();
+        s.handle(&Command::Stream { rate_hz: 10 }, 0);
+        let first = samples(&s.advance(1_000_000));
+        s.handle(&Command::Stream { rate_hz: 20 }, 1_000_000);
+        let changed = samples(&s.advance(2_000_000));
+        assert_eq!(changed[0].seq, first.len() as u32);
+        s.handle(&Command::Stream { rate_hz: 0 }, 2_000_000);
+        s.handle(&Command::Stream { rate_hz: 20 }, 3_000_000);
+        let restarted = samples(&s.advance(4_000_000));
+        assert_eq!(restarted[0].seq, 0);
+        assert_eq!(restarted[0].device_time_us, 3_050_000);
     }
 
     #[test]
