@@ -1,1 +1,11 @@
-//! Device IO: the serial port and the codec, driven by tokio. STUB.
+//! Device IO: the serial port and the framed link over the codec, driven by tokio.
+//!
+//! [`port::open`] opens the configured serial device with its line settings; [`Link`] frames
+//! any `AsyncRead + AsyncWrite` stream (the port, a pty, an in-memory pipe in tests) into
+//! [`crate::protocol::Message`]s in and [`crate::protocol::Command`]s out.
+
+pub mod link;
+pub mod port;
+
+pub use link::{Inbound, Link, LinkError};
+pub use port::{LineFlowControl, LineParity, OpenError, PortSettings, open};

@@ -1,0 +1,430 @@
+//! One survey's attempts: capture passes through the sequencer, solve each, re-capture while S
+//! exceeds the threshold, and report every attempt. Pure: no IO, no clock (like the sequencer).
+
+use std::collections::VecDeque;
+use std::time::Duration;
+
+use serde::Serialize;
+
+use crate::protocol::Command;
+use crate::sequencer::{Action, Event, PositionStats, Sequencer};
+use crate::solver::{Capture, Solution, SolveError};
+
+/// How an attempt ended, as journaled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AttemptStatus {
+    /// Solved with S within the threshold.
+    Accepted,
+    /// Solved, but S exceeded the threshold.
+    Rejected,
+    /// The measurement failed (lock timeout, motor fault, never still, solver error).
+    Failed,
+    /// Interrupted from outside: link loss, cancel, shutdown.
+    Aborted,
+}
+
+impl AttemptStatus {
+    /// The journal's spelling.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            AttemptStatus::Accepted => "accepted",
+            AttemptStatus::Rejected => "rejected",
+            AttemptStatus::Failed => "failed",
+            AttemptStatus::Aborted => "aborted",
+        }
+    }
+}
+
+/// Everything known about one finished attempt.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AttemptReport {
+    /// Attempt number, from 1.
+    pub attempt: u32,
+    /// How it ended.
+    pub status: AttemptStatus,
+    /// What went wrong, if anything (for `rejected`: S against the threshold).
+    pub error: Option<String>,
+    /// Positions finished.
+    pub positions: Vec<PositionStats>,
+    /// The capture, if the pass completed.
+    pub capture: Option<Capture>,
+    /// The solution, if the capture was solved.
+    pub solution: Option<Solution>,
+    /// Whether another attempt follows this one.
+    pub retrying: bool,
+}
+
+/// What the survey wants done or reported.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Output {
+    /// Write this command to the sonde.
+    Send(Command),
+    /// A sequencer report, for the logs (never `Send` or a terminal action).
+    Progress(Action),
+    /// An attempt started (its number).
+    AttemptStarted(u32),
+    /// An attempt ended: journal it.
+    Attempt(AttemptReport),
+    /// The survey is over; its last attempt ended with this status.
+    Finished(AttemptStatus),
+}
+
+/// A solver: the capture in, a solution or an error out.
+pub type SolveFn = Box<dyn FnMut(&Capture) -> Result<Solution, SolveError> + Send>;
+
+/// One survey, from its first attempt to its verdict.
+pub struct Survey {
+    sequencer: Sequencer,
+    solve: SolveFn,
+    max_attempts: u32,
+    attempt: u32,
+    running: bool,
+    outputs: VecDeque<Output>,
+}
+
+impl std::fmt::Debug for Survey {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Survey")
+            .field("attempt", &self.attempt)
+            .field("max_attempts", &self.max_attempts)
+            .field("phase", &self.sequencer.phase())
+            .finish()
+    }
+}
+
+impl Survey {
+    /// A survey of up to `max_attempts` capture passes with `sequencer`, solved by `solve`.
+    /// Nothing happens before [`start`](Self::start).
+    pub fn new(sequencer: Sequencer, solve: SolveFn, max_attempts: u32) -> Self {
+        Self {
+            sequencer,
+            solve,
+            max_attempts: max_attempts.max(1),
+            attempt: 0,
+            running: false,
+            outputs: VecDeque::new(),
+        }
+    }
+
+    /// Starts the first attempt.
+    pub fn start(&mut self, at: Duration) {
+        if !self.running && self.attempt == 0 {
+            self.running = true;
+            self.begin_attempt(at);
+        }
+    }
+
+    /// Whether the survey is still running.
+    pub fn is_running(&self) -> bool {
+        self.running
+    }
+
+    /// The attempt in progress (or the last one), from 1.
+    pub fn attempt(&self) -> u32 {
+        self.attempt
+    }
+
+    /// The sequencer (for its phase).
+    pub fn sequencer(&self) -> &Sequencer {
+        &self.sequencer
+    }
+
+    /// When the survey wants an [`Event::Tick`].
+    pub fn poll_timeout(&self) -> Option<Duration> {
+        if self.running { self.sequencer.poll_timeout() } else { None }
+    }
+
+    /// The next output, if any.
+    pub fn poll(&mut self) -> Option<Output> {
+        self.outputs.pop_front()
+    }
+
+    /// Feeds an event to the running attempt (message, decode error or tick).
+    pub fn handle(&mut self, event: Event) {
+        if !self.running {
+            return;
+        }
+        self.sequencer.handle(event.clone());
+        let at = match event {
+            Event::Start { at }
+            | Event::Cancel { at }
+            | Event::Message { at, .. }
+            | Event::DecodeError { at }
+            | Event::Tick { at } => at,
+        };
+        self.drain(at);
+    }
+
+    /// Ends the survey from outside (link loss, cancel, shutdown): the attempt in progress is
+    /// reported `aborted` with `reason` (after a `Send` stopping the stream, for a live link).
+    pub fn abort(&mut self, reason: &str, at: Duration) {
+        if !self.running {
+            return;
+        }
+        self.sequencer.handle(Event::Cancel { at });
+        let mut positions = Vec::new();
+        while let Some(action) = self.sequencer.poll_action() {
+            match action {
+                Action::Send(command) => self.outputs.push_back(Output::Send(command)),
+                Action::Cancelled { positions: done } => positions = done,
+                other => self.outputs.push_back(Output::Progress(other)),
+            }
+        }
+        self.finish_attempt(AttemptReport {
+            attempt: self.attempt,
+            status: AttemptStatus::Aborted,
+            error: Some(reason.to_owned()),
+            positions,
+            capture: None,
+            solution: None,
+            retrying: false,
+        });
+    }
+
+    fn begin_attempt(&mut self, at: Duration) {
+        self.attempt += 1;
+        self.outputs.push_back(Output::AttemptStarted(self.attempt));
+        self.sequencer.handle(Event::Start { at });
+        self.drain(at);
+    }
+
+    fn drain(&mut self, at: Duration) {
+        while let Some(action) = self.sequencer.poll_action() {
+            match action {
+                Action::Send(command) => self.outputs.push_back(Output::Send(command)),
+                Action::CaptureReady(result) => self.solved(result.capture, result.positions, at),
+                Action::Failed { failure, positions } => {
+                    let status = if failure.is_link_loss() {
+                        AttemptStatus::Aborted
+                    } else {
+                        AttemptStatus::Failed
+                    };
+                    self.finish_attempt(AttemptReport {
+                        attempt: self.attempt,
+                        status,
+                        error: Some(failure.to_string()),
+                        positions,
+                        capture: None,
+                        solution: None,
+                        retrying: false,
+                    });
+                }
+                // Only `abort` cancels the sequencer, and it drains the cancel itself.
+                Action::Cancelled { .. } => {}
+                progress => self.outputs.push_back(Output::Progress(progress)),
+            }
+        }
+    }
+
+    fn solved(&mut self, capture: Capture, positions: Vec<PositionStats>, at: Duration) {
+        let (status, error, solution) = match (self.solve)(&capture) {
+            Ok(solution) if solution.accepted => (AttemptStatus::Accepted, None, Some(solution)),
+            Ok(solution) => {
+                let error = format!(
+                    "S = {:.2} exceeds the threshold {:.2}: the capture is inconsistent",
+                    solution.s, solution.s_threshold
+                );
+                (AttemptStatus::Rejected, Some(error), Some(solution))
+            }
+            Err(err) => (AttemptStatus::Failed, Some(format!("solver: {err}")), None),
+        };
+        let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts;
+        self.finish_attempt(AttemptReport {
+            attempt: self.attempt,
+            status,
+            error,
+            positions,
+            capture: Some(capture),
+            solution,
+            retrying,
+        });
+        if retrying {
+            self.running = true;
+            self.begin_attempt(at);
+        }
+    }
+
+    fn finish_attempt(&mut self, report: AttemptReport) {
+        let status = report.status;
+        let retrying = report.retrying;
+        self.outputs.push_back(Output::Attempt(report));
+        self.running = false;
+        if !retrying {
+            self.outputs.push_back(Output::Finished(status));
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+    use crate::protocol::{Message, MotorState, Sample};
+    use crate::sequencer::{StillnessLimits, SurveyPlan};
+
+    fn plan() -> SurveyPlan {
+        SurveyPlan {
+            positions: vec![0, 1, 2, 3],
+            sample_rate_hz: 100,
+            settle_s: 0.0,
+            dwell_s: 0.1,
+            lock_timeout_s: 5.0,
+            silence_timeout_s: 2.0,
+            max_dwell_retries: 1,
+            min_dwell_samples: 5,
+            stillness: StillnessLimits {
+                gyro_sample_sigma_rad_s: 1e-4,
+                accel_sample_sigma_m_s2: 1e-3,
+                factor: 3.0,
+            },
+        }
+    }
+
+    fn solution(s: f64) -> Solution {
+        Solution {
+            dcm_local_to_body: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+            inclination_deg: 0.0,
+            azimuth_deg: 0.0,
+            toolface_deg: 0.0,
+            sigma_heading_deg: 1.0,
+            sigma_tilt_deg: 0.01,
+            s,
+            dof: 6,
+            s_threshold: 21.67,
+            accepted: s <= 21.67,
+        }
+    }
+
+    /// A solver returning the scripted values of S in turn, counting its calls.
+    fn scripted_solver(values: Vec<f64>) -> (SolveFn, Arc<Mutex<usize>>) {
+        let calls = Arc::new(Mutex::new(0));
+        let counter = calls.clone();
+        let solve: SolveFn = Box::new(move |capture: &Capture| {
+            assert_eq!(capture.positions.len(), 4);
+            let mut n = counter.lock().unwrap();
+            let s = values[*n];
+            *n += 1;
+            Ok(solution(s))
+        });
+        (solve, calls)
+    }
+
+    /// Plays a still sonde answering every index command, until the survey stops.
+    fn play(survey: &mut Survey) -> Vec<Output> {
+        let mut outputs = Vec::new();
+        let mut at = Duration::from_secs(1);
+        let mut seq = 0u32;
+        let mut device_us = 0u64;
+        survey.start(at);
+        let mut idle_rounds = 0;
+        while survey.is_running() || idle_rounds == 0 {
+            if !survey.is_running() {
+                idle_rounds += 1;
+            }
+            let mut locks = Vec::new();
+            while let Some(output) = survey.poll() {
+                if let Output::Send(Command::Index { position }) = output {
+                    locks.push(position);
+                }
+                outputs.push(output);
+            }
+            for position in locks {
+                let locked = MotorState::Locked { position, angle_rad: 0.0 };
+                survey.handle(Event::Message { message: Message::Motor(locked), at });
+            }
+            // Alternating ±σ keeps the scatter at the nominal sigma: a still sonde.
+            let sign = if seq % 2 == 0 { 1.0 } else { -1.0 };
+            let sample = Sample {
+                seq,
+                device_time_us: device_us,
+                gyro_rad_s: 1e-5 + sign * 1e-4,
+                accel_x_m_s2: 0.1 + sign * 1e-3,
+                accel_y_m_s2: -0.1 + sign * 1e-3,
+                temperature_c: 20.0,
+            };
+            seq += 1;
+            device_us += 10_000;
+            at += Duration::from_millis(1);
+            survey.handle(Event::Message { message: Message::Sample(sample), at });
+        }
+        while let Some(output) = survey.poll() {
+            outputs.push(output);
+        }
+        outputs
+    }
+
+    fn reports(outputs: &[Output]) -> Vec<AttemptReport> {
+        outputs
+            .iter()
+            .filter_map(|o| if let Output::Attempt(r) = o { Some(r.clone()) } else { None })
+            .collect()
+    }
+
+    #[test]
+    fn a_capture_over_the_s_threshold_is_captured_again_and_every_attempt_reported() {
+        let (solve, calls) = scripted_solver(vec![40.0, 3.0]);
+        let mut survey = Survey::new(Sequencer::new(plan()), solve, 3);
+        let outputs = play(&mut survey);
+        let reports = reports(&outputs);
+        assert_eq!(*calls.lock().unwrap(), 2);
+        assert_eq!(reports.len(), 2);
+        assert_eq!((reports[0].attempt, reports[0].status), (1, AttemptStatus::Rejected));
+        assert!(reports[0].retrying);
+        assert!(reports[0].error.as_deref().unwrap().contains("S = 40.00 exceeds"));
+        assert_eq!((reports[1].attempt, reports[1].status), (2, AttemptStatus::Accepted));
+        assert_eq!(reports[1].capture.as_ref().unwrap().positions.len(), 4);
+        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Accepted)));
+        // Each attempt re-ran the whole index sequence.
+        let indexes =
+            outputs.iter().filter(|o| matches!(o, Output::Send(Command::Index { .. }))).count();
+        assert_eq!(indexes, 8);
+    }
+
+    #[test]
+    fn attempts_stop_at_the_configured_maximum() {
+        let (solve, calls) = scripted_solver(vec![40.0, 50.0, 60.0, 1.0]);
+        let mut survey = Survey::new(Sequencer::new(plan()), solve, 3);
+        let outputs = play(&mut survey);
+        let reports = reports(&outputs);
+        assert_eq!(*calls.lock().unwrap(), 3);
+        assert!(reports.iter().all(|r| r.status == AttemptStatus::Rejected));
+        assert_eq!(reports.iter().map(|r| r.retrying).collect::<Vec<_>>(), [true, true, false]);
+        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Rejected)));
+    }
+
+    #[test]
+    fn a_lock_timeout_fails_the_survey_and_silence_aborts_it() {
+        for (silence_s, expected) in [(100.0, AttemptStatus::Failed), (1.0, AttemptStatus::Aborted)]
+        {
+            let (solve, calls) = scripted_solver(vec![]);
+            let plan = SurveyPlan { silence_timeout_s: silence_s, ..plan() };
+            let mut survey = Survey::new(Sequencer::new(plan), solve, 3);
+            survey.start(Duration::ZERO);
+            let wake = survey.poll_timeout().unwrap();
+            survey.handle(Event::Tick { at: wake });
+            let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
+            let reports = reports(&outputs);
+            assert_eq!(reports.len(), 1);
+            assert_eq!(reports[0].status, expected, "{reports:?}");
+            assert_eq!(*calls.lock().unwrap(), 0);
+            assert!(!survey.is_running());
+        }
+    }
+
+    #[test]
+    fn an_abort_is_reported_with_its_reason_and_stops_the_stream() {
+        let (solve, _) = scripted_solver(vec![]);
+        let mut survey = Survey::new(Sequencer::new(plan()), solve, 3);
+        survey.start(Duration::ZERO);
+        while survey.poll().is_some() {}
+        survey.abort("daemon shutting down", Duration::from_secs(1));
+        let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
+        assert_eq!(outputs[0], Output::Send(Command::Stream { rate_hz: 0 }));
+        let reports = reports(&outputs);
+        assert_eq!(reports[0].status, AttemptStatus::Aborted);
+        assert_eq!(reports[0].error.as_deref(), Some("daemon shutting down"));
+        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Aborted)));
+    }
+}

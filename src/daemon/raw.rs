@@ -1,0 +1,150 @@
+//! Raw recording: every sample of a survey attempt to CSV, and its dwell averages in the
+//! `northfinder solve --input` format, so a capture can be re-solved offline.
+
+use std::fs::{self, File};
+use std::io::{self, BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use crate::protocol::Sample;
+use crate::sequencer::Phase;
+use crate::solver::Capture;
+
+/// Header of the raw sample file.
+pub const SAMPLES_HEADER: &str =
+    "seq,device_time_us,gyro_rad_s,accel_x_m_s2,accel_y_m_s2,temperature_c,phase,slot,index";
+
+/// Header of the capture file (`northfinder solve --input`).
+pub const CAPTURE_HEADER: &str = "capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2";
+
+/// Why a raw file could not be written.
+#[derive(Debug, thiserror::Error)]
+#[error("raw recording {path}: {source}")]
+pub struct RawError {
+    /// The file.
+    pub path: PathBuf,
+    /// The cause.
+    pub source: io::Error,
+}
+
+/// The raw sample file of one attempt, open for appending samples.
+#[derive(Debug)]
+pub struct RawRecorder {
+    path: PathBuf,
+    out: BufWriter<File>,
+    samples: u64,
+}
+
+impl RawRecorder {
+    /// Creates (truncating) `path` and its directory, and writes the header.
+    pub fn create(path: &Path) -> Result<Self, RawError> {
+        let err = |source| RawError { path: path.to_owned(), source };
+        if let Some(dir) = path.parent() {
+            fs::create_dir_all(dir).map_err(err)?;
+        }
+        let mut out = BufWriter::with_capacity(64 * 1024, File::create(path).map_err(err)?);
+        writeln!(out, "{SAMPLES_HEADER}").map_err(err)?;
+        Ok(Self { path: path.to_owned(), out, samples: 0 })
+    }
+
+    /// Appends one sample with the phase the sequencer put it in (after handling it, so a
+    /// row marked `dwelling` is one the dwell averaged, rejected dwells included).
+    pub fn record(&mut self, sample: &Sample, phase: Phase) -> Result<(), RawError> {
+        let (name, slot, index) = match phase {
+            Phase::Idle => ("idle", String::new(), String::new()),
+            Phase::Moving { slot, index } => ("moving", slot.to_string(), index.to_string()),
+            Phase::Settling { slot, index } => ("settling", slot.to_string(), index.to_string()),
+            Phase::Dwelling { slot, index } => ("dwelling", slot.to_string(), index.to_string()),
+        };
+        self.samples += 1;
+        writeln!(
+            self.out,
+            "{},{},{:e},{:e},{:e},{},{name},{slot},{index}",
+            sample.seq,
+            sample.device_time_us,
+            sample.gyro_rad_s,
+            sample.accel_x_m_s2,
+            sample.accel_y_m_s2,
+            sample.temperature_c
+        )
+        .map_err(|source| RawError { path: self.path.clone(), source })
+    }
+
+    /// Samples recorded.
+    pub fn samples(&self) -> u64 {
+        self.samples
+    }
+
+    /// Flushes and syncs the file.
+    pub fn finish(mut self) -> Result<PathBuf, RawError> {
+        let err = |source| RawError { path: self.path.clone(), source };
+        self.out.flush().map_err(err)?;
+        self.out.get_ref().sync_all().map_err(err)?;
+        Ok(self.path)
+    }
+}
+
+/// Writes `capture` as capture number `capture_number` to `path` in the `northfinder solve
+/// --input` format (full precision, so re-solving reproduces the journaled solution).
+pub fn write_capture(path: &Path, capture_number: u32, capture: &Capture) -> Result<(), RawError> {
+    let err = |source| RawError { path: path.to_owned(), source };
+    if let Some(dir) = path.parent() {
+        fs::create_dir_all(dir).map_err(err)?;
+    }
+    let mut text = format!("{CAPTURE_HEADER}\n");
+    for p in &capture.positions {
+        // `{:?}` prints the shortest representation that round-trips exactly.
+        text.push_str(&format!(
+            "{capture_number},{},{:?},{:?},{:?}\n",
+            p.index, p.gyro_rad_s, p.accel_x_m_s2, p.accel_y_m_s2
+        ));
+    }
+    let mut file = File::create(path).map_err(err)?;
+    file.write_all(text.as_bytes()).map_err(err)?;
+    file.sync_all().map_err(err)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::IndexAverage;
+
+    #[test]
+    fn samples_and_capture_files_round_trip() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("sub/s-1.samples.csv");
+        let mut raw = RawRecorder::create(&path).unwrap();
+        let sample = Sample {
+            seq: 9,
+            device_time_us: 1234,
+            gyro_rad_s: 1.5e-5,
+            accel_x_m_s2: 0.25,
+            accel_y_m_s2: -9.5,
+            temperature_c: 21.5,
+        };
+        raw.record(&sample, Phase::Dwelling { slot: 1, index: 1 }).unwrap();
+        raw.record(&sample, Phase::Idle).unwrap();
+        assert_eq!(raw.samples(), 2);
+        raw.finish().unwrap();
+        let text = fs::read_to_string(&path).unwrap();
+        let lines: Vec<&str> = text.lines().collect();
+        assert_eq!(lines[0], SAMPLES_HEADER);
+        assert_eq!(lines[1], "9,1234,1.5e-5,2.5e-1,-9.5e0,21.5,dwelling,1,1");
+        assert_eq!(lines[2], "9,1234,1.5e-5,2.5e-1,-9.5e0,21.5,idle,,");
+
+        let capture = Capture {
+            positions: vec![IndexAverage {
+                index: 2,
+                board_angle_rad: Some(3.0),
+                gyro_rad_s: 1.0 / 3.0 * 1e-5,
+                accel_x_m_s2: 0.1,
+                accel_y_m_s2: -0.2,
+            }],
+        };
+        let cpath = dir.path().join("s-1.capture.csv");
+        write_capture(&cpath, 1, &capture).unwrap();
+        let text = fs::read_to_string(&cpath).unwrap();
+        let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+        assert_eq!(row[..2], ["1", "2"]);
+        assert_eq!(row[2].parse::<f64>().unwrap(), capture.positions[0].gyro_rad_s);
+    }
+}

@@ -1,0 +1,130 @@
+//! The framed link: bytes from any async stream through the codec to [`Message`]s, and
+//! [`Command`]s back to bytes.
+
+use std::io;
+use std::time::Duration;
+
+use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
+
+use crate::protocol::codec::{self, DecodeError, DecodeStats, Decoder};
+use crate::protocol::{Command, Identity, Message};
+
+/// Bytes read from the port per system call at most.
+const READ_CHUNK: usize = 8192;
+
+/// What arrived on the link.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Inbound {
+    /// A decoded frame.
+    Message(Message),
+    /// A line the codec rejected (counted; the stream carries on).
+    Rejected(DecodeError),
+}
+
+/// Why the link is unusable. Every variant means "the sonde is gone": close and reconnect.
+#[derive(Debug, thiserror::Error)]
+pub enum LinkError {
+    /// The port reported end of file (the other side closed, e.g. the pty master went away).
+    #[error("the serial port was closed by the other side (end of file)")]
+    Closed,
+    /// Reading or writing failed (EIO after a USB unplug, ...).
+    #[error("serial port {op} failed: {source}")]
+    Io {
+        /// "read" or "write".
+        op: &'static str,
+        /// The cause.
+        source: io::Error,
+    },
+    /// No identity reply arrived.
+    #[error("the sonde did not answer the identify command within {timeout_s:.1} s")]
+    IdentifyTimeout {
+        /// How long we waited, s.
+        timeout_s: f64,
+    },
+}
+
+/// A framed, full-duplex link to the sonde over any byte stream (a serial port, a pty, or an
+/// in-memory pipe in tests).
+#[derive(Debug)]
+pub struct Link<S> {
+    stream: S,
+    decoder: Decoder<Message>,
+    read_buf: Box<[u8]>,
+    write_buf: Vec<u8>,
+}
+
+impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
+    /// Wraps `stream`.
+    pub fn new(stream: S) -> Self {
+        Self {
+            stream,
+            decoder: Decoder::new(),
+            read_buf: vec![0; READ_CHUNK].into_boxed_slice(),
+            write_buf: Vec::with_capacity(codec::MAX_FRAME_LEN),
+        }
+    }
+
+    /// The next frame or rejected line.
+    ///
+    /// Cancel-safe: bytes are handed to the decoder only once a read has completed, so it can
+    /// sit in a `select!` beside timers and control requests.
+    pub async fn recv(&mut self) -> Result<Inbound, LinkError> {
+        loop {
+            if let Some(frame) = self.try_recv() {
+                return Ok(frame);
+            }
+            let n = match self.stream.read(&mut self.read_buf).await {
+                Ok(0) => return Err(LinkError::Closed),
+                Ok(n) => n,
+                Err(err) if err.kind() == io::ErrorKind::Interrupted => continue,
+                Err(source) => return Err(LinkError::Io { op: "read", source }),
+            };
+            self.decoder.push(&self.read_buf[..n]);
+        }
+    }
+
+    /// A frame already decoded from bytes received, without waiting.
+    pub fn try_recv(&mut self) -> Option<Inbound> {
+        self.decoder.next_frame().map(|frame| match frame {
+            Ok(message) => Inbound::Message(message),
+            Err(err) => Inbound::Rejected(err),
+        })
+    }
+
+    /// Writes one command and flushes it.
+    pub async fn send(&mut self, command: &Command) -> Result<(), LinkError> {
+        self.write_buf.clear();
+        codec::encode_command(command, &mut self.write_buf);
+        let io = |source| LinkError::Io { op: "write", source };
+        self.stream.write_all(&self.write_buf).await.map_err(io)?;
+        self.stream.flush().await.map_err(io)
+    }
+
+    /// Asks the sonde who it is and waits up to `timeout` for the answer, skipping other
+    /// traffic meanwhile; repeats the command once halfway, in case the first was lost.
+    pub async fn identify(&mut self, timeout: Duration) -> Result<Identity, LinkError> {
+        let deadline = tokio::time::Instant::now() + timeout;
+        for attempt_deadline in [tokio::time::Instant::now() + timeout / 2, deadline] {
+            self.send(&Command::Identify).await?;
+            loop {
+                match tokio::time::timeout_at(attempt_deadline, self.recv()).await {
+                    Err(_elapsed) => break,
+                    Ok(Ok(Inbound::Message(Message::Identity(identity)))) => return Ok(identity),
+                    Ok(Ok(_)) => {}
+                    Ok(Err(err)) => return Err(err),
+                }
+            }
+        }
+        Err(LinkError::IdentifyTimeout { timeout_s: timeout.as_secs_f64() })
+    }
+
+    /// Codec counters so far.
+    pub fn stats(&self) -> DecodeStats {
+        self.decoder.stats()
+    }
+
+    /// The wrapped stream.
+    pub fn get_ref(&self) -> &S {
+        &self.stream
+    }
+}

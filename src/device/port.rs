@@ -1,0 +1,152 @@
+//! Opening the serial port with the configured line settings (tokio-serial).
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use tokio_serial::{DataBits, FlowControl, Parity, SerialPortBuilderExt, SerialStream, StopBits};
+
+/// Parity setting of the line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LineParity {
+    /// No parity bit.
+    #[default]
+    None,
+    /// Odd parity.
+    Odd,
+    /// Even parity.
+    Even,
+}
+
+/// Flow control of the line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LineFlowControl {
+    /// None.
+    #[default]
+    None,
+    /// XON/XOFF.
+    Software,
+    /// RTS/CTS.
+    Hardware,
+}
+
+/// Where the sonde is and how the line is set up.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct PortSettings {
+    /// Device path, e.g. `/dev/ttyUSB0` or a udev symlink.
+    pub path: PathBuf,
+    /// Baud rate.
+    pub baud_rate: u32,
+    /// Data bits per character (5..=8).
+    pub data_bits: u8,
+    /// Parity.
+    pub parity: LineParity,
+    /// Stop bits (1 or 2).
+    pub stop_bits: u8,
+    /// Flow control.
+    pub flow_control: LineFlowControl,
+}
+
+impl PortSettings {
+    /// 115200 8N1 without flow control on `path`, the sonde's documented default.
+    pub fn new(path: impl Into<PathBuf>) -> Self {
+        Self {
+            path: path.into(),
+            baud_rate: 115_200,
+            data_bits: 8,
+            parity: LineParity::None,
+            stop_bits: 1,
+            flow_control: LineFlowControl::None,
+        }
+    }
+}
+
+/// Why the port could not be opened.
+#[derive(Debug, thiserror::Error)]
+pub enum OpenError {
+    /// A line setting has no meaning.
+    #[error("serial port {path}: {what}")]
+    BadSetting {
+        /// The port.
+        path: PathBuf,
+        /// What is wrong.
+        what: String,
+    },
+    /// The operating system refused.
+    #[error("cannot open serial port {path}: {source}")]
+    Open {
+        /// The port.
+        path: PathBuf,
+        /// The cause.
+        source: tokio_serial::Error,
+    },
+}
+
+impl OpenError {
+    /// Whether the port does not exist (yet): the sonde is unplugged, so retry later.
+    pub fn is_not_found(&self) -> bool {
+        matches!(self, OpenError::Open { source, .. } if source.kind() == tokio_serial::ErrorKind::NoDevice
+            || matches!(source.kind(), tokio_serial::ErrorKind::Io(std::io::ErrorKind::NotFound)))
+    }
+}
+
+/// Opens the serial port raw, exclusive, non-blocking, with `settings`' line settings.
+///
+/// Must be called inside a tokio runtime (the port registers with its reactor).
+pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
+    let bad = |what: String| OpenError::BadSetting { path: settings.path.clone(), what };
+    let data_bits = match settings.data_bits {
+        5 => DataBits::Five,
+        6 => DataBits::Six,
+        7 => DataBits::Seven,
+        8 => DataBits::Eight,
+        n => return Err(bad(format!("{n} data bits is not 5, 6, 7 or 8"))),
+    };
+    let stop_bits = match settings.stop_bits {
+        1 => StopBits::One,
+        2 => StopBits::Two,
+        n => return Err(bad(format!("{n} stop bits is not 1 or 2"))),
+    };
+    let parity = match settings.parity {
+        LineParity::None => Parity::None,
+        LineParity::Odd => Parity::Odd,
+        LineParity::Even => Parity::Even,
+    };
+    let flow_control = match settings.flow_control {
+        LineFlowControl::None => FlowControl::None,
+        LineFlowControl::Software => FlowControl::Software,
+        LineFlowControl::Hardware => FlowControl::Hardware,
+    };
+    let path = path_str(&settings.path).map_err(bad)?;
+    tokio_serial::new(path, settings.baud_rate)
+        .data_bits(data_bits)
+        .stop_bits(stop_bits)
+        .parity(parity)
+        .flow_control(flow_control)
+        .open_native_async()
+        .map_err(|source| OpenError::Open { path: settings.path.clone(), source })
+}
+
+fn path_str(path: &Path) -> Result<&str, String> {
+    path.to_str().ok_or_else(|| format!("path {} is not valid UTF-8", path.display()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[tokio::test]
+    async fn a_missing_port_is_reported_as_not_found_with_its_path() {
+        let err = open(&PortSettings::new("/nonexistent/ttyNF0")).unwrap_err();
+        assert!(err.is_not_found(), "{err:?}");
+        assert!(err.to_string().contains("/nonexistent/ttyNF0"), "{err}");
+    }
+
+    #[tokio::test]
+    async fn nonsense_line_settings_are_refused_before_opening() {
+        let settings = PortSettings { data_bits: 9, ..PortSettings::new("/dev/null") };
+        let err = open(&settings).unwrap_err();
+        assert!(err.to_string().contains("9 data bits"), "{err}");
+    }
+}
