@@ -1,13 +1,141 @@
-//! `northfinder run`. STUB laid down with the crate skeleton.
+//! `northfinder run`: load the config (with command-line overrides), set up logging, and run
+//! the daemon until SIGTERM/SIGINT (or, with `--once`, for one survey).
 
+use std::path::PathBuf;
 use std::process::ExitCode;
+
+use crate::config::{Config, Overrides};
+use crate::daemon::{self, AttemptStatus, Options, Outcome, Settings};
+use crate::solver::ZAxis;
+
+/// Exit status of `--once` when the survey ended without an accepted result.
+pub const EXIT_NOT_ACCEPTED: u8 = 1;
+/// Exit status when the daemon could not start (bad config, journal, port, ...).
+pub const EXIT_STARTUP: u8 = 2;
 
 /// Arguments of `northfinder run`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The daemon's TOML config file (see config/northfinder.toml).
+    #[arg(long, value_name = "FILE")]
+    pub config: PathBuf,
+    /// Serial device of the sonde (overrides serial.device).
+    #[arg(long, value_name = "PATH")]
+    pub device: Option<PathBuf>,
+    /// Journal file (overrides journal.path).
+    #[arg(long, value_name = "PATH")]
+    pub journal: Option<PathBuf>,
+    /// Site latitude, degrees north (overrides site.latitude_deg).
+    #[arg(long, value_name = "L", allow_negative_numbers = true)]
+    pub latitude_deg: Option<f64>,
+    /// Which way the tool axis points, the mirror-ambiguity prior (overrides solver.z_axis).
+    #[arg(long, value_name = "up|down", value_parser = parse_z_axis)]
+    pub z_axis: Option<ZAxis>,
+    /// Control socket path (overrides control.socket_path).
+    #[arg(long, value_name = "PATH")]
+    pub control_socket: Option<PathBuf>,
+    /// Run one survey (with its re-captures), then exit: 0 if accepted, 1 if not, 2 if the
+    /// daemon could not start.
+    #[arg(long)]
+    pub once: bool,
+}
+
+/// Parses `up` or `down`.
+pub fn parse_z_axis(text: &str) -> Result<ZAxis, String> {
+    match text {
+        "up" => Ok(ZAxis::Up),
+        "down" => Ok(ZAxis::Down),
+        other => Err(format!("`{other}` is not `up` or `down`")),
+    }
+}
+
+impl Args {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            device: self.device.clone(),
+            journal: self.journal.clone(),
+            latitude_deg: self.latitude_deg,
+            z_axis: self.z_axis,
+            control_socket: self.control_socket.clone(),
+        }
+    }
+}
 
 /// Runs `northfinder run`.
-pub fn run(_args: Args) -> ExitCode {
-    eprintln!("northfinder run: not implemented yet");
-    ExitCode::FAILURE
+pub fn run(args: Args) -> ExitCode {
+    let overrides = args.overrides();
+    let config = match Config::load_with(&args.config, &overrides) {
+        Ok(config) => config,
+        Err(err) => {
+            eprintln!("northfinder run: {err}");
+            return ExitCode::from(EXIT_STARTUP);
+        }
+    };
+    init_logging(&config);
+    for warning in config.warnings() {
+        tracing::warn!("{warning}");
+    }
+    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+        Ok(runtime) => runtime,
+        Err(err) => {
+            eprintln!("northfinder run: cannot start the async runtime: {err}");
+            return ExitCode::from(EXIT_STARTUP);
+        }
+    };
+    let config_path = args.config.clone();
+    let reload: daemon::ReloadFn = Box::new(move || {
+        Config::load_with(&config_path, &overrides)
+            .map(|config| Settings::from_config(&config))
+            .map_err(|err| err.to_string())
+    });
+    let settings = Settings::from_config(&config);
+    let options = Options { once: args.once, control: None, reload: Some(reload), signals: true };
+    let outcome = runtime.block_on(async move {
+        let shutdown = match terminate_signal() {
+            Ok(shutdown) => shutdown,
+            Err(err) => return Err(daemon::DaemonError::Signals(err.to_string())),
+        };
+        daemon::service::run(settings, options, shutdown).await
+    });
+    match outcome {
+        Ok(Outcome::Stopped) | Ok(Outcome::Surveyed(AttemptStatus::Accepted)) => ExitCode::SUCCESS,
+        Ok(Outcome::Surveyed(status)) => {
+            eprintln!("northfinder run: the survey ended {}", status.as_str());
+            ExitCode::from(EXIT_NOT_ACCEPTED)
+        }
+        Ok(Outcome::Interrupted) => {
+            eprintln!("northfinder run: stopped before the survey ended");
+            ExitCode::from(EXIT_NOT_ACCEPTED)
+        }
+        Err(err) => {
+            tracing::error!("{err}");
+            eprintln!("northfinder run: {err}");
+            ExitCode::from(EXIT_STARTUP)
+        }
+    }
+}
+
+/// A future completing on SIGTERM or SIGINT.
+fn terminate_signal() -> std::io::Result<impl std::future::Future<Output = ()>> {
+    use tokio::signal::unix::{SignalKind, signal};
+    let mut term = signal(SignalKind::terminate())?;
+    let mut int = signal(SignalKind::interrupt())?;
+    Ok(async move {
+        tokio::select! {
+            _ = term.recv() => tracing::info!("SIGTERM: stopping"),
+            _ = int.recv() => tracing::info!("SIGINT: stopping"),
+        }
+    })
+}
+
+fn init_logging(config: &Config) {
+    use tracing_subscriber::EnvFilter;
+    let filter = EnvFilter::try_from_default_env()
+        .or_else(|_| EnvFilter::try_new(&config.log.level))
+        .unwrap_or_else(|_| EnvFilter::new("info"));
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
+    let _ = match config.log.format {
+        crate::config::LogFormat::Json => builder.json().try_init(),
+        crate::config::LogFormat::Human => builder.try_init(),
+    };
 }

@@ -187,10 +187,11 @@ pub async fn run(
             Wake::Timer => service.on_timer().await,
             Wake::Control(envelope) => service.on_control(envelope).await,
             Wake::ControlClosed => control = None,
-            Wake::SurveySignal => {
+            Wake::SurveySignal if service.settings.trigger_on_sigusr1 => {
                 info!("SIGUSR1: survey requested");
                 service.enqueue(SurveyRequest::default());
             }
+            Wake::SurveySignal => info!("SIGUSR1 ignored (trigger.on_sigusr1 = false)"),
             Wake::ReloadSignal => service.reload(options.reload.as_mut()).await,
         }
     }

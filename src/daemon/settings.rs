@@ -4,8 +4,9 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::device::PortSettings;
-use crate::sequencer::SurveyPlan;
+use crate::config::{self, Config};
+use crate::device::{LineFlowControl, LineParity, PortSettings};
+use crate::sequencer::{StillnessLimits, SurveyPlan};
 use crate::solver::SolverConfig;
 
 /// Everything the daemon loop runs by.
@@ -37,11 +38,69 @@ pub struct Settings {
     pub trigger_at_start: bool,
     /// Survey every this often.
     pub trigger_interval: Option<Duration>,
+    /// Survey on SIGUSR1.
+    pub trigger_on_sigusr1: bool,
     /// Digest of the config in force (journaled with every record).
     pub config_digest: String,
 }
 
 impl Settings {
+    /// The daemon's settings from a validated config.
+    pub fn from_config(config: &Config) -> Self {
+        let serial = &config.serial;
+        let survey = config.survey_settings();
+        let port = PortSettings {
+            path: serial.device.clone(),
+            baud_rate: serial.baud_rate,
+            data_bits: serial.data_bits,
+            parity: match serial.parity {
+                config::Parity::None => LineParity::None,
+                config::Parity::Odd => LineParity::Odd,
+                config::Parity::Even => LineParity::Even,
+            },
+            stop_bits: serial.stop_bits,
+            flow_control: match serial.flow_control {
+                config::FlowControl::None => LineFlowControl::None,
+                config::FlowControl::Software => LineFlowControl::Software,
+                config::FlowControl::Hardware => LineFlowControl::Hardware,
+            },
+        };
+        let plan = SurveyPlan {
+            positions: survey.positions.clone(),
+            sample_rate_hz: survey.sample_rate_hz,
+            settle_s: survey.settle_s,
+            dwell_s: survey.dwell_s,
+            lock_timeout_s: survey.lock_timeout.as_secs_f64(),
+            silence_timeout_s: survey.silence_timeout.as_secs_f64(),
+            max_dwell_retries: survey.max_dwell_retries,
+            // A dwell with under half its nominal samples is mostly lost frames: measure again.
+            min_dwell_samples: (survey.expected_samples_per_dwell / 2).max(2),
+            stillness: StillnessLimits {
+                gyro_sample_sigma_rad_s: survey.expected_sample_sigma.gyro_rad_s,
+                accel_sample_sigma_m_s2: survey.expected_sample_sigma.accel_m_s2,
+                factor: survey.stillness_factor,
+            },
+        };
+        let seconds = |s: f64| Duration::from_secs_f64(s.max(0.0));
+        Self {
+            port,
+            identify_timeout: seconds(serial.reply_timeout_s),
+            reconnect_min: seconds(serial.reconnect_min_s),
+            reconnect_max: seconds(serial.reconnect_max_s.max(serial.reconnect_min_s)),
+            plan,
+            use_measured_board_angles: survey.use_measured_board_angles,
+            expected_samples_per_dwell: survey.expected_samples_per_dwell,
+            max_attempts: survey.max_attempts,
+            solver: config.solver_config(),
+            journal_path: config.journal.path.clone(),
+            raw_directory: config.raw.enabled.then(|| config.raw.directory.clone()),
+            trigger_at_start: config.trigger.at_start,
+            trigger_interval: config.trigger.interval_s.map(seconds),
+            trigger_on_sigusr1: config.trigger.on_sigusr1,
+            config_digest: config.digest(),
+        }
+    }
+
     /// Raw sample file of one attempt.
     pub fn raw_samples_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
         let dir = self.raw_directory.as_ref()?;
@@ -52,5 +111,30 @@ impl Settings {
     pub fn raw_capture_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
         let dir = self.raw_directory.as_ref()?;
         Some(dir.join(format!("{survey_id}-{attempt}.capture.csv")))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn settings_follow_the_config() {
+        let config = Config::for_latitude_deg(45.0).unwrap();
+        let settings = Settings::from_config(&config);
+        settings.plan.validate().unwrap();
+        assert_eq!(settings.plan.positions, config.survey.positions);
+        assert_eq!(settings.plan.dwell_s, config.survey.dwell_s);
+        assert_eq!(settings.port.path, config.serial.device);
+        assert_eq!(settings.config_digest, config.digest());
+        assert_eq!(settings.raw_directory.is_some(), config.raw.enabled);
+        // The stillness limit is the config's: factor × expected per-sample sigma.
+        let survey = config.survey_settings();
+        let limits = settings.plan.stillness;
+        assert!(
+            (limits.factor * limits.accel_sample_sigma_m_s2 - survey.max_sample_std.accel_m_s2)
+                .abs()
+                < 1e-15
+        );
     }
 }

@@ -128,3 +128,88 @@ impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
         &self.stream
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use tokio::io::duplex;
+
+    use super::*;
+    use crate::protocol::Sample;
+
+    fn identity() -> Identity {
+        Identity {
+            model: "NF-1".into(),
+            serial: "SN42".into(),
+            firmware: "1.0.0".into(),
+            protocol_version: 1,
+        }
+    }
+
+    fn wire(message: &Message) -> Vec<u8> {
+        let mut out = Vec::new();
+        codec::encode_message(message, &mut out);
+        out
+    }
+
+    #[tokio::test]
+    async fn identify_round_trip_over_a_pipe_skipping_other_traffic() {
+        let (host, mut sonde) = duplex(4096);
+        let mut link = Link::new(host);
+        let sonde_task = tokio::spawn(async move {
+            let mut decoder = Decoder::<Command>::new();
+            let mut buf = [0u8; 256];
+            loop {
+                let n = sonde.read(&mut buf).await.unwrap();
+                decoder.push(&buf[..n]);
+                if let Some(Ok(Command::Identify)) = decoder.next_frame() {
+                    break;
+                }
+            }
+            // Garbage, a sample, then the answer written one byte at a time.
+            sonde.write_all(b"\x00garbage\r\n").await.unwrap();
+            let sample = Sample {
+                seq: 1,
+                device_time_us: 10,
+                gyro_rad_s: 1e-5,
+                accel_x_m_s2: 0.1,
+                accel_y_m_s2: 0.2,
+                temperature_c: 20.0,
+            };
+            sonde.write_all(&wire(&Message::Sample(sample))).await.unwrap();
+            for byte in wire(&Message::Identity(identity())) {
+                sonde.write_all(&[byte]).await.unwrap();
+            }
+            sonde
+        });
+        let got = link.identify(Duration::from_secs(5)).await.unwrap();
+        assert_eq!(got, identity());
+        assert_eq!(link.stats().frames, 2);
+        // The sonde hangs up: the link reports it closed.
+        drop(sonde_task.await.unwrap());
+        assert!(matches!(link.recv().await, Err(LinkError::Closed)));
+    }
+
+    #[tokio::test]
+    async fn a_bad_line_is_reported_and_the_stream_carries_on() {
+        let (host, mut sonde) = duplex(4096);
+        let mut link = Link::new(host);
+        let mut bytes = wire(&Message::Ack(crate::protocol::CommandKind::Index));
+        // Corrupt one payload byte of the first frame (the checksum no longer matches).
+        bytes[2] ^= 0x01;
+        bytes.extend(wire(&Message::Ack(crate::protocol::CommandKind::Stream)));
+        sonde.write_all(&bytes).await.unwrap();
+        assert!(matches!(link.recv().await.unwrap(), Inbound::Rejected(_)));
+        assert_eq!(
+            link.recv().await.unwrap(),
+            Inbound::Message(Message::Ack(crate::protocol::CommandKind::Stream))
+        );
+    }
+
+    #[tokio::test]
+    async fn identify_times_out_on_a_mute_sonde() {
+        let (host, _sonde) = duplex(4096);
+        let mut link = Link::new(host);
+        let err = link.identify(Duration::from_millis(50)).await.unwrap_err();
+        assert!(matches!(err, LinkError::IdentifyTimeout { .. }), "{err}");
+    }
+}
