@@ -5,6 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::config::{Config, Overrides};
+use crate::control::{self, ControlSocket, ServerSettings};
 use crate::daemon::{self, AttemptStatus, Options, Outcome, Settings};
 use crate::solver::ZAxis;
 
@@ -89,13 +90,39 @@ pub fn run(args: Args) -> ExitCode {
             .map_err(|err| err.to_string())
     });
     let settings = Settings::from_config(&config);
-    let options = Options { once: args.once, control: None, reload: Some(reload), signals: true };
+    let control = config.control.enabled.then(|| ServerSettings::from_config(&config.control));
+    let once = args.once;
     let outcome = runtime.block_on(async move {
         let shutdown = match terminate_signal() {
             Ok(shutdown) => shutdown,
             Err(err) => return Err(daemon::DaemonError::Signals(err.to_string())),
         };
-        daemon::service::run(settings, options, shutdown).await
+        // Bound before the daemon reports ready, so a bad socket setup stops the start.
+        let (control_rx, server) = match control {
+            None => (None, None),
+            Some(server_settings) => {
+                let socket = ControlSocket::bind(&server_settings)
+                    .map_err(|err| daemon::DaemonError::Control(err.to_string()))?;
+                let (tx, rx) = tokio::sync::mpsc::channel(32);
+                let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
+                let stop = async move {
+                    let _ = stop_rx.await;
+                };
+                let task = tokio::spawn(control::serve(socket, server_settings, tx, stop));
+                (Some(rx), Some((stop_tx, task)))
+            }
+        };
+        let options = Options { once, control: control_rx, reload: Some(reload), signals: true };
+        let outcome = daemon::service::run(settings, options, shutdown).await;
+        if let Some((stop_tx, task)) = server {
+            let _ = stop_tx.send(());
+            match task.await {
+                Ok(Err(err)) => tracing::warn!("control socket: {err}"),
+                Err(err) => tracing::warn!("control socket task: {err}"),
+                Ok(Ok(())) => {}
+            }
+        }
+        outcome
     });
     match outcome {
         Ok(Outcome::Stopped) | Ok(Outcome::Surveyed(AttemptStatus::Accepted)) => ExitCode::SUCCESS,

@@ -15,22 +15,11 @@ pub mod settings;
 
 use std::future::Future;
 
-use tokio::sync::oneshot;
-
 pub use attempts::AttemptStatus;
 pub use service::{Options, ReloadFn};
 pub use settings::Settings;
 
-use crate::control::{Reply, Request};
-
-/// One control request and where its reply goes.
-#[derive(Debug)]
-pub struct ControlEnvelope {
-    /// The request.
-    pub request: Request,
-    /// The reply channel.
-    pub reply: oneshot::Sender<Reply>,
-}
+pub use crate::control::Envelope as ControlEnvelope;
 
 /// How the daemon ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -55,6 +44,9 @@ pub enum DaemonError {
     /// The serial port could not be opened (`--once` only; the daemon retries).
     #[error("{0}")]
     Open(String),
+    /// The control socket could not be set up.
+    #[error("{0}")]
+    Control(String),
     /// Signal handlers could not be installed.
     #[error("cannot install signal handlers: {0}")]
     Signals(String),
