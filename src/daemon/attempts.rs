@@ -65,7 +65,7 @@ pub enum Output {
     /// An attempt started (its number).
     AttemptStarted(u32),
     /// An attempt ended: journal it.
-    Attempt(AttemptReport),
+    Attempt(Box<AttemptReport>),
     /// The survey is over; its last attempt ended with this status.
     Finished(AttemptStatus),
 }
@@ -248,7 +248,7 @@ impl Survey {
     fn finish_attempt(&mut self, report: AttemptReport) {
         let status = report.status;
         let retrying = report.retrying;
-        self.outputs.push_back(Output::Attempt(report));
+        self.outputs.push_back(Output::Attempt(Box::new(report)));
         self.running = false;
         if !retrying {
             self.outputs.push_back(Output::Finished(status));
@@ -282,19 +282,27 @@ mod tests {
         }
     }
 
+    /// A real solution (a level sonde at 45° N, noise-free), then given the scripted S.
     fn solution(s: f64) -> Solution {
-        Solution {
-            dcm_local_to_body: [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            inclination_deg: 0.0,
-            azimuth_deg: 0.0,
-            toolface_deg: 0.0,
-            sigma_heading_deg: 1.0,
-            sigma_tilt_deg: 0.01,
-            s,
-            dof: 6,
-            s_threshold: 21.67,
-            accepted: s <= 21.67,
-        }
+        let config = crate::config::Config::for_latitude_deg(45.0).unwrap().solver_config();
+        let omega_x = crate::units::EARTH_RATE_RAD_S * 45f64.to_radians().cos();
+        // Level: gravity along body z only; the gyro reads +w_y, +w_x, -w_y, -w_x by index.
+        let gyro = [0.0, omega_x, 0.0, -omega_x];
+        let capture = Capture {
+            positions: (0..4)
+                .map(|n| crate::solver::IndexAverage {
+                    index: n as u8,
+                    board_angle_rad: None,
+                    gyro_rad_s: gyro[n],
+                    accel_x_m_s2: 0.0,
+                    accel_y_m_s2: 0.0,
+                })
+                .collect(),
+        };
+        let mut solution = crate::solver::solve(&capture, &config).unwrap();
+        solution.s = s;
+        solution.accepted = s <= solution.s_threshold;
+        solution
     }
 
     /// A solver returning the scripted values of S in turn, counting its calls.
@@ -358,7 +366,7 @@ mod tests {
     fn reports(outputs: &[Output]) -> Vec<AttemptReport> {
         outputs
             .iter()
-            .filter_map(|o| if let Output::Attempt(r) = o { Some(r.clone()) } else { None })
+            .filter_map(|o| if let Output::Attempt(r) = o { Some((**r).clone()) } else { None })
             .collect()
     }
 

@@ -542,7 +542,7 @@ impl Service {
                         }
                     }
                 }
-                Output::Attempt(report) => self.journal_attempt(report),
+                Output::Attempt(report) => self.journal_attempt(*report),
                 Output::Finished(status) => self.finish_survey(status),
             }
         }
