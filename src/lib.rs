@@ -10,6 +10,7 @@ pub mod control;
 pub mod daemon;
 pub mod device;
 pub mod journal;
+pub mod logging;
 pub mod protocol;
 pub mod sequencer;
 pub mod sim;

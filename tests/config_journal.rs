@@ -412,6 +412,49 @@ mod journal {
     }
 
     #[test]
+    fn record_carries_every_field_of_a_real_solution() {
+        use northfinder::config::Config;
+        use northfinder::solver::{Capture, IndexAverage, solve};
+        // A noise-free capture from the model of the reference note: level, yaw 30°, latitude
+        // 45°. Passive C_LB = Rz(yaw) gives w_body = Ω·(cos φ·cos ψ, −cos φ·sin ψ, sin φ); the
+        // gyro reads +w_y, +w_x, −w_y, −w_x at indices 0..3, the level accelerometers 0.
+        let config = Config::for_latitude_deg(45.0).unwrap();
+        let (lat, yaw) = (45_f64.to_radians(), 30_f64.to_radians());
+        let omega = northfinder::units::EARTH_RATE_RAD_S;
+        let (w_x, w_y) = (omega * lat.cos() * yaw.cos(), -omega * lat.cos() * yaw.sin());
+        let gyro = [w_y, w_x, -w_y, -w_x];
+        let capture = Capture {
+            positions: (0..4u8)
+                .map(|index| IndexAverage {
+                    index,
+                    board_angle_rad: None,
+                    gyro_rad_s: gyro[usize::from(index)],
+                    accel_x_m_s2: 0.0,
+                    accel_y_m_s2: 0.0,
+                })
+                .collect(),
+        };
+        let solution = solve(&capture, &config.solver_config()).expect("solvable");
+        assert!((solution.yaw_deg - 30.0).abs() < 1e-4, "yaw {}", solution.yaw_deg);
+        assert!(solution.accepted);
+
+        let mut record = Record::new("id", 1, Status::Accepted, &config.digest());
+        record.set_solution(&solution);
+        let solution_json = serde_json::to_value(&solution).unwrap();
+        let line = record.to_line().unwrap();
+        let written: serde_json::Value = serde_json::from_str(&line).unwrap();
+        for (key, value) in solution_json.as_object().unwrap() {
+            assert_eq!(&written[key], value, "solution field {key} not flattened as is");
+        }
+        for key in ["dcm_local_to_body", "roll_deg", "s", "sigma_heading_deg", "alternate"] {
+            assert!(written.get(key).is_some(), "{key} missing");
+        }
+        assert_eq!(written["config_digest"], config.digest());
+        let back: Record = serde_json::from_str(&line).unwrap();
+        assert_eq!(back, record);
+    }
+
+    #[test]
     fn torn_last_line_is_skipped_reported_and_isolated() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("journal.jsonl");

@@ -1,0 +1,182 @@
+//! Logging setup: a `tracing` subscriber writing to stderr (journald takes it under systemd),
+//! human-readable by default or one JSON object per line, filtered by the config's level or by
+//! `RUST_LOG` when that is set.
+
+use std::io::IsTerminal;
+
+use tracing::Subscriber;
+use tracing_subscriber::EnvFilter;
+use tracing_subscriber::fmt::MakeWriter;
+
+use crate::config::{LogConfig, LogFormat};
+
+/// The environment variable whose filter, when set and not empty, replaces the configured one.
+pub const LOG_ENV_VAR: &str = "RUST_LOG";
+
+/// Why logging could not be set up.
+#[derive(Debug, thiserror::Error)]
+pub enum LoggingError {
+    /// The filter text does not parse.
+    #[error("{origin}: {directive:?} is not a log filter: {reason}")]
+    BadFilter {
+        /// Where the filter came from (`RUST_LOG`, `log.level`, ...).
+        origin: String,
+        /// The filter text.
+        directive: String,
+        /// The parser's complaint.
+        reason: String,
+    },
+    /// A global subscriber was already installed (logging initialised twice).
+    #[error("logging is already initialised")]
+    AlreadyInitialised,
+}
+
+/// Proof that logging is set up; keep it for the life of the program.
+///
+/// Events are written synchronously to stderr, so nothing is buffered that dropping the guard
+/// would need to flush; it exists so that a later switch to a buffered writer keeps callers
+/// unchanged.
+#[derive(Debug)]
+#[must_use = "keep the guard for as long as the program logs"]
+pub struct LoggingGuard {
+    /// The filter in force, for a start-up log line.
+    pub filter: String,
+}
+
+/// Installs the global subscriber: `format`, filtered by `RUST_LOG` if set and not empty,
+/// else by `level` (`EnvFilter` syntax: `info`, `warn,northfinder::daemon=debug`, ...).
+pub fn init(format: LogFormat, level: &str) -> Result<LoggingGuard, LoggingError> {
+    let from_env = std::env::var(LOG_ENV_VAR).ok().filter(|value| !value.trim().is_empty());
+    let (origin, directive) = match from_env {
+        Some(value) => (LOG_ENV_VAR, value),
+        None => ("log.level", level.to_owned()),
+    };
+    let ansi = std::io::stderr().is_terminal();
+    let subscriber = build(format, origin, &directive, ansi, std::io::stderr)?;
+    tracing::subscriber::set_global_default(subscriber)
+        .map_err(|_| LoggingError::AlreadyInitialised)?;
+    Ok(LoggingGuard { filter: directive })
+}
+
+/// [`init`] with the `[log]` section of the config.
+pub fn init_from_config(log: &LogConfig) -> Result<LoggingGuard, LoggingError> {
+    init(log.format, &log.level)
+}
+
+/// Builds (without installing) a subscriber writing to `writer`; `origin` names where
+/// `directive` came from in an error. Exposed for tests and for scoped use with
+/// `tracing::subscriber::with_default`.
+pub fn build<W>(
+    format: LogFormat,
+    origin: &str,
+    directive: &str,
+    ansi: bool,
+    writer: W,
+) -> Result<Box<dyn Subscriber + Send + Sync>, LoggingError>
+where
+    W: for<'writer> MakeWriter<'writer> + Send + Sync + 'static,
+{
+    let filter =
+        EnvFilter::builder().parse(directive).map_err(|error| LoggingError::BadFilter {
+            origin: origin.to_owned(),
+            directive: directive.to_owned(),
+            reason: error.to_string(),
+        })?;
+    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(writer);
+    Ok(match format {
+        LogFormat::Human => Box::new(builder.with_ansi(ansi).with_target(true).finish()),
+        // Event fields at the top level of each object, beside `timestamp`, `level`, `target`
+        // and the current span, so `jq 'select(.survey_id == ...)'` works.
+        LogFormat::Json => Box::new(
+            builder
+                .json()
+                .flatten_event(true)
+                .with_current_span(true)
+                .with_span_list(false)
+                .finish(),
+        ),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use std::io::Write;
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+
+    /// A `MakeWriter` collecting everything written into one shared buffer.
+    #[derive(Clone, Default)]
+    struct Capture(Arc<Mutex<Vec<u8>>>);
+
+    impl Write for Capture {
+        fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(bytes);
+            Ok(bytes.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl<'a> MakeWriter<'a> for Capture {
+        type Writer = Capture;
+        fn make_writer(&'a self) -> Capture {
+            self.clone()
+        }
+    }
+
+    fn log_with(format: LogFormat, directive: &str) -> String {
+        let capture = Capture::default();
+        let subscriber = build(format, "test", directive, false, capture.clone()).unwrap();
+        tracing::subscriber::with_default(subscriber, || {
+            let span = tracing::info_span!("survey", survey_id = "20261214T011530Z-a3f9c2");
+            let _entered = span.enter();
+            tracing::info!(position = 2, dwell_s = 20.0, "dwell captured");
+            tracing::warn!(reason = "gyro scatter 4.1x", "dwell rejected");
+            tracing::debug!("not shown at info");
+        });
+        String::from_utf8(capture.0.lock().unwrap().clone()).unwrap()
+    }
+
+    #[test]
+    fn json_lines_carry_fields_at_top_level() {
+        let text = log_with(LogFormat::Json, "info");
+        let lines: Vec<serde_json::Value> =
+            text.lines().map(|line| serde_json::from_str(line).unwrap()).collect();
+        assert_eq!(lines.len(), 2, "{text}");
+        assert_eq!(lines[0]["level"], "INFO");
+        assert_eq!(lines[0]["message"], "dwell captured");
+        assert_eq!(lines[0]["position"], 2);
+        assert_eq!(lines[0]["span"]["survey_id"], "20261214T011530Z-a3f9c2");
+        assert_eq!(lines[1]["level"], "WARN");
+        assert_eq!(lines[1]["reason"], "gyro scatter 4.1x");
+    }
+
+    #[test]
+    fn human_lines_are_readable_and_filtered() {
+        let text = log_with(LogFormat::Human, "info");
+        assert_eq!(text.lines().count(), 2, "{text}");
+        let warn = text.lines().nth(1).unwrap();
+        assert!(warn.contains(" WARN "), "{warn}");
+        assert!(warn.contains("survey{survey_id=\"20261214T011530Z-a3f9c2\"}"), "{warn}");
+        assert!(warn.contains("dwell rejected reason=\"gyro scatter 4.1x\""), "{warn}");
+        assert!(!text.contains('\u{1b}'), "no colour codes when not a terminal");
+        // A level filter drops what is below it.
+        let text = log_with(LogFormat::Human, "warn");
+        assert_eq!(text.lines().count(), 1, "{text}");
+        assert!(text.contains("dwell rejected"), "{text}");
+        // Per-module directives work: debug for this module only.
+        let text = log_with(LogFormat::Human, "warn,northfinder::logging=debug");
+        assert!(text.contains("not shown at info"), "{text}");
+    }
+
+    #[test]
+    fn bad_filter_is_reported_with_its_origin() {
+        let Err(error) = build(LogFormat::Human, "RUST_LOG", "=oops=", false, std::io::sink) else {
+            panic!("a bad filter was accepted");
+        };
+        let message = error.to_string();
+        assert!(message.starts_with("RUST_LOG: \"=oops=\" is not a log filter"), "{message}");
+    }
+}
