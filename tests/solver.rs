@@ -172,7 +172,11 @@ fn monte_carlo_rms_matches_reported_sigma_and_cramer_rao() {
         if let Some(r) = reference {
             // The reference rounds to 0.01° (≤ 0.4 % at these values); its constants may
             // differ in the last digit: 1 %.
-            assert!((bound.sigma_heading_deg - r).abs() < 0.01 * r, "bound {} vs reference {r}", bound.sigma_heading_deg);
+            assert!(
+                (bound.sigma_heading_deg - r).abs() < 0.01 * r,
+                "bound {} vs reference {r}",
+                bound.sigma_heading_deg
+            );
         }
         let mut rng = seeded(100 + seed as u64);
         let (mut sum_h2, mut sum_t2, mut sum_s, mut sum_sigma_h) = (0.0, 0.0, 0.0, 0.0);
@@ -199,11 +203,24 @@ fn monte_carlo_rms_matches_reported_sigma_and_cramer_rao() {
         let mean_sigma_h = sum_sigma_h / n;
         eprintln!(
             "lat {lat} ({roll},{pitch},{yaw}): rms heading {rms_h:.3} sigma {mean_sigma_h:.3} bound {:.3}; rms tilt {rms_t:.5} bound {:.5}; mean S {:.2}",
-            bound.sigma_heading_deg, bound.sigma_tilt_deg, sum_s / n
+            bound.sigma_heading_deg,
+            bound.sigma_tilt_deg,
+            sum_s / n
         );
-        assert!((rms_h / bound.sigma_heading_deg - 1.0).abs() < 0.07, "heading rms {rms_h} vs bound {}", bound.sigma_heading_deg);
-        assert!((mean_sigma_h / bound.sigma_heading_deg - 1.0).abs() < 0.01, "reported sigma drifts from the bound");
-        assert!((rms_t / bound.sigma_tilt_deg - 1.0).abs() < 0.07, "tilt rms {rms_t} vs bound {}", bound.sigma_tilt_deg);
+        assert!(
+            (rms_h / bound.sigma_heading_deg - 1.0).abs() < 0.07,
+            "heading rms {rms_h} vs bound {}",
+            bound.sigma_heading_deg
+        );
+        assert!(
+            (mean_sigma_h / bound.sigma_heading_deg - 1.0).abs() < 0.01,
+            "reported sigma drifts from the bound"
+        );
+        assert!(
+            (rms_t / bound.sigma_tilt_deg - 1.0).abs() < 0.07,
+            "tilt rms {rms_t} vs bound {}",
+            bound.sigma_tilt_deg
+        );
         assert!((sum_s / n - 6.0).abs() < 0.4, "mean S {}", sum_s / n);
     }
 }
@@ -212,11 +229,18 @@ fn monte_carlo_rms_matches_reported_sigma_and_cramer_rao() {
 fn cramer_rao_over_latitude_matches_the_reference_table() {
     // Level: reference 1.35 / 1.56 / 1.91 / 2.74 / 3.94 / 7.76° at 0 / 30 / 45 / 60.5 / 70 / 80°,
     // i.e. σ_ω/(√2·Ω·cos λ). Tolerance 1 %: the table's 0.01° rounding (≤ 0.4 %) plus constants.
-    for (lat, reference) in [(0.0, 1.35), (30.0, 1.56), (45.0, 1.91), (60.5, 2.74), (70.0, 3.94), (80.0, 7.76)] {
+    for (lat, reference) in
+        [(0.0, 1.35), (30.0, 1.56), (45.0, 1.91), (60.5, 2.74), (70.0, 3.94), (80.0, 7.76)]
+    {
         let cfg = config(lat, Prior::ZAxis(ZAxis::Up));
         for yaw in [0.0, 77.0, 200.0] {
-            let got = northfinder::solver::plan::predict(&euler_deg(0.0, 0.0, yaw), &cfg).unwrap().sigma_heading_deg;
-            assert!((got - reference).abs() < 0.01 * reference, "lat {lat} yaw {yaw}: {got} vs {reference}");
+            let got = northfinder::solver::plan::predict(&euler_deg(0.0, 0.0, yaw), &cfg)
+                .unwrap()
+                .sigma_heading_deg;
+            assert!(
+                (got - reference).abs() < 0.01 * reference,
+                "lat {lat} yaw {yaw}: {got} vs {reference}"
+            );
         }
     }
 }
@@ -227,7 +251,9 @@ fn classic_baseline_reproduces_the_tilt_failure_of_table_one() {
     // 18° at 10° (worst over yaw, reference note), and fails outright at 30°. Gauss-Newton on
     // the same data is exact.
     let mut cfg = config(60.5, Prior::ZAxis(ZAxis::Up));
-    for (roll, lo, hi) in [(2.0, 3.45, 3.6), (4.0, 6.95, 7.2), (10.0, 17.8, 18.4), (30.0, 90.0, 180.0)] {
+    for (roll, lo, hi) in
+        [(2.0, 3.45, 3.6), (4.0, 6.95, 7.2), (10.0, 17.8, 18.4), (30.0, 90.0, 180.0)]
+    {
         let mut worst = 0.0f64;
         for yaw10 in 0..3600 {
             let yaw = f64::from(yaw10) / 10.0;
@@ -237,7 +263,10 @@ fn classic_baseline_reproduces_the_tilt_failure_of_table_one() {
             let classic = solve(&cap, &cfg).unwrap();
             let err = northfinder::solver::angles::angle_diff_deg(classic.yaw_deg, yaw).abs();
             worst = worst.max(err);
-            assert!((classic.roll_deg - roll).abs() < 1e-9, "classic tilt is right, its yaw is not");
+            assert!(
+                (classic.roll_deg - roll).abs() < 1e-9,
+                "classic tilt is right, its yaw is not"
+            );
             if yaw10 % 100 == 0 {
                 cfg.method = Method::GaussNewton;
                 let gn = solve(&cap, &cfg).unwrap();
@@ -269,7 +298,14 @@ fn mirror_choice_by_prior() {
     // Both candidates fit exactly, and they are the (I, A) ↔ (180 − I, 180 − A) pair.
     assert!(up.s < 1e-9 && up.alternate.s < 1e-9);
     assert!((up.alternate.inclination_deg - (180.0 - up.inclination_deg)).abs() < 1e-9);
-    assert!(northfinder::solver::angles::angle_diff_deg(up.alternate.azimuth_deg, 180.0 - up.azimuth_deg).abs() < 1e-9);
+    assert!(
+        northfinder::solver::angles::angle_diff_deg(
+            up.alternate.azimuth_deg,
+            180.0 - up.azimuth_deg
+        )
+        .abs()
+            < 1e-9
+    );
     assert!(up.mirror_separation_deg > 10.0);
 
     // Tool axis horizontal (pitch 90°): the z prior cannot decide, an azimuth prior can.
@@ -286,7 +322,8 @@ fn mirror_choice_by_prior() {
     }
     // The expected azimuth of the mirror candidate picks the mirror.
     let mirror_az = 180.0 - azimuth;
-    let sol = solve(&cap, &config(45.0, Prior::Azimuth { azimuth_rad: mirror_az.to_radians() })).unwrap();
+    let sol =
+        solve(&cap, &config(45.0, Prior::Azimuth { azimuth_rad: mirror_az.to_radians() })).unwrap();
     assert!(angle_between_deg(&dcm_of(&sol.alternate.dcm_local_to_body), &truth) < 1e-6);
     // An expected attitude (previous survey, a few degrees off) picks the truth.
     let previous = euler_deg(3.0, 87.0, 35.0);
@@ -308,8 +345,19 @@ fn unobservable_cases_are_reported_not_guessed() {
     assert!(matches!(solve(&cap, &cfg), Err(SolveError::Singular { .. })));
     // Only two distinct board angles (0° and 180°, measured twice): ω_x is never seen.
     let level = capture_at(&euler_deg(1.0, 2.0, 3.0), Vector3::zeros(), &cfg);
-    let two = Capture { positions: vec![level.positions[0], level.positions[2], level.positions[0], level.positions[2]] };
-    assert!(matches!(solve(&two, &cfg), Err(SolveError::Singular { .. })), "{:?}", solve(&two, &cfg));
+    let two = Capture {
+        positions: vec![
+            level.positions[0],
+            level.positions[2],
+            level.positions[0],
+            level.positions[2],
+        ],
+    };
+    assert!(
+        matches!(solve(&two, &cfg), Err(SolveError::Singular { .. })),
+        "{:?}",
+        solve(&two, &cfg)
+    );
     // Too few dwells.
     let short = Capture { positions: level.positions[..2].to_vec() };
     assert!(matches!(solve(&short, &cfg), Err(SolveError::InvalidInput { .. })));
@@ -335,11 +383,14 @@ fn calibration_is_honoured() {
     let biases = Vector3::new(3e-5, -0.05, 0.08);
     let mut cfg = config(52.0, Prior::ZAxis(ZAxis::Up));
     // Real stop angles off nominal by up to 2°, and a motor turning the other way.
-    cfg.calibration.index_angles_rad = [0.5, 91.0, 178.5, 272.0].iter().map(|d: &f64| d.to_radians()).collect();
+    cfg.calibration.index_angles_rad =
+        [0.5, 91.0, 178.5, 272.0].iter().map(|d: &f64| d.to_radians()).collect();
     cfg.calibration.direction = northfinder::solver::MotorDirection::Negative;
     // Scale-factor and misalignment matrices, including coupling of body z into the board axes.
-    cfg.calibration.gyro_matrix = Matrix3::new(1.001, 0.002, -0.001, 0.003, 0.998, 0.004, 0.0, 0.001, 1.0);
-    cfg.calibration.accel_matrix = Matrix3::new(0.999, -0.002, 0.003, 0.001, 1.002, -0.002, 0.0, 0.0, 1.0);
+    cfg.calibration.gyro_matrix =
+        Matrix3::new(1.001, 0.002, -0.001, 0.003, 0.998, 0.004, 0.0, 0.001, 1.0);
+    cfg.calibration.accel_matrix =
+        Matrix3::new(0.999, -0.002, 0.003, 0.001, 1.002, -0.002, 0.0, 0.0, 1.0);
     let cap = capture_at(&truth, biases, &cfg);
     let sol = solve(&cap, &cfg).unwrap();
     assert!(angle_between_deg(&dcm_of(&sol.dcm_local_to_body), &truth) < 1e-6);
@@ -366,16 +417,40 @@ fn any_number_of_positions() {
     let mut cfg = config(30.0, Prior::ZAxis(ZAxis::Up));
     // Eight positions 45° apart, then the twelve dwells of a repeated 0-1-2-3 sequence, then three.
     cfg.calibration.index_angles_rad = (0..8).map(|n| f64::from(n) * 45f64.to_radians()).collect();
-    let eight = noise_free_capture(&truth, &Vector3::new(1e-5, 0.02, 0.03), cfg.site.latitude_rad, cfg.site.gravity_m_s2, &cfg.calibration, &[0, 1, 2, 3, 4, 5, 6, 7]).unwrap();
+    let eight = noise_free_capture(
+        &truth,
+        &Vector3::new(1e-5, 0.02, 0.03),
+        cfg.site.latitude_rad,
+        cfg.site.gravity_m_s2,
+        &cfg.calibration,
+        &[0, 1, 2, 3, 4, 5, 6, 7],
+    )
+    .unwrap();
     let sol = solve(&eight, &cfg).unwrap();
     assert_eq!(sol.dof, 18);
     assert!(angle_between_deg(&dcm_of(&sol.dcm_local_to_body), &truth) < 1e-6);
     let cfg4 = config(30.0, Prior::ZAxis(ZAxis::Up));
-    let twelve = noise_free_capture(&truth, &Vector3::zeros(), cfg4.site.latitude_rad, cfg4.site.gravity_m_s2, &cfg4.calibration, &[0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3]).unwrap();
+    let twelve = noise_free_capture(
+        &truth,
+        &Vector3::zeros(),
+        cfg4.site.latitude_rad,
+        cfg4.site.gravity_m_s2,
+        &cfg4.calibration,
+        &[0, 1, 2, 3, 0, 1, 2, 3, 0, 1, 2, 3],
+    )
+    .unwrap();
     let sol12 = solve(&twelve, &cfg4).unwrap();
     assert_eq!(sol12.dof, 30);
     assert_eq!(sol12.residuals.len(), 12);
-    let three = noise_free_capture(&truth, &Vector3::zeros(), cfg4.site.latitude_rad, cfg4.site.gravity_m_s2, &cfg4.calibration, &[0, 1, 2]).unwrap();
+    let three = noise_free_capture(
+        &truth,
+        &Vector3::zeros(),
+        cfg4.site.latitude_rad,
+        cfg4.site.gravity_m_s2,
+        &cfg4.calibration,
+        &[0, 1, 2],
+    )
+    .unwrap();
     let sol3 = solve(&three, &cfg4).unwrap();
     assert_eq!(sol3.dof, 3);
     assert!(angle_between_deg(&dcm_of(&sol3.dcm_local_to_body), &truth) < 1e-6);
@@ -389,7 +464,26 @@ fn solution_serialises_with_the_contract_field_names() {
     let cfg = config(60.5, Prior::ZAxis(ZAxis::Up));
     let sol = solve(&capture_at(&euler_deg(5.0, 5.0, 5.0), Vector3::zeros(), &cfg), &cfg).unwrap();
     let v = serde_json::to_value(&sol).unwrap();
-    for key in ["dcm_local_to_body", "roll_deg", "pitch_deg", "yaw_deg", "azimuth_deg", "inclination_deg", "toolface_deg", "heading_deg", "sigma_heading_deg", "sigma_tilt_deg", "s", "dof", "s_threshold", "accepted", "alternate", "biases", "residuals", "prior_decisive"] {
+    for key in [
+        "dcm_local_to_body",
+        "roll_deg",
+        "pitch_deg",
+        "yaw_deg",
+        "azimuth_deg",
+        "inclination_deg",
+        "toolface_deg",
+        "heading_deg",
+        "sigma_heading_deg",
+        "sigma_tilt_deg",
+        "s",
+        "dof",
+        "s_threshold",
+        "accepted",
+        "alternate",
+        "biases",
+        "residuals",
+        "prior_decisive",
+    ] {
         assert!(v.get(key).is_some(), "missing {key}");
     }
     assert!(v["alternate"].get("dcm_local_to_body").is_some());
@@ -418,7 +512,14 @@ mod solve_pipeline {
         for k in 0..captures {
             let cap = capture_at(&euler_deg(10.0, 5.0, 30.0 * k as f64), Vector3::zeros(), &cfg);
             for p in &cap.positions {
-                s += &format!("{},{},{:e},{:e},{:e}\n", k + 1, p.index, p.gyro_rad_s, p.accel_x_m_s2, p.accel_y_m_s2);
+                s += &format!(
+                    "{},{},{:e},{:e},{:e}\n",
+                    k + 1,
+                    p.index,
+                    p.gyro_rad_s,
+                    p.accel_x_m_s2,
+                    p.accel_y_m_s2
+                );
             }
         }
         s
@@ -429,7 +530,8 @@ mod solve_pipeline {
         let (r, out, _) = run(good_csv(3).as_bytes());
         let summary = r.unwrap();
         assert_eq!(summary.solved, 3);
-        let lines: Vec<serde_json::Value> = out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+        let lines: Vec<serde_json::Value> =
+            out.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
         assert_eq!(lines.len(), 3);
         assert_eq!(lines[2]["capture"], 3);
         assert!((lines[2]["heading_deg"].as_f64().unwrap() - 300.0).abs() < 1e-6);
@@ -439,14 +541,30 @@ mod solve_pipeline {
     fn bad_input_names_the_line_and_the_problem() {
         let good = good_csv(2);
         let mut lines: Vec<String> = good.lines().map(String::from).collect();
-        let cases: Vec<(Box<dyn Fn(&mut Vec<String>)>, &str)> = vec![
-            (Box::new(|l| l[0] = "capture,index,gyro,accel_x_m_s2,accel_y_m_s2".into()), "line 1: unknown column `gyro`"),
-            (Box::new(|l| l[3] = "1,2,abc,0,0".into()), "line 4: column `gyro_rad_s`: `abc` is not a number"),
-            (Box::new(|l| l[3] = "1,2,NaN,0,0".into()), "line 4: column `gyro_rad_s`: value must be finite"),
-            (Box::new(|l| l[3] = "1,2,0,inf,0".into()), "line 4: column `accel_x_m_s2`: value must be finite"),
+        type Edit = Box<dyn Fn(&mut Vec<String>)>;
+        let cases: Vec<(Edit, &str)> = vec![
+            (
+                Box::new(|l| l[0] = "capture,index,gyro,accel_x_m_s2,accel_y_m_s2".into()),
+                "line 1: unknown column `gyro`",
+            ),
+            (
+                Box::new(|l| l[3] = "1,2,abc,0,0".into()),
+                "line 4: column `gyro_rad_s`: `abc` is not a number",
+            ),
+            (
+                Box::new(|l| l[3] = "1,2,NaN,0,0".into()),
+                "line 4: column `gyro_rad_s`: value must be finite",
+            ),
+            (
+                Box::new(|l| l[3] = "1,2,0,inf,0".into()),
+                "line 4: column `accel_x_m_s2`: value must be finite",
+            ),
             (Box::new(|l| l[3] = "1,9,0,0,0".into()), "line 4: index `9` out of range"),
             (Box::new(|l| l[3] = "1,2,0,0".into()), "line 4: 4 fields, the header has 5"),
-            (Box::new(|l| l[7] = format!("1,{}", "9".repeat(5000))), "line 8: longer than 4096 bytes"),
+            (
+                Box::new(|l| l[7] = format!("1,{}", "9".repeat(5000))),
+                "line 8: longer than 4096 bytes",
+            ),
             (Box::new(|l| l.truncate(0)), "input is empty"),
         ];
         for (edit, expected) in cases {

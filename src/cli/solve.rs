@@ -30,13 +30,13 @@ pub struct Args {
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
     pub latitude_deg: f64,
     /// Local gravity, m/s² (default: WGS-84 normal gravity at the latitude).
-    #[arg(long, value_name = "M_S2")]
+    #[arg(long, allow_hyphen_values = true, value_name = "M_S2")]
     pub gravity_m_s2: Option<f64>,
     /// 1-sigma noise of one gyro dwell average, rad/s.
-    #[arg(long, value_name = "RAD_S")]
+    #[arg(long, allow_hyphen_values = true, value_name = "RAD_S")]
     pub gyro_sigma_rad_s: f64,
     /// 1-sigma noise of one accelerometer dwell average (each axis), m/s².
-    #[arg(long, value_name = "M_S2")]
+    #[arg(long, allow_hyphen_values = true, value_name = "M_S2")]
     pub accel_sigma_m_s2: f64,
     /// Which way the tool (body z) axis points; the prior that picks the mirror candidate.
     #[arg(long, value_enum, default_value = "up", conflicts_with = "expected_azimuth_deg")]
@@ -49,10 +49,10 @@ pub struct Args {
     #[arg(long, value_enum, default_value = "gauss-newton")]
     pub method: MethodArg,
     /// Re-measure threshold on S as a value (default: 99 % quantile of χ²(9) = 21.67).
-    #[arg(long, value_name = "S", conflicts_with = "false_alarm")]
+    #[arg(long, allow_hyphen_values = true, value_name = "S", conflicts_with = "false_alarm")]
     pub s_threshold: Option<f64>,
     /// Re-measure threshold as a false-alarm probability against χ²(9), in (0, 1).
-    #[arg(long, value_name = "P")]
+    #[arg(long, allow_hyphen_values = true, value_name = "P")]
     pub false_alarm: Option<f64>,
     /// Calibrated board angle of each index position, degrees, comma separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, default_value = "0,90,180,270")]

@@ -49,8 +49,8 @@ pub struct Accuracy {
 }
 
 fn wrap_360(deg: f64) -> f64 {
-    let w = deg.rem_euclid(360.0);
-    // rem_euclid can return 360.0 for tiny negative inputs.
+    // `+ 0.0` turns −0.0 into +0.0; rem_euclid can return 360.0 for tiny negative inputs.
+    let w = deg.rem_euclid(360.0) + 0.0;
     if w >= 360.0 { 0.0 } else { w }
 }
 
@@ -75,15 +75,33 @@ impl Angles {
         let (up_x, up_y) = (c[(0, 2)], c[(1, 2)]);
         let (x_n, x_w) = (c[(0, 0)], c[(0, 1)]);
         Self {
-            roll_deg: roll.to_degrees(),
-            pitch_deg: pitch.to_degrees(),
-            yaw_deg: yaw.to_degrees(),
+            // `+ 0.0`: print 0, not −0, for the exact level cases users type in.
+            roll_deg: roll.to_degrees() + 0.0,
+            pitch_deg: pitch.to_degrees() + 0.0,
+            yaw_deg: yaw.to_degrees() + 0.0,
             inclination_deg: z_n.hypot(z_w).atan2(z_u).to_degrees(),
             azimuth_deg: wrap_360((-z_w).atan2(z_n).to_degrees()),
             toolface_deg: wrap_360((-up_y).atan2(up_x).to_degrees()),
             heading_deg: wrap_360((-x_w).atan2(x_n).to_degrees()),
         }
     }
+}
+
+/// The local-to-body DCM of a tool with survey angles `inclination_rad` (of body z from Up),
+/// `azimuth_rad` (clockwise from North) and `toolface_rad` (high side to body x about +z).
+///
+/// At zero inclination the high side is the limit from that azimuth (pointing to azimuth + 180°),
+/// so toolface and azimuth together still fix the heading of body x.
+pub fn dcm_from_survey(inclination_rad: f64, azimuth_rad: f64, toolface_rad: f64) -> Matrix3<f64> {
+    let (si, ci) = inclination_rad.sin_cos();
+    let (sa, ca) = azimuth_rad.sin_cos();
+    let (st, ct) = toolface_rad.sin_cos();
+    // NWU: azimuth A points North·cos A + East·sin A = (cos A, −sin A, 0).
+    let z = Vector3::new(si * ca, -si * sa, ci);
+    let high = Vector3::new(-ci * ca, ci * sa, si);
+    let x = ct * high + st * z.cross(&high);
+    let y = z.cross(&x);
+    Matrix3::from_rows(&[x.transpose(), y.transpose(), z.transpose()])
 }
 
 /// Rotation angle between two DCMs, degrees (0..180).
@@ -218,6 +236,29 @@ mod tests {
         let a = Angles::of(&dcm_from_euler(30f64.to_radians(), 0.0, 0.0));
         assert!((a.toolface_deg - 270.0).abs() < 1e-9);
         assert!((a.inclination_deg - 30.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn survey_angles_round_trip() {
+        for &(i, a, t) in
+            &[(30.0, 45.0, 10.0), (90.0, 200.0, 300.0), (120.0, 359.0, 0.5), (5.0, 90.0, 180.0)]
+        {
+            let c = dcm_from_survey(f64::to_radians(i), f64::to_radians(a), f64::to_radians(t));
+            assert!((c * c.transpose() - Matrix3::identity()).abs().max() < 1e-14);
+            assert!((c.determinant() - 1.0).abs() < 1e-14);
+            let got = Angles::of(&c);
+            assert!((got.inclination_deg - i).abs() < 1e-9);
+            assert!(angle_diff_deg(got.azimuth_deg, a).abs() < 1e-9);
+            assert!(
+                angle_diff_deg(got.toolface_deg, t).abs() < 1e-9,
+                "{} vs {t}",
+                got.toolface_deg
+            );
+        }
+        // Vertical: the heading of body x is continuous with that of a slightly inclined tool.
+        let v = Angles::of(&dcm_from_survey(0.0, 0.7, 0.3));
+        let near = Angles::of(&dcm_from_survey(1e-7, 0.7, 0.3));
+        assert!(angle_diff_deg(v.heading_deg, near.heading_deg).abs() < 1e-4);
     }
 
     #[test]

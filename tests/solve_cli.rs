@@ -1,0 +1,282 @@
+//! The built `northfinder` binary: `solve` on the shipped example and on bad input, `plan`.
+
+use std::io::Write;
+use std::process::{Command, Output, Stdio};
+
+use nalgebra::Matrix3;
+use northfinder::solver::model::dcm_from_euler;
+
+const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
+const ROOT: &str = env!("CARGO_MANIFEST_DIR");
+const PAPER_NOISE: [&str; 4] = ["--gyro-sigma-rad-s", "2.424e-6", "--accel-sigma-m-s2", "2.942e-4"];
+
+fn run(args: &[&str], stdin: Option<&[u8]>) -> Output {
+    let mut child = Command::new(BIN)
+        .args(args)
+        .current_dir(ROOT)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawn northfinder");
+    let mut pipe = child.stdin.take().unwrap();
+    pipe.write_all(stdin.unwrap_or_default()).unwrap();
+    drop(pipe);
+    child.wait_with_output().unwrap()
+}
+
+fn solve(extra: &[&str], stdin: Option<&[u8]>) -> (i32, Vec<serde_json::Value>, String) {
+    let mut args = vec!["solve", "--latitude-deg", "60.5"];
+    args.extend_from_slice(&PAPER_NOISE);
+    args.extend_from_slice(extra);
+    let out = run(&args, stdin);
+    let lines = String::from_utf8(out.stdout)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).expect("each stdout line is JSON"))
+        .collect();
+    (out.status.code().unwrap_or(-1), lines, String::from_utf8(out.stderr).unwrap())
+}
+
+fn dcm(v: &serde_json::Value) -> Matrix3<f64> {
+    Matrix3::from_fn(|i, j| v[i][j].as_f64().unwrap())
+}
+
+#[test]
+fn shipped_example_solves_to_its_truth() {
+    let truth: serde_json::Value = serde_json::from_str(
+        &std::fs::read_to_string(format!("{ROOT}/docs/examples/captures.truth.json")).unwrap(),
+    )
+    .unwrap();
+    let (code, lines, stderr) = solve(&["--input", "docs/examples/captures.csv"], None);
+    assert_eq!(code, 0, "{stderr}");
+    let captures = truth["captures"].as_array().unwrap();
+    assert_eq!(lines.len(), captures.len());
+    for (line, t) in lines.iter().zip(captures) {
+        assert_eq!(line["capture"], t["capture"]);
+        let deg = |k: &str| t[k].as_f64().unwrap().to_radians();
+        let truth_dcm = dcm_from_euler(deg("roll_deg"), deg("pitch_deg"), deg("yaw_deg"));
+        let est = dcm(&line["dcm_local_to_body"]);
+        // Heading error about the local vertical and inclination error within 4 sigma: a
+        // Gaussian exceeds that with probability 6e-5 per quantity.
+        let r = truth_dcm.transpose() * est;
+        let heading_err = (0.5 * (r[(1, 0)] - r[(0, 1)])).to_degrees();
+        let sigma_h = line["sigma_heading_deg"].as_f64().unwrap();
+        assert!(
+            heading_err.abs() < 4.0 * sigma_h,
+            "capture {}: heading error {heading_err}",
+            t["capture"]
+        );
+        let incl_err =
+            line["inclination_deg"].as_f64().unwrap() - t["inclination_deg"].as_f64().unwrap();
+        let sigma_t = line["sigma_tilt_deg"].as_f64().unwrap();
+        // 1e-4°: the truth file's rounding.
+        assert!(
+            incl_err.abs() < 4.0 * sigma_t + 1e-4,
+            "capture {}: inclination error {incl_err}",
+            t["capture"]
+        );
+        let faulty = !t["fault"].is_null();
+        assert_eq!(line["accepted"].as_bool().unwrap(), !faulty, "capture {}", t["capture"]);
+        assert_eq!(line["dof"], 6);
+        assert!((line["s_threshold"].as_f64().unwrap() - 21.666).abs() < 1e-3);
+        assert!(line["alternate"]["dcm_local_to_body"].is_array());
+    }
+    assert!(
+        stderr.contains("6 capture(s): 6 solved (1 above the S threshold 21.67), 0 failed"),
+        "{stderr}"
+    );
+}
+
+#[test]
+fn stdin_classic_and_threshold_options() {
+    let csv = std::fs::read(format!("{ROOT}/docs/examples/captures.csv")).unwrap();
+    let (code, gn, _) = solve(&["--input", "-"], Some(&csv));
+    assert_eq!(code, 0);
+    let (code, classic, _) = solve(&["--input", "-", "--method", "classic"], Some(&csv));
+    assert_eq!(code, 0);
+    assert_eq!(classic[0]["method"], "classic");
+    // Capture 2 is tilted 22° (truth yaw 100°): the classic yaw is off by tens of degrees and
+    // its attitude fails the integrity test; Gauss-Newton's is within its sigma and accepted.
+    let yaw_err = |v: &[serde_json::Value]| (v[1]["yaw_deg"].as_f64().unwrap() - 100.0).abs();
+    assert!(
+        yaw_err(&classic) > 10.0
+            && yaw_err(&gn) < 3.0 * gn[1]["sigma_heading_deg"].as_f64().unwrap()
+    );
+    assert!(!classic[1]["accepted"].as_bool().unwrap() && gn[1]["accepted"].as_bool().unwrap());
+    let (_, lines, _) = solve(&["--input", "-", "--false-alarm", "0.05"], Some(&csv));
+    assert!((lines[0]["s_threshold"].as_f64().unwrap() - 16.919).abs() < 1e-3);
+    let (_, lines, _) = solve(&["--input", "-", "--s-threshold", "100"], Some(&csv));
+    assert!(lines[5]["accepted"].as_bool().unwrap());
+    // The expected-azimuth prior replaces the z-axis prior.
+    let (_, lines, _) = solve(&["--input", "-", "--expected-azimuth-deg", "30"], Some(&csv));
+    assert!(
+        (lines[2]["inclination_deg"].as_f64().unwrap() - 130.0).abs() < 0.1,
+        "an expected azimuth of 30° picks the mirror (azimuth 20°, inclination 130°) of capture 3"
+    );
+}
+
+#[test]
+fn unsolvable_capture_gets_an_error_line_and_a_non_zero_exit() {
+    // Capture 7 lacks index 3; capture 8 after it is still solved.
+    let mut csv = std::fs::read_to_string(format!("{ROOT}/docs/examples/captures.csv")).unwrap();
+    csv += "7,0,1e-5,0.01,0.01\n7,1,1e-5,0.01,0.01\n7,2,1e-5,0.01,0.01\n";
+    for line in csv.clone().lines().filter(|l| l.starts_with("1,")) {
+        csv += &line.replacen("1,", "8,", 1);
+        csv.push('\n');
+    }
+    let (code, lines, stderr) = solve(&["--input", "-"], Some(csv.as_bytes()));
+    assert_eq!(code, 1);
+    assert_eq!(lines.len(), 8);
+    assert_eq!(lines[6]["capture"], 7);
+    assert!(lines[6]["error"].as_str().unwrap().contains("missing index position(s) [3]"));
+    assert!(lines[7]["azimuth_deg"].is_number());
+    assert!(stderr.contains("capture 7 (line 26)"), "{stderr}");
+}
+
+#[test]
+fn bad_input_and_flags_exit_non_zero_with_a_message() {
+    let header = "capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2\n";
+    let cases: Vec<(Vec<&str>, String, &str)> = vec![
+        (
+            vec![],
+            format!("{header}1,0,1e-5,NaN,0\n"),
+            "line 2: column `accel_x_m_s2`: value must be finite",
+        ),
+        (vec![], "capture,index,gyro\n".into(), "line 1: unknown column `gyro`"),
+        (vec![], format!("{header}1,x,0,0,0\n"), "line 2: index `x` out of range"),
+        (
+            vec![],
+            format!("{header}1,0,{},0,0\n", "1".repeat(10_000)),
+            "line 2: longer than 4096 bytes",
+        ),
+        (vec!["--latitude-deg", "95"], header.into(), "--latitude-deg 95 out of range"),
+        (
+            vec!["--gyro-sigma-rad-s", "-1"],
+            header.into(),
+            "--gyro-sigma-rad-s -1 must be a finite number > 0",
+        ),
+        (vec!["--false-alarm", "2"], header.into(), "false-alarm probability must be in (0, 1)"),
+        (
+            vec!["--index-angles-deg", "0,90"],
+            header.into(),
+            "--index-angles-deg needs 3..64 angles",
+        ),
+    ];
+    for (flags, input, expected) in cases {
+        let mut args = vec!["solve", "--input", "-"];
+        let defaults = [
+            ("--latitude-deg", "60.5"),
+            ("--gyro-sigma-rad-s", "2.424e-6"),
+            ("--accel-sigma-m-s2", "2.942e-4"),
+        ];
+        for (flag, value) in defaults {
+            if !flags.contains(&flag) {
+                args.extend_from_slice(&[flag, value]);
+            }
+        }
+        args.extend_from_slice(&flags);
+        let out = run(&args, Some(input.as_bytes()));
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{expected}: {stderr}");
+        assert!(stderr.contains(expected), "want `{expected}`, got `{stderr}`");
+        assert!(!stderr.contains("panicked"));
+    }
+    let out = run(
+        &[
+            "solve",
+            "--input",
+            "/nonexistent/x.csv",
+            "--latitude-deg",
+            "0",
+            "--gyro-sigma-rad-s",
+            "1e-6",
+            "--accel-sigma-m-s2",
+            "1e-4",
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("cannot open /nonexistent/x.csv"));
+    let out = run(
+        &[
+            "solve",
+            "--input",
+            "-",
+            "--latitude-deg",
+            "0",
+            "--gyro-sigma-rad-s",
+            "1e-6",
+            "--accel-sigma-m-s2",
+            "1e-4",
+            "--method",
+            "magic",
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(2), "clap rejects unknown values");
+}
+
+#[test]
+fn plan_predicts_the_cramer_rao_heading() {
+    // The paper's sensors as densities: 0.5 °/h per 20 s average is an ARW of 0.5·√(20/3600)
+    // °/√h; 30 µg per 20 s average is 30·√20 µg/√Hz. Reference: 2.74° level at 60.5°.
+    let arw = format!("{}", 0.5 * (20.0f64 / 3600.0).sqrt());
+    let accel = format!("{}", 30.0 * 20f64.sqrt());
+    let out = run(
+        &[
+            "plan",
+            "--gyro-arw-deg-rt-h",
+            &arw,
+            "--accel-noise-ug-rt-hz",
+            &accel,
+            "--dwell-s",
+            "20",
+            "--latitude-deg",
+            "60.5",
+            "--json",
+            "--target-heading-deg",
+            "1.37",
+        ],
+        None,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let sigma = v["sigma_heading_deg"].as_f64().unwrap();
+    assert!((sigma - 2.74).abs() < 0.01 * 2.74, "{sigma}");
+    // Halving the sigma needs four times the dwell.
+    assert!((v["required_dwell_s"].as_f64().unwrap() / 80.0 - 1.0).abs() < 0.01);
+    // Text form, survey-angle attitude.
+    let out = run(
+        &[
+            "plan",
+            "--gyro-sigma-rad-s",
+            "2.424e-6",
+            "--accel-sigma-m-s2",
+            "2.942e-4",
+            "--latitude-deg",
+            "60.5",
+            "--inclination-deg",
+            "50",
+            "--azimuth-deg",
+            "300",
+        ],
+        None,
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success() && text.contains("heading") && text.contains("tilt"), "{text}");
+    let out = run(
+        &[
+            "plan",
+            "--gyro-sigma-rad-s",
+            "1e-6",
+            "--accel-sigma-m-s2",
+            "1e-4",
+            "--latitude-deg",
+            "91",
+        ],
+        None,
+    );
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("--latitude-deg 91 out of range"));
+}
