@@ -351,27 +351,33 @@ mod journal {
         record.error = Some("S = 40.1 exceeds 21.67".into());
         record.label = Some("station 12".into());
         record.depth_m = Some(1234.5);
-        record.qc_flags = vec!["seq_gaps: 3 at index 1".into()];
+        record.qc = vec!["frames_lost".into()];
+        record.max_attempts = Some(3);
+        record.device_path = Some("/dev/ttyUSB0".into());
         record.positions = vec![PositionRecord {
+            slot: 1,
             index: 1,
             board_angle_deg: 90.01,
-            sample_count: 2000,
-            gyro_rad_s: 3.5e-5,
-            accel_x_m_s2: 0.012,
-            accel_y_m_s2: -9.8,
+            samples: 2000,
+            device_span_s: 19.99,
+            gyro_mean_rad_s: 3.5e-5,
             gyro_std_rad_s: 1.1e-4,
+            accel_x_mean_m_s2: 0.012,
             accel_x_std_m_s2: 1.3e-2,
+            accel_y_mean_m_s2: -9.8,
             accel_y_std_m_s2: 1.3e-2,
-            expected_gyro_std_rad_s: 1.08e-4,
-            expected_accel_std_m_s2: 1.31e-2,
-            temperature_c: 41.5,
-            dwell_span_s: 19.99,
+            expected_gyro_std_rad_s: Some(1.08e-4),
+            expected_accel_std_m_s2: Some(1.31e-2),
+            temperature_mean_c: 41.5,
+            dwell_seq_gaps: 2,
             seq_gaps: 3,
             out_of_order: 0,
             rejected_frames: 1,
+            settle_discarded: 200,
             dwell_retries: 1,
-            dwell_rejections: vec!["gyro scatter too large".into()],
+            rejections: vec!["gyro scatter too large".into()],
             lock_wait_s: 1.2,
+            wall_s: 23.5,
         }];
         record.set_solution_value(json!({
             "dcm_local_to_body": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
@@ -398,7 +404,7 @@ mod journal {
         assert_eq!(first["time_utc"], "2026-12-14T01:15:30.25Z");
         assert_eq!(first["azimuth_deg"], 12.5, "solution fields sit at the top level");
         assert_eq!(first["alternate"]["azimuth_deg"], 167.5);
-        assert_eq!(first["positions"][0]["sample_count"], 2000);
+        assert_eq!(first["positions"][0]["samples"], 2000);
 
         let read = read_journal(&path).unwrap();
         assert!(read.skipped.is_empty(), "{:?}", read.skipped);
@@ -411,14 +417,13 @@ mod journal {
         assert_eq!(dir_mode & 0o007, 0, "directory mode {dir_mode:o} open to others");
     }
 
-    #[test]
-    fn record_carries_every_field_of_a_real_solution() {
-        use northfinder::config::Config;
+    /// A real solution of a noise-free capture from the model of the reference note: level,
+    /// yaw 30°, latitude 45°. Passive C_LB = Rz(yaw) gives w_body = Ω·(cos φ·cos ψ,
+    /// −cos φ·sin ψ, sin φ); the gyro reads +w_y, +w_x, −w_y, −w_x at indices 0..3 and the
+    /// level accelerometers read 0.
+    fn level_solution() -> (northfinder::config::Config, northfinder::solver::Solution) {
         use northfinder::solver::{Capture, IndexAverage, solve};
-        // A noise-free capture from the model of the reference note: level, yaw 30°, latitude
-        // 45°. Passive C_LB = Rz(yaw) gives w_body = Ω·(cos φ·cos ψ, −cos φ·sin ψ, sin φ); the
-        // gyro reads +w_y, +w_x, −w_y, −w_x at indices 0..3, the level accelerometers 0.
-        let config = Config::for_latitude_deg(45.0).unwrap();
+        let config = northfinder::config::Config::for_latitude_deg(45.0).unwrap();
         let (lat, yaw) = (45_f64.to_radians(), 30_f64.to_radians());
         let omega = northfinder::units::EARTH_RATE_RAD_S;
         let (w_x, w_y) = (omega * lat.cos() * yaw.cos(), -omega * lat.cos() * yaw.sin());
@@ -437,7 +442,12 @@ mod journal {
         let solution = solve(&capture, &config.solver_config()).expect("solvable");
         assert!((solution.yaw_deg - 30.0).abs() < 1e-4, "yaw {}", solution.yaw_deg);
         assert!(solution.accepted);
+        (config, solution)
+    }
 
+    #[test]
+    fn record_carries_every_field_of_a_real_solution() {
+        let (config, solution) = level_solution();
         let mut record = Record::new("id", 1, Status::Accepted, &config.digest());
         record.set_solution(&solution);
         let solution_json = serde_json::to_value(&solution).unwrap();
@@ -452,6 +462,84 @@ mod journal {
         assert_eq!(written["config_digest"], config.digest());
         let back: Record = serde_json::from_str(&line).unwrap();
         assert_eq!(back, record);
+    }
+
+    #[test]
+    fn what_the_daemon_writes_reads_back_field_by_field() {
+        use northfinder::daemon::attempts::{AttemptReport, AttemptStatus};
+        use northfinder::daemon::record::{SurveyMeta, build};
+        use northfinder::sequencer::{DwellStats, PositionStats};
+        let (config, solution) = level_solution();
+        let identity = northfinder::protocol::Identity {
+            model: "NF-1".into(),
+            serial: "0042".into(),
+            firmware: "1.2.3".into(),
+            protocol_version: 1,
+        };
+        let meta = SurveyMeta {
+            survey_id: "20261214T011530Z-a3f9c2",
+            label: Some("station 12"),
+            depth_m: Some(1234.5),
+            device: Some(&identity),
+            device_path: "/dev/ttyUSB0",
+            config_digest: &config.digest(),
+            max_attempts: 3,
+            expected_samples_per_dwell: 2000,
+        };
+        let position = PositionStats {
+            slot: 0,
+            index: 0,
+            board_angle_rad: 0.001,
+            dwell: DwellStats { samples: 1990, seq_gaps: 10, ..DwellStats::default() },
+            seq_gaps: 12,
+            out_of_order: 1,
+            rejected_frames: 2,
+            settle_discarded: 200,
+            dwell_retries: 0,
+            rejections: Vec::new(),
+            lock_wait_s: 1.5,
+            wall_s: 23.0,
+        };
+        let report = AttemptReport {
+            attempt: 1,
+            status: AttemptStatus::Accepted,
+            error: None,
+            positions: vec![position],
+            capture: None,
+            solution: Some(solution.clone()),
+            retrying: false,
+        };
+        let value = build(&meta, &report, "2026-12-14T01:15:30Z", Some(("a.csv", "b.csv")));
+
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let journal = Journal::open(&path).unwrap();
+        journal.append_value(&value).unwrap();
+        let read = read_journal(&path).unwrap();
+        assert!(read.skipped.is_empty(), "{:?}", read.skipped);
+        let record = &read.records[0];
+        assert_eq!(record.status, Status::Accepted);
+        assert_eq!(record.device.as_ref(), Some(&identity));
+        assert_eq!((record.max_attempts, record.depth_m), (Some(3), Some(1234.5)));
+        assert_eq!(record.raw_capture_path.as_deref(), Some("b.csv"));
+        assert_eq!(record.qc, ["frames_lost", "frames_rejected", "out_of_order"]);
+        let p = &record.positions[0];
+        assert_eq!(
+            (p.samples, p.dwell_seq_gaps, p.seq_gaps, p.settle_discarded),
+            (1990, 10, 12, 200)
+        );
+        assert_eq!(p.wall_s, 23.0);
+        // Nothing the daemon wrote is lost or misplaced: the typed record serialises back to
+        // exactly the daemon's object, and only solution fields land in `solution`.
+        let solution_json = serde_json::to_value(&solution).unwrap();
+        let solution_keys = solution_json.as_object().unwrap();
+        assert!(
+            record.solution.keys().all(|k| solution_keys.contains_key(k)),
+            "{:?}",
+            record.solution.keys()
+        );
+        assert_eq!(serde_json::to_value(record).unwrap(), value);
+        assert_eq!(journal.last_record(), Some(value));
     }
 
     #[test]
@@ -527,7 +615,7 @@ mod journal {
         assert!(read.skipped.is_empty(), "{:?}", read.skipped);
         assert!(read.records[0].positions[0].gyro_std_rad_s.is_nan());
         assert!(read.records[0].positions[0].lock_wait_s.is_nan());
-        assert_eq!(read.records[0].positions[0].sample_count, 2000);
+        assert_eq!(read.records[0].positions[0].samples, 2000);
     }
 
     #[test]

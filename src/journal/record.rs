@@ -53,30 +53,38 @@ pub struct Record {
     pub attempt: u32,
     /// How the attempt ended.
     pub status: Status,
-    /// What went wrong, for `aborted` and `failed` (and a solver error).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub error: Option<String>,
-    /// What started the survey (`start`, `interval`, `sigusr1`, `control`), if known.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub trigger: Option<String>,
-    /// The sonde that measured, as it identified itself (absent if never identified).
+    /// What went wrong, for `aborted` and `failed` (for `rejected`: S against the threshold).
     #[serde(default)]
-    pub device: Option<Identity>,
+    pub error: Option<String>,
+    /// Attempts the survey was allowed (`survey.max_attempts`).
+    #[serde(default)]
+    pub max_attempts: Option<u32>,
     /// Operator's label (`ctl survey --label`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub label: Option<String>,
     /// Measured depth of the station, m (`ctl survey --depth-m`).
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(default)]
     pub depth_m: Option<f64>,
-    /// Host time the attempt took, s.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub duration_s: Option<f64>,
+    /// The sonde that measured, as it identified itself (`null` if never identified).
+    #[serde(default)]
+    pub device: Option<Identity>,
+    /// The serial port the sonde was on.
+    #[serde(default)]
+    pub device_path: Option<String>,
     /// The positions measured, in order (fewer than planned if the attempt ended early).
     #[serde(default)]
     pub positions: Vec<PositionRecord>,
-    /// Quality flags, short snake_case words with detail (e.g. `seq_gaps: 3 at index 1`).
+    /// Quality flags, stable snake_case names (`frames_lost`, `frames_rejected`,
+    /// `out_of_order`, `dwell_recaptured`, `short_dwell`, `s_over_threshold`).
     #[serde(default)]
-    pub qc_flags: Vec<String>,
+    pub qc: Vec<String>,
+    /// Raw sample file of the attempt, when raw recording is on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub raw_samples_path: Option<String>,
+    /// Dwell-average file of the attempt (`northfinder solve --input` format), when raw
+    /// recording is on.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub raw_capture_path: Option<String>,
     /// `Config::digest()` of the configuration in force.
     pub config_digest: String,
     /// Every field of the solution, flattened into the record (empty if not solved).
@@ -86,19 +94,21 @@ pub struct Record {
 
 /// Names of [`Record`]'s own fields: a solution field of the same name would be ambiguous, so
 /// [`Record::set_solution`] stores it as `solution_<name>`.
-const RECORD_FIELDS: [&str; 13] = [
+const RECORD_FIELDS: [&str; 15] = [
     "survey_id",
     "time_utc",
     "attempt",
     "status",
     "error",
-    "trigger",
-    "device",
+    "max_attempts",
     "label",
     "depth_m",
-    "duration_s",
+    "device",
+    "device_path",
     "positions",
-    "qc_flags",
+    "qc",
+    "raw_samples_path",
+    "raw_capture_path",
     "config_digest",
 ];
 
@@ -122,13 +132,15 @@ impl Record {
             attempt,
             status,
             error: None,
-            trigger: None,
-            device: None,
+            max_attempts: None,
             label: None,
             depth_m: None,
-            duration_s: None,
+            device: None,
+            device_path: None,
             positions: Vec::new(),
-            qc_flags: Vec::new(),
+            qc: Vec::new(),
+            raw_samples_path: None,
+            raw_capture_path: None,
             config_digest: config_digest.to_owned(),
             solution: Map::new(),
         }
@@ -194,12 +206,15 @@ pub fn new_survey_id(start: OffsetDateTime, random: u32) -> String {
     )
 }
 
-/// What the journal keeps of one measured position.
+/// What the journal keeps of one measured position (the field names the daemon writes).
 ///
 /// Floating-point fields that are not finite (e.g. a scatter of fewer than two samples) are
 /// written as JSON `null` and read back as NaN, so such a record is never unreadable.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PositionRecord {
+    /// Slot in the sequence, from 0.
+    #[serde(default)]
+    pub slot: usize,
     /// Index position.
     pub index: u8,
     /// Board angle the motor reported at lock, degrees.
@@ -207,38 +222,41 @@ pub struct PositionRecord {
     pub board_angle_deg: f64,
     /// Samples averaged in the dwell.
     #[serde(default)]
-    pub sample_count: u64,
+    pub samples: u64,
+    /// Device time from the first to the last sample averaged, s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub device_span_s: f64,
     /// Mean gyro rate, rad/s.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub gyro_rad_s: f64,
-    /// Mean accelerometer x, m/s².
-    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub accel_x_m_s2: f64,
-    /// Mean accelerometer y, m/s².
-    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub accel_y_m_s2: f64,
+    pub gyro_mean_rad_s: f64,
     /// Sample standard deviation of the gyro, rad/s.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub gyro_std_rad_s: f64,
+    /// Mean accelerometer x, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub accel_x_mean_m_s2: f64,
     /// Sample standard deviation of accelerometer x, m/s².
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub accel_x_std_m_s2: f64,
+    /// Mean accelerometer y, m/s².
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub accel_y_mean_m_s2: f64,
     /// Sample standard deviation of accelerometer y, m/s².
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub accel_y_std_m_s2: f64,
-    /// Sample standard deviation of the gyro a still sonde gives (white noise alone), rad/s.
-    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub expected_gyro_std_rad_s: f64,
-    /// Same for each accelerometer axis, m/s².
-    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub expected_accel_std_m_s2: f64,
+    /// Expected sample standard deviation of the gyro of a still sonde, rad/s, if recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expected_gyro_std_rad_s: Option<f64>,
+    /// Same for each accelerometer axis, m/s², if recorded.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub expected_accel_std_m_s2: Option<f64>,
     /// Mean board temperature over the dwell, °C.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub temperature_c: f64,
-    /// Device time from the first to the last sample averaged, s.
-    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub dwell_span_s: f64,
-    /// Samples lost by sequence number while at this position (travel included).
+    pub temperature_mean_c: f64,
+    /// Samples missing inside the averaged dwell (sequence gaps).
+    #[serde(default)]
+    pub dwell_seq_gaps: u64,
+    /// Samples missing while at this position, motor travel and settling included.
     #[serde(default)]
     pub seq_gaps: u64,
     /// Samples dropped as duplicated or out of order.
@@ -247,15 +265,21 @@ pub struct PositionRecord {
     /// Lines the codec rejected while at this position.
     #[serde(default)]
     pub rejected_frames: u64,
+    /// Settling samples discarded.
+    #[serde(default)]
+    pub settle_discarded: u64,
     /// Dwells rejected as not still and captured again.
     #[serde(default)]
     pub dwell_retries: u32,
     /// Why each rejected dwell was rejected.
     #[serde(default)]
-    pub dwell_rejections: Vec<String>,
+    pub rejections: Vec<String>,
     /// Host time from the index command to the lock report, s.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub lock_wait_s: f64,
+    /// Host time from the index command to the end of the dwell, s.
+    #[serde(default = "nan", deserialize_with = "f64_or_nan")]
+    pub wall_s: f64,
 }
 
 impl PositionRecord {
@@ -264,25 +288,29 @@ impl PositionRecord {
     pub fn from_stats(stats: &PositionStats, limits: &StillnessLimits) -> PositionRecord {
         let dwell = &stats.dwell;
         PositionRecord {
+            slot: stats.slot,
             index: stats.index,
             board_angle_deg: stats.board_angle_rad.to_degrees(),
-            sample_count: dwell.samples,
-            gyro_rad_s: dwell.gyro_mean_rad_s,
-            accel_x_m_s2: dwell.accel_x_mean_m_s2,
-            accel_y_m_s2: dwell.accel_y_mean_m_s2,
+            samples: dwell.samples,
+            device_span_s: dwell.device_span_s,
+            gyro_mean_rad_s: dwell.gyro_mean_rad_s,
             gyro_std_rad_s: dwell.gyro_std_rad_s,
+            accel_x_mean_m_s2: dwell.accel_x_mean_m_s2,
             accel_x_std_m_s2: dwell.accel_x_std_m_s2,
+            accel_y_mean_m_s2: dwell.accel_y_mean_m_s2,
             accel_y_std_m_s2: dwell.accel_y_std_m_s2,
-            expected_gyro_std_rad_s: limits.gyro_sample_sigma_rad_s,
-            expected_accel_std_m_s2: limits.accel_sample_sigma_m_s2,
-            temperature_c: dwell.temperature_mean_c,
-            dwell_span_s: dwell.device_span_s,
+            expected_gyro_std_rad_s: Some(limits.gyro_sample_sigma_rad_s),
+            expected_accel_std_m_s2: Some(limits.accel_sample_sigma_m_s2),
+            temperature_mean_c: dwell.temperature_mean_c,
+            dwell_seq_gaps: dwell.seq_gaps,
             seq_gaps: stats.seq_gaps,
             out_of_order: stats.out_of_order,
             rejected_frames: stats.rejected_frames,
+            settle_discarded: stats.settle_discarded,
             dwell_retries: stats.dwell_retries,
-            dwell_rejections: stats.rejections.iter().map(ToString::to_string).collect(),
+            rejections: stats.rejections.iter().map(ToString::to_string).collect(),
             lock_wait_s: stats.lock_wait_s,
+            wall_s: stats.wall_s,
         }
     }
 }
@@ -357,19 +385,20 @@ mod tests {
             factor: 3.0,
         };
         let record = PositionRecord::from_stats(&stats, &limits);
-        assert_eq!(record.index, 3);
+        assert_eq!((record.slot, record.index), (2, 3));
         assert!((record.board_angle_deg - 270.0).abs() < 1e-12);
-        assert_eq!(record.sample_count, 1999);
-        let means = (record.gyro_rad_s, record.accel_x_m_s2, record.accel_y_m_s2);
+        assert_eq!(record.samples, 1999);
+        let means = (record.gyro_mean_rad_s, record.accel_x_mean_m_s2, record.accel_y_mean_m_s2);
         assert_eq!(means, (1.0, 3.0, 5.0));
         let stds = (record.gyro_std_rad_s, record.accel_x_std_m_s2, record.accel_y_std_m_s2);
         assert_eq!(stds, (2.0, 4.0, 6.0));
-        assert_eq!((record.expected_gyro_std_rad_s, record.expected_accel_std_m_s2), (0.1, 0.2));
-        assert_eq!((record.seq_gaps, record.out_of_order, record.rejected_frames), (7, 8, 9));
-        assert_eq!(record.dwell_rejections, ["only 3 samples in the dwell, at least 10 needed"]);
-        assert_eq!(
-            (record.temperature_c, record.dwell_span_s, record.lock_wait_s),
-            (40.0, 19.98, 1.5)
-        );
+        let expected = (record.expected_gyro_std_rad_s, record.expected_accel_std_m_s2);
+        assert_eq!(expected, (Some(0.1), Some(0.2)));
+        assert_eq!((record.dwell_seq_gaps, record.seq_gaps, record.out_of_order), (1, 7, 8));
+        assert_eq!((record.rejected_frames, record.settle_discarded), (9, 200));
+        assert_eq!(record.rejections, ["only 3 samples in the dwell, at least 10 needed"]);
+        let times = (record.temperature_mean_c, record.device_span_s, record.lock_wait_s);
+        assert_eq!(times, (40.0, 19.98, 1.5));
+        assert_eq!(record.wall_s, 25.0);
     }
 }
