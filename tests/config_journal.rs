@@ -694,3 +694,64 @@ mod journal {
         assert!(matches!(error, JournalError::Read { .. }), "{error}");
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// Untrusted input: properties
+
+mod properties {
+    use std::fs;
+
+    use northfinder::config::Config;
+    use northfinder::journal::{Journal, Record, Status, read_journal};
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 200, ..ProptestConfig::default() })]
+
+        /// Any text is either a valid config or an error naming the origin; never a panic.
+        #[test]
+        fn config_parser_never_panics_on_arbitrary_text(text in "\\PC{0,200}") {
+            if let Err(error) = Config::from_toml_str(&text, "fuzz.toml") {
+                prop_assert!(error.to_string().starts_with("fuzz.toml"), "{}", error);
+            }
+        }
+
+        /// Damaging the shipped example anywhere (one byte replaced) gives a valid config or an
+        /// error naming the file; an error about a key carries a dotted key path.
+        #[test]
+        fn damaged_example_is_rejected_cleanly(at in 0usize..8000, byte in any::<u8>()) {
+            let mut bytes = super::EXAMPLE.as_bytes().to_vec();
+            let at = at % bytes.len();
+            bytes[at] = byte;
+            let text = String::from_utf8_lossy(&bytes).replace("# latitude_deg", "latitude_deg");
+            if let Err(error) = Config::from_toml_str(&text, "damaged.toml") {
+                prop_assert!(error.to_string().starts_with("damaged.toml"), "{}", error);
+                if let Some(key) = error.key() {
+                    prop_assert!(!key.is_empty() && !key.contains(' '), "key {:?}", key);
+                }
+            }
+        }
+
+    }
+
+    proptest! {
+        // Each case creates a file and fsyncs four times: fewer cases keep this under a second.
+        #![proptest_config(ProptestConfig { cases: 40, ..ProptestConfig::default() })]
+
+        /// Whatever garbage precedes them (a torn line, binary junk without a newline), records
+        /// appended afterwards by a reopened journal are all read back.
+        #[test]
+        fn records_after_any_garbage_are_kept(garbage in proptest::collection::vec(any::<u8>(), 0..300)) {
+            let dir = tempfile::tempdir().unwrap();
+            let path = dir.path().join("journal.jsonl");
+            fs::write(&path, &garbage).unwrap();
+            let journal = Journal::open(&path).unwrap();
+            for attempt in 1..=3 {
+                journal.append(&Record::new("id", attempt, Status::Rejected, "d")).unwrap();
+            }
+            let read = read_journal(&path).unwrap();
+            let attempts: Vec<u32> = read.records.iter().map(|r| r.attempt).collect();
+            prop_assert_eq!(attempts, vec![1, 2, 3]);
+        }
+    }
+}

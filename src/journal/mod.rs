@@ -18,7 +18,7 @@ pub mod read;
 pub mod record;
 
 pub use read::{JournalRead, read_journal, read_journal_as};
-pub use record::{PositionRecord, Record, Status, format_utc, new_survey_id};
+pub use record::{PositionRecord, Record, Status, format_utc};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).
 pub const JOURNAL_FILE_MODE: u32 = 0o640;

@@ -45,7 +45,7 @@ impl Status {
 /// read.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Record {
-    /// Identifies the survey; shared by all its attempts (see [`new_survey_id`]).
+    /// Identifies the survey; shared by all its attempts.
     pub survey_id: String,
     /// When the attempt ended, UTC, RFC 3339 (e.g. `2026-12-14T01:15:30.123Z`).
     pub time_utc: String,
@@ -189,23 +189,6 @@ pub fn format_utc(time: OffsetDateTime) -> String {
     utc.format(&Rfc3339).unwrap_or_else(|_| utc.to_string())
 }
 
-/// A survey id: the UTC start time to the second and 6 hex digits of `random`, e.g.
-/// `20261214T011530Z-a3f9c2`. Readable, sorts by time, safe in file names; two surveys would
-/// have to start in the same second and draw the same 24 bits to collide.
-pub fn new_survey_id(start: OffsetDateTime, random: u32) -> String {
-    let utc = start.to_offset(time::UtcOffset::UTC);
-    format!(
-        "{:04}{:02}{:02}T{:02}{:02}{:02}Z-{:06x}",
-        utc.year(),
-        u8::from(utc.month()),
-        utc.day(),
-        utc.hour(),
-        utc.minute(),
-        utc.second(),
-        random & 0xff_ffff
-    )
-}
-
 /// What the journal keeps of one measured position (the field names the daemon writes).
 ///
 /// Floating-point fields that are not finite (e.g. a scatter of fewer than two samples) are
@@ -329,11 +312,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn survey_ids_sort_by_time_and_fit_file_names() {
+    fn times_are_written_in_utc() {
         let t = time::macros::datetime!(2026-12-14 01:15:30.999 +02:00);
-        let id = new_survey_id(t, 0x1a3f9c2);
-        assert_eq!(id, "20261213T231530Z-a3f9c2");
-        assert!(id.chars().all(|c| c.is_ascii_alphanumeric() || c == '-'));
         assert_eq!(format_utc(t), "2026-12-13T23:15:30.999Z");
     }
 
