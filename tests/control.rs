@@ -513,3 +513,363 @@ async fn ctl_reports_an_error_reply_with_exit_1() {
     stop.send(()).unwrap();
     server.await.unwrap().unwrap();
 }
+
+// ------------------------------------------------------------------------------------------
+// End to end: `northfinder simulate` on a real pty, `northfinder run` on it, requests over the
+// control socket (library client and the `ctl` binary).
+// ------------------------------------------------------------------------------------------
+
+mod e2e {
+    use super::*;
+    use nix::sys::signal::{Signal, kill};
+    use nix::unistd::Pid;
+    use std::process::{Child, Stdio};
+    use std::time::Instant;
+
+    const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
+
+    /// Polls `check` every 20 ms until it gives `Some`, failing the test (not timing it) if
+    /// nothing happens within `HANG_S`.
+    pub fn wait_for<T>(what: &str, mut check: impl FnMut() -> Option<T>) -> T {
+        let start = Instant::now();
+        loop {
+            if let Some(value) = check() {
+                return value;
+            }
+            assert!(start.elapsed() < Duration::from_secs(HANG_S), "gave up waiting for {what}");
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    /// The simulated sonde, a child process publishing its pty at `link`.
+    pub struct Sim {
+        child: Option<Child>,
+        pub link: PathBuf,
+        config: PathBuf,
+        log: PathBuf,
+    }
+
+    impl Sim {
+        /// Starts the simulator at full speed with `faults` (TOML, `[faults.*]` tables) and `seed`.
+        pub fn start(dir: &Path, faults: &str, seed: u64) -> Sim {
+            let config = dir.join("simulator.toml");
+            std::fs::write(&config, format!("seed = {seed}\ntime_scale = \"max\"\n{faults}\n"))
+                .unwrap();
+            let mut sim = Sim {
+                child: None,
+                link: dir.join("sonde"),
+                config,
+                log: dir.join("simulator.log"),
+            };
+            sim.restart();
+            sim
+        }
+
+        /// (Re)starts the process on the same link path.
+        pub fn restart(&mut self) {
+            assert!(self.child.is_none());
+            let log =
+                std::fs::OpenOptions::new().create(true).append(true).open(&self.log).unwrap();
+            let child = Command::new(BIN)
+                .args(["simulate", "--link"])
+                .arg(&self.link)
+                .arg("--config")
+                .arg(&self.config)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(log)
+                .spawn()
+                .unwrap();
+            self.child = Some(child);
+            let link = self.link.clone();
+            wait_for("the simulator's pty link", || link.exists().then_some(()));
+        }
+
+        /// SIGKILL: the pty vanishes as with a pulled cable, no goodbye.
+        pub fn kill(&mut self) {
+            if let Some(mut child) = self.child.take() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+
+    impl Drop for Sim {
+        fn drop(&mut self) {
+            self.kill();
+        }
+    }
+
+    /// Survey settings short enough for tests (device time, which the simulator runs at full
+    /// speed) and link timeouts short enough that a dead port is noticed quickly.
+    pub const FAST_SURVEY: &str = "settle_s = 1.0\ndwell_s = 2.0\nlock_timeout_s = 10.0\n\
+        silence_timeout_s = 1.0\nmax_attempts = 3\nmax_dwell_retries = 2\n";
+
+    /// The daemon, a child process.
+    pub struct Daemon {
+        child: Option<Child>,
+        pub socket: PathBuf,
+        pub journal: PathBuf,
+        pub config: PathBuf,
+        pub log: PathBuf,
+    }
+
+    /// A daemon config for `device`: the simulator's site, quick surveys, quick reconnects.
+    pub fn daemon_config(dir: &Path, device: &Path, survey: &str) -> String {
+        format!(
+            "[serial]\ndevice = \"{device}\"\nreply_timeout_s = 1.0\nreconnect_min_s = 0.05\n\
+             reconnect_max_s = 0.5\n\n[site]\nlatitude_deg = 60.5\n\n[survey]\n{survey}\n\
+             [journal]\npath = \"{journal}\"\n\n[control]\nsocket_path = \"{socket}\"\n\n\
+             [log]\nlevel = \"info\"\n",
+            device = device.display(),
+            journal = dir.join("journal.jsonl").display(),
+            socket = dir.join("control.sock").display(),
+        )
+    }
+
+    impl Daemon {
+        /// Starts `northfinder run` with `config` text and waits until it answers `status`.
+        pub fn start(dir: &Path, config: &str) -> Daemon {
+            let config_path = dir.join("northfinder.toml");
+            std::fs::write(&config_path, config).unwrap();
+            let log = dir.join("daemon.log");
+            let child = Command::new(BIN)
+                .args(["run", "--config"])
+                .arg(&config_path)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(std::fs::File::create(&log).unwrap())
+                .spawn()
+                .unwrap();
+            let daemon = Daemon {
+                child: Some(child),
+                socket: dir.join("control.sock"),
+                journal: dir.join("journal.jsonl"),
+                config: config_path,
+                log,
+            };
+            wait_for("the daemon's control socket", || {
+                client::request(&daemon.socket, &Request::Status, Some(Duration::from_secs(2))).ok()
+            });
+            daemon
+        }
+
+        pub fn pid(&self) -> Pid {
+            Pid::from_raw(self.child.as_ref().unwrap().id() as i32)
+        }
+
+        pub fn signal(&self, signal: Signal) {
+            kill(self.pid(), signal).unwrap();
+        }
+
+        /// Whether the process is still running.
+        pub fn alive(&mut self) -> bool {
+            self.child.as_mut().unwrap().try_wait().unwrap().is_none()
+        }
+
+        /// Waits for the process to exit and returns its exit code.
+        pub fn wait_exit(&mut self) -> Option<i32> {
+            let child = self.child.as_mut().unwrap();
+            let status = wait_for("the daemon to exit", || child.try_wait().unwrap());
+            self.child = None;
+            status.code()
+        }
+
+        pub fn ask(&self, request: Request) -> Reply {
+            client::request(&self.socket, &request, Some(Duration::from_secs(HANG_S)))
+                .unwrap()
+                .reply
+        }
+
+        pub fn status(&self) -> StatusReport {
+            match self.ask(Request::Status) {
+                Reply::Ok(ReplyBody::Status(status)) => *status,
+                other => panic!("status: {other:?}"),
+            }
+        }
+
+        /// `survey --wait` through the library client: the final record.
+        pub fn survey_wait(&self, label: &str) -> (String, Value) {
+            let request = Request::Survey(northfinder::control::SurveyRequest {
+                wait: true,
+                label: Some(label.into()),
+                depth_m: None,
+            });
+            match client::request(&self.socket, &request, Some(Duration::from_secs(120)))
+                .unwrap()
+                .reply
+            {
+                Reply::Ok(ReplyBody::Survey { survey_id, record }) => (survey_id, record),
+                other => panic!("survey: {other:?}\n{}", self.log_text()),
+            }
+        }
+
+        /// Every complete record in the journal.
+        pub fn journal_records(&self) -> Vec<Value> {
+            std::fs::read_to_string(&self.journal)
+                .unwrap_or_default()
+                .lines()
+                .filter_map(|line| serde_json::from_str(line).ok())
+                .collect()
+        }
+
+        pub fn log_text(&self) -> String {
+            std::fs::read_to_string(&self.log).unwrap_or_default()
+        }
+    }
+
+    impl Drop for Daemon {
+        fn drop(&mut self) {
+            if let Some(mut child) = self.child.take() {
+                let _ = child.kill();
+                let _ = child.wait();
+            }
+        }
+    }
+
+    fn ctl(socket: &Path, args: &[&str]) -> std::process::Output {
+        Command::new(BIN).arg("ctl").arg("--socket").arg(socket).args(args).output().unwrap()
+    }
+
+    #[test]
+    fn ctl_survey_wait_returns_an_accepted_record_and_garbage_changes_nothing() {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start(dir.path(), "", 11);
+        let mut daemon =
+            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+
+        // Garbage and a 100 kB line: error replies, nothing queued, the daemon stays up.
+        for bytes in [&b"hello\n"[..], b"{\"cmd\":\"survey\",\"depth_m\":-1}\n", b"\x00\xff\n"] {
+            let replies = raw_exchange(&daemon.socket, bytes);
+            assert!(!error_text(&replies[0]).is_empty());
+        }
+        let mut big = UnixStream::connect(&daemon.socket).unwrap();
+        big.set_read_timeout(Some(Duration::from_secs(HANG_S))).unwrap();
+        let _ = big.write_all(
+            format!("{{\"cmd\":\"survey\",\"label\":\"{}\"}}\n", "x".repeat(100_000)).as_bytes(),
+        );
+        let mut text = String::new();
+        let _ = big.read_to_string(&mut text);
+        let reply: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+        assert!(error_text(&reply).contains("too long"), "{reply}");
+        assert!(daemon.alive());
+        let status = daemon.status();
+        assert_eq!((status.queued, status.survey_id.as_deref()), (0, None), "nothing was queued");
+        assert!(daemon.journal_records().is_empty(), "nothing was surveyed");
+
+        // The main job, as an operator runs it.
+        let out = ctl(
+            &daemon.socket,
+            &["--compact", "survey", "--wait", "--label", "stn 1", "--depth-m", "1234.5"],
+        );
+        assert_eq!(
+            out.status.code(),
+            Some(0),
+            "{}\n{}",
+            String::from_utf8_lossy(&out.stderr),
+            daemon.log_text()
+        );
+        let printed: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(printed["ok"], true);
+        let record = &printed["record"];
+        assert_eq!(record["status"], "accepted", "{record}");
+        assert_eq!(record["label"], "stn 1");
+        assert_eq!(record["depth_m"], 1234.5);
+        assert_eq!(record["survey_id"], printed["survey_id"]);
+        assert_eq!(record["device"]["serial"], "SIM-0001");
+        assert!(record["azimuth_deg"].is_number() && record["sigma_heading_deg"].is_number());
+        // It is what the journal holds, durably.
+        let journal = daemon.journal_records();
+        assert_eq!(journal.last(), Some(record), "the reply is the journal's final record");
+
+        let out = ctl(&daemon.socket, &["last"]);
+        assert_eq!(out.status.code(), Some(0));
+        let last: Value = serde_json::from_slice(&out.stdout).unwrap();
+        assert_eq!(&last["record"], record);
+
+        let status = daemon.status();
+        assert!(status.connected);
+        assert_eq!(status.state, DaemonState::Idle);
+        assert_eq!(status.device.as_ref().map(|d| d.serial.as_str()), Some("SIM-0001"));
+        assert!(status.counters.frames > 0 && status.counters.surveys == 1, "{status:?}");
+        assert!(status.journal.ok && status.journal.records_written == journal.len() as u64);
+        let last_result = status.last_result.unwrap();
+        assert_eq!(last_result.status.as_deref(), Some("accepted"));
+        assert_eq!(
+            last_result.survey_id.as_ref(),
+            record["survey_id"].as_str().map(String::from).as_ref()
+        );
+
+        // SIGTERM when idle: a clean exit that removes the socket.
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+        assert!(!daemon.socket.exists());
+        assert!(!daemon.log_text().contains("panicked"));
+    }
+
+    /// Random faults of every kind the simulator has, seeded: vibration bursts at random times
+    /// (about one per minute of device time, so a few surveys are shaken), corrupted bytes and
+    /// dropped frames throughout, one silent window and one unplug window (device time).
+    const SOAK_FAULTS: &str = "[faults.vibration]\nenabled = true\nrandom_rate_per_h = 60.0\n\
+        duration_s = 2.0\n[faults.corruption]\nenabled = true\nbyte_rate = 0.0002\n\
+        [faults.drop]\nenabled = true\nframe_rate = 0.002\n[faults.silence]\nenabled = true\n\
+        start_s = 300.0\nduration_s = 3.0\n[faults.unplug]\nenabled = true\nstart_s = 700.0\n\
+        duration_s = 2.0\n";
+
+    /// The soak: 100 consecutive surveys against a faulty sonde. Zero panics, the daemon up
+    /// throughout, and every survey accounted for in the journal: one record per attempt,
+    /// attempts numbered 1..=n, the reply's final record being the journal's last attempt.
+    #[test]
+    fn soak_100_surveys_with_random_faults_all_accounted_for() {
+        const SURVEYS: usize = 100;
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start(dir.path(), SOAK_FAULTS, 20261214);
+        let mut daemon =
+            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+        let mut finals = Vec::new();
+        for i in 0..SURVEYS {
+            finals.push(daemon.survey_wait(&format!("soak {i}")));
+            assert!(daemon.alive(), "daemon died during survey {i}:\n{}", daemon.log_text());
+        }
+        let journal = daemon.journal_records();
+        let mut by_survey: std::collections::BTreeMap<String, Vec<&Value>> = Default::default();
+        for record in &journal {
+            let id = record["survey_id"].as_str().expect("every record has a survey id");
+            by_survey.entry(id.to_owned()).or_default().push(record);
+        }
+        assert_eq!(by_survey.len(), SURVEYS, "one journal survey per request, no strays");
+        let mut tally: std::collections::BTreeMap<String, usize> = Default::default();
+        for (i, (survey_id, final_record)) in finals.iter().enumerate() {
+            let attempts = by_survey
+                .get(survey_id)
+                .unwrap_or_else(|| panic!("survey {i} ({survey_id}) is not in the journal"));
+            let numbers: Vec<u64> =
+                attempts.iter().map(|r| r["attempt"].as_u64().unwrap()).collect();
+            let expected: Vec<u64> = (1..=attempts.len() as u64).collect();
+            assert_eq!(numbers, expected, "survey {survey_id}: attempts out of order");
+            assert_eq!(*attempts.last().unwrap(), final_record, "survey {survey_id}: final record");
+            assert_eq!(final_record["label"], format!("soak {i}"));
+            for record in attempts {
+                let status = record["status"].as_str().unwrap();
+                assert!(
+                    ["accepted", "rejected", "aborted", "failed"].contains(&status),
+                    "{record}"
+                );
+                if status != "accepted" && status != "rejected" {
+                    assert!(record["error"].is_string(), "{status} without an error: {record}");
+                }
+            }
+            *tally.entry(final_record["status"].as_str().unwrap().to_owned()).or_default() += 1;
+        }
+        eprintln!("soak: {SURVEYS} surveys, {} attempts, final statuses {tally:?}", journal.len());
+        // Faults are sparse: most surveys must still succeed, or the daemon is not coping.
+        assert!(tally.get("accepted").copied().unwrap_or(0) >= SURVEYS * 3 / 4, "{tally:?}");
+        let status = daemon.status();
+        assert_eq!(status.counters.surveys, SURVEYS as u64);
+        assert!(status.counters.errors > 0, "the corruption fault was on: {status:?}");
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+        let log = daemon.log_text();
+        assert!(!log.contains("panicked"), "{log}");
+    }
+}
