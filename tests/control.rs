@@ -859,12 +859,17 @@ mod e2e {
                     assert!(record["error"].is_string(), "{status} without an error: {record}");
                 }
             }
-            *tally.entry(final_record["status"].as_str().unwrap().to_owned()).or_default() += 1;
+            let final_status = final_record["status"].as_str().unwrap();
+            if final_status != "accepted" {
+                eprintln!("soak: survey {i} ended {final_status}: {}", final_record["error"]);
+            }
+            *tally.entry(final_status.to_owned()).or_default() += 1;
         }
         eprintln!("soak: {SURVEYS} surveys, {} attempts, final statuses {tally:?}", journal.len());
         // Faults are sparse: most surveys must still succeed, or the daemon is not coping.
         assert!(tally.get("accepted").copied().unwrap_or(0) >= SURVEYS * 3 / 4, "{tally:?}");
         let status = daemon.status();
+        eprintln!("soak: counters {:?}", status.counters);
         assert_eq!(status.counters.surveys, SURVEYS as u64);
         assert!(status.counters.errors > 0, "the corruption fault was on: {status:?}");
         daemon.signal(Signal::SIGTERM);
