@@ -552,9 +552,17 @@ mod e2e {
     impl Sim {
         /// Starts the simulator at full speed with `faults` (TOML, `[faults.*]` tables) and `seed`.
         pub fn start(dir: &Path, faults: &str, seed: u64) -> Sim {
+            Sim::start_at(dir, "\"max\"", faults, seed)
+        }
+
+        /// Starts the simulator with device time running at `time_scale` (TOML value).
+        pub fn start_at(dir: &Path, time_scale: &str, faults: &str, seed: u64) -> Sim {
             let config = dir.join("simulator.toml");
-            std::fs::write(&config, format!("seed = {seed}\ntime_scale = \"max\"\n{faults}\n"))
-                .unwrap();
+            std::fs::write(
+                &config,
+                format!("seed = {seed}\ntime_scale = {time_scale}\n{faults}\n"),
+            )
+            .unwrap();
             let mut sim = Sim {
                 child: None,
                 link: dir.join("sonde"),
@@ -602,7 +610,7 @@ mod e2e {
 
     /// Survey settings short enough for tests (device time, which the simulator runs at full
     /// speed) and link timeouts short enough that a dead port is noticed quickly.
-    pub const FAST_SURVEY: &str = "settle_s = 1.0\ndwell_s = 2.0\nlock_timeout_s = 10.0\n\
+    pub const FAST_SURVEY: &str = "settle_s = 1.0\ndwell_s = 2.0\nlock_timeout_s = 3.0\n\
         silence_timeout_s = 1.0\nmax_attempts = 3\nmax_dwell_retries = 2\n";
 
     /// The daemon, a child process.
@@ -876,5 +884,178 @@ mod e2e {
         assert_eq!(daemon.wait_exit(), Some(0));
         let log = daemon.log_text();
         assert!(!log.contains("panicked"), "{log}");
+    }
+
+    /// The survey the daemon is running, once it is past its first position.
+    fn wait_mid_survey(daemon: &Daemon) -> String {
+        wait_for("a survey in progress", || {
+            let status = daemon.status();
+            (status.state == DaemonState::Surveying && status.board_position.unwrap_or(0) >= 1)
+                .then(|| status.survey_id.unwrap())
+        })
+    }
+
+    fn queue_survey(daemon: &Daemon, label: &str) -> String {
+        let request = Request::Survey(northfinder::control::SurveyRequest {
+            wait: false,
+            label: Some(label.into()),
+            depth_m: None,
+        });
+        match daemon.ask(request) {
+            Reply::Ok(ReplyBody::Queued { survey_id, .. }) => survey_id,
+            other => panic!("{other:?}"),
+        }
+    }
+
+    fn records_of<'a>(journal: &'a [Value], survey_id: &str) -> Vec<&'a Value> {
+        journal.iter().filter(|r| r["survey_id"] == survey_id).collect()
+    }
+
+    /// Device time at 10x: a test survey (4 × (travel + settle + dwell) ≈ 18 s of device time)
+    /// takes about 2 s of wall time, long enough to act in the middle of it.
+    const TEN_X: &str = "10.0";
+
+    #[test]
+    fn simulator_killed_mid_survey_and_restarted_gives_aborted_then_accepted() {
+        let dir = tempfile::tempdir().unwrap();
+        let mut sim = Sim::start_at(dir.path(), TEN_X, "", 3);
+        let mut daemon =
+            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+        let pid = daemon.pid();
+        let survey_id = queue_survey(&daemon, "pulled cable");
+        assert_eq!(wait_mid_survey(&daemon), survey_id);
+        sim.kill();
+        let journal = wait_for("the interrupted survey's record", || {
+            let journal = daemon.journal_records();
+            (!records_of(&journal, &survey_id).is_empty()).then_some(journal)
+        });
+        let aborted = records_of(&journal, &survey_id);
+        assert_eq!(aborted.len(), 1, "{aborted:?}");
+        assert_eq!(aborted[0]["status"], "aborted", "{}", aborted[0]);
+        assert!(aborted[0]["error"].is_string());
+        let status = daemon.status();
+        assert!(!status.connected, "{status:?}");
+        // While the sonde is away, the daemon waits with backoff instead of spinning.
+        assert!(daemon.alive());
+        sim.restart();
+        wait_for("the daemon to reconnect", || daemon.status().connected.then_some(()));
+        let (_, record) = daemon.survey_wait("after re-plug");
+        assert_eq!(record["status"], "accepted", "{record}\n{}", daemon.log_text());
+        assert_eq!(daemon.pid(), pid, "no restart of the daemon");
+        assert!(daemon.alive());
+        assert!(daemon.status().counters.reconnects >= 1);
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+    }
+
+    #[test]
+    fn a_silent_device_aborts_the_survey_and_the_daemon_recovers() {
+        let dir = tempfile::tempdir().unwrap();
+        // Silent from 6 s of device time (inside the first survey) for 40 s (4 s of wall time,
+        // well past the 1 s silence timeout).
+        let faults = "[faults.silence]\nenabled = true\nstart_s = 6.0\nduration_s = 40.0\n";
+        let sim = Sim::start_at(dir.path(), TEN_X, faults, 4);
+        let mut daemon =
+            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+        let (_, first) = daemon.survey_wait("into the silence");
+        assert_eq!(first["status"], "aborted", "{first}");
+        let error = first["error"].as_str().unwrap();
+        assert!(error.contains("from the sonde for"), "{error}");
+        // Surveys asked for while the sonde is still silent end the same way; once it talks
+        // again the next one is accepted, with no restart of the daemon.
+        let mut outcomes = Vec::new();
+        let accepted = (0..10).any(|i| {
+            let (_, record) = daemon.survey_wait(&format!("after the silence {i}"));
+            let status = record["status"].as_str().unwrap().to_owned();
+            if status == "aborted" {
+                assert!(record["error"].as_str().unwrap().contains("from the sonde for"));
+            }
+            outcomes.push(status.clone());
+            status == "accepted"
+        });
+        assert!(accepted, "{outcomes:?}\n{}", daemon.log_text());
+        eprintln!("silent device: surveys after the first ended {outcomes:?}");
+        assert!(daemon.alive());
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+    }
+
+    #[test]
+    fn sighup_applies_a_good_config_and_keeps_the_old_one_on_a_bad_one() {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start(dir.path(), "", 5);
+        let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
+        let mut daemon = Daemon::start(dir.path(), &config);
+        let (_, first) = daemon.survey_wait("before reload");
+        assert_eq!(first["status"], "accepted", "{first}");
+
+        // A good new config: a longer dwell, so a different digest.
+        std::fs::write(&daemon.config, config.replace("dwell_s = 2.0", "dwell_s = 3.0")).unwrap();
+        daemon.signal(Signal::SIGHUP);
+        wait_for("the reload to be logged", || {
+            daemon.log_text().contains("configuration reloaded").then_some(())
+        });
+        let (_, second) = daemon.survey_wait("after a good reload");
+        assert_eq!(second["status"], "accepted", "{second}");
+        assert_ne!(second["config_digest"], first["config_digest"], "the new config is in force");
+
+        // A bad one: refused, logged with the key, the running config kept.
+        std::fs::write(&daemon.config, config.replace("dwell_s = 2.0", "dwell_s = -3.0")).unwrap();
+        daemon.signal(Signal::SIGHUP);
+        wait_for("the refusal to be logged", || {
+            daemon.log_text().contains("new configuration refused").then_some(())
+        });
+        let log = daemon.log_text();
+        assert!(log.contains("dwell_s"), "the refusal names the key:\n{log}");
+        assert!(daemon.alive());
+        let (_, third) = daemon.survey_wait("after a bad reload");
+        assert_eq!(third["status"], "accepted", "{third}");
+        assert_eq!(third["config_digest"], second["config_digest"], "the old config stays");
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+    }
+
+    #[test]
+    fn sigterm_mid_survey_records_it_aborted_and_exits_cleanly() {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start_at(dir.path(), TEN_X, "", 6);
+        let mut daemon =
+            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+        // A client waiting on the survey, and one queued behind it.
+        let socket = daemon.socket.clone();
+        let waiter = std::thread::spawn(move || {
+            let request = Request::Survey(northfinder::control::SurveyRequest {
+                wait: true,
+                ..Default::default()
+            });
+            client::request(&socket, &request, Some(Duration::from_secs(HANG_S)))
+        });
+        let survey_id = wait_mid_survey(&daemon);
+        let queued_id = queue_survey(&daemon, "never started");
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0), "{}", daemon.log_text());
+        let journal = daemon.journal_records();
+        let records = records_of(&journal, &survey_id);
+        assert_eq!(records.len(), 1);
+        assert_eq!(records[0]["status"], "aborted");
+        assert!(records[0]["error"].as_str().unwrap().contains("shutting down"));
+        assert!(
+            records_of(&journal, &queued_id).is_empty(),
+            "a survey never started has no record"
+        );
+        // The waiting client is answered (its record, or the shutdown), never left hanging.
+        match waiter.join().unwrap() {
+            Ok(client::Exchange { reply: Reply::Ok(ReplyBody::Survey { record, .. }), .. }) => {
+                assert_eq!(record["status"], "aborted")
+            }
+            Ok(client::Exchange { reply: Reply::Error(text), .. }) => assert!(!text.is_empty()),
+            Ok(other) => panic!("{other:?}"),
+            Err(client::ClientError::NoReply { .. }) => {
+                panic!("the waiting client got no answer before the daemon exited")
+            }
+            Err(other) => panic!("{other}"),
+        }
+        assert!(!daemon.socket.exists(), "socket removed on exit");
+        assert!(!daemon.log_text().contains("panicked"));
     }
 }
