@@ -638,10 +638,20 @@ mod e2e {
     impl Daemon {
         /// Starts `northfinder run` with `config` text and waits until it answers `status`.
         pub fn start(dir: &Path, config: &str) -> Daemon {
+            Daemon::start_with_env(dir, config, &[])
+        }
+
+        /// [`Daemon::start`] with extra environment variables.
+        pub fn start_with_env(
+            dir: &Path,
+            config: &str,
+            env: &[(&str, &std::ffi::OsStr)],
+        ) -> Daemon {
             let config_path = dir.join("northfinder.toml");
             std::fs::write(&config_path, config).unwrap();
             let log = dir.join("daemon.log");
             let child = Command::new(BIN)
+                .envs(env.iter().copied())
                 .args(["run", "--config"])
                 .arg(&config_path)
                 .stdin(Stdio::null())
@@ -1057,5 +1067,60 @@ mod e2e {
         }
         assert!(!daemon.socket.exists(), "socket removed on exit");
         assert!(!daemon.log_text().contains("panicked"));
+    }
+
+    /// What the unit's `Type=notify` and `WatchdogSec=` rely on, checked without systemd: the
+    /// daemon tells NOTIFY_SOCKET `READY=1` once the journal is open and the control socket
+    /// bound, feeds the watchdog at least every half period while idle and while surveying,
+    /// and says `STOPPING=1` on SIGTERM.
+    #[test]
+    fn sd_notify_ready_watchdog_and_stopping_reach_the_service_manager() {
+        use std::os::unix::net::UnixDatagram;
+        let dir = tempfile::tempdir().unwrap();
+        let notify_path = dir.path().join("notify.sock");
+        let manager = UnixDatagram::bind(&notify_path).unwrap();
+        manager.set_read_timeout(Some(Duration::from_secs(HANG_S))).unwrap();
+        let next_message = || {
+            let mut buffer = [0u8; 4096];
+            let n = manager.recv(&mut buffer).expect("a notification in time");
+            String::from_utf8_lossy(&buffer[..n]).into_owned()
+        };
+        // 5x: a survey lasts about 3.6 s of wall time, long enough to see pings within it.
+        let sim = Sim::start_at(dir.path(), "5.0", "", 8);
+        let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
+        // Half a second: the daemon must ping every 0.25 s.
+        let mut daemon = Daemon::start_with_env(
+            dir.path(),
+            &config,
+            &[
+                ("NOTIFY_SOCKET", notify_path.as_os_str()),
+                ("WATCHDOG_USEC", std::ffi::OsStr::new("500000")),
+            ],
+        );
+        let first = next_message();
+        assert!(first.lines().any(|l| l == "READY=1"), "first notification: {first:?}");
+        assert!(daemon.journal.exists(), "READY only once the journal is open");
+        // Idle: pings keep coming.
+        for _ in 0..3 {
+            let message = next_message();
+            assert!(message.lines().any(|l| l == "WATCHDOG=1"), "{message:?}");
+        }
+        // Surveying: the loop is busy with samples and still feeds the watchdog.
+        let survey_id = queue_survey(&daemon, "watchdog");
+        wait_mid_survey(&daemon);
+        for _ in 0..3 {
+            let message = next_message();
+            assert!(message.lines().any(|l| l == "WATCHDOG=1"), "{message:?}");
+        }
+        assert_eq!(daemon.status().state, DaemonState::Surveying, "pinged while surveying");
+        daemon.signal(Signal::SIGTERM);
+        let stopping = wait_for("STOPPING=1", || {
+            let message = next_message();
+            message.lines().any(|l| l == "STOPPING=1").then_some(message)
+        });
+        assert!(!stopping.is_empty());
+        assert_eq!(daemon.wait_exit(), Some(0));
+        let journal = daemon.journal_records();
+        assert_eq!(records_of(&journal, &survey_id)[0]["status"], "aborted");
     }
 }
