@@ -1123,4 +1123,76 @@ mod e2e {
         let journal = daemon.journal_records();
         assert_eq!(records_of(&journal, &survey_id)[0]["status"], "aborted");
     }
+
+    /// Journal write failures, as with a full disk: the daemon is restarted on an existing
+    /// journal under a file-size limit equal to that journal's size (`prlimit`, which binds
+    /// root too, unlike permissions), so every append fails with EFBIG. The daemon logs it,
+    /// reports it on `status`, keeps surveying and answering, and loses nothing already written.
+    #[test]
+    fn a_failing_journal_is_reported_on_status_and_the_daemon_carries_on() {
+        use std::os::unix::process::CommandExt;
+        if Command::new("prlimit").arg("--version").output().is_err() {
+            eprintln!("skipped: prlimit (util-linux) not installed");
+            return;
+        }
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start(dir.path(), "", 9);
+        let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
+        let mut daemon = Daemon::start(dir.path(), &config);
+        let (_, first) = daemon.survey_wait("before the disk fills");
+        assert_eq!(first["status"], "accepted");
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+        let written = std::fs::read(&daemon.journal).unwrap();
+
+        let mut command = Command::new("prlimit");
+        command
+            .arg(format!("--fsize={0}:{0}", written.len()))
+            .arg("--")
+            .arg(BIN)
+            .args(["run", "--config"])
+            .arg(&daemon.config)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            // A pipe: the log is not subject to the file-size limit.
+            .stderr(Stdio::piped());
+        // SAFETY: only an async-signal-safe sigaction between fork and exec. An ignored SIGXFSZ
+        // (kept across exec) turns an over-limit write into an EFBIG error instead of killing
+        // the process, which is how a full disk (ENOSPC) behaves too.
+        unsafe {
+            command.pre_exec(|| {
+                nix::sys::signal::signal(Signal::SIGXFSZ, nix::sys::signal::SigHandler::SigIgn)
+                    .map(|_| ())
+                    .map_err(std::io::Error::from)
+            });
+        }
+        let mut child = command.spawn().unwrap();
+        let mut stderr = child.stderr.take().unwrap();
+        let log_copy = daemon.log.clone();
+        let copier = std::thread::spawn(move || {
+            let mut file = std::fs::File::create(log_copy).unwrap();
+            let _ = std::io::copy(&mut stderr, &mut file);
+        });
+        daemon.child = Some(child);
+        wait_for("the restarted daemon's control socket", || {
+            client::request(&daemon.socket, &Request::Status, Some(Duration::from_secs(2))).ok()
+        });
+        let (_, second) = daemon.survey_wait("disk full");
+        assert_eq!(second["status"], "accepted", "the survey itself is fine: {second}");
+        let status = daemon.status();
+        assert!(!status.journal.ok, "{:?}", status.journal);
+        assert_eq!(status.journal.write_errors, 1);
+        assert!(status.journal.last_error.is_some());
+        assert!(daemon.log_text().contains("journal write failed"), "{}", daemon.log_text());
+        // Still surveying and answering.
+        let (_, third) = daemon.survey_wait("still full");
+        assert_eq!(third["status"], "accepted");
+        assert_eq!(daemon.status().journal.write_errors, 2);
+        assert!(daemon.alive());
+        assert_eq!(std::fs::read(&daemon.journal).unwrap(), written, "nothing written is lost");
+        assert_eq!(daemon.journal_records(), vec![first]);
+        daemon.signal(Signal::SIGTERM);
+        assert_eq!(daemon.wait_exit(), Some(0));
+        copier.join().unwrap();
+    }
 }
