@@ -1,13 +1,307 @@
-//! `northfinder demo`. STUB laid down with the crate skeleton.
+//! `northfinder demo`: one full survey against the built-in simulated sonde, through the real
+//! serial path (a pty opened with tokio-serial), printed beside the simulator's truth.
 
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+
+use nalgebra::Matrix3;
+
+use crate::config::Config;
+use crate::daemon::{self, AttemptStatus, Options, Outcome, Settings};
+use crate::journal::{Record, read_journal};
+use crate::sim::{SimConfig, Simulator, TimeScale, Truth};
+use crate::solver::ZAxis;
+
+/// Largest error, in sigmas, of an accepted demo survey that still counts as a success.
+pub const MAX_ERROR_SIGMAS: f64 = 4.0;
 
 /// Arguments of `northfinder demo`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// True roll of the simulated sonde, degrees.
+    #[arg(long, value_name = "R", default_value_t = 0.0, allow_hyphen_values = true)]
+    pub roll_deg: f64,
+    /// True pitch, degrees.
+    #[arg(long, value_name = "P", default_value_t = 30.0, allow_hyphen_values = true)]
+    pub pitch_deg: f64,
+    /// True yaw, degrees (turns North toward West).
+    #[arg(long, value_name = "Y", default_value_t = 30.0, allow_hyphen_values = true)]
+    pub yaw_deg: f64,
+    /// Site latitude, degrees.
+    #[arg(long, value_name = "L", default_value_t = 60.5, allow_hyphen_values = true)]
+    pub latitude_deg: f64,
+    /// Which way the tool axis points (the solver's mirror-ambiguity prior).
+    #[arg(long, value_name = "up|down", value_parser = super::run::parse_z_axis)]
+    pub z_axis: Option<ZAxis>,
+    /// Seed of the simulator's random processes.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Simulator device time against wall time: a factor (1 = real time) or `max`.
+    #[arg(long, value_name = "X|max", default_value = "max")]
+    pub time_scale: TimeScale,
+    /// Dwell per index position, device seconds.
+    #[arg(long, value_name = "S", default_value_t = 20.0)]
+    pub dwell_s: f64,
+    /// Keep the raw samples and capture files (and the journal) in this directory.
+    #[arg(long, value_name = "DIR")]
+    pub keep: Option<PathBuf>,
+    /// Print the daemon's progress log.
+    #[arg(long, short)]
+    pub verbose: bool,
+}
+
+/// What one simulated survey produced.
+#[derive(Debug)]
+pub struct SimulatedSurvey {
+    /// How the daemon's `--once` run ended.
+    pub outcome: Outcome,
+    /// Every journal record it wrote, in order.
+    pub records: Vec<Record>,
+    /// The truth the simulator played.
+    pub truth: Truth,
+    /// The journal file.
+    pub journal: PathBuf,
+}
+
+/// Runs the simulator with `sim` on a pty in `dir` and the daemon with `config` (its device,
+/// journal and control socket redirected into `dir`) for one survey (`--once`).
+///
+/// Must run inside a tokio runtime with timers and IO enabled.
+pub async fn survey_against_simulator(
+    sim: SimConfig,
+    mut config: Config,
+    dir: &Path,
+) -> Result<SimulatedSurvey, String> {
+    let link = dir.join("sonde");
+    let journal = dir.join("journal.jsonl");
+    config.serial.device = link.clone();
+    config.journal.path = journal.clone();
+    config.control.enabled = false;
+    config.validate("demo").map_err(|e| e.to_string())?;
+    let simulator = Simulator::start(sim, &link).map_err(|e| format!("simulator: {e}"))?;
+    let truth = simulator.truth().clone();
+    let (stop_sim, sim_stopped) = tokio::sync::oneshot::channel::<()>();
+    let sim_task = tokio::spawn(simulator.run(async move {
+        let _ = sim_stopped.await;
+    }));
+    let options = Options { once: true, control: None, reload: None, signals: false };
+    let settings = Settings::from_config(&config);
+    let outcome = daemon::service::run(settings, options, std::future::pending()).await;
+    let _ = stop_sim.send(());
+    match sim_task.await {
+        Ok(Ok(_report)) => {}
+        Ok(Err(err)) => return Err(format!("simulator: {err}")),
+        Err(err) => return Err(format!("simulator task: {err}")),
+    }
+    let outcome = outcome.map_err(|e| e.to_string())?;
+    let records = read_journal(&journal).map_err(|e| e.to_string())?.records;
+    Ok(SimulatedSurvey { outcome, records, truth, journal })
+}
+
+/// Errors of a solution against the truth, in degrees and in sigmas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Comparison {
+    /// (truth, measured, error, sigma) of the inclination, degrees.
+    pub inclination: [f64; 4],
+    /// Same for the azimuth (clockwise from true North).
+    pub azimuth: [f64; 4],
+    /// Same for the gravity toolface.
+    pub toolface: [f64; 4],
+    /// Same for the heading of body x (defined at any inclination).
+    pub heading: [f64; 4],
+}
+
+/// Inclinations (from vertical, either way) under which azimuth and toolface are not judged:
+/// both are undefined at vertical and their linearised sigmas meaningless near it.
+pub const NEAR_VERTICAL_DEG: f64 = 5.0;
+
+impl Comparison {
+    /// Compares an accepted record's solution with the truth.
+    pub fn of(record: &Record, truth: &Truth) -> Option<Self> {
+        let get = |key: &str| record.solution.get(key).and_then(serde_json::Value::as_f64);
+        let c = truth.attitude.dcm_local_to_body;
+        let truth_angles = crate::solver::angles::Angles::of(&Matrix3::from_fn(|r, k| c[r][k]));
+        let row = |t: f64, key: &str, sigma_key: &str, wrap: bool| -> Option<[f64; 4]> {
+            let m = get(key)?;
+            let e = if wrap { crate::solver::angles::angle_diff_deg(m, t) } else { m - t };
+            Some([t, m, e, get(sigma_key)?])
+        };
+        Some(Self {
+            inclination: row(
+                truth.attitude.inclination_deg,
+                "inclination_deg",
+                "sigma_tilt_deg",
+                false,
+            )?,
+            azimuth: row(truth.attitude.azimuth_deg, "azimuth_deg", "sigma_azimuth_deg", true)?,
+            toolface: row(truth_angles.toolface_deg, "toolface_deg", "sigma_toolface_deg", true)?,
+            heading: row(truth_angles.heading_deg, "heading_deg", "sigma_heading_deg", true)?,
+        })
+    }
+
+    /// The largest |error| / sigma of the angles that are defined at this attitude
+    /// (inclination and heading always; azimuth and toolface away from vertical).
+    pub fn worst_sigmas(&self) -> f64 {
+        let inclination = self.inclination[0];
+        let near_vertical = inclination.min(180.0 - inclination) < NEAR_VERTICAL_DEG;
+        let mut judged = vec![self.inclination, self.heading];
+        if !near_vertical {
+            judged.extend([self.azimuth, self.toolface]);
+        }
+        judged.iter().map(|[_, _, e, s]| (e / s).abs()).fold(0.0, f64::max)
+    }
+}
 
 /// Runs `northfinder demo`.
-pub fn run(_args: Args) -> ExitCode {
-    eprintln!("northfinder demo: not implemented yet");
-    ExitCode::FAILURE
+pub fn run(args: Args) -> ExitCode {
+    init_logging(args.verbose);
+    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
+        Ok(runtime) => runtime,
+        Err(err) => {
+            eprintln!("northfinder demo: cannot start the async runtime: {err}");
+            return ExitCode::FAILURE;
+        }
+    };
+    match runtime.block_on(demo(&args)) {
+        Ok(true) => ExitCode::SUCCESS,
+        Ok(false) => ExitCode::FAILURE,
+        Err(err) => {
+            eprintln!("northfinder demo: {err}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+async fn demo(args: &Args) -> Result<bool, String> {
+    let mut sim =
+        SimConfig { seed: args.seed, time_scale: args.time_scale, ..SimConfig::default() };
+    sim.attitude.roll_deg = args.roll_deg;
+    sim.attitude.pitch_deg = args.pitch_deg;
+    sim.attitude.yaw_deg = args.yaw_deg;
+    sim.site.latitude_deg = args.latitude_deg;
+    // The solver weights the dwell averages by sensor noise only; it does not yet model the
+    // noise of the motor's angle encoder, which at 0.005° moves tilted accelerometer readings
+    // by several sigmas. So the demo's sonde reports its true stop angles (and the daemon uses
+    // them, below): what is demonstrated is the survey, not an unmodelled error.
+    sim.motor.encoder_noise_sigma_deg = 0.0;
+    sim.validate().map_err(|e| e.to_string())?;
+
+    let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(|e| e.to_string())?;
+    config.survey.dwell_s = args.dwell_s;
+    config.calibration.use_measured_board_angles = true;
+    if let Some(dir) = &args.keep {
+        config.raw.enabled = true;
+        config.raw.directory = dir.join("raw");
+    }
+    if let Some(z_axis) = args.z_axis {
+        config.solver.z_axis = z_axis;
+    }
+    let mut temp = None;
+    let dir = match &args.keep {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            dir.clone()
+        }
+        None => {
+            let dir = TempDir::create()?;
+            let path = dir.0.clone();
+            temp = Some(dir);
+            path
+        }
+    };
+    println!(
+        "northfinder demo: simulated sonde at roll {:.1}°, pitch {:.1}°, yaw {:.1}°, latitude {:.1}°, \
+         time scale {}, {} s dwells",
+        args.roll_deg,
+        args.pitch_deg,
+        args.yaw_deg,
+        args.latitude_deg,
+        match args.time_scale {
+            TimeScale::Max => "max".to_owned(),
+            TimeScale::Factor(x) => format!("{x}x"),
+        },
+        args.dwell_s
+    );
+    let started = std::time::Instant::now();
+    let survey = survey_against_simulator(sim, config, &dir).await?;
+    drop(temp);
+    let wall_s = started.elapsed().as_secs_f64();
+    for record in &survey.records {
+        let error = record.error.as_deref().unwrap_or("");
+        println!("attempt {}: {} {}", record.attempt, record.status.as_str(), error);
+    }
+    let Some(last) = survey.records.last() else {
+        println!("no survey record was written ({:?})", survey.outcome);
+        return Ok(false);
+    };
+    let accepted = survey.outcome == Outcome::Surveyed(AttemptStatus::Accepted);
+    let Some(comparison) = Comparison::of(last, &survey.truth) else {
+        println!("the last attempt has no solution: {}", last.error.as_deref().unwrap_or("?"));
+        return Ok(false);
+    };
+    println!();
+    println!(
+        "{:<16}{:>10}{:>10}{:>10}{:>10}{:>10}",
+        "", "truth", "measured", "error", "1-sigma", "error/σ"
+    );
+    for (name, [t, m, e, s]) in [
+        ("inclination °", comparison.inclination),
+        ("azimuth °", comparison.azimuth),
+        ("toolface °", comparison.toolface),
+        ("heading °", comparison.heading),
+    ] {
+        println!("{name:<16}{t:>10.3}{m:>10.3}{e:>10.3}{s:>10.3}{:>10.2}", e / s);
+    }
+    let number = |key: &str| last.solution.get(key).and_then(serde_json::Value::as_f64);
+    println!(
+        "S = {:.2} (threshold {:.2}), {}, {} attempt(s), {:.2} s wall, journal {}",
+        number("s").unwrap_or(f64::NAN),
+        number("s_threshold").unwrap_or(f64::NAN),
+        if accepted { "accepted" } else { "NOT accepted" },
+        survey.records.len(),
+        wall_s,
+        if args.keep.is_some() {
+            survey.journal.display().to_string()
+        } else {
+            "(temporary)".into()
+        },
+    );
+    let within = comparison.worst_sigmas() <= MAX_ERROR_SIGMAS;
+    if !within {
+        println!("error exceeds {MAX_ERROR_SIGMAS} sigma");
+    }
+    Ok(accepted && within)
+}
+
+fn init_logging(verbose: bool) {
+    let level = if verbose { "info" } else { "warn" };
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
+    let _ =
+        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+}
+
+/// A private temporary directory, removed on drop.
+struct TempDir(PathBuf);
+
+impl TempDir {
+    fn create() -> Result<Self, String> {
+        use std::os::unix::fs::DirBuilderExt;
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.subsec_nanos());
+        let name = format!("northfinder-demo-{}-{nanos:09}", std::process::id());
+        let path = std::env::temp_dir().join(name);
+        std::fs::DirBuilder::new()
+            .mode(0o700)
+            .create(&path)
+            .map_err(|e| format!("temporary directory {}: {e}", path.display()))?;
+        Ok(Self(path))
+    }
+}
+
+impl Drop for TempDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
 }

@@ -6,7 +6,6 @@
 //! stops cleanly when `shutdown` completes.
 
 pub mod attempts;
-pub mod journal_sink;
 pub mod progress;
 pub mod raw;
 pub mod record;

@@ -15,7 +15,6 @@ use tokio::time::Instant;
 use tracing::{debug, error, info, warn};
 
 use super::attempts::{AttemptReport, AttemptStatus, Output, SolveFn, Survey};
-use super::journal_sink::JournalSink;
 use super::raw::{self, RawRecorder};
 use super::record::{self, SurveyMeta};
 use super::settings::Settings;
@@ -25,6 +24,7 @@ use crate::control::{
     SurveyRequest,
 };
 use crate::device::{self, Inbound, Link};
+use crate::journal::{self, Journal};
 use crate::protocol::{Command, Identity, Message, MotorState};
 use crate::sequencer::{Event, Phase, Sequencer};
 use crate::solver::Capture;
@@ -52,6 +52,7 @@ impl std::fmt::Debug for Options {
 
 struct Job {
     id: String,
+    trigger: &'static str,
     label: Option<String>,
     depth_m: Option<f64>,
     waiters: Vec<oneshot::Sender<Reply>>,
@@ -62,6 +63,7 @@ struct Running {
     survey: Survey,
     raw: Option<RawRecorder>,
     started: Instant,
+    attempt_started: Instant,
     last_record: Option<Value>,
 }
 
@@ -87,7 +89,7 @@ enum Wake {
 struct Service {
     settings: Settings,
     pending_settings: Option<Settings>,
-    journal: JournalSink,
+    journal: Journal,
     journal_health: JournalHealth,
     origin: Instant,
     connection: Connection,
@@ -112,9 +114,20 @@ pub async fn run(
     shutdown: impl Future<Output = ()>,
 ) -> Result<Outcome, DaemonError> {
     settings.plan.validate().map_err(DaemonError::Plan)?;
-    let journal = JournalSink::open(&settings.journal_path)
-        .map_err(|e| DaemonError::Journal(e.to_string()))?;
-    let last_record = journal.last_record();
+    let journal =
+        Journal::open(&settings.journal_path).map_err(|e| DaemonError::Journal(e.to_string()))?;
+    let last_record = match journal::read_journal(&settings.journal_path) {
+        Ok(read) => {
+            for (line, reason) in &read.skipped {
+                warn!(journal = %settings.journal_path.display(), line, "journal line skipped: {reason}");
+            }
+            read.last().and_then(|record| serde_json::to_value(record).ok())
+        }
+        Err(err) => {
+            warn!("{err}");
+            None
+        }
+    };
     let now = Instant::now();
     let mut service = Service {
         journal_health: JournalHealth {
@@ -142,8 +155,10 @@ pub async fn run(
         stopping: false,
         settings,
     };
-    if service.once || service.settings.trigger_at_start {
-        service.enqueue(SurveyRequest::default());
+    if service.once {
+        service.enqueue(SurveyRequest::default(), "once");
+    } else if service.settings.trigger_at_start {
+        service.enqueue(SurveyRequest::default(), "start");
     }
     info!(
         device = %service.settings.port.path.display(),
@@ -189,7 +204,7 @@ pub async fn run(
             Wake::ControlClosed => control = None,
             Wake::SurveySignal if service.settings.trigger_on_sigusr1 => {
                 info!("SIGUSR1: survey requested");
-                service.enqueue(SurveyRequest::default());
+                service.enqueue(SurveyRequest::default(), "sigusr1");
             }
             Wake::SurveySignal => info!("SIGUSR1 ignored (trigger.on_sigusr1 = false)"),
             Wake::ReloadSignal => service.reload(options.reload.as_mut()).await,
@@ -224,11 +239,6 @@ async fn recv_signal(signal: &mut Option<tokio::signal::unix::Signal>) -> Option
         Some(signal) => signal.recv().await,
         None => std::future::pending().await,
     }
-}
-
-fn utc_now() -> String {
-    use time::format_description::well_known::Rfc3339;
-    time::OffsetDateTime::now_utc().format(&Rfc3339).unwrap_or_else(|_| "unknown".into())
 }
 
 impl Service {
@@ -443,7 +453,7 @@ impl Service {
             self.next_interval = Some(now + every);
             if self.queue.is_empty() && self.running.is_none() {
                 info!(interval_s = every.as_secs_f64(), "interval trigger: survey");
-                self.enqueue(SurveyRequest::default());
+                self.enqueue(SurveyRequest::default(), "interval");
             } else {
                 debug!("interval trigger skipped: a survey is running or queued");
             }
@@ -467,10 +477,11 @@ impl Service {
         format!("{stamp}-{:04}", self.survey_serial)
     }
 
-    fn enqueue(&mut self, request: SurveyRequest) -> String {
+    fn enqueue(&mut self, request: SurveyRequest, trigger: &'static str) -> String {
         let id = self.new_survey_id();
         self.queue.push_back(Job {
             id: id.clone(),
+            trigger,
             label: request.label,
             depth_m: request.depth_m,
             waiters: Vec::new(),
@@ -510,8 +521,14 @@ impl Service {
             "survey started"
         );
         survey.start(self.at());
-        self.running =
-            Some(Running { job, survey, raw: None, started: Instant::now(), last_record: None });
+        self.running = Some(Running {
+            job,
+            survey,
+            raw: None,
+            started: Instant::now(),
+            attempt_started: Instant::now(),
+            last_record: None,
+        });
         let commands = self.drain_survey();
         self.send_all(commands).await;
     }
@@ -533,6 +550,7 @@ impl Service {
                     }
                 }
                 Output::AttemptStarted(attempt) => {
+                    running.attempt_started = Instant::now();
                     let id = running.job.id.clone();
                     info!(survey_id = %id, attempt, max_attempts = self.settings.max_attempts, "attempt started");
                     if let Some(path) = self.settings.raw_samples_path(&id, attempt) {
@@ -572,29 +590,29 @@ impl Service {
                     info!(survey_id = %id, samples, path = %samples_path.display(), "raw samples recorded");
                     raw_files = Some((
                         samples_path.display().to_string(),
-                        capture_written.map(|p| p.display().to_string()).unwrap_or_default(),
+                        capture_written.map(|p| p.display().to_string()),
                     ));
                 }
                 Err(err) => warn!("{err}"),
             }
         }
-        let device_path = self.settings.port.path.display().to_string();
         let identity = match &self.connection {
             Connection::Up { identity, .. } => Some(identity.clone()),
             _ => None,
         };
         let meta = SurveyMeta {
             survey_id: &id,
+            trigger: running.job.trigger,
             label: running.job.label.as_deref(),
             depth_m: running.job.depth_m,
             device: identity.as_ref(),
-            device_path: &device_path,
             config_digest: &self.settings.config_digest,
-            max_attempts: self.settings.max_attempts,
+            stillness: &self.settings.plan.stillness,
             expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
         };
-        let raw_refs = raw_files.as_ref().map(|(s, c)| (s.as_str(), c.as_str()));
-        let record = record::build(&meta, &report, &utc_now(), raw_refs);
+        let raw_refs = raw_files.as_ref().map(|(s, c)| (s.as_str(), c.as_deref()));
+        let duration_s = running.attempt_started.elapsed().as_secs_f64();
+        let record = record::build(&meta, &report, duration_s, raw_refs);
         progress::log_attempt(&id, &report);
         match self.journal.append(&record) {
             Ok(()) => self.journal_health.records_written += 1,
@@ -605,6 +623,7 @@ impl Service {
                 self.journal_health.last_error = Some(err.to_string());
             }
         }
+        let record = serde_json::to_value(&record).unwrap_or(Value::Null);
         running.last_record = Some(record.clone());
         self.last_record = Some(record);
     }
@@ -647,7 +666,7 @@ impl Service {
             Request::Survey(survey) => {
                 let wait = survey.wait;
                 let ahead = self.queue.len() + usize::from(self.running.is_some());
-                let id = self.enqueue(survey);
+                let id = self.enqueue(survey, "control");
                 info!(survey_id = %id, ahead, "survey requested over the control socket");
                 if wait {
                     if let Some(job) = self.queue.back_mut() {
@@ -745,7 +764,7 @@ impl Service {
 
     fn apply_settings(&mut self, settings: Settings) {
         if settings.journal_path != self.settings.journal_path {
-            match JournalSink::open(&settings.journal_path) {
+            match Journal::open(&settings.journal_path) {
                 Ok(journal) => {
                     self.journal = journal;
                     self.journal_health = JournalHealth {
