@@ -46,7 +46,7 @@ pub fn log_action(survey_id: &str, action: &Action) {
 }
 
 /// Logs the end of one attempt.
-pub fn log_attempt(survey_id: &str, report: &AttemptReport) {
+pub fn log_attempt(survey_id: &str, report: &AttemptReport, wall_s: f64) {
     let attempt = report.attempt;
     let error = report.error.as_deref().unwrap_or("");
     match (report.status, &report.solution) {
@@ -59,6 +59,7 @@ pub fn log_attempt(survey_id: &str, report: &AttemptReport) {
             sigma_heading_deg = s.sigma_heading_deg,
             s = s.s,
             s_threshold = s.s_threshold,
+            wall_s,
             "attempt accepted"
         ),
         (AttemptStatus::Rejected, Some(s)) => warn!(
@@ -67,9 +68,12 @@ pub fn log_attempt(survey_id: &str, report: &AttemptReport) {
             s = s.s,
             s_threshold = s.s_threshold,
             retrying = report.retrying,
+            wall_s,
             "attempt rejected: {error}"
         ),
-        (AttemptStatus::Aborted, _) => warn!(survey_id, attempt, "attempt aborted: {error}"),
-        _ => error!(survey_id, attempt, "attempt failed: {error}"),
+        (AttemptStatus::Aborted, _) => {
+            warn!(survey_id, attempt, wall_s, "attempt aborted: {error}")
+        }
+        _ => error!(survey_id, attempt, wall_s, "attempt failed: {error}"),
     }
 }

@@ -116,12 +116,14 @@ pub async fn run(
     settings.plan.validate().map_err(DaemonError::Plan)?;
     let journal =
         Journal::open(&settings.journal_path).map_err(|e| DaemonError::Journal(e.to_string()))?;
-    let last_record = match journal::read_journal(&settings.journal_path) {
-        Ok(read) => {
+    let last_record = match journal::read_journal_as::<serde_json::Map<String, Value>>(
+        &settings.journal_path,
+    ) {
+        Ok(mut read) => {
             for (line, reason) in &read.skipped {
                 warn!(journal = %settings.journal_path.display(), line, "journal line skipped: {reason}");
             }
-            read.last().and_then(|record| serde_json::to_value(record).ok())
+            read.records.pop().map(Value::Object)
         }
         Err(err) => {
             warn!("{err}");
@@ -513,6 +515,7 @@ impl Service {
         let mut survey = Survey::new(sequencer, solve, self.settings.max_attempts);
         info!(
             survey_id = %job.id,
+            trigger = job.trigger,
             label = job.label.as_deref().unwrap_or(""),
             positions = ?self.settings.plan.positions,
             dwell_s = self.settings.plan.dwell_s,
@@ -600,21 +603,22 @@ impl Service {
             Connection::Up { identity, .. } => Some(identity.clone()),
             _ => None,
         };
+        let device_path = self.settings.port.path.display().to_string();
         let meta = SurveyMeta {
             survey_id: &id,
-            trigger: running.job.trigger,
             label: running.job.label.as_deref(),
             depth_m: running.job.depth_m,
             device: identity.as_ref(),
+            device_path: &device_path,
             config_digest: &self.settings.config_digest,
-            stillness: &self.settings.plan.stillness,
+            max_attempts: self.settings.max_attempts,
             expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
         };
-        let raw_refs = raw_files.as_ref().map(|(s, c)| (s.as_str(), c.as_deref()));
-        let duration_s = running.attempt_started.elapsed().as_secs_f64();
-        let record = record::build(&meta, &report, duration_s, raw_refs);
-        progress::log_attempt(&id, &report);
-        match self.journal.append(&record) {
+        let raw_refs = raw_files.as_ref().map(|(s, c)| (s.as_str(), c.as_deref().unwrap_or("")));
+        let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
+        let record = record::build(&meta, &report, &time_utc, raw_refs);
+        progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
+        match self.journal.append_value(&record) {
             Ok(()) => self.journal_health.records_written += 1,
             Err(err) => {
                 error!(survey_id = %id, "journal write failed, record kept in memory only: {err}");
@@ -623,7 +627,6 @@ impl Service {
                 self.journal_health.last_error = Some(err.to_string());
             }
         }
-        let record = serde_json::to_value(&record).unwrap_or(Value::Null);
         running.last_record = Some(record.clone());
         self.last_record = Some(record);
     }
