@@ -84,19 +84,32 @@ impl RawRecorder {
 }
 
 /// Writes `capture` as capture number `capture_number` to `path` in the `northfinder solve
-/// --input` format (full precision, so re-solving reproduces the journaled solution).
-pub fn write_capture(path: &Path, capture_number: u32, capture: &Capture) -> Result<(), RawError> {
+/// --input` format (full precision, so re-solving reproduces the journaled solution), with the
+/// measured board angles in a `board_angle_deg` column when `with_board_angles` (as the daemon
+/// solved it when it used them).
+pub fn write_capture(
+    path: &Path,
+    capture_number: u32,
+    capture: &Capture,
+    with_board_angles: bool,
+) -> Result<(), RawError> {
     let err = |source| RawError { path: path.to_owned(), source };
     if let Some(dir) = path.parent() {
         fs::create_dir_all(dir).map_err(err)?;
     }
-    let mut text = format!("{CAPTURE_HEADER}\n");
+    let angles = with_board_angles && capture.positions.iter().all(|p| p.board_angle_rad.is_some());
+    let mut text = CAPTURE_HEADER.to_owned();
+    text.push_str(if angles { ",board_angle_deg\n" } else { "\n" });
     for p in &capture.positions {
         // `{:?}` prints the shortest representation that round-trips exactly.
         text.push_str(&format!(
-            "{capture_number},{},{:?},{:?},{:?}\n",
+            "{capture_number},{},{:?},{:?},{:?}",
             p.index, p.gyro_rad_s, p.accel_x_m_s2, p.accel_y_m_s2
         ));
+        match p.board_angle_rad {
+            Some(angle) if angles => text.push_str(&format!(",{:?}\n", angle.to_degrees())),
+            _ => text.push('\n'),
+        }
     }
     let mut file = File::create(path).map_err(err)?;
     file.write_all(text.as_bytes()).map_err(err)?;
@@ -141,10 +154,16 @@ mod tests {
             }],
         };
         let cpath = dir.path().join("s-1.capture.csv");
-        write_capture(&cpath, 1, &capture).unwrap();
+        write_capture(&cpath, 1, &capture, false).unwrap();
         let text = fs::read_to_string(&cpath).unwrap();
+        assert_eq!(text.lines().next(), Some(CAPTURE_HEADER));
         let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
         assert_eq!(row[..2], ["1", "2"]);
         assert_eq!(row[2].parse::<f64>().unwrap(), capture.positions[0].gyro_rad_s);
+        write_capture(&cpath, 1, &capture, true).unwrap();
+        let text = fs::read_to_string(&cpath).unwrap();
+        assert!(text.starts_with(&format!("{CAPTURE_HEADER},board_angle_deg\n")));
+        let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
+        assert_eq!(row[5].parse::<f64>().unwrap(), 3f64.to_degrees());
     }
 }

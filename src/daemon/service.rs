@@ -585,7 +585,12 @@ impl Service {
                     let capture_path = self.settings.raw_capture_path(&id, report.attempt);
                     let mut capture_written = None;
                     if let (Some(path), Some(capture)) = (capture_path, &report.capture) {
-                        match raw::write_capture(&path, report.attempt, capture) {
+                        match raw::write_capture(
+                            &path,
+                            report.attempt,
+                            capture,
+                            self.settings.use_measured_board_angles,
+                        ) {
                             Ok(()) => capture_written = Some(path),
                             Err(err) => warn!("{err}"),
                         }

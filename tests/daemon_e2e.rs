@@ -1,0 +1,269 @@
+//! End-to-end tests of the daemon over a real pty against the simulated sonde: attitudes and
+//! latitudes against the truth, vibration, a stalled motor, corrupted and dropped frames, raw
+//! recording re-solved offline, and the exit codes of `northfinder run --once`.
+//!
+//! The simulator runs at time-scale max (device time as fast as the line carries frames), so a
+//! full survey with 20 s dwells takes tens of milliseconds of wall time.
+
+use std::path::Path;
+use std::process::Command;
+
+use northfinder::cli::demo::{Comparison, SimulatedSurvey, survey_against_simulator};
+use northfinder::config::Config;
+use northfinder::daemon::{AttemptStatus, Outcome};
+use northfinder::journal::Status;
+use northfinder::sim::{SimConfig, TimeScale};
+use northfinder::solver::ZAxis;
+
+const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
+
+/// The simulated sonde at an attitude and latitude, time-scale max.
+///
+/// Its angle encoder is ideal (`encoder_noise_sigma_deg = 0`) and the daemon uses the measured
+/// board angles: the solver's weighting models sensor noise only, and 0.005° of encoder noise
+/// moves a tilted accelerometer reading by up to 3 sigma (g·δ = 9.8 × 8.7e-5 m/s² against
+/// 2.9e-4 m/s²), which these tests would otherwise measure instead of the daemon.
+fn sim(roll_deg: f64, pitch_deg: f64, yaw_deg: f64, latitude_deg: f64, seed: u64) -> SimConfig {
+    let mut sim = SimConfig { seed, time_scale: TimeScale::Max, ..SimConfig::default() };
+    sim.attitude.roll_deg = roll_deg;
+    sim.attitude.pitch_deg = pitch_deg;
+    sim.attitude.yaw_deg = yaw_deg;
+    sim.site.latitude_deg = latitude_deg;
+    sim.motor.encoder_noise_sigma_deg = 0.0;
+    sim
+}
+
+/// The daemon's config for the site, paper sensors (the simulator's defaults), `z_axis` prior.
+fn config(latitude_deg: f64, z_axis: ZAxis) -> Config {
+    let mut config = Config::for_latitude_deg(latitude_deg).unwrap();
+    config.solver.z_axis = z_axis;
+    config.calibration.use_measured_board_angles = true;
+    config
+}
+
+fn survey(sim: SimConfig, config: Config) -> (SimulatedSurvey, tempfile::TempDir) {
+    let dir = tempfile::tempdir().unwrap();
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let survey = runtime.block_on(survey_against_simulator(sim, config, dir.path())).unwrap();
+    (survey, dir)
+}
+
+fn assert_accepted_within_4_sigma(survey: &SimulatedSurvey, case: &str) {
+    assert_eq!(survey.outcome, Outcome::Surveyed(AttemptStatus::Accepted), "{case}: {survey:?}");
+    let last = survey.records.last().unwrap();
+    assert_eq!(last.status, Status::Accepted, "{case}");
+    let comparison = Comparison::of(last, &survey.truth).unwrap();
+    // 4 sigma: each judged angle is Gaussian with the reported sigma (the solver's Monte Carlo
+    // tests check that), so a clean survey exceeds it with probability ~6e-5 per angle; the
+    // seeds are fixed, so this is a deterministic check that the daemon's averages are right.
+    assert!(comparison.worst_sigmas() <= 4.0, "{case}: {comparison:?}");
+}
+
+#[test]
+fn attitudes_and_latitudes_are_surveyed_within_4_sigma_of_the_truth() {
+    let cases = [
+        // (roll, pitch, yaw, latitude, prior)
+        (0.0, 0.0, 30.0, 60.5, ZAxis::Up), // upright (vertical tool), paper's latitude
+        (0.0, 30.0, 330.0, 60.5, ZAxis::Up), // tilted 30°
+        (0.0, 110.0, 30.0, 30.0, ZAxis::Down), // past horizontal: tool axis 20° below it
+        (180.0, 10.0, 200.0, -45.0, ZAxis::Down), // inverted, southern hemisphere
+        (25.0, 40.0, 100.0, 0.0, ZAxis::Up), // equator, roll and pitch
+        (0.0, 60.0, 250.0, 75.0, ZAxis::Up), // high latitude, steep
+    ];
+    for (n, (roll, pitch, yaw, latitude, prior)) in cases.into_iter().enumerate() {
+        let case = format!("roll {roll} pitch {pitch} yaw {yaw} latitude {latitude} {prior:?}");
+        let (survey, _dir) =
+            survey(sim(roll, pitch, yaw, latitude, 100 + n as u64), config(latitude, prior));
+        assert_accepted_within_4_sigma(&survey, &case);
+        let last = survey.records.last().unwrap();
+        assert_eq!(last.positions.len(), 4, "{case}");
+        // Each dwell spans 20 s of device time at 100 Hz, whatever the wall clock did.
+        for p in &last.positions {
+            assert_eq!(p.samples, 2000, "{case}: {p:?}");
+            assert!((p.device_span_s - 19.99).abs() < 1e-6, "{case}: {p:?}");
+        }
+        assert!(last.qc.is_empty(), "{case}: {:?}", last.qc);
+    }
+}
+
+#[test]
+fn a_vibration_burst_is_recaptured_not_averaged_in() {
+    // A 3 s burst at device time 8 s falls inside the first dwell (lock, 2 s settle, 20 s).
+    let mut sim = sim(0.0, 30.0, 60.0, 45.0, 7);
+    sim.faults.vibration.enabled = true;
+    sim.faults.vibration.start_times_s = vec![8.0];
+    sim.faults.vibration.duration_s = 3.0;
+    let config = config(45.0, ZAxis::Up);
+    let expected_accel_std = config.survey_settings().expected_sample_sigma.accel_m_s2;
+    let (survey, _dir) = survey(sim, config);
+    assert_accepted_within_4_sigma(&survey, "vibration");
+    let last = survey.records.last().unwrap();
+    let first = &last.positions[0];
+    assert!(first.dwell_retries >= 1, "{first:?}");
+    assert!(first.rejections[0].contains("scatter"), "{:?}", first.rejections);
+    assert!(last.qc.iter().any(|f| f == "dwell_recaptured"), "{:?}", last.qc);
+    // The averaged dwell was still: its scatter is the sensor's, not the burst's 20,000 µg.
+    assert!(first.accel_x_std_m_s2 < 1.5 * expected_accel_std, "{first:?}");
+}
+
+#[test]
+fn a_motor_that_never_locks_gives_a_failed_record_with_a_clear_error() {
+    let mut sim = sim(0.0, 20.0, 0.0, 45.0, 3);
+    sim.faults.motor.enabled = true;
+    sim.faults.motor.after_index_commands = 1; // index 0 works, index 1 stalls
+    let mut config = config(45.0, ZAxis::Up);
+    config.survey.lock_timeout_s = 1.0;
+    let (survey, _dir) = survey(sim, config);
+    assert_eq!(survey.outcome, Outcome::Surveyed(AttemptStatus::Failed));
+    assert_eq!(survey.records.len(), 1, "a failure is not retried: {:?}", survey.records);
+    let record = &survey.records[0];
+    assert_eq!(record.status, Status::Failed);
+    assert_eq!(record.error.as_deref(), Some("motor did not lock at index 1 within 1.0 s"));
+    assert_eq!(record.positions.len(), 1, "index 0 was measured before the stall");
+    assert!(record.solution.is_empty());
+}
+
+#[test]
+fn corrupted_bytes_and_dropped_frames_are_survived_with_a_correct_result() {
+    let mut sim = sim(10.0, 35.0, 140.0, 52.0, 11);
+    sim.faults.corruption.enabled = true;
+    sim.faults.corruption.byte_rate = 2e-4;
+    sim.faults.drop.enabled = true;
+    sim.faults.drop.frame_rate = 5e-3;
+    let (survey, _dir) = survey(sim, config(52.0, ZAxis::Up));
+    assert_accepted_within_4_sigma(&survey, "corruption and drops");
+    let last = survey.records.last().unwrap();
+    // ~45 bytes per sample frame × 2e-4 ≈ 1 % of frames corrupted, 0.5 % dropped: each of
+    // 2000-sample dwells loses ~30 samples, far from none and far from the 50 % minimum.
+    let rejected: u64 = last.positions.iter().map(|p| p.rejected_frames).sum();
+    let lost: u64 = last.positions.iter().map(|p| p.dwell_seq_gaps).sum();
+    assert!(rejected > 0 && lost > 0, "{:?}", last.positions);
+    assert!(last.qc.iter().any(|f| f == "frames_lost"), "{:?}", last.qc);
+    assert!(last.qc.iter().any(|f| f == "frames_rejected"), "{:?}", last.qc);
+    for p in &last.positions {
+        // Lost samples shorten the average, never the dwell's device time.
+        assert!(p.samples < 2000 && p.samples > 1900, "{p:?}");
+        assert!((p.device_span_s - 19.99).abs() < 0.05, "{p:?}");
+    }
+}
+
+#[test]
+fn a_raw_capture_re_solves_offline_to_the_journaled_solution() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut config = config(45.0, ZAxis::Up);
+    config.raw.enabled = true;
+    config.raw.directory = dir.path().join("raw");
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let survey = runtime
+        .block_on(survey_against_simulator(sim(0.0, 45.0, 10.0, 45.0, 5), config, dir.path()))
+        .unwrap();
+    let last = survey.records.last().unwrap();
+    assert_eq!(last.status, Status::Accepted);
+    let samples = std::fs::read_to_string(last.raw_samples_path.as_ref().unwrap()).unwrap();
+    let dwelling = samples.lines().filter(|l| l.contains(",dwelling,")).count();
+    assert_eq!(dwelling, 4 * 2000, "every averaged sample is recorded");
+    let capture = last.raw_capture_path.as_ref().unwrap();
+    let output = Command::new(BIN)
+        .args(["solve", "--input", capture, "--latitude-deg", "45"])
+        .args(["--gyro-sigma-rad-s", &sigma(&last.solution, "gyro")])
+        .args(["--accel-sigma-m-s2", &sigma(&last.solution, "accel")])
+        .output()
+        .unwrap();
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    let solved: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    for key in ["azimuth_deg", "inclination_deg", "toolface_deg", "s"] {
+        let (a, b) = (solved[key].as_f64().unwrap(), last.solution[key].as_f64().unwrap());
+        assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{key}: {a} vs {b}");
+    }
+}
+
+/// The per-average sigma the daemon solved with (the paper's sensors over a 20 s dwell).
+fn sigma(_solution: &serde_json::Map<String, serde_json::Value>, sensor: &str) -> String {
+    let noise = Config::for_latitude_deg(45.0).unwrap().solver_config().noise;
+    match sensor {
+        "gyro" => format!("{:?}", noise.gyro_sigma_rad_s),
+        _ => format!("{:?}", noise.accel_sigma_m_s2),
+    }
+}
+
+/// Writes a daemon config file for `northfinder run` against the sonde at `link`.
+fn config_file(dir: &Path, link: &Path, lock_timeout_s: f64) -> std::path::PathBuf {
+    let path = dir.join("northfinder.toml");
+    let text = format!(
+        "[serial]\ndevice = {link:?}\nreconnect_min_s = 0.1\n\n[site]\nlatitude_deg = 45.0\n\n\
+         [calibration]\nuse_measured_board_angles = true\n\n[survey]\nlock_timeout_s = {lock_timeout_s:?}\n\n\
+         [journal]\npath = {journal:?}\n\n[control]\nenabled = false\n\n[log]\nlevel = \"warn\"\n",
+        journal = dir.join("journal.jsonl"),
+    );
+    std::fs::write(&path, text).unwrap();
+    path
+}
+
+/// Runs `northfinder run --config FILE --once` against a simulator with `sim`; its exit code.
+fn run_once(sim: SimConfig, lock_timeout_s: f64, start_sim: bool) -> Option<i32> {
+    let dir = tempfile::tempdir().unwrap();
+    let link = dir.path().join("sonde");
+    let config = config_file(dir.path(), &link, lock_timeout_s);
+    let runtime =
+        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
+    runtime.block_on(async move {
+        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
+        let simulator = if start_sim {
+            let simulator = northfinder::sim::Simulator::start(sim, &link).unwrap();
+            Some(tokio::spawn(simulator.run(async move {
+                let _ = stopped.await;
+            })))
+        } else {
+            None
+        };
+        let status = tokio::task::spawn_blocking(move || {
+            Command::new(BIN).args(["run", "--once", "--config"]).arg(&config).status().unwrap()
+        })
+        .await
+        .unwrap();
+        let _ = stop.send(());
+        if let Some(task) = simulator {
+            task.await.unwrap().unwrap();
+        }
+        status.code()
+    })
+}
+
+#[test]
+fn run_once_exits_0_when_accepted_1_when_not_and_2_when_it_cannot_start() {
+    assert_eq!(run_once(sim(0.0, 30.0, 0.0, 45.0, 21), 15.0, true), Some(0));
+    let mut stalled = sim(0.0, 30.0, 0.0, 45.0, 22);
+    stalled.faults.motor.enabled = true;
+    assert_eq!(run_once(stalled, 0.5, true), Some(1));
+    // No sonde at the configured path: `--once` reports it and does not wait for one.
+    assert_eq!(run_once(sim(0.0, 0.0, 0.0, 45.0, 23), 15.0, false), Some(2));
+}
+
+#[test]
+fn bad_configs_are_reported_naming_the_file_and_key_never_a_panic() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases = [
+        ("[site]\nlatitude_deg = 123.0\n", "site.latitude_deg"),
+        ("[site]\nlatitude_deg = 45.0\n[survey]\ndwell_s = -1.0\n", "survey.dwell_s"),
+        ("[site]\nlatitude_deg = 45.0\nbogus = 1\n", "bogus"),
+        ("[site]\nlatitude_deg = \"north\"\n", "latitude_deg"),
+        ("[site\nlatitude_deg = 45.0\n", "TOML syntax error"),
+    ];
+    for (text, expected) in cases {
+        let path = dir.path().join("bad.toml");
+        std::fs::write(&path, text).unwrap();
+        let output =
+            Command::new(BIN).args(["run", "--once", "--config"]).arg(&path).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{text}: {stderr}");
+        assert!(stderr.contains("bad.toml") && stderr.contains(expected), "{text}: {stderr}");
+        assert!(!stderr.contains("panicked"), "{stderr}");
+    }
+    let output = Command::new(BIN)
+        .args(["run", "--config"])
+        .arg(dir.path().join("missing.toml"))
+        .output()
+        .unwrap();
+    assert_eq!(output.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("missing.toml"));
+}
