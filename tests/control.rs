@@ -1183,7 +1183,10 @@ mod e2e {
         assert!(!status.journal.ok, "{:?}", status.journal);
         assert_eq!(status.journal.write_errors, 1);
         assert!(status.journal.last_error.is_some());
-        assert!(daemon.log_text().contains("journal write failed"), "{}", daemon.log_text());
+        // The log goes through a pipe and the copying thread: wait for it rather than race.
+        wait_for("the journal failure in the log", || {
+            daemon.log_text().contains("journal write failed").then_some(())
+        });
         // Still surveying and answering.
         let (_, third) = daemon.survey_wait("still full");
         assert_eq!(third["status"], "accepted");
