@@ -939,10 +939,10 @@ mod e2e {
             let journal = daemon.journal_records();
             (!records_of(&journal, &survey_id).is_empty()).then_some(journal)
         });
-        let aborted = records_of(&journal, &survey_id);
-        assert_eq!(aborted.len(), 1, "{aborted:?}");
-        assert_eq!(aborted[0]["status"], "aborted", "{}", aborted[0]);
-        assert!(aborted[0]["error"].is_string());
+        // Its last attempt (an earlier one may have been rejected on S) is the aborted one.
+        let aborted = *records_of(&journal, &survey_id).last().unwrap();
+        assert_eq!(aborted["status"], "aborted", "{aborted}");
+        assert!(aborted["error"].is_string());
         let status = daemon.status();
         assert!(!status.connected, "{status:?}");
         // While the sonde is away, the daemon waits with backoff instead of spinning.
@@ -1045,10 +1045,9 @@ mod e2e {
         daemon.signal(Signal::SIGTERM);
         assert_eq!(daemon.wait_exit(), Some(0), "{}", daemon.log_text());
         let journal = daemon.journal_records();
-        let records = records_of(&journal, &survey_id);
-        assert_eq!(records.len(), 1);
-        assert_eq!(records[0]["status"], "aborted");
-        assert!(records[0]["error"].as_str().unwrap().contains("shutting down"));
+        let last = *records_of(&journal, &survey_id).last().unwrap();
+        assert_eq!(last["status"], "aborted", "{last}");
+        assert!(last["error"].as_str().unwrap().contains("shutting down"));
         assert!(
             records_of(&journal, &queued_id).is_empty(),
             "a survey never started has no record"
@@ -1121,7 +1120,7 @@ mod e2e {
         assert!(!stopping.is_empty());
         assert_eq!(daemon.wait_exit(), Some(0));
         let journal = daemon.journal_records();
-        assert_eq!(records_of(&journal, &survey_id)[0]["status"], "aborted");
+        assert_eq!(records_of(&journal, &survey_id).last().unwrap()["status"], "aborted");
     }
 
     /// Journal write failures, as with a full disk: the daemon is restarted on an existing
@@ -1193,7 +1192,14 @@ mod e2e {
         assert_eq!(daemon.status().journal.write_errors, 2);
         assert!(daemon.alive());
         assert_eq!(std::fs::read(&daemon.journal).unwrap(), written, "nothing written is lost");
-        assert_eq!(daemon.journal_records(), vec![first]);
+        // (The first survey may have taken more than one attempt: all of them are kept.)
+        let before: Vec<Value> = String::from_utf8(written)
+            .unwrap()
+            .lines()
+            .map(|line| serde_json::from_str(line).unwrap())
+            .collect();
+        assert_eq!(before.last(), Some(&first));
+        assert_eq!(daemon.journal_records(), before);
         daemon.signal(Signal::SIGTERM);
         assert_eq!(daemon.wait_exit(), Some(0));
         copier.join().unwrap();
