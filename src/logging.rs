@@ -31,36 +31,45 @@ pub enum LoggingError {
     AlreadyInitialised,
 }
 
-/// Proof that logging is set up; keep it for the life of the program.
-///
-/// Events are written synchronously to stderr, so nothing is buffered that dropping the guard
-/// would need to flush; it exists so that a later switch to a buffered writer keeps callers
-/// unchanged.
-#[derive(Debug)]
-#[must_use = "keep the guard for as long as the program logs"]
-pub struct LoggingGuard {
-    /// The filter in force, for a start-up log line.
-    pub filter: String,
+/// The filter logging was set up with, for a start-up log line.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ActiveFilter {
+    /// Where it came from: [`LOG_ENV_VAR`] or `log.level`.
+    pub origin: &'static str,
+    /// The filter text.
+    pub directive: String,
 }
 
-/// Installs the global subscriber: `format`, filtered by `RUST_LOG` if set and not empty,
-/// else by `level` (`EnvFilter` syntax: `info`, `warn,northfinder::daemon=debug`, ...).
-pub fn init(format: LogFormat, level: &str) -> Result<LoggingGuard, LoggingError> {
-    let from_env = std::env::var(LOG_ENV_VAR).ok().filter(|value| !value.trim().is_empty());
-    let (origin, directive) = match from_env {
-        Some(value) => (LOG_ENV_VAR, value),
-        None => ("log.level", level.to_owned()),
-    };
-    let ansi = std::io::stderr().is_terminal();
-    let subscriber = build(format, origin, &directive, ansi, std::io::stderr)?;
-    tracing::subscriber::set_global_default(subscriber)
-        .map_err(|_| LoggingError::AlreadyInitialised)?;
-    Ok(LoggingGuard { filter: directive })
+/// Installs the global subscriber (events go synchronously to stderr, so there is nothing to
+/// flush at exit): `format`, filtered by `RUST_LOG` if set and not empty, else by `level`
+/// (`EnvFilter` syntax: `info`, `warn,northfinder::daemon=debug`, ...).
+///
+/// A bad `RUST_LOG` is an error (naming `RUST_LOG`), not silently ignored; a caller that wants
+/// to carry on can then [`install`] the configured level.
+pub fn init(format: LogFormat, level: &str) -> Result<ActiveFilter, LoggingError> {
+    match std::env::var(LOG_ENV_VAR).ok().filter(|value| !value.trim().is_empty()) {
+        Some(value) => install(format, LOG_ENV_VAR, &value),
+        None => install(format, "log.level", level),
+    }
 }
 
 /// [`init`] with the `[log]` section of the config.
-pub fn init_from_config(log: &LogConfig) -> Result<LoggingGuard, LoggingError> {
+pub fn init_from_config(log: &LogConfig) -> Result<ActiveFilter, LoggingError> {
     init(log.format, &log.level)
+}
+
+/// Installs the global subscriber with exactly `directive` (no `RUST_LOG`); `origin` names it
+/// in an error and in the returned [`ActiveFilter`]. Colour only when stderr is a terminal.
+pub fn install(
+    format: LogFormat,
+    origin: &'static str,
+    directive: &str,
+) -> Result<ActiveFilter, LoggingError> {
+    let ansi = std::io::stderr().is_terminal();
+    let subscriber = build(format, origin, directive, ansi, std::io::stderr)?;
+    tracing::subscriber::set_global_default(subscriber)
+        .map_err(|_| LoggingError::AlreadyInitialised)?;
+    Ok(ActiveFilter { origin, directive: directive.to_owned() })
 }
 
 /// Builds (without installing) a subscriber writing to `writer`; `origin` names where
