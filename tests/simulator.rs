@@ -323,6 +323,51 @@ fn lock_reports_scatter_with_the_stop_and_encoder_errors() {
     sim.stop();
 }
 
+#[test]
+fn paced_time_scale_streams_in_order_without_loss() {
+    // 50× real time: 10 s of device time at 100 Hz in about 0.2 s of wall time. Only order and
+    // completeness are checked here (speed is the benchmark's business).
+    let sim =
+        Running::start(SimConfig { time_scale: TimeScale::Factor(50.0), ..SimConfig::default() });
+    let mut c = Client::open(&sim.link);
+    let angle = c.index(2);
+    assert!((angle.to_degrees() - 180.0).abs() < 0.2);
+    c.send(&Command::Stream { rate_hz: 100 });
+    let samples = c.samples(1000);
+    c.send(&Command::Status);
+    let (m, _) = c.until(|m| matches!(m, Message::Status(_)));
+    let Message::Status(status) = m else { unreachable!() };
+    let report = sim.stop();
+    assert!(
+        samples.windows(2).all(
+            |p| p[1].seq == p[0].seq + 1 && p[1].device_time_us == p[0].device_time_us + 10_000
+        )
+    );
+    assert_eq!(status.stream_rate_hz, 100);
+    assert!(status.device_time_us >= samples.last().unwrap().device_time_us);
+    assert_eq!(report.bytes_discarded, 0);
+}
+
+#[test]
+fn unread_output_is_discarded_in_paced_mode_and_reported_as_an_overrun() {
+    // Like a UART nobody listens to: at 100× and 10 kHz the pty buffer and the 256 KiB backlog
+    // (~5000 frames) fill within a few ms of device time; the client then stays away for 0.3 s
+    // (30 s of device time, a margin of thousands), so frames must have been discarded.
+    let sim =
+        Running::start(SimConfig { time_scale: TimeScale::Factor(100.0), ..SimConfig::default() });
+    let mut c = Client::open(&sim.link);
+    c.send(&Command::Stream { rate_hz: 10_000 });
+    std::thread::sleep(Duration::from_millis(300));
+    let (m, before) = c.until(|m| matches!(m, Message::Error { code: 10, .. }));
+    let after = c.samples(10);
+    let report = sim.stop();
+    let Message::Error { text, .. } = m else { unreachable!() };
+    assert!(text.contains("overrun"), "{text}");
+    assert!(report.bytes_discarded > 0);
+    // The report precedes the first frame after the loss: its seq jumps.
+    assert!(after[0].seq > before.last().unwrap().seq + 1, "{:?} {:?}", before.last(), after[0]);
+}
+
 /// Runs a fixed script and returns the raw bytes of its first `lines` lines.
 fn scripted_prefix(seed: u64, lines: usize) -> Vec<u8> {
     let sim = Running::start(SimConfig { seed, ..max_config() });

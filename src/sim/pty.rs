@@ -145,8 +145,9 @@ impl Pacer {
 
     fn wall_at(&self, dev_us: u64) -> Instant {
         let ahead_s = dev_us.saturating_sub(self.dev0_us) as f64 * 1e-6 / self.scale;
-        // Cap far-future wakes: the loop recomputes them anyway.
-        self.wall0 + Duration::from_secs_f64(ahead_s.min(3600.0))
+        // Cap far-future wakes (the loop recomputes them anyway); one µs late rather than early,
+        // so the device time computed at the wake has reached `dev_us` despite rounding.
+        self.wall0 + Duration::from_secs_f64(ahead_s.min(3600.0)) + Duration::from_micros(1)
     }
 }
 
@@ -283,6 +284,8 @@ impl Simulator {
         let mut read_buf = [0u8; 4096];
         // Factor mode: one pacer for the whole connection. Max mode: a 1× pacer only while the
         // sonde is silent (nothing on the line, so nothing to run ahead of).
+        // Frames discarded since the backlog last had room (paced modes).
+        let mut overrun_frames: u64 = 0;
         let mut pacer = match self.time_scale {
             TimeScale::Factor(x) => Some(Pacer::new(x, self.sonde.now_us())),
             TimeScale::Max => None,
@@ -312,7 +315,14 @@ impl Simulator {
                         let mut dropped = Vec::new();
                         self.encode(&messages, &mut dropped);
                         self.report.bytes_discarded += dropped.len() as u64;
+                        overrun_frames += messages.len() as u64;
                     } else {
+                        if overrun_frames > 0 && !messages.is_empty() {
+                            // PROTOCOL.md §7 code 10: taken but not sent (seq shows how many).
+                            let text = format!("sample overrun: {overrun_frames} frames not sent");
+                            messages.insert(0, Message::Error { code: 10, text });
+                            overrun_frames = 0;
+                        }
                         let msgs = std::mem::take(&mut messages);
                         self.encode(&msgs, &mut out);
                         messages = msgs;
