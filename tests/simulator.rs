@@ -461,6 +461,28 @@ fn dropped_frames_show_as_seq_gaps() {
 }
 
 #[test]
+fn a_stream_that_is_all_dropped_still_answers_commands() {
+    // Max mode with every frame lost: device time races ahead with nothing to write; the
+    // front must still serve the reader.
+    let mut config = max_config();
+    config.faults.drop.enabled = true;
+    config.faults.drop.frame_rate = 1.0;
+    let sim = Running::start(config);
+    let mut c = Client::open(&sim.link);
+    c.stream(1000);
+    for _ in 0..3 {
+        c.send(&Command::Status);
+        let (m, samples) = c.until(|m| matches!(m, Message::Status(_)));
+        assert!(samples.is_empty());
+        let Message::Status(status) = m else { unreachable!() };
+        assert_eq!(status.stream_rate_hz, 1000);
+    }
+    let report = sim.stop();
+    assert_eq!(report.sonde.samples_sent, 0);
+    assert!(report.sonde.samples_dropped > 0);
+}
+
+#[test]
 fn vibration_burst_inflates_the_scatter_in_its_window() {
     let mut config = max_config();
     config.faults.vibration.enabled = true;

@@ -33,6 +33,9 @@ const MAX_MODE_CHUNK_BYTES: usize = 4096;
 /// between two looks at the reader when events produce no bytes, e.g. all frames dropped).
 const MAX_MODE_CHUNK_EVENTS: usize = 1024;
 
+/// In paced modes, the most sonde events processed before the loop turns round.
+const PACED_CHUNK_EVENTS: usize = 2048;
+
 /// In paced modes, unwritten output beyond this is discarded, as a UART's output is lost when
 /// nobody listens, instead of piling up in memory.
 const PACED_BACKLOG_LIMIT_BYTES: usize = 256 * 1024;
@@ -302,6 +305,7 @@ impl Simulator {
                 return Ok(Outcome::Unplug(w));
             }
             let mut wake: Option<Instant> = None;
+            let mut behind = false;
             match self.time_scale {
                 TimeScale::Factor(_) => {
                     let p = pacer.expect("pacer in factor mode");
@@ -310,7 +314,10 @@ impl Simulator {
                         target = target.min(w.start_us.max(self.sonde.now_us()));
                     }
                     messages.clear();
-                    self.sonde.advance_into(target, &mut messages);
+                    // Bounded, so a sonde that cannot keep up (CPU-bound at a high rate and
+                    // scale) lags behind wall time but still turns round to the reader.
+                    behind =
+                        !self.sonde.advance_bounded_into(target, PACED_CHUNK_EVENTS, &mut messages);
                     if out.len() - written > PACED_BACKLOG_LIMIT_BYTES {
                         let mut dropped = Vec::new();
                         self.encode(&messages, &mut dropped);
@@ -376,12 +383,15 @@ impl Simulator {
                 TimeScale::Max => {}
             }
             let pending = written < out.len();
-            // Max mode with work due but nothing to write (all dropped, or a silence or the unplug
-            // just reached): turn round at once, still checking the reader first.
-            let spin = matches!(self.time_scale, TimeScale::Max)
-                && !pending
-                && pacer.is_none()
-                && (self.sonde.next_event_us().is_some() || self.sonde.silent_until_us().is_some());
+            // Work due but nothing to wait for (max mode with all frames dropped, a silence or the
+            // unplug just reached; a paced sonde behind wall time): turn round at once. Yield
+            // rather than loop, so the runtime's IO driver runs and readiness stays current.
+            let spin = behind
+                || (matches!(self.time_scale, TimeScale::Max)
+                    && !pending
+                    && pacer.is_none()
+                    && (self.sonde.next_event_us().is_some()
+                        || self.sonde.silent_until_us().is_some()));
             let sleep_until = wake.unwrap_or_else(|| Instant::now() + Duration::from_secs(3600));
             tokio::select! {
                 biased;
@@ -450,7 +460,7 @@ impl Simulator {
                     }
                 }
                 () = tokio::time::sleep_until(sleep_until), if wake.is_some() => {}
-                () = std::future::ready(()), if spin => {}
+                () = tokio::task::yield_now(), if spin => {}
             }
         }
     }

@@ -282,6 +282,18 @@ impl Sonde {
 
     /// Like [`Self::advance`], appending to `out`.
     pub fn advance_into(&mut self, until_us: u64, out: &mut Vec<Message>) {
+        self.advance_bounded_into(until_us, usize::MAX, out);
+    }
+
+    /// Like [`Self::advance_into`] but processes at most `max_events` events; returns whether
+    /// `until_us` was reached (if not, device time stands at the last event processed).
+    pub fn advance_bounded_into(
+        &mut self,
+        until_us: u64,
+        max_events: usize,
+        out: &mut Vec<Message>,
+    ) -> bool {
+        let mut events = 0usize;
         if self.power_up_pending {
             // PROTOCOL.md §6: an unsolicited identity on power-up, then the motor state.
             self.power_up_pending = false;
@@ -299,6 +311,10 @@ impl Sonde {
             if t > until_us {
                 break;
             }
+            if events == max_events {
+                return false;
+            }
+            events += 1;
             // A motor report due at the same time as a sample goes first.
             if motor_us <= sample_us {
                 if let Some((at, state)) = self.motor.poll(t) {
@@ -314,6 +330,7 @@ impl Sonde {
             }
         }
         self.now_us = self.now_us.max(until_us);
+        true
     }
 
     fn emit(&mut self, t_us: u64, message: Message, out: &mut Vec<Message>) {
