@@ -305,7 +305,7 @@ fn dwell_statistics_match_the_configured_physics() {
 
 #[test]
 fn lock_reports_scatter_with_the_stop_and_encoder_errors() {
-    // Reported angle − nominal = stop error + encoder error: sigma √(0.02² + 0.005²) = 0.0206°.
+    // Reported angle − nominal = stop error + encoder error: sigma √(0.02² + 0.0001²) ≈ 0.02°.
     let sim = Running::start(max_config());
     let mut c = Client::open(&sim.link);
     let mut errors = Vec::new();
@@ -315,10 +315,10 @@ fn lock_reports_scatter_with_the_stop_and_encoder_errors() {
         errors.push(angle.to_degrees() - 90.0 * f64::from(position));
     }
     let (mean, var) = mean_and_var(&errors);
-    // 60 errors: the mean is within 4.5·0.0206/√60 = 0.012°, and s²/σ² ~ χ²(59)/59 lies in
+    // 60 errors: the mean is within 4.5·0.02/√60 = 0.012°, and s²/σ² ~ χ²(59)/59 lies in
     // (0.45, 1.75) with probability > 1 − 1e-4.
     assert!(mean.abs() < 0.012, "{mean}");
-    let ratio = var / (0.02f64.powi(2) + 0.005f64.powi(2));
+    let ratio = var / (0.02f64.powi(2) + 0.0001f64.powi(2));
     assert!((0.45..1.75).contains(&ratio), "{ratio}");
     sim.stop();
 }

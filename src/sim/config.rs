@@ -467,7 +467,9 @@ impl Default for MotorConfig {
             index_angles_deg: vec![0.0, 90.0, 180.0, 270.0],
             travel_time_per_90_deg_s: 1.5,
             stop_angle_sigma_deg: 0.02,
-            encoder_noise_sigma_deg: 0.005,
+            // A 22-bit absolute encoder (LSB 0.000086°): its error moves a horizontal board's
+            // accelerometer by g·1.7e-6 rad = 17 µg at most, below the 30 µg of a 20 s average.
+            encoder_noise_sigma_deg: 0.0001,
             settle_accel_amplitude_ug: 2000.0,
             settle_gyro_amplitude_dph: 200.0,
             settle_frequency_hz: 12.0,

@@ -226,7 +226,7 @@ mod tests {
         let (t, state) = m.poll(end).unwrap();
         assert_eq!(t, end);
         let MotorState::Locked { position: 2, angle_rad } = state else { panic!("{state:?}") };
-        // Stop 0.02° and encoder 0.005° sigma: 0.2° is far beyond 5 sigma of either.
+        // Stop 0.02° and encoder 0.0001° sigma: 0.2° is far beyond 5 sigma of either.
         assert!((angle_rad.to_degrees() - 180.0).abs() < 0.2);
         assert!((m.angle_at(end + 10).to_degrees() - 180.0).abs() < 0.2);
     }
