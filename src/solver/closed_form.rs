@@ -36,12 +36,12 @@ pub fn plane_components(problem: &Problem) -> Result<PlaneComponents, SolveError
     let mut ra = Vector4::zeros();
     for d in &problem.dwells {
         let jg = Vector3::new(d.rows[0].x, d.rows[0].y, 1.0);
-        ng.syger(1.0, &jg, &jg, 1.0);
+        ng.ger(1.0, &jg, &jg, 1.0);
         rg.axpy(d.measured[0], &jg, 1.0);
         for k in 1..3 {
             let mut ja = Vector4::new(d.rows[k].x, d.rows[k].y, 0.0, 0.0);
             ja[1 + k] = 1.0;
-            na.syger(1.0, &ja, &ja, 1.0);
+            na.ger(1.0, &ja, &ja, 1.0);
             ra.axpy(d.measured[k], &ja, 1.0);
         }
     }
@@ -86,12 +86,15 @@ pub fn complete_vectors(
     let dot_target = problem.gravity_local.dot(&problem.earth_rate_local);
     let [fx, fy] = plane.f_xy;
     let [wx, wy] = plane.w_xy;
-    let fz = (g * g - fx * fx - fy * fy).max(0.0).sqrt();
+    // Floors keep the start off the unobservable set f_z = ω_z = 0 when noise pushes |f_xy| past
+    // g or |ω_xy| past Ω near a horizontal tool axis: the start need not be exact (the iteration
+    // corrects it), but it must not sit where the normal matrix is singular.
+    let fz = (g * g - fx * fx - fy * fy).max(0.0).sqrt().max(1e-3 * g);
     let dot_rest = dot_target - fx * wx - fy * wy;
     let wz = if fz > 0.3 * g {
         dot_rest / fz
     } else {
-        let m = (omega * omega - wx * wx - wy * wy).max(0.0).sqrt();
+        let m = (omega * omega - wx * wx - wy * wy).max(0.0).sqrt().max(0.05 * omega);
         if (fz * m - dot_rest).abs() <= (-fz * m - dot_rest).abs() { m } else { -m }
     };
     (Vector3::new(fx, fy, fz), Vector3::new(wx, wy, wz))
@@ -123,4 +126,28 @@ pub fn start(problem: &Problem) -> Result<(Matrix3<f64>, Vector3<f64>), SolveErr
     let (f_b, w_b) = complete_vectors(problem, &plane);
     let c = triad(&f_b, &w_b, &problem.gravity_local, &problem.earth_rate_local)?;
     Ok((c, plane.biases))
+}
+
+/// A start with f_z = `fraction`·g (f_x, f_y rescaled onto the sphere |f| = g) and ω_z from the
+/// dot product f·ω = gΩ sin λ: the extra starts used near a horizontal tool axis.
+pub fn start_with_fz(
+    problem: &Problem,
+    plane: &PlaneComponents,
+    fraction: f64,
+) -> Result<Matrix3<f64>, SolveError> {
+    let g = problem.gravity_local.norm();
+    let omega = problem.earth_rate_local.norm();
+    let [fx, fy] = plane.f_xy;
+    let [wx, wy] = plane.w_xy;
+    let fz = fraction * g;
+    let scale = (g * g - fz * fz).sqrt() / fx.hypot(fy).max(1e-300);
+    let (fx, fy) = (fx * scale, fy * scale);
+    let dot_target = problem.gravity_local.dot(&problem.earth_rate_local);
+    let wz = ((dot_target - fx * wx - fy * wy) / fz).clamp(-omega, omega);
+    triad(
+        &Vector3::new(fx, fy, fz),
+        &Vector3::new(wx, wy, wz),
+        &problem.gravity_local,
+        &problem.earth_rate_local,
+    )
 }

@@ -25,8 +25,12 @@ use super::model::{Fit, Problem, exp_so3};
 /// paper's sensors): a number, but not an answer.
 pub const MIN_RCOND: f64 = 1e-10;
 
-/// Iteration cap; from the closed-form start Gauss-Newton needs 2-5 iterations.
-pub const MAX_ITERATIONS: u32 = 50;
+/// Iteration cap; from the closed-form start 2-5 iterations are typical, tens near a horizontal
+/// tool axis (a weakly determined, strongly curved minimum).
+pub const MAX_ITERATIONS: u32 = 100;
+
+/// Convergence by stall: S fell by less than 1e-6 over this many iterations.
+pub const STALL_ITERATIONS: usize = 5;
 
 /// Convergence: the rotation step is below this, rad (far below any sensor's resolution).
 pub const STEP_TOLERANCE_RAD: f64 = 1e-10;
@@ -56,6 +60,13 @@ fn factor(problem: &Problem, n: &Matrix6<f64>) -> Result<Factored, SolveError> {
 }
 
 /// Refines (dcm, biases) to the weighted least-squares minimum.
+///
+/// Each step is the first of these that lowers S: the Newton step H·dx = JᵀW·r, with
+/// H = N − Σ w·r·∇²h (N = JᵀWJ; Gauss-Newton drops the curvature term), if H is positive
+/// definite; the Gauss-Newton step N·dx = JᵀW·r, halved up to ten times; a Levenberg-Marquardt
+/// step (H + μN)·dx = JᵀW·r with growing μ. Plain Gauss-Newton converges only linearly, at rates near 1 where the
+/// heading is weakly determined and the model strongly curved (tilts of 70° and more, a
+/// horizontal tool axis). The reported covariance stays (JᵀWJ)⁻¹.
 pub fn refine(
     problem: &Problem,
     dcm: Matrix3<f64>,
@@ -64,21 +75,70 @@ pub fn refine(
     let mut c = dcm;
     let mut b = biases;
     let mut last_step = f64::INFINITY;
+    // S after each iteration, for the stall test below.
+    let mut history = [f64::INFINITY; STALL_ITERATIONS];
     for iteration in 1..=MAX_ITERATIONS {
-        let (n, g, _) = problem.normal_equations(&c, &b);
-        let f = factor(problem, &n)?;
-        let dx: Vector6<f64> = f.inverse * g;
-        let delta = Vector3::new(dx[0], dx[1], dx[2]);
-        c = exp_so3(&delta) * c;
-        b += Vector3::new(dx[3], dx[4], dx[5]);
-        last_step = delta.norm();
+        let ne = problem.normal_equations(&c, &b);
+        let f = factor(problem, &ne.n)?;
+        let gn_step: Vector6<f64> = f.inverse * ne.g;
+        let mut hessian = ne.n;
+        {
+            let mut block = hessian.fixed_view_mut::<3, 3>(0, 0);
+            block -= ne.curvature;
+        }
+        let try_step = |dx: &Vector6<f64>| {
+            let delta = Vector3::new(dx[0], dx[1], dx[2]);
+            let c_new = exp_so3(&delta) * c;
+            let b_new = b + Vector3::new(dx[3], dx[4], dx[5]);
+            let s_new = problem.s(&c_new, &b_new);
+            // Accept any step that does not raise S beyond rounding.
+            (s_new <= ne.s * (1.0 + 1e-12) + 1e-300).then_some((c_new, b_new, delta.norm(), s_new))
+        };
+        // 1. The Newton step, if its Hessian is positive definite.
+        let mut accepted = nalgebra::Cholesky::new(hessian)
+            .and_then(|ch| try_step(&ch.solve(&ne.g)))
+            .map(|(c1, b1, st, s1)| (c1, b1, st, s1, true));
+        // 2. The Gauss-Newton step, halved until S decreases.
+        let mut scale = 1.0;
+        while accepted.is_none() && scale > 1e-3 {
+            accepted = try_step(&(gn_step * scale)).map(|(c1, b1, st, s1)| (c1, b1, st, s1, false));
+            scale *= 0.5;
+        }
+        // 3. Levenberg-Marquardt damping of the Newton Hessian.
+        let mut mu = 1e-3;
+        while accepted.is_none() && mu < 1e12 {
+            accepted = nalgebra::Cholesky::new(hessian + ne.n * mu)
+                .and_then(|ch| try_step(&ch.solve(&ne.g)))
+                .map(|(c1, b1, st, s1)| (c1, b1, st, s1, false));
+            mu *= 10.0;
+        }
+        let Some((c_new, b_new, step, s_new, undamped)) = accepted else {
+            // No step lowers S: we are at the minimum to rounding.
+            return Ok(Fit { dcm: orthonormalize(&c), biases: b, s: ne.s, iterations: iteration });
+        };
+        c = c_new;
+        b = b_new;
+        last_step = step;
         if !last_step.is_finite() {
             break;
         }
-        if last_step < STEP_TOLERANCE_RAD {
-            // Biases are linear: after a negligible rotation step they are at their optimum too.
-            let s = problem.s(&c, &b);
-            return Ok(Fit { dcm: orthonormalize(&c), biases: b, s, iterations: iteration });
+        // Converged: a negligible rotation step; or a Gauss-Newton step whose whitened size (in
+        // units of its own sigma) is below 1e-6; or an undamped Newton step that lowered S by
+        // less than 1e-10 (relative to S when S < 1, so that noise-free data, S → 0, iterate
+        // to rounding), i.e. moved the estimate by about 1e-5 of its sigma: far inside the
+        // noise.
+        let whitened = gn_step.dot(&ne.g);
+        let negligible_decrease = undamped && ne.s - s_new < 1e-10 * s_new.min(1.0) + 1e-24;
+        // At a degenerate minimum (a horizontal tool axis near East-West, where the two mirror
+        // candidates merge) Newton converges only linearly along the flat direction: stop when
+        // S has fallen by less than 1e-6 (relative when S < 1) over the last STALL_ITERATIONS
+        // iterations (the estimate is then within ~1e-3 of its sigma of the minimum). The flat
+        // direction is exactly the one with the huge reported sigma.
+        let slot = iteration as usize % STALL_ITERATIONS;
+        let stalled = history[slot] - s_new < 1e-6 * s_new.min(1.0) + 1e-24;
+        history[slot] = s_new;
+        if last_step < STEP_TOLERANCE_RAD || whitened < 1e-12 || negligible_decrease || stalled {
+            return Ok(Fit { dcm: orthonormalize(&c), biases: b, s: s_new, iterations: iteration });
         }
     }
     Err(SolveError::NotConverged { iterations: MAX_ITERATIONS, step_rad: last_step })
@@ -98,20 +158,39 @@ fn orthonormalize(c: &Matrix3<f64>) -> Matrix3<f64> {
 /// the mirror image of its solution.
 pub fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
     let (c0, b0) = closed_form::start(problem)?;
-    let a = refine(problem, c0, b0)?;
+    let mut best = refine(problem, c0, b0);
+    // Near a horizontal tool axis f_z is only second-order observable, so the closed form's f_z
+    // (and with it ω_z) can be far off and the minimum is weakly determined: also start from a
+    // few tilts off horizontal and keep the lowest S.
+    let f_z = (c0 * problem.gravity_local).z;
+    if f_z.abs() < 0.3 * problem.gravity_local.norm() {
+        if let Ok(plane) = closed_form::plane_components(problem) {
+            for fraction in [0.03, 0.1, 0.25] {
+                let Ok(start) = closed_form::start_with_fz(problem, &plane, fraction) else {
+                    continue;
+                };
+                if let Ok(fit) = refine(problem, start, plane.biases) {
+                    if best.as_ref().map_or(true, |b| fit.s < b.s) {
+                        best = Ok(fit);
+                    }
+                }
+            }
+        }
+    }
+    let a = best?;
     let b = refine(problem, mirror::mirror_dcm(&a.dcm), a.biases)?;
     Ok((a, b))
 }
 
 /// Covariance (JᵀWJ)⁻¹ of (δ, biases) at a fit.
 pub fn covariance(problem: &Problem, fit: &Fit) -> Result<Matrix6<f64>, SolveError> {
-    let (n, _, _) = problem.normal_equations(&fit.dcm, &fit.biases);
+    let n = problem.normal_equations(&fit.dcm, &fit.biases).n;
     Ok(factor(problem, &n)?.inverse)
 }
 
 /// Estimated reciprocal condition number of the scaled normal matrix at a fit (diagnostics).
 pub fn rcond(problem: &Problem, fit: &Fit) -> f64 {
-    let (n, _, _) = problem.normal_equations(&fit.dcm, &fit.biases);
+    let n = problem.normal_equations(&fit.dcm, &fit.biases).n;
     factor(problem, &n).map(|f| f.rcond).unwrap_or(0.0)
 }
 

@@ -273,34 +273,50 @@ impl Problem {
     }
 
     /// Normal equations at (dcm, biases): N = JᵀWJ, g = JᵀW·r (r = measured − predicted) and S,
-    /// for the unknowns x = (δ, b_ω, b_x, b_y) with C(δ) = Exp(δ)·C.
-    pub fn normal_equations(
-        &self,
-        dcm: &Matrix3<f64>,
-        biases: &Vector3<f64>,
-    ) -> (Matrix6<f64>, Vector6<f64>, f64) {
+    /// for the unknowns x = (δ, b_ω, b_x, b_y) with C(δ) = Exp(δ)·C, plus the second-order term
+    /// Σ w·r·∇²h of the rotation block (the biases enter linearly). For a reading u·Exp(δ)·v_B,
+    /// ∇²h = ½(u·v_Bᵀ + v_B·uᵀ) − (u·v_B)·I from Exp(δ) = I + [δ×] + ½[δ×]² + O(δ³).
+    pub fn normal_equations(&self, dcm: &Matrix3<f64>, biases: &Vector3<f64>) -> NormalEquations {
         let w_b = dcm * self.earth_rate_local;
         let f_b = dcm * self.gravity_local;
         let mut n = Matrix6::zeros();
         let mut g = Vector6::zeros();
+        let mut curvature = Matrix3::zeros();
         let mut s = 0.0;
         for d in &self.dwells {
             let predicted = predict_rows(&d.rows, &w_b, &f_b, biases);
             for k in 0..3 {
                 let body = if k == 0 { &w_b } else { &f_b };
-                let rot = body.cross(&d.rows[k]);
+                let u = &d.rows[k];
+                let rot = body.cross(u);
                 let mut j = Vector6::zeros();
                 j.fixed_rows_mut::<3>(0).copy_from(&rot);
                 j[3 + k] = 1.0;
                 let w = self.weights[k];
                 let r = d.measured[k] - predicted[k];
-                n.syger(w, &j, &j, 1.0);
+                n.ger(w, &j, &j, 1.0);
                 g.axpy(w * r, &j, 1.0);
+                let uv = u * body.transpose();
+                curvature +=
+                    (w * r) * (0.5 * (uv + uv.transpose()) - u.dot(body) * Matrix3::identity());
                 s += w * r * r;
             }
         }
-        (n, g, s)
+        NormalEquations { n, g, s, curvature }
     }
+}
+
+/// The normal equations of one Gauss-Newton / Newton step (see [`Problem::normal_equations`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NormalEquations {
+    /// JᵀWJ.
+    pub n: Matrix6<f64>,
+    /// JᵀW·r.
+    pub g: Vector6<f64>,
+    /// S at the expansion point.
+    pub s: f64,
+    /// Σ w·r·∇²h over the rotation block: the Newton Hessian is N − this (rotation block).
+    pub curvature: Matrix3<f64>,
 }
 
 #[cfg(test)]
@@ -355,7 +371,8 @@ mod tests {
         let c = dcm_from_euler(0.4, -0.9, 2.1);
         let b = Vector3::new(1e-5, 0.02, -0.01);
         // g = JᵀW r with r = m − h; check J column-wise via dS/dx = −2 g.
-        let (_, g, s0) = p.normal_equations(&c, &b);
+        let ne = p.normal_equations(&c, &b);
+        let (g, s0) = (ne.g, ne.s);
         let h = 1e-7;
         for i in 0..6 {
             let mut dx = Vector6::zeros();
@@ -373,5 +390,23 @@ mod tests {
                 "component {i}: numeric {numeric} analytic {analytic}"
             );
         }
+        // Rotation block of the Hessian: ∇²S/2 = N − curvature, against differences of −g.
+        let hessian = ne.n.fixed_view::<3, 3>(0, 0) - ne.curvature;
+        let mut numeric = Matrix3::zeros();
+        for i in 0..3 {
+            let mut d = Vector3::zeros();
+            d[i] = 1e-5;
+            for j in 0..3 {
+                let mut e = Vector3::zeros();
+                e[j] = 1e-5;
+                let f = |a: &Vector3<f64>| p.s(&(exp_so3(a) * c), &b);
+                numeric[(i, j)] =
+                    (f(&(d + e)) - f(&(d - e)) - f(&(e - d)) + f(&(-d - e))) / (4.0 * 1e-10) / 2.0;
+            }
+        }
+        assert!(
+            (numeric - hessian).abs().max() < 1e-4 * hessian.abs().max(),
+            "numeric {numeric} analytic {hessian}"
+        );
     }
 }
