@@ -369,25 +369,22 @@ pub fn validate(config: &SolverConfig) -> Result<(), SolveError> {
 pub fn solve(capture: &Capture, config: &SolverConfig) -> Result<Solution, SolveError> {
     let problem = model::Problem::new(capture, config)?;
     let threshold = integrity::threshold_value(config.threshold)?;
-    let (primary, mirrored, accuracy) = match config.method {
-        Method::GaussNewton => {
-            let (a, b) = gauss_newton::fit_both(&problem)?;
-            let acc_a = gauss_newton::accuracy(&problem, &a)?;
-            let acc_b = gauss_newton::accuracy(&problem, &b)?;
-            (a, b, (acc_a, acc_b))
-        }
-        Method::Classic => {
-            let (a, b) = classic::fit_both(&problem)?;
-            let acc_a = classic::accuracy(&problem, &a)?;
-            let acc_b = classic::accuracy(&problem, &b)?;
-            (a, b, (acc_a, acc_b))
-        }
+    let accuracy = |fit: &model::Fit| match config.method {
+        Method::GaussNewton => gauss_newton::accuracy(&problem, fit),
+        Method::Classic => classic::accuracy(&problem, fit),
     };
-    let choice = mirror::choose(&config.prior, &primary, &accuracy.0, &mirrored, &accuracy.1);
+    let (primary, mirrored) = match config.method {
+        Method::GaussNewton => gauss_newton::fit_both(&problem)?,
+        Method::Classic => classic::fit_both(&problem)?,
+    };
+    // The mirror image has the same sigmas (exactly so with the default calibration), so the
+    // prior is judged with the first candidate's and only the chosen one's are computed.
+    let acc_primary = accuracy(&primary)?;
+    let choice = mirror::choose(&config.prior, &primary, &acc_primary, &mirrored, &acc_primary);
     let (chosen, chosen_acc, other) = if choice.first {
-        (primary, accuracy.0, mirrored)
+        (primary, acc_primary, mirrored)
     } else {
-        (mirrored, accuracy.1, primary)
+        (mirrored, accuracy(&mirrored)?, primary)
     };
     Ok(assemble(&problem, config.method, threshold, &chosen, &chosen_acc, &other, choice))
 }
