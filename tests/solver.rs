@@ -645,3 +645,16 @@ mod solve_pipeline {
         }
     }
 }
+
+#[test]
+fn noise_from_densities_matches_the_papers_per_average_figures() {
+    // 0.5 °/h per 20 s average ⇔ ARW 0.5·√(20/3600) °/√h; 30 µg per 20 s ⇔ 30·√20 µg/√Hz.
+    let arw = northfinder::units::arw_deg_rt_h_to_rad_rt_s(0.5 * (20.0f64 / 3600.0).sqrt());
+    let accel = northfinder::units::ug_rt_hz_to_m_s2_rt_hz(30.0 * 20f64.sqrt());
+    let n = Noise::from_densities(arw, accel, 20.0);
+    assert!((n.gyro_sigma_rad_s / PAPER_GYRO_SIGMA_RAD_S - 1.0).abs() < 1e-12);
+    assert!((n.accel_sigma_m_s2 / PAPER_ACCEL_SIGMA_M_S2 - 1.0).abs() < 1e-12);
+    // Four times the dwell halves the sigma.
+    let long = Noise::from_densities(arw, accel, 80.0);
+    assert!((long.gyro_sigma_rad_s * 2.0 / n.gyro_sigma_rad_s - 1.0).abs() < 1e-12);
+}

@@ -126,21 +126,26 @@ impl Args {
     pub fn report(&self) -> Result<PlanReport, String> {
         let latitude_deg = finite_in("--latitude-deg", self.latitude_deg, -89.0, 89.0)?;
         let dwell_s = self.dwell_s.map(|d| finite_in("--dwell-s", d, 1e-3, 1e6)).transpose()?;
-        let gyro_sigma_rad_s = match (self.gyro_arw_deg_rt_h, self.gyro_sigma_rad_s, dwell_s) {
-            (Some(arw), _, Some(t)) => units::white_noise_mean_sigma(
-                units::arw_deg_rt_h_to_rad_rt_s(finite_in("--gyro-arw-deg-rt-h", arw, 1e-9, 1e3)?),
-                t,
-            ),
+        // Densities go through Noise::from_densities (σ of a dwell mean = density/√T), the
+        // same conversion the daemon uses.
+        let density = |value: Option<f64>, name: &str, lo: f64, hi: f64| {
+            value.map(|v| finite_in(name, v, lo, hi)).transpose()
+        };
+        let arw = density(self.gyro_arw_deg_rt_h, "--gyro-arw-deg-rt-h", 1e-9, 1e3)?
+            .map(units::arw_deg_rt_h_to_rad_rt_s);
+        let accel = density(self.accel_noise_ug_rt_hz, "--accel-noise-ug-rt-hz", 1e-6, 1e6)?
+            .map(units::ug_rt_hz_to_m_s2_rt_hz);
+        let from_densities =
+            |t: f64| Noise::from_densities(arw.unwrap_or(0.0), accel.unwrap_or(0.0), t);
+        let gyro_sigma_rad_s = match (arw, self.gyro_sigma_rad_s, dwell_s) {
+            (Some(_), _, Some(t)) => from_densities(t).gyro_sigma_rad_s,
             (None, Some(s), _) => finite_in("--gyro-sigma-rad-s", s, 1e-15, 1.0)?,
             _ => {
                 return Err("give --gyro-arw-deg-rt-h with --dwell-s, or --gyro-sigma-rad-s".into());
             }
         };
-        let accel_sigma_m_s2 = match (self.accel_noise_ug_rt_hz, self.accel_sigma_m_s2, dwell_s) {
-            (Some(n), _, Some(t)) => units::white_noise_mean_sigma(
-                units::ug_rt_hz_to_m_s2_rt_hz(finite_in("--accel-noise-ug-rt-hz", n, 1e-6, 1e6)?),
-                t,
-            ),
+        let accel_sigma_m_s2 = match (accel, self.accel_sigma_m_s2, dwell_s) {
+            (Some(_), _, Some(t)) => from_densities(t).accel_sigma_m_s2,
             (None, Some(s), _) => finite_in("--accel-sigma-m-s2", s, 1e-12, 10.0)?,
             _ => {
                 return Err(
