@@ -4,7 +4,7 @@
 use std::hint::black_box;
 use std::time::Duration;
 
-use criterion::{BatchSize, Criterion, Throughput, criterion_group, criterion_main};
+use criterion::{BatchSize, Criterion, Throughput, criterion_group};
 use northfinder::protocol::codec::{Decoder, encode_message};
 use northfinder::protocol::{Message, MotorState, Sample};
 use northfinder::sequencer::{Event, Sequencer, SurveyPlan};
@@ -75,5 +75,49 @@ fn ingest(c: &mut Criterion) {
     group.finish();
 }
 
+/// One real-time survey against the simulator (4 × 1 s dwells after 0.5 s settles): how much
+/// wall time it takes beyond the sonde's own dwell, settle and motor time.
+///
+/// Not a criterion loop: one survey takes ~11 s of wall time by construction, and the figure of
+/// merit is a ratio of two wall times measured within the same run.
+fn survey_overhead() {
+    use northfinder::cli::demo::survey_against_simulator;
+    use northfinder::config::Config;
+    use northfinder::sim::{SimConfig, TimeScale};
+
+    let sim = SimConfig { time_scale: TimeScale::Factor(1.0), ..SimConfig::default() };
+    let travel_per_90_s = sim.motor.travel_time_per_90_deg_s;
+    let mut config = Config::for_latitude_deg(sim.site.latitude_deg).expect("default config");
+    config.survey.settle_s = 0.5;
+    config.survey.dwell_s = 1.0;
+    // The simulator starts at index 0 (a re-lock, no travel), then three 90° moves.
+    let inherent_s = 3.0 * travel_per_90_s + 4.0 * (config.survey.settle_s + config.survey.dwell_s);
+    let dir = std::env::temp_dir().join(format!("northfinder-bench-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("bench directory");
+    let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+    let started = std::time::Instant::now();
+    let survey = runtime.block_on(survey_against_simulator(sim, config, &dir)).expect("survey");
+    let total_s = started.elapsed().as_secs_f64();
+    let _ = std::fs::remove_dir_all(&dir);
+    let record = survey.records.last().expect("a record");
+    // Survey wall time: from the first index command to the end of the last dwell, as the
+    // daemon logged it per position (connecting and identifying are not the survey).
+    let survey_s: f64 = record.positions.iter().map(|p| p.wall_s).sum();
+    let overhead_s = survey_s - inherent_s;
+    println!(
+        "survey_overhead: status {}, survey {survey_s:.3} s wall vs {inherent_s:.3} s of dwell + \
+         settle + motor time: overhead {:.1} ms = {:.2} % (whole run incl. connect and solve: \
+         {total_s:.3} s)",
+        record.status.as_str(),
+        overhead_s * 1e3,
+        100.0 * overhead_s / inherent_s
+    );
+}
+
 criterion_group!(benches, ingest);
-criterion_main!(benches);
+
+fn main() {
+    benches();
+    Criterion::default().configure_from_args().final_summary();
+    survey_overhead();
+}
