@@ -321,9 +321,6 @@ pub struct Solution {
 /// Why a capture could not be solved.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SolveError {
-    /// Placeholder kept for compatibility; never returned.
-    #[error("solver not implemented")]
-    Unimplemented,
     /// The input (capture or configuration) is not usable.
     #[error("invalid input: {reason}")]
     InvalidInput {
