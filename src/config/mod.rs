@@ -186,6 +186,10 @@ pub struct CalibrationConfig {
     /// Which way the motor turns the board for increasing index numbers.
     pub motor_direction: MotorDirection,
     /// Use the board angle the motor reports with each lock instead of `index_angles_deg`.
+    ///
+    /// On by default: a motor stops within a few hundredths of a degree of its nominal angle,
+    /// which at 30° tilt moves an accelerometer average by several of its sigmas, while the
+    /// lock report's encoder reading is good to ~0.0001°.
     pub use_measured_board_angles: bool,
     /// Gyro scale-factor and misalignment matrix (paper eq. 1), rows.
     pub gyro_matrix: [[f64; 3]; 3],
@@ -200,7 +204,7 @@ impl Default for CalibrationConfig {
         Self {
             index_angles_deg: vec![0.0, 90.0, 180.0, 270.0],
             motor_direction: MotorDirection::Positive,
-            use_measured_board_angles: false,
+            use_measured_board_angles: true,
             gyro_matrix: IDENTITY_3,
             accel_matrix: IDENTITY_3,
         }
