@@ -274,11 +274,14 @@ async fn demo(args: &Args) -> Result<bool, String> {
 }
 
 fn init_logging(verbose: bool) {
+    use crate::config::LogFormat;
     let level = if verbose { "info" } else { "warn" };
-    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
-        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new(level));
-    let _ =
-        tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr).try_init();
+    if let Err(err @ crate::logging::LoggingError::BadFilter { .. }) =
+        crate::logging::init(LogFormat::Human, level)
+    {
+        eprintln!("northfinder demo: {err}; using {level:?}");
+        let _ = crate::logging::install(LogFormat::Human, "demo", level);
+    }
 }
 
 /// A private temporary directory, removed on drop.

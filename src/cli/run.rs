@@ -156,13 +156,12 @@ fn terminate_signal() -> std::io::Result<impl std::future::Future<Output = ()>> 
 }
 
 fn init_logging(config: &Config) {
-    use tracing_subscriber::EnvFilter;
-    let filter = EnvFilter::try_from_default_env()
-        .or_else(|_| EnvFilter::try_new(&config.log.level))
-        .unwrap_or_else(|_| EnvFilter::new("info"));
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(std::io::stderr);
-    let _ = match config.log.format {
-        crate::config::LogFormat::Json => builder.json().try_init(),
-        crate::config::LogFormat::Human => builder.try_init(),
-    };
+    // A bad RUST_LOG must not stop a survey daemon: say so and fall back to the config's level
+    // (which the config validation has already checked).
+    if let Err(err @ crate::logging::LoggingError::BadFilter { .. }) =
+        crate::logging::init_from_config(&config.log)
+    {
+        eprintln!("northfinder run: {err}; using log.level = {:?}", config.log.level);
+        let _ = crate::logging::install(config.log.format, "log.level", &config.log.level);
+    }
 }
