@@ -266,6 +266,22 @@ async fn demo(args: &Args) -> Result<bool, String> {
             "(temporary)".into()
         },
     );
+    if last.solution.get("prior_decisive").and_then(serde_json::Value::as_bool) == Some(false) {
+        // Near a horizontal tool axis "z up/down" cannot tell the mirror candidates apart:
+        // show the other one, so a wrong pick is visibly the ambiguity, not a bad solution.
+        let alternate = |key: &str| {
+            last.solution.get("alternate").and_then(|a| a.get(key)).and_then(|v| v.as_f64())
+        };
+        println!(
+            "mirror ambiguity: the z-axis prior cannot decide at this attitude; the other \
+             candidate is azimuth {:.3}°, inclination {:.3}° (truth {:.3}°, {:.3}°); an expected \
+             azimuth (solver.expected_azimuth_deg) decides",
+            alternate("azimuth_deg").unwrap_or(f64::NAN),
+            alternate("inclination_deg").unwrap_or(f64::NAN),
+            comparison.azimuth[0],
+            comparison.inclination[0],
+        );
+    }
     let within = comparison.worst_sigmas() <= MAX_ERROR_SIGMAS;
     if !within {
         println!("error exceeds {MAX_ERROR_SIGMAS} sigma");
