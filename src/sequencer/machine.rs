@@ -13,7 +13,7 @@ use serde::Serialize;
 use super::accumulate::{DwellAccumulator, DwellStats};
 use super::plan::SurveyPlan;
 use super::stillness::{self, DwellRejection};
-use crate::protocol::{Command, CommandKind, Message, MotorState, Sample};
+use crate::protocol::{Command, CommandKind, DeviceStatus, Message, MotorState, Sample};
 use crate::solver::{Capture, IndexAverage};
 
 /// Something that happened, with the host time it happened at.
@@ -241,9 +241,21 @@ pub enum Action {
 
 #[derive(Debug, Clone)]
 enum Step {
-    Moving { deadline: Duration },
-    Settling { angle_rad: f64, start_us: Option<u64> },
-    Dwelling { angle_rad: f64, end_us: u64, acc: DwellAccumulator },
+    /// `status_at`: when to ask the sonde for its status if no lock report has come (a lock
+    /// report lost to line noise must not cost the whole lock timeout); `None` once asked.
+    Moving {
+        deadline: Duration,
+        status_at: Option<Duration>,
+    },
+    Settling {
+        angle_rad: f64,
+        start_us: Option<u64>,
+    },
+    Dwelling {
+        angle_rad: f64,
+        end_us: u64,
+        acc: DwellAccumulator,
+    },
 }
 
 /// Counters of the position in progress.
@@ -324,7 +336,9 @@ impl Sequencer {
         let pass = self.pass.as_ref()?;
         let silence = self.plan.silence_timeout();
         Some(match pass.step {
-            Step::Moving { deadline } => deadline.min(pass.last_frame_at + silence),
+            Step::Moving { deadline, status_at } => {
+                status_at.unwrap_or(deadline).min(deadline).min(pass.last_frame_at + silence)
+            }
             _ => pass.last_sample_at.max(pass.counters.locked_at) + silence,
         })
     }
@@ -357,7 +371,7 @@ impl Sequencer {
         self.pass = Some(Pass {
             started_at: at,
             slot: 0,
-            step: Step::Moving { deadline: at + self.plan.lock_timeout() },
+            step: Self::moving_from(&self.plan, at),
             counters: PositionCounters { index_sent_at: at, locked_at: at, ..Default::default() },
             finished: Vec::new(),
             averages: Vec::new(),
@@ -381,12 +395,27 @@ impl Sequencer {
         self.pass.as_ref().map_or(0, |pass| self.plan.positions[pass.slot])
     }
 
+    /// The Moving step of an Index command sent at `at`: the status poll comes at half the
+    /// lock timeout, when a healthy motor has long locked.
+    fn moving_from(plan: &SurveyPlan, at: Duration) -> Step {
+        let timeout = plan.lock_timeout();
+        Step::Moving { deadline: at + timeout, status_at: Some(at + timeout / 2) }
+    }
+
     fn on_tick(&mut self, at: Duration) {
+        if let Some(pass) = &mut self.pass {
+            if let Step::Moving { status_at: Some(when), deadline } = pass.step {
+                if at >= when && at < deadline {
+                    pass.step = Step::Moving { deadline, status_at: None };
+                    self.actions.push_back(Action::Send(Command::Status));
+                }
+            }
+        }
         let Some(pass) = &self.pass else { return };
         let index = self.plan.positions[pass.slot];
         let silence = self.plan.silence_timeout();
         let failure = match pass.step {
-            Step::Moving { deadline } if at >= deadline => {
+            Step::Moving { deadline, .. } if at >= deadline => {
                 Some(Failure::LockTimeout { index, timeout_s: self.plan.lock_timeout_s })
             }
             Step::Moving { .. } if at >= pass.last_frame_at + silence => Some(Failure::Silent {
@@ -416,7 +445,11 @@ impl Sequencer {
         let index = self.plan.positions[pass.slot];
         match message {
             Message::Sample(sample) => self.on_sample(&sample, at),
-            Message::Motor(MotorState::Locked { position, angle_rad }) => {
+            Message::Motor(MotorState::Locked { position, angle_rad })
+            | Message::Status(DeviceStatus {
+                motor: MotorState::Locked { position, angle_rad },
+                ..
+            }) => {
                 if let Step::Moving { .. } = pass.step {
                     // A lock elsewhere (a stale report) is not ours; the lock timeout still runs.
                     if position == index {
@@ -548,7 +581,7 @@ impl Sequencer {
         self.actions.push_back(Action::PositionDone(position));
         if slot + 1 < self.plan.positions.len() {
             pass.slot = slot + 1;
-            pass.step = Step::Moving { deadline: at + self.plan.lock_timeout() };
+            pass.step = Self::moving_from(&self.plan, at);
             pass.counters =
                 PositionCounters { index_sent_at: at, locked_at: at, ..Default::default() };
             let next = self.plan.positions[slot + 1];

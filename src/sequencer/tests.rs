@@ -7,7 +7,7 @@ use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
 use super::*;
-use crate::protocol::{Command, CommandKind, Message, MotorState, Sample};
+use crate::protocol::{Command, CommandKind, DeviceStatus, Message, MotorState, Sample};
 
 const GYRO_SIGMA: f64 = 1e-4;
 const ACCEL_SIGMA: f64 = 3e-3;
@@ -202,14 +202,20 @@ fn a_motor_that_never_locks_times_out_in_host_time() {
     let mut sonde = Sonde::new(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
     sonde.start();
     let deadline = sonde.host + Duration::from_secs(10);
+    let status_poll = sonde.host + Duration::from_secs(5);
     // The sonde keeps streaming (so it is not silent) but never reports the lock.
     for _ in 0..9 {
         sonde.samples(0, 100, 1.0, 10_000);
-        assert_eq!(sonde.seq.poll_timeout(), Some(deadline));
+        let polled = sonde.sent().contains(&Command::Status);
+        // It wakes once at half the lock timeout to ask for the status, then at the deadline.
+        let wake = if polled { deadline } else { status_poll };
+        assert_eq!(sonde.seq.poll_timeout(), Some(wake));
+        assert_eq!(polled, sonde.host > status_poll);
         let now = sonde.host;
         sonde.event(Event::Tick { at: now });
         assert!(sonde.failure().is_none());
     }
+    assert_eq!(sonde.sent().iter().filter(|c| **c == Command::Status).count(), 1);
     sonde.event(Event::Tick { at: deadline });
     let failure = sonde.failure().expect("lock timeout");
     assert_eq!(failure, &Failure::LockTimeout { index: 0, timeout_s: 10.0 });
@@ -217,6 +223,42 @@ fn a_motor_that_never_locks_times_out_in_host_time() {
     assert_eq!(failure.to_string(), "motor did not lock at index 0 within 10.0 s");
     assert_eq!(sonde.sent().last(), Some(&Command::Stream { rate_hz: 0 }));
     assert!(sonde.seq.is_idle());
+}
+
+#[test]
+fn a_lost_lock_report_is_recovered_by_asking_for_the_status() {
+    let mut sonde = Sonde::new(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
+    sonde.start();
+    // The Locked report was lost on the line: at half the lock timeout the sequencer asks.
+    sonde.host += Duration::from_secs(5);
+    let now = sonde.host;
+    sonde.event(Event::Tick { at: now });
+    assert_eq!(sonde.sent().last(), Some(&Command::Status));
+    assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
+    // A status that says "locked at another index" is not ours either.
+    let device_time_us = sonde.device_us;
+    let status = |position: u8| {
+        Message::Status(DeviceStatus {
+            motor: MotorState::Locked {
+                position,
+                angle_rad: f64::from(position) * std::f64::consts::FRAC_PI_2 + 1e-3,
+            },
+            stream_rate_hz: 100,
+            temperature_c: 25.0,
+            device_time_us,
+        })
+    };
+    sonde.message(status(3));
+    assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
+    sonde.message(status(0));
+    assert_eq!(sonde.seq.phase(), Phase::Settling { slot: 0, index: 0 });
+    sonde.samples(0, 100 + 200 + 1, 1.0, 10_000);
+    for index in 1..4 {
+        sonde.still_position(index);
+    }
+    let capture = sonde.capture().expect("the pass completes");
+    assert_eq!(capture.capture.positions.len(), 4);
+    assert!(sonde.failure().is_none());
 }
 
 #[test]
