@@ -624,7 +624,15 @@ impl Service {
         let record = record::build(&meta, &report, &time_utc, raw_refs);
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
         match self.journal.append_value(&record) {
-            Ok(()) => self.journal_health.records_written += 1,
+            Ok(()) => {
+                // `ok` describes the last write (the `status` contract): a disk that recovers
+                // shows healthy again, with the old error still in `last_error`.
+                if !self.journal_health.ok {
+                    info!(survey_id = %id, "journal writable again");
+                }
+                self.journal_health.ok = true;
+                self.journal_health.records_written += 1;
+            }
             Err(err) => {
                 error!(survey_id = %id, "journal write failed, record kept in memory only: {err}");
                 self.journal_health.ok = false;
