@@ -923,6 +923,39 @@ mod e2e {
 
     /// Device time at 10x: a test survey (4 × (travel + settle + dwell) ≈ 18 s of device time)
     /// takes about 2 s of wall time, long enough to act in the middle of it.
+    #[test]
+    fn a_full_survey_queue_refuses_more_and_cancel_empties_it() {
+        use northfinder::daemon::service::MAX_QUEUED_SURVEYS;
+        let dir = tempfile::tempdir().unwrap();
+        // Real time: the first survey takes seconds, so every request below finds it running.
+        let sim = Sim::start_at(dir.path(), "1.0", "", 5);
+        let mut daemon =
+            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+        let survey = || {
+            Request::Survey(northfinder::control::SurveyRequest {
+                wait: false,
+                label: None,
+                depth_m: None,
+            })
+        };
+        let replies: Vec<Reply> =
+            (0..MAX_QUEUED_SURVEYS + 4).map(|_| daemon.ask(survey())).collect();
+        let refused: Vec<&String> = replies
+            .iter()
+            .filter_map(|r| if let Reply::Error(text) = r { Some(text) } else { None })
+            .collect();
+        // One survey runs (it may leave the queue before or after the second request), at most
+        // MAX_QUEUED_SURVEYS wait, the rest are refused with a reason.
+        assert!((3..=4).contains(&refused.len()), "{replies:?}");
+        assert!(refused.iter().all(|text| text.contains("queue full")), "{refused:?}");
+        let status = daemon.status();
+        assert_eq!(status.queued, MAX_QUEUED_SURVEYS, "{status:?}");
+        assert!(daemon.alive());
+        // Cancel empties the queue and stops the running survey.
+        assert!(matches!(daemon.ask(Request::Cancel), Reply::Ok(_)));
+        assert_eq!(daemon.status().queued, 0);
+    }
+
     const TEN_X: &str = "10.0";
 
     #[test]

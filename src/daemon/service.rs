@@ -50,6 +50,9 @@ impl std::fmt::Debug for Options {
     }
 }
 
+/// Surveys that may wait in the queue behind the running one; more are refused.
+pub const MAX_QUEUED_SURVEYS: usize = 16;
+
 struct Job {
     id: String,
     trigger: &'static str,
@@ -679,6 +682,16 @@ impl Service {
         let ControlEnvelope { request, reply } = envelope;
         debug!(command = request.command_name(), "control request");
         match request {
+            Request::Survey(_) if self.queue.len() >= MAX_QUEUED_SURVEYS => {
+                // Many clients are welcome, an unbounded backlog is not: a script stuck in a
+                // loop must not queue a week of surveys or grow the daemon without limit.
+                warn!(queued = self.queue.len(), "survey refused: the queue is full");
+                let text = format!(
+                    "survey queue full: {} surveys are already queued; wait for them or `cancel`",
+                    self.queue.len()
+                );
+                let _ = reply.send(Reply::Error(text));
+            }
             Request::Survey(survey) => {
                 let wait = survey.wait;
                 let ahead = self.queue.len() + usize::from(self.running.is_some());
