@@ -410,9 +410,16 @@ mod tests {
             let plan = SurveyPlan { silence_timeout_s: silence_s, ..plan() };
             let mut survey = Survey::new(Sequencer::new(plan), solve, 3);
             survey.start(Duration::ZERO);
-            let wake = survey.poll_timeout().unwrap();
-            survey.handle(Event::Tick { at: wake });
-            let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
+            // Wake whenever the survey asks: a status poll of the late lock comes first when
+            // the silence timeout is longer than half the lock timeout, then the deadline.
+            let mut outputs = Vec::new();
+            for _ in 0..3 {
+                let Some(wake) = survey.poll_timeout() else { break };
+                survey.handle(Event::Tick { at: wake });
+                outputs.extend(std::iter::from_fn(|| survey.poll()));
+            }
+            let polled = outputs.contains(&Output::Send(Command::Status));
+            assert_eq!(polled, expected == AttemptStatus::Failed, "{outputs:?}");
             let reports = reports(&outputs);
             assert_eq!(reports.len(), 1);
             assert_eq!(reports[0].status, expected, "{reports:?}");
