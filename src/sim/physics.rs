@@ -107,6 +107,26 @@ struct WanderingBias {
 }
 
 impl WanderingBias {
+    /// A bias at rest from datasheet figures in the sensor's own unit (`unit_si` converts one
+    /// of it to SI): random walk per √h, instability, its correlation time, drift per hour.
+    fn from_datasheet(
+        random_walk_per_rt_h: f64,
+        instability: f64,
+        correlation_time_s: f64,
+        drift_per_h: f64,
+        unit_si: f64,
+    ) -> Self {
+        Self {
+            // per √h → per √s: √h = 60 √s.
+            random_walk_per_rt_s: random_walk_per_rt_h * unit_si / 60.0,
+            markov_sigma: instability * unit_si,
+            markov_tau_s: correlation_time_s,
+            drift_per_s: drift_per_h * unit_si / 3600.0,
+            walk: 0.0,
+            markov: 0.0,
+        }
+    }
+
     fn value(&self, t_s: f64) -> f64 {
         self.walk + self.markov + self.drift_per_s * t_s
     }
@@ -162,15 +182,13 @@ impl SensorModel {
             (a.bias_x_ug + a.bias_repeatability_ug * normal(&mut rng)) * ug,
             (a.bias_y_ug + a.bias_repeatability_ug * normal(&mut rng)) * ug,
         ];
-        let accel_wander = WanderingBias {
-            // µg/√h → m/s²/√s: √h = 60 √s.
-            random_walk_per_rt_s: a.bias_random_walk_ug_rt_h * ug / 60.0,
-            markov_sigma: a.bias_instability_ug * ug,
-            markov_tau_s: a.bias_instability_correlation_time_s,
-            drift_per_s: a.bias_drift_ug_per_h * ug / 3600.0,
-            walk: 0.0,
-            markov: 0.0,
-        };
+        let accel_wander = WanderingBias::from_datasheet(
+            a.bias_random_walk_ug_rt_h,
+            a.bias_instability_ug,
+            a.bias_instability_correlation_time_s,
+            a.bias_drift_ug_per_h,
+            ug,
+        );
         let mut model = Self {
             gyro_density: units::arw_deg_rt_h_to_rad_rt_s(g.arw_deg_rt_h),
             accel_density: units::ug_rt_hz_to_m_s2_rt_hz(a.noise_ug_rt_hz),
@@ -183,14 +201,13 @@ impl SensorModel {
             accel_lsb: a.lsb_ug * ug,
             gyro_matrix: Matrix3::from_fn(|r, c| g.matrix[r][c]),
             accel_matrix: Matrix3::from_fn(|r, c| a.matrix[r][c]),
-            gyro_wander: WanderingBias {
-                random_walk_per_rt_s: g.bias_random_walk_dph_rt_h * dph / 60.0,
-                markov_sigma: g.bias_instability_dph * dph,
-                markov_tau_s: g.bias_instability_correlation_time_s,
-                drift_per_s: g.bias_drift_dph_per_h * dph / 3600.0,
-                walk: 0.0,
-                markov: 0.0,
-            },
+            gyro_wander: WanderingBias::from_datasheet(
+                g.bias_random_walk_dph_rt_h,
+                g.bias_instability_dph,
+                g.bias_instability_correlation_time_s,
+                g.bias_drift_dph_per_h,
+                dph,
+            ),
             accel_wander: [accel_wander.clone(), accel_wander],
             last_t_s: 0.0,
             rng,
