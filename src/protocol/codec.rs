@@ -519,10 +519,34 @@ mod tests {
             assert!(matches!(results[..], [Err(DecodeError::Malformed { .. })]), "{results:?}");
             assert_eq!(stats.malformed, 1);
         }
-        // Lower-case checksum digits are not the canonical form and are refused.
-        let line = String::from_utf8(wire(&Message::Ack(CommandKind::Index))).unwrap();
-        let (results, _) = decode_all::<Message>(line.to_lowercase().as_bytes());
-        assert!(matches!(results[..], [Err(_)]), "{results:?}");
+    }
+
+    /// PROTOCOL.md writes the checksum as four upper-case hex digits (`0-9A-F`): lower-case
+    /// digits are malformed framing, not the same number. Only the checksum's digits are
+    /// lower-cased, on a line whose checksum has a letter in it, so the body is untouched and
+    /// the upper-case original is shown to decode: the case of the digits is all that differs.
+    #[test]
+    fn lower_case_checksum_digits_are_malformed() {
+        let line = (0..64)
+            .map(|seq| {
+                let Message::Sample(s) = sample() else { unreachable!() };
+                wire(&Message::Sample(Sample { seq, ..s }))
+            })
+            .find(|line| line.iter().rev().take(6).any(u8::is_ascii_uppercase))
+            .expect("a checksum with a letter among 64 sequence numbers");
+        assert!(matches!(decode_all::<Message>(&line).0[..], [Ok(_)]));
+        let star = line.iter().position(|&b| b == b'*').unwrap();
+        let mut lowered = line.clone();
+        lowered[star + 1..].make_ascii_lowercase();
+        assert_eq!(lowered[..star], line[..star], "the body is unchanged");
+        let (results, stats) = decode_all::<Message>(&lowered);
+        match &results[..] {
+            [Err(DecodeError::Malformed { what })] => {
+                assert!(what.contains("upper-case"), "{what}")
+            }
+            other => panic!("expected Malformed, got {other:?}"),
+        }
+        assert_eq!((stats.malformed, stats.bad_checksum), (1, 0));
     }
 
     #[test]
