@@ -81,8 +81,8 @@ fn ingest(c: &mut Criterion) {
 /// Not a criterion loop: one survey takes ~11 s of wall time by construction, and the figure of
 /// merit is a ratio of two wall times measured within the same run.
 fn survey_overhead() {
-    use northfinder::cli::demo::survey_against_simulator;
     use northfinder::config::Config;
+    use northfinder::sim::harness::survey_against_simulator;
     use northfinder::sim::{SimConfig, TimeScale};
 
     let sim = SimConfig { time_scale: TimeScale::Factor(1.0), ..SimConfig::default() };

@@ -8,10 +8,10 @@
 use std::path::Path;
 use std::process::Command;
 
-use northfinder::cli::demo::{Comparison, SimulatedSurvey, survey_against_simulator};
 use northfinder::config::Config;
 use northfinder::daemon::{AttemptStatus, Outcome};
 use northfinder::journal::Status;
+use northfinder::sim::harness::{Comparison, SimulatedSurvey, survey_against_simulator};
 use northfinder::sim::{SimConfig, TimeScale};
 use northfinder::solver::ZAxis;
 

@@ -4,7 +4,9 @@
 //! - [`physics`]: rotations, Earth rate and gravity on the indexed board, sensor errors;
 //! - [`motor`]: the indexing motor; [`faults`]: the injectable faults;
 //! - [`sonde`]: the sans-IO device ([`Sonde`]: commands and device time in, messages out);
-//! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front.
+//! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front;
+//! - [`harness`]: one daemon survey against it in-process, judged against the truth (the demo,
+//!   end-to-end tests and benchmarks; built on the daemon, used by nothing in the model).
 //!
 //! In-process use (the demo, end-to-end tests):
 //!
@@ -25,6 +27,7 @@
 
 pub mod config;
 pub mod faults;
+pub mod harness;
 pub mod motor;
 pub mod physics;
 pub mod pty;

@@ -1,0 +1,133 @@
+//! One in-process survey against the simulator: the simulated sonde on a real pty, the daemon's
+//! `--once` survey on it through tokio-serial, its journal read back and judged against the truth.
+//!
+//! This is the harness of `northfinder demo`, the end-to-end tests and the survey benchmark (a
+//! bench cannot see `tests/`). It sits on top of the simulator and the daemon; nothing in the
+//! sonde model uses it, so the simulator stays independent of the solver.
+
+use std::path::{Path, PathBuf};
+
+use nalgebra::Matrix3;
+
+use super::{SimConfig, SimError, Simulator, Truth};
+use crate::config::{Config, ConfigError};
+use crate::daemon::{self, DaemonError, Options, Outcome, Settings};
+use crate::journal::{JournalError, Record, read_journal};
+
+/// What one simulated survey produced.
+#[derive(Debug)]
+pub struct SimulatedSurvey {
+    /// How the daemon's `--once` run ended.
+    pub outcome: Outcome,
+    /// Every journal record it wrote, in order.
+    pub records: Vec<Record>,
+    /// The truth the simulator played.
+    pub truth: Truth,
+    /// The journal file.
+    pub journal: PathBuf,
+}
+
+/// Why a simulated survey could not be run or read back.
+#[derive(Debug, thiserror::Error)]
+pub enum HarnessError {
+    /// The daemon config (with the harness's redirections) was refused.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The simulator could not start or stopped with an error.
+    #[error("simulator: {0}")]
+    Simulator(#[from] SimError),
+    /// The simulator's task panicked or was cancelled.
+    #[error("simulator task: {0}")]
+    SimulatorTask(#[from] tokio::task::JoinError),
+    /// The daemon could not run.
+    #[error(transparent)]
+    Daemon(#[from] DaemonError),
+    /// The journal the daemon wrote could not be read.
+    #[error(transparent)]
+    Journal(#[from] JournalError),
+}
+
+/// Runs the simulator with `sim` on a pty in `dir` and the daemon with `config` (its device,
+/// journal and control socket redirected into `dir`) for one survey (`--once`).
+///
+/// Must run inside a tokio runtime with timers and IO enabled.
+pub async fn survey_against_simulator(
+    sim: SimConfig,
+    mut config: Config,
+    dir: &Path,
+) -> Result<SimulatedSurvey, HarnessError> {
+    let link = dir.join("sonde");
+    let journal = dir.join("journal.jsonl");
+    config.serial.device = link.clone();
+    config.journal.path = journal.clone();
+    config.control.enabled = false;
+    config.validate("demo")?;
+    let simulator = Simulator::start(sim, &link)?;
+    let truth = simulator.truth().clone();
+    let (stop_sim, sim_stopped) = tokio::sync::oneshot::channel::<()>();
+    let sim_task = tokio::spawn(simulator.run(async move {
+        let _ = sim_stopped.await;
+    }));
+    let options = Options { once: true, control: None, reload: None, signals: false };
+    let settings = Settings::from_config(&config);
+    let outcome = daemon::service::run(settings, options, std::future::pending()).await;
+    let _ = stop_sim.send(());
+    let _report = sim_task.await??;
+    let outcome = outcome?;
+    let records = read_journal(&journal)?.records;
+    Ok(SimulatedSurvey { outcome, records, truth, journal })
+}
+
+/// Errors of a solution against the truth, in degrees and in sigmas.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Comparison {
+    /// (truth, measured, error, sigma) of the inclination, degrees.
+    pub inclination: [f64; 4],
+    /// Same for the azimuth (clockwise from true North).
+    pub azimuth: [f64; 4],
+    /// Same for the gravity toolface.
+    pub toolface: [f64; 4],
+    /// Same for the heading of body x (defined at any inclination).
+    pub heading: [f64; 4],
+}
+
+/// Inclinations (from vertical, either way) under which azimuth and toolface are not judged:
+/// both are undefined at vertical and their linearised sigmas meaningless near it.
+const NEAR_VERTICAL_DEG: f64 = 5.0;
+
+impl Comparison {
+    /// Compares an accepted record's solution with the truth.
+    pub fn of(record: &Record, truth: &Truth) -> Option<Self> {
+        let get = |key: &str| record.solution.get(key).and_then(serde_json::Value::as_f64);
+        let c = truth.attitude.dcm_local_to_body;
+        let truth_angles = crate::solver::angles::Angles::of(&Matrix3::from_fn(|r, k| c[r][k]));
+        let row = |t: f64, key: &str, sigma_key: &str, wrap: bool| -> Option<[f64; 4]> {
+            let m = get(key)?;
+            let e = if wrap { crate::solver::angles::angle_diff_deg(m, t) } else { m - t };
+            Some([t, m, e, get(sigma_key)?])
+        };
+        Some(Self {
+            inclination: row(
+                truth.attitude.inclination_deg,
+                "inclination_deg",
+                "sigma_tilt_deg",
+                false,
+            )?,
+            azimuth: row(truth.attitude.azimuth_deg, "azimuth_deg", "sigma_azimuth_deg", true)?,
+            toolface: row(truth_angles.toolface_deg, "toolface_deg", "sigma_toolface_deg", true)?,
+            heading: row(truth_angles.heading_deg, "heading_deg", "sigma_heading_deg", true)?,
+        })
+    }
+
+    /// The largest |error| / sigma of the angles that are defined at this attitude
+    /// (inclination and heading always; azimuth and toolface away from vertical).
+    pub fn worst_sigmas(&self) -> f64 {
+        let inclination = self.inclination[0];
+        let near_vertical = inclination.min(180.0 - inclination) < NEAR_VERTICAL_DEG;
+        let mut judged = vec![self.inclination, self.heading];
+        if !near_vertical {
+            judged.extend([self.azimuth, self.toolface]);
+        }
+        judged.iter().map(|[_, _, e, s]| (e / s).abs()).fold(0.0, f64::max)
+    }
+}
