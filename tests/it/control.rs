@@ -18,8 +18,7 @@ use northfinder::control::{
 use serde_json::{Value, json};
 use tokio::sync::{mpsc, oneshot};
 
-/// Generous bound used only to turn a hang into a failure; no test asserts a speed.
-const HANG_S: u64 = 20;
+use crate::common::{BIN, HANG_S};
 
 /// What the fake daemon loop saw.
 #[derive(Default)]
@@ -433,7 +432,7 @@ async fn ctl_binary_prints_replies_and_exits_by_outcome() {
     let socket = harness.path.to_str().unwrap().to_owned();
     let ctl = |args: Vec<String>| {
         tokio::task::spawn_blocking(move || {
-            Command::new(env!("CARGO_BIN_EXE_northfinder")).arg("ctl").args(args).output().unwrap()
+            Command::new(BIN).arg("ctl").args(args).output().unwrap()
         })
     };
     let args = |rest: &[&str]| -> Vec<String> {
@@ -499,10 +498,7 @@ async fn ctl_reports_an_error_reply_with_exit_1() {
     }));
     let socket_arg = path.to_str().unwrap().to_owned();
     let out = tokio::task::spawn_blocking(move || {
-        Command::new(env!("CARGO_BIN_EXE_northfinder"))
-            .args(["ctl", "--socket", &socket_arg, "survey"])
-            .output()
-            .unwrap()
+        Command::new(BIN).args(["ctl", "--socket", &socket_arg, "survey"]).output().unwrap()
     })
     .await
     .unwrap();
@@ -521,233 +517,12 @@ async fn ctl_reports_an_error_reply_with_exit_1() {
 
 mod e2e {
     use super::*;
-    use nix::sys::signal::{Signal, kill};
-    use nix::unistd::Pid;
-    use std::process::{Child, Stdio};
-    use std::time::Instant;
-
-    const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
-
-    /// Polls `check` every 20 ms until it gives `Some`, failing the test (not timing it) if
-    /// nothing happens within `HANG_S`.
-    pub fn wait_for<T>(what: &str, mut check: impl FnMut() -> Option<T>) -> T {
-        let start = Instant::now();
-        loop {
-            if let Some(value) = check() {
-                return value;
-            }
-            assert!(start.elapsed() < Duration::from_secs(HANG_S), "gave up waiting for {what}");
-            std::thread::sleep(Duration::from_millis(20));
-        }
-    }
-
-    /// The simulated sonde, a child process publishing its pty at `link`.
-    pub struct Sim {
-        child: Option<Child>,
-        pub link: PathBuf,
-        config: PathBuf,
-        log: PathBuf,
-    }
-
-    impl Sim {
-        /// Starts the simulator at full speed with `faults` (TOML, `[faults.*]` tables) and `seed`.
-        pub fn start(dir: &Path, faults: &str, seed: u64) -> Sim {
-            Sim::start_at(dir, "\"max\"", faults, seed)
-        }
-
-        /// Starts the simulator with device time running at `time_scale` (TOML value).
-        pub fn start_at(dir: &Path, time_scale: &str, faults: &str, seed: u64) -> Sim {
-            let config = dir.join("simulator.toml");
-            std::fs::write(
-                &config,
-                format!("seed = {seed}\ntime_scale = {time_scale}\n{faults}\n"),
-            )
-            .unwrap();
-            let mut sim = Sim {
-                child: None,
-                link: dir.join("sonde"),
-                config,
-                log: dir.join("simulator.log"),
-            };
-            sim.restart();
-            sim
-        }
-
-        /// (Re)starts the process on the same link path.
-        pub fn restart(&mut self) {
-            assert!(self.child.is_none());
-            let log =
-                std::fs::OpenOptions::new().create(true).append(true).open(&self.log).unwrap();
-            let child = Command::new(BIN)
-                .args(["simulate", "--link"])
-                .arg(&self.link)
-                .arg("--config")
-                .arg(&self.config)
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .stderr(log)
-                .spawn()
-                .unwrap();
-            self.child = Some(child);
-            let link = self.link.clone();
-            wait_for("the simulator's pty link", || link.exists().then_some(()));
-        }
-
-        /// SIGKILL: the pty vanishes as with a pulled cable, no goodbye.
-        pub fn kill(&mut self) {
-            if let Some(mut child) = self.child.take() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
-        }
-    }
-
-    impl Drop for Sim {
-        fn drop(&mut self) {
-            self.kill();
-        }
-    }
-
-    /// Survey settings short enough for tests (device time, which the simulator runs at full
-    /// speed) and link timeouts short enough that a dead port is noticed quickly.
-    pub const FAST_SURVEY: &str = "settle_s = 1.0\ndwell_s = 2.0\nlock_timeout_s = 3.0\n\
-        silence_timeout_s = 1.0\nmax_attempts = 3\nmax_dwell_retries = 2\n";
-
-    /// The daemon, a child process.
-    pub struct Daemon {
-        child: Option<Child>,
-        pub socket: PathBuf,
-        pub journal: PathBuf,
-        pub config: PathBuf,
-        pub log: PathBuf,
-    }
-
-    /// A daemon config for `device`: the simulator's site, quick surveys, quick reconnects.
-    pub fn daemon_config(dir: &Path, device: &Path, survey: &str) -> String {
-        format!(
-            "[serial]\ndevice = \"{device}\"\nreply_timeout_s = 1.0\nreconnect_min_s = 0.05\n\
-             reconnect_max_s = 0.5\n\n[site]\nlatitude_deg = 60.5\n\n[survey]\n{survey}\n\
-             [journal]\npath = \"{journal}\"\n\n[control]\nsocket_path = \"{socket}\"\n\n\
-             [log]\nlevel = \"info\"\n",
-            device = device.display(),
-            journal = dir.join("journal.jsonl").display(),
-            socket = dir.join("control.sock").display(),
-        )
-    }
-
-    impl Daemon {
-        /// Starts `northfinder run` with `config` text and waits until it answers `status`.
-        pub fn start(dir: &Path, config: &str) -> Daemon {
-            Daemon::start_with_env(dir, config, &[])
-        }
-
-        /// [`Daemon::start`] with extra environment variables.
-        pub fn start_with_env(
-            dir: &Path,
-            config: &str,
-            env: &[(&str, &std::ffi::OsStr)],
-        ) -> Daemon {
-            let config_path = dir.join("northfinder.toml");
-            std::fs::write(&config_path, config).unwrap();
-            let log = dir.join("daemon.log");
-            let child = Command::new(BIN)
-                .envs(env.iter().copied())
-                .args(["run", "--config"])
-                .arg(&config_path)
-                .stdin(Stdio::null())
-                .stdout(Stdio::null())
-                .stderr(std::fs::File::create(&log).unwrap())
-                .spawn()
-                .unwrap();
-            let daemon = Daemon {
-                child: Some(child),
-                socket: dir.join("control.sock"),
-                journal: dir.join("journal.jsonl"),
-                config: config_path,
-                log,
-            };
-            wait_for("the daemon's control socket", || {
-                client::request(&daemon.socket, &Request::Status, Some(Duration::from_secs(2))).ok()
-            });
-            daemon
-        }
-
-        pub fn pid(&self) -> Pid {
-            Pid::from_raw(self.child.as_ref().unwrap().id() as i32)
-        }
-
-        pub fn signal(&self, signal: Signal) {
-            kill(self.pid(), signal).unwrap();
-        }
-
-        /// Whether the process is still running.
-        pub fn alive(&mut self) -> bool {
-            self.child.as_mut().unwrap().try_wait().unwrap().is_none()
-        }
-
-        /// Waits for the process to exit and returns its exit code.
-        pub fn wait_exit(&mut self) -> Option<i32> {
-            let child = self.child.as_mut().unwrap();
-            let status = wait_for("the daemon to exit", || child.try_wait().unwrap());
-            self.child = None;
-            status.code()
-        }
-
-        pub fn ask(&self, request: Request) -> Reply {
-            client::request(&self.socket, &request, Some(Duration::from_secs(HANG_S)))
-                .unwrap()
-                .reply
-        }
-
-        pub fn status(&self) -> StatusReport {
-            match self.ask(Request::Status) {
-                Reply::Ok(ReplyBody::Status(status)) => *status,
-                other => panic!("status: {other:?}"),
-            }
-        }
-
-        /// `survey --wait` through the library client: the final record.
-        pub fn survey_wait(&self, label: &str) -> (String, Value) {
-            let request = Request::Survey(northfinder::control::SurveyRequest {
-                wait: true,
-                label: Some(label.into()),
-                depth_m: None,
-            });
-            match client::request(&self.socket, &request, Some(Duration::from_secs(120)))
-                .unwrap()
-                .reply
-            {
-                Reply::Ok(ReplyBody::Survey { survey_id, record }) => (survey_id, record),
-                other => panic!("survey: {other:?}\n{}", self.log_text()),
-            }
-        }
-
-        /// Every complete record in the journal.
-        pub fn journal_records(&self) -> Vec<Value> {
-            std::fs::read_to_string(&self.journal)
-                .unwrap_or_default()
-                .lines()
-                .filter_map(|line| serde_json::from_str(line).ok())
-                .collect()
-        }
-
-        pub fn log_text(&self) -> String {
-            std::fs::read_to_string(&self.log).unwrap_or_default()
-        }
-    }
-
-    impl Drop for Daemon {
-        fn drop(&mut self) {
-            if let Some(mut child) = self.child.take() {
-                let _ = child.kill();
-                let _ = child.wait();
-            }
-        }
-    }
-
-    fn ctl(socket: &Path, args: &[&str]) -> std::process::Output {
-        Command::new(BIN).arg("ctl").arg("--socket").arg(socket).args(args).output().unwrap()
-    }
+    use crate::common::daemon::{
+        Daemon, FAST_SURVEY, Sim, ctl, daemon_config, queue_survey, records_of, wait_mid_survey,
+    };
+    use crate::common::wait_for;
+    use nix::sys::signal::Signal;
+    use std::process::Stdio;
 
     #[test]
     fn ctl_survey_wait_returns_an_accepted_record_and_garbage_changes_nothing() {
@@ -894,31 +669,6 @@ mod e2e {
         assert_eq!(daemon.wait_exit(), Some(0));
         let log = daemon.log_text();
         assert!(!log.contains("panicked"), "{log}");
-    }
-
-    /// The survey the daemon is running, once it is past its first position.
-    fn wait_mid_survey(daemon: &Daemon) -> String {
-        wait_for("a survey in progress", || {
-            let status = daemon.status();
-            (status.state == DaemonState::Surveying && status.board_position.unwrap_or(0) >= 1)
-                .then(|| status.survey_id.unwrap())
-        })
-    }
-
-    fn queue_survey(daemon: &Daemon, label: &str) -> String {
-        let request = Request::Survey(northfinder::control::SurveyRequest {
-            wait: false,
-            label: Some(label.into()),
-            depth_m: None,
-        });
-        match daemon.ask(request) {
-            Reply::Ok(ReplyBody::Queued { survey_id, .. }) => survey_id,
-            other => panic!("{other:?}"),
-        }
-    }
-
-    fn records_of<'a>(journal: &'a [Value], survey_id: &str) -> Vec<&'a Value> {
-        journal.iter().filter(|r| r["survey_id"] == survey_id).collect()
     }
 
     /// Device time at 10x: a test survey (4 × (travel + settle + dwell) ≈ 18 s of device time)
@@ -1205,10 +955,7 @@ mod e2e {
             let mut file = std::fs::File::create(log_copy).unwrap();
             let _ = std::io::copy(&mut stderr, &mut file);
         });
-        daemon.child = Some(child);
-        wait_for("the restarted daemon's control socket", || {
-            client::request(&daemon.socket, &Request::Status, Some(Duration::from_secs(2))).ok()
-        });
+        daemon.adopt(child);
         let (_, second) = daemon.survey_wait("disk full");
         assert_eq!(second["status"], "accepted", "the survey itself is fine: {second}");
         let status = daemon.status();

@@ -6,7 +6,8 @@ use std::process::{Command, Output, Stdio};
 use nalgebra::Matrix3;
 use northfinder::solver::model::dcm_from_euler;
 
-const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
+use crate::common::BIN;
+
 const ROOT: &str = env!("CARGO_MANIFEST_DIR");
 const PAPER_NOISE: [&str; 4] = ["--gyro-sigma-rad-s", "2.424e-6", "--accel-sigma-m-s2", "2.942e-4"];
 

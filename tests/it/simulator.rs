@@ -17,6 +17,8 @@ use northfinder::sim::{SimConfig, SimReport, Simulator, TimeScale, Truth};
 use northfinder::units;
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
+use crate::common::{BIN, wait_for};
+
 /// A simulator running in-process on its own thread and runtime.
 struct Running {
     _dir: tempfile::TempDir,
@@ -633,8 +635,7 @@ fn simulate_command_writes_truth_serves_and_cleans_up_on_sigterm() {
     let dir = tempfile::tempdir().unwrap();
     let link = dir.path().join("sonde");
     let truth_path = dir.path().join("truth.json");
-    let exe = env!("CARGO_BIN_EXE_northfinder");
-    let mut child = std::process::Command::new(exe)
+    let mut child = std::process::Command::new(BIN)
         .args(["simulate", "--link"])
         .arg(&link)
         .args([
@@ -652,12 +653,9 @@ fn simulate_command_writes_truth_serves_and_cleans_up_on_sigterm() {
         .stderr(std::process::Stdio::null())
         .spawn()
         .unwrap();
-    let mut waited = 0;
-    while std::fs::read_link(&link).is_err() || !truth_path.exists() {
-        std::thread::sleep(Duration::from_millis(20));
-        waited += 1;
-        assert!(waited < 1000, "simulator did not come up");
-    }
+    wait_for("the simulator's link and truth file", || {
+        (std::fs::read_link(&link).is_ok() && truth_path.exists()).then_some(())
+    });
     let truth: Truth =
         serde_json::from_str(&std::fs::read_to_string(&truth_path).unwrap()).unwrap();
     assert_eq!((truth.attitude.roll_deg, truth.attitude.pitch_deg, truth.seed), (-30.0, 110.0, 5));
@@ -679,7 +677,7 @@ fn simulate_command_writes_truth_serves_and_cleans_up_on_sigterm() {
 
     // Bad values: a message and a non-zero exit, no link left behind.
     for bad in [["--latitude-deg", "123"], ["--time-scale", "fast"]] {
-        let out = std::process::Command::new(exe)
+        let out = std::process::Command::new(BIN)
             .args(["simulate", "--link"])
             .arg(&link)
             .args(bad)

@@ -5,7 +5,7 @@ use northfinder::protocol::codec::{
 };
 use northfinder::protocol::{Command, Message, MotorState, Sample};
 
-const PROTOCOL_MD: &str = include_str!("../docs/PROTOCOL.md");
+const PROTOCOL_MD: &str = include_str!("../../docs/PROTOCOL.md");
 
 /// The lines of the fenced block that follows the HTML comment starting with `marker`.
 fn doc_block(marker: &str) -> Vec<&'static str> {

@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use northfinder::config::{Config, ConfigError, Overrides};
 use northfinder::solver::{Prior, Threshold, ZAxis};
 
-const EXAMPLE: &str = include_str!("../config/northfinder.toml");
+const EXAMPLE: &str = include_str!("../../config/northfinder.toml");
 
 fn example_path() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("config/northfinder.toml")

@@ -15,7 +15,7 @@ use northfinder::sim::harness::{Comparison, SimulatedSurvey, survey_against_simu
 use northfinder::sim::{SimConfig, TimeScale};
 use northfinder::solver::ZAxis;
 
-const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
+use crate::common::BIN;
 
 /// The simulated sonde at an attitude and latitude, time-scale max.
 ///

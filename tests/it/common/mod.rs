@@ -1,0 +1,25 @@
+//! What the integration tests share: the binary under test, the bound that turns a hang into a
+//! failure, polling, and the process-level harness of the daemon and the simulator ([`daemon`]).
+
+pub mod daemon;
+
+use std::time::{Duration, Instant};
+
+/// The `northfinder` binary Cargo built for these tests.
+pub const BIN: &str = env!("CARGO_BIN_EXE_northfinder");
+
+/// Generous bound used only to turn a hang into a failure; no test asserts a speed.
+pub const HANG_S: u64 = 20;
+
+/// Polls `check` every 20 ms until it gives `Some`, failing the test (not timing it) if
+/// nothing happens within `HANG_S`.
+pub fn wait_for<T>(what: &str, mut check: impl FnMut() -> Option<T>) -> T {
+    let start = Instant::now();
+    loop {
+        if let Some(value) = check() {
+            return value;
+        }
+        assert!(start.elapsed() < Duration::from_secs(HANG_S), "gave up waiting for {what}");
+        std::thread::sleep(Duration::from_millis(20));
+    }
+}
