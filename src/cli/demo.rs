@@ -75,11 +75,10 @@ async fn demo(args: &Args) -> Result<bool, String> {
     sim.attitude.pitch_deg = args.pitch_deg;
     sim.attitude.yaw_deg = args.yaw_deg;
     sim.site.latitude_deg = args.latitude_deg;
-    // The solver weights the dwell averages by sensor noise only; it does not yet model the
-    // noise of the motor's angle encoder, which at 0.005° moves tilted accelerometer readings
-    // by several sigmas. So the demo's sonde reports its true stop angles (and the daemon uses
-    // them, below): what is demonstrated is the survey, not an unmodelled error.
-    sim.motor.encoder_noise_sigma_deg = 0.0;
+    // The solver weights the dwell averages by sensor noise only, not by the noise of the
+    // motor's angle encoder whose readings the daemon uses (below). At the simulator's default
+    // 0.0001° that noise moves an accelerometer reading by at most g·1.7e-6 rad = 1.7 µg, a
+    // twentieth of the 30 µg sigma of a 20 s average: the demo's sonde runs with that encoder.
     sim.validate().map_err(|e| e.to_string())?;
 
     let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(|e| e.to_string())?;

@@ -19,17 +19,16 @@ use crate::common::BIN;
 
 /// The simulated sonde at an attitude and latitude, time-scale max.
 ///
-/// Its angle encoder is ideal (`encoder_noise_sigma_deg = 0`) and the daemon uses the measured
-/// board angles: the solver's weighting models sensor noise only, and 0.005° of encoder noise
-/// moves a tilted accelerometer reading by up to 3 sigma (g·δ = 9.8 × 8.7e-5 m/s² against
-/// 2.9e-4 m/s²), which these tests would otherwise measure instead of the daemon.
+/// Its angle encoder is the default (0.0001°) and the daemon uses the measured board angles.
+/// The solver's weighting models sensor noise only; the encoder's error moves a tilted
+/// accelerometer reading by at most g·δ = 9.8 × 1.7e-6 = 1.7e-5 m/s², 0.06 of the 2.9e-4 m/s²
+/// sigma of a 20 s average, so the 4-sigma checks below still judge the daemon, not the encoder.
 fn sim(roll_deg: f64, pitch_deg: f64, yaw_deg: f64, latitude_deg: f64, seed: u64) -> SimConfig {
     let mut sim = SimConfig { seed, time_scale: TimeScale::Max, ..SimConfig::default() };
     sim.attitude.roll_deg = roll_deg;
     sim.attitude.pitch_deg = pitch_deg;
     sim.attitude.yaw_deg = yaw_deg;
     sim.site.latitude_deg = latitude_deg;
-    sim.motor.encoder_noise_sigma_deg = 0.0;
     sim
 }
 
