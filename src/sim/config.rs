@@ -468,7 +468,7 @@ impl Default for MotorConfig {
             travel_time_per_90_deg_s: 1.5,
             stop_angle_sigma_deg: 0.02,
             // A 22-bit absolute encoder (LSB 0.000086°): its error moves a horizontal board's
-            // accelerometer by g·1.7e-6 rad = 17 µg at most, below the 30 µg of a 20 s average.
+            // accelerometer by g·1.7e-6 rad = 1.7 µg at most, below the 30 µg of a 20 s average.
             encoder_noise_sigma_deg: 0.0001,
             settle_accel_amplitude_ug: 2000.0,
             settle_gyro_amplitude_dph: 200.0,
