@@ -4,21 +4,56 @@
 //! reconnects with backoff), runs surveys when triggered (at start, every N seconds, SIGUSR1,
 //! the control socket), re-captures while S exceeds the threshold, journals every attempt, and
 //! stops cleanly when `shutdown` completes.
+//!
+//! Layout, one job per file: the pure cores [`attempts`] (one survey's attempts) and [`record`]
+//! (the journal record); around them the tokio loop [`service`] (wakes and dispatch) with its
+//! parts `connection` (open, identify, backoff), `jobs` (the queue and its triggers), `running`
+//! (the survey in progress), `sink` (raw files, journal and its health), `control` (answering
+//! control requests) and `reload` (SIGHUP reload, the systemd watchdog); and [`settings`],
+//! [`progress`] (what is logged), [`raw`] (raw recording).
 
 pub mod attempts;
+mod connection;
+mod control;
+mod jobs;
 pub mod progress;
 pub mod raw;
 pub mod record;
+mod reload;
+mod running;
 pub mod service;
 pub mod settings;
+mod sink;
 
 use std::future::Future;
 
+use tokio::sync::mpsc;
+
 pub use attempts::AttemptStatus;
-pub use service::{Options, ReloadFn};
 pub use settings::Settings;
 
 pub use crate::control::Envelope as ControlEnvelope;
+
+/// Loads the configuration again (SIGHUP); `Err` carries the reason it was refused.
+pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, String> + Send>;
+
+/// How the loop is run besides its settings.
+pub struct Options {
+    /// One survey (with its retries) then return its status.
+    pub once: bool,
+    /// Control requests, if a control socket is served.
+    pub control: Option<mpsc::Receiver<ControlEnvelope>>,
+    /// Re-reads the config on SIGHUP, if set.
+    pub reload: Option<ReloadFn>,
+    /// Install SIGUSR1 (survey now) and SIGHUP (reload) handlers.
+    pub signals: bool,
+}
+
+impl std::fmt::Debug for Options {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Options").field("once", &self.once).field("signals", &self.signals).finish()
+    }
+}
 
 /// How the daemon ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

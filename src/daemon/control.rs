@@ -1,0 +1,102 @@
+//! Answering control requests: queue a survey (or refuse when the queue is full), report the
+//! status and the last record, cancel.
+
+use tokio::time::Instant;
+use tracing::{debug, info, warn};
+
+use super::ControlEnvelope;
+use super::jobs::{MAX_QUEUED_SURVEYS, Trigger};
+use super::service::Service;
+use crate::control::{DaemonState, Reply, ReplyBody, Request, ResultSummary, StatusReport};
+use crate::sequencer::Phase;
+
+impl Service {
+    /// Answers one request (a `survey --wait` is answered when the survey ends).
+    pub(super) async fn on_control(&mut self, envelope: ControlEnvelope) {
+        let ControlEnvelope { request, reply } = envelope;
+        debug!(command = request.command_name(), "control request");
+        match request {
+            Request::Survey(_) if self.jobs.len() >= MAX_QUEUED_SURVEYS => {
+                // Many clients are welcome, an unbounded backlog is not: a script stuck in a
+                // loop must not queue a week of surveys or grow the daemon without limit.
+                warn!(queued = self.jobs.len(), "survey refused: the queue is full");
+                let text = format!(
+                    "survey queue full: {} surveys are already queued; wait for them or `cancel`",
+                    self.jobs.len()
+                );
+                let _ = reply.send(Reply::Error(text));
+            }
+            Request::Survey(survey) => {
+                let wait = survey.wait;
+                let ahead = self.jobs.len() + usize::from(self.running.is_some());
+                let id = self.jobs.push(survey, Trigger::Control);
+                info!(survey_id = %id, ahead, "survey requested over the control socket");
+                if wait {
+                    if let Some(job) = self.jobs.back_mut() {
+                        job.waiters.push(reply);
+                    }
+                } else {
+                    let _ = reply.send(Reply::Ok(ReplyBody::Queued { survey_id: id, ahead }));
+                }
+            }
+            Request::Status => {
+                let _ = reply.send(Reply::Ok(ReplyBody::Status(Box::new(self.status()))));
+            }
+            Request::Last => {
+                let record = self.sink.last_record().cloned();
+                let _ = reply.send(Reply::Ok(ReplyBody::Last { record }));
+            }
+            Request::Cancel => {
+                let mut ids = Vec::new();
+                if let Some(running) = &mut self.running {
+                    ids.push(running.job.id.clone());
+                    let at = Instant::now().duration_since(self.origin);
+                    running.survey.abort("cancelled by the operator", at);
+                }
+                for job in self.jobs.drain() {
+                    for waiter in job.waiters {
+                        let text = format!("survey {} cancelled before it started", job.id);
+                        let _ = waiter.send(Reply::Error(text));
+                    }
+                    ids.push(job.id);
+                }
+                info!(survey_ids = ?ids, "cancel requested");
+                let _ = reply.send(Reply::Ok(ReplyBody::Cancelled { survey_ids: ids }));
+                let commands = self.drain_survey();
+                self.send_all(commands).await;
+            }
+        }
+    }
+
+    fn status(&self) -> StatusReport {
+        let phase = self.running.as_ref().map_or(Phase::Idle, |r| r.survey.sequencer().phase());
+        let (board_position, board_locked) = match phase {
+            Phase::Idle => (None, false),
+            Phase::Moving { index, .. } => (Some(index), false),
+            Phase::Settling { index, .. } | Phase::Dwelling { index, .. } => (Some(index), true),
+        };
+        let state = if self.stopping {
+            DaemonState::Stopping
+        } else if self.running.is_some() {
+            DaemonState::Surveying
+        } else if self.connection.is_up() {
+            DaemonState::Idle
+        } else {
+            DaemonState::Connecting
+        };
+        StatusReport {
+            state,
+            survey_id: self.running.as_ref().map(|r| r.job.id.clone()),
+            queued: self.jobs.len(),
+            board_position,
+            board_locked,
+            connected: self.connection.is_up(),
+            device_path: self.settings.port.path.display().to_string(),
+            device: self.connection.identity().cloned(),
+            counters: self.counters,
+            journal: self.sink.health().clone(),
+            last_result: self.sink.last_record().map(ResultSummary::from_record),
+            uptime_s: self.origin.elapsed().as_secs_f64(),
+        }
+    }
+}

@@ -1,0 +1,80 @@
+//! Keeping the service manager informed and obeyed: SIGHUP re-reads the configuration (applied
+//! between surveys), and the systemd watchdog is notified at half its period.
+
+use std::time::Duration;
+
+use tokio::time::Instant;
+use tracing::{error, info};
+
+use super::ReloadFn;
+use super::service::Service;
+use super::settings::Settings;
+
+/// The systemd watchdog (`WatchdogSec=`): notified every half period.
+pub(super) struct Watchdog {
+    period: Duration,
+    last: Instant,
+}
+
+impl Watchdog {
+    /// The watchdog systemd asked for, if any, last notified `now`.
+    pub(super) fn from_systemd(now: Instant) -> Option<Self> {
+        sd_notify::watchdog_enabled().map(|period| Self { period: period / 2, last: now })
+    }
+
+    /// When the next notification is due.
+    pub(super) fn due_at(&self) -> Instant {
+        self.last + self.period
+    }
+
+    /// Notifies systemd if the time has come.
+    pub(super) fn pet_if_due(&mut self, now: Instant) {
+        if now >= self.due_at() {
+            let _ = sd_notify::notify(&[sd_notify::NotifyState::Watchdog]);
+            self.last = now;
+        }
+    }
+}
+
+impl Service {
+    /// SIGHUP: loads the configuration again; a refused one leaves the old in force.
+    pub(super) async fn reload(&mut self, reload: Option<&mut ReloadFn>) {
+        let Some(reload) = reload else {
+            tracing::warn!("SIGHUP: no config file to reload (started without --config)");
+            return;
+        };
+        match reload() {
+            Ok(settings) => {
+                if let Err(err) = settings.plan.validate() {
+                    error!("SIGHUP: new configuration refused, keeping the old one: {err}");
+                    return;
+                }
+                info!(config_digest = %settings.config_digest, "SIGHUP: configuration reloaded");
+                if self.running.is_some() {
+                    info!("the new configuration takes effect after the survey in progress");
+                    self.pending_settings = Some(settings);
+                } else {
+                    self.apply_settings(settings);
+                }
+            }
+            Err(err) => error!("SIGHUP: new configuration refused, keeping the old one: {err}"),
+        }
+    }
+
+    /// Puts reloaded settings in force: a new journal path reopens the journal, new serial
+    /// settings reconnect, a new interval restarts the interval trigger.
+    pub(super) fn apply_settings(&mut self, settings: Settings) {
+        if settings.journal_path != self.settings.journal_path {
+            self.sink.reopen(&settings.journal_path);
+        }
+        let port_changed = settings.port != self.settings.port;
+        if settings.trigger_interval != self.settings.trigger_interval {
+            self.jobs.set_interval(settings.trigger_interval);
+        }
+        self.settings = settings;
+        if port_changed {
+            info!(device = %self.settings.port.path.display(), "serial settings changed: reconnecting");
+            self.connection.restart(self.settings.reconnect_min);
+        }
+    }
+}

@@ -1,0 +1,140 @@
+//! The survey in progress: start the next queued job when the link is up, carry the survey's
+//! outputs to the port, the logs, the raw files and the journal, and answer its waiters at the
+//! end.
+
+use tokio::time::Instant;
+use tracing::{info, warn};
+
+use super::attempts::{AttemptStatus, Output, SolveFn, Survey};
+use super::jobs::Job;
+use super::progress;
+use super::raw::RawRecorder;
+use super::service::Service;
+use crate::control::{Reply, ReplyBody};
+use crate::protocol::Command;
+use crate::sequencer::{Action, Sequencer};
+use crate::solver::Capture;
+
+/// A job being surveyed.
+pub(super) struct Running {
+    pub(super) job: Job,
+    pub(super) survey: Survey,
+    /// The raw sample file of the attempt in progress, if raw recording is on.
+    pub(super) raw: Option<RawRecorder>,
+    pub(super) started: Instant,
+    pub(super) attempt_started: Instant,
+    /// The record of the survey's latest attempt (the `survey --wait` answer).
+    pub(super) last_record: Option<serde_json::Value>,
+}
+
+impl Service {
+    /// Starts the next queued survey if none is running and the sonde is up (applying a
+    /// reloaded configuration first).
+    pub(super) async fn start_next_survey(&mut self) {
+        if self.running.is_some() || self.stopping {
+            return;
+        }
+        if let Some(settings) = self.pending_settings.take() {
+            self.apply_settings(settings);
+        }
+        if !self.connection.is_up() {
+            return;
+        }
+        let Some(job) = self.jobs.pop_front() else { return };
+        let solver_config = self.settings.solver.clone();
+        let use_angles = self.settings.use_measured_board_angles;
+        let solve: SolveFn = Box::new(move |capture: &Capture| {
+            let mut capture = capture.clone();
+            if !use_angles {
+                capture.positions.iter_mut().for_each(|p| p.board_angle_rad = None);
+            }
+            crate::solver::solve(&capture, &solver_config)
+        });
+        let sequencer = Sequencer::new(self.settings.plan.clone());
+        let mut survey = Survey::new(sequencer, solve, self.settings.max_attempts);
+        info!(
+            survey_id = %job.id,
+            trigger = job.trigger.as_str(),
+            label = job.label.as_deref().unwrap_or(""),
+            positions = ?self.settings.plan.positions,
+            dwell_s = self.settings.plan.dwell_s,
+            settle_s = self.settings.plan.settle_s,
+            max_attempts = self.settings.max_attempts,
+            "survey started"
+        );
+        survey.start(self.at());
+        self.running = Some(Running {
+            job,
+            survey,
+            raw: None,
+            started: Instant::now(),
+            attempt_started: Instant::now(),
+            last_record: None,
+        });
+        let commands = self.drain_survey();
+        self.send_all(commands).await;
+    }
+
+    /// Carries the survey's outputs out; returns the commands to send.
+    pub(super) fn drain_survey(&mut self) -> Vec<Command> {
+        let mut commands = Vec::new();
+        while let Some(output) = self.running.as_mut().and_then(|r| r.survey.poll()) {
+            let Some(running) = &mut self.running else { break };
+            match output {
+                Output::Send(command) => commands.push(command),
+                Output::Progress(action) => {
+                    progress::log_action(&running.job.id, &action);
+                    if let Action::DwellRejected { .. } = action {
+                        self.counters.retries += 1;
+                    }
+                    if let Action::PositionDone(p) = &action {
+                        self.counters.sequence_gaps += p.seq_gaps;
+                    }
+                }
+                Output::AttemptStarted(attempt) => {
+                    running.attempt_started = Instant::now();
+                    let id = running.job.id.clone();
+                    info!(survey_id = %id, attempt, max_attempts = self.settings.max_attempts, "attempt started");
+                    if let Some(path) = self.settings.raw_samples_path(&id, attempt) {
+                        match RawRecorder::create(&path) {
+                            Ok(recorder) => running.raw = Some(recorder),
+                            Err(err) => warn!("{err}; this attempt is not recorded raw"),
+                        }
+                    }
+                }
+                Output::Attempt(report) => self.journal_attempt(*report),
+                Output::Finished(status) => self.finish_survey(status),
+            }
+        }
+        commands
+    }
+
+    fn finish_survey(&mut self, status: AttemptStatus) {
+        let Some(running) = self.running.take() else { return };
+        self.counters.surveys += 1;
+        let elapsed = running.started.elapsed().as_secs_f64();
+        let attempts = running.survey.attempt();
+        match status {
+            AttemptStatus::Accepted => {
+                info!(survey_id = %running.job.id, attempts, wall_s = elapsed, "survey accepted")
+            }
+            _ => warn!(
+                survey_id = %running.job.id,
+                attempts,
+                wall_s = elapsed,
+                status = status.as_str(),
+                "survey ended without an accepted result"
+            ),
+        }
+        let record = running.last_record.unwrap_or(serde_json::Value::Null);
+        for waiter in running.job.waiters {
+            let _ = waiter.send(Reply::Ok(ReplyBody::Survey {
+                survey_id: running.job.id.clone(),
+                record: record.clone(),
+            }));
+        }
+        if self.once && self.once_result.is_none() {
+            self.once_result = Some(status);
+        }
+    }
+}

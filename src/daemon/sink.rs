@@ -1,0 +1,155 @@
+//! The journal sink: each attempt's raw files and journal record, written in that order, and
+//! the journal's health (`ok` describes the last write) and newest record for `status`/`last`.
+
+use std::path::Path;
+
+use serde_json::Value;
+use tracing::{error, info, warn};
+
+use super::DaemonError;
+use super::attempts::AttemptReport;
+use super::progress;
+use super::raw;
+use super::record::{self, SurveyMeta};
+use super::service::Service;
+use crate::control::JournalHealth;
+use crate::journal::{self, Journal};
+
+/// The open journal, its health and its newest record.
+pub(super) struct JournalSink {
+    journal: Journal,
+    health: JournalHealth,
+    /// The newest record, read back at start and replaced by each append.
+    last_record: Option<Value>,
+}
+
+fn fresh_health(path: &Path) -> JournalHealth {
+    JournalHealth {
+        path: path.display().to_string(),
+        ok: true,
+        records_written: 0,
+        write_errors: 0,
+        last_error: None,
+    }
+}
+
+impl JournalSink {
+    /// Opens (or creates) the journal at `path` and reads its newest record back; a journal
+    /// that cannot be read back still opens (with a warning), one that cannot be opened not.
+    pub(super) fn open(path: &Path) -> Result<Self, DaemonError> {
+        let journal = Journal::open(path).map_err(|e| DaemonError::Journal(e.to_string()))?;
+        let last_record = match journal::read_journal_as::<serde_json::Map<String, Value>>(path) {
+            Ok(mut read) => {
+                for (line, reason) in &read.skipped {
+                    warn!(journal = %path.display(), line, "journal line skipped: {reason}");
+                }
+                read.records.pop().map(Value::Object)
+            }
+            Err(err) => {
+                warn!("{err}");
+                None
+            }
+        };
+        Ok(Self { journal, health: fresh_health(path), last_record })
+    }
+
+    /// Switches to the journal at `path` (reload), keeping the newest record; on failure the
+    /// old journal stays.
+    pub(super) fn reopen(&mut self, path: &Path) {
+        match Journal::open(path) {
+            Ok(journal) => {
+                self.journal = journal;
+                self.health = fresh_health(path);
+            }
+            Err(err) => error!("cannot open the new journal, keeping the old one: {err}"),
+        }
+    }
+
+    pub(super) fn health(&self) -> &JournalHealth {
+        &self.health
+    }
+
+    pub(super) fn last_record(&self) -> Option<&Value> {
+        self.last_record.as_ref()
+    }
+
+    /// Appends and fsyncs `record`; a failed write is logged and counted, and the record is
+    /// still the newest one in memory.
+    fn append(&mut self, survey_id: &str, record: Value) {
+        match self.journal.append_value(&record) {
+            Ok(()) => {
+                // `ok` describes the last write (the `status` contract): a disk that recovers
+                // shows healthy again, with the old error still in `last_error`.
+                if !self.health.ok {
+                    info!(survey_id = %survey_id, "journal writable again");
+                }
+                self.health.ok = true;
+                self.health.records_written += 1;
+            }
+            Err(err) => {
+                error!(survey_id = %survey_id, "journal write failed, record kept in memory only: {err}");
+                self.health.ok = false;
+                self.health.write_errors += 1;
+                self.health.last_error = Some(err.to_string());
+            }
+        }
+        self.last_record = Some(record);
+    }
+}
+
+impl Service {
+    /// Journals one finished attempt: its raw files first (so the record can point at them),
+    /// then the record.
+    pub(super) fn journal_attempt(&mut self, report: AttemptReport) {
+        let Some(running) = &mut self.running else { return };
+        let id = running.job.id.clone();
+        if report.retrying {
+            self.counters.retries += 1;
+        }
+        let mut raw_files = None;
+        if let Some(recorder) = running.raw.take() {
+            let samples = recorder.samples();
+            match recorder.finish() {
+                Ok(samples_path) => {
+                    let capture_path = self.settings.raw_capture_path(&id, report.attempt);
+                    let mut capture_written = None;
+                    if let (Some(path), Some(capture)) = (capture_path, &report.capture) {
+                        match raw::write_capture(
+                            &path,
+                            report.attempt,
+                            capture,
+                            self.settings.use_measured_board_angles,
+                        ) {
+                            Ok(()) => capture_written = Some(path),
+                            Err(err) => warn!("{err}"),
+                        }
+                    }
+                    info!(survey_id = %id, samples, path = %samples_path.display(), "raw samples recorded");
+                    raw_files = Some((
+                        samples_path.display().to_string(),
+                        capture_written.map(|p| p.display().to_string()),
+                    ));
+                }
+                Err(err) => warn!("{err}"),
+            }
+        }
+        let identity = self.connection.identity().cloned();
+        let device_path = self.settings.port.path.display().to_string();
+        let meta = SurveyMeta {
+            survey_id: &id,
+            label: running.job.label.as_deref(),
+            depth_m: running.job.depth_m,
+            device: identity.as_ref(),
+            device_path: &device_path,
+            config_digest: &self.settings.config_digest,
+            max_attempts: self.settings.max_attempts,
+            expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
+        };
+        let raw_refs = raw_files.as_ref().map(|(s, c)| (s.as_str(), c.as_deref().unwrap_or("")));
+        let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
+        let record = record::build(&meta, &report, &time_utc, raw_refs);
+        progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
+        running.last_record = Some(record.clone());
+        self.sink.append(&id, record);
+    }
+}
