@@ -13,8 +13,9 @@ use std::time::Duration;
 use clap::Subcommand;
 
 use crate::control::client;
-use crate::control::protocol::{self, Reply, ReplyBody, Request, SurveyRequest};
+use crate::control::request::{self, Request, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
+use crate::control::{Reply, ReplyBody};
 
 /// How long a request other than `survey --wait` waits for its reply unless `--timeout-s` says.
 const DEFAULT_TIMEOUT_S: f64 = 10.0;
@@ -64,12 +65,12 @@ pub enum CtlCommand {
 impl CtlCommand {
     /// The protocol request for this command, with the same validation the daemon applies (so
     /// a bad label or depth is refused before anything is sent).
-    pub fn to_request(&self) -> Result<Request, protocol::RequestError> {
+    pub fn to_request(&self) -> Result<Request, request::RequestError> {
         Ok(match self {
             CtlCommand::Survey { wait, label, depth_m } => Request::Survey(SurveyRequest {
                 wait: *wait,
-                label: label.clone().map(protocol::validate_label).transpose()?,
-                depth_m: depth_m.map(protocol::validate_depth_m).transpose()?,
+                label: label.clone().map(request::validate_label).transpose()?,
+                depth_m: depth_m.map(request::validate_depth_m).transpose()?,
             }),
             CtlCommand::Status => Request::Status,
             CtlCommand::Last => Request::Last,

@@ -8,7 +8,8 @@ use std::os::unix::net::UnixStream;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use super::protocol::{Reply, Request};
+use super::reply::Reply;
+use super::request::Request;
 
 /// Largest reply line the client accepts, in bytes. A status or a journal record is a few KiB;
 /// 1 MiB is far beyond any legitimate reply while keeping a confused peer from exhausting memory.

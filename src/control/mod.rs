@@ -1,14 +1,18 @@
 //! The control socket: JSON-lines requests and replies over a Unix stream socket, its server
 //! (which hands each request to the daemon loop) and the `northfinder ctl` client.
+//!
+//! Files: [`request`] (request types and their parser), [`reply`] (reply and status types),
+//! [`server`], [`client`].
 
 pub mod client;
-pub mod protocol;
+pub mod reply;
+pub mod request;
 pub mod server;
 
-pub use protocol::{
-    Counters, DaemonState, JournalHealth, Reply, ReplyBody, Request, RequestError, ResultSummary,
-    StatusReport, SurveyRequest, parse_request,
+pub use reply::{
+    Counters, DaemonState, JournalHealth, Reply, ReplyBody, ResultSummary, StatusReport,
 };
+pub use request::{Request, RequestError, SurveyRequest, parse_request};
 pub use server::{
     ControlSocket, DEFAULT_SOCKET_MODE, DEFAULT_SOCKET_PATH, Envelope, ServerError, ServerSettings,
     serve,

@@ -23,7 +23,8 @@ use tokio::sync::{Semaphore, mpsc, oneshot, watch};
 use tokio::task::JoinSet;
 use tokio::time::timeout;
 
-use super::protocol::{MAX_REQUEST_LINE_BYTES, Reply, Request, parse_request};
+use super::reply::Reply;
+use super::request::{MAX_REQUEST_LINE_BYTES, Request, parse_request};
 
 /// Where the daemon listens unless configured otherwise (systemd's `RuntimeDirectory=`).
 pub const DEFAULT_SOCKET_PATH: &str = "/run/northfinder/control.sock";

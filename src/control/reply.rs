@@ -1,0 +1,334 @@
+//! Control replies: the reply and status types, and their one-line JSON form.
+//!
+//! One reply is one JSON object on one line and always carries `"ok"`:
+//! `{"ok":true,"reply":KIND,...}` on success, `{"ok":false,"error":TEXT}` otherwise.
+
+use serde::{Deserialize, Serialize};
+use serde_json::Value;
+
+use super::request::RequestError;
+use crate::protocol::frame::Identity;
+
+/// A reply to a control client.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Reply {
+    /// The request was carried out; the body says what came of it.
+    Ok(ReplyBody),
+    /// The request was refused or failed; nothing was changed.
+    Error(String),
+}
+
+/// The payload of a successful reply. On the wire its fields sit beside `"ok":true`, with
+/// `"reply"` naming the variant (`queued`, `survey`, `status`, `last`, `cancelled`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "reply", rename_all = "snake_case")]
+pub enum ReplyBody {
+    /// `survey` without `wait`: the survey is queued (or started, if the daemon was idle).
+    Queued {
+        /// The survey id its journal records will carry.
+        survey_id: String,
+        /// Surveys ahead of it (0 = it starts now).
+        ahead: usize,
+    },
+    /// `survey` with `wait`: the survey has ended.
+    Survey {
+        /// The survey id.
+        survey_id: String,
+        /// The survey's final journal record (its last attempt), as written to the journal.
+        record: Value,
+    },
+    /// `status`.
+    Status(Box<StatusReport>),
+    /// `last`: the newest journal record, if any.
+    Last {
+        /// The newest record, `null` if the journal is empty.
+        record: Option<Value>,
+    },
+    /// `cancel`.
+    Cancelled {
+        /// Ids of the surveys cancelled (the one in progress first, then dropped queued ones);
+        /// empty if there was nothing to cancel.
+        survey_ids: Vec<String>,
+    },
+}
+
+/// What the daemon is doing.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DaemonState {
+    /// Opening the port and identifying the device (at start or after a link loss).
+    Connecting,
+    /// Connected and waiting for a trigger.
+    Idle,
+    /// A survey is running.
+    Surveying,
+    /// Shutting down.
+    Stopping,
+}
+
+/// Answer to `status`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StatusReport {
+    /// What the daemon is doing.
+    pub state: DaemonState,
+    /// Id of the survey in progress, if any.
+    pub survey_id: Option<String>,
+    /// Surveys waiting behind the one in progress.
+    pub queued: usize,
+    /// Index position the board is at or moving to, if known.
+    pub board_position: Option<u8>,
+    /// Whether the board is locked at `board_position`.
+    pub board_locked: bool,
+    /// Whether the serial link to the sonde is open and identified.
+    pub connected: bool,
+    /// The configured device path.
+    pub device_path: String,
+    /// The identity the sonde reported, if connected.
+    pub device: Option<Identity>,
+    /// Counters since the daemon started.
+    pub counters: Counters,
+    /// Health of the journal.
+    pub journal: JournalHealth,
+    /// Summary of the newest journal record, if any.
+    pub last_result: Option<ResultSummary>,
+    /// Seconds since the daemon started.
+    pub uptime_s: f64,
+}
+
+/// Counters since the daemon started.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Counters {
+    /// Frames received and decoded.
+    pub frames: u64,
+    /// Frames rejected (bad checksum, undecodable) plus errors the device reported.
+    pub errors: u64,
+    /// Re-captures: shaken dwells captured again plus survey attempts repeated on S.
+    pub retries: u64,
+    /// Samples missing according to sequence-number gaps.
+    pub sequence_gaps: u64,
+    /// Times the link was lost and reopened.
+    pub reconnects: u64,
+    /// Surveys ended (any status).
+    pub surveys: u64,
+}
+
+/// Health of the journal.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct JournalHealth {
+    /// Journal file path.
+    pub path: String,
+    /// Whether the last write (or the open at start) succeeded.
+    pub ok: bool,
+    /// Records appended and fsynced since the daemon started.
+    pub records_written: u64,
+    /// Failed writes since the daemon started.
+    pub write_errors: u64,
+    /// The last write error, if any (kept after recovery, with `ok` back to `true`).
+    pub last_error: Option<String>,
+}
+
+/// The headline of a journal record, for `status`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ResultSummary {
+    /// Survey id.
+    pub survey_id: Option<String>,
+    /// UTC time of the record.
+    pub time_utc: Option<String>,
+    /// Attempt number.
+    pub attempt: Option<u64>,
+    /// `accepted`, `rejected`, `aborted` or `failed`.
+    pub status: Option<String>,
+    /// Error text, if any.
+    pub error: Option<String>,
+    /// Azimuth, degrees.
+    pub azimuth_deg: Option<f64>,
+    /// Inclination, degrees.
+    pub inclination_deg: Option<f64>,
+    /// Toolface, degrees.
+    pub toolface_deg: Option<f64>,
+    /// 1-sigma heading accuracy, degrees.
+    pub sigma_heading_deg: Option<f64>,
+    /// The chi-square integrity statistic.
+    pub s: Option<f64>,
+}
+
+impl ResultSummary {
+    /// Picks the headline fields out of a journal record serialised as JSON (missing or
+    /// mistyped fields become `None`, so a record format change degrades `status`, never
+    /// breaks it). A numeric survey id is rendered as a string.
+    pub fn from_record(record: &Value) -> Self {
+        let text = |key: &str| match record.get(key) {
+            Some(Value::String(s)) => Some(s.clone()),
+            Some(Value::Number(n)) => Some(n.to_string()),
+            _ => None,
+        };
+        let number = |key: &str| record.get(key).and_then(Value::as_f64);
+        ResultSummary {
+            survey_id: text("survey_id"),
+            time_utc: text("time_utc"),
+            attempt: record.get("attempt").and_then(Value::as_u64),
+            status: text("status"),
+            error: text("error"),
+            azimuth_deg: number("azimuth_deg"),
+            inclination_deg: number("inclination_deg"),
+            toolface_deg: number("toolface_deg"),
+            sigma_heading_deg: number("sigma_heading_deg"),
+            s: number("s"),
+        }
+    }
+}
+
+/// Why a reply line could not be understood (client side).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ReplyError {
+    /// Not JSON.
+    #[error("reply is not valid JSON: {0}")]
+    Json(String),
+    /// JSON, but not a reply object.
+    #[error("reply is not a protocol reply: {0}")]
+    Shape(String),
+}
+
+impl Reply {
+    /// An error reply.
+    pub fn error(text: impl Into<String>) -> Self {
+        Reply::Error(text.into())
+    }
+
+    /// Whether this is a success reply.
+    pub fn is_ok(&self) -> bool {
+        matches!(self, Reply::Ok(_))
+    }
+
+    /// This reply as a JSON object.
+    pub fn to_json(&self) -> Value {
+        match self {
+            Reply::Ok(body) => {
+                // A ReplyBody is a map of plain fields, so this serialisation cannot fail;
+                // the fallback keeps the reply well-formed regardless.
+                let mut object = match serde_json::to_value(body) {
+                    Ok(Value::Object(object)) => object,
+                    Ok(_) | Err(_) => {
+                        return Reply::error("internal error: reply not serialisable").to_json();
+                    }
+                };
+                let mut with_ok = serde_json::Map::new();
+                with_ok.insert("ok".into(), Value::Bool(true));
+                with_ok.append(&mut object);
+                Value::Object(with_ok)
+            }
+            Reply::Error(text) => serde_json::json!({ "ok": false, "error": text }),
+        }
+    }
+
+    /// This reply as one line of the protocol, newline included.
+    pub fn to_line(&self) -> String {
+        let mut line = self.to_json().to_string();
+        line.push('\n');
+        line
+    }
+
+    /// Reads a reply from its JSON object (the inverse of [`Reply::to_json`]).
+    pub fn from_json(value: Value) -> Result<Self, ReplyError> {
+        let Value::Object(mut object) = value else {
+            return Err(ReplyError::Shape("not a JSON object".into()));
+        };
+        match object.remove("ok") {
+            Some(Value::Bool(true)) => serde_json::from_value(Value::Object(object))
+                .map(Reply::Ok)
+                .map_err(|e| ReplyError::Shape(e.to_string())),
+            Some(Value::Bool(false)) => match object.remove("error") {
+                Some(Value::String(text)) => Ok(Reply::Error(text)),
+                _ => Err(ReplyError::Shape("error reply without an `error` text".into())),
+            },
+            _ => Err(ReplyError::Shape("missing boolean `ok`".into())),
+        }
+    }
+
+    /// Reads a reply from one line.
+    pub fn from_line(line: &str) -> Result<Self, ReplyError> {
+        let value: Value =
+            serde_json::from_str(line.trim_end()).map_err(|e| ReplyError::Json(e.to_string()))?;
+        Reply::from_json(value)
+    }
+}
+
+impl From<RequestError> for Reply {
+    fn from(error: RequestError) -> Self {
+        Reply::Error(error.to_string())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn sample_status() -> StatusReport {
+        StatusReport {
+            state: DaemonState::Surveying,
+            survey_id: Some("s-7".into()),
+            queued: 1,
+            board_position: Some(2),
+            board_locked: true,
+            connected: true,
+            device_path: "/dev/northfinder-sonde".into(),
+            device: Some(Identity {
+                model: "NF-1".into(),
+                serial: "0042".into(),
+                firmware: "1.2.0".into(),
+                protocol_version: 1,
+            }),
+            counters: Counters { frames: 1000, errors: 2, retries: 1, ..Default::default() },
+            journal: JournalHealth {
+                path: "/var/lib/northfinder/journal.jsonl".into(),
+                ok: false,
+                records_written: 3,
+                write_errors: 1,
+                last_error: Some("No space left on device".into()),
+            },
+            last_result: Some(ResultSummary::from_record(&serde_json::json!({
+                "survey_id": 6, "status": "accepted", "azimuth_deg": 12.5, "attempt": 1
+            }))),
+            uptime_s: 12.0,
+        }
+    }
+
+    #[test]
+    fn replies_round_trip_with_ok_beside_the_fields() {
+        let replies = [
+            Reply::Ok(ReplyBody::Queued { survey_id: "s-1".into(), ahead: 0 }),
+            Reply::Ok(ReplyBody::Survey {
+                survey_id: "s-1".into(),
+                record: serde_json::json!({"status": "accepted", "azimuth_deg": 1.5}),
+            }),
+            Reply::Ok(ReplyBody::Status(Box::new(sample_status()))),
+            Reply::Ok(ReplyBody::Last { record: None }),
+            Reply::Ok(ReplyBody::Cancelled { survey_ids: vec!["s-1".into()] }),
+            Reply::error("nope"),
+        ];
+        for reply in replies {
+            let line = reply.to_line();
+            assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));
+            assert_eq!(Reply::from_line(&line), Ok(reply.clone()), "{line}");
+            let value: Value = serde_json::from_str(&line).unwrap();
+            assert_eq!(value["ok"], Value::Bool(reply.is_ok()));
+        }
+        let status = Reply::Ok(ReplyBody::Status(Box::new(sample_status()))).to_json();
+        assert_eq!(status["reply"], "status");
+        assert_eq!(status["state"], "surveying");
+        assert_eq!(status["counters"]["frames"], 1000);
+        assert_eq!(status["last_result"]["survey_id"], "6");
+        assert_eq!(status["last_result"]["azimuth_deg"], 12.5);
+    }
+
+    #[test]
+    fn reply_parser_refuses_non_replies() {
+        assert!(matches!(Reply::from_line("nope"), Err(ReplyError::Json(_))));
+        assert!(matches!(Reply::from_line("[]"), Err(ReplyError::Shape(_))));
+        assert!(matches!(Reply::from_line(r#"{"ok":false}"#), Err(ReplyError::Shape(_))));
+        assert!(matches!(
+            Reply::from_line(r#"{"ok":true,"reply":"bogus"}"#),
+            Err(ReplyError::Shape(_))
+        ));
+    }
+}
