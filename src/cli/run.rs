@@ -41,12 +41,17 @@ pub struct Args {
     pub once: bool,
 }
 
+/// A `--z-axis` value that is neither `up` nor `down`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("`{0}` is not `up` or `down`")]
+pub struct ZAxisError(String);
+
 /// Parses `up` or `down`.
-pub fn parse_z_axis(text: &str) -> Result<ZAxis, String> {
+pub fn parse_z_axis(text: &str) -> Result<ZAxis, ZAxisError> {
     match text {
         "up" => Ok(ZAxis::Up),
         "down" => Ok(ZAxis::Down),
-        other => Err(format!("`{other}` is not `up` or `down`")),
+        other => Err(ZAxisError(other.to_owned())),
     }
 }
 
@@ -85,24 +90,18 @@ pub fn run(args: Args) -> ExitCode {
     };
     let config_path = args.config.clone();
     let reload: daemon::ReloadFn = Box::new(move || {
-        Config::load_with(&config_path, &overrides)
-            .map(|config| Settings::from_config(&config))
-            .map_err(|err| err.to_string())
+        Config::load_with(&config_path, &overrides).map(|config| Settings::from_config(&config))
     });
     let settings = Settings::from_config(&config);
     let control = config.control.enabled.then(|| ServerSettings::from_config(&config.control));
     let once = args.once;
     let outcome = runtime.block_on(async move {
-        let shutdown = match terminate_signal() {
-            Ok(shutdown) => shutdown,
-            Err(err) => return Err(daemon::DaemonError::Signals(err.to_string())),
-        };
+        let shutdown = terminate_signal().map_err(daemon::DaemonError::Signals)?;
         // Bound before the daemon reports ready, so a bad socket setup stops the start.
         let (control_rx, server) = match control {
             None => (None, None),
             Some(server_settings) => {
-                let socket = ControlSocket::bind(&server_settings)
-                    .map_err(|err| daemon::DaemonError::Control(err.to_string()))?;
+                let socket = ControlSocket::bind(&server_settings)?;
                 let (tx, rx) = tokio::sync::mpsc::channel(32);
                 let (stop_tx, stop_rx) = tokio::sync::oneshot::channel::<()>();
                 let stop = async move {
@@ -142,8 +141,8 @@ pub fn run(args: Args) -> ExitCode {
     }
 }
 
-/// A future completing on SIGTERM or SIGINT.
-fn terminate_signal() -> std::io::Result<impl std::future::Future<Output = ()>> {
+/// A future completing on SIGTERM or SIGINT (the handlers are installed before it returns).
+pub(super) fn terminate_signal() -> std::io::Result<impl std::future::Future<Output = ()>> {
     use tokio::signal::unix::{SignalKind, signal};
     let mut term = signal(SignalKind::terminate())?;
     let mut int = signal(SignalKind::interrupt())?;

@@ -1,9 +1,15 @@
 //! `northfinder simulate`: runs the simulated sonde on a pseudo-terminal until SIGINT/SIGTERM.
 
+use std::io;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use crate::sim::{SimConfig, Simulator, TimeScale, Truth};
+use crate::config::LogFormat;
+use crate::logging::{self, LoggingError};
+use crate::sim::{SimConfig, SimConfigError, SimError, Simulator, TimeScale, Truth};
+
+/// The log filter unless `RUST_LOG` says otherwise.
+const LOG_LEVEL: &str = "info";
 
 /// Arguments of `northfinder simulate`. Command-line values override the config file.
 #[derive(Debug, clap::Args)]
@@ -38,14 +44,50 @@ pub struct Args {
     pub truth: Option<PathBuf>,
 }
 
+/// Why `northfinder simulate` could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum SimulateError {
+    /// The config file was refused, or a value in it or on the command line is out of range.
+    #[error(transparent)]
+    Config(#[from] SimConfigError),
+    /// A command-line number is not finite.
+    #[error("{flag}: must be a finite number, got {value}")]
+    NotFinite {
+        /// The flag.
+        flag: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// `--latitude-deg` is outside -90..=90.
+    #[error("--latitude-deg: must be within -90..=90, got {0}")]
+    Latitude(f64),
+    /// The truth file could not be written.
+    #[error("{}: cannot write the truth: {source}", path.display())]
+    Truth {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: io::Error,
+    },
+    /// The async runtime could not be started.
+    #[error("cannot start the async runtime: {0}")]
+    Runtime(#[source] io::Error),
+    /// SIGTERM/SIGINT handlers could not be installed.
+    #[error("cannot install signal handlers: {0}")]
+    Signals(#[source] io::Error),
+    /// The simulator failed.
+    #[error(transparent)]
+    Sim(#[from] SimError),
+}
+
 /// The config file (or the defaults) with the command-line overrides applied and validated.
-pub fn build_config(args: &Args) -> Result<SimConfig, String> {
+pub fn build_config(args: &Args) -> Result<SimConfig, SimulateError> {
     let mut config = match &args.config {
-        Some(path) => SimConfig::load(path).map_err(|e| e.to_string())?,
+        Some(path) => SimConfig::load(path)?,
         None => SimConfig::default(),
     };
-    let finite = |flag: &str, v: Option<f64>| match v {
-        Some(x) if !x.is_finite() => Err(format!("{flag}: must be a finite number, got {x}")),
+    let finite = |flag: &'static str, v: Option<f64>| match v {
+        Some(value) if !value.is_finite() => Err(SimulateError::NotFinite { flag, value }),
         _ => Ok(v),
     };
     if let Some(v) = finite("--roll-deg", args.roll_deg)? {
@@ -59,7 +101,7 @@ pub fn build_config(args: &Args) -> Result<SimConfig, String> {
     }
     if let Some(v) = finite("--latitude-deg", args.latitude_deg)? {
         if !(-90.0..=90.0).contains(&v) {
-            return Err(format!("--latitude-deg: must be within -90..=90, got {v}"));
+            return Err(SimulateError::Latitude(v));
         }
         config.site.latitude_deg = v;
     }
@@ -69,65 +111,48 @@ pub fn build_config(args: &Args) -> Result<SimConfig, String> {
     if let Some(scale) = args.time_scale {
         config.time_scale = scale;
     }
-    config.validate().map_err(|e| e.to_string())?;
+    config.validate()?;
     Ok(config)
 }
 
-fn write_truth(path: &Path, truth: &Truth) -> Result<(), String> {
-    let json = serde_json::to_string_pretty(truth).expect("truth serialises");
+fn write_truth(path: &Path, truth: &Truth) -> Result<(), SimulateError> {
+    let err = |source| SimulateError::Truth { path: path.to_owned(), source };
+    let json = serde_json::to_string_pretty(truth).map_err(|e| err(e.into()))?;
     let tmp = path.with_extension("tmp");
-    std::fs::write(&tmp, json + "\n")
-        .and_then(|()| std::fs::rename(&tmp, path))
-        .map_err(|e| format!("{}: cannot write the truth: {e}", path.display()))
-}
-
-async fn shutdown_signal() {
-    use tokio::signal::unix::{SignalKind, signal};
-    let mut term = signal(SignalKind::terminate()).expect("install a SIGTERM handler");
-    let mut int = signal(SignalKind::interrupt()).expect("install a SIGINT handler");
-    tokio::select! {
-        _ = term.recv() => tracing::info!("SIGTERM: stopping"),
-        _ = int.recv() => tracing::info!("SIGINT: stopping"),
-    }
+    std::fs::write(&tmp, json + "\n").and_then(|()| std::fs::rename(&tmp, path)).map_err(err)
 }
 
 /// Runs `northfinder simulate`.
 pub fn run(args: Args) -> ExitCode {
-    let _ = tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .try_init();
-    let config = match build_config(&args) {
-        Ok(config) => config,
-        Err(message) => {
-            eprintln!("northfinder simulate: {message}");
-            return ExitCode::FAILURE;
-        }
-    };
-    let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
-        Ok(rt) => rt,
-        Err(e) => {
-            eprintln!("northfinder simulate: cannot start the async runtime: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
-    let result = runtime.block_on(async {
-        let sim = Simulator::start(config, &args.link).map_err(|e| e.to_string())?;
-        if let Some(path) = &args.truth {
-            write_truth(path, sim.truth())?;
-        }
-        sim.run(shutdown_signal()).await.map_err(|e| e.to_string())
-    });
-    match result {
-        Ok(_) => ExitCode::SUCCESS,
-        Err(message) => {
-            eprintln!("northfinder simulate: {message}");
+    // A bad RUST_LOG must not stop the simulator: say so and log at the default level.
+    if let Err(err @ LoggingError::BadFilter { .. }) = logging::init(LogFormat::Human, LOG_LEVEL) {
+        eprintln!("northfinder simulate: {err}; using {LOG_LEVEL}");
+        let _ = logging::install(LogFormat::Human, "default", LOG_LEVEL);
+    }
+    match simulate(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("northfinder simulate: {err}");
             ExitCode::FAILURE
         }
     }
+}
+
+fn simulate(args: &Args) -> Result<(), SimulateError> {
+    let config = build_config(args)?;
+    let runtime = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .map_err(SimulateError::Runtime)?;
+    runtime.block_on(async {
+        let shutdown = super::run::terminate_signal().map_err(SimulateError::Signals)?;
+        let sim = Simulator::start(config, &args.link)?;
+        if let Some(path) = &args.truth {
+            write_truth(path, sim.truth())?;
+        }
+        sim.run(shutdown).await?;
+        Ok(())
+    })
 }
 
 #[cfg(test)]
@@ -175,12 +200,15 @@ mod tests {
 
     #[test]
     fn bad_values_are_refused_with_the_flag_named() {
-        let err = build_config(&parse(&["--link", "/tmp/x", "--latitude-deg", "123"])).unwrap_err();
+        let err = build_config(&parse(&["--link", "/tmp/x", "--latitude-deg", "123"]))
+            .unwrap_err()
+            .to_string();
         assert!(err.contains("--latitude-deg"), "{err}");
         assert!(Cli::try_parse_from(["simulate", "--link", "x", "--time-scale", "fast"]).is_err());
         assert!(Cli::try_parse_from(["simulate", "--link", "x", "--seed", "-1"]).is_err());
         let err =
             build_config(&parse(&["--link", "x", "--config", "/nonexistent.toml"])).unwrap_err();
+        let err = err.to_string();
         assert!(err.contains("/nonexistent.toml"), "{err}");
     }
 }

@@ -15,8 +15,8 @@ use crate::solver::csv::{
     missing_indexes, parse_header, parse_row,
 };
 use crate::solver::{
-    Calibration, Method, MotorDirection, Noise, Prior, Site, SolverConfig, Threshold, ZAxis, solve,
-    validate,
+    Calibration, Method, MotorDirection, Noise, Prior, Site, SolveError, SolverConfig, Threshold,
+    ZAxis, solve, validate,
 };
 
 /// Arguments of `northfinder solve`.
@@ -89,43 +89,74 @@ pub enum DirectionArg {
     Negative,
 }
 
+/// Why the options do not describe a usable solver configuration.
+#[derive(Debug, thiserror::Error)]
+pub enum OptionsError {
+    /// A value outside its range.
+    #[error("{flag} {value} out of range {range}")]
+    OutOfRange {
+        /// The flag.
+        flag: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must be in.
+        range: &'static str,
+    },
+    /// A sigma that is not a finite positive number.
+    #[error("{flag} {value} must be a finite number > 0")]
+    NotPositive {
+        /// The flag.
+        flag: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// Too few or too many index angles.
+    #[error("--index-angles-deg needs 3..64 angles, got {0}")]
+    IndexAngleCount(usize),
+    /// An index angle that is not an angle.
+    #[error("--index-angles-deg: {0} is not an angle in −720..720")]
+    IndexAngle(f64),
+    /// The solver refuses the configuration.
+    #[error(transparent)]
+    Solver(#[from] SolveError),
+}
+
 impl Args {
     /// The solver configuration these options describe, validated.
-    pub fn config(&self) -> Result<SolverConfig, String> {
+    pub fn config(&self) -> Result<SolverConfig, OptionsError> {
+        let out_of_range =
+            |flag, value, range| Err(OptionsError::OutOfRange { flag, value, range });
         if !(self.latitude_deg.is_finite() && self.latitude_deg.abs() <= 89.0) {
-            return Err(format!("--latitude-deg {} out of range −89..89", self.latitude_deg));
+            return out_of_range("--latitude-deg", self.latitude_deg, "−89..89");
         }
         let latitude_rad = self.latitude_deg.to_radians();
         let mut site = Site::at_latitude(latitude_rad);
         if let Some(g) = self.gravity_m_s2 {
             if !(g.is_finite() && (9.7..=9.9).contains(&g)) {
-                return Err(format!("--gravity-m-s2 {g} out of range 9.7..9.9"));
+                return out_of_range("--gravity-m-s2", g, "9.7..9.9");
             }
             site.gravity_m_s2 = g;
         }
-        for (name, v) in [
+        for (flag, value) in [
             ("--gyro-sigma-rad-s", self.gyro_sigma_rad_s),
             ("--accel-sigma-m-s2", self.accel_sigma_m_s2),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} {v} must be a finite number > 0"));
+            if !(value.is_finite() && value > 0.0) {
+                return Err(OptionsError::NotPositive { flag, value });
             }
         }
         if self.index_angles_deg.len() < 3 || self.index_angles_deg.len() > 64 {
-            return Err(format!(
-                "--index-angles-deg needs 3..64 angles, got {}",
-                self.index_angles_deg.len()
-            ));
+            return Err(OptionsError::IndexAngleCount(self.index_angles_deg.len()));
         }
         if let Some(a) = self.index_angles_deg.iter().find(|a| !(a.is_finite() && a.abs() <= 720.0))
         {
-            return Err(format!("--index-angles-deg: {a} is not an angle in −720..720"));
+            return Err(OptionsError::IndexAngle(*a));
         }
         let prior = match self.expected_azimuth_deg {
             Some(a) if a.is_finite() && (-360.0..=720.0).contains(&a) => {
                 Prior::Azimuth { azimuth_rad: a.to_radians() }
             }
-            Some(a) => return Err(format!("--expected-azimuth-deg {a} out of range 0..360")),
+            Some(a) => return out_of_range("--expected-azimuth-deg", a, "0..360"),
             None => Prior::ZAxis(match self.z_axis {
                 ZAxisArg::Up => ZAxis::Up,
                 ZAxisArg::Down => ZAxis::Down,
@@ -157,10 +188,9 @@ impl Args {
                 MethodArg::Classic => Method::Classic,
             },
         };
-        validate(&config).map_err(|e| e.to_string())?;
+        validate(&config)?;
         // Resolve a false-alarm threshold once instead of per capture.
-        let value = crate::solver::integrity::threshold_value(config.threshold)
-            .map_err(|e| e.to_string())?;
+        let value = crate::solver::integrity::threshold_value(config.threshold)?;
         Ok(SolverConfig { threshold: Threshold::Value(value), ..config })
     }
 }

@@ -122,7 +122,7 @@ impl Service {
                     Err(err) => self.link_lost(&format!("identify: {err}")),
                 }
             }
-            Err(err) if self.once => return Err(DaemonError::Open(err.to_string())),
+            Err(err) if self.once => return Err(DaemonError::Open(err)),
             Err(err) => {
                 warn!(retry_in_s = self.connection.backoff.as_secs_f64(), "{err}");
                 self.connection.schedule_reconnect(self.settings.reconnect_max);

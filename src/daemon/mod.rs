@@ -35,7 +35,7 @@ pub use settings::Settings;
 pub use crate::control::Envelope as ControlEnvelope;
 
 /// Loads the configuration again (SIGHUP); `Err` carries the reason it was refused.
-pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, String> + Send>;
+pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, crate::config::ConfigError> + Send>;
 
 /// How the loop is run besides its settings.
 pub struct Options {
@@ -71,19 +71,19 @@ pub enum Outcome {
 pub enum DaemonError {
     /// The survey plan is unusable.
     #[error("survey plan: {0}")]
-    Plan(crate::sequencer::PlanError),
+    Plan(#[from] crate::sequencer::PlanError),
     /// The journal could not be opened.
-    #[error("{0}")]
-    Journal(String),
+    #[error(transparent)]
+    Journal(#[from] crate::journal::JournalError),
     /// The serial port could not be opened (`--once` only; the daemon retries).
-    #[error("{0}")]
-    Open(String),
+    #[error(transparent)]
+    Open(#[from] crate::device::OpenError),
     /// The control socket could not be set up.
-    #[error("{0}")]
-    Control(String),
+    #[error(transparent)]
+    Control(#[from] crate::control::ServerError),
     /// Signal handlers could not be installed.
     #[error("cannot install signal handlers: {0}")]
-    Signals(String),
+    Signals(#[source] std::io::Error),
 }
 
 /// Runs the daemon with `settings` until `shutdown` completes.

@@ -62,7 +62,7 @@ pub async fn run(
     mut options: Options,
     shutdown: impl Future<Output = ()>,
 ) -> Result<Outcome, DaemonError> {
-    settings.plan.validate().map_err(DaemonError::Plan)?;
+    settings.plan.validate()?;
     let sink = JournalSink::open(&settings.journal_path)?;
     let now = Instant::now();
     let mut service = Service {
@@ -94,7 +94,7 @@ pub async fn run(
 
     let (mut usr1, mut hup) = if options.signals {
         use tokio::signal::unix::{SignalKind, signal};
-        let install = |kind| signal(kind).map_err(|e| DaemonError::Signals(e.to_string()));
+        let install = |kind| signal(kind).map_err(DaemonError::Signals);
         (Some(install(SignalKind::user_defined1())?), Some(install(SignalKind::hangup())?))
     } else {
         (None, None)

@@ -37,7 +37,7 @@ impl JournalSink {
     /// Opens (or creates) the journal at `path` and reads its newest record back; a journal
     /// that cannot be read back still opens (with a warning), one that cannot be opened not.
     pub(super) fn open(path: &Path) -> Result<Self, DaemonError> {
-        let journal = Journal::open(path).map_err(|e| DaemonError::Journal(e.to_string()))?;
+        let journal = Journal::open(path)?;
         let last_record = match journal::read_journal_as::<serde_json::Map<String, Value>>(path) {
             Ok(mut read) => {
                 for (line, reason) in &read.skipped {

@@ -50,15 +50,20 @@ pub enum TimeScale {
     Max,
 }
 
+/// A time scale that is neither a positive number nor `max`.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("time scale must be a positive number or `max`, got `{0}`")]
+pub struct TimeScaleError(String);
+
 impl std::str::FromStr for TimeScale {
-    type Err = String;
-    fn from_str(text: &str) -> Result<Self, String> {
+    type Err = TimeScaleError;
+    fn from_str(text: &str) -> Result<Self, TimeScaleError> {
         if text.eq_ignore_ascii_case("max") {
             return Ok(TimeScale::Max);
         }
         match text.parse::<f64>() {
             Ok(x) if x.is_finite() && x > 0.0 => Ok(TimeScale::Factor(x)),
-            _ => Err(format!("time scale must be a positive number or `max`, got `{text}`")),
+            _ => Err(TimeScaleError(text.to_owned())),
         }
     }
 }
