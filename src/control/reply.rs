@@ -7,6 +7,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::request::RequestError;
+use crate::journal::Status;
 use crate::protocol::frame::Identity;
 
 /// A reply to a control client.
@@ -136,8 +137,8 @@ pub struct ResultSummary {
     pub time_utc: Option<String>,
     /// Attempt number.
     pub attempt: Option<u64>,
-    /// `accepted`, `rejected`, `aborted` or `failed`.
-    pub status: Option<String>,
+    /// How the attempt ended.
+    pub status: Option<Status>,
     /// Error text, if any.
     pub error: Option<String>,
     /// Azimuth, degrees.
@@ -167,7 +168,7 @@ impl ResultSummary {
             survey_id: text("survey_id"),
             time_utc: text("time_utc"),
             attempt: record.get("attempt").and_then(Value::as_u64),
-            status: text("status"),
+            status: record.get("status").and_then(|s| Status::deserialize(s).ok()),
             error: text("error"),
             azimuth_deg: number("azimuth_deg"),
             inclination_deg: number("inclination_deg"),
@@ -319,6 +320,10 @@ mod tests {
         assert_eq!(status["counters"]["frames"], 1000);
         assert_eq!(status["last_result"]["survey_id"], "6");
         assert_eq!(status["last_result"]["azimuth_deg"], 12.5);
+        // The status keeps the journal's spelling; one this version does not know reads as none.
+        assert_eq!(status["last_result"]["status"], "accepted");
+        let unknown = ResultSummary::from_record(&serde_json::json!({ "status": "exploded" }));
+        assert_eq!(unknown.status, None);
     }
 
     #[test]

@@ -166,13 +166,32 @@ pub enum Failure {
     /// Nothing arrived for the silence timeout: the link is presumed lost.
     #[error("no {what} from the sonde for {timeout_s:.1} s (at index {index})")]
     Silent {
-        /// "sample" or "frame".
-        what: &'static str,
+        /// What stopped arriving.
+        what: Silence,
         /// Index position.
         index: u8,
         /// The timeout, s.
         timeout_s: f64,
     },
+}
+
+/// What stopped arriving when a pass fell silent.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Silence {
+    /// No frame at all while the motor moves.
+    Frame,
+    /// No sample while settling or dwelling.
+    Sample,
+}
+
+impl std::fmt::Display for Silence {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Silence::Frame => "frame",
+            Silence::Sample => "sample",
+        })
+    }
 }
 
 impl Failure {
@@ -419,7 +438,7 @@ impl Sequencer {
                 Some(Failure::LockTimeout { index, timeout_s: self.plan.lock_timeout_s })
             }
             Step::Moving { .. } if at >= pass.last_frame_at + silence => Some(Failure::Silent {
-                what: "frame",
+                what: Silence::Frame,
                 index,
                 timeout_s: self.plan.silence_timeout_s,
             }),
@@ -427,7 +446,7 @@ impl Sequencer {
                 if at >= pass.last_sample_at.max(pass.counters.locked_at) + silence =>
             {
                 Some(Failure::Silent {
-                    what: "sample",
+                    what: Silence::Sample,
                     index,
                     timeout_s: self.plan.silence_timeout_s,
                 })

@@ -14,6 +14,8 @@ pub mod stillness;
 mod tests;
 
 pub use accumulate::{DwellStats, Welford};
-pub use machine::{Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer};
+pub use machine::{
+    Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer, Silence,
+};
 pub use plan::{PlanError, StillnessLimits, SurveyPlan};
 pub use stillness::DwellRejection;

@@ -382,7 +382,7 @@ async fn survey_wait_round_trip_carries_the_final_record() {
     assert_eq!(record["label"], "stn 7");
     assert_eq!(record["depth_m"], 1234.5);
     let summary = ResultSummary::from_record(&record);
-    assert_eq!(summary.status.as_deref(), Some("accepted"));
+    assert_eq!(summary.status, Some(northfinder::journal::Status::Accepted));
     assert_eq!(summary.azimuth_deg, Some(42.0));
     harness.stop().await;
 }
@@ -587,7 +587,7 @@ mod e2e {
         assert!(status.counters.frames > 0 && status.counters.surveys == 1, "{status:?}");
         assert!(status.journal.ok && status.journal.records_written == journal.len() as u64);
         let last_result = status.last_result.unwrap();
-        assert_eq!(last_result.status.as_deref(), Some("accepted"));
+        assert_eq!(last_result.status, Some(northfinder::journal::Status::Accepted));
         assert_eq!(
             last_result.survey_id.as_ref(),
             record["survey_id"].as_str().map(String::from).as_ref()
