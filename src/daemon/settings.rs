@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
-use crate::config::{self, Config};
-use crate::device::{LineFlowControl, LineParity, PortSettings};
+use crate::config::Config;
+use crate::device::PortSettings;
 use crate::sequencer::{StillnessLimits, SurveyPlan};
 use crate::solver::SolverConfig;
 
@@ -53,17 +53,9 @@ impl Settings {
             path: serial.device.clone(),
             baud_rate: serial.baud_rate,
             data_bits: serial.data_bits,
-            parity: match serial.parity {
-                config::Parity::None => LineParity::None,
-                config::Parity::Odd => LineParity::Odd,
-                config::Parity::Even => LineParity::Even,
-            },
+            parity: serial.parity,
             stop_bits: serial.stop_bits,
-            flow_control: match serial.flow_control {
-                config::FlowControl::None => LineFlowControl::None,
-                config::FlowControl::Software => LineFlowControl::Software,
-                config::FlowControl::Hardware => LineFlowControl::Hardware,
-            },
+            flow_control: serial.flow_control,
         };
         let plan = SurveyPlan {
             positions: survey.positions.clone(),

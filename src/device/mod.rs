@@ -8,4 +8,4 @@ pub mod link;
 pub mod port;
 
 pub use link::{Inbound, Link, LinkError};
-pub use port::{LineFlowControl, LineParity, OpenError, PortSettings, open};
+pub use port::{FlowControl, OpenError, Parity, PortSettings, open};

@@ -3,12 +3,12 @@
 use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
-use tokio_serial::{DataBits, FlowControl, Parity, SerialPortBuilderExt, SerialStream, StopBits};
+use tokio_serial::{DataBits, SerialPortBuilderExt, SerialStream, StopBits};
 
-/// Parity setting of the line.
+/// Parity setting of the line (`serial.parity` in the config: `none`, `odd`, `even`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum LineParity {
+pub enum Parity {
     /// No parity bit.
     #[default]
     None,
@@ -18,10 +18,11 @@ pub enum LineParity {
     Even,
 }
 
-/// Flow control of the line.
+/// Flow control of the line (`serial.flow_control` in the config: `none`, `software`,
+/// `hardware`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum LineFlowControl {
+pub enum FlowControl {
     /// None.
     #[default]
     None,
@@ -41,11 +42,11 @@ pub struct PortSettings {
     /// Data bits per character (5..=8).
     pub data_bits: u8,
     /// Parity.
-    pub parity: LineParity,
+    pub parity: Parity,
     /// Stop bits (1 or 2).
     pub stop_bits: u8,
     /// Flow control.
-    pub flow_control: LineFlowControl,
+    pub flow_control: FlowControl,
 }
 
 impl PortSettings {
@@ -55,9 +56,9 @@ impl PortSettings {
             path: path.into(),
             baud_rate: 115_200,
             data_bits: 8,
-            parity: LineParity::None,
+            parity: Parity::None,
             stop_bits: 1,
-            flow_control: LineFlowControl::None,
+            flow_control: FlowControl::None,
         }
     }
 }
@@ -109,14 +110,14 @@ pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
         n => return Err(bad(format!("{n} stop bits is not 1 or 2"))),
     };
     let parity = match settings.parity {
-        LineParity::None => Parity::None,
-        LineParity::Odd => Parity::Odd,
-        LineParity::Even => Parity::Even,
+        Parity::None => tokio_serial::Parity::None,
+        Parity::Odd => tokio_serial::Parity::Odd,
+        Parity::Even => tokio_serial::Parity::Even,
     };
     let flow_control = match settings.flow_control {
-        LineFlowControl::None => FlowControl::None,
-        LineFlowControl::Software => FlowControl::Software,
-        LineFlowControl::Hardware => FlowControl::Hardware,
+        FlowControl::None => tokio_serial::FlowControl::None,
+        FlowControl::Software => tokio_serial::FlowControl::Software,
+        FlowControl::Hardware => tokio_serial::FlowControl::Hardware,
     };
     let path = path_str(&settings.path).map_err(bad)?;
     tokio_serial::new(path, settings.baud_rate)
