@@ -7,7 +7,7 @@ use std::time::Duration;
 use criterion::{BatchSize, Criterion, Throughput, criterion_group};
 use northfinder::protocol::codec::{Decoder, encode_message};
 use northfinder::protocol::{Message, MotorState, Sample};
-use northfinder::sequencer::{Event, Sequencer, SurveyPlan};
+use northfinder::sequencer::{Event, Sequencer, SurveyPlan, ValidPlan};
 
 /// 1,000 sample frames on the wire, as the sonde sends them.
 fn wire_samples() -> Vec<u8> {
@@ -29,7 +29,7 @@ fn wire_samples() -> Vec<u8> {
 /// A sequencer locked at index 0 and dwelling (a dwell long enough to hold every sample).
 fn dwelling_sequencer() -> Sequencer {
     let plan = SurveyPlan { settle_s: 0.0, dwell_s: 1e6, ..SurveyPlan::default() };
-    let mut sequencer = Sequencer::new(plan);
+    let mut sequencer = Sequencer::new(ValidPlan::new(plan).expect("a valid plan"));
     sequencer.handle(Event::Start { at: Duration::ZERO });
     let locked = Message::Motor(MotorState::Locked { position: 0, angle_rad: 0.0 });
     sequencer.handle(Event::Message { message: locked, at: Duration::ZERO });

@@ -90,12 +90,14 @@ pub fn run(args: Args) -> ExitCode {
     };
     let config_path = args.config.clone();
     let reload: daemon::ReloadFn = Box::new(move || {
-        Config::load_with(&config_path, &overrides).map(|config| Settings::from_config(&config))
+        let config = Config::load_with(&config_path, &overrides)?;
+        Ok(Settings::from_config(&config)?)
     });
     let settings = Settings::from_config(&config);
     let control = config.control.enabled.then(|| ServerSettings::from_config(&config.control));
     let once = args.once;
     let outcome = runtime.block_on(async move {
+        let settings = settings?;
         let shutdown = terminate_signal().map_err(daemon::DaemonError::Signals)?;
         // Bound before the daemon reports ready, so a bad socket setup stops the start.
         let (control_rx, server) = match control {

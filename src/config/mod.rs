@@ -30,7 +30,7 @@ mod validate;
 
 pub use error::{ConfigError, ConfigWarning};
 pub use overrides::Overrides;
-pub use settings::{SensorSigmas, SurveySettings};
+pub use settings::SensorSigmas;
 
 /// The whole daemon configuration, validated: every value is in range and consistent.
 ///

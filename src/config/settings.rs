@@ -1,11 +1,10 @@
 //! What the solver and the survey sequencer need, derived from a validated [`Config`]: the
-//! [`SolverConfig`] and the plain numbers of [`SurveySettings`].
-
-use std::time::Duration;
+//! [`SolverConfig`] and the sequencer's [`ValidPlan`].
 
 use nalgebra::Matrix3;
 
 use super::{Config, DEFAULT_FALSE_ALARM_PROBABILITY};
+use crate::sequencer::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
 use crate::solver::{Calibration, Noise, Prior, Site, SolverConfig, Threshold};
 use crate::units;
 
@@ -19,53 +18,6 @@ pub struct SensorSigmas {
     pub gyro_rad_s: f64,
     /// Each accelerometer axis, m/s².
     pub accel_m_s2: f64,
-}
-
-/// The survey plan and its quality limits, in plain numbers for the sequencer.
-///
-/// Times the sequencer measures in *device* time (settle, dwell) come as seconds and as
-/// microseconds of the sonde's sample clock (`Sample::device_time_us`); timeouts it measures in
-/// *wall* time come as [`Duration`]s.
-#[derive(Debug, Clone, PartialEq)]
-pub struct SurveySettings {
-    /// Index positions to dwell at, in order (distinct, each 0..=3, at least 3).
-    pub positions: Vec<u8>,
-    /// Put the board angle the motor reports with each lock into
-    /// `IndexAverage::board_angle_rad` (else leave it `None` so the calibration's angles hold).
-    pub use_measured_board_angles: bool,
-    /// Stream rate to request from the sonde (`Command::Stream { rate_hz }`), Hz.
-    pub sample_rate_hz: u32,
-    /// Device time to discard after each lock, s.
-    pub settle_s: f64,
-    /// `settle_s` in device microseconds (rounded).
-    pub settle_us: u64,
-    /// Device time to average at each position, s.
-    pub dwell_s: f64,
-    /// `dwell_s` in device microseconds (rounded): a dwell is complete once its samples span
-    /// this much device time.
-    pub dwell_us: u64,
-    /// Number of samples a complete dwell holds at the nominal rate (`dwell_s × rate`, rounded);
-    /// fewer received means lost frames.
-    pub expected_samples_per_dwell: u64,
-    /// Wall time allowed from an index command to the motor's lock report.
-    pub lock_timeout: Duration,
-    /// Wall time without any frame after which the link counts as dead.
-    pub silence_timeout: Duration,
-    /// Captures of the whole position set while S exceeds the threshold (>= 1).
-    pub max_attempts: u32,
-    /// Re-captures allowed of one position's dwell rejected as not still, per attempt.
-    pub max_dwell_retries: u32,
-    /// Standard deviation of single samples that white sensor noise alone gives
-    /// (`units::white_noise_sample_sigma` of the configured densities at `sample_rate_hz`).
-    pub expected_sample_sigma: SensorSigmas,
-    /// 1-sigma of one dwell's mean (the noise the solver weights by).
-    pub expected_average_sigma: SensorSigmas,
-    /// Ratio of measured to expected sample scatter beyond which a dwell was not still.
-    pub stillness_factor: f64,
-    /// The stillness limit itself: a dwell whose sample standard deviation on the gyro or on
-    /// either accelerometer axis exceeds this (`stillness_factor × expected_sample_sigma`) is
-    /// rejected and captured again.
-    pub max_sample_std: SensorSigmas,
 }
 
 impl Config {
@@ -137,41 +89,39 @@ impl Config {
         }
     }
 
-    /// The survey plan and quality limits for the sequencer.
-    pub fn survey_settings(&self) -> SurveySettings {
+    /// Samples a full dwell holds at the nominal rate (`dwell_s × sample_rate_hz`, rounded);
+    /// fewer received means lost frames (the `short_dwell` QC flag).
+    pub fn expected_samples_per_dwell(&self) -> u64 {
+        (self.survey.dwell_s * f64::from(self.sensors.sample_rate_hz)).round() as u64
+    }
+
+    /// The capture pass the sequencer follows, validated: the `[survey]` times and limits, and
+    /// the stillness limits from the sensors' noise at `sensors.sample_rate_hz`.
+    pub fn survey_plan(&self) -> Result<ValidPlan, PlanError> {
         let survey = &self.survey;
         let rate_hz = f64::from(self.sensors.sample_rate_hz);
         let density = self.noise_densities();
-        let average = self.average_noise();
-        let expected_sample_sigma = SensorSigmas {
-            gyro_rad_s: units::white_noise_sample_sigma(density.gyro_rad_s, rate_hz),
-            accel_m_s2: units::white_noise_sample_sigma(density.accel_m_s2, rate_hz),
-        };
-        let factor = self.sensors.stillness_factor;
-        let micros = |seconds: f64| (seconds * 1e6).round() as u64;
-        SurveySettings {
+        ValidPlan::new(SurveyPlan {
             positions: survey.positions.clone(),
-            use_measured_board_angles: self.calibration.use_measured_board_angles,
             sample_rate_hz: self.sensors.sample_rate_hz,
             settle_s: survey.settle_s,
-            settle_us: micros(survey.settle_s),
             dwell_s: survey.dwell_s,
-            dwell_us: micros(survey.dwell_s),
-            expected_samples_per_dwell: (survey.dwell_s * rate_hz).round() as u64,
-            lock_timeout: Duration::from_secs_f64(survey.lock_timeout_s),
-            silence_timeout: Duration::from_secs_f64(survey.silence_timeout_s),
-            max_attempts: survey.max_attempts,
+            lock_timeout_s: survey.lock_timeout_s,
+            silence_timeout_s: survey.silence_timeout_s,
             max_dwell_retries: survey.max_dwell_retries,
-            expected_sample_sigma,
-            expected_average_sigma: SensorSigmas {
-                gyro_rad_s: average.gyro_sigma_rad_s,
-                accel_m_s2: average.accel_sigma_m_s2,
+            // A dwell with under half its nominal samples is mostly lost frames: measure again.
+            min_dwell_samples: (self.expected_samples_per_dwell() / 2).max(2),
+            stillness: StillnessLimits {
+                gyro_sample_sigma_rad_s: units::white_noise_sample_sigma(
+                    density.gyro_rad_s,
+                    rate_hz,
+                ),
+                accel_sample_sigma_m_s2: units::white_noise_sample_sigma(
+                    density.accel_m_s2,
+                    rate_hz,
+                ),
+                factor: self.sensors.stillness_factor,
             },
-            stillness_factor: factor,
-            max_sample_std: SensorSigmas {
-                gyro_rad_s: factor * expected_sample_sigma.gyro_rad_s,
-                accel_m_s2: factor * expected_sample_sigma.accel_m_s2,
-            },
-        }
+        })
     }
 }

@@ -262,7 +262,7 @@ mod tests {
 
     use super::*;
     use crate::protocol::{Message, MotorState, Sample};
-    use crate::sequencer::{StillnessLimits, SurveyPlan};
+    use crate::sequencer::{StillnessLimits, SurveyPlan, ValidPlan};
 
     fn plan() -> SurveyPlan {
         SurveyPlan {
@@ -373,7 +373,7 @@ mod tests {
     #[test]
     fn a_capture_over_the_s_threshold_is_captured_again_and_every_attempt_reported() {
         let (solve, calls) = scripted_solver(vec![40.0, 3.0]);
-        let mut survey = Survey::new(Sequencer::new(plan()), solve, 3);
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3);
         let outputs = play(&mut survey);
         let reports = reports(&outputs);
         assert_eq!(*calls.lock().unwrap(), 2);
@@ -393,7 +393,7 @@ mod tests {
     #[test]
     fn attempts_stop_at_the_configured_maximum() {
         let (solve, calls) = scripted_solver(vec![40.0, 50.0, 60.0, 1.0]);
-        let mut survey = Survey::new(Sequencer::new(plan()), solve, 3);
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3);
         let outputs = play(&mut survey);
         let reports = reports(&outputs);
         assert_eq!(*calls.lock().unwrap(), 3);
@@ -408,7 +408,7 @@ mod tests {
         {
             let (solve, calls) = scripted_solver(vec![]);
             let plan = SurveyPlan { silence_timeout_s: silence_s, ..plan() };
-            let mut survey = Survey::new(Sequencer::new(plan), solve, 3);
+            let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan).unwrap()), solve, 3);
             survey.start(Duration::ZERO);
             // Wake whenever the survey asks: a status poll of the late lock comes first when
             // the silence timeout is longer than half the lock timeout, then the deadline.
@@ -431,7 +431,7 @@ mod tests {
     #[test]
     fn an_abort_is_reported_with_its_reason_and_stops_the_stream() {
         let (solve, _) = scripted_solver(vec![]);
-        let mut survey = Survey::new(Sequencer::new(plan()), solve, 3);
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3);
         survey.start(Duration::ZERO);
         while survey.poll().is_some() {}
         survey.abort("daemon shutting down", Duration::from_secs(1));

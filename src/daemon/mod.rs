@@ -35,7 +35,18 @@ pub use settings::Settings;
 pub use crate::control::Envelope as ControlEnvelope;
 
 /// Loads the configuration again (SIGHUP); `Err` carries the reason it was refused.
-pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, crate::config::ConfigError> + Send>;
+pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, ReloadError> + Send>;
+
+/// Why a reloaded configuration was refused (the one in force stays).
+#[derive(Debug, thiserror::Error)]
+pub enum ReloadError {
+    /// The config file does not load.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
+    /// The survey plan derived from it is unusable.
+    #[error("survey plan: {0}")]
+    Plan(#[from] crate::sequencer::PlanError),
+}
 
 /// How the loop is run besides its settings.
 pub struct Options {
@@ -69,7 +80,7 @@ pub enum Outcome {
 /// Why the daemon could not run.
 #[derive(Debug, thiserror::Error)]
 pub enum DaemonError {
-    /// The survey plan is unusable.
+    /// The survey plan derived from the config is unusable.
     #[error("survey plan: {0}")]
     Plan(#[from] crate::sequencer::PlanError),
     /// The journal could not be opened.

@@ -45,10 +45,6 @@ impl Service {
         };
         match reload() {
             Ok(settings) => {
-                if let Err(err) = settings.plan.validate() {
-                    error!("SIGHUP: new configuration refused, keeping the old one: {err}");
-                    return;
-                }
                 info!(config_digest = %settings.config_digest, "SIGHUP: configuration reloaded");
                 if self.running.is_some() {
                     info!("the new configuration takes effect after the survey in progress");

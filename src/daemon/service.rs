@@ -62,7 +62,6 @@ pub async fn run(
     mut options: Options,
     shutdown: impl Future<Output = ()>,
 ) -> Result<Outcome, DaemonError> {
-    settings.plan.validate()?;
     let sink = JournalSink::open(&settings.journal_path)?;
     let now = Instant::now();
     let mut service = Service {

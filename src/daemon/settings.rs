@@ -6,7 +6,7 @@ use std::time::Duration;
 
 use crate::config::Config;
 use crate::device::PortSettings;
-use crate::sequencer::{StillnessLimits, SurveyPlan};
+use crate::sequencer::{PlanError, ValidPlan};
 use crate::solver::SolverConfig;
 
 /// Everything the daemon loop runs by.
@@ -21,7 +21,7 @@ pub struct Settings {
     /// Longest pause between reopening attempts.
     pub reconnect_max: Duration,
     /// The capture pass.
-    pub plan: SurveyPlan,
+    pub plan: ValidPlan,
     /// Pass the motor's measured board angles to the solver (else the calibration's).
     pub use_measured_board_angles: bool,
     /// Samples a full dwell holds at the nominal rate (for the short-dwell QC flag).
@@ -45,10 +45,10 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// The daemon's settings from a validated config.
-    pub fn from_config(config: &Config) -> Self {
+    /// The daemon's settings from a validated config (the survey plan is checked once more,
+    /// as the sequencer's own type).
+    pub fn from_config(config: &Config) -> Result<Self, PlanError> {
         let serial = &config.serial;
-        let survey = config.survey_settings();
         let port = PortSettings {
             path: serial.device.clone(),
             baud_rate: serial.baud_rate,
@@ -57,32 +57,16 @@ impl Settings {
             stop_bits: serial.stop_bits,
             flow_control: serial.flow_control,
         };
-        let plan = SurveyPlan {
-            positions: survey.positions.clone(),
-            sample_rate_hz: survey.sample_rate_hz,
-            settle_s: survey.settle_s,
-            dwell_s: survey.dwell_s,
-            lock_timeout_s: survey.lock_timeout.as_secs_f64(),
-            silence_timeout_s: survey.silence_timeout.as_secs_f64(),
-            max_dwell_retries: survey.max_dwell_retries,
-            // A dwell with under half its nominal samples is mostly lost frames: measure again.
-            min_dwell_samples: (survey.expected_samples_per_dwell / 2).max(2),
-            stillness: StillnessLimits {
-                gyro_sample_sigma_rad_s: survey.expected_sample_sigma.gyro_rad_s,
-                accel_sample_sigma_m_s2: survey.expected_sample_sigma.accel_m_s2,
-                factor: survey.stillness_factor,
-            },
-        };
         let seconds = |s: f64| Duration::from_secs_f64(s.max(0.0));
-        Self {
+        Ok(Self {
             port,
             identify_timeout: seconds(serial.reply_timeout_s),
             reconnect_min: seconds(serial.reconnect_min_s),
             reconnect_max: seconds(serial.reconnect_max_s.max(serial.reconnect_min_s)),
-            plan,
-            use_measured_board_angles: survey.use_measured_board_angles,
-            expected_samples_per_dwell: survey.expected_samples_per_dwell,
-            max_attempts: survey.max_attempts,
+            plan: config.survey_plan()?,
+            use_measured_board_angles: config.calibration.use_measured_board_angles,
+            expected_samples_per_dwell: config.expected_samples_per_dwell(),
+            max_attempts: config.survey.max_attempts,
             solver: config.solver_config(),
             journal_path: config.journal.path.clone(),
             raw_directory: config.raw.enabled.then(|| config.raw.directory.clone()),
@@ -90,7 +74,7 @@ impl Settings {
             trigger_interval: config.trigger.interval_s.map(seconds),
             trigger_on_sigusr1: config.trigger.on_sigusr1,
             config_digest: config.digest(),
-        }
+        })
     }
 
     /// Raw sample file of one attempt.
@@ -113,20 +97,21 @@ mod tests {
     #[test]
     fn settings_follow_the_config() {
         let config = Config::for_latitude_deg(45.0).unwrap();
-        let settings = Settings::from_config(&config);
-        settings.plan.validate().unwrap();
+        let settings = Settings::from_config(&config).unwrap();
         assert_eq!(settings.plan.positions, config.survey.positions);
         assert_eq!(settings.plan.dwell_s, config.survey.dwell_s);
         assert_eq!(settings.port.path, config.serial.device);
         assert_eq!(settings.config_digest, config.digest());
         assert_eq!(settings.raw_directory.is_some(), config.raw.enabled);
-        // The stillness limit is the config's: factor × expected per-sample sigma.
-        let survey = config.survey_settings();
+        // 20 s at 100 Hz; a dwell needs half of it to be averaged.
+        assert_eq!(settings.expected_samples_per_dwell, 2000);
+        assert_eq!(settings.plan.min_dwell_samples, 1000);
+        // The stillness limit is the config's factor × the per-sample sigma of the configured
+        // noise density at the sample rate: the per-average sigma times √(samples per dwell).
         let limits = settings.plan.stillness;
-        assert!(
-            (limits.factor * limits.accel_sample_sigma_m_s2 - survey.max_sample_std.accel_m_s2)
-                .abs()
-                < 1e-15
-        );
+        assert_eq!(limits.factor, config.sensors.stillness_factor);
+        let per_average = config.average_noise().accel_sigma_m_s2;
+        let per_sample = per_average * 2000f64.sqrt();
+        assert!((limits.accel_sample_sigma_m_s2 - per_sample).abs() < 1e-15);
     }
 }

@@ -11,7 +11,7 @@ use std::time::Duration;
 use serde::Serialize;
 
 use super::accumulate::{DwellAccumulator, DwellStats};
-use super::plan::SurveyPlan;
+use super::plan::{SurveyPlan, ValidPlan};
 use super::stillness::{self, DwellRejection};
 use crate::protocol::{Command, CommandKind, DeviceStatus, Message, MotorState, Sample};
 use crate::solver::{Capture, IndexAverage};
@@ -307,14 +307,14 @@ struct Pass {
 /// [`poll_timeout`](Self::poll_timeout).
 #[derive(Debug, Clone)]
 pub struct Sequencer {
-    plan: SurveyPlan,
+    plan: ValidPlan,
     pass: Option<Pass>,
     actions: VecDeque<Action>,
 }
 
 impl Sequencer {
-    /// An idle sequencer following `plan` (validate it first with [`SurveyPlan::validate`]).
-    pub fn new(plan: SurveyPlan) -> Self {
+    /// An idle sequencer following `plan`.
+    pub fn new(plan: ValidPlan) -> Self {
         Self { plan, pass: None, actions: VecDeque::new() }
     }
 
@@ -324,7 +324,7 @@ impl Sequencer {
     }
 
     /// Replaces the plan; takes effect at the next [`Event::Start`].
-    pub fn set_plan(&mut self, plan: SurveyPlan) {
+    pub fn set_plan(&mut self, plan: ValidPlan) {
         self.plan = plan;
     }
 

@@ -17,5 +17,5 @@ pub use accumulate::{DwellStats, Welford};
 pub use machine::{
     Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer, Silence,
 };
-pub use plan::{PlanError, StillnessLimits, SurveyPlan};
+pub use plan::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
 pub use stillness::DwellRejection;

@@ -1,5 +1,7 @@
-//! The survey plan the sequencer follows: index sequence, times, limits, and their validation.
+//! The survey plan the sequencer follows: index sequence, times, limits, and their validation
+//! into the [`ValidPlan`] a [`super::Sequencer`] takes.
 
+use std::ops::Deref;
 use std::time::Duration;
 
 /// Expected per-sample noise of a still sonde and how much more scatter a dwell may show.
@@ -130,6 +132,35 @@ impl SurveyPlan {
     }
 }
 
+/// A [`SurveyPlan`] that passed [`SurveyPlan::validate`]. The sequencer takes only this, so it
+/// can index the positions and divide by the times without checking them again.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ValidPlan(SurveyPlan);
+
+impl ValidPlan {
+    /// Validates `plan`.
+    pub fn new(plan: SurveyPlan) -> Result<Self, PlanError> {
+        plan.validate()?;
+        Ok(Self(plan))
+    }
+}
+
+impl TryFrom<SurveyPlan> for ValidPlan {
+    type Error = PlanError;
+
+    fn try_from(plan: SurveyPlan) -> Result<Self, PlanError> {
+        Self::new(plan)
+    }
+}
+
+impl Deref for ValidPlan {
+    type Target = SurveyPlan;
+
+    fn deref(&self) -> &SurveyPlan {
+        &self.0
+    }
+}
+
 fn seconds_to_us(seconds: f64) -> u64 {
     // Saturating float-to-int cast: a validated plan never gets near the limits.
     (seconds * 1e6).round() as u64
@@ -157,5 +188,9 @@ mod tests {
         assert_eq!(plan.validate(), Err(PlanError::NoPositions));
         let plan = SurveyPlan { settle_s: f64::NAN, ..SurveyPlan::default() };
         assert!(matches!(plan.validate(), Err(PlanError::NegativeSettle(_))));
+        // The validated type cannot be had for a bad plan.
+        let plan = SurveyPlan { positions: vec![], ..SurveyPlan::default() };
+        assert_eq!(ValidPlan::new(plan), Err(PlanError::NoPositions));
+        assert_eq!(*ValidPlan::new(SurveyPlan::default()).unwrap(), SurveyPlan::default());
     }
 }

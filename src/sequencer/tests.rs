@@ -51,7 +51,7 @@ impl Sonde {
     fn new(plan: SurveyPlan) -> Self {
         plan.validate().unwrap();
         Self {
-            seq: Sequencer::new(plan),
+            seq: Sequencer::new(ValidPlan::new(plan).unwrap()),
             host: Duration::from_secs(100),
             device_us: 5_000_000,
             next_seq: 7,

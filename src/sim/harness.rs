@@ -69,7 +69,7 @@ pub async fn survey_against_simulator(
         let _ = sim_stopped.await;
     }));
     let options = Options { once: true, control: None, reload: None, signals: false };
-    let settings = Settings::from_config(&config);
+    let settings = Settings::from_config(&config).map_err(DaemonError::from)?;
     let outcome = daemon::service::run(settings, options, std::future::pending()).await;
     let _ = stop_sim.send(());
     let _report = sim_task.await??;

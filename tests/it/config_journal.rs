@@ -310,24 +310,30 @@ fn solver_config_follows_the_unit_conventions() {
 }
 
 #[test]
-fn survey_settings_give_per_sample_limits() {
+fn survey_plan_gives_per_sample_limits() {
     let config = Config::for_latitude_deg(10.0).unwrap();
-    let settings = config.survey_settings();
-    assert_eq!(settings.positions, vec![0, 1, 2, 3]);
-    assert_eq!(settings.dwell_us, 20_000_000);
-    assert_eq!(settings.settle_us, 2_000_000);
-    assert_eq!(settings.expected_samples_per_dwell, 2000);
-    assert_eq!(settings.lock_timeout, std::time::Duration::from_secs(15));
+    let plan = config.survey_plan().unwrap();
+    assert_eq!(plan.positions, vec![0, 1, 2, 3]);
+    assert_eq!(plan.dwell_us(), 20_000_000);
+    assert_eq!(plan.settle_us(), 2_000_000);
+    assert_eq!(config.expected_samples_per_dwell(), 2000);
+    assert_eq!(plan.lock_timeout(), std::time::Duration::from_secs(15));
     // The mean of N samples of sigma s has sigma s/√N: per-sample and per-average sigmas must
     // agree through the 2000 samples of a 20 s dwell at 100 Hz.
-    let n = settings.expected_samples_per_dwell as f64;
-    let per_sample = settings.expected_sample_sigma;
-    let per_average = settings.expected_average_sigma;
-    assert!((per_sample.gyro_rad_s / n.sqrt() - per_average.gyro_rad_s).abs() < 1e-18);
-    assert!((per_sample.accel_m_s2 / n.sqrt() - per_average.accel_m_s2).abs() < 1e-15);
-    assert_eq!(settings.max_sample_std.gyro_rad_s, 3.0 * per_sample.gyro_rad_s);
+    let n = config.expected_samples_per_dwell() as f64;
+    let per_sample = plan.stillness;
+    let per_average = config.average_noise();
+    assert!(
+        (per_sample.gyro_sample_sigma_rad_s / n.sqrt() - per_average.gyro_sigma_rad_s).abs()
+            < 1e-18
+    );
+    assert!(
+        (per_sample.accel_sample_sigma_m_s2 / n.sqrt() - per_average.accel_sigma_m_s2).abs()
+            < 1e-15
+    );
+    assert_eq!(per_sample.factor, 3.0);
     // 134 µg/√Hz at 100 Hz is 1.34 mg per sample.
-    assert!((per_sample.accel_m_s2 / 9.806_65e-3 - 1.341_64).abs() < 1e-5);
+    assert!((per_sample.accel_sample_sigma_m_s2 / 9.806_65e-3 - 1.341_64).abs() < 1e-5);
 }
 
 // ---------------------------------------------------------------------------------------------

@@ -93,7 +93,7 @@ fn a_vibration_burst_is_recaptured_not_averaged_in() {
     sim.faults.vibration.start_times_s = vec![8.0];
     sim.faults.vibration.duration_s = 3.0;
     let config = config(45.0, ZAxis::Up);
-    let expected_accel_std = config.survey_settings().expected_sample_sigma.accel_m_s2;
+    let expected_accel_std = config.survey_plan().unwrap().stillness.accel_sample_sigma_m_s2;
     let (survey, _dir) = survey(sim, config);
     assert_accepted_within_4_sigma(&survey, "vibration");
     let last = survey.records.last().unwrap();
