@@ -78,7 +78,8 @@ pub struct SerialConfig {
     pub stop_bits: u8,
     /// Flow control.
     pub flow_control: FlowControl,
-    /// How long to wait for the sonde's reply to a command (identity, acknowledgement), s.
+    /// How long to wait for the sonde's identity after opening the port, s (lock and silence
+    /// timeouts are `survey.lock_timeout_s` and `survey.silence_timeout_s`).
     pub reply_timeout_s: f64,
     /// First delay before reopening a port that failed, s; doubled after each failure.
     pub reconnect_min_s: f64,
@@ -274,7 +275,8 @@ impl Default for JournalConfig {
 ///
 /// Per survey attempt the daemon writes, in `directory`, `<survey_id>-<attempt>.samples.csv`
 /// (every sample with its board position) and `<survey_id>-<attempt>.capture.csv` (the dwell
-/// averages in `northfinder solve --input` format); see [`RawConfig::samples_path`].
+/// averages in `northfinder solve --input` format); see
+/// [`crate::daemon::Settings::raw_samples_path`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawConfig {
@@ -287,19 +289,6 @@ pub struct RawConfig {
 impl Default for RawConfig {
     fn default() -> Self {
         Self { enabled: false, directory: PathBuf::from("/var/lib/northfinder/raw") }
-    }
-}
-
-impl RawConfig {
-    /// Raw sample file of one attempt: `<directory>/<survey_id>-<attempt>.samples.csv`.
-    pub fn samples_path(&self, survey_id: &str, attempt: u32) -> PathBuf {
-        self.directory.join(format!("{survey_id}-{attempt}.samples.csv"))
-    }
-
-    /// Dwell-average file of one attempt in `northfinder solve --input` format:
-    /// `<directory>/<survey_id>-<attempt>.capture.csv`.
-    pub fn capture_path(&self, survey_id: &str, attempt: u32) -> PathBuf {
-        self.directory.join(format!("{survey_id}-{attempt}.capture.csv"))
     }
 }
 

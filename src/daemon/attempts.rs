@@ -131,11 +131,13 @@ impl Survey {
     }
 
     /// When the survey wants an [`Event::Tick`].
+    #[must_use]
     pub fn poll_timeout(&self) -> Option<Duration> {
         if self.running { self.sequencer.poll_timeout() } else { None }
     }
 
     /// The next output, if any.
+    #[must_use]
     pub fn poll(&mut self) -> Option<Output> {
         self.outputs.pop_front()
     }

@@ -84,14 +84,6 @@ pub enum OpenError {
     },
 }
 
-impl OpenError {
-    /// Whether the port does not exist (yet): the sonde is unplugged, so retry later.
-    pub fn is_not_found(&self) -> bool {
-        matches!(self, OpenError::Open { source, .. } if source.kind() == tokio_serial::ErrorKind::NoDevice
-            || matches!(source.kind(), tokio_serial::ErrorKind::Io(std::io::ErrorKind::NotFound)))
-    }
-}
-
 /// Opens the serial port raw, exclusive, non-blocking, with `settings`' line settings.
 ///
 /// Must be called inside a tokio runtime (the port registers with its reactor).
@@ -140,7 +132,10 @@ mod tests {
     #[tokio::test]
     async fn a_missing_port_is_reported_as_not_found_with_its_path() {
         let err = open(&PortSettings::new("/nonexistent/ttyNF0")).unwrap_err();
-        assert!(err.is_not_found(), "{err:?}");
+        let OpenError::Open { source, .. } = &err else { panic!("{err:?}") };
+        let not_found = source.kind() == tokio_serial::ErrorKind::NoDevice
+            || source.kind() == tokio_serial::ErrorKind::Io(std::io::ErrorKind::NotFound);
+        assert!(not_found, "{err:?}");
         assert!(err.to_string().contains("/nonexistent/ttyNF0"), "{err}");
     }
 

@@ -236,6 +236,7 @@ impl<F: Decode> Decoder<F> {
     }
 
     /// The next complete frame or per-line error, or `None` when more bytes are needed.
+    #[must_use]
     pub fn next_frame(&mut self) -> Option<Result<F, DecodeError>> {
         while let Some(result) = self.step() {
             if let Some(result) = result {

@@ -346,11 +346,13 @@ impl Sequencer {
     }
 
     /// The next action, if any.
+    #[must_use]
     pub fn poll_action(&mut self) -> Option<Action> {
         self.actions.pop_front()
     }
 
     /// The host time at which the machine wants an [`Event::Tick`], if any.
+    #[must_use]
     pub fn poll_timeout(&self) -> Option<Duration> {
         let pass = self.pass.as_ref()?;
         let silence = self.plan.silence_timeout();

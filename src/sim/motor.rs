@@ -173,6 +173,7 @@ impl Motor {
     }
 
     /// Device time of the next state change, if one is pending.
+    #[must_use]
     pub fn next_event_us(&self) -> Option<u64> {
         match &self.phase {
             Phase::Moving { end_us, .. } => Some(*end_us),
@@ -183,6 +184,7 @@ impl Motor {
 
     /// Applies the pending state change if it is due by `until_us`; returns its time and the
     /// new state to report.
+    #[must_use]
     pub fn poll(&mut self, until_us: u64) -> Option<(u64, MotorState)> {
         let due = self.next_event_us().filter(|t| *t <= until_us)?;
         self.phase = match &self.phase {
@@ -251,7 +253,7 @@ mod tests {
         let mut m = motor(&config);
         m.command_index(1, 0, None);
         let end = m.next_event_us().unwrap();
-        m.poll(end);
+        let _ = m.poll(end);
         let peak = |from_us: u64| {
             (0..1000)
                 .map(|k| m.vibration_at(from_us + k * 100).accel_x_m_s2.abs())

@@ -166,6 +166,7 @@ impl Sonde {
 
     /// Device time of the next thing the sonde will do on its own (a sample, a motor report),
     /// or `None` when it is idle until a command arrives.
+    #[must_use]
     pub fn next_event_us(&self) -> Option<u64> {
         if self.power_up_pending {
             return Some(self.now_us);
@@ -189,6 +190,7 @@ impl Sonde {
     /// Handles `command` received at device time `now_us` (not before [`Self::now_us`]; an
     /// earlier time is taken as the current one). Returns everything due up to `now_us`, then
     /// the reply. During a silence the command is ignored.
+    #[must_use]
     pub fn handle(&mut self, command: &Command, now_us: u64) -> Vec<Message> {
         let mut out = self.advance(now_us);
         self.handle_into(command, &mut out);
@@ -265,6 +267,7 @@ impl Sonde {
 
     /// The `NFERR` report of a command line the sonde could not decode, at the current device
     /// time; nothing during a silence.
+    #[must_use]
     pub fn bad_command(&mut self, error: &DecodeError) -> Option<Message> {
         if self.is_silent(self.now_us) {
             self.stats.commands_ignored += 1;
@@ -274,6 +277,7 @@ impl Sonde {
     }
 
     /// Runs device time forward to `until_us` and returns what the sonde sends meanwhile.
+    #[must_use]
     pub fn advance(&mut self, until_us: u64) -> Vec<Message> {
         let mut out = Vec::new();
         self.advance_into(until_us, &mut out);
@@ -418,10 +422,10 @@ mod tests {
             assert!(matches!(out.last(), Some(Message::Motor(MotorState::Locked { .. }))));
         }
         let now = sonde.now_us();
-        sonde.handle(&Command::Stream { rate_hz }, now);
+        let _ = sonde.handle(&Command::Stream { rate_hz }, now);
         let out = sonde.advance(now + n * 1_000_000 / u64::from(rate_hz));
         let now = sonde.now_us();
-        sonde.handle(&Command::Stream { rate_hz: 0 }, now);
+        let _ = sonde.handle(&Command::Stream { rate_hz: 0 }, now);
         samples(&out)
     }
 
@@ -450,7 +454,7 @@ mod tests {
     #[test]
     fn index_while_moving_is_refused_and_the_same_index_relocks() {
         let mut s = Sonde::new(&SimConfig::default()).unwrap();
-        s.advance(0);
+        let _ = s.advance(0);
         let out = s.handle(&Command::Index { position: 1 }, 0);
         assert_eq!(
             out,
@@ -459,7 +463,7 @@ mod tests {
         let out = s.handle(&Command::Index { position: 2 }, 10);
         assert!(matches!(&out[..], [Message::Nak { command: CommandKind::Index, .. }]), "{out:?}");
         let lock = s.next_event_us().unwrap();
-        s.advance(lock);
+        let _ = s.advance(lock);
         let out = s.handle(&Command::Index { position: 1 }, lock);
         assert_eq!(out[1], Message::Motor(MotorState::Moving { target: 1 }), "{out:?}");
         let relock = s.next_event_us().unwrap();
@@ -473,13 +477,13 @@ mod tests {
     #[test]
     fn restarting_a_stream_restarts_seq_but_a_rate_change_does_not() {
         let mut s = Sonde::new(&SimConfig::default()).unwrap();
-        s.handle(&Command::Stream { rate_hz: 10 }, 0);
+        let _ = s.handle(&Command::Stream { rate_hz: 10 }, 0);
         let first = samples(&s.advance(1_000_000));
-        s.handle(&Command::Stream { rate_hz: 20 }, 1_000_000);
+        let _ = s.handle(&Command::Stream { rate_hz: 20 }, 1_000_000);
         let changed = samples(&s.advance(2_000_000));
         assert_eq!(changed[0].seq, first.len() as u32);
-        s.handle(&Command::Stream { rate_hz: 0 }, 2_000_000);
-        s.handle(&Command::Stream { rate_hz: 20 }, 3_000_000);
+        let _ = s.handle(&Command::Stream { rate_hz: 0 }, 2_000_000);
+        let _ = s.handle(&Command::Stream { rate_hz: 20 }, 3_000_000);
         let restarted = samples(&s.advance(4_000_000));
         assert_eq!(restarted[0].seq, 0);
         assert_eq!(restarted[0].device_time_us, 3_050_000);
@@ -488,7 +492,7 @@ mod tests {
     #[test]
     fn samples_are_on_a_time_grid_with_consecutive_seq() {
         let mut s = Sonde::new(&SimConfig::default()).unwrap();
-        s.handle(&Command::Stream { rate_hz: 3 }, 1000);
+        let _ = s.handle(&Command::Stream { rate_hz: 3 }, 1000);
         let out = samples(&s.advance(1000 + 2_000_000));
         let times: Vec<u64> = out.iter().map(|s| s.device_time_us).collect();
         assert_eq!(times, [334_333, 667_666, 1_001_000, 1_334_333, 1_667_666, 2_001_000]);
@@ -561,7 +565,7 @@ mod tests {
         config.faults.silence.start_s = 1.0;
         config.faults.silence.duration_s = 2.0;
         let mut s = Sonde::new(&config).unwrap();
-        s.handle(&Command::Stream { rate_hz: 10 }, 0);
+        let _ = s.handle(&Command::Stream { rate_hz: 10 }, 0);
         let out = samples(&s.advance(1_500_000));
         assert_eq!(out.last().unwrap().device_time_us, 900_000);
         assert_eq!(s.silent_until_us(), Some(3_000_000));
@@ -598,7 +602,7 @@ mod tests {
         config.faults.vibration.start_times_s = vec![2.0];
         config.faults.vibration.duration_s = 1.0;
         let mut s = Sonde::new(&config).unwrap();
-        s.handle(&Command::Stream { rate_hz: 100 }, 0);
+        let _ = s.handle(&Command::Stream { rate_hz: 100 }, 0);
         let out = samples(&s.advance(4_000_000));
         let spread = |from: u64, to: u64| {
             let xs: Vec<f64> = out
