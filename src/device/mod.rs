@@ -8,4 +8,4 @@ pub mod link;
 pub mod port;
 
 pub use link::{Inbound, Link, LinkError};
-pub use port::{FlowControl, OpenError, Parity, PortSettings, open};
+pub use port::{BadSetting, FlowControl, OpenError, Parity, PortSettings, open};

@@ -1,6 +1,6 @@
 //! Opening the serial port with the configured line settings (tokio-serial).
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 use tokio_serial::{DataBits, SerialPortBuilderExt, SerialStream, StopBits};
@@ -72,7 +72,7 @@ pub enum OpenError {
         /// The port.
         path: PathBuf,
         /// What is wrong.
-        what: String,
+        what: BadSetting,
     },
     /// The operating system refused.
     #[error("cannot open serial port {path}: {source}")]
@@ -84,22 +84,36 @@ pub enum OpenError {
     },
 }
 
+/// A line setting the port cannot be opened with.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum BadSetting {
+    /// Data bits other than 5..=8.
+    #[error("{0} data bits is not 5, 6, 7 or 8")]
+    DataBits(u8),
+    /// Stop bits other than 1 or 2.
+    #[error("{0} stop bits is not 1 or 2")]
+    StopBits(u8),
+    /// The device path is not UTF-8 (the serial library takes a `&str`).
+    #[error("path {} is not valid UTF-8", .0.display())]
+    PathNotUtf8(PathBuf),
+}
+
 /// Opens the serial port raw, exclusive, non-blocking, with `settings`' line settings.
 ///
 /// Must be called inside a tokio runtime (the port registers with its reactor).
 pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
-    let bad = |what: String| OpenError::BadSetting { path: settings.path.clone(), what };
+    let bad = |what| OpenError::BadSetting { path: settings.path.clone(), what };
     let data_bits = match settings.data_bits {
         5 => DataBits::Five,
         6 => DataBits::Six,
         7 => DataBits::Seven,
         8 => DataBits::Eight,
-        n => return Err(bad(format!("{n} data bits is not 5, 6, 7 or 8"))),
+        n => return Err(bad(BadSetting::DataBits(n))),
     };
     let stop_bits = match settings.stop_bits {
         1 => StopBits::One,
         2 => StopBits::Two,
-        n => return Err(bad(format!("{n} stop bits is not 1 or 2"))),
+        n => return Err(bad(BadSetting::StopBits(n))),
     };
     let parity = match settings.parity {
         Parity::None => tokio_serial::Parity::None,
@@ -111,7 +125,10 @@ pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
         FlowControl::Software => tokio_serial::FlowControl::Software,
         FlowControl::Hardware => tokio_serial::FlowControl::Hardware,
     };
-    let path = path_str(&settings.path).map_err(bad)?;
+    let path = settings
+        .path
+        .to_str()
+        .ok_or_else(|| bad(BadSetting::PathNotUtf8(settings.path.clone())))?;
     tokio_serial::new(path, settings.baud_rate)
         .data_bits(data_bits)
         .stop_bits(stop_bits)
@@ -119,10 +136,6 @@ pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
         .flow_control(flow_control)
         .open_native_async()
         .map_err(|source| OpenError::Open { path: settings.path.clone(), source })
-}
-
-fn path_str(path: &Path) -> Result<&str, String> {
-    path.to_str().ok_or_else(|| format!("path {} is not valid UTF-8", path.display()))
 }
 
 #[cfg(test)]
