@@ -9,6 +9,7 @@ pub mod config;
 pub mod control;
 pub mod daemon;
 pub mod device;
+pub mod hole;
 pub mod journal;
 pub mod logging;
 pub mod protocol;

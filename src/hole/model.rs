@@ -1,0 +1,149 @@
+//! The hole's data: a hole with its tie-on, runs of the sonde in it, and the stations taken
+//! during a run (hole angles, their covariance and the QC inputs of each survey).
+
+use serde::Serialize;
+
+/// A position in the local frame of the hole: north and east of the origin, and true
+/// vertical depth (positive down) below it, metres.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Position {
+    /// North of the origin, m.
+    pub north_m: f64,
+    /// East of the origin, m.
+    pub east_m: f64,
+    /// True vertical depth below the origin (positive down), m.
+    pub tvd_m: f64,
+}
+
+/// The collar or tie-on point the trajectory starts from (hole angles).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TieOn {
+    /// Measured depth along the hole, m.
+    pub md_m: f64,
+    /// Hole inclination, degrees (0 = vertically down).
+    pub inclination_deg: f64,
+    /// Hole azimuth (down-hole direction, clockwise from true North), degrees.
+    pub azimuth_deg: f64,
+    /// Position of the point.
+    #[serde(flatten)]
+    pub position: Position,
+}
+
+/// A hole: its id, where its trajectory starts, and how to report it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Hole {
+    /// The hole's id (any text; the journal's `hole_id`).
+    pub id: String,
+    /// The tie-on; `None`: the first station of each run, at the origin.
+    pub tie_on: Option<TieOn>,
+    /// Grid convergence γ, degrees: the angle from true North to grid North, positive when
+    /// grid North lies east of true North. Grid azimuth = true azimuth − γ.
+    pub grid_convergence_deg: Option<f64>,
+    /// Azimuth of the vertical-section plane, degrees; `None`: the closure direction of the
+    /// deepest station of the definitive run.
+    pub vertical_section_azimuth_deg: Option<f64>,
+}
+
+/// Which way the sonde travelled during a run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum RunDirection {
+    /// Going down: depths increase from station to station.
+    #[default]
+    In,
+    /// Coming up: depths decrease from station to station.
+    Out,
+}
+
+/// One trip of the sonde in the hole, its stations in the order they were taken.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Run {
+    /// The run's id.
+    pub id: String,
+    /// In-run or out-run.
+    pub direction: RunDirection,
+    /// The stations in time order.
+    pub stations: Vec<Station>,
+    /// Covariance (deg², rows [inclination, azimuth]) of an error that is the same at every
+    /// station of the run (e.g. an index-angle or misalignment error from calibration).
+    pub systematic_covariance_deg2: Option<[[f64; 2]; 2]>,
+}
+
+/// One station: a survey at a measured depth, in hole angles.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Station {
+    /// Measured depth, m.
+    pub md_m: f64,
+    /// Hole inclination, degrees (0 = vertically down, up to 180 for an up-hole).
+    pub inclination_deg: f64,
+    /// Hole azimuth, degrees clockwise from true North; `None` where it is undefined (a
+    /// vertical station): the trajectory then carries the nearest defined azimuth.
+    pub azimuth_deg: Option<f64>,
+    /// Covariance of (hole inclination, hole azimuth), deg², rows [inclination, azimuth].
+    pub covariance_deg2: [[f64; 2]; 2],
+    /// Hole toolface (clockwise looking down-hole from the high side), degrees, if known.
+    pub toolface_deg: Option<f64>,
+    /// Taken on purpose at the depth of an earlier station of the run (a repeat station):
+    /// compared with it, and not flagged as a duplicate depth.
+    pub repeat: bool,
+    /// What the QC checks look at.
+    pub qc: StationQcInputs,
+}
+
+impl Station {
+    /// 1-sigma of the hole inclination, degrees.
+    pub fn sigma_inclination_deg(&self) -> f64 {
+        self.covariance_deg2[0][0].max(0.0).sqrt()
+    }
+
+    /// 1-sigma of the hole azimuth, degrees.
+    pub fn sigma_azimuth_deg(&self) -> f64 {
+        self.covariance_deg2[1][1].max(0.0).sqrt()
+    }
+}
+
+/// A station's survey quality inputs (each `None` when the source does not carry it; the
+/// check is then not made).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StationQcInputs {
+    /// Weighted residual square sum S of the solve.
+    pub s: Option<f64>,
+    /// The S threshold the solve used (else the QC default).
+    pub s_threshold: Option<f64>,
+    /// Worst channel's sample scatter over its expected still value (stillness check).
+    pub stillness_ratio: Option<f64>,
+    /// The stillness limit on that ratio.
+    pub stillness_limit: Option<f64>,
+    /// The solver's estimated sensor biases and their sigmas.
+    pub biases: Option<BiasEstimate>,
+    /// Mean board temperature, °C.
+    pub board_temperature_c: Option<f64>,
+}
+
+/// Estimated sensor biases of one survey with their 1-sigma.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct BiasEstimate {
+    /// Gyro bias, rad/s.
+    pub gyro_rad_s: f64,
+    /// Accelerometer x bias, m/s².
+    pub accel_x_m_s2: f64,
+    /// Accelerometer y bias, m/s².
+    pub accel_y_m_s2: f64,
+    /// 1-sigma of the gyro bias, rad/s.
+    pub sigma_gyro_rad_s: f64,
+    /// 1-sigma of the accelerometer x bias, m/s².
+    pub sigma_accel_x_m_s2: f64,
+    /// 1-sigma of the accelerometer y bias, m/s².
+    pub sigma_accel_y_m_s2: f64,
+}
+
+impl BiasEstimate {
+    /// The three (value, sigma) pairs with their check-name stem.
+    pub(crate) fn channels(&self) -> [(&'static str, f64, f64); 3] {
+        [
+            ("gyro_bias", self.gyro_rad_s, self.sigma_gyro_rad_s),
+            ("accel_x_bias", self.accel_x_m_s2, self.sigma_accel_x_m_s2),
+            ("accel_y_bias", self.accel_y_m_s2, self.sigma_accel_y_m_s2),
+        ]
+    }
+}
