@@ -5,6 +5,7 @@
 
 pub mod angles;
 pub mod model;
+pub mod qc;
 pub mod trajectory;
 pub mod uncertainty;
 
