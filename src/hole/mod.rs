@@ -4,12 +4,16 @@
 //! no clock. Conventions: `docs/HOLE.md`.
 
 pub mod angles;
+pub(crate) mod interpolate;
 pub mod model;
 pub mod qc;
+pub mod survey;
 pub mod trajectory;
 pub mod uncertainty;
 
 pub use angles::{HoleAngles, ToolAngles, ToolAxis, hole_angles};
 pub use model::{BiasEstimate, Hole, Position, Run, RunDirection, Station, StationQcInputs, TieOn};
+pub use qc::{QcCheck, QcResult, QcThresholds};
+pub use survey::{HoleSurvey, RunSurvey, SurveyError, SurveyStation, survey_hole};
 pub use trajectory::{Trajectory, TrajectoryError, TrajectoryStation, minimum_curvature};
 pub use uncertainty::{HorizontalEllipse, PositionUncertainty, position_uncertainty};
