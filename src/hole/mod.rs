@@ -7,6 +7,7 @@ pub mod angles;
 pub(crate) mod interpolate;
 pub mod model;
 pub mod qc;
+pub mod stations_csv;
 pub mod survey;
 pub mod trajectory;
 pub mod uncertainty;

@@ -1,0 +1,381 @@
+//! The `--stations` CSV reader (untrusted input): header `md_m,inclination_deg,azimuth_deg`
+//! plus optional `sigma_inclination_deg`, `sigma_azimuth_deg`, `toolface_deg`, `run_id`,
+//! `direction` (in|out) and `repeat` (0|1) columns, in hole angles. Every problem is a typed
+//! error naming the line and column; nothing panics.
+
+use super::model::{Run, RunDirection, Station};
+
+/// Longest line accepted, bytes.
+pub const MAX_LINE_BYTES: usize = 4096;
+/// Most stations accepted in one file.
+pub const MAX_STATIONS: usize = 1_000_000;
+/// The run id of stations in a file without a `run_id` column.
+pub const DEFAULT_RUN_ID: &str = "1";
+
+/// What is wrong with a stations CSV.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum StationsCsvError {
+    /// No header line.
+    #[error("no header line (expected md_m,inclination_deg,azimuth_deg,...)")]
+    Empty,
+    /// The header has no station rows after it.
+    #[error("no stations after the header")]
+    NoStations,
+    /// Not UTF-8.
+    #[error("line {line}: not UTF-8")]
+    NotUtf8 {
+        /// 1-based line number.
+        line: usize,
+    },
+    /// A line is too long.
+    #[error("line {line}: longer than {max} bytes")]
+    LineTooLong {
+        /// 1-based line number.
+        line: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// Too many stations.
+    #[error("line {line}: more than {max} stations")]
+    TooManyStations {
+        /// 1-based line number.
+        line: usize,
+        /// The limit.
+        max: usize,
+    },
+    /// A required column is missing from the header.
+    #[error("header: missing column {column}")]
+    MissingColumn {
+        /// The column.
+        column: &'static str,
+    },
+    /// A header column is not known (or appears twice).
+    #[error("header: {reason} column {column:?}")]
+    BadColumn {
+        /// The column's name.
+        column: String,
+        /// `unknown` or `duplicate`.
+        reason: &'static str,
+    },
+    /// A row has the wrong number of fields.
+    #[error("line {line}: {found} fields, the header has {expected}")]
+    FieldCount {
+        /// 1-based line number.
+        line: usize,
+        /// Fields in the header.
+        expected: usize,
+        /// Fields on the line.
+        found: usize,
+    },
+    /// A field cannot be read or is out of range.
+    #[error("line {line}, column {column}: {text:?} {reason}")]
+    BadField {
+        /// 1-based line number.
+        line: usize,
+        /// The column's name.
+        column: &'static str,
+        /// The field as written (at most 40 characters).
+        text: String,
+        /// What is wrong.
+        reason: &'static str,
+    },
+    /// A run's stations name both directions.
+    #[error("line {line}: run {run} was {first} and is now {now}")]
+    MixedDirection {
+        /// 1-based line number.
+        line: usize,
+        /// The run.
+        run: String,
+        /// Its direction so far.
+        first: &'static str,
+        /// The conflicting one.
+        now: &'static str,
+    },
+}
+
+const COLUMNS: [&str; 8] = [
+    "md_m",
+    "inclination_deg",
+    "azimuth_deg",
+    "sigma_inclination_deg",
+    "sigma_azimuth_deg",
+    "toolface_deg",
+    "run_id",
+    "direction",
+];
+const REPEAT: &str = "repeat";
+
+fn direction_name(d: RunDirection) -> &'static str {
+    match d {
+        RunDirection::In => "in",
+        RunDirection::Out => "out",
+    }
+}
+
+/// Reads a stations CSV into runs (in order of first appearance), stations in file order.
+/// Blank lines and lines starting with `#` are skipped; an empty azimuth field means
+/// "undefined" (a vertical station).
+pub fn parse_stations(input: &[u8]) -> Result<Vec<Run>, StationsCsvError> {
+    let mut header: Option<Vec<usize>> = None;
+    let mut runs: Vec<Run> = Vec::new();
+    let mut count = 0usize;
+    for (index, raw) in input.split(|&b| b == b'\n').enumerate() {
+        let line = index + 1;
+        if raw.len() > MAX_LINE_BYTES {
+            return Err(StationsCsvError::LineTooLong { line, max: MAX_LINE_BYTES });
+        }
+        let text = std::str::from_utf8(raw).map_err(|_| StationsCsvError::NotUtf8 { line })?;
+        let text = if line == 1 { text.trim_start_matches('\u{feff}') } else { text };
+        let text = text.trim_end_matches('\r');
+        if text.trim().is_empty() || text.trim_start().starts_with('#') {
+            continue;
+        }
+        let Some(columns) = &header else {
+            header = Some(parse_header(text)?);
+            continue;
+        };
+        count += 1;
+        if count > MAX_STATIONS {
+            return Err(StationsCsvError::TooManyStations { line, max: MAX_STATIONS });
+        }
+        let (run_id, direction, station) = parse_row(columns, text, line)?;
+        match runs.iter_mut().find(|r| r.id == run_id) {
+            Some(run) => {
+                if let Some(d) = direction.filter(|&d| d != run.direction) {
+                    return Err(StationsCsvError::MixedDirection {
+                        line,
+                        run: run_id,
+                        first: direction_name(run.direction),
+                        now: direction_name(d),
+                    });
+                }
+                run.stations.push(station);
+            }
+            None => runs.push(Run {
+                id: run_id,
+                direction: direction.unwrap_or_default(),
+                stations: vec![station],
+                systematic_covariance_deg2: None,
+            }),
+        }
+    }
+    match header {
+        None => Err(StationsCsvError::Empty),
+        Some(_) if runs.is_empty() => Err(StationsCsvError::NoStations),
+        Some(_) => Ok(runs),
+    }
+}
+
+/// Maps each header field to its column number in `COLUMNS` (`COLUMNS.len()` = repeat).
+fn parse_header(text: &str) -> Result<Vec<usize>, StationsCsvError> {
+    let mut columns = Vec::new();
+    for name in text.split(',').map(str::trim) {
+        let k = if name == REPEAT {
+            COLUMNS.len()
+        } else {
+            COLUMNS.iter().position(|c| *c == name).ok_or_else(|| StationsCsvError::BadColumn {
+                column: name.chars().take(40).collect(),
+                reason: "unknown",
+            })?
+        };
+        if columns.contains(&k) {
+            return Err(StationsCsvError::BadColumn { column: name.into(), reason: "duplicate" });
+        }
+        columns.push(k);
+    }
+    for (k, column) in COLUMNS.iter().enumerate().take(3) {
+        if !columns.contains(&k) {
+            return Err(StationsCsvError::MissingColumn { column });
+        }
+    }
+    Ok(columns)
+}
+
+fn parse_row(
+    columns: &[usize],
+    text: &str,
+    line: usize,
+) -> Result<(String, Option<RunDirection>, Station), StationsCsvError> {
+    let fields: Vec<&str> = text.split(',').map(str::trim).collect();
+    if fields.len() != columns.len() {
+        return Err(StationsCsvError::FieldCount {
+            line,
+            expected: columns.len(),
+            found: fields.len(),
+        });
+    }
+    let bad = |column: &'static str, field: &str, reason: &'static str| {
+        StationsCsvError::BadField { line, column, text: field.chars().take(40).collect(), reason }
+    };
+    let number = |column: &'static str, field: &str, min: f64, max: f64, reason: &'static str| {
+        let v: f64 = field.parse().map_err(|_| bad(column, field, "is not a number"))?;
+        if v.is_finite() && (min..=max).contains(&v) {
+            Ok(v)
+        } else {
+            Err(bad(column, field, reason))
+        }
+    };
+    let mut station = Station::default();
+    let mut run_id = DEFAULT_RUN_ID.to_string();
+    let mut direction = None;
+    let (mut sigma_i, mut sigma_a) = (0.0, 0.0);
+    for (&k, &field) in columns.iter().zip(&fields) {
+        let name = COLUMNS.get(k).copied().unwrap_or(REPEAT);
+        match name {
+            "md_m" => station.md_m = number(name, field, -1e6, 1e6, "is out of range −1e6..1e6")?,
+            "inclination_deg" => {
+                station.inclination_deg = number(name, field, 0.0, 180.0, "is out of range 0..180")?
+            }
+            "azimuth_deg" if field.is_empty() => station.azimuth_deg = None,
+            "azimuth_deg" => {
+                station.azimuth_deg =
+                    Some(number(name, field, -360.0, 720.0, "is out of range −360..720")?)
+            }
+            "sigma_inclination_deg" => {
+                sigma_i = number(name, field, 0.0, 180.0, "is out of range 0..180")?
+            }
+            "sigma_azimuth_deg" => {
+                sigma_a = number(name, field, 0.0, 180.0, "is out of range 0..180")?
+            }
+            "toolface_deg" if field.is_empty() => {}
+            "toolface_deg" => {
+                station.toolface_deg =
+                    Some(number(name, field, -360.0, 720.0, "is out of range −360..720")?)
+            }
+            "run_id" => {
+                if field.is_empty() || field.len() > 64 || field.chars().any(char::is_control) {
+                    return Err(bad(name, field, "is not a run id (1..64 printable characters)"));
+                }
+                run_id = field.to_string();
+            }
+            "direction" => {
+                direction = Some(match field {
+                    "in" => RunDirection::In,
+                    "out" => RunDirection::Out,
+                    _ => return Err(bad(name, field, "is neither in nor out")),
+                })
+            }
+            _ => {
+                station.repeat = match field {
+                    "" | "0" | "false" => false,
+                    "1" | "true" => true,
+                    _ => return Err(bad(REPEAT, field, "is neither 0 nor 1")),
+                }
+            }
+        }
+    }
+    station.covariance_deg2 = [[sigma_i * sigma_i, 0.0], [0.0, sigma_a * sigma_a]];
+    Ok((run_id, direction, station))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn reads_the_minimal_and_the_full_header() {
+        let runs =
+            parse_stations(b"md_m,inclination_deg,azimuth_deg\n0,0,\n30,1.5,359.9\r\n").unwrap();
+        assert_eq!(runs.len(), 1);
+        assert_eq!(runs[0].id, DEFAULT_RUN_ID);
+        assert_eq!(runs[0].stations[0].azimuth_deg, None);
+        assert_eq!(runs[0].stations[1].azimuth_deg, Some(359.9));
+        let text = "\u{feff}# a comment\nrun_id,direction,md_m,inclination_deg,azimuth_deg,sigma_inclination_deg,sigma_azimuth_deg,toolface_deg,repeat\n\
+                    a,in,10,5,100,0.1,2,45,0\na,in,10,5,100,0.1,2,,1\nb,out,10,5,100,0,0,,\n";
+        let runs = parse_stations(text.as_bytes()).unwrap();
+        assert_eq!(
+            runs.iter().map(|r| (r.id.as_str(), r.direction)).collect::<Vec<_>>(),
+            [("a", RunDirection::In), ("b", RunDirection::Out)]
+        );
+        let s = &runs[0].stations[1];
+        assert!(s.repeat && s.toolface_deg.is_none());
+        assert!(
+            (s.covariance_deg2[1][1] - 4.0).abs() < 1e-12
+                && (s.covariance_deg2[0][0] - 0.01).abs() < 1e-12
+        );
+    }
+
+    #[test]
+    fn errors_name_the_line_and_column() {
+        let h = "md_m,inclination_deg,azimuth_deg\n";
+        let cases: [(&[u8], StationsCsvError); 8] = [
+            (b"", StationsCsvError::Empty),
+            (h.as_bytes(), StationsCsvError::NoStations),
+            (b"md_m,azimuth_deg\n", StationsCsvError::MissingColumn { column: "inclination_deg" }),
+            (
+                b"md_m,inclination_deg,azimuth_deg,tvd_m\n",
+                StationsCsvError::BadColumn { column: "tvd_m".into(), reason: "unknown" },
+            ),
+            (
+                format!("{h}1,2\n").as_bytes().to_vec().leak(),
+                StationsCsvError::FieldCount { line: 2, expected: 3, found: 2 },
+            ),
+            (
+                format!("{h}1,2,3\n1,x,3\n").as_bytes().to_vec().leak(),
+                StationsCsvError::BadField {
+                    line: 3,
+                    column: "inclination_deg",
+                    text: "x".into(),
+                    reason: "is not a number",
+                },
+            ),
+            (
+                format!("{h}1,181,3\n").as_bytes().to_vec().leak(),
+                StationsCsvError::BadField {
+                    line: 2,
+                    column: "inclination_deg",
+                    text: "181".into(),
+                    reason: "is out of range 0..180",
+                },
+            ),
+            (b"md_m,inclination_deg,azimuth_deg\n\xff\n", StationsCsvError::NotUtf8 { line: 2 }),
+        ];
+        for (input, want) in cases {
+            assert_eq!(parse_stations(input), Err(want));
+        }
+        let mixed = b"run_id,direction,md_m,inclination_deg,azimuth_deg\nr,in,1,1,1\nr,out,2,1,1\n";
+        assert!(matches!(
+            parse_stations(mixed),
+            Err(StationsCsvError::MixedDirection { line: 3, .. })
+        ));
+        let nan = format!("{h}NaN,1,1\n");
+        assert!(matches!(
+            parse_stations(nan.as_bytes()),
+            Err(StationsCsvError::BadField { column: "md_m", .. })
+        ));
+        let long = format!("{h}{}\n", "1".repeat(MAX_LINE_BYTES + 1));
+        assert_eq!(
+            parse_stations(long.as_bytes()),
+            Err(StationsCsvError::LineTooLong { line: 2, max: MAX_LINE_BYTES })
+        );
+    }
+
+    proptest::proptest! {
+        /// Arbitrary bytes never panic; arbitrary text after a valid header either parses
+        /// or names a line that exists.
+        #[test]
+        fn never_panics(bytes in proptest::collection::vec(proptest::num::u8::ANY, 0..512), rows in "[0-9.,\\-eEa-z \n]{0,200}") {
+            let _ = parse_stations(&bytes);
+            let text = format!("md_m,inclination_deg,azimuth_deg,sigma_azimuth_deg\n{rows}");
+            let lines = text.split('\n').count();
+            match parse_stations(text.as_bytes()) {
+                Ok(runs) => proptest::prop_assert!(runs.iter().all(|r| r.stations.iter().all(|s| s.md_m.is_finite() && (0.0..=180.0).contains(&s.inclination_deg)))),
+                Err(StationsCsvError::FieldCount { line, .. } | StationsCsvError::BadField { line, .. }) => proptest::prop_assert!(line >= 2 && line <= lines),
+                Err(e) => proptest::prop_assert!(matches!(e, StationsCsvError::NoStations), "{e}"),
+            }
+        }
+
+        /// Written stations read back exactly (Rust's shortest round-trip float format).
+        #[test]
+        fn round_trips(values in proptest::collection::vec((0.0f64..5000.0, 0.0f64..180.0, 0.0f64..360.0, 0.0f64..5.0), 1..50)) {
+            let mut text = String::from("md_m,inclination_deg,azimuth_deg,sigma_azimuth_deg\n");
+            for (md, i, a, s) in &values {
+                text.push_str(&format!("{md},{i},{a},{s}\n"));
+            }
+            let runs = parse_stations(text.as_bytes()).unwrap();
+            for (st, (md, i, a, s)) in runs[0].stations.iter().zip(&values) {
+                proptest::prop_assert_eq!((st.md_m, st.inclination_deg, st.azimuth_deg, st.sigma_azimuth_deg()), (*md, *i, Some(*a), *s));
+            }
+        }
+    }
+}
