@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 
 pub mod ctl;
 pub mod demo;
+pub mod hole;
 pub mod plan;
 pub mod run;
 pub mod simulate;
@@ -35,6 +36,8 @@ pub enum Command {
     Plan(plan::Args),
     /// Run a simulated sonde on a pseudo-terminal.
     Simulate(simulate::Args),
+    /// A hole's trajectory, position uncertainty and QC from its stations, in many formats.
+    Hole(hole::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -47,5 +50,6 @@ pub fn main() -> ExitCode {
         Command::Solve(args) => solve::run(args),
         Command::Plan(args) => plan::run(args),
         Command::Simulate(args) => simulate::run(args),
+        Command::Hole(args) => hole::run(args),
     }
 }

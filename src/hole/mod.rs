@@ -4,6 +4,7 @@
 //! no clock. Conventions: `docs/HOLE.md`.
 
 pub mod angles;
+pub mod export;
 pub(crate) mod interpolate;
 pub mod model;
 pub mod qc;

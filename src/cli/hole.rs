@@ -1,0 +1,306 @@
+//! `northfinder hole`: a hole's stations in, its trajectory, position uncertainty and QC out,
+//! as a table, CSV, the collar + survey pair, LAS 2.0, WITSML 1.4.1.1, JSON or an HTML
+//! report (`docs/HOLE.md`).
+//!
+//! Exit status: 0 when written, 2 on bad input or options (the message names the file, line
+//! and column, or the option), 1 when the output cannot be written.
+
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use crate::hole::export::{self, ExportOptions, ReportMeta};
+use crate::hole::stations_csv::{StationsCsvError, parse_stations};
+use crate::hole::{Hole, Position, QcThresholds, SurveyError, TieOn, survey_hole};
+
+/// Largest stations file read, bytes.
+const MAX_INPUT_BYTES: u64 = 256 << 20;
+
+/// Arguments of `northfinder hole`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// The hole's id.
+    #[arg(long, value_name = "ID")]
+    pub hole: String,
+    /// Stations CSV: header `md_m,inclination_deg,azimuth_deg` (hole angles) and optional
+    /// `sigma_inclination_deg,sigma_azimuth_deg,toolface_deg,run_id,direction,repeat`.
+    #[arg(long, value_name = "FILE.csv")]
+    pub stations: PathBuf,
+    /// Only this run (default: every run; the first in-run is the definitive one).
+    #[arg(long, value_name = "RUN")]
+    pub run: Option<String>,
+    /// Tie-on measured depth, m (with the tie-on inclination and azimuth; default: the first
+    /// station of each run, at the origin).
+    #[arg(long, allow_hyphen_values = true, value_name = "M", requires_all = ["tie_on_inclination_deg", "tie_on_azimuth_deg"])]
+    pub tie_on_md_m: Option<f64>,
+    /// Tie-on hole inclination, degrees (0 = vertically down).
+    #[arg(long, allow_hyphen_values = true, value_name = "DEG", requires = "tie_on_md_m")]
+    pub tie_on_inclination_deg: Option<f64>,
+    /// Tie-on hole azimuth, degrees clockwise from true North.
+    #[arg(long, allow_hyphen_values = true, value_name = "DEG", requires = "tie_on_md_m")]
+    pub tie_on_azimuth_deg: Option<f64>,
+    /// Tie-on north, m (default 0).
+    #[arg(long, allow_hyphen_values = true, value_name = "M", requires = "tie_on_md_m")]
+    pub tie_on_north_m: Option<f64>,
+    /// Tie-on east, m (default 0).
+    #[arg(long, allow_hyphen_values = true, value_name = "M", requires = "tie_on_md_m")]
+    pub tie_on_east_m: Option<f64>,
+    /// Tie-on true vertical depth, m (default 0).
+    #[arg(long, allow_hyphen_values = true, value_name = "M", requires = "tie_on_md_m")]
+    pub tie_on_tvd_m: Option<f64>,
+    /// Grid convergence, degrees (grid azimuth = true azimuth − convergence).
+    #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
+    pub grid_convergence_deg: Option<f64>,
+    /// Vertical-section azimuth, degrees (default: the closure direction of the deepest
+    /// station of the definitive run).
+    #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
+    pub vertical_section_azimuth_deg: Option<f64>,
+    /// Also give dogleg severity in °/100 ft.
+    #[arg(long)]
+    pub dls_per_100ft: bool,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    pub format: Format,
+    /// Write to this file instead of standard output (collar-survey: PATH is a prefix, the
+    /// files are PATH-collar.csv and PATH-survey.csv).
+    #[arg(long, value_name = "PATH")]
+    pub output: Option<PathBuf>,
+}
+
+/// `--format` values.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Station table for the terminal.
+    Table,
+    /// CSV station listing.
+    Csv,
+    /// Collar and survey CSV pair (hole id, depth, azimuth, dip).
+    CollarSurvey,
+    /// LAS 2.0, depth-indexed.
+    Las,
+    /// WITSML 1.4.1.1 trajectory.
+    Witsml,
+    /// JSON for programs.
+    Json,
+    /// Self-contained HTML report.
+    Html,
+}
+
+/// Why `northfinder hole` failed.
+#[derive(Debug, thiserror::Error)]
+pub enum HoleError {
+    /// The stations file cannot be read.
+    #[error("cannot read {path}: {source}")]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The stations file is larger than any survey.
+    #[error("{path}: larger than {max} bytes")]
+    TooLarge {
+        /// The file.
+        path: PathBuf,
+        /// The limit.
+        max: u64,
+    },
+    /// The stations file is malformed.
+    #[error("{path}: {source}")]
+    Csv {
+        /// The file.
+        path: PathBuf,
+        /// What and where.
+        source: StationsCsvError,
+    },
+    /// `--run` names no run of the file.
+    #[error("no run {run} in {path} (runs: {available})")]
+    UnknownRun {
+        /// The run asked for.
+        run: String,
+        /// The file.
+        path: PathBuf,
+        /// The runs there are.
+        available: String,
+    },
+    /// An option's value is out of range.
+    #[error("{option} {value} is out of range ({range})")]
+    BadOption {
+        /// The option.
+        option: &'static str,
+        /// Its value.
+        value: f64,
+        /// The allowed range.
+        range: &'static str,
+    },
+    /// The survey cannot be computed.
+    #[error(transparent)]
+    Survey(#[from] SurveyError),
+    /// The output cannot be written.
+    #[error("cannot write {path}: {source}")]
+    Write {
+        /// The file (`-` for standard output).
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+impl HoleError {
+    fn exit_code(&self) -> ExitCode {
+        match self {
+            HoleError::Write { .. } => ExitCode::FAILURE,
+            _ => ExitCode::from(2),
+        }
+    }
+}
+
+fn check(
+    option: &'static str,
+    value: Option<f64>,
+    min: f64,
+    max: f64,
+    range: &'static str,
+) -> Result<(), HoleError> {
+    match value {
+        Some(v) if !(v.is_finite() && (min..=max).contains(&v)) => {
+            Err(HoleError::BadOption { option, value: v, range })
+        }
+        _ => Ok(()),
+    }
+}
+
+impl Args {
+    fn hole(&self) -> Result<Hole, HoleError> {
+        check("--tie-on-md-m", self.tie_on_md_m, -1e6, 1e6, "−1e6..1e6")?;
+        check("--tie-on-inclination-deg", self.tie_on_inclination_deg, 0.0, 180.0, "0..180")?;
+        check("--tie-on-azimuth-deg", self.tie_on_azimuth_deg, -360.0, 720.0, "−360..720")?;
+        for (option, v) in [
+            ("--tie-on-north-m", self.tie_on_north_m),
+            ("--tie-on-east-m", self.tie_on_east_m),
+            ("--tie-on-tvd-m", self.tie_on_tvd_m),
+        ] {
+            check(option, v, -1e7, 1e7, "−1e7..1e7")?;
+        }
+        check("--grid-convergence-deg", self.grid_convergence_deg, -90.0, 90.0, "−90..90")?;
+        check(
+            "--vertical-section-azimuth-deg",
+            self.vertical_section_azimuth_deg,
+            -360.0,
+            720.0,
+            "−360..720",
+        )?;
+        let tie_on = self.tie_on_md_m.map(|md_m| TieOn {
+            md_m,
+            inclination_deg: self.tie_on_inclination_deg.unwrap_or(0.0),
+            azimuth_deg: self.tie_on_azimuth_deg.unwrap_or(0.0),
+            position: Position {
+                north_m: self.tie_on_north_m.unwrap_or(0.0),
+                east_m: self.tie_on_east_m.unwrap_or(0.0),
+                tvd_m: self.tie_on_tvd_m.unwrap_or(0.0),
+            },
+        });
+        Ok(Hole {
+            id: self.hole.clone(),
+            tie_on,
+            grid_convergence_deg: self.grid_convergence_deg,
+            vertical_section_azimuth_deg: self.vertical_section_azimuth_deg,
+        })
+    }
+}
+
+fn read_capped(path: &Path) -> Result<Vec<u8>, HoleError> {
+    use std::io::Read;
+    let file = std::fs::File::open(path)
+        .map_err(|source| HoleError::Read { path: path.into(), source })?;
+    let mut bytes = Vec::new();
+    file.take(MAX_INPUT_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|source| HoleError::Read { path: path.into(), source })?;
+    if bytes.len() as u64 > MAX_INPUT_BYTES {
+        return Err(HoleError::TooLarge { path: path.into(), max: MAX_INPUT_BYTES });
+    }
+    Ok(bytes)
+}
+
+fn write_to(path: Option<&Path>, text: &str) -> Result<(), HoleError> {
+    match path {
+        Some(p) => {
+            std::fs::write(p, text).map_err(|source| HoleError::Write { path: p.into(), source })
+        }
+        None => {
+            let mut out = std::io::stdout().lock();
+            out.write_all(text.as_bytes())
+                .and_then(|()| out.flush())
+                .map_err(|source| HoleError::Write { path: "-".into(), source })
+        }
+    }
+}
+
+/// Computes the survey and writes the chosen format.
+pub fn execute(args: &Args) -> Result<(), HoleError> {
+    let hole = args.hole()?;
+    let bytes = read_capped(&args.stations)?;
+    let mut runs = parse_stations(&bytes)
+        .map_err(|source| HoleError::Csv { path: args.stations.clone(), source })?;
+    if let Some(wanted) = &args.run {
+        let available = runs.iter().map(|r| r.id.as_str()).collect::<Vec<_>>().join(", ");
+        runs.retain(|r| &r.id == wanted);
+        if runs.is_empty() {
+            return Err(HoleError::UnknownRun {
+                run: wanted.clone(),
+                path: args.stations.clone(),
+                available,
+            });
+        }
+    }
+    let survey = survey_hole(&hole, &runs, &QcThresholds::default())?;
+    let generated =
+        time::OffsetDateTime::now_utc().format(&time::format_description::well_known::Rfc3339).ok();
+    let options = ExportOptions {
+        dls_per_100ft: args.dls_per_100ft,
+        meta: ReportMeta {
+            generated_utc: generated,
+            source: Some(args.stations.display().to_string()),
+            ..ReportMeta::default()
+        },
+    };
+    let output = args.output.as_deref();
+    match args.format {
+        Format::Table => write_to(output, &export::table::table(&survey, &options)),
+        Format::Csv => write_to(output, &export::csv::station_listing(&survey, &options)),
+        Format::Las => write_to(output, &export::las::las(&survey, &options)),
+        Format::Witsml => write_to(output, &export::witsml::witsml(&survey, &options)),
+        Format::Json => write_to(output, &(export::json::json(&survey, &options) + "\n")),
+        Format::Html => write_to(output, &export::html::html(&survey, &options)),
+        Format::CollarSurvey => {
+            let (collar, stations) = export::collar_survey::collar_survey(&survey);
+            match output {
+                Some(prefix) => {
+                    let with = |suffix: &str| {
+                        let mut p = prefix.as_os_str().to_owned();
+                        p.push(suffix);
+                        PathBuf::from(p)
+                    };
+                    write_to(Some(&with("-collar.csv")), &collar)?;
+                    write_to(Some(&with("-survey.csv")), &stations)
+                }
+                None => write_to(None, &format!("{collar}\n{stations}")),
+            }
+        }
+    }
+}
+
+/// Runs `northfinder hole`.
+pub fn run(args: Args) -> ExitCode {
+    match execute(&args) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(HoleError::Write { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {
+            ExitCode::FAILURE
+        }
+        Err(e) => {
+            eprintln!("northfinder hole: {e}");
+            e.exit_code()
+        }
+    }
+}

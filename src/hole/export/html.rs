@@ -1,0 +1,218 @@
+//! The report: one self-contained HTML file (inline CSS, inline SVG plots, a few lines of
+//! inline script; no network, no external assets) with the hole header, the QC-coloured
+//! station table and the plots.
+
+use std::fmt::Write;
+
+use super::{ExportOptions, plots};
+use crate::hole::qc::{QcResult, worst};
+use crate::hole::survey::HoleSurvey;
+
+/// Escapes text for HTML/XML content and attribute values.
+pub(crate) fn escape(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&#39;"),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+const STYLE: &str = "body{font-family:sans-serif;margin:1.5em;color:#222}h1{font-size:1.5em}\
+table{border-collapse:collapse;font-size:12px;margin-bottom:1em}td,th{border:1px solid #bbb;padding:2px 5px;text-align:right}\
+th{background:#eee}td.l,th.l{text-align:left}tr.pass td.qc{background:#d7f5d7}tr.warn td{background:#fff3c4}\
+tr.fail td{background:#f8c9c9}.plots{display:flex;flex-wrap:wrap;gap:12px}.plots svg{border:1px solid #ccc}\
+.summary span{margin-right:1.2em}body.flagged-only tr.pass{display:none}";
+
+/// The error hook comes first so that an error in any later script leaves a marker in the
+/// DOM (the browser test looks for it); the last script marks the page as fully run.
+const ERROR_HOOK: &str = "<script>window.addEventListener('error',function(e){var d=document.createElement('div');\
+d.id='js-error';d.textContent='script error: '+e.message;document.documentElement.appendChild(d);});</script>";
+
+const SCRIPT: &str = "<script>document.getElementById('flagged').addEventListener('change',function(e){\
+document.body.classList.toggle('flagged-only',e.target.checked);});\
+document.body.setAttribute('data-report-ready','yes');</script>";
+
+fn row(out: &mut String, name: &str, value: &str) {
+    let _ = writeln!(
+        out,
+        "<tr><th class=\"l\">{}</th><td class=\"l\">{}</td></tr>",
+        escape(name),
+        escape(value)
+    );
+}
+
+/// The report's text.
+pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
+    let n = super::station_count(s);
+    let mut out = String::with_capacity(2_000 * n + 400_000);
+    let m = &options.meta;
+    let title = format!("Borehole survey {}", s.hole.id);
+    let _ = write!(
+        out,
+        "<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\"><title>{}</title>{ERROR_HOOK}<style>{STYLE}</style></head><body>\n<h1>{}</h1>\n",
+        escape(&title),
+        escape(&title)
+    );
+    out.push_str("<table class=\"header\">\n");
+    let unknown = "unknown".to_string();
+    row(&mut out, "hole", &s.hole.id);
+    let runs: Vec<String> = s
+        .runs
+        .iter()
+        .map(|r| {
+            format!(
+                "{} ({}, {} stations)",
+                r.id,
+                match r.direction {
+                    crate::hole::RunDirection::In => "in",
+                    crate::hole::RunDirection::Out => "out",
+                },
+                r.stations.len()
+            )
+        })
+        .collect();
+    row(&mut out, "runs", &runs.join(", "));
+    row(&mut out, "definitive run", &s.definitive_run().id);
+    let t = &s.definitive_run().tie_on;
+    row(
+        &mut out,
+        "tie-on",
+        &format!(
+            "MD {:.2} m, inclination {:.3}°, azimuth {:.3}°, north {:.3} m, east {:.3} m, TVD {:.3} m",
+            t.md_m,
+            t.inclination_deg,
+            t.azimuth_deg,
+            t.position.north_m,
+            t.position.east_m,
+            t.position.tvd_m
+        ),
+    );
+    row(
+        &mut out,
+        "angles",
+        "hole angles: inclination of the down-hole direction (0 = vertically down), azimuth clockwise from true north; dip = inclination − 90",
+    );
+    row(&mut out, "vertical section azimuth", &format!("{:.3}°", s.vertical_section_azimuth_deg));
+    row(
+        &mut out,
+        "grid convergence",
+        &s.hole
+            .grid_convergence_deg
+            .map_or("none".into(), |g| format!("{g:.3}° (grid azimuth = true − convergence)")),
+    );
+    row(
+        &mut out,
+        "survey dates",
+        &m.survey_dates.as_ref().map_or(unknown.clone(), |(a, b)| format!("{a} to {b}")),
+    );
+    row(&mut out, "sonde serial", m.sonde_serial.as_ref().unwrap_or(&unknown));
+    row(&mut out, "firmware", m.firmware.as_ref().unwrap_or(&unknown));
+    row(&mut out, "calibration digest", m.calibration_digest.as_ref().unwrap_or(&unknown));
+    row(&mut out, "config digest", m.config_digest.as_ref().unwrap_or(&unknown));
+    row(&mut out, "source", m.source.as_ref().unwrap_or(&unknown));
+    row(&mut out, "generated", m.generated_utc.as_ref().unwrap_or(&unknown));
+    row(
+        &mut out,
+        "method",
+        "minimum curvature; position sigmas by linear propagation of each station's angle covariance",
+    );
+    out.push_str("</table>\n");
+
+    let verdicts: Vec<QcResult> = s.all_stations().map(|(_, st)| worst(&st.qc)).collect();
+    let count = |r| verdicts.iter().filter(|&&v| v == r).count();
+    let _ = writeln!(
+        out,
+        "<p class=\"summary\"><span>stations: {n}</span><span>pass: {}</span><span>warn: {}</span><span>fail: {}</span>\
+<label><input type=\"checkbox\" id=\"flagged\"> show only flagged stations</label></p>",
+        count(QcResult::Pass),
+        count(QcResult::Warn),
+        count(QcResult::Fail)
+    );
+    if !s.qc.is_empty() {
+        out.push_str("<h2>Hole QC</h2>\n<table><tr><th class=\"l\">check</th><th>value</th><th>threshold</th><th>result</th></tr>\n");
+        for c in &s.qc {
+            let _ = writeln!(
+                out,
+                "<tr class=\"{0}\"><td class=\"l\">{1}</td><td>{2:.3}</td><td>{3:.3}</td><td class=\"qc\">{0}</td></tr>",
+                c.result.as_str(),
+                escape(&c.name),
+                c.value,
+                c.threshold
+            );
+        }
+        out.push_str("</table>\n");
+    }
+
+    out.push_str("<h2>Plots</h2>\n<div class=\"plots\">\n");
+    out.push_str(&plots::plan_view(s));
+    out.push_str(&plots::vertical_section(s));
+    out.push_str(&plots::angle_vs_depth(s, false));
+    out.push_str(&plots::angle_vs_depth(s, true));
+    if let Some(svg) = plots::s_per_station(s) {
+        out.push_str(&svg);
+    }
+    out.push_str("</div>\n");
+
+    let dls_unit = if options.dls_per_100ft { "°/100 ft" } else { "°/30 m" };
+    let _ = writeln!(
+        out,
+        "<h2>Stations</h2>\n<table class=\"stations\"><tr><th class=\"l\">run</th><th>MD m</th><th>incl °</th><th>azi °</th><th>dip °</th>\
+<th>north m</th><th>east m</th><th>TVD m</th><th>VS m</th><th>DLS {dls_unit}</th><th>σ incl °</th><th>σ azi °</th><th>σN m</th><th>σE m</th><th>σTVD m</th><th class=\"l\">QC</th></tr>"
+    );
+    for ((run, st), verdict) in s.all_stations().zip(&verdicts) {
+        let r = &st.trajectory;
+        let u = &st.uncertainty;
+        let flagged: Vec<String> = st
+            .qc
+            .iter()
+            .filter(|c| c.result != QcResult::Pass)
+            .map(|c| {
+                format!(
+                    "{} {:.3} (threshold {:.3}): {}",
+                    escape(&c.name),
+                    c.value,
+                    c.threshold,
+                    c.result.as_str()
+                )
+            })
+            .collect();
+        let azimuth =
+            if r.azimuth_defined { format!("{:.3}", r.azimuth_deg) } else { "—".into() };
+        let dls = if options.dls_per_100ft { r.dls_deg_per_100ft() } else { r.dls_deg_per_30m };
+        let _ = writeln!(
+            out,
+            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{:.2}</td><td>{:.3}</td><td>{azimuth}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.2}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td class=\"l qc\">{}</td></tr>",
+            verdict.as_str(),
+            escape(&run.id),
+            r.md_m,
+            r.inclination_deg,
+            crate::hole::angles::dip_deg(r.inclination_deg),
+            r.north_m,
+            r.east_m,
+            r.tvd_m,
+            r.vertical_section_m,
+            dls,
+            st.station.sigma_inclination_deg(),
+            st.station.sigma_azimuth_deg(),
+            u.sigma_north_m,
+            u.sigma_east_m,
+            u.sigma_tvd_m,
+            if flagged.is_empty() {
+                format!("pass ({} checks)", st.qc.len())
+            } else {
+                flagged.join("; ")
+            }
+        );
+    }
+    out.push_str("</table>\n");
+    out.push_str(SCRIPT);
+    out.push_str("\n</body></html>\n");
+    out
+}

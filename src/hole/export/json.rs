@@ -1,0 +1,103 @@
+//! JSON for programs: one object `{"hole_id", "tie_on", "stations": [...], "qc": [...]}`
+//! (the contract), stations of every run in depth order per run, each with its QC.
+
+use serde::Serialize;
+
+use super::ExportOptions;
+use crate::hole::model::{RunDirection, TieOn};
+use crate::hole::qc::QcCheck;
+use crate::hole::survey::HoleSurvey;
+use crate::hole::uncertainty::HorizontalEllipse;
+
+#[derive(Serialize)]
+struct Document<'a> {
+    hole_id: &'a str,
+    angles: &'static str,
+    definitive_run_id: &'a str,
+    vertical_section_azimuth_deg: f64,
+    grid_convergence_deg: Option<f64>,
+    tie_on: &'a TieOn,
+    stations: Vec<JsonStation<'a>>,
+    qc: &'a [QcCheck],
+}
+
+#[derive(Serialize)]
+struct JsonStation<'a> {
+    run_id: &'a str,
+    direction: RunDirection,
+    md_m: f64,
+    inclination_deg: f64,
+    azimuth_deg: f64,
+    azimuth_defined: bool,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    grid_azimuth_deg: Option<f64>,
+    dip_deg: f64,
+    toolface_deg: Option<f64>,
+    north_m: f64,
+    east_m: f64,
+    tvd_m: f64,
+    vertical_section_m: f64,
+    closure_distance_m: f64,
+    closure_direction_deg: f64,
+    dls_deg_per_30m: f64,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    dls_deg_per_100ft: Option<f64>,
+    sigma_inclination_deg: f64,
+    sigma_azimuth_deg: f64,
+    hole_angle_covariance_deg2: [[f64; 2]; 2],
+    sigma_north_m: f64,
+    sigma_east_m: f64,
+    sigma_tvd_m: f64,
+    horizontal_ellipse: HorizontalEllipse,
+    qc: &'a [QcCheck],
+}
+
+/// The document as one line of JSON.
+pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
+    let stations = s
+        .all_stations()
+        .map(|(run, st)| {
+            let r = &st.trajectory;
+            let u = &st.uncertainty;
+            JsonStation {
+                run_id: &run.id,
+                direction: run.direction,
+                md_m: r.md_m,
+                inclination_deg: r.inclination_deg,
+                azimuth_deg: r.azimuth_deg,
+                azimuth_defined: r.azimuth_defined,
+                grid_azimuth_deg: r.grid_azimuth_deg,
+                dip_deg: crate::hole::angles::dip_deg(r.inclination_deg),
+                toolface_deg: r.toolface_deg,
+                north_m: r.north_m,
+                east_m: r.east_m,
+                tvd_m: r.tvd_m,
+                vertical_section_m: r.vertical_section_m,
+                closure_distance_m: r.closure_distance_m,
+                closure_direction_deg: r.closure_direction_deg,
+                dls_deg_per_30m: r.dls_deg_per_30m,
+                dls_deg_per_100ft: options.dls_per_100ft.then(|| r.dls_deg_per_100ft()),
+                sigma_inclination_deg: st.station.sigma_inclination_deg(),
+                sigma_azimuth_deg: st.station.sigma_azimuth_deg(),
+                hole_angle_covariance_deg2: st.station.covariance_deg2,
+                sigma_north_m: u.sigma_north_m,
+                sigma_east_m: u.sigma_east_m,
+                sigma_tvd_m: u.sigma_tvd_m,
+                horizontal_ellipse: u.ellipse,
+                qc: &st.qc,
+            }
+        })
+        .collect();
+    let doc = Document {
+        hole_id: &s.hole.id,
+        angles: "hole: inclination 0 = vertically down, azimuth of the down-hole direction from true north",
+        definitive_run_id: &s.definitive_run().id,
+        vertical_section_azimuth_deg: s.vertical_section_azimuth_deg,
+        grid_convergence_deg: s.hole.grid_convergence_deg,
+        tie_on: &s.definitive_run().tie_on,
+        stations,
+        qc: &s.qc,
+    };
+    // Serialising plain numbers and strings cannot fail.
+    serde_json::to_string(&doc).unwrap_or_default()
+}

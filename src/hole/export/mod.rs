@@ -1,0 +1,49 @@
+//! Everything a hole survey is written out as, each a pure function from a [`HoleSurvey`]
+//! to text: terminal table, CSV station listing, collar + survey CSV pair, LAS 2.0,
+//! WITSML 1.4.1.1 trajectory, JSON, and the self-contained HTML report. Angles are hole
+//! angles (down-hole direction), azimuths from true North unless a column says grid.
+
+pub mod collar_survey;
+pub mod csv;
+pub mod html;
+pub mod json;
+pub mod las;
+mod plots;
+pub mod table;
+pub mod witsml;
+
+use super::survey::HoleSurvey;
+
+/// What the header of a report says about where the numbers came from (any of it may be
+/// unknown; the caller supplies the date, these functions read no clock).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ReportMeta {
+    /// When the report was made, ISO 8601 UTC.
+    pub generated_utc: Option<String>,
+    /// Where the stations came from (a file, a journal).
+    pub source: Option<String>,
+    /// The sonde's serial number.
+    pub sonde_serial: Option<String>,
+    /// Its firmware version.
+    pub firmware: Option<String>,
+    /// Digest of the calibration in force.
+    pub calibration_digest: Option<String>,
+    /// Digest of the configuration in force.
+    pub config_digest: Option<String>,
+    /// Dates of the surveys (first and last), ISO 8601 UTC.
+    pub survey_dates: Option<(String, String)>,
+}
+
+/// Output options shared by the exports.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ExportOptions {
+    /// Also report dogleg severity in °/100 ft.
+    pub dls_per_100ft: bool,
+    /// Provenance for headers.
+    pub meta: ReportMeta,
+}
+
+/// Number of stations of a survey over all runs.
+pub(crate) fn station_count(s: &HoleSurvey) -> usize {
+    s.runs.iter().map(|r| r.stations.len()).sum()
+}

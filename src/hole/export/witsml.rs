@@ -1,0 +1,99 @@
+//! WITSML 1.4.1.1 trajectory (`obj_trajectory`, namespace
+//! `http://www.witsml.org/schemas/1series`): the definitive run as a `trajectorys` document,
+//! a tie-in point station first, then one `trajectoryStation` of type "gyro north seeking"
+//! per station, elements in the schema's order with their `uom` attributes.
+
+use std::fmt::Write;
+
+use super::ExportOptions;
+use crate::hole::survey::HoleSurvey;
+use crate::hole::trajectory::TrajectoryStation;
+
+/// Escapes text for XML content and attribute values.
+fn xml(text: &str) -> String {
+    let mut out = String::with_capacity(text.len());
+    for c in text.chars() {
+        match c {
+            '&' => out.push_str("&amp;"),
+            '<' => out.push_str("&lt;"),
+            '>' => out.push_str("&gt;"),
+            '"' => out.push_str("&quot;"),
+            '\'' => out.push_str("&apos;"),
+            c if c.is_control() => out.push(' '),
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// A uid (the schema's `uidString`: at most 64 characters, no leading or trailing space).
+fn uid(text: &str) -> String {
+    let t: String = text.trim().chars().take(64).collect();
+    xml(if t.is_empty() { "unnamed" } else { &t })
+}
+
+fn station(out: &mut String, uid: &str, kind: &str, r: &TrajectoryStation) {
+    let _ = writeln!(out, "    <trajectoryStation uid=\"{uid}\">");
+    let _ = writeln!(out, "      <typeTrajStation>{kind}</typeTrajStation>");
+    let _ = writeln!(out, "      <md uom=\"m\">{}</md>", r.md_m);
+    let _ = writeln!(out, "      <tvd uom=\"m\">{}</tvd>", r.tvd_m);
+    let _ = writeln!(out, "      <incl uom=\"dega\">{}</incl>", r.inclination_deg);
+    let _ = writeln!(out, "      <azi uom=\"dega\">{}</azi>", r.azimuth_deg);
+    if let Some(t) = r.toolface_deg {
+        let _ = writeln!(out, "      <gtf uom=\"dega\">{t}</gtf>");
+    }
+    let _ = writeln!(out, "      <dispNs uom=\"m\">{}</dispNs>", r.north_m);
+    let _ = writeln!(out, "      <dispEw uom=\"m\">{}</dispEw>", r.east_m);
+    let _ = writeln!(out, "      <vertSect uom=\"m\">{}</vertSect>", r.vertical_section_m);
+    let _ = writeln!(out, "      <dls uom=\"dega/30m\">{}</dls>", r.dls_deg_per_30m);
+    out.push_str("    </trajectoryStation>\n");
+}
+
+/// The document's text.
+pub fn witsml(s: &HoleSurvey, options: &ExportOptions) -> String {
+    let run = s.definitive_run();
+    let hole = xml(&s.hole.id);
+    let mut out = String::with_capacity(600 * (run.stations.len() + 2));
+    out.push_str("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n");
+    out.push_str(
+        "<trajectorys xmlns=\"http://www.witsml.org/schemas/1series\" version=\"1.4.1.1\">\n",
+    );
+    let _ = writeln!(
+        out,
+        "  <trajectory uidWell=\"{0}\" uidWellbore=\"{0}\" uid=\"{0}-run-{1}\">",
+        uid(&s.hole.id),
+        uid(&run.id)
+    );
+    let _ = writeln!(out, "    <nameWell>{hole}</nameWell>");
+    let _ = writeln!(out, "    <nameWellbore>{hole}</nameWellbore>");
+    let _ = writeln!(out, "    <name>{hole} run {}</name>", xml(&run.id));
+    let _ = writeln!(out, "    <objectGrowing>false</objectGrowing>");
+    let md_min = run.tie_on.md_m;
+    let md_max = run.stations.last().map_or(md_min, |s| s.trajectory.md_m);
+    let _ = writeln!(out, "    <mdMn uom=\"m\">{md_min}</mdMn>");
+    let _ = writeln!(out, "    <mdMx uom=\"m\">{md_max}</mdMx>");
+    out.push_str("    <serviceCompany>northfinder</serviceCompany>\n");
+    if let Some(g) = s.hole.grid_convergence_deg {
+        let _ = writeln!(out, "    <gridConUsed uom=\"dega\">{g}</gridConUsed>");
+    }
+    let _ = writeln!(
+        out,
+        "    <aziVertSect uom=\"dega\">{}</aziVertSect>",
+        s.vertical_section_azimuth_deg
+    );
+    out.push_str("    <dispNsVertSectOrig uom=\"m\">0</dispNsVertSectOrig>\n");
+    out.push_str("    <dispEwVertSectOrig uom=\"m\">0</dispEwVertSectOrig>\n");
+    let _ = writeln!(out, "    <definitive>true</definitive>");
+    out.push_str("    <aziRef>true north</aziRef>\n");
+    station(&mut out, "tie-on", "tie in point", &run.tie_on_row);
+    for (k, st) in run.stations.iter().enumerate() {
+        station(&mut out, &format!("st-{}", k + 1), "gyro north seeking", &st.trajectory);
+    }
+    if let Some(date) = &options.meta.generated_utc {
+        out.push_str("    <commonData>\n");
+        let _ = writeln!(out, "      <dTimCreation>{}</dTimCreation>", xml(date));
+        out.push_str("    </commonData>\n");
+    }
+    out.push_str("  </trajectory>\n</trajectorys>\n");
+    out
+}
