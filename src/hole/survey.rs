@@ -187,7 +187,7 @@ fn nodes(run: &RunSurvey) -> Vec<Node> {
 
 /// Compares every out-run station inside an in-run's depth range with the in-run
 /// interpolated there; the checks go on the out-run's stations, the worst of each kind into
-/// the returned hole-level list.
+/// the returned hole-level list (named `<check>_max:<in-run>/<out-run>`).
 fn compare_in_out(in_run: &RunSurvey, out_run: &mut RunSurvey, t: &QcThresholds) -> Vec<QcCheck> {
     let reference = nodes(in_run);
     let mut worst: Vec<QcCheck> = Vec::new();
@@ -196,8 +196,9 @@ fn compare_in_out(in_run: &RunSurvey, out_run: &mut RunSurvey, t: &QcThresholds)
         let checks = qc::compare("in_out", &interpolated, &Survey::from(&s.station), t);
         for c in &checks {
             let name = format!("{}_max:{}/{}", c.name, in_run.id, out_run.id);
+            // The worst verdict, and of equal verdicts the largest value.
             match worst.iter_mut().find(|w| w.name == name) {
-                Some(w) if w.value >= c.value => {}
+                Some(w) if (w.result, w.value) >= (c.result, c.value) => {}
                 Some(w) => *w = QcCheck { name, ..c.clone() },
                 None => worst.push(QcCheck { name, ..c.clone() }),
             }

@@ -6,6 +6,7 @@ mod common;
 mod config_journal;
 mod control;
 mod daemon_e2e;
+mod hole;
 mod protocol;
 mod simulator;
 mod solve_cli;

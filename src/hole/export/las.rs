@@ -72,7 +72,16 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
     out.push_str(" FLD .       : FIELD\n");
     out.push_str(" LOC .       : LOCATION\n");
     out.push_str(" SRVC.       northfinder : SERVICE COMPANY\n");
-    let date = options.meta.generated_utc.as_deref().map(clean).unwrap_or_default();
+    // The date only: a time's colons would read as the value/description delimiter.
+    let date: String = options
+        .meta
+        .generated_utc
+        .as_deref()
+        .map(clean)
+        .unwrap_or_default()
+        .chars()
+        .take(10)
+        .collect();
     let _ = writeln!(out, " DATE.       {date} : DATE");
     out.push_str(" UWI .       : UNIQUE WELL ID\n");
     out.push_str("~CURVE INFORMATION\n");

@@ -192,7 +192,7 @@ pub(super) fn angle_vs_depth(s: &HoleSurvey, azimuth: bool) -> String {
         let (d0, d1) = bounds(all().map(|p| p.0));
         let (v0, v1) = bounds(all().flat_map(|p| [p.1 - p.2.min(45.0), p.1 + p.2.min(45.0)]));
         let (title, unit) = if azimuth {
-            ("Hole azimuth against depth (±2σ)", "azimuth (°, true north)")
+            ("Hole azimuth against depth (±2σ; unwrapped across north)", "azimuth (°, true north)")
         } else {
             ("Hole inclination against depth (±2σ)", "inclination (°, 0 = down)")
         };
