@@ -174,8 +174,8 @@ mod tests {
                 let (di, da) = if col == 0 { (e, 0.0) } else { (0.0, e) };
                 let p = f(t.inclination_deg + di, t.azimuth_deg + da);
                 let m = f(t.inclination_deg - di, t.azimuth_deg - da);
-                for row in 0..2 {
-                    j[row][col] = wrap_180(p[row] - m[row]) / (2.0 * e);
+                for (row, jr) in j.iter_mut().enumerate() {
+                    jr[col] = wrap_180(p[row] - m[row]) / (2.0 * e);
                 }
             }
             let c = t.covariance_deg2;

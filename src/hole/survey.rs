@@ -137,9 +137,14 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
     for (c, extra) in checks.iter_mut().zip(qc::depth_checks(&run.stations, run.direction, t)) {
         c.extend(extra);
     }
-    for j in 0..run.stations.len() {
+    // Repeats: the earliest-taken station within `same_depth_m`, found among the depth-order
+    // neighbours (linear, not a scan of every earlier station).
+    for (p, &j) in order.iter().enumerate() {
         let md = run.stations[j].md_m;
-        if let Some(i) = (0..j).find(|&i| (run.stations[i].md_m - md).abs() <= t.same_depth_m) {
+        let near = |&&i: &&usize| (run.stations[i].md_m - md).abs() <= t.same_depth_m;
+        let above = order[..p].iter().rev().take_while(near);
+        let below = order[p + 1..].iter().take_while(near);
+        if let Some(&i) = above.chain(below).filter(|&&i| i < j).min() {
             let cmp = qc::compare(
                 "repeat",
                 &Survey::from(&run.stations[i]),

@@ -1,0 +1,141 @@
+//! Criterion benchmarks of the hole workflow: trajectory + uncertainty + QC + every export
+//! for a 10,000-station hole (goal < 1 s), the stations CSV reader on the same hole, and the
+//! HTML report for 1,000 stations (goal < 2 s, file < 5 MB; its size is printed).
+
+use std::hint::black_box;
+
+use criterion::{Criterion, criterion_group, criterion_main};
+use northfinder::hole::export::{self, ExportOptions};
+use northfinder::hole::stations_csv::parse_stations;
+use northfinder::hole::{
+    BiasEstimate, Hole, QcThresholds, Run, RunDirection, Station, StationQcInputs, survey_hole,
+};
+
+/// A hole with an in-run of `n_in` and an out-run of `n_out` stations at 0.5 m spacing,
+/// every station carrying S, stillness, biases and temperature so that every check runs.
+fn runs(n_in: usize, n_out: usize) -> Vec<Run> {
+    let station = |k: usize, wobble: f64| {
+        let md = 0.5 * k as f64;
+        Station {
+            md_m: md,
+            inclination_deg: (md / 100.0).min(60.0) + wobble,
+            azimuth_deg: (md > 0.0).then(|| (30.0 + md / 50.0 + wobble).rem_euclid(360.0)),
+            covariance_deg2: [[0.05f64.powi(2), 0.0], [0.0, 0.8f64.powi(2)]],
+            toolface_deg: Some((k as f64 * 7.0) % 360.0),
+            repeat: false,
+            qc: StationQcInputs {
+                s: Some(6.0 + (k % 7) as f64),
+                s_threshold: Some(21.67),
+                stillness_ratio: Some(1.1),
+                stillness_limit: Some(3.0),
+                biases: Some(BiasEstimate {
+                    gyro_rad_s: 1e-6 + 1e-8 * (k % 5) as f64,
+                    accel_x_m_s2: 1e-3,
+                    accel_y_m_s2: -1e-3,
+                    sigma_gyro_rad_s: 1e-7,
+                    sigma_accel_x_m_s2: 1e-5,
+                    sigma_accel_y_m_s2: 1e-5,
+                }),
+                board_temperature_c: Some(40.0 + md / 100.0),
+            },
+        }
+    };
+    vec![
+        Run {
+            id: "in".into(),
+            direction: RunDirection::In,
+            stations: (0..n_in).map(|k| station(k, 0.0)).collect(),
+            systematic_covariance_deg2: Some([[1e-4, 0.0], [0.0, 0.09]]),
+        },
+        Run {
+            id: "out".into(),
+            direction: RunDirection::Out,
+            stations: (0..n_out).rev().map(|k| station(k + 1, 0.01)).collect(),
+            systematic_covariance_deg2: None,
+        },
+    ]
+}
+
+fn hole() -> Hole {
+    Hole {
+        id: "BENCH-1".into(),
+        tie_on: None,
+        grid_convergence_deg: Some(1.2),
+        vertical_section_azimuth_deg: None,
+    }
+}
+
+fn thresholds() -> QcThresholds {
+    let mut t = QcThresholds::default();
+    t.calibration.temperature_range_c = Some((-10.0, 85.0));
+    t.calibration.biases = Some(BiasEstimate {
+        gyro_rad_s: 1e-6,
+        sigma_gyro_rad_s: 5e-7,
+        sigma_accel_x_m_s2: 1e-4,
+        sigma_accel_y_m_s2: 1e-4,
+        accel_x_m_s2: 1e-3,
+        accel_y_m_s2: -1e-3,
+    });
+    t
+}
+
+fn every_export(runs: &[Run], options: &ExportOptions) -> usize {
+    let survey = survey_hole(&hole(), runs, &thresholds()).expect("survey");
+    let (collar, stations) = export::collar_survey::collar_survey(&survey);
+    [
+        export::table::table(&survey, options),
+        export::csv::station_listing(&survey, options),
+        export::las::las(&survey, options),
+        export::witsml::witsml(&survey, options),
+        export::json::json(&survey, options),
+        collar,
+        stations,
+    ]
+    .iter()
+    .map(String::len)
+    .sum()
+}
+
+fn bench(c: &mut Criterion) {
+    let options = ExportOptions::default();
+    let big = runs(6_000, 4_000);
+    let mut group = c.benchmark_group("hole");
+    group.sample_size(10);
+    group.bench_function("survey 10,000 stations (trajectory + uncertainty + QC)", |b| {
+        b.iter(|| survey_hole(&hole(), black_box(&big), &thresholds()).unwrap())
+    });
+    group.bench_function("survey + every export, 10,000 stations", |b| {
+        b.iter(|| every_export(black_box(&big), &options))
+    });
+    let csv: String = std::iter::once("run_id,direction,md_m,inclination_deg,azimuth_deg,sigma_inclination_deg,sigma_azimuth_deg\n".to_string())
+        .chain(big.iter().flat_map(|r| {
+            r.stations.iter().map(move |s| {
+                format!(
+                    "{},{},{},{},{},0.05,0.8\n",
+                    r.id,
+                    if r.direction == RunDirection::In { "in" } else { "out" },
+                    s.md_m,
+                    s.inclination_deg,
+                    s.azimuth_deg.map_or(String::new(), |a| a.to_string())
+                )
+            })
+        }))
+        .collect();
+    group.bench_function("stations CSV read, 10,000 stations", |b| {
+        b.iter(|| parse_stations(black_box(csv.as_bytes())).unwrap())
+    });
+    let small = runs(600, 400);
+    let survey = survey_hole(&hole(), &small, &thresholds()).unwrap();
+    let size = export::html::html(&survey, &options).len();
+    println!("HTML report for 1,000 stations: {size} bytes ({:.2} MB)", size as f64 / 1e6);
+    group.bench_function("survey + HTML report, 1,000 stations", |b| {
+        b.iter(|| {
+            let s = survey_hole(&hole(), black_box(&small), &thresholds()).unwrap();
+            export::html::html(&s, &options).len()
+        })
+    });
+    group.finish();
+}
+
+criterion_group!(benches, bench);
+criterion_main!(benches);
