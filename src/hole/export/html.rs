@@ -216,3 +216,45 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
     out.push_str("\n</body></html>\n");
     out
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hole::{Hole, QcThresholds, Run, Station, StationQcInputs, survey_hole};
+
+    /// Stations with S, one above its threshold: the S plot is drawn, the failing row is
+    /// coloured and names its check, and hostile text in ids is escaped.
+    #[test]
+    fn report_colours_qc_and_plots_s() {
+        let stations: Vec<Station> = (0..5)
+            .map(|k| Station {
+                md_m: 30.0 * k as f64,
+                inclination_deg: 5.0 * k as f64,
+                azimuth_deg: Some(10.0),
+                covariance_deg2: [[0.01, 0.0], [0.0, 1.0]],
+                qc: StationQcInputs {
+                    s: Some(if k == 3 { 40.0 } else { 5.0 }),
+                    ..StationQcInputs::default()
+                },
+                ..Station::default()
+            })
+            .collect();
+        let hole = Hole {
+            id: "<b>&".into(),
+            tie_on: None,
+            grid_convergence_deg: None,
+            vertical_section_azimuth_deg: None,
+        };
+        let runs = [Run { id: "r\"1".into(), stations, ..Run::default() }];
+        let s = survey_hole(&hole, &runs, &QcThresholds::default()).unwrap();
+        let page = html(&s, &ExportOptions::default());
+        assert!(page.contains("S per station against its threshold"));
+        assert_eq!(page.matches("<svg").count(), 5);
+        assert!(
+            page.contains("<tr class=\"fail\">")
+                && page.contains("s_chi2 40.000 (threshold 21.670): fail")
+        );
+        assert!(page.contains("&lt;b&gt;&amp;") && !page.contains("<b>&"));
+        assert!(page.contains("r&quot;1"));
+    }
+}
