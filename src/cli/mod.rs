@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
+pub mod characterize;
 pub mod ctl;
 pub mod demo;
 pub mod hole;
@@ -38,6 +39,8 @@ pub enum Command {
     Simulate(simulate::Args),
     /// A hole's trajectory, position uncertainty and QC from its stations, in many formats.
     Hole(hole::Args),
+    /// Allan deviation and noise parameters of a static samples recording.
+    Characterize(characterize::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -51,5 +54,6 @@ pub fn main() -> ExitCode {
         Command::Plan(args) => plan::run(args),
         Command::Simulate(args) => simulate::run(args),
         Command::Hole(args) => hole::run(args),
+        Command::Characterize(args) => characterize::run(args),
     }
 }

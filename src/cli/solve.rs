@@ -221,7 +221,7 @@ pub enum StreamError {
 
 /// Reads one line of at most `max` bytes (without its `\n` / `\r\n`) into `buf`. Returns
 /// `Ok(false)` at end of input, `Err(None)` if the line is longer than `max`.
-fn read_capped_line(
+pub(crate) fn read_capped_line(
     reader: &mut impl BufRead,
     buf: &mut Vec<u8>,
     max: usize,

@@ -3,6 +3,7 @@
 
 mod common;
 
+mod characterize;
 mod config_journal;
 mod control;
 mod daemon_e2e;

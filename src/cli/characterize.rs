@@ -1,0 +1,275 @@
+//! `northfinder characterize`: the Allan deviation of a static samples recording, the fitted
+//! noise parameters with their 95 % intervals, the `[sensors]` config lines to paste, and
+//! optionally the log-log Allan plot (SVG).
+
+use std::fs::File;
+use std::io::{self, BufReader, Write};
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use serde_json::{Value, json};
+
+use super::solve::read_capped_line;
+use crate::characterize::samples::MAX_LINE_BYTES;
+use crate::characterize::{
+    Characterisation, CharacterizeError, Characterizer, Estimate, Sensor, SensorReport,
+    SamplesError, plot,
+};
+
+/// Arguments of `northfinder characterize`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct Args {
+    /// Samples CSV of a static recording (the raw samples format of docs/JOURNAL.md; only
+    /// device_time_us, gyro_rad_s, accel_x_m_s2 and accel_y_m_s2 are required).
+    #[arg(long, value_name = "SAMPLES.csv")]
+    pub input: PathBuf,
+    /// Print JSON instead of the human report.
+    #[arg(long)]
+    pub json: bool,
+    /// Also draw the Allan deviation plot (log-log, with the fitted asymptotes) to this SVG file.
+    #[arg(long, value_name = "PATH.svg")]
+    pub plot: Option<PathBuf>,
+}
+
+/// Runs the command: exit 0, 2 for a bad input, 1 if the plot or the output cannot be written.
+pub fn run(args: Args) -> ExitCode {
+    let file = match File::open(&args.input) {
+        Ok(f) => f,
+        Err(e) => {
+            eprintln!("northfinder characterize: cannot open {}: {e}", args.input.display());
+            return ExitCode::from(2);
+        }
+    };
+    let characterisation = match read(BufReader::with_capacity(256 * 1024, file)) {
+        Ok(c) => c,
+        Err(ReadError::Input(e)) => {
+            eprintln!("northfinder characterize: {}: {e}", args.input.display());
+            return ExitCode::from(2);
+        }
+        Err(ReadError::Io(e)) => {
+            eprintln!("northfinder characterize: cannot read {}: {e}", args.input.display());
+            return ExitCode::from(2);
+        }
+    };
+    let mut status = ExitCode::SUCCESS;
+    if let Some(path) = &args.plot {
+        let written = plot::allan_svg(&characterisation)
+            .map_err(|e| e.to_string())
+            .and_then(|svg| std::fs::write(path, svg).map_err(|e| e.to_string()));
+        if let Err(e) = written {
+            eprintln!("northfinder characterize: plot {}: {e}", path.display());
+            status = ExitCode::FAILURE;
+        }
+    }
+    let text = if args.json {
+        let mut line = to_json(&characterisation).to_string();
+        line.push('\n');
+        line
+    } else {
+        human(&characterisation, &args)
+    };
+    match io::stdout().lock().write_all(text.as_bytes()) {
+        Ok(()) => status,
+        Err(_) => ExitCode::FAILURE,
+    }
+}
+
+#[derive(Debug)]
+enum ReadError {
+    Input(CharacterizeError),
+    Io(io::Error),
+}
+
+/// Streams the file through the characterizer (memory bounded, whatever the length).
+fn read(mut input: impl io::BufRead) -> Result<Characterisation, ReadError> {
+    let mut characterizer = Characterizer::default();
+    let mut line = Vec::with_capacity(256);
+    let mut line_no = 0usize;
+    loop {
+        line_no += 1;
+        match read_capped_line(&mut input, &mut line, MAX_LINE_BYTES) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(None) => {
+                let e = SamplesError::LineTooLong { line: line_no, max: MAX_LINE_BYTES };
+                return Err(ReadError::Input(e.into()));
+            }
+            Err(Some(e)) => return Err(ReadError::Io(e)),
+        }
+        let Ok(text) = std::str::from_utf8(&line) else {
+            return Err(ReadError::Input(SamplesError::NotUtf8 { line: line_no }.into()));
+        };
+        characterizer.line(line_no, text).map_err(ReadError::Input)?;
+    }
+    if !characterizer.has_header() {
+        return Err(ReadError::Input(SamplesError::Empty.into()));
+    }
+    characterizer.finish().map_err(ReadError::Input)
+}
+
+fn pair(e: Estimate) -> Value {
+    json!([e.low, e.high])
+}
+
+/// The JSON of the issue-10 contract: `gyro`, `accel_x`, `accel_y` with the three parameters
+/// (plus the correlation time the config needs and the 95 % intervals), and `allan`.
+fn to_json(c: &Characterisation) -> Value {
+    let gyro = c.sensor(Sensor::Gyro);
+    let accel = |s: Sensor| {
+        let r = c.sensor(s);
+        json!({
+            "noise_ug_rt_hz": r.white().value,
+            "bias_instability_ug": r.instability().value,
+            "bias_random_walk_ug_rt_h": r.random_walk().value,
+            "bias_instability_correlation_time_s": r.correlation_time_s().value,
+            "ci95": {
+                "noise_ug_rt_hz": pair(r.white()),
+                "bias_instability_ug": pair(r.instability()),
+                "bias_random_walk_ug_rt_h": pair(r.random_walk()),
+                "bias_instability_correlation_time_s": pair(r.correlation_time_s()),
+            },
+        })
+    };
+    json!({
+        "gyro": {
+            "arw_deg_rt_h": gyro.white().value,
+            "bias_instability_dph": gyro.instability().value,
+            "rate_random_walk_dph_rt_h": gyro.random_walk().value,
+            "bias_instability_correlation_time_s": gyro.correlation_time_s().value,
+            "ci95": {
+                "arw_deg_rt_h": pair(gyro.white()),
+                "bias_instability_dph": pair(gyro.instability()),
+                "rate_random_walk_dph_rt_h": pair(gyro.random_walk()),
+                "bias_instability_correlation_time_s": pair(gyro.correlation_time_s()),
+            },
+        },
+        "accel_x": accel(Sensor::AccelX),
+        "accel_y": accel(Sensor::AccelY),
+        "allan": {
+            "tau_s": gyro.tau_s(),
+            "gyro_adev_dph": gyro.adev(),
+            "accel_x_adev_ug": c.sensor(Sensor::AccelX).adev(),
+            "accel_y_adev_ug": c.sensor(Sensor::AccelY).adev(),
+        },
+    })
+}
+
+/// `x` with `digits` significant digits, in a form TOML reads back.
+fn significant(x: f64, digits: usize) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x:?}");
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    if (-4..6).contains(&magnitude) {
+        let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.prec$e}", prec = digits - 1)
+    }
+}
+
+fn line(name: &str, e: Estimate, unit: &str, note: &str) -> String {
+    format!(
+        "  {name:<22} {:>10} {unit:<8} 95 % [{}, {}]{note}\n",
+        significant(e.value, 4),
+        significant(e.low, 3),
+        significant(e.high, 3),
+    )
+}
+
+fn sensor_block(r: &SensorReport) -> String {
+    let (white, white_unit, unit, walk, walk_unit) = match r.sensor {
+        Sensor::Gyro => ("angle random walk", "°/√h", "°/h", "rate random walk", "°/h/√h"),
+        _ => ("noise density", "µg/√Hz", "µg", "bias random walk", "µg/√h"),
+    };
+    let title = match r.sensor {
+        Sensor::Gyro => "gyro (board y)",
+        Sensor::AccelX => "accel_x (board x)",
+        Sensor::AccelY => "accel_y (board y)",
+    };
+    let mut out = format!("{title}\n");
+    out += &line(white, r.white(), white_unit, "   (−1/2 slope, value at τ = 1 s)");
+    out += &line("bias instability", r.instability(), unit, "   (Gauss-Markov 1-sigma)");
+    out += &line("  correlation time", r.correlation_time_s(), "s", "");
+    out += &line(walk, r.random_walk(), walk_unit, "   (+1/2 slope, value at τ = 3 s)");
+    out += &format!(
+        "  IEEE 952 flat-region reading (lowest ADEV / 0.664, flicker model): {} {unit}\n",
+        significant(r.flicker_floor(), 3)
+    );
+    out
+}
+
+fn human(c: &Characterisation, args: &Args) -> String {
+    let duration_h = c.samples as f64 * c.sample_interval_s / 3600.0;
+    let mut out = format!(
+        "{}: {} samples at {} Hz ({} h)\n\n",
+        args.input.display(),
+        c.samples,
+        significant(1.0 / c.sample_interval_s, 5),
+        significant(duration_h, 3),
+    );
+    out += "Overlapping Allan deviation fitted with white noise + Gauss-Markov bias + bias random walk\n";
+    out += "(maximum likelihood over the chi-square spread of each octave; 95 % profile intervals):\n\n";
+    for r in &c.sensors {
+        out += &sensor_block(r);
+        out += "\n";
+    }
+    let gyro = c.sensor(Sensor::Gyro);
+    let (ax, ay) = (c.sensor(Sensor::AccelX), c.sensor(Sensor::AccelY));
+    let mean = |f: &dyn Fn(&SensorReport) -> f64| 0.5 * (f(ax) + f(ay));
+    out += "Config lines for the daemon (the accelerometer keys are the mean of the x and y axes):\n\n";
+    out += "[sensors]\n";
+    let mut key = |name: &str, value: f64| {
+        out += &format!("{name} = {}\n", significant(value, 4));
+    };
+    key("gyro_arw_deg_rt_h", gyro.white().value);
+    key("gyro_bias_instability_dph", gyro.instability().value);
+    key("gyro_bias_instability_correlation_time_s", gyro.correlation_time_s().value);
+    key("gyro_bias_random_walk_dph_rt_h", gyro.random_walk().value);
+    key("accel_noise_ug_rt_hz", mean(&|r| r.white().value));
+    key("accel_bias_instability_ug", mean(&|r| r.instability().value));
+    key("accel_bias_instability_correlation_time_s", mean(&|r| r.correlation_time_s().value));
+    key("accel_bias_random_walk_ug_rt_h", mean(&|r| r.random_walk().value));
+    out += "\nAllan deviation (overlapping):\n";
+    out += &format!("  {:>12} {:>12} {:>12} {:>12}\n", "tau_s", "gyro_dph", "accel_x_ug", "accel_y_ug");
+    let (g, x, y) = (gyro.adev(), ax.adev(), ay.adev());
+    for (i, tau) in gyro.tau_s().iter().enumerate() {
+        out += &format!(
+            "  {:>12} {:>12} {:>12} {:>12}\n",
+            significant(*tau, 4),
+            significant(g[i], 4),
+            significant(x[i], 4),
+            significant(y[i], 4)
+        );
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn significant_digits_read_back() {
+        assert_eq!(significant(0.0020134, 4), "0.002013");
+        assert_eq!(significant(134.16, 4), "134.2");
+        assert_eq!(significant(3.2e-7, 3), "3.20e-7");
+        assert_eq!(significant(0.0, 4), "0.0");
+        for x in [0.0020134, 134.16, 3.2e-7, 12345.0] {
+            let back: f64 = significant(x, 4).parse().unwrap();
+            assert!((back / x - 1.0).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn empty_and_long_lines_are_input_errors() {
+        let err = read(io::Cursor::new(b"")).unwrap_err();
+        assert!(matches!(err, ReadError::Input(CharacterizeError::Samples(SamplesError::Empty))));
+        let long = vec![b'1'; MAX_LINE_BYTES + 10];
+        let err = read(io::Cursor::new(long)).unwrap_err();
+        assert!(matches!(
+            err,
+            ReadError::Input(CharacterizeError::Samples(SamplesError::LineTooLong { line: 1, .. }))
+        ));
+    }
+}
