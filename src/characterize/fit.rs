@@ -19,9 +19,9 @@
 //! not from the data: weighting by the data itself gives the low points more weight and reads
 //! every slope low, most at long τ where ν is a handful). Confidence intervals come from the
 //! profile likelihood: the values of a parameter whose best fit over the others is within
-//! χ²₁(0.95)/2 of the optimum. The Allan variances of neighbouring octaves are treated as
-//! independent; they are correlated a little (their clusters overlap), which makes the
-//! intervals slightly optimistic (the tests measure the coverage).
+//! χ²₁(0.95)/2 of the optimum, times a variance inflation for the correlation between the
+//! octaves that this likelihood ignores ([`VARIANCE_INFLATION`], calibrated by simulation; the
+//! tests measure the coverage on other seeds).
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
@@ -126,6 +126,15 @@ pub struct NoiseFit {
     pub flicker_floor: f64,
 }
 
+/// How much larger than the independent-octaves likelihood says the variance of each estimate
+/// (white, Gauss-Markov, random walk) really is: the Allan variances of neighbouring octaves
+/// share samples and are positively correlated, so the likelihood that treats them as
+/// independent counts information twice. Calibrated on 20 seeded 12 h simulator recordings
+/// (`docs/CHARACTERIZE.md`: spread of the estimates over the seeds against the uncorrected
+/// interval widths: ×1.7 for white noise, ×2.2 for the Gauss-Markov sigma, ×1.4 for the random
+/// walk, squared and rounded up), and checked on other seeds by the coverage test.
+const VARIANCE_INFLATION: [f64; 3] = [3.0, 5.0, 2.0];
+
 /// Fewest octaves for a fit of four parameters.
 const MIN_POINTS: usize = 6;
 /// Correlation-time grid: this many values per octave of τ.
@@ -166,14 +175,15 @@ pub fn fit(points: &[AllanPoint]) -> Result<NoiseFit, FitError> {
         problem.edf = edf_for(&model_slope);
         best = problem.best_over_grid(None);
     }
-    let threshold = best.nll + ChiSquared::new(1.0).map(|c| c.inverse_cdf(0.95)).unwrap_or(3.841) / 2.0;
+    let chi2_95 = ChiSquared::new(1.0).map(|c| c.inverse_cdf(0.95)).unwrap_or(3.841);
+    let threshold = |j: usize| best.nll + chi2_95 / 2.0 * VARIANCE_INFLATION[j];
     let intervals: Vec<(f64, f64)> =
-        (0..3).map(|j| problem.profile_interval(j, best.params[j], threshold)).collect();
+        (0..3).map(|j| problem.profile_interval(j, best.params[j], threshold(j))).collect();
     let grid = problem.grid();
     let inside: Vec<f64> = grid
         .iter()
         .copied()
-        .filter(|&t| problem.solve(t, None).nll <= threshold)
+        .filter(|&t| problem.solve(t, None).nll <= threshold(1))
         .collect();
     let t_low = inside.iter().copied().fold(best.correlation_time_s, f64::min);
     let t_high = inside.iter().copied().fold(best.correlation_time_s, f64::max);
