@@ -35,16 +35,7 @@ impl Octave {
     fn new(m: u64, full_overlap_lag: u64) -> Self {
         let stride = (m / full_overlap_lag).max(1);
         let lag = (m / stride) as usize;
-        Self {
-            m,
-            stride,
-            lag,
-            ring: Vec::new(),
-            newest: 0,
-            stored: 0,
-            sum_squares: 0.0,
-            terms: 0,
-        }
+        Self { m, stride, lag, ring: Vec::new(), newest: 0, stored: 0, sum_squares: 0.0, terms: 0 }
     }
 
     fn push(&mut self, running_sum: f64) {
@@ -175,8 +166,7 @@ mod tests {
         }
         let n = y.len();
         let terms = n + 1 - 2 * m;
-        let sum: f64 =
-            (0..terms).map(|i| (x[i + 2 * m] - 2.0 * x[i + m] + x[i]).powi(2)).sum();
+        let sum: f64 = (0..terms).map(|i| (x[i + 2 * m] - 2.0 * x[i + m] + x[i]).powi(2)).sum();
         sum / (2.0 * (m * m) as f64 * terms as f64)
     }
 
@@ -184,7 +174,8 @@ mod tests {
     fn streaming_equals_the_direct_formula_without_thinning() {
         // A deterministic but irregular series (no noise model needed to compare two
         // implementations of the same sum).
-        let y: Vec<f64> = (0..1000).map(|i| ((i * i) % 17) as f64 + (i as f64 * 0.37).sin()).collect();
+        let y: Vec<f64> =
+            (0..1000).map(|i| ((i * i) % 17) as f64 + (i as f64 * 0.37).sin()).collect();
         let mut acc = AllanAccumulator::new(u64::MAX);
         y.iter().for_each(|v| acc.push(*v));
         let points = acc.points(0.5);
@@ -232,7 +223,11 @@ mod tests {
         for (f, t) in full.points(1.0).iter().zip(thin.points(1.0)) {
             assert_eq!(f.m, t.m);
             let edf = (y.len() as f64 / f.m as f64).max(2.0);
-            assert!((t.avar / f.avar - 1.0).abs() < 0.25 * (2.0 / edf).sqrt().max(0.01), "m {}", f.m);
+            assert!(
+                (t.avar / f.avar - 1.0).abs() < 0.25 * (2.0 / edf).sqrt().max(0.01),
+                "m {}",
+                f.m
+            );
         }
     }
 }

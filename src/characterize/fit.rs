@@ -147,7 +147,7 @@ pub fn fit(points: &[AllanPoint]) -> Result<NoiseFit, FitError> {
     }
     let mut avars: Vec<f64> = points.iter().map(|p| p.avar).collect();
     let scale = median(&avars);
-    if !(scale > 0.0) || !scale.is_finite() {
+    if scale.is_nan() || scale <= 0.0 || scale.is_infinite() {
         return Err(FitError::Constant);
     }
     // Work with variances of order one: the weights ν/σ⁴ of rad/s data would be 1e28.
@@ -180,11 +180,8 @@ pub fn fit(points: &[AllanPoint]) -> Result<NoiseFit, FitError> {
     let intervals: Vec<(f64, f64)> =
         (0..3).map(|j| problem.profile_interval(j, best.params[j], threshold(j))).collect();
     let grid = problem.grid();
-    let inside: Vec<f64> = grid
-        .iter()
-        .copied()
-        .filter(|&t| problem.solve(t, None).nll <= threshold(1))
-        .collect();
+    let inside: Vec<f64> =
+        grid.iter().copied().filter(|&t| problem.solve(t, None).nll <= threshold(1)).collect();
     let t_low = inside.iter().copied().fold(best.correlation_time_s, f64::min);
     let t_high = inside.iter().copied().fold(best.correlation_time_s, f64::max);
     let root = scale.sqrt();
@@ -287,9 +284,7 @@ impl Problem {
     fn solve(&self, t: f64, fixed: Option<(usize, f64)>) -> Solution {
         let cols: Vec<[f64; 3]> = self.tau.iter().map(|&tau| columns(tau, t)).collect();
         let evaluate = |p: &[f64; 3]| -> Vec<f64> {
-            cols.iter()
-                .map(|c| (c[0] * p[0] + c[1] * p[1] + c[2] * p[2]).max(1e-12))
-                .collect()
+            cols.iter().map(|c| (c[0] * p[0] + c[1] * p[1] + c[2] * p[2]).max(1e-12)).collect()
         };
         let free: Vec<usize> = (0..3).filter(|j| fixed.is_none_or(|(f, _)| f != *j)).collect();
         let mut params = [0.0; 3];
@@ -298,7 +293,8 @@ impl Problem {
         }
         let mut model = self.avar.iter().map(|s| s.max(1e-12)).collect::<Vec<_>>();
         for _ in 0..50 {
-            let weights: Vec<f64> = self.edf.iter().zip(&model).map(|(nu, v)| nu / (v * v)).collect();
+            let weights: Vec<f64> =
+                self.edf.iter().zip(&model).map(|(nu, v)| nu / (v * v)).collect();
             let target: Vec<f64> = self
                 .avar
                 .iter()
@@ -310,7 +306,8 @@ impl Problem {
                 params[j] = solved[k];
             }
             let next = evaluate(&params);
-            let change = next.iter().zip(&model).map(|(a, b)| (a / b - 1.0).abs()).fold(0.0, f64::max);
+            let change =
+                next.iter().zip(&model).map(|(a, b)| (a / b - 1.0).abs()).fold(0.0, f64::max);
             model = next;
             if change < 1e-7 {
                 break;
@@ -398,12 +395,14 @@ fn solve_small(m: &mut [[f64; 4]; 3], n: usize) -> Option<Vec<f64>> {
             return None;
         }
         m.swap(col, pivot);
-        for row in col + 1..n {
-            let f = m[row][col] / m[col][col];
-            for k in col..n {
-                m[row][k] -= f * m[col][k];
+        let pivot_row = m[col];
+        for row in m.iter_mut().take(n).skip(col + 1) {
+            let f = row[col] / pivot_row[col];
+            for (k, value) in row.iter_mut().enumerate().skip(col) {
+                if k < n || k == 3 {
+                    *value -= f * pivot_row[k];
+                }
             }
-            m[row][3] -= f * m[col][3];
         }
     }
     let mut x = vec![0.0; n];

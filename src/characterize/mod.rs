@@ -180,6 +180,20 @@ impl SensorReport {
     }
 }
 
+/// `x` with `digits` significant digits, in a form TOML reads back.
+pub fn significant(x: f64, digits: usize) -> String {
+    if x == 0.0 || !x.is_finite() {
+        return format!("{x:?}");
+    }
+    let magnitude = x.abs().log10().floor() as i32;
+    if (-4..6).contains(&magnitude) {
+        let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
+        format!("{x:.decimals$}")
+    } else {
+        format!("{x:.prec$e}", prec = digits - 1)
+    }
+}
+
 fn scale(e: Estimate, factor: f64) -> Estimate {
     Estimate { value: e.value * factor, low: e.low * factor, high: e.high * factor }
 }
@@ -324,9 +338,13 @@ mod tests {
         // The simulator turns °/√h into rad/√s with units::arw_deg_rt_h_to_rad_rt_s and µg/√Hz
         // with units::ug_rt_hz_to_m_s2_rt_hz; random walks per √h with /60 (physics.rs).
         let gyro = Sensor::Gyro;
-        assert!((units::arw_deg_rt_h_to_rad_rt_s(0.002) * gyro.white_factor() - 0.002).abs() < 1e-15);
+        assert!(
+            (units::arw_deg_rt_h_to_rad_rt_s(0.002) * gyro.white_factor() - 0.002).abs() < 1e-15
+        );
         let accel = Sensor::AccelX;
-        assert!((units::ug_rt_hz_to_m_s2_rt_hz(134.0) * accel.white_factor() - 134.0).abs() < 1e-10);
+        assert!(
+            (units::ug_rt_hz_to_m_s2_rt_hz(134.0) * accel.white_factor() - 134.0).abs() < 1e-10
+        );
         let k_si = 0.01 * units::DEG_PER_HOUR_RAD_S / 60.0;
         assert!((k_si * gyro.random_walk_factor() - 0.01).abs() < 1e-15);
     }

@@ -4,7 +4,7 @@
 
 use plotters::prelude::*;
 
-use super::{Characterisation, Sensor, SensorReport};
+use super::{Characterisation, Estimate, Sensor, SensorReport, significant};
 
 /// Why the plot could not be drawn.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -55,19 +55,21 @@ fn draw_panel<DB: DrawingBackend>(
         Sensor::Gyro => ("ARW °/√h", "RRW °/h/√h"),
         _ => ("noise µg/√Hz", "random walk µg/√h"),
     };
+    let show = |e: Estimate| {
+        format!(
+            "{} [{}, {}]",
+            significant(e.value, 4),
+            significant(e.low, 3),
+            significant(e.high, 3)
+        )
+    };
     let caption = format!(
-        "{}: {white_name} {:.4} [{:.4}, {:.4}]; bias instability {u} {:.4} [{:.4}, {:.4}], Tc {:.0} s; {walk_name} {:.4} [{:.4}, {:.4}]",
+        "{}: {white_name} {}; bias instability {u} {}, Tc {} s; {walk_name} {}",
         report.sensor.name(),
-        white.value,
-        white.low,
-        white.high,
-        instability.value,
-        instability.low,
-        instability.high,
-        report.correlation_time_s().value,
-        walk.value,
-        walk.low,
-        walk.high,
+        show(white),
+        show(instability),
+        significant(report.correlation_time_s().value, 3),
+        show(walk),
     );
     let mut chart = ChartBuilder::on(area)
         .caption(caption, ("sans-serif", 14))
@@ -79,8 +81,9 @@ fn draw_panel<DB: DrawingBackend>(
         .configure_mesh()
         .x_desc("averaging time τ, s")
         .y_desc(format!("overlapping Allan deviation, {u}"))
-        .x_label_formatter(&|x| format!("{x:.0e}"))
-        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .x_label_formatter(&decade_label)
+        .y_label_formatter(&decade_label)
+        .light_line_style(WHITE)
         .label_style(("sans-serif", 12))
         .draw()?;
     let model = report.fit.model;
@@ -129,12 +132,9 @@ fn draw_panel<DB: DrawingBackend>(
         ))?
         .label("fitted model")
         .legend(|(x, y)| PathElement::new([(x, y), (x + 20, y)], RED.stroke_width(2)));
-    chart.draw_series(
-        tau.iter()
-            .zip(&bars)
-            .zip(&adev)
-            .map(|((&t, &(low, high)), &a)| ErrorBar::new_vertical(t, low, a, high, BLACK.filled(), 6)),
-    )?;
+    chart.draw_series(tau.iter().zip(&bars).zip(&adev).map(|((&t, &(low, high)), &a)| {
+        ErrorBar::new_vertical(t, low, a, high, BLACK.filled(), 6)
+    }))?;
     chart
         .draw_series(tau.iter().zip(&adev).map(|(&t, &a)| Circle::new((t, a), 3, BLACK.filled())))?
         .label("measured (95 % chi-square bars)")
@@ -147,4 +147,10 @@ fn draw_panel<DB: DrawingBackend>(
         .position(SeriesLabelPosition::UpperRight)
         .draw()?;
     Ok(())
+}
+
+/// Labels on whole decades only (the log axis puts key points at 2…9 × 10ⁿ too).
+fn decade_label(x: &f64) -> String {
+    let exponent = x.log10();
+    if (exponent - exponent.round()).abs() < 1e-6 { format!("{x:.0e}") } else { String::new() }
 }

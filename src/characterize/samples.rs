@@ -203,14 +203,16 @@ mod tests {
                 accel_y_m_s2: -0.02
             }
         );
-        let mut c = SampleColumns::from_header("accel_y_m_s2,gyro_rad_s,device_time_us,accel_x_m_s2", 1)
-            .unwrap();
+        let mut c =
+            SampleColumns::from_header("accel_y_m_s2,gyro_rad_s,device_time_us,accel_x_m_s2", 1)
+                .unwrap();
         assert_eq!(c.row("3,2,5,4", 2).unwrap().accel_x_m_s2, 4.0);
     }
 
     #[test]
     fn bad_lines_name_line_and_column() {
-        let err = SampleColumns::from_header("device_time_us,gyro_rad_s,accel_x_m_s2", 1).unwrap_err();
+        let err =
+            SampleColumns::from_header("device_time_us,gyro_rad_s,accel_x_m_s2", 1).unwrap_err();
         assert_eq!(err, SamplesError::MissingColumn { line: 1, name: "accel_y_m_s2" });
         let err = SampleColumns::from_header("gyro_rad_s,gyro_rad_s", 1).unwrap_err();
         assert!(err.to_string().contains("gyro_rad_s` appears twice"), "{err}");

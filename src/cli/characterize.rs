@@ -12,8 +12,8 @@ use serde_json::{Value, json};
 use super::solve::read_capped_line;
 use crate::characterize::samples::MAX_LINE_BYTES;
 use crate::characterize::{
-    Characterisation, CharacterizeError, Characterizer, Estimate, Sensor, SensorReport,
-    SamplesError, plot,
+    Characterisation, CharacterizeError, Characterizer, Estimate, SamplesError, Sensor,
+    SensorReport, plot, significant,
 };
 
 /// Arguments of `northfinder characterize`.
@@ -154,20 +154,6 @@ fn to_json(c: &Characterisation) -> Value {
     })
 }
 
-/// `x` with `digits` significant digits, in a form TOML reads back.
-fn significant(x: f64, digits: usize) -> String {
-    if x == 0.0 || !x.is_finite() {
-        return format!("{x:?}");
-    }
-    let magnitude = x.abs().log10().floor() as i32;
-    if (-4..6).contains(&magnitude) {
-        let decimals = (digits as i32 - 1 - magnitude).max(0) as usize;
-        format!("{x:.decimals$}")
-    } else {
-        format!("{x:.prec$e}", prec = digits - 1)
-    }
-}
-
 fn line(name: &str, e: Estimate, unit: &str, note: &str) -> String {
     format!(
         "  {name:<22} {:>10} {unit:<8} 95 % [{}, {}]{note}\n",
@@ -231,7 +217,10 @@ fn human(c: &Characterisation, args: &Args) -> String {
     key("accel_bias_instability_correlation_time_s", mean(&|r| r.correlation_time_s().value));
     key("accel_bias_random_walk_ug_rt_h", mean(&|r| r.random_walk().value));
     out += "\nAllan deviation (overlapping):\n";
-    out += &format!("  {:>12} {:>12} {:>12} {:>12}\n", "tau_s", "gyro_dph", "accel_x_ug", "accel_y_ug");
+    out += &format!(
+        "  {:>12} {:>12} {:>12} {:>12}\n",
+        "tau_s", "gyro_dph", "accel_x_ug", "accel_y_ug"
+    );
     let (g, x, y) = (gyro.adev(), ax.adev(), ay.adev());
     for (i, tau) in gyro.tau_s().iter().enumerate() {
         out += &format!(

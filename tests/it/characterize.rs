@@ -116,7 +116,10 @@ fn recovers_the_simulators_parameters_within_their_intervals() {
             count += 1;
         }
     }
-    eprintln!("covered: bias instability {}/{count}, random walk {}/{count}", covered[0], covered[1]);
+    eprintln!(
+        "covered: bias instability {}/{count}, random walk {}/{count}",
+        covered[0], covered[1]
+    );
     assert!(covered[0] >= 26, "bias instability covered {}/{count}", covered[0]);
     assert!(covered[1] >= 26, "random walk covered {}/{count}", covered[1]);
 }
@@ -124,8 +127,11 @@ fn recovers_the_simulators_parameters_within_their_intervals() {
 /// Writes a static recording in the daemon's raw samples format (docs/JOURNAL.md).
 fn write_raw_csv(path: &Path, config: &SimConfig, rate_hz: u32, duration_s: f64) {
     let mut out = std::io::BufWriter::new(std::fs::File::create(path).unwrap());
-    writeln!(out, "seq,device_time_us,gyro_rad_s,accel_x_m_s2,accel_y_m_s2,temperature_c,phase,slot,index")
-        .unwrap();
+    writeln!(
+        out,
+        "seq,device_time_us,gyro_rad_s,accel_x_m_s2,accel_y_m_s2,temperature_c,phase,slot,index"
+    )
+    .unwrap();
     let mut seq = 0u64;
     record(config, rate_hz, duration_s, |r| {
         writeln!(
@@ -201,7 +207,9 @@ fn white_noise_allan_deviation_follows_the_closed_form() {
 #[test]
 fn allan_deviation_matches_allantools() {
     let Some(python) = std::env::var_os("NORTHFINDER_PYTHON") else {
-        eprintln!("skipped: NORTHFINDER_PYTHON is not set (.ci/run sets it to the target/pyref venv with allantools)");
+        eprintln!(
+            "skipped: NORTHFINDER_PYTHON is not set (.ci/run sets it to the target/pyref venv with allantools)"
+        );
         return;
     };
     let dir = tempfile::tempdir().unwrap();
@@ -236,7 +244,7 @@ print(json.dumps(out))
         ("accel_x", "accel_x_adev_ug", northfinder::units::MICRO_G_M_S2),
         ("accel_y", "accel_y_adev_ug", northfinder::units::MICRO_G_M_S2),
     ];
-    let mut worst_thinned: f64 = 0.0;
+    let (mut worst_exact, mut worst_thinned): (f64, f64) = (0.0, 0.0);
     for (name, key, unit) in units {
         let theirs: Vec<f64> = serde_json::from_value(reference[name]["adev"].clone()).unwrap();
         let their_tau: Vec<f64> = serde_json::from_value(reference[name]["tau"].clone()).unwrap();
@@ -249,6 +257,7 @@ print(json.dumps(out))
                 // The same sum in a different order: agreement to rounding. The CSV carries
                 // shortest round-trip decimals, so both read the same numbers.
                 assert!(relative < 1e-9, "{name} τ {t}: ours {a} vs allantools {b}");
+                worst_exact = worst_exact.max(relative);
             } else {
                 // Thinned: 1024 of the m cluster offsets, each sharing ≥ 99.9 % of its samples
                 // with the skipped ones; the estimates differ by far less than their own
@@ -258,7 +267,9 @@ print(json.dumps(out))
             }
         }
     }
-    eprintln!("allantools agreement: thinned octaves within {worst_thinned:.2e}");
+    eprintln!(
+        "allantools agreement: m ≤ 1024 within {worst_exact:.1e}, thinned octaves within {worst_thinned:.1e}"
+    );
 }
 
 #[test]
@@ -344,4 +355,10 @@ fn command_line_refuses_bad_input_with_file_and_line() {
 
     let out = northfinder(&["characterize", "--input", "/nonexistent/x.csv"]);
     assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+#[ignore]
+fn scratch_write_csv() {
+    write_raw_csv(Path::new("/tmp/allan-static.csv"), &nav_grade(42), 2, 12.0 * 3600.0);
 }
