@@ -357,8 +357,3 @@ fn command_line_refuses_bad_input_with_file_and_line() {
     assert_eq!(out.status.code(), Some(2));
 }
 
-#[test]
-#[ignore]
-fn scratch_write_csv() {
-    write_raw_csv(Path::new("/tmp/allan-static.csv"), &nav_grade(42), 2, 12.0 * 3600.0);
-}
