@@ -77,7 +77,7 @@ fn recovers_the_simulators_parameters_within_their_intervals() {
     // random walk: each interval is a 95 % one, so of 30 (10 seeds × 3 sensors) at most a few
     // may miss; with 95 % coverage P(5 or more misses of 30) = 1.6 %, so ≥ 26 covered is
     // asserted (an uncorrected likelihood, which ignores the correlation between octaves,
-    // covered only 45-80 % on the calibration seeds and fails this).
+    // covered the instability only 50-65 % on the calibration seeds and fails this).
     let mut covered = [0usize; 2];
     let mut count = 0;
     for seed in 201..=210 {
