@@ -370,4 +370,24 @@ mod tests {
         let err = c.finish().unwrap_err().to_string();
         assert!(err.starts_with("gyro: only 0 averaging times"), "{err}");
     }
+
+    proptest::proptest! {
+        #[test]
+        fn arbitrary_lines_never_panic(lines in proptest::collection::vec(
+            proptest::prop_oneof![
+                ".{0,80}",
+                "[0-9]{1,7},[-+0-9.eE]{1,12},[-+0-9.eE]{1,12},[-+0-9.eE]{1,12},[0-3]",
+            ],
+            0..200,
+        )) {
+            // Untrusted input: any text gives rows, skips or typed errors, and finish() a
+            // result or a typed error, never a panic.
+            let mut c = Characterizer::default();
+            let _ = c.line(1, "device_time_us,gyro_rad_s,accel_x_m_s2,accel_y_m_s2,index");
+            for (i, line) in lines.iter().enumerate() {
+                let _ = c.line(i + 2, line);
+            }
+            let _ = c.finish();
+        }
+    }
 }

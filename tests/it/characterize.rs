@@ -356,4 +356,3 @@ fn command_line_refuses_bad_input_with_file_and_line() {
     let out = northfinder(&["characterize", "--input", "/nonexistent/x.csv"]);
     assert_eq!(out.status.code(), Some(2));
 }
-
