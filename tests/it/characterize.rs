@@ -163,7 +163,7 @@ fn truth_of(config: &SimConfig, sensor: Sensor) -> [f64; 3] {
 }
 
 fn northfinder(args: &[&str]) -> std::process::Output {
-    Process::new(env!("CARGO_BIN_EXE_northfinder")).args(args).output().unwrap()
+    Process::new(crate::common::BIN).args(args).output().unwrap()
 }
 
 #[test]
