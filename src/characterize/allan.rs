@@ -42,17 +42,19 @@ impl Octave {
         let capacity = 2 * self.lag + 1;
         // Grows with the data until full, so octaves longer than the record cost only what
         // the record holds.
+        // Wrap-arounds by comparison, not `%`: this runs ~40 times per sample.
+        let wrap = |i: usize| if i >= capacity { i - capacity } else { i };
         if self.ring.len() < capacity {
             self.ring.push(running_sum);
             self.newest = self.ring.len() - 1;
         } else {
-            self.newest = (self.newest + 1) % capacity;
+            self.newest = wrap(self.newest + 1);
             self.ring[self.newest] = running_sum;
         }
         self.stored += 1;
         if self.stored >= capacity {
-            let oldest = self.ring[(self.newest + 1) % capacity];
-            let middle = self.ring[(self.newest + 1 + self.lag) % capacity];
+            let oldest = self.ring[wrap(self.newest + 1)];
+            let middle = self.ring[wrap(self.newest + 1 + self.lag)];
             let second_difference = running_sum - 2.0 * middle + oldest;
             self.sum_squares += second_difference * second_difference;
             self.terms += 1;
@@ -102,10 +104,11 @@ impl Default for AllanAccumulator {
 
 impl AllanAccumulator {
     /// An empty accumulator that keeps every cluster offset up to `full_overlap_lag` samples of
-    /// averaging time and thins above it (`u64::MAX`: never thin, the textbook estimator, with
+    /// averaging time (rounded up to a power of two) and thins above it (`u64::MAX`: never thin, the textbook estimator, with
     /// memory growing as the longest averaging time).
     pub fn new(full_overlap_lag: u64) -> Self {
-        let lag = full_overlap_lag.max(1);
+        // A power of two, so every stride is one and divides its m.
+        let lag = full_overlap_lag.max(1).checked_next_power_of_two().unwrap_or(1 << 63);
         let octaves = (0..LEVELS).map(|k| Octave::new(1 << k, lag)).collect();
         let mut accumulator = Self { octaves, offset: None, running_sum: 0.0, samples: 0 };
         accumulator.push_running_sum();
@@ -117,7 +120,8 @@ impl AllanAccumulator {
         let sum = self.running_sum;
         for octave in &mut self.octaves {
             // Octaves whose two clusters cannot fit yet still collect their ring.
-            if n % octave.stride == 0 {
+            // Strides are powers of two.
+            if n & (octave.stride - 1) == 0 {
                 octave.push(sum);
             }
         }

@@ -131,28 +131,43 @@ impl SampleColumns {
 
     /// Reads one data row.
     pub fn row(&mut self, line: &str, line_no: usize) -> Result<SampleRow, SamplesError> {
-        let fields: Vec<&str> = line.split(',').map(str::trim).collect();
-        if fields.len() != self.fields {
+        // One pass over the fields, no allocation: this runs 4 M times for a 12 h record.
+        let mut wanted = [""; 4];
+        let mut index_field = "";
+        let mut count = 0;
+        for (i, field) in line.split(',').enumerate() {
+            let field = field.trim();
+            for (slot, &position) in wanted.iter_mut().zip(&self.positions) {
+                if position == i {
+                    *slot = field;
+                }
+            }
+            if self.index == Some(i) {
+                index_field = field;
+            }
+            count = i + 1;
+        }
+        if count != self.fields {
             return Err(SamplesError::FieldCount {
                 line: line_no,
                 expected: self.fields,
-                got: fields.len(),
+                got: count,
             });
         }
-        if let Some(i) = self.index {
+        if self.index.is_some() {
             match &self.first_index {
-                None => self.first_index = Some(fields[i].to_owned()),
-                Some(first) if first != fields[i] => {
+                None => self.first_index = Some(index_field.to_owned()),
+                Some(first) if first != index_field => {
                     return Err(SamplesError::IndexChanged {
                         line: line_no,
                         first: clip(first),
-                        got: clip(fields[i]),
+                        got: clip(index_field),
                     });
                 }
                 Some(_) => {}
             }
         }
-        let time_text = fields[self.positions[0]];
+        let time_text = wanted[0];
         let device_time_us = time_text.parse::<u64>().map_err(|_| SamplesError::BadValue {
             line: line_no,
             column: REQUIRED[0],
@@ -160,7 +175,7 @@ impl SampleColumns {
             expected: "whole number of microseconds",
         })?;
         let number = |k: usize| -> Result<f64, SamplesError> {
-            let text = fields[self.positions[k]];
+            let text = wanted[k];
             text.parse::<f64>().ok().filter(|x| x.is_finite()).ok_or_else(|| {
                 SamplesError::BadValue {
                     line: line_no,
