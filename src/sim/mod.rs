@@ -4,7 +4,9 @@
 //! - [`physics`]: rotations, Earth rate and gravity on the indexed board, sensor errors;
 //! - [`motor`]: the indexing motor; [`faults`]: the injectable faults;
 //! - [`sonde`]: the sans-IO device ([`Sonde`]: commands and device time in, messages out);
-//! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front;
+//! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front, serving a
+//!   fresh pty once the last host closes the slave (`host_watch`: a killed host's exclusive
+//!   open must not lock the port);
 //! - [`harness`]: one daemon survey against it in-process, judged against the truth (the demo,
 //!   end-to-end tests and benchmarks; built on the daemon, used by nothing in the model).
 //!
@@ -28,6 +30,7 @@
 pub mod config;
 pub mod faults;
 pub mod harness;
+mod host_watch;
 pub mod motor;
 pub mod physics;
 pub mod pty;

@@ -8,7 +8,7 @@
 use std::fs::File;
 use std::future::Future;
 use std::io::{ErrorKind, Read, Write};
-use std::os::fd::{AsFd, OwnedFd};
+use std::os::fd::AsFd;
 use std::path::{Path, PathBuf};
 use std::pin::Pin;
 use std::time::Duration;
@@ -21,6 +21,7 @@ use tokio::time::Instant;
 use super::SimError;
 use super::config::{SimConfig, TimeScale};
 use super::faults::{self, ByteCorruptor, Window};
+use super::host_watch::HostWatch;
 use super::sonde::{RngStream, Sonde, SondeStats, rng_for};
 use super::truth::Truth;
 use crate::protocol::codec::{Decoder, encode_message};
@@ -59,13 +60,15 @@ pub struct SimReport {
     pub device_time_us: u64,
 }
 
-/// One open pseudo-terminal: the master we serve, the slave we keep open (so the master never
-/// reads EIO between clients), and the slave's path.
+/// One open pseudo-terminal: the master we serve and the slave's path. We do not hold the
+/// slave: when the last host closes it the master reports hang-up, and a fresh pty is served
+/// at the link (see [`super::host_watch`] for why).
 #[derive(Debug)]
 struct Pty {
     master: File,
-    _slave: OwnedFd,
     slave_path: PathBuf,
+    /// Tells whether a host has opened the slave yet.
+    host_watch: HostWatch,
 }
 
 fn open_pty() -> Result<Pty, SimError> {
@@ -82,7 +85,11 @@ fn open_pty() -> Result<Pty, SimError> {
         .map_err(|e| SimError::Pty(format!("tcsetattr on the master: {e}")))?;
     fcntl(pair.master.as_fd(), FcntlArg::F_SETFL(OFlag::O_NONBLOCK))
         .map_err(|e| SimError::Pty(format!("set O_NONBLOCK: {e}")))?;
-    Ok(Pty { master: File::from(pair.master), _slave: pair.slave, slave_path })
+    // Watch before the slave is published, so no host's open goes unseen; then close our slave
+    // (the raw termios stays with the tty, which lives as long as the master).
+    let host_watch = HostWatch::new(&slave_path)?;
+    drop(pair.slave);
+    Ok(Pty { master: File::from(pair.master), slave_path, host_watch })
 }
 
 /// The published symlink; removed on drop if it still points at our slave.
@@ -157,6 +164,10 @@ impl Pacer {
 enum Outcome {
     Shutdown,
     Unplug(Window),
+    /// The last host closed the slave: serve a fresh pty at the link at once. Carries the old
+    /// master, to be closed only once the link points at the new pty (closing it removes the
+    /// old slave's node, and the link would point nowhere meanwhile).
+    HostLeft(AsyncFd<File>),
 }
 
 /// A simulated sonde on a pseudo-terminal.
@@ -234,6 +245,16 @@ impl Simulator {
             let pty = self.pty.take().expect("a pty while serving");
             match self.serve(pty, shutdown.as_mut()).await? {
                 Outcome::Shutdown => return Ok(()),
+                Outcome::HostLeft(old_master) => {
+                    // As a real port is free again once its holder has gone (the host's
+                    // exclusive open ends with it): a new pty at the same link, the sonde
+                    // running on. What it sent meanwhile waited in the old pty and is lost.
+                    let pty = open_pty()?;
+                    self.link = Some(Link::publish(&self.link_path, &pty.slave_path)?);
+                    drop(old_master);
+                    tracing::info!(slave = %pty.slave_path.display(), "host closed the port; a fresh pty serves the link");
+                    self.pty = Some(pty);
+                }
                 Outcome::Unplug(window) => {
                     self.report.unplugs += 1;
                     let away_s = (window.end_us - window.start_us) as f64 * 1e-6;
@@ -274,12 +295,14 @@ impl Simulator {
     ) -> Result<Outcome, SimError> {
         let io_err =
             |what: &'static str| move |source: std::io::Error| SimError::Io { what, source };
-        // SAFETY: the `File` owns the master fd and nothing replaces or closes it while the
-        // `AsyncFd` holds it (it is dropped, fd and registration together, when we return).
-        let master = unsafe { AsyncFd::register(pty.master) }
-            .map_err(|e| io_err("register the pty master")(e.into_parts().1))?;
-        let _slave = pty._slave;
+        // The master is served (registered with the runtime) only once a host has opened the
+        // slave: until then it reports hang-up, which tokio would keep reporting for good
+        // (see [`super::host_watch`]). Until then the sonde runs on and its output waits in
+        // `out` (paced modes discard beyond the backlog limit, as without a reader).
+        let mut unserved_master = Some(pty.master);
+        let mut master: Option<AsyncFd<File>> = None;
         let slave_path = pty.slave_path;
+        let mut host_watch = pty.host_watch.serve()?;
         let mut decoder = Decoder::<Command>::new();
         let mut out: Vec<u8> = Vec::with_capacity(2 * MAX_MODE_CHUNK_BYTES);
         let mut written = 0usize;
@@ -300,7 +323,7 @@ impl Simulator {
                 // finds the path gone.
                 self.link = None;
                 drop(master);
-                drop(_slave);
+                drop(unserved_master);
                 tracing::debug!(slave = %slave_path.display(), "closing the pty");
                 return Ok(Outcome::Unplug(w));
             }
@@ -398,16 +421,23 @@ impl Simulator {
                 () = shutdown.as_mut() => {
                     return Ok(Outcome::Shutdown);
                 }
-                guard = master.readable() => {
+                guard = async { master.as_ref().expect("served master").readable().await },
+                    if master.is_some() =>
+                {
                     let mut guard = guard.map_err(io_err("wait for the pty master"))?;
+                    // Hang-up seen: nobody held the slave at that moment, even if a host has
+                    // opened it again since (then reads give EAGAIN, and tokio would report
+                    // the hang-up for good: serve a fresh pty, that host reopens the link).
+                    let mut host_left = guard.ready().is_read_closed();
                     loop {
                         match guard.try_io(|f| f.get_ref().read(&mut read_buf)) {
                             Ok(Ok(0)) => break,
                             Ok(Ok(n)) => decoder.push(&read_buf[..n]),
                             Ok(Err(e)) if e.kind() == ErrorKind::Interrupted => continue,
-                            // EIO: no slave open right now (cannot happen while we hold ours).
+                            // EIO: nobody holds the slave any more; the last host has gone
+                            // (what it sent before is still handled below).
                             Ok(Err(e)) if e.raw_os_error() == Some(nix::libc::EIO) => {
-                                guard.clear_ready();
+                                host_left = true;
                                 break;
                             }
                             Ok(Err(e)) => return Err(SimError::Io { what: "read the pty master", source: e }),
@@ -440,8 +470,24 @@ impl Simulator {
                     let msgs = std::mem::take(&mut messages);
                     self.encode(&msgs, &mut out);
                     messages = msgs;
+                    if host_left {
+                        drop(guard);
+                        return Ok(Outcome::HostLeft(master.take().expect("served master")));
+                    }
                 }
-                guard = master.writable(), if pending => {
+                opened = host_watch.opened(), if master.is_none() => {
+                    opened?;
+                    let file = unserved_master.take().expect("an unserved master");
+                    // SAFETY: the `File` owns the master fd and nothing replaces or closes it
+                    // while the `AsyncFd` holds it (they are dropped together when we return).
+                    let served = unsafe { AsyncFd::register(file) }
+                        .map_err(|e| io_err("register the pty master")(e.into_parts().1))?;
+                    tracing::debug!(slave = %slave_path.display(), "a host opened the pty");
+                    master = Some(served);
+                }
+                guard = async { master.as_ref().expect("served master").writable().await },
+                    if pending && master.is_some() =>
+                {
                     let mut guard = guard.map_err(io_err("wait for the pty master"))?;
                     while written < out.len() {
                         match guard.try_io(|f| f.get_ref().write(&out[written..])) {

@@ -614,6 +614,89 @@ fn unplug_hangs_up_the_tty_and_it_comes_back_at_the_same_path() {
     assert_eq!(report.unplugs, 1);
 }
 
+nix::ioctl_none_bad!(tiocexcl, nix::libc::TIOCEXCL);
+nix::ioctl_read_bad!(tiocgexcl, nix::libc::TIOCGEXCL, nix::libc::c_int);
+
+/// TIOCGEXCL: whether the tty behind a fresh open of `path` is held exclusively. (The tests run
+/// as root, which opens an exclusive tty anyway, so the flag itself is what they look at.)
+fn exclusive(path: &Path) -> bool {
+    use std::os::fd::AsRawFd;
+    let file = File::options().read(true).write(true).open(path).unwrap();
+    let mut flag: nix::libc::c_int = 0;
+    // SAFETY: TIOCGEXCL writes one int through the pointer, which lives across the call.
+    unsafe { tiocgexcl(file.as_raw_fd(), &mut flag) }.unwrap();
+    flag != 0
+}
+
+/// Opens `path` read-write as user `nobody` in a child process; the OS error if refused. First
+/// lets `nobody` through the node's mode (the pty it points at now), so only the exclusive
+/// flag can refuse it. Needs root.
+fn open_as_nobody(path: &Path) -> Result<(), String> {
+    use std::os::unix::process::CommandExt;
+    let slave = std::fs::canonicalize(path).unwrap();
+    let all: std::fs::Permissions = std::os::unix::fs::PermissionsExt::from_mode(0o666);
+    std::fs::set_permissions(&slave, all).unwrap();
+    let out = std::process::Command::new("/bin/sh")
+        .args(["-c", "exec 3<>\"$0\"", &path.display().to_string()])
+        .uid(65534)
+        .gid(65534)
+        .output()
+        .unwrap();
+    if out.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&out.stderr).into()) }
+}
+
+#[test]
+fn a_host_killed_while_holding_the_port_exclusively_does_not_lock_out_the_next_one() {
+    use std::os::fd::AsRawFd;
+    let sim = Running::start(max_config());
+    let nobody_can_try = nix::unistd::Uid::effective().is_root();
+    if !nobody_can_try {
+        eprintln!("skipped: the non-root open checks need root to run a child as `nobody`");
+    }
+    // A host opens the port exclusively, as `serialport` does, and is then killed: the kernel
+    // closes its fd, nobody sends TIOCNXCL. Dropping the File without the ioctl is exactly that.
+    let host = File::options().read(true).write(true).open(&sim.link).unwrap();
+    // SAFETY: TIOCEXCL takes no argument; the fd is open for the call.
+    unsafe { tiocexcl(host.as_raw_fd()) }.unwrap();
+    // While the host lives the port is its own: the flag stands, also after another (root)
+    // opener came and went, and a non-root opener is refused (the test can see a refusal).
+    assert!(exclusive(&sim.link));
+    std::thread::sleep(Duration::from_millis(100));
+    assert!(exclusive(&sim.link), "a passing opener's close must not end the host's exclusivity");
+    if nobody_can_try {
+        let refused = open_as_nobody(&sim.link).unwrap_err();
+        assert!(refused.contains("busy"), "{refused}");
+    }
+    drop(host);
+    // The simulator sees the hang-up and serves a fresh pty at the link; 2 s bounds that on a
+    // loaded 2-core machine generously (it takes milliseconds).
+    let mut waited_ms = 0;
+    while exclusive(&sim.link) {
+        std::thread::sleep(Duration::from_millis(20));
+        waited_ms += 20;
+        assert!(waited_ms < 2000, "exclusive open still set after the host went away");
+    }
+    if nobody_can_try {
+        open_as_nobody(&sim.link).expect("the next host opens the port");
+    }
+    // And the sonde answers the next host. (Every last close is followed by a fresh pty, so a
+    // client that opened the old one in that instant is hung up and reopens the link, as the
+    // daemon does; five tries bound that.)
+    let identified = (0..5).any(|_| {
+        let mut next = Client::open(&sim.link);
+        next.send(&Command::Identify);
+        loop {
+            match next.event() {
+                Event::Frame(Message::Identity(_)) => return true,
+                Event::Frame(_) => {}
+                Event::Timeout | Event::Hangup => return false,
+            }
+        }
+    });
+    assert!(identified, "the sonde does not answer on the fresh pty");
+    sim.stop();
+}
+
 #[test]
 fn link_replaces_a_stale_symlink_but_never_a_regular_file() {
     let dir = tempfile::tempdir().unwrap();
