@@ -8,6 +8,7 @@ pub mod characterize;
 pub mod ctl;
 pub mod demo;
 pub mod hole;
+pub mod generate;
 pub mod plan;
 pub mod run;
 pub mod simulate;
@@ -41,6 +42,12 @@ pub enum Command {
     Hole(hole::Args),
     /// Allan deviation and noise parameters of a static samples recording.
     Characterize(characterize::Args),
+    /// Write the man pages into DIR (for packaging).
+    #[command(hide = true)]
+    GenerateMan(generate::Args),
+    /// Write the bash, zsh and fish completions into DIR (for packaging).
+    #[command(hide = true)]
+    GenerateCompletions(generate::Args),
 }
 
 /// Parses the command line and runs the chosen subcommand.
@@ -55,5 +62,7 @@ pub fn main() -> ExitCode {
         Command::Simulate(args) => simulate::run(args),
         Command::Hole(args) => hole::run(args),
         Command::Characterize(args) => characterize::run(args),
+        Command::GenerateMan(args) => generate::man(args),
+        Command::GenerateCompletions(args) => generate::completions(args),
     }
 }
