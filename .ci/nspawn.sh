@@ -265,7 +265,11 @@ wait_log "$t" 'new configuration refused' 10 || fail "bad reload not logged as r
 in_ct sed -i 's|^latitude_deg = 95.0|latitude_deg = 60.5|' /etc/northfinder/northfinder.toml
 out=$(ctl survey --wait --label "after bad reload") || fail "survey after a refused reload: $out"
 echo "ok: reload of a bad config: refused in the log, old config in force (survey accepted)"
-if [ "$reload_rc" = 0 ]; then
+if in_ct grep -q '^ExecReload=/usr/bin/northfinder ctl' /usr/lib/systemd/system/northfinder.service; then
+    # A reload over the control socket answers with the refusal: it must fail visibly.
+    [ "$reload_rc" != 0 ] || fail "systemctl reload reported success for a refused config"
+    echo "ok: systemctl reload of the refused config failed (exit $reload_rc)"
+elif [ "$reload_rc" = 0 ]; then
     echo "note: systemctl reload still exits 0 for a refused config (ExecReload only signals);" \
         "a control-socket reload that returns the error is needed for it to fail visibly"
 fi
