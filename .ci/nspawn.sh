@@ -352,6 +352,19 @@ DeviceAllow=char-ttyUSB rw"
 fi
 in_ct rm -f /dev/ttyUSB0
 
+# ------------------------------------------------------------------ remove, reinstall
+in_ct env DEBIAN_FRONTEND=noninteractive apt-get remove -y -q northfinder >"$work/remove.log" 2>&1 \
+    || fail "apt-get remove: $(tail -5 "$work/remove.log")"
+in_ct test ! -e /usr/bin/northfinder || fail "remove left the binary"
+in_ct test -f /etc/northfinder/northfinder.toml && in_ct getent passwd northfinder >/dev/null \
+    && in_ct test -s /var/lib/northfinder/journal.jsonl \
+    || fail "remove did not keep the config, the user and the survey journal"
+in_ct env DEBIAN_FRONTEND=noninteractive apt-get install -y -q "/root/$(basename "$deb")" \
+    >"$work/reinstall.log" 2>&1 || fail "reinstall: $(tail -5 "$work/reinstall.log")"
+[ "$(prop ActiveState)" = active ] && [ "$(in_ct systemctl is-enabled northfinder)" = enabled ] \
+    || fail "reinstall after remove: $(prop ActiveState), $(in_ct systemctl is-enabled northfinder)"
+echo "ok: remove kept config, user and journal; the reinstall came back enabled and running"
+
 # ------------------------------------------------------------------ purge
 in_ct systemctl stop nf-sim.service
 in_ct rm -rf "$dropin"
