@@ -619,30 +619,42 @@ nix::ioctl_read_bad!(tiocgexcl, nix::libc::TIOCGEXCL, nix::libc::c_int);
 
 /// TIOCGEXCL: whether the tty behind a fresh open of `path` is held exclusively. (The tests run
 /// as root, which opens an exclusive tty anyway, so the flag itself is what they look at.)
-fn exclusive(path: &Path) -> bool {
+/// `None` if the open or the ioctl failed: a pty being replaced under the link at that instant.
+fn exclusive(path: &Path) -> Option<bool> {
     use std::os::fd::AsRawFd;
-    let file = File::options().read(true).write(true).open(path).unwrap();
+    let file = File::options().read(true).write(true).open(path).ok()?;
     let mut flag: nix::libc::c_int = 0;
     // SAFETY: TIOCGEXCL writes one int through the pointer, which lives across the call.
-    unsafe { tiocgexcl(file.as_raw_fd(), &mut flag) }.unwrap();
-    flag != 0
+    unsafe { tiocgexcl(file.as_raw_fd(), &mut flag) }.ok()?;
+    Some(flag != 0)
 }
 
 /// Opens `path` read-write as user `nobody` in a child process; the OS error if refused. First
 /// lets `nobody` through the node's mode (the pty it points at now), so only the exclusive
-/// flag can refuse it. Needs root.
+/// flag can refuse it. Needs root. When no host holds the port, every last close is followed by
+/// a fresh pty (0620 again), so a refusal with the link moved meanwhile is tried again.
 fn open_as_nobody(path: &Path) -> Result<(), String> {
     use std::os::unix::process::CommandExt;
-    let slave = std::fs::canonicalize(path).unwrap();
-    let all: std::fs::Permissions = std::os::unix::fs::PermissionsExt::from_mode(0o666);
-    std::fs::set_permissions(&slave, all).unwrap();
-    let out = std::process::Command::new("/bin/sh")
-        .args(["-c", "exec 3<>\"$0\"", &path.display().to_string()])
-        .uid(65534)
-        .gid(65534)
-        .output()
-        .unwrap();
-    if out.status.success() { Ok(()) } else { Err(String::from_utf8_lossy(&out.stderr).into()) }
+    let mut tries = 0;
+    loop {
+        let slave = std::fs::canonicalize(path).unwrap();
+        let all: std::fs::Permissions = std::os::unix::fs::PermissionsExt::from_mode(0o666);
+        std::fs::set_permissions(&slave, all).unwrap();
+        let out = std::process::Command::new("/bin/sh")
+            .args(["-c", "exec 3<>\"$0\"", &path.display().to_string()])
+            .uid(65534)
+            .gid(65534)
+            .output()
+            .unwrap();
+        if out.status.success() {
+            return Ok(());
+        }
+        tries += 1;
+        let moved = std::fs::canonicalize(path).is_ok_and(|now| now != slave);
+        if !moved || tries == 5 {
+            return Err(String::from_utf8_lossy(&out.stderr).into());
+        }
+    }
 }
 
 #[test]
@@ -660,9 +672,13 @@ fn a_host_killed_while_holding_the_port_exclusively_does_not_lock_out_the_next_o
     unsafe { tiocexcl(host.as_raw_fd()) }.unwrap();
     // While the host lives the port is its own: the flag stands, also after another (root)
     // opener came and went, and a non-root opener is refused (the test can see a refusal).
-    assert!(exclusive(&sim.link));
+    assert_eq!(exclusive(&sim.link), Some(true));
     std::thread::sleep(Duration::from_millis(100));
-    assert!(exclusive(&sim.link), "a passing opener's close must not end the host's exclusivity");
+    assert_eq!(
+        exclusive(&sim.link),
+        Some(true),
+        "a passing opener's close must not end the host's exclusivity"
+    );
     if nobody_can_try {
         let refused = open_as_nobody(&sim.link).unwrap_err();
         assert!(refused.contains("busy"), "{refused}");
@@ -671,7 +687,7 @@ fn a_host_killed_while_holding_the_port_exclusively_does_not_lock_out_the_next_o
     // The simulator sees the hang-up and serves a fresh pty at the link; 2 s bounds that on a
     // loaded 2-core machine generously (it takes milliseconds).
     let mut waited_ms = 0;
-    while exclusive(&sim.link) {
+    while exclusive(&sim.link) != Some(false) {
         std::thread::sleep(Duration::from_millis(20));
         waited_ms += 20;
         assert!(waited_ms < 2000, "exclusive open still set after the host went away");
