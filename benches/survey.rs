@@ -108,7 +108,7 @@ fn survey_overhead() {
         "survey_overhead: status {}, survey {survey_s:.3} s wall vs {inherent_s:.3} s of dwell + \
          settle + motor time: overhead {:.1} ms = {:.2} % (whole run incl. connect and solve: \
          {total_s:.3} s)",
-        record.status.as_str(),
+        record.status,
         overhead_s * 1e3,
         100.0 * overhead_s / inherent_s
     );

@@ -123,7 +123,7 @@ async fn demo(args: &Args) -> Result<bool, String> {
     let wall_s = started.elapsed().as_secs_f64();
     for record in &survey.records {
         let error = record.error.as_deref().unwrap_or("");
-        println!("attempt {}: {} {}", record.attempt, record.status.as_str(), error);
+        println!("attempt {}: {} {}", record.attempt, record.status, error);
     }
     let Some(last) = survey.records.last() else {
         println!("no survey record was written ({:?})", survey.outcome);
@@ -147,11 +147,11 @@ async fn demo(args: &Args) -> Result<bool, String> {
     ] {
         println!("{name:<16}{t:>10.3}{m:>10.3}{e:>10.3}{s:>10.3}{:>10.2}", e / s);
     }
-    let number = |key: &str| last.solution.get(key).and_then(serde_json::Value::as_f64);
+    let solution = last.solution.as_ref();
     println!(
         "S = {:.2} (threshold {:.2}), {}, {} attempt(s), {:.2} s wall, journal {}",
-        number("s").unwrap_or(f64::NAN),
-        number("s_threshold").unwrap_or(f64::NAN),
+        solution.map_or(f64::NAN, |s| s.s),
+        solution.map_or(f64::NAN, |s| s.s_threshold),
         if accepted { "accepted" } else { "NOT accepted" },
         survey.records.len(),
         wall_s,
@@ -161,18 +161,15 @@ async fn demo(args: &Args) -> Result<bool, String> {
             "(temporary)".into()
         },
     );
-    if last.solution.get("prior_decisive").and_then(serde_json::Value::as_bool) == Some(false) {
+    if let Some(alternate) = solution.filter(|s| !s.prior_decisive).map(|s| &s.alternate) {
         // Near a horizontal tool axis "z up/down" cannot tell the mirror candidates apart:
         // show the other one, so a wrong pick is visibly the ambiguity, not a bad solution.
-        let alternate = |key: &str| {
-            last.solution.get("alternate").and_then(|a| a.get(key)).and_then(|v| v.as_f64())
-        };
         println!(
             "mirror ambiguity: the z-axis prior cannot decide at this attitude; the other \
              candidate is azimuth {:.3}°, inclination {:.3}° (truth {:.3}°, {:.3}°); an expected \
              azimuth (solver.expected_azimuth_deg) decides",
-            alternate("azimuth_deg").unwrap_or(f64::NAN),
-            alternate("inclination_deg").unwrap_or(f64::NAN),
+            alternate.azimuth_deg,
+            alternate.inclination_deg,
             comparison.azimuth[0],
             comparison.inclination[0],
         );

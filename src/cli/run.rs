@@ -128,7 +128,7 @@ pub fn run(args: Args) -> ExitCode {
     match outcome {
         Ok(Outcome::Stopped) | Ok(Outcome::Surveyed(AttemptStatus::Accepted)) => ExitCode::SUCCESS,
         Ok(Outcome::Surveyed(status)) => {
-            eprintln!("northfinder run: the survey ended {}", status.as_str());
+            eprintln!("northfinder run: the survey ended {status}");
             ExitCode::from(EXIT_NOT_ACCEPTED)
         }
         Ok(Outcome::Interrupted) => {

@@ -4,37 +4,13 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
-use serde::Serialize;
-
 use crate::protocol::Command;
 use crate::sequencer::{Action, Event, PositionStats, Sequencer};
 use crate::solver::{Capture, Solution, SolveError};
 
-/// How an attempt ended, as journaled.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "snake_case")]
-pub enum AttemptStatus {
-    /// Solved with S within the threshold.
-    Accepted,
-    /// Solved, but S exceeded the threshold.
-    Rejected,
-    /// The measurement failed (lock timeout, motor fault, never still, solver error).
-    Failed,
-    /// Interrupted from outside: link loss, cancel, shutdown.
-    Aborted,
-}
-
-impl AttemptStatus {
-    /// The journal's spelling.
-    pub fn as_str(self) -> &'static str {
-        match self {
-            AttemptStatus::Accepted => "accepted",
-            AttemptStatus::Rejected => "rejected",
-            AttemptStatus::Failed => "failed",
-            AttemptStatus::Aborted => "aborted",
-        }
-    }
-}
+/// How an attempt ended: the journal's [`Status`](crate::journal::Status) (one enum, one
+/// spelling), named for what it describes here.
+pub use crate::journal::Status as AttemptStatus;
 
 /// Everything known about one finished attempt.
 #[derive(Debug, Clone, PartialEq)]

@@ -122,7 +122,7 @@ impl Service {
                 survey_id = %running.job.id,
                 attempts,
                 wall_s = elapsed,
-                status = status.as_str(),
+                %status,
                 "survey ended without an accepted result"
             ),
         }

@@ -13,7 +13,7 @@ use super::raw;
 use super::record::{self, SurveyMeta};
 use super::service::Service;
 use crate::control::JournalHealth;
-use crate::journal::{self, Journal};
+use crate::journal::{self, Journal, Record};
 
 /// The open journal, its health and its newest record.
 pub(super) struct JournalSink {
@@ -74,9 +74,9 @@ impl JournalSink {
     }
 
     /// Appends and fsyncs `record`; a failed write is logged and counted, and the record is
-    /// still the newest one in memory.
-    fn append(&mut self, survey_id: &str, record: Value) {
-        match self.journal.append_value(&record) {
+    /// still the newest one in memory. Returns it as JSON, as journaled (for the replies).
+    fn append(&mut self, survey_id: &str, record: &Record) -> Value {
+        match self.journal.append(record) {
             Ok(()) => {
                 // `ok` describes the last write (the `status` contract): a disk that recovers
                 // shows healthy again, with the old error still in `last_error`.
@@ -93,7 +93,9 @@ impl JournalSink {
                 self.health.last_error = Some(err.to_string());
             }
         }
-        self.last_record = Some(record);
+        let record = serde_json::to_value(record).unwrap_or(Value::Null);
+        self.last_record = Some(record.clone());
+        record
     }
 }
 
@@ -144,12 +146,15 @@ impl Service {
             config_digest: &self.settings.config_digest,
             max_attempts: self.settings.max_attempts,
             expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
+            stillness: &self.settings.plan.stillness,
         };
-        let raw_refs = raw_files.as_ref().map(|(s, c)| (s.as_str(), c.as_deref().unwrap_or("")));
+        let raw_refs = raw_files.as_ref().map(|(samples, capture)| record::RawFiles {
+            samples_path: samples,
+            capture_path: capture.as_deref(),
+        });
         let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
         let record = record::build(&meta, &report, &time_utc, raw_refs);
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
-        running.last_record = Some(record.clone());
-        self.sink.append(&id, record);
+        running.last_record = Some(self.sink.append(&id, &record));
     }
 }

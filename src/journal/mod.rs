@@ -18,7 +18,7 @@ pub mod read;
 pub mod record;
 
 pub use read::{JournalRead, read_journal, read_journal_as};
-pub use record::{PositionRecord, Record, Status, format_utc};
+pub use record::{PositionRecord, QcFlag, RECORD_VERSION, Record, Status, format_utc};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).
 pub const JOURNAL_FILE_MODE: u32 = 0o640;
@@ -106,28 +106,7 @@ impl Journal {
     /// line) and the file is reopened on the next call, so appends resume once the disk
     /// recovers (space freed, remounted read-write, file replaced).
     pub fn append(&self, record: &Record) -> Result<(), JournalError> {
-        self.append_line(record.to_line()?)
-    }
-
-    /// [`Journal::append`] for a record already built as a JSON value (it must be an object;
-    /// see `docs/JOURNAL.md` for the fields readers expect).
-    pub fn append_value(&self, record: &serde_json::Value) -> Result<(), JournalError> {
-        let mut line = serde_json::to_string(record)?;
-        line.push('\n');
-        self.append_line(line)
-    }
-
-    /// The newest record of the journal as JSON, if any: bad lines (torn, corrupt, not UTF-8)
-    /// are skipped, never ending the search early. `None` also if the file cannot be read.
-    pub fn last_record(&self) -> Option<serde_json::Value> {
-        read::read_journal_as::<serde_json::Map<String, serde_json::Value>>(&self.path)
-            .ok()?
-            .records
-            .pop()
-            .map(serde_json::Value::Object)
-    }
-
-    fn append_line(&self, line: String) -> Result<(), JournalError> {
+        let line = record.to_line()?;
         let mut writer = self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let result = writer.append(&self.path, line.as_bytes());
         if result.is_err() {

@@ -1,8 +1,11 @@
 //! The journal record: one survey attempt, with its per-position statistics, QC flags, the
-//! config digest and every field of the solution (see `docs/JOURNAL.md`).
+//! config digest and the solution, as one typed JSON object (field by field in
+//! `docs/JOURNAL.md`). The daemon builds it (`daemon::record::build`) and every reader reads
+//! it back with the same type.
+
+use std::fmt;
 
 use serde::{Deserialize, Deserializer, Serialize};
-use serde_json::{Map, Value};
 use time::OffsetDateTime;
 use time::format_description::well_known::Rfc3339;
 
@@ -10,7 +13,15 @@ use crate::protocol::Identity;
 use crate::sequencer::{PositionStats, StillnessLimits};
 use crate::solver::Solution;
 
-/// How a survey attempt ended.
+/// The version of [`Record`] this build writes. A record without `record_version` is version 1
+/// (written before the field existed); both read into [`Record`].
+///
+/// - 1: the daemon's hand-built record.
+/// - 2: `record_version` itself; `expected_gyro_std_rad_s` / `expected_accel_std_m_s2` in every
+///   position; `raw_capture_path` absent (not `""`) when the attempt left no capture file.
+pub const RECORD_VERSION: u32 = 2;
+
+/// How a survey attempt ended (the journal's `status`, also the daemon's survey outcome).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Status {
@@ -18,162 +29,107 @@ pub enum Status {
     Accepted,
     /// Solved, but S exceeded the threshold (another attempt follows if any are left).
     Rejected,
-    /// Interrupted: link lost, cancelled, or the daemon stopping.
+    /// Interrupted from outside: link lost, silent sonde, cancelled, the daemon stopping.
     Aborted,
     /// The measurement itself failed: motor fault or lock timeout, not still, unsolvable.
     Failed,
 }
 
-impl Status {
-    /// The text written in the journal (`accepted`, `rejected`, `aborted`, `failed`).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Status::Accepted => "accepted",
-            Status::Rejected => "rejected",
-            Status::Aborted => "aborted",
-            Status::Failed => "failed",
-        }
+/// A quality flag of an attempt (the journal's `qc`; readers match on these names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QcFlag {
+    /// Samples were lost inside a dwell (sequence gaps).
+    FramesLost,
+    /// The codec rejected lines (bad checksum, malformed, overlong) during the attempt.
+    FramesRejected,
+    /// Duplicated or out-of-order samples were dropped.
+    OutOfOrder,
+    /// A dwell was shaken and captured again.
+    DwellRecaptured,
+    /// A dwell holds under 95 % of the samples its device time should.
+    ShortDwell,
+    /// S exceeded the threshold.
+    SOverThreshold,
+}
+
+/// Writes a unit enum as its serde name, so the text and the JSON cannot disagree.
+fn write_serde_name<T: Serialize>(value: &T, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+    match serde_json::to_value(value) {
+        Ok(serde_json::Value::String(name)) => f.write_str(&name),
+        _ => Err(fmt::Error),
+    }
+}
+
+impl fmt::Display for Status {
+    /// The journal's spelling: `accepted`, `rejected`, `aborted`, `failed`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write_serde_name(self, f)
+    }
+}
+
+impl fmt::Display for QcFlag {
+    /// The journal's spelling, e.g. `frames_lost`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write_serde_name(self, f)
     }
 }
 
 /// One journal line: one attempt of one survey.
 ///
-/// The solution's fields are not typed here: [`Record::set_solution`] flattens whatever the
-/// solver serialises (`dcm_local_to_body`, `roll_deg`, ..., `s`, `accepted`, `alternate`) into
-/// [`Record::solution`], which sits at the top level of the JSON object. On reading, every key
-/// that is not a named field lands in `solution`, so records written by newer versions still
-/// read.
+/// The solution's fields sit at the top level of the JSON object beside the record's own
+/// (`#[serde(flatten)]`), as `northfinder solve` prints them; no solution field has the name
+/// of a record field (a test holds this), so nothing is renamed or dropped. Unknown keys (a
+/// newer writer's) are ignored on reading.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Record {
+    /// [`RECORD_VERSION`] of the writer; 1 when absent.
+    #[serde(default = "record_version_1")]
+    pub record_version: u32,
     /// Identifies the survey; shared by all its attempts.
     pub survey_id: String,
     /// When the attempt ended, UTC, RFC 3339 (e.g. `2026-12-14T01:15:30.123Z`).
     pub time_utc: String,
     /// Attempt number within the survey, from 1.
     pub attempt: u32,
+    /// Attempts the survey was allowed (`survey.max_attempts`).
+    pub max_attempts: u32,
     /// How the attempt ended.
     pub status: Status,
     /// What went wrong, for `aborted` and `failed` (for `rejected`: S against the threshold).
-    #[serde(default)]
     pub error: Option<String>,
-    /// Attempts the survey was allowed (`survey.max_attempts`).
-    #[serde(default)]
-    pub max_attempts: Option<u32>,
     /// Operator's label (`ctl survey --label`).
-    #[serde(default)]
     pub label: Option<String>,
     /// Measured depth of the station, m (`ctl survey --depth-m`).
-    #[serde(default)]
     pub depth_m: Option<f64>,
     /// The sonde that measured, as it identified itself (`null` if never identified).
-    #[serde(default)]
     pub device: Option<Identity>,
     /// The serial port the sonde was on.
-    #[serde(default)]
-    pub device_path: Option<String>,
+    pub device_path: String,
+    /// `Config::digest()` of the configuration in force.
+    pub config_digest: String,
     /// The positions measured, in order (fewer than planned if the attempt ended early).
-    #[serde(default)]
     pub positions: Vec<PositionRecord>,
-    /// Quality flags, stable snake_case names (`frames_lost`, `frames_rejected`,
-    /// `out_of_order`, `dwell_recaptured`, `short_dwell`, `s_over_threshold`).
-    #[serde(default)]
-    pub qc: Vec<String>,
+    /// Quality flags, in a fixed order.
+    pub qc: Vec<QcFlag>,
     /// Raw sample file of the attempt, when raw recording is on.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub raw_samples_path: Option<String>,
     /// Dwell-average file of the attempt (`northfinder solve --input` format), when raw
-    /// recording is on.
+    /// recording is on and the attempt completed a capture.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub raw_capture_path: Option<String>,
-    /// `Config::digest()` of the configuration in force.
-    pub config_digest: String,
-    /// Every field of the solution, flattened into the record (empty if not solved).
+    /// The solution, its fields flattened into the record; `None` (no fields) if the attempt
+    /// was not solved.
     #[serde(flatten)]
-    pub solution: Map<String, Value>,
+    pub solution: Option<Solution>,
 }
 
-/// Names of [`Record`]'s own fields: a solution field of the same name would be ambiguous, so
-/// [`Record::set_solution`] stores it as `solution_<name>`.
-const RECORD_FIELDS: [&str; 15] = [
-    "survey_id",
-    "time_utc",
-    "attempt",
-    "status",
-    "error",
-    "max_attempts",
-    "label",
-    "depth_m",
-    "device",
-    "device_path",
-    "positions",
-    "qc",
-    "raw_samples_path",
-    "raw_capture_path",
-    "config_digest",
-];
+fn record_version_1() -> u32 {
+    1
+}
 
 impl Record {
-    /// A record stamped with the current UTC time, no positions, flags or solution yet.
-    pub fn new(survey_id: &str, attempt: u32, status: Status, config_digest: &str) -> Record {
-        Record::at(OffsetDateTime::now_utc(), survey_id, attempt, status, config_digest)
-    }
-
-    /// A record stamped with `time` (converted to UTC).
-    pub fn at(
-        time: OffsetDateTime,
-        survey_id: &str,
-        attempt: u32,
-        status: Status,
-        config_digest: &str,
-    ) -> Record {
-        Record {
-            survey_id: survey_id.to_owned(),
-            time_utc: format_utc(time),
-            attempt,
-            status,
-            error: None,
-            max_attempts: None,
-            label: None,
-            depth_m: None,
-            device: None,
-            device_path: None,
-            positions: Vec::new(),
-            qc: Vec::new(),
-            raw_samples_path: None,
-            raw_capture_path: None,
-            config_digest: config_digest.to_owned(),
-            solution: Map::new(),
-        }
-    }
-
-    /// Flattens `solution` (whatever fields it serialises) into [`Record::solution`].
-    pub fn set_solution(&mut self, solution: &Solution) {
-        self.set_solution_value(serde_json::to_value(solution).unwrap_or(Value::Null));
-    }
-
-    /// Flattens a JSON object into [`Record::solution`], replacing what was there. Keys that
-    /// clash with the record's own fields get a `solution_` prefix; a non-object is stored
-    /// under `solution`.
-    pub fn set_solution_value(&mut self, value: Value) {
-        self.solution.clear();
-        match value {
-            Value::Object(fields) => {
-                for (key, value) in fields {
-                    let key = if RECORD_FIELDS.contains(&key.as_str()) {
-                        format!("solution_{key}")
-                    } else {
-                        key
-                    };
-                    self.solution.insert(key, value);
-                }
-            }
-            Value::Null => {}
-            other => {
-                self.solution.insert("solution".to_owned(), other);
-            }
-        }
-    }
-
     /// The record as one JSON line, newline included (what [`crate::journal::Journal`] writes).
     pub fn to_line(&self) -> Result<String, serde_json::Error> {
         let mut line = serde_json::to_string(self)?;
@@ -318,16 +274,12 @@ mod tests {
     }
 
     #[test]
-    fn clashing_solution_keys_are_prefixed_not_lost() {
-        let mut record = Record::new("x", 1, Status::Accepted, "d");
-        record.set_solution_value(serde_json::json!({"s": 3.5, "status": "odd", "error": null}));
-        let line = record.to_line().unwrap();
-        let back: Record = serde_json::from_str(&line).unwrap();
-        assert_eq!(back.status, Status::Accepted);
-        assert_eq!(back.error, None);
-        assert_eq!(back.solution["s"], 3.5);
-        assert_eq!(back.solution["solution_status"], "odd");
-        assert!(back.solution.contains_key("solution_error"));
+    fn status_and_flags_print_as_the_journal_spells_them() {
+        let statuses = [Status::Accepted, Status::Rejected, Status::Aborted, Status::Failed];
+        let text: Vec<String> = statuses.iter().map(ToString::to_string).collect();
+        assert_eq!(text, ["accepted", "rejected", "aborted", "failed"]);
+        assert_eq!(QcFlag::SOverThreshold.to_string(), "s_over_threshold");
+        assert_eq!(QcFlag::FramesLost.to_string(), "frames_lost");
     }
 
     #[test]

@@ -98,24 +98,23 @@ const NEAR_VERTICAL_DEG: f64 = 5.0;
 impl Comparison {
     /// Compares an accepted record's solution with the truth.
     pub fn of(record: &Record, truth: &Truth) -> Option<Self> {
-        let get = |key: &str| record.solution.get(key).and_then(serde_json::Value::as_f64);
+        let s = record.solution.as_ref()?;
         let c = truth.attitude.dcm_local_to_body;
         let truth_angles = crate::solver::angles::Angles::of(&Matrix3::from_fn(|r, k| c[r][k]));
-        let row = |t: f64, key: &str, sigma_key: &str, wrap: bool| -> Option<[f64; 4]> {
-            let m = get(key)?;
+        let row = |t: f64, m: f64, sigma: f64, wrap: bool| -> [f64; 4] {
             let e = if wrap { crate::solver::angles::angle_diff_deg(m, t) } else { m - t };
-            Some([t, m, e, get(sigma_key)?])
+            [t, m, e, sigma]
         };
         Some(Self {
             inclination: row(
                 truth.attitude.inclination_deg,
-                "inclination_deg",
-                "sigma_tilt_deg",
+                s.inclination_deg,
+                s.sigma_tilt_deg,
                 false,
-            )?,
-            azimuth: row(truth.attitude.azimuth_deg, "azimuth_deg", "sigma_azimuth_deg", true)?,
-            toolface: row(truth_angles.toolface_deg, "toolface_deg", "sigma_toolface_deg", true)?,
-            heading: row(truth_angles.heading_deg, "heading_deg", "sigma_heading_deg", true)?,
+            ),
+            azimuth: row(truth.attitude.azimuth_deg, s.azimuth_deg, s.sigma_azimuth_deg, true),
+            toolface: row(truth_angles.toolface_deg, s.toolface_deg, s.sigma_toolface_deg, true),
+            heading: row(truth_angles.heading_deg, s.heading_deg, s.sigma_heading_deg, true),
         })
     }
 

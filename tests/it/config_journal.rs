@@ -340,57 +340,186 @@ fn survey_plan_gives_per_sample_limits() {
 // Journal
 
 mod journal {
+    use std::collections::BTreeSet;
     use std::fs;
     use std::io::Write;
     use std::os::unix::fs::PermissionsExt;
-    use std::sync::Arc;
+    use std::sync::{Arc, OnceLock};
 
+    use northfinder::daemon::attempts::{AttemptReport, AttemptStatus};
+    use northfinder::daemon::record::{RawFiles, SurveyMeta, build};
     use northfinder::journal::{
-        Journal, JournalError, PositionRecord, Record, Status, read_journal,
+        Journal, JournalError, QcFlag, RECORD_VERSION, Record, Status, read_journal,
     };
-    use serde_json::json;
+    use northfinder::protocol::Identity;
+    use northfinder::sequencer::{DwellRejection, DwellStats, PositionStats, StillnessLimits};
+    use northfinder::solver::Solution;
+    use serde_json::Value;
 
-    /// A record with every kind of field filled, numbered `n` through its attempt.
-    fn record(n: u32) -> Record {
-        let time = time::macros::datetime!(2026-12-14 01:15:30.25 UTC);
-        let mut record = Record::at(time, "20261214T011530Z-a3f9c2", n, Status::Rejected, "abc");
-        record.error = Some("S = 40.1 exceeds 21.67".into());
-        record.label = Some("station 12".into());
-        record.depth_m = Some(1234.5);
-        record.qc = vec!["frames_lost".into()];
-        record.max_attempts = Some(3);
-        record.device_path = Some("/dev/ttyUSB0".into());
-        record.positions = vec![PositionRecord {
+    /// The journal of the release before `record_version` existed, written by its daemon:
+    /// accepted, rejected (twice, one survey), failed (motor fault, frames lost and rejected),
+    /// aborted (`ctl cancel`), labelled, with and without raw files, a dwell re-captured.
+    const JOURNAL_V1: &str = include_str!("../fixtures/journal-v1.jsonl");
+    const JOURNAL_DOC: &str = include_str!("../../docs/JOURNAL.md");
+
+    /// A real solution of a noise-free capture from the model of the reference note: level,
+    /// yaw 30°, latitude 45°. Passive C_LB = Rz(yaw) gives w_body = Ω·(cos φ·cos ψ,
+    /// −cos φ·sin ψ, sin φ); the gyro reads +w_y, +w_x, −w_y, −w_x at indices 0..3 and the
+    /// level accelerometers read 0.
+    fn level_solution() -> &'static (northfinder::config::Config, Solution) {
+        static SOLVED: OnceLock<(northfinder::config::Config, Solution)> = OnceLock::new();
+        SOLVED.get_or_init(|| {
+            use northfinder::solver::{Capture, IndexAverage, solve};
+            let config = northfinder::config::Config::for_latitude_deg(45.0).unwrap();
+            let (lat, yaw) = (45_f64.to_radians(), 30_f64.to_radians());
+            let omega = northfinder::units::EARTH_RATE_RAD_S;
+            let (w_x, w_y) = (omega * lat.cos() * yaw.cos(), -omega * lat.cos() * yaw.sin());
+            let gyro = [w_y, w_x, -w_y, -w_x];
+            let capture = Capture {
+                positions: (0..4u8)
+                    .map(|index| IndexAverage {
+                        index,
+                        board_angle_rad: None,
+                        gyro_rad_s: gyro[usize::from(index)],
+                        accel_x_m_s2: 0.0,
+                        accel_y_m_s2: 0.0,
+                    })
+                    .collect(),
+            };
+            let solution = solve(&capture, &config.solver_config()).expect("solvable");
+            assert!((solution.yaw_deg - 30.0).abs() < 1e-4, "yaw {}", solution.yaw_deg);
+            assert!(solution.accepted);
+            (config, solution)
+        })
+    }
+
+    fn identity() -> Identity {
+        Identity {
+            model: "NF-1".into(),
+            serial: "0042".into(),
+            firmware: "1.2.3".into(),
+            protocol_version: 1,
+        }
+    }
+
+    const LIMITS: StillnessLimits = StillnessLimits {
+        gyro_sample_sigma_rad_s: 1.08e-4,
+        accel_sample_sigma_m_s2: 1.31e-2,
+        factor: 3.0,
+    };
+
+    /// A position with every statistic non-zero and distinct (a short dwell: 1890 of 2000).
+    fn position() -> PositionStats {
+        PositionStats {
             slot: 1,
             index: 1,
-            board_angle_deg: 90.01,
-            samples: 2000,
-            device_span_s: 19.99,
-            gyro_mean_rad_s: 3.5e-5,
-            gyro_std_rad_s: 1.1e-4,
-            accel_x_mean_m_s2: 0.012,
-            accel_x_std_m_s2: 1.3e-2,
-            accel_y_mean_m_s2: -9.8,
-            accel_y_std_m_s2: 1.3e-2,
-            expected_gyro_std_rad_s: Some(1.08e-4),
-            expected_accel_std_m_s2: Some(1.31e-2),
-            temperature_mean_c: 41.5,
-            dwell_seq_gaps: 2,
+            board_angle_rad: 90.01_f64.to_radians(),
+            dwell: DwellStats {
+                samples: 1890,
+                seq_gaps: 2,
+                device_start_us: 5,
+                device_span_s: 19.99,
+                gyro_mean_rad_s: 3.5e-5,
+                gyro_std_rad_s: 1.1e-4,
+                accel_x_mean_m_s2: 0.012,
+                accel_x_std_m_s2: 1.3e-2,
+                accel_y_mean_m_s2: -9.8,
+                accel_y_std_m_s2: 1.25e-2,
+                temperature_mean_c: 41.5,
+            },
             seq_gaps: 3,
-            out_of_order: 0,
-            rejected_frames: 1,
+            out_of_order: 1,
+            rejected_frames: 4,
             settle_discarded: 200,
             dwell_retries: 1,
-            rejections: vec!["gyro scatter too large".into()],
+            rejections: vec![DwellRejection::TooFewSamples { samples: 3, required: 10 }],
             lock_wait_s: 1.2,
             wall_s: 23.5,
-        }];
-        record.set_solution_value(json!({
-            "dcm_local_to_body": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
-            "azimuth_deg": 12.5, "s": 40.1, "accepted": false,
-            "alternate": {"azimuth_deg": 167.5},
-        }));
-        record
+        }
+    }
+
+    /// The record the daemon writes for an attempt with every kind of field filled: a real
+    /// solution (rejected by a scripted S), an identified sonde, label, depth, raw files.
+    pub(crate) fn record(attempt: u32) -> Record {
+        let (config, solution) = level_solution();
+        let report = AttemptReport {
+            attempt,
+            status: AttemptStatus::Rejected,
+            error: Some("S = 40.10 exceeds the threshold 21.67".into()),
+            positions: vec![position()],
+            capture: None,
+            solution: Some(solution.clone()),
+            retrying: true,
+        };
+        let identity = identity();
+        let meta = SurveyMeta {
+            survey_id: "20261214T011530Z-0001",
+            label: Some("station 12"),
+            depth_m: Some(1234.5),
+            device: Some(&identity),
+            device_path: "/dev/ttyUSB0",
+            config_digest: &config.digest(),
+            max_attempts: 3,
+            expected_samples_per_dwell: 2000,
+            stillness: &LIMITS,
+        };
+        let raw = RawFiles { samples_path: "a.samples.csv", capture_path: Some("a.capture.csv") };
+        build(&meta, &report, "2026-12-14T01:15:30.25Z", Some(raw))
+    }
+
+    /// The record of an attempt with as little as the daemon ever writes: failed at the first
+    /// position, never identified, no label, no raw files, no solution.
+    fn minimal_record() -> Record {
+        let report = AttemptReport {
+            attempt: 1,
+            status: AttemptStatus::Failed,
+            error: Some("motor fault".into()),
+            positions: vec![position()],
+            capture: None,
+            solution: None,
+            retrying: false,
+        };
+        let meta = SurveyMeta {
+            survey_id: "s",
+            label: None,
+            depth_m: None,
+            device: None,
+            device_path: "/dev/ttyUSB0",
+            config_digest: "d",
+            max_attempts: 1,
+            expected_samples_per_dwell: 2000,
+            stillness: &LIMITS,
+        };
+        build(&meta, &report, "2026-12-14T01:15:30Z", None)
+    }
+
+    fn json(record: &Record) -> Value {
+        serde_json::from_str(&record.to_line().unwrap()).unwrap()
+    }
+
+    /// Every key path of a JSON value: `a`, `a.b` for objects, `a[].b` for arrays of objects.
+    fn key_paths(value: &Value, prefix: &str, into: &mut BTreeSet<String>) {
+        match value {
+            Value::Object(fields) => {
+                for (key, value) in fields {
+                    let path = format!("{prefix}{key}");
+                    into.insert(path.clone());
+                    key_paths(value, &format!("{path}."), into);
+                }
+            }
+            Value::Array(items) => {
+                for item in items.iter().filter(|item| item.is_object()) {
+                    key_paths(item, &format!("{}[].", prefix.trim_end_matches('.')), into);
+                }
+            }
+            _ => {}
+        }
+    }
+
+    fn keys(value: &Value) -> BTreeSet<String> {
+        let mut keys = BTreeSet::new();
+        key_paths(value, "", &mut keys);
+        keys
     }
 
     #[test]
@@ -405,12 +534,14 @@ mod journal {
         // returns (no user-space buffer), with one record per line.
         let text = fs::read_to_string(&path).unwrap();
         assert_eq!(text.lines().count(), 3);
-        let first: serde_json::Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+        let first: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
+        let solution = &level_solution().1;
+        assert_eq!(first["record_version"], RECORD_VERSION);
         assert_eq!(first["status"], "rejected");
         assert_eq!(first["time_utc"], "2026-12-14T01:15:30.25Z");
-        assert_eq!(first["azimuth_deg"], 12.5, "solution fields sit at the top level");
-        assert_eq!(first["alternate"]["azimuth_deg"], 167.5);
-        assert_eq!(first["positions"][0]["samples"], 2000);
+        assert_eq!(first["azimuth_deg"], solution.azimuth_deg, "solution fields at the top level");
+        assert_eq!(first["alternate"]["azimuth_deg"], solution.alternate.azimuth_deg);
+        assert_eq!(first["positions"][0]["samples"], 1890);
 
         let read = read_journal(&path).unwrap();
         assert!(read.skipped.is_empty(), "{:?}", read.skipped);
@@ -423,129 +554,201 @@ mod journal {
         assert_eq!(dir_mode & 0o007, 0, "directory mode {dir_mode:o} open to others");
     }
 
-    /// A real solution of a noise-free capture from the model of the reference note: level,
-    /// yaw 30°, latitude 45°. Passive C_LB = Rz(yaw) gives w_body = Ω·(cos φ·cos ψ,
-    /// −cos φ·sin ψ, sin φ); the gyro reads +w_y, +w_x, −w_y, −w_x at indices 0..3 and the
-    /// level accelerometers read 0.
-    fn level_solution() -> (northfinder::config::Config, northfinder::solver::Solution) {
-        use northfinder::solver::{Capture, IndexAverage, solve};
-        let config = northfinder::config::Config::for_latitude_deg(45.0).unwrap();
-        let (lat, yaw) = (45_f64.to_radians(), 30_f64.to_radians());
-        let omega = northfinder::units::EARTH_RATE_RAD_S;
-        let (w_x, w_y) = (omega * lat.cos() * yaw.cos(), -omega * lat.cos() * yaw.sin());
-        let gyro = [w_y, w_x, -w_y, -w_x];
-        let capture = Capture {
-            positions: (0..4u8)
-                .map(|index| IndexAverage {
-                    index,
-                    board_angle_rad: None,
-                    gyro_rad_s: gyro[usize::from(index)],
-                    accel_x_m_s2: 0.0,
-                    accel_y_m_s2: 0.0,
-                })
-                .collect(),
-        };
-        let solution = solve(&capture, &config.solver_config()).expect("solvable");
-        assert!((solution.yaw_deg - 30.0).abs() < 1e-4, "yaw {}", solution.yaw_deg);
-        assert!(solution.accepted);
-        (config, solution)
-    }
-
     #[test]
     fn record_carries_every_field_of_a_real_solution() {
         let (config, solution) = level_solution();
-        let mut record = Record::new("id", 1, Status::Accepted, &config.digest());
-        record.set_solution(&solution);
-        let solution_json = serde_json::to_value(&solution).unwrap();
-        let line = record.to_line().unwrap();
-        let written: serde_json::Value = serde_json::from_str(&line).unwrap();
+        let written = json(&record(1));
+        let solution_json = serde_json::to_value(solution).unwrap();
         for (key, value) in solution_json.as_object().unwrap() {
             assert_eq!(&written[key], value, "solution field {key} not flattened as is");
         }
-        for key in ["dcm_local_to_body", "roll_deg", "s", "sigma_heading_deg", "alternate"] {
-            assert!(written.get(key).is_some(), "{key} missing");
-        }
         assert_eq!(written["config_digest"], config.digest());
-        let back: Record = serde_json::from_str(&line).unwrap();
-        assert_eq!(back, record);
+        let back: Record = serde_json::from_str(&written.to_string()).unwrap();
+        assert_eq!(back.solution.as_ref(), Some(solution));
+    }
+
+    /// The record's own fields and the solution's share one JSON object: a name in both would
+    /// be written twice (serde does not merge them), so there must be none.
+    #[test]
+    fn no_solution_field_has_the_name_of_a_record_field() {
+        let mut own = json(&minimal_record());
+        let own = own.as_object_mut().unwrap();
+        for raw in ["raw_samples_path", "raw_capture_path"] {
+            own.insert(raw.into(), Value::Null);
+        }
+        let solution = serde_json::to_value(&level_solution().1).unwrap();
+        let solution = solution.as_object().unwrap();
+        let clashes: Vec<&String> = solution.keys().filter(|k| own.contains_key(*k)).collect();
+        assert!(clashes.is_empty(), "solution fields named like record fields: {clashes:?}");
+        // And the line written really holds each key once, all of both.
+        let line = record(1).to_line().unwrap();
+        let TopLevelKeys(keys) = serde_json::from_str(&line).unwrap();
+        let distinct: BTreeSet<&String> = keys.iter().collect();
+        assert_eq!(distinct.len(), keys.len(), "a key written twice: {keys:?}");
+        assert_eq!(keys.len(), own.len() + solution.len());
+    }
+
+    /// The top-level keys of a JSON object in file order, duplicates kept.
+    struct TopLevelKeys(Vec<String>);
+
+    impl<'de> serde::Deserialize<'de> for TopLevelKeys {
+        fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+            struct Visitor;
+            impl<'de> serde::de::Visitor<'de> for Visitor {
+                type Value = TopLevelKeys;
+                fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+                    f.write_str("a JSON object")
+                }
+                fn visit_map<A: serde::de::MapAccess<'de>>(
+                    self,
+                    mut map: A,
+                ) -> Result<TopLevelKeys, A::Error> {
+                    let mut keys = Vec::new();
+                    while let Some((key, _)) = map.next_entry::<String, serde::de::IgnoredAny>()? {
+                        keys.push(key);
+                    }
+                    Ok(TopLevelKeys(keys))
+                }
+            }
+            deserializer.deserialize_map(Visitor)
+        }
     }
 
     #[test]
     fn what_the_daemon_writes_reads_back_field_by_field() {
-        use northfinder::daemon::attempts::{AttemptReport, AttemptStatus};
-        use northfinder::daemon::record::{SurveyMeta, build};
-        use northfinder::sequencer::{DwellStats, PositionStats};
-        let (config, solution) = level_solution();
-        let identity = northfinder::protocol::Identity {
-            model: "NF-1".into(),
-            serial: "0042".into(),
-            firmware: "1.2.3".into(),
-            protocol_version: 1,
-        };
-        let meta = SurveyMeta {
-            survey_id: "20261214T011530Z-a3f9c2",
-            label: Some("station 12"),
-            depth_m: Some(1234.5),
-            device: Some(&identity),
-            device_path: "/dev/ttyUSB0",
-            config_digest: &config.digest(),
-            max_attempts: 3,
-            expected_samples_per_dwell: 2000,
-        };
-        let position = PositionStats {
-            slot: 0,
-            index: 0,
-            board_angle_rad: 0.001,
-            dwell: DwellStats { samples: 1990, seq_gaps: 10, ..DwellStats::default() },
-            seq_gaps: 12,
-            out_of_order: 1,
-            rejected_frames: 2,
-            settle_discarded: 200,
-            dwell_retries: 0,
-            rejections: Vec::new(),
-            lock_wait_s: 1.5,
-            wall_s: 23.0,
-        };
-        let report = AttemptReport {
-            attempt: 1,
-            status: AttemptStatus::Accepted,
-            error: None,
-            positions: vec![position],
-            capture: None,
-            solution: Some(solution.clone()),
-            retrying: false,
-        };
-        let value = build(&meta, &report, "2026-12-14T01:15:30Z", Some(("a.csv", "b.csv")));
-
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("journal.jsonl");
         let journal = Journal::open(&path).unwrap();
-        journal.append_value(&value).unwrap();
+        let written = record(1);
+        journal.append(&written).unwrap();
         let read = read_journal(&path).unwrap();
         assert!(read.skipped.is_empty(), "{:?}", read.skipped);
         let record = &read.records[0];
-        assert_eq!(record.status, Status::Accepted);
-        assert_eq!(record.device.as_ref(), Some(&identity));
-        assert_eq!((record.max_attempts, record.depth_m), (Some(3), Some(1234.5)));
-        assert_eq!(record.raw_capture_path.as_deref(), Some("b.csv"));
-        assert_eq!(record.qc, ["frames_lost", "frames_rejected", "out_of_order"]);
+        assert_eq!(record, &written);
+        assert_eq!(record.record_version, RECORD_VERSION);
+        assert_eq!(record.status, Status::Rejected);
+        assert_eq!(record.device.as_ref(), Some(&identity()));
+        assert_eq!((record.max_attempts, record.depth_m), (3, Some(1234.5)));
+        assert_eq!(record.raw_capture_path.as_deref(), Some("a.capture.csv"));
+        use QcFlag::*;
+        assert_eq!(
+            record.qc,
+            [FramesLost, FramesRejected, OutOfOrder, DwellRecaptured, ShortDwell, SOverThreshold]
+        );
         let p = &record.positions[0];
         assert_eq!(
             (p.samples, p.dwell_seq_gaps, p.seq_gaps, p.settle_discarded),
-            (1990, 10, 12, 200)
+            (1890, 2, 3, 200)
         );
-        assert_eq!(p.wall_s, 23.0);
-        // Nothing the daemon wrote is lost or misplaced: the typed record serialises back to
-        // exactly the daemon's object, and only solution fields land in `solution`.
-        let solution_json = serde_json::to_value(&solution).unwrap();
-        let solution_keys = solution_json.as_object().unwrap();
+        assert!((p.board_angle_deg - 90.01).abs() < 1e-12);
+        // The scatter a still sonde gives, which the stillness check judged against.
+        assert_eq!(p.expected_gyro_std_rad_s, Some(LIMITS.gyro_sample_sigma_rad_s));
+        assert_eq!(p.expected_accel_std_m_s2, Some(LIMITS.accel_sample_sigma_m_s2));
+        assert_eq!(p.rejections, ["only 3 samples in the dwell, at least 10 needed"]);
+        // A failed attempt has no solution fields and no raw files.
+        let minimal = json(&minimal_record());
+        for key in ["s", "azimuth_deg", "alternate", "raw_samples_path", "raw_capture_path"] {
+            assert!(minimal.get(key).is_none(), "{key} in a record without a solution");
+        }
+        assert_eq!(minimal["device"], Value::Null);
+        assert_eq!(minimal["label"], Value::Null);
+    }
+
+    /// A journal written by the release before this record type reads without loss: every
+    /// line is a record, and each record serialises back to exactly the line's JSON (so every
+    /// key of it landed in a field), but for the version it now names.
+    #[test]
+    fn a_journal_of_the_previous_release_reads_every_field() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        fs::write(&path, JOURNAL_V1).unwrap();
+        let read = read_journal(&path).unwrap();
+        assert!(read.skipped.is_empty(), "{:?}", read.skipped);
+        assert_eq!(read.records.len(), JOURNAL_V1.lines().count());
+        for (record, line) in read.records.iter().zip(JOURNAL_V1.lines()) {
+            let original: Value = serde_json::from_str(line).unwrap();
+            assert!(original.get("record_version").is_none());
+            assert_eq!(record.record_version, 1);
+            let mut again = json(record);
+            assert_eq!(again.as_object_mut().unwrap().remove("record_version"), Some(1.into()));
+            assert_eq!(again, original, "{} attempt {}", record.survey_id, record.attempt);
+            assert_eq!(record.solution.is_some(), original.get("s").is_some());
+        }
+        let statuses: Vec<Status> = read.records.iter().map(|r| r.status).collect();
+        use Status::*;
+        assert_eq!(
+            statuses,
+            [Accepted, Accepted, Failed, Accepted, Aborted, Accepted, Rejected, Rejected]
+        );
+        let labelled = &read.records[3];
+        assert_eq!(
+            (labelled.label.as_deref(), labelled.depth_m),
+            (Some("station A"), Some(1234.5))
+        );
+        assert_eq!(read.records[2].qc, [QcFlag::FramesLost, QcFlag::FramesRejected]);
+        assert_eq!(read.records[5].positions[1].dwell_retries, 1);
+        // Version 1 wrote "" for the capture file of an attempt that captured nothing.
+        assert_eq!(read.records[2].raw_capture_path.as_deref(), Some(""));
+    }
+
+    /// The documented fields of `docs/JOURNAL.md`: every table preceded by a
+    /// `<!-- fields: PREFIX [optional] -->` line; its rows' first cell names fields in
+    /// backticks, and a row whose type cell says `optional` (or a table marked so) may be
+    /// absent from a record. Returns (path, optional).
+    fn documented_fields() -> Vec<(String, bool)> {
+        let mut fields = Vec::new();
+        let mut table: Option<(String, bool)> = None;
+        for line in JOURNAL_DOC.lines() {
+            if let Some(marker) =
+                line.strip_prefix("<!-- fields:").and_then(|m| m.strip_suffix("-->"))
+            {
+                let words: Vec<&str> = marker.split_whitespace().collect();
+                let prefix = words.iter().find(|w| **w != "optional" && **w != "-").copied();
+                table = Some((prefix.unwrap_or("").to_owned(), words.contains(&"optional")));
+                continue;
+            }
+            let Some((prefix, table_optional)) = &table else { continue };
+            if !line.starts_with('|') {
+                table = None;
+                continue;
+            }
+            let cells: Vec<&str> = line.split('|').map(str::trim).collect();
+            let (name_cell, type_cell) = (cells[1], cells.get(2).copied().unwrap_or(""));
+            let names: Vec<&str> = name_cell.split('`').skip(1).step_by(2).collect();
+            let optional = *table_optional || type_cell.contains("optional");
+            for name in names {
+                fields.push((format!("{prefix}{name}"), optional));
+            }
+        }
+        fields
+    }
+
+    #[test]
+    fn the_documented_fields_are_exactly_the_written_ones() {
+        let documented = documented_fields();
+        let names: BTreeSet<String> = documented.iter().map(|(name, _)| name.clone()).collect();
+        assert_eq!(names.len(), documented.len(), "a field documented twice");
+        assert!(names.contains("survey_id") && names.contains("positions[].wall_s"));
+        // A record with everything: nothing undocumented, nothing documented never written.
+        let written = keys(&json(&record(1)));
+        let undocumented: Vec<_> = written.difference(&names).collect();
+        let never_written: Vec<_> = names.difference(&written).collect();
+        assert!(undocumented.is_empty(), "written but not in docs/JOURNAL.md: {undocumented:?}");
         assert!(
-            record.solution.keys().all(|k| solution_keys.contains_key(k)),
-            "{:?}",
-            record.solution.keys()
+            never_written.is_empty(),
+            "in docs/JOURNAL.md but never written: {never_written:?}"
         );
-        assert_eq!(serde_json::to_value(record).unwrap(), value);
-        assert_eq!(journal.last_record(), Some(value));
+        // A record with as little as possible leaves out only fields documented as optional
+        // (or inside an object written as `null`, like `device` of an unidentified sonde).
+        let minimal = keys(&json(&minimal_record()));
+        for (name, optional) in &documented {
+            let parent = name.rsplit_once('.').map(|(parent, _)| parent);
+            let parent_written =
+                parent.is_none_or(|p| minimal.iter().any(|k| k.starts_with(&format!("{p}."))));
+            if !optional && parent_written {
+                assert!(minimal.contains(name), "{name} is not documented as optional");
+            }
+        }
     }
 
     #[test]
@@ -621,7 +824,7 @@ mod journal {
         assert!(read.skipped.is_empty(), "{:?}", read.skipped);
         assert!(read.records[0].positions[0].gyro_std_rad_s.is_nan());
         assert!(read.records[0].positions[0].lock_wait_s.is_nan());
-        assert_eq!(read.records[0].positions[0].samples, 2000);
+        assert_eq!(read.records[0].positions[0].samples, 1890);
     }
 
     #[test]
@@ -708,7 +911,7 @@ mod properties {
     use std::fs;
 
     use northfinder::config::Config;
-    use northfinder::journal::{Journal, Record, Status, read_journal};
+    use northfinder::journal::{Journal, read_journal};
     use proptest::prelude::*;
 
     proptest! {
@@ -753,7 +956,7 @@ mod properties {
             fs::write(&path, &garbage).unwrap();
             let journal = Journal::open(&path).unwrap();
             for attempt in 1..=3 {
-                journal.append(&Record::new("id", attempt, Status::Rejected, "d")).unwrap();
+                journal.append(&super::journal::record(attempt)).unwrap();
             }
             let read = read_journal(&path).unwrap();
             let attempts: Vec<u32> = read.records.iter().map(|r| r.attempt).collect();

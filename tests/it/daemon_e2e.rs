@@ -10,7 +10,7 @@ use std::process::Command;
 
 use northfinder::config::Config;
 use northfinder::daemon::{AttemptStatus, Outcome};
-use northfinder::journal::Status;
+use northfinder::journal::{QcFlag, Status};
 use northfinder::sim::harness::{Comparison, SimulatedSurvey, survey_against_simulator};
 use northfinder::sim::{SimConfig, TimeScale};
 use northfinder::solver::ZAxis;
@@ -100,7 +100,7 @@ fn a_vibration_burst_is_recaptured_not_averaged_in() {
     let first = &last.positions[0];
     assert!(first.dwell_retries >= 1, "{first:?}");
     assert!(first.rejections[0].contains("scatter"), "{:?}", first.rejections);
-    assert!(last.qc.iter().any(|f| f == "dwell_recaptured"), "{:?}", last.qc);
+    assert!(last.qc.contains(&QcFlag::DwellRecaptured), "{:?}", last.qc);
     // The averaged dwell was still: its scatter is the sensor's, not the burst's 20,000 µg.
     assert!(first.accel_x_std_m_s2 < 1.5 * expected_accel_std, "{first:?}");
 }
@@ -119,7 +119,7 @@ fn a_motor_that_never_locks_gives_a_failed_record_with_a_clear_error() {
     assert_eq!(record.status, Status::Failed);
     assert_eq!(record.error.as_deref(), Some("motor did not lock at index 1 within 1.0 s"));
     assert_eq!(record.positions.len(), 1, "index 0 was measured before the stall");
-    assert!(record.solution.is_empty());
+    assert!(record.solution.is_none());
 }
 
 #[test]
@@ -137,8 +137,8 @@ fn corrupted_bytes_and_dropped_frames_are_survived_with_a_correct_result() {
     let rejected: u64 = last.positions.iter().map(|p| p.rejected_frames).sum();
     let lost: u64 = last.positions.iter().map(|p| p.dwell_seq_gaps).sum();
     assert!(rejected > 0 && lost > 0, "{:?}", last.positions);
-    assert!(last.qc.iter().any(|f| f == "frames_lost"), "{:?}", last.qc);
-    assert!(last.qc.iter().any(|f| f == "frames_rejected"), "{:?}", last.qc);
+    assert!(last.qc.contains(&QcFlag::FramesLost), "{:?}", last.qc);
+    assert!(last.qc.contains(&QcFlag::FramesRejected), "{:?}", last.qc);
     for p in &last.positions {
         // Lost samples shorten the average, never the dwell's device time.
         assert!(p.samples < 2000 && p.samples > 1900, "{p:?}");
@@ -164,20 +164,21 @@ fn a_raw_capture_re_solves_offline_to_the_journaled_solution() {
     let capture = last.raw_capture_path.as_ref().unwrap();
     let output = Command::new(BIN)
         .args(["solve", "--input", capture, "--latitude-deg", "45"])
-        .args(["--gyro-sigma-rad-s", &sigma(&last.solution, "gyro")])
-        .args(["--accel-sigma-m-s2", &sigma(&last.solution, "accel")])
+        .args(["--gyro-sigma-rad-s", &sigma("gyro")])
+        .args(["--accel-sigma-m-s2", &sigma("accel")])
         .output()
         .unwrap();
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     let solved: serde_json::Value = serde_json::from_slice(&output.stdout).unwrap();
+    let journaled = serde_json::to_value(last.solution.as_ref().unwrap()).unwrap();
     for key in ["azimuth_deg", "inclination_deg", "toolface_deg", "s"] {
-        let (a, b) = (solved[key].as_f64().unwrap(), last.solution[key].as_f64().unwrap());
+        let (a, b) = (solved[key].as_f64().unwrap(), journaled[key].as_f64().unwrap());
         assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{key}: {a} vs {b}");
     }
 }
 
 /// The per-average sigma the daemon solved with (the paper's sensors over a 20 s dwell).
-fn sigma(_solution: &serde_json::Map<String, serde_json::Value>, sensor: &str) -> String {
+fn sigma(sensor: &str) -> String {
     let noise = Config::for_latitude_deg(45.0).unwrap().solver_config().noise;
     match sensor {
         "gyro" => format!("{:?}", noise.gyro_sigma_rad_s),
