@@ -5,7 +5,7 @@
 //! Run with `cargo run --release --example accuracy_report` (about a second); it prints Markdown.
 
 use nalgebra::{Matrix3, Vector3};
-use northfinder::solver::angles::Angles;
+use northfinder::solver::angles::tool_angles;
 use northfinder::solver::integrity::{CHI2_9_QUANTILE_99, exceedance, quantile};
 use northfinder::solver::model::dcm_from_euler;
 use northfinder::solver::plan::{noise_free_capture, predict};
@@ -86,7 +86,7 @@ fn row(latitude_deg: f64, roll_deg: f64, rng: &mut ChaCha8Rng) -> Row {
     for _ in 0..TRIALS {
         let yaw = rng.random_range(-180.0..180.0f64);
         let truth = dcm_from_euler(roll_deg.to_radians(), 0.0, yaw.to_radians());
-        let angles = Angles::of(&truth);
+        let angles = tool_angles(&truth);
         // Near a horizontal tool axis the z prior cannot decide: use an expected azimuth 10° off
         // (a well plan); elsewhere which way the tool points.
         let prior = if (angles.inclination_deg - 90.0).abs() < 10.0 {
@@ -102,7 +102,7 @@ fn row(latitude_deg: f64, roll_deg: f64, rng: &mut ChaCha8Rng) -> Row {
         match (solve(&cap, &gn_cfg), predict(&truth, &gn_cfg)) {
             (Ok(sol), Ok(bound)) => {
                 out.gn_sq += heading_error_deg(&truth, &sol.dcm_local_to_body).powi(2);
-                out.bound_sq += bound.sigma_heading_deg.powi(2);
+                out.bound_sq += bound.sigma.heading_deg.powi(2);
                 out.gn_rejected += usize::from(!sol.accepted);
             }
             _ => out.gn_failed += 1,

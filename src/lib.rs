@@ -4,6 +4,7 @@
 //! async shell around them is thin; see `ARCHITECTURE.md` for the code map and invariants.
 #![warn(missing_docs)]
 
+pub mod angles;
 pub mod characterize;
 pub mod cli;
 pub mod config;

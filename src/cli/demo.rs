@@ -168,8 +168,8 @@ async fn demo(args: &Args) -> Result<bool, String> {
             "mirror ambiguity: the z-axis prior cannot decide at this attitude; the other \
              candidate is azimuth {:.3}°, inclination {:.3}° (truth {:.3}°, {:.3}°); an expected \
              azimuth (solver.expected_azimuth_deg) decides",
-            alternate.azimuth_deg,
-            alternate.inclination_deg,
+            alternate.angles.azimuth_deg,
+            alternate.angles.inclination_deg,
             comparison.azimuth[0],
             comparison.inclination[0],
         );

@@ -6,7 +6,8 @@ use std::process::ExitCode;
 
 use serde::Serialize;
 
-use crate::solver::angles::{Angles, dcm_from_survey};
+use crate::angles::{ToolAngleSigmas, ToolAngles};
+use crate::solver::angles::{dcm_from_survey, tool_angles};
 use crate::solver::model::dcm_from_euler;
 use crate::solver::{
     Calibration, Method, Noise, Prior, Site, SolverConfig, Threshold, ZAxis, plan, validate,
@@ -89,26 +90,12 @@ pub struct PlanReport {
     pub dwell_s: Option<f64>,
     /// Index positions per survey.
     pub positions: usize,
-    /// Roll, pitch, yaw of the attitude, degrees.
-    pub roll_deg: f64,
-    /// Pitch, degrees.
-    pub pitch_deg: f64,
-    /// Yaw, degrees.
-    pub yaw_deg: f64,
-    /// Inclination, degrees.
-    pub inclination_deg: f64,
-    /// Azimuth, degrees.
-    pub azimuth_deg: f64,
-    /// Toolface, degrees.
-    pub toolface_deg: f64,
-    /// Predicted 1-sigma heading error about the local vertical, degrees.
-    pub sigma_heading_deg: f64,
-    /// Predicted 1-sigma tilt (inclination) error, degrees.
-    pub sigma_tilt_deg: f64,
-    /// Predicted 1-sigma of the azimuth, degrees.
-    pub sigma_azimuth_deg: f64,
-    /// Predicted 1-sigma of the toolface, degrees.
-    pub sigma_toolface_deg: f64,
+    /// The attitude planned for: the tool's angles (`roll_deg` ... `heading_deg` in JSON).
+    #[serde(flatten)]
+    pub attitude: ToolAngles,
+    /// Their predicted 1-sigma (`sigma_heading_deg` ... `sigma_toolface_deg` in JSON).
+    #[serde(flatten)]
+    pub sigma: ToolAngleSigmas,
     /// Dwell per position reaching `--target-heading-deg`, s.
     pub required_dwell_s: Option<f64>,
 }
@@ -199,30 +186,21 @@ impl Args {
             (Some(target), Some(t), Some(_)) => {
                 let target = finite_in("--target-heading-deg", target, 1e-6, 180.0)?;
                 // White noise: σ ∝ 1/√T for the gyro-limited heading.
-                Some(t * (acc.sigma_heading_deg / target).powi(2))
+                Some(t * (acc.sigma.heading_deg / target).powi(2))
             }
             (Some(_), _, _) => {
                 return Err("--target-heading-deg needs --gyro-arw-deg-rt-h and --dwell-s".into());
             }
             _ => None,
         };
-        let a = Angles::of(&dcm);
         Ok(PlanReport {
             latitude_deg,
             gyro_sigma_rad_s,
             accel_sigma_m_s2,
             dwell_s,
             positions: self.index_angles_deg.len(),
-            roll_deg: a.roll_deg,
-            pitch_deg: a.pitch_deg,
-            yaw_deg: a.yaw_deg,
-            inclination_deg: a.inclination_deg,
-            azimuth_deg: a.azimuth_deg,
-            toolface_deg: a.toolface_deg,
-            sigma_heading_deg: acc.sigma_heading_deg,
-            sigma_tilt_deg: acc.sigma_tilt_deg,
-            sigma_azimuth_deg: acc.sigma_azimuth_deg,
-            sigma_toolface_deg: acc.sigma_toolface_deg,
+            attitude: tool_angles(&dcm),
+            sigma: acc.sigma,
             required_dwell_s,
         })
     }
@@ -246,13 +224,18 @@ fn print_text(r: &PlanReport) {
     println!("  latitude  {:.3}°", r.latitude_deg);
     println!(
         "  attitude  roll {:.2}°, pitch {:.2}°, yaw {:.2}° = inclination {:.2}°, azimuth {:.2}°, toolface {:.2}°",
-        r.roll_deg, r.pitch_deg, r.yaw_deg, r.inclination_deg, r.azimuth_deg, r.toolface_deg
+        r.attitude.roll_deg,
+        r.attitude.pitch_deg,
+        r.attitude.yaw_deg,
+        r.attitude.inclination_deg,
+        r.attitude.azimuth_deg,
+        r.attitude.toolface_deg
     );
-    println!("  heading   {:.3}° (about the local vertical)", r.sigma_heading_deg);
-    println!("  tilt      {:.4}° (inclination)", r.sigma_tilt_deg);
+    println!("  heading   {:.3}° (about the local vertical)", r.sigma.heading_deg);
+    println!("  tilt      {:.4}° (inclination)", r.sigma.tilt_deg);
     println!(
         "  azimuth   {:.3}°   toolface {:.3}°   (180 = undefined at this attitude)",
-        r.sigma_azimuth_deg, r.sigma_toolface_deg
+        r.sigma.azimuth_deg, r.sigma.toolface_deg
     );
     if let Some(t) = r.required_dwell_s {
         println!("  dwell for the target heading sigma: {t:.1} s per position");

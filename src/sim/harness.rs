@@ -100,7 +100,7 @@ impl Comparison {
     pub fn of(record: &Record, truth: &Truth) -> Option<Self> {
         let s = record.solution.as_ref()?;
         let c = truth.attitude.dcm_local_to_body;
-        let truth_angles = crate::solver::angles::Angles::of(&Matrix3::from_fn(|r, k| c[r][k]));
+        let truth_angles = crate::solver::angles::tool_angles(&Matrix3::from_fn(|r, k| c[r][k]));
         let row = |t: f64, m: f64, sigma: f64, wrap: bool| -> [f64; 4] {
             let e = if wrap { crate::solver::angles::angle_diff_deg(m, t) } else { m - t };
             [t, m, e, sigma]
@@ -108,13 +108,23 @@ impl Comparison {
         Some(Self {
             inclination: row(
                 truth.attitude.inclination_deg,
-                s.inclination_deg,
-                s.sigma_tilt_deg,
+                s.angles.inclination_deg,
+                s.sigma.tilt_deg,
                 false,
             ),
-            azimuth: row(truth.attitude.azimuth_deg, s.azimuth_deg, s.sigma_azimuth_deg, true),
-            toolface: row(truth_angles.toolface_deg, s.toolface_deg, s.sigma_toolface_deg, true),
-            heading: row(truth_angles.heading_deg, s.heading_deg, s.sigma_heading_deg, true),
+            azimuth: row(
+                truth.attitude.azimuth_deg,
+                s.angles.azimuth_deg,
+                s.sigma.azimuth_deg,
+                true,
+            ),
+            toolface: row(
+                truth_angles.toolface_deg,
+                s.angles.toolface_deg,
+                s.sigma.toolface_deg,
+                true,
+            ),
+            heading: row(truth_angles.heading_deg, s.angles.heading_deg, s.sigma.heading_deg, true),
         })
     }
 

@@ -4,46 +4,16 @@
 use nalgebra::{Matrix3, SMatrix, Vector3};
 
 use super::model::exp_so3;
+use crate::angles::{ToolAngleSigmas, ToolAngles};
 
 /// Sigmas above this are reported as this: a 1-sigma of 180° means "undefined here".
 pub const SIGMA_CAP_DEG: f64 = 180.0;
 
-/// All angles reported for one attitude, degrees.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Angles {
-    /// Roll φ of C_LB = Rx(φ)·Ry(θ)·Rz(ψ), −180..180.
-    pub roll_deg: f64,
-    /// Pitch θ, −90..90.
-    pub pitch_deg: f64,
-    /// Yaw ψ, −180..180 (North toward West).
-    pub yaw_deg: f64,
-    /// Angle between body z and local Up, 0..180.
-    pub inclination_deg: f64,
-    /// Azimuth of the horizontal projection of body z, clockwise from true North, 0..360.
-    pub azimuth_deg: f64,
-    /// Gravity toolface: angle from the high side to body x about +z (right-handed), 0..360.
-    pub toolface_deg: f64,
-    /// Heading of body x (board x at index 0), clockwise from true North, 0..360.
-    pub heading_deg: f64,
-}
-
-/// 1-sigma of the reported angles (degrees) and biases.
+/// 1-sigma of the reported angles and of the biases.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct Accuracy {
-    /// Heading error about the local vertical.
-    pub sigma_heading_deg: f64,
-    /// Inclination (tilt) error.
-    pub sigma_tilt_deg: f64,
-    /// Roll.
-    pub sigma_roll_deg: f64,
-    /// Pitch.
-    pub sigma_pitch_deg: f64,
-    /// Yaw.
-    pub sigma_yaw_deg: f64,
-    /// Azimuth.
-    pub sigma_azimuth_deg: f64,
-    /// Gravity toolface.
-    pub sigma_toolface_deg: f64,
+    /// The angles' 1-sigma, degrees.
+    pub sigma: ToolAngleSigmas,
     /// Gyro (rad/s), accel x, accel y (m/s²) biases.
     pub sigma_biases: [f64; 3],
 }
@@ -66,24 +36,22 @@ pub fn euler_rad(c: &Matrix3<f64>) -> (f64, f64, f64) {
     }
 }
 
-impl Angles {
-    /// The angles of a local (NWU) to body DCM.
-    pub fn of(c: &Matrix3<f64>) -> Self {
-        let (roll, pitch, yaw) = euler_rad(c);
-        // Body z in local coordinates (third row) and local Up in body coordinates (third column).
-        let (z_n, z_w, z_u) = (c[(2, 0)], c[(2, 1)], c[(2, 2)]);
-        let (up_x, up_y) = (c[(0, 2)], c[(1, 2)]);
-        let (x_n, x_w) = (c[(0, 0)], c[(0, 1)]);
-        Self {
-            // `+ 0.0`: print 0, not −0, for the exact level cases users type in.
-            roll_deg: roll.to_degrees() + 0.0,
-            pitch_deg: pitch.to_degrees() + 0.0,
-            yaw_deg: yaw.to_degrees() + 0.0,
-            inclination_deg: z_n.hypot(z_w).atan2(z_u).to_degrees(),
-            azimuth_deg: wrap_360((-z_w).atan2(z_n).to_degrees()),
-            toolface_deg: wrap_360((-up_y).atan2(up_x).to_degrees()),
-            heading_deg: wrap_360((-x_w).atan2(x_n).to_degrees()),
-        }
+/// The angles of a local (NWU) to body DCM.
+pub fn tool_angles(c: &Matrix3<f64>) -> ToolAngles {
+    let (roll, pitch, yaw) = euler_rad(c);
+    // Body z in local coordinates (third row) and local Up in body coordinates (third column).
+    let (z_n, z_w, z_u) = (c[(2, 0)], c[(2, 1)], c[(2, 2)]);
+    let (up_x, up_y) = (c[(0, 2)], c[(1, 2)]);
+    let (x_n, x_w) = (c[(0, 0)], c[(0, 1)]);
+    ToolAngles {
+        // `+ 0.0`: print 0, not −0, for the exact level cases users type in.
+        roll_deg: roll.to_degrees() + 0.0,
+        pitch_deg: pitch.to_degrees() + 0.0,
+        yaw_deg: yaw.to_degrees() + 0.0,
+        inclination_deg: z_n.hypot(z_w).atan2(z_u).to_degrees(),
+        azimuth_deg: wrap_360((-z_w).atan2(z_n).to_degrees()),
+        toolface_deg: wrap_360((-up_y).atan2(up_x).to_degrees()),
+        heading_deg: wrap_360((-x_w).atan2(x_n).to_degrees()),
     }
 }
 
@@ -120,9 +88,9 @@ pub fn angle_diff_deg(a: f64, b: f64) -> f64 {
 /// The propagated quantities at a perturbed DCM, relative to the base: the local-frame rotation
 /// ε (N, W, Up components, rad; perturbed = base·(I + [ε×])) and the differences of the five
 /// Euler and survey angles (rad).
-fn deltas(base: &Matrix3<f64>, base_angles: &Angles, perturbed: &Matrix3<f64>) -> [f64; 8] {
+fn deltas(base: &Matrix3<f64>, base_angles: &ToolAngles, perturbed: &Matrix3<f64>) -> [f64; 8] {
     let r = base.transpose() * perturbed;
-    let a = Angles::of(perturbed);
+    let a = tool_angles(perturbed);
     [
         0.5 * (r[(2, 1)] - r[(1, 2)]),
         0.5 * (r[(0, 2)] - r[(2, 0)]),
@@ -153,7 +121,7 @@ pub fn propagate<const N: usize>(
     steps: &[f64; N],
     cov: &SMatrix<f64, N, N>,
 ) -> Accuracy {
-    let base_angles = Angles::of(base);
+    let base_angles = tool_angles(base);
     // grad[q][i] = d quantity q / d parameter i (central differences).
     let mut grad = SMatrix::<f64, 8, N>::zeros();
     for (i, &h) in steps.iter().enumerate() {
@@ -174,13 +142,15 @@ pub fn propagate<const N: usize>(
         0.5 * (p[(0, 0)] + p[(1, 1)])
     };
     Accuracy {
-        sigma_heading_deg: capped_deg(p[(2, 2)]),
-        sigma_tilt_deg: capped_deg(tilt_var),
-        sigma_roll_deg: capped_deg(p[(3, 3)]),
-        sigma_pitch_deg: capped_deg(p[(4, 4)]),
-        sigma_yaw_deg: capped_deg(p[(5, 5)]),
-        sigma_azimuth_deg: capped_deg(p[(6, 6)]),
-        sigma_toolface_deg: capped_deg(p[(7, 7)]),
+        sigma: ToolAngleSigmas {
+            heading_deg: capped_deg(p[(2, 2)]),
+            tilt_deg: capped_deg(tilt_var),
+            roll_deg: capped_deg(p[(3, 3)]),
+            pitch_deg: capped_deg(p[(4, 4)]),
+            yaw_deg: capped_deg(p[(5, 5)]),
+            azimuth_deg: capped_deg(p[(6, 6)]),
+            toolface_deg: capped_deg(p[(7, 7)]),
+        },
         sigma_biases: [0.0; 3],
     }
 }
@@ -221,19 +191,19 @@ mod tests {
     #[test]
     fn survey_angles_of_simple_attitudes() {
         // Level, yaw 30° (North toward West): board x points 30° West of North = heading 330°.
-        let a = Angles::of(&dcm_from_euler(0.0, 0.0, 30f64.to_radians()));
+        let a = tool_angles(&dcm_from_euler(0.0, 0.0, 30f64.to_radians()));
         assert!((a.heading_deg - 330.0).abs() < 1e-9);
         assert!(a.inclination_deg.abs() < 1e-9);
         // Pitch 90° (tool axis horizontal), yaw 0: body z = Rᵀe_z = (1, 0, 0) North.
-        let a = Angles::of(&dcm_from_euler(0.0, 90f64.to_radians(), 0.0));
+        let a = tool_angles(&dcm_from_euler(0.0, 90f64.to_radians(), 0.0));
         assert!((a.inclination_deg - 90.0).abs() < 1e-9);
         assert!(a.azimuth_deg.abs() < 1e-9 || (a.azimuth_deg - 360.0).abs() < 1e-9);
         // Pitch 90°, yaw 90° (toward West): body z points West = azimuth 270°.
-        let a = Angles::of(&dcm_from_euler(0.0, 90f64.to_radians(), 90f64.to_radians()));
+        let a = tool_angles(&dcm_from_euler(0.0, 90f64.to_radians(), 90f64.to_radians()));
         assert!((a.azimuth_deg - 270.0).abs() < 1e-9);
         // Roll 30°: body z tilted; up in body = (0, sin 30, cos 30): high side along +y, so
         // body x is 90° clockwise-about-z... toolface = atan2(−0.5, 0) = 270°.
-        let a = Angles::of(&dcm_from_euler(30f64.to_radians(), 0.0, 0.0));
+        let a = tool_angles(&dcm_from_euler(30f64.to_radians(), 0.0, 0.0));
         assert!((a.toolface_deg - 270.0).abs() < 1e-9);
         assert!((a.inclination_deg - 30.0).abs() < 1e-9);
     }
@@ -246,7 +216,7 @@ mod tests {
             let c = dcm_from_survey(f64::to_radians(i), f64::to_radians(a), f64::to_radians(t));
             assert!((c * c.transpose() - Matrix3::identity()).abs().max() < 1e-14);
             assert!((c.determinant() - 1.0).abs() < 1e-14);
-            let got = Angles::of(&c);
+            let got = tool_angles(&c);
             assert!((got.inclination_deg - i).abs() < 1e-9);
             assert!(angle_diff_deg(got.azimuth_deg, a).abs() < 1e-9);
             assert!(
@@ -256,8 +226,8 @@ mod tests {
             );
         }
         // Vertical: the heading of body x is continuous with that of a slightly inclined tool.
-        let v = Angles::of(&dcm_from_survey(0.0, 0.7, 0.3));
-        let near = Angles::of(&dcm_from_survey(1e-7, 0.7, 0.3));
+        let v = tool_angles(&dcm_from_survey(0.0, 0.7, 0.3));
+        let near = tool_angles(&dcm_from_survey(1e-7, 0.7, 0.3));
         assert!(angle_diff_deg(v.heading_deg, near.heading_deg).abs() < 1e-4);
     }
 

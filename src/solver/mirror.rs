@@ -8,7 +8,7 @@
 
 use nalgebra::Matrix3;
 
-use super::angles::{Accuracy, Angles, angle_diff_deg, rotation_angle_deg};
+use super::angles::{Accuracy, angle_diff_deg, rotation_angle_deg, tool_angles};
 use super::model::Fit;
 use super::{Prior, ZAxis};
 
@@ -50,17 +50,17 @@ pub fn choose(prior: &Prior, a: &Fit, acc_a: &Accuracy, b: &Fit, acc_b: &Accurac
             };
             let first = sign * a.dcm[(2, 2)] >= sign * b.dcm[(2, 2)];
             let (chosen, acc) = if first { (a, acc_a) } else { (b, acc_b) };
-            let from_horizontal = (Angles::of(&chosen.dcm).inclination_deg - 90.0).abs();
+            let from_horizontal = (tool_angles(&chosen.dcm).inclination_deg - 90.0).abs();
             let decisive =
-                from_horizontal > DECISIVE_MARGIN_DEG && from_horizontal > 3.0 * acc.sigma_tilt_deg;
+                from_horizontal > DECISIVE_MARGIN_DEG && from_horizontal > 3.0 * acc.sigma.tilt_deg;
             Choice { first, decisive }
         }
         Prior::Azimuth { azimuth_rad } => {
             let expected = azimuth_rad.to_degrees();
-            let da = angle_diff_deg(Angles::of(&a.dcm).azimuth_deg, expected).abs();
-            let db = angle_diff_deg(Angles::of(&b.dcm).azimuth_deg, expected).abs();
+            let da = angle_diff_deg(tool_angles(&a.dcm).azimuth_deg, expected).abs();
+            let db = angle_diff_deg(tool_angles(&b.dcm).azimuth_deg, expected).abs();
             let first = da <= db;
-            let sigma = acc_a.sigma_azimuth_deg.max(acc_b.sigma_azimuth_deg);
+            let sigma = acc_a.sigma.azimuth_deg.max(acc_b.sigma.azimuth_deg);
             let gap = (da - db).abs();
             Choice { first, decisive: gap > DECISIVE_MARGIN_DEG && gap > 3.0 * sigma }
         }
@@ -69,10 +69,11 @@ pub fn choose(prior: &Prior, a: &Fit, acc_a: &Accuracy, b: &Fit, acc_b: &Accurac
             let db = rotation_angle_deg(&b.dcm, &dcm_local_to_body);
             let first = da <= db;
             let sigma = acc_a
-                .sigma_heading_deg
-                .max(acc_a.sigma_tilt_deg)
-                .max(acc_b.sigma_heading_deg)
-                .max(acc_b.sigma_tilt_deg);
+                .sigma
+                .heading_deg
+                .max(acc_a.sigma.tilt_deg)
+                .max(acc_b.sigma.heading_deg)
+                .max(acc_b.sigma.tilt_deg);
             let gap = (da - db).abs();
             Choice { first, decisive: gap > DECISIVE_MARGIN_DEG && gap > 3.0 * sigma }
         }
@@ -101,8 +102,8 @@ mod tests {
     #[test]
     fn mirror_maps_inclination_and_azimuth_as_the_reference_says() {
         let c = dcm_from_euler(0.2, 0.5, -2.2);
-        let a = Angles::of(&c);
-        let b = Angles::of(&mirror_dcm(&c));
+        let a = tool_angles(&c);
+        let b = tool_angles(&mirror_dcm(&c));
         assert!((b.inclination_deg - (180.0 - a.inclination_deg)).abs() < 1e-9);
         assert!(angle_diff_deg(b.azimuth_deg, 180.0 - a.azimuth_deg).abs() < 1e-9);
     }

@@ -12,6 +12,8 @@
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
 
+use crate::angles::{ToolAngleSigmas, ToolAngles};
+
 pub mod angles;
 pub mod classic;
 pub mod closed_form;
@@ -235,27 +237,17 @@ pub struct Residual {
 pub struct Candidate {
     /// Local (NWU) to body DCM, rows.
     pub dcm_local_to_body: [[f64; 3]; 3],
-    /// Roll, degrees (paper's convention, see [`Solution::roll_deg`]).
-    pub roll_deg: f64,
-    /// Pitch, degrees.
-    pub pitch_deg: f64,
-    /// Yaw, degrees (North toward West).
-    pub yaw_deg: f64,
-    /// Inclination of the tool axis from the upward vertical, degrees.
-    pub inclination_deg: f64,
-    /// Azimuth of the tool axis, degrees clockwise from true North, 0..360.
-    pub azimuth_deg: f64,
-    /// Gravity toolface, degrees, 0..360.
-    pub toolface_deg: f64,
-    /// Heading of the board x axis (index 0), degrees clockwise from true North, 0..360.
-    pub heading_deg: f64,
+    /// Its angles (`roll_deg` ... `heading_deg` in JSON).
+    #[serde(flatten)]
+    pub angles: ToolAngles,
     /// S of this candidate.
     pub s: f64,
     /// `s <= s_threshold`.
     pub accepted: bool,
 }
 
-/// A solved capture. Serialises to the fields of `northfinder solve`'s output (but `capture`).
+/// A solved capture. Serialises to the fields of `northfinder solve`'s output (but `capture`);
+/// the journal record flattens it too (`docs/JOURNAL.md` lists every field).
 ///
 /// Angle definitions are in `docs/CONVENTIONS.md`. Sigmas are 1-sigma from (J'WJ)⁻¹ at the
 /// solution, propagated linearly; the sigma of a circular angle is capped at 180° (undefined,
@@ -264,35 +256,12 @@ pub struct Candidate {
 pub struct Solution {
     /// Local (NWU) to body DCM, rows.
     pub dcm_local_to_body: [[f64; 3]; 3],
-    /// Roll φ, degrees: C_LB = Rx(φ)·Ry(θ)·Rz(ψ) (paper eq. 10), −180..180.
-    pub roll_deg: f64,
-    /// Pitch θ, degrees, −90..90.
-    pub pitch_deg: f64,
-    /// Yaw ψ, degrees, −180..180, North toward West (counter-clockwise seen from above).
-    pub yaw_deg: f64,
-    /// Inclination of the tool axis from the upward vertical, degrees.
-    pub inclination_deg: f64,
-    /// Azimuth of the tool axis, degrees clockwise from true North, 0..360.
-    pub azimuth_deg: f64,
-    /// Gravity toolface, degrees, 0..360.
-    pub toolface_deg: f64,
-    /// Heading of the board x axis (index 0), degrees clockwise from true North, 0..360; the
-    /// useful heading when the tool is near vertical.
-    pub heading_deg: f64,
-    /// 1-sigma heading error about the local vertical, degrees.
-    pub sigma_heading_deg: f64,
-    /// 1-sigma tilt error (of the inclination), degrees.
-    pub sigma_tilt_deg: f64,
-    /// 1-sigma of roll, degrees.
-    pub sigma_roll_deg: f64,
-    /// 1-sigma of pitch, degrees.
-    pub sigma_pitch_deg: f64,
-    /// 1-sigma of yaw, degrees.
-    pub sigma_yaw_deg: f64,
-    /// 1-sigma of the azimuth, degrees.
-    pub sigma_azimuth_deg: f64,
-    /// 1-sigma of the gravity toolface, degrees.
-    pub sigma_toolface_deg: f64,
+    /// The tool's angles (`roll_deg` ... `heading_deg` in JSON).
+    #[serde(flatten)]
+    pub angles: ToolAngles,
+    /// Their 1-sigma (`sigma_heading_deg` ... `sigma_toolface_deg` in JSON).
+    #[serde(flatten)]
+    pub sigma: ToolAngleSigmas,
     /// Weighted residual square sum S = v'Wv.
     pub s: f64,
     /// Degrees of freedom of S (observations − 6 unknowns).
@@ -395,8 +364,6 @@ fn assemble(
     other: &model::Fit,
     choice: mirror::Choice,
 ) -> Solution {
-    let a = angles::Angles::of(&fit.dcm);
-    let b = angles::Angles::of(&other.dcm);
     let residuals = problem
         .residuals(&fit.dcm, &fit.biases)
         .map(|(index, r)| Residual {
@@ -408,20 +375,8 @@ fn assemble(
         .collect();
     Solution {
         dcm_local_to_body: rows(&fit.dcm),
-        roll_deg: a.roll_deg,
-        pitch_deg: a.pitch_deg,
-        yaw_deg: a.yaw_deg,
-        inclination_deg: a.inclination_deg,
-        azimuth_deg: a.azimuth_deg,
-        toolface_deg: a.toolface_deg,
-        heading_deg: a.heading_deg,
-        sigma_heading_deg: accuracy.sigma_heading_deg,
-        sigma_tilt_deg: accuracy.sigma_tilt_deg,
-        sigma_roll_deg: accuracy.sigma_roll_deg,
-        sigma_pitch_deg: accuracy.sigma_pitch_deg,
-        sigma_yaw_deg: accuracy.sigma_yaw_deg,
-        sigma_azimuth_deg: accuracy.sigma_azimuth_deg,
-        sigma_toolface_deg: accuracy.sigma_toolface_deg,
+        angles: angles::tool_angles(&fit.dcm),
+        sigma: accuracy.sigma,
         s: fit.s,
         dof: integrity::dof(problem.n_obs()),
         s_threshold: threshold,
@@ -441,13 +396,7 @@ fn assemble(
         mirror_separation_deg: angles::rotation_angle_deg(&fit.dcm, &other.dcm),
         alternate: Candidate {
             dcm_local_to_body: rows(&other.dcm),
-            roll_deg: b.roll_deg,
-            pitch_deg: b.pitch_deg,
-            yaw_deg: b.yaw_deg,
-            inclination_deg: b.inclination_deg,
-            azimuth_deg: b.azimuth_deg,
-            toolface_deg: b.toolface_deg,
-            heading_deg: b.heading_deg,
+            angles: angles::tool_angles(&other.dcm),
             s: other.s,
             accepted: other.s <= threshold,
         },

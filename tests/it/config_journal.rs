@@ -387,7 +387,11 @@ mod journal {
                     .collect(),
             };
             let solution = solve(&capture, &config.solver_config()).expect("solvable");
-            assert!((solution.yaw_deg - 30.0).abs() < 1e-4, "yaw {}", solution.yaw_deg);
+            assert!(
+                (solution.angles.yaw_deg - 30.0).abs() < 1e-4,
+                "yaw {}",
+                solution.angles.yaw_deg
+            );
             assert!(solution.accepted);
             (config, solution)
         })
@@ -539,8 +543,11 @@ mod journal {
         assert_eq!(first["record_version"], RECORD_VERSION);
         assert_eq!(first["status"], "rejected");
         assert_eq!(first["time_utc"], "2026-12-14T01:15:30.25Z");
-        assert_eq!(first["azimuth_deg"], solution.azimuth_deg, "solution fields at the top level");
-        assert_eq!(first["alternate"]["azimuth_deg"], solution.alternate.azimuth_deg);
+        assert_eq!(
+            first["azimuth_deg"], solution.angles.azimuth_deg,
+            "solution fields at the top level"
+        );
+        assert_eq!(first["alternate"]["azimuth_deg"], solution.alternate.angles.azimuth_deg);
         assert_eq!(first["positions"][0]["samples"], 1890);
 
         let read = read_journal(&path).unwrap();

@@ -282,3 +282,84 @@ fn plan_predicts_the_cramer_rao_heading() {
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("--latitude-deg 91 out of range"));
 }
+
+/// Every key of a JSON text in written order (nested objects' keys where they appear; the
+/// texts compared here have no `"` inside strings).
+fn keys_in_written_order(text: &str) -> Vec<String> {
+    let mut keys = Vec::new();
+    let mut rest = text;
+    while let Some(start) = rest.find('"') {
+        let after = &rest[start + 1..];
+        let Some(end) = after.find('"') else { break };
+        let (name, tail) = (&after[..end], &after[end + 1..]);
+        if tail.trim_start().starts_with(':') {
+            keys.push(name.to_owned());
+        }
+        rest = tail;
+    }
+    keys
+}
+
+fn first_line_keys(text: &str) -> (serde_json::Value, Vec<String>) {
+    let line = text.lines().next().unwrap();
+    (serde_json::from_str(line).unwrap(), keys_in_written_order(line))
+}
+
+/// Numbers equal to 1e-9 relative, every other value exactly: the same maths on the same
+/// input gives the same bits on one machine; the tolerance only allows another compiler's
+/// instruction choice (fused multiply-add) to move the last digits.
+fn assert_same_values(got: &serde_json::Value, want: &serde_json::Value, at: &str) {
+    use serde_json::Value;
+    match (got, want) {
+        (Value::Number(g), Value::Number(w)) => {
+            let (g, w) = (g.as_f64().unwrap(), w.as_f64().unwrap());
+            assert!((g - w).abs() <= 1e-9 * (1.0 + w.abs()), "{at}: {g} vs {w}");
+        }
+        (Value::Object(g), Value::Object(w)) => {
+            for (key, w) in w {
+                assert_same_values(&g[key], w, &format!("{at}.{key}"));
+            }
+        }
+        (Value::Array(g), Value::Array(w)) => {
+            assert_eq!(g.len(), w.len(), "{at}");
+            for (i, (g, w)) in g.iter().zip(w).enumerate() {
+                assert_same_values(g, w, &format!("{at}[{i}]"));
+            }
+        }
+        (g, w) => assert_eq!(g, w, "{at}"),
+    }
+}
+
+/// `solve` prints the same fields, in the same order, with the same values, as the release
+/// before the angle and sigma types were shared (its output on the same capture is the fixture).
+#[test]
+fn solve_output_keeps_its_fields_and_values() {
+    let capture = "tests/fixtures/capture-v1.csv";
+    let args = [&["solve", "--latitude-deg", "60.5"], &PAPER_NOISE[..], &["--input", capture]];
+    let out = run(&args.concat(), None);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
+    let (want, want_keys) = first_line_keys(include_str!("../fixtures/solve-v1.jsonl"));
+    assert_eq!(got_keys, want_keys);
+    assert_same_values(&got, &want, "solve");
+}
+
+/// `plan --json` keeps every field of the earlier release in order and with its value; sharing
+/// the angle and sigma types added the heading and the Euler sigmas beside them.
+#[test]
+fn plan_output_keeps_its_fields_and_values() {
+    let args = ["plan", "--latitude-deg", "60", "--gyro-sigma-rad-s", "2.4e-6"];
+    let out = run(
+        &[&args[..], &["--accel-sigma-m-s2", "2.9e-4", "--pitch-deg", "30", "--json"]].concat(),
+        None,
+    );
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
+    let (want, want_keys) = first_line_keys(include_str!("../fixtures/plan-v1.json"));
+    let kept: Vec<&String> = got_keys.iter().filter(|k| want_keys.contains(k)).collect();
+    assert_eq!(kept, want_keys.iter().collect::<Vec<_>>(), "earlier fields, in order");
+    let added: Vec<&str> =
+        got_keys.iter().filter(|k| !want_keys.contains(k)).map(String::as_str).collect();
+    assert_eq!(added, ["heading_deg", "sigma_roll_deg", "sigma_pitch_deg", "sigma_yaw_deg"]);
+    assert_same_values(&got, &want, "plan");
+}

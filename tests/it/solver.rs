@@ -112,7 +112,7 @@ fn noise_free_recovery_on_a_dense_grid_with_large_biases() {
                     // < 1e-6°, or < 1e-6 of the sigma where the attitude is nearly unobservable
                     // (horizontal tool axis a few degrees off East-West at ±85°: σ ≈ 180°),
                     // where the minimum is so flat that the iteration converges only linearly.
-                    let scale = sol.sigma_tilt_deg.max(sol.sigma_heading_deg).max(1.0);
+                    let scale = sol.sigma.tilt_deg.max(sol.sigma.heading_deg).max(1.0);
                     assert!(
                         err < 1e-6 * scale,
                         "({roll},{pitch},{yaw}) lat {lat}: error {err:e}° sigma {scale}"
@@ -182,14 +182,14 @@ fn monte_carlo_rms_matches_reported_sigma_and_cramer_rao() {
             // The reference rounds to 0.01° (≤ 0.4 % at these values); its constants may
             // differ in the last digit: 1 %.
             assert!(
-                (bound.sigma_heading_deg - r).abs() < 0.01 * r,
+                (bound.sigma.heading_deg - r).abs() < 0.01 * r,
                 "bound {} vs reference {r}",
-                bound.sigma_heading_deg
+                bound.sigma.heading_deg
             );
         }
         let mut rng = seeded(100 + seed as u64);
         let (mut sum_h2, mut sum_t2, mut sum_s, mut sum_sigma_h) = (0.0, 0.0, 0.0, 0.0);
-        let incl_true = northfinder::solver::angles::Angles::of(&truth).inclination_deg;
+        let incl_true = northfinder::solver::angles::tool_angles(&truth).inclination_deg;
         for _ in 0..N {
             let sol = solve(&noisy(&clean, &cfg, &mut rng), &cfg).unwrap();
             let est = dcm_of(&sol.dcm_local_to_body);
@@ -200,10 +200,10 @@ fn monte_carlo_rms_matches_reported_sigma_and_cramer_rao() {
             sum_t2 += if incl_true < 1.0 {
                 0.5 * (eps.x.to_degrees().powi(2) + eps.y.to_degrees().powi(2))
             } else {
-                (sol.inclination_deg - incl_true).powi(2)
+                (sol.angles.inclination_deg - incl_true).powi(2)
             };
             sum_s += sol.s;
-            sum_sigma_h += sol.sigma_heading_deg;
+            sum_sigma_h += sol.sigma.heading_deg;
             assert_eq!(sol.dof, 6);
         }
         let n = N as f64;
@@ -212,23 +212,23 @@ fn monte_carlo_rms_matches_reported_sigma_and_cramer_rao() {
         let mean_sigma_h = sum_sigma_h / n;
         eprintln!(
             "lat {lat} ({roll},{pitch},{yaw}): rms heading {rms_h:.3} sigma {mean_sigma_h:.3} bound {:.3}; rms tilt {rms_t:.5} bound {:.5}; mean S {:.2}",
-            bound.sigma_heading_deg,
-            bound.sigma_tilt_deg,
+            bound.sigma.heading_deg,
+            bound.sigma.tilt_deg,
             sum_s / n
         );
         assert!(
-            (rms_h / bound.sigma_heading_deg - 1.0).abs() < 0.07,
+            (rms_h / bound.sigma.heading_deg - 1.0).abs() < 0.07,
             "heading rms {rms_h} vs bound {}",
-            bound.sigma_heading_deg
+            bound.sigma.heading_deg
         );
         assert!(
-            (mean_sigma_h / bound.sigma_heading_deg - 1.0).abs() < 0.01,
+            (mean_sigma_h / bound.sigma.heading_deg - 1.0).abs() < 0.01,
             "reported sigma drifts from the bound"
         );
         assert!(
-            (rms_t / bound.sigma_tilt_deg - 1.0).abs() < 0.07,
+            (rms_t / bound.sigma.tilt_deg - 1.0).abs() < 0.07,
             "tilt rms {rms_t} vs bound {}",
-            bound.sigma_tilt_deg
+            bound.sigma.tilt_deg
         );
         assert!((sum_s / n - 6.0).abs() < 0.4, "mean S {}", sum_s / n);
     }
@@ -245,7 +245,8 @@ fn cramer_rao_over_latitude_matches_the_reference_table() {
         for yaw in [0.0, 77.0, 200.0] {
             let got = northfinder::solver::plan::predict(&euler_deg(0.0, 0.0, yaw), &cfg)
                 .unwrap()
-                .sigma_heading_deg;
+                .sigma
+                .heading_deg;
             assert!(
                 (got - reference).abs() < 0.01 * reference,
                 "lat {lat} yaw {yaw}: {got} vs {reference}"
@@ -270,10 +271,11 @@ fn classic_baseline_reproduces_the_tilt_failure_of_table_one() {
             let cap = capture_at(&truth, Vector3::new(1e-5, 0.01, 0.01), &cfg);
             cfg.method = Method::Classic;
             let classic = solve(&cap, &cfg).unwrap();
-            let err = northfinder::solver::angles::angle_diff_deg(classic.yaw_deg, yaw).abs();
+            let err =
+                northfinder::solver::angles::angle_diff_deg(classic.angles.yaw_deg, yaw).abs();
             worst = worst.max(err);
             assert!(
-                (classic.roll_deg - roll).abs() < 1e-9,
+                (classic.angles.roll_deg - roll).abs() < 1e-9,
                 "classic tilt is right, its yaw is not"
             );
             if yaw10 % 100 == 0 {
@@ -303,14 +305,16 @@ fn mirror_choice_by_prior() {
     assert!(down.prior_decisive && up.prior_decisive);
     assert!(angle_between_deg(&dcm_of(&down.dcm_local_to_body), &truth) < 1e-6);
     assert!(angle_between_deg(&dcm_of(&up.alternate.dcm_local_to_body), &truth) < 1e-6);
-    assert!(up.inclination_deg < 90.0 && down.inclination_deg > 90.0);
+    assert!(up.angles.inclination_deg < 90.0 && down.angles.inclination_deg > 90.0);
     // Both candidates fit exactly, and they are the (I, A) ↔ (180 − I, 180 − A) pair.
     assert!(up.s < 1e-9 && up.alternate.s < 1e-9);
-    assert!((up.alternate.inclination_deg - (180.0 - up.inclination_deg)).abs() < 1e-9);
+    assert!(
+        (up.alternate.angles.inclination_deg - (180.0 - up.angles.inclination_deg)).abs() < 1e-9
+    );
     assert!(
         northfinder::solver::angles::angle_diff_deg(
-            up.alternate.azimuth_deg,
-            180.0 - up.azimuth_deg
+            up.alternate.angles.azimuth_deg,
+            180.0 - up.angles.azimuth_deg
         )
         .abs()
             < 1e-9
@@ -319,7 +323,7 @@ fn mirror_choice_by_prior() {
 
     // Tool axis horizontal (pitch 90°): the z prior cannot decide, an azimuth prior can.
     let truth = euler_deg(0.0, 90.0, 30.0);
-    let azimuth = northfinder::solver::angles::Angles::of(&truth).azimuth_deg;
+    let azimuth = northfinder::solver::angles::tool_angles(&truth).azimuth_deg;
     let cap = capture_at(&truth, Vector3::zeros(), &cfg_up);
     let z = solve(&cap, &cfg_up).unwrap();
     assert!(!z.prior_decisive, "z prior must not claim to decide at a horizontal tool axis");
@@ -465,7 +469,7 @@ fn any_number_of_positions() {
     assert!(angle_between_deg(&dcm_of(&sol3.dcm_local_to_body), &truth) < 1e-6);
     // Repeating the sequence three times shrinks the sigma by √3.
     let four = solve(&capture_at(&truth, Vector3::zeros(), &cfg4), &cfg4).unwrap();
-    assert!((four.sigma_heading_deg / sol12.sigma_heading_deg - 3f64.sqrt()).abs() < 1e-6);
+    assert!((four.sigma.heading_deg / sol12.sigma.heading_deg - 3f64.sqrt()).abs() < 1e-6);
 }
 
 #[test]
