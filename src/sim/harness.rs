@@ -7,8 +7,6 @@
 
 use std::path::{Path, PathBuf};
 
-use nalgebra::Matrix3;
-
 use super::{SimConfig, SimError, Simulator, Truth};
 use crate::config::{Config, ConfigError};
 use crate::daemon::{self, DaemonError, Options, Outcome, Settings};
@@ -99,25 +97,19 @@ impl Comparison {
     /// Compares an accepted record's solution with the truth.
     pub fn of(record: &Record, truth: &Truth) -> Option<Self> {
         let s = record.solution.as_ref()?;
-        let c = truth.attitude.dcm_local_to_body;
-        let truth_angles = crate::solver::angles::tool_angles(&Matrix3::from_fn(|r, k| c[r][k]));
+        let truth_angles = &truth.attitude.angles;
         let row = |t: f64, m: f64, sigma: f64, wrap: bool| -> [f64; 4] {
             let e = if wrap { crate::solver::angles::angle_diff_deg(m, t) } else { m - t };
             [t, m, e, sigma]
         };
         Some(Self {
             inclination: row(
-                truth.attitude.inclination_deg,
+                truth_angles.inclination_deg,
                 s.angles.inclination_deg,
                 s.sigma.tilt_deg,
                 false,
             ),
-            azimuth: row(
-                truth.attitude.azimuth_deg,
-                s.angles.azimuth_deg,
-                s.sigma.azimuth_deg,
-                true,
-            ),
+            azimuth: row(truth_angles.azimuth_deg, s.angles.azimuth_deg, s.sigma.azimuth_deg, true),
             toolface: row(
                 truth_angles.toolface_deg,
                 s.angles.toolface_deg,

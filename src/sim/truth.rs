@@ -5,6 +5,7 @@ use serde::{Deserialize, Serialize};
 
 use super::config::{MotorDirection, SimConfig};
 use super::physics;
+use crate::angles::ToolAngles;
 use crate::units;
 
 /// Everything a test needs to judge a survey of the simulated sonde.
@@ -32,19 +33,17 @@ pub struct Truth {
 pub struct AttitudeTruth {
     /// C_LB = Rx(roll)·Ry(pitch)·Rz(yaw), local NWU to body, rows.
     pub dcm_local_to_body: [[f64; 3]; 3],
-    /// Roll, degrees (as configured).
-    pub roll_deg: f64,
-    /// Pitch, degrees (as configured).
-    pub pitch_deg: f64,
-    /// Yaw, degrees (as configured; turns North toward West).
-    pub yaw_deg: f64,
-    /// Inclination of the tool (body z) axis from the upward vertical, degrees, 0..180:
-    /// acos of C_LB[2][2].
-    pub inclination_deg: f64,
-    /// Azimuth of the horizontal projection of the tool (body z) axis, degrees clockwise from
-    /// true North (toward East), 0..360: atan2(−z_W, z_N) where (z_N, z_W, z_U) is body z in
-    /// the local NWU frame (the third row of C_LB). 0 when the axis is vertical (undefined).
-    pub azimuth_deg: f64,
+    /// The tool's angles, with the names the solver reports (`roll_deg` ... `heading_deg` in
+    /// JSON), computed here from the simulator's own C_LB (never by solver code). Roll, pitch
+    /// and yaw are as configured (not brought into the solver's ranges). With (z_N, z_W, z_U)
+    /// the tool (body z) axis in local NWU (third row of C_LB), (x_N, x_W, x_U) body x (first
+    /// row) and (u_x, u_y, u_z) local Up in the body frame (third column):
+    /// inclination = acos z_U; azimuth = atan2(−z_W, z_N) (clockwise from North, toward East);
+    /// toolface = atan2(−u_y, u_x), the angle from the high side (Up projected on the body xy
+    /// plane) to body x about +z; heading = atan2(−x_W, x_N). Azimuth and toolface of a
+    /// vertical tool (undefined) are 0, as is the heading of a vertical body x.
+    #[serde(flatten)]
+    pub angles: ToolAngles,
 }
 
 /// The site.
@@ -95,21 +94,29 @@ impl AttitudeTruth {
             pitch_deg.to_radians(),
             yaw_deg.to_radians(),
         );
-        let z = c.row(2);
-        let inclination_deg = z[2].clamp(-1.0, 1.0).acos().to_degrees();
-        let horizontal = z[0].hypot(z[1]);
-        let azimuth_deg = if horizontal < 1e-12 {
-            0.0
-        } else {
-            (-z[1]).atan2(z[0]).to_degrees().rem_euclid(360.0)
+        // Below this horizontal component an axis counts as vertical (its direction undefined).
+        const VERTICAL: f64 = 1e-12;
+        let clockwise_from = |north: f64, west: f64| {
+            if north.hypot(west) < VERTICAL {
+                0.0
+            } else {
+                (-west).atan2(north).to_degrees().rem_euclid(360.0)
+            }
         };
+        let (z, x) = (c.row(2), c.row(0));
+        let up = c.column(2);
         Self {
             dcm_local_to_body: std::array::from_fn(|r| std::array::from_fn(|k| c[(r, k)])),
-            roll_deg,
-            pitch_deg,
-            yaw_deg,
-            inclination_deg,
-            azimuth_deg,
+            angles: ToolAngles {
+                roll_deg,
+                pitch_deg,
+                yaw_deg,
+                inclination_deg: z[2].clamp(-1.0, 1.0).acos().to_degrees(),
+                azimuth_deg: clockwise_from(z[0], z[1]),
+                // From the high side (u_x, u_y) to body x (angle 0): minus atan2(u_y, u_x).
+                toolface_deg: clockwise_from(up[0], up[1]),
+                heading_deg: clockwise_from(x[0], x[1]),
+            },
         }
     }
 }
@@ -162,18 +169,36 @@ mod tests {
     #[test]
     fn survey_angles_of_simple_attitudes() {
         // Level, yaw 0: tool axis straight up.
-        let t = AttitudeTruth::from_euler_deg(0.0, 0.0, 0.0);
+        let t = AttitudeTruth::from_euler_deg(0.0, 0.0, 0.0).angles;
         assert!(t.inclination_deg.abs() < 1e-12);
         // Pitch 90°: body z = C_LB row 2 = (sin p·..) — Ry(90°) maps local x to body z, so the
         // tool axis points North: inclination 90°, azimuth 0.
-        let t = AttitudeTruth::from_euler_deg(0.0, 90.0, 0.0);
+        let t = AttitudeTruth::from_euler_deg(0.0, 90.0, 0.0).angles;
         assert!((t.inclination_deg - 90.0).abs() < 1e-9);
         assert!(t.azimuth_deg.abs() < 1e-9 || (t.azimuth_deg - 360.0).abs() < 1e-9);
         // Yaw +90° turns North toward West: the same pitched axis now points West = 270°.
-        let t = AttitudeTruth::from_euler_deg(0.0, 90.0, 90.0);
+        let t = AttitudeTruth::from_euler_deg(0.0, 90.0, 90.0).angles;
         assert!((t.azimuth_deg - 270.0).abs() < 1e-9, "{}", t.azimuth_deg);
         // Inverted: inclination 180°.
-        let t = AttitudeTruth::from_euler_deg(180.0, 0.0, 0.0);
+        let t = AttitudeTruth::from_euler_deg(180.0, 0.0, 0.0).angles;
         assert!((t.inclination_deg - 180.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn toolface_and_heading_of_simple_attitudes() {
+        // Level, yaw 30°: C_LB = Rz(30°) passive, body x = first row = (cos 30°, sin 30°, 0)
+        // in NWU, 30° West of North: heading 330°.
+        let t = AttitudeTruth::from_euler_deg(0.0, 0.0, 30.0).angles;
+        assert!((t.heading_deg - 330.0).abs() < 1e-9, "{}", t.heading_deg);
+        // Roll 30°: Up in body = Rx(30°)·e_z = (0, sin 30°, cos 30°), the high side is +y;
+        // turning +y about +z onto +x takes 270°.
+        let t = AttitudeTruth::from_euler_deg(30.0, 0.0, 0.0).angles;
+        assert!((t.toolface_deg - 270.0).abs() < 1e-9, "{}", t.toolface_deg);
+        // Pitch 30°: Up in body = Ry(30°)·e_z = (−sin 30°, 0, cos 30°), the high side is −x:
+        // toolface 180°.
+        let t = AttitudeTruth::from_euler_deg(0.0, 30.0, 0.0).angles;
+        assert!((t.toolface_deg - 180.0).abs() < 1e-9, "{}", t.toolface_deg);
+        // Vertical tool: toolface undefined, written 0.
+        assert_eq!(AttitudeTruth::from_euler_deg(0.0, 0.0, 77.0).angles.toolface_deg, 0.0);
     }
 }

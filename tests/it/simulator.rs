@@ -755,9 +755,17 @@ fn simulate_command_writes_truth_serves_and_cleans_up_on_sigterm() {
     wait_for("the simulator's link and truth file", || {
         (std::fs::read_link(&link).is_ok() && truth_path.exists()).then_some(())
     });
-    let truth: Truth =
-        serde_json::from_str(&std::fs::read_to_string(&truth_path).unwrap()).unwrap();
-    assert_eq!((truth.attitude.roll_deg, truth.attitude.pitch_deg, truth.seed), (-30.0, 110.0, 5));
+    let truth_json = std::fs::read_to_string(&truth_path).unwrap();
+    let truth: Truth = serde_json::from_str(&truth_json).unwrap();
+    // The tool's angles sit in `attitude` under the names the solver reports them by.
+    let raw: serde_json::Value = serde_json::from_str(&truth_json).unwrap();
+    for key in ["roll_deg", "inclination_deg", "azimuth_deg", "toolface_deg", "heading_deg"] {
+        assert!(raw["attitude"][key].is_number(), "attitude.{key} in {truth_json}");
+    }
+    assert_eq!(
+        (truth.attitude.angles.roll_deg, truth.attitude.angles.pitch_deg, truth.seed),
+        (-30.0, 110.0, 5)
+    );
     assert_eq!(truth.site.latitude_deg, -33.0);
     let expected = c_lb((-30f64).to_radians(), 110f64.to_radians(), 15f64.to_radians());
     let dcm = Matrix3::from_fn(|r, k| truth.attitude.dcm_local_to_body[r][k]);
@@ -786,4 +794,37 @@ fn simulate_command_writes_truth_serves_and_cleans_up_on_sigterm() {
         assert!(!out.stderr.is_empty());
         assert!(std::fs::symlink_metadata(&link).is_err());
     }
+}
+
+/// The simulator's truth angles and the solver's are two implementations of the definitions
+/// in docs/CONVENTIONS.md (neither calls the other): they agree at attitudes all over the
+/// sphere, away from where an angle is undefined (a vertical tool axis or body x).
+#[test]
+fn truth_angles_agree_with_the_solvers_definitions() {
+    use northfinder::sim::truth::AttitudeTruth;
+    use northfinder::solver::angles::{angle_diff_deg, tool_angles};
+    let mut checked = 0;
+    for roll in (-170..=180).step_by(35) {
+        for pitch in (-85..=85).step_by(17) {
+            for yaw in (-180..180).step_by(40) {
+                let (r, p, y) = (f64::from(roll), f64::from(pitch), f64::from(yaw));
+                let truth = AttitudeTruth::from_euler_deg(r, p, y);
+                let dcm = Matrix3::from_fn(|i, k| truth.dcm_local_to_body[i][k]);
+                let (t, s) = (truth.angles, tool_angles(&dcm));
+                let at = format!("roll {r} pitch {p} yaw {y}");
+                assert!((t.inclination_deg - s.inclination_deg).abs() < 1e-9, "{at}");
+                let tool_vertical = t.inclination_deg.min(180.0 - t.inclination_deg) < 1e-3;
+                let x_vertical = dcm[(0, 2)].abs() > 1.0 - 1e-9;
+                if !tool_vertical {
+                    assert!(angle_diff_deg(t.azimuth_deg, s.azimuth_deg).abs() < 1e-9, "{at}");
+                    assert!(angle_diff_deg(t.toolface_deg, s.toolface_deg).abs() < 1e-9, "{at}");
+                }
+                if !x_vertical {
+                    assert!(angle_diff_deg(t.heading_deg, s.heading_deg).abs() < 1e-9, "{at}");
+                }
+                checked += 1;
+            }
+        }
+    }
+    assert_eq!(checked, 11 * 11 * 9);
 }
