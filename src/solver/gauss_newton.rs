@@ -35,15 +35,9 @@ pub const STALL_ITERATIONS: usize = 5;
 /// Convergence: the rotation step is below this, rad (far below any sensor's resolution).
 pub const STEP_TOLERANCE_RAD: f64 = 1e-10;
 
-/// Result of factoring a scaled normal matrix.
-struct Factored {
-    /// Inverse of N (unscaled), i.e. the covariance of the unknowns.
-    inverse: Matrix6<f64>,
-    /// Estimated reciprocal condition number of the scaled matrix.
-    rcond: f64,
-}
-
-fn factor(problem: &Problem, n: &Matrix6<f64>) -> Result<Factored, SolveError> {
+/// The inverse of the normal matrix N (unscaled), i.e. the covariance of the unknowns; an error
+/// if N, scaled by its columns, has a reciprocal condition number below [`MIN_RCOND`].
+fn inverse(problem: &Problem, n: &Matrix6<f64>) -> Result<Matrix6<f64>, SolveError> {
     if n.iter().any(|v| !v.is_finite()) {
         return Err(SolveError::Singular { rcond: 0.0 });
     }
@@ -55,8 +49,7 @@ fn factor(problem: &Problem, n: &Matrix6<f64>) -> Result<Factored, SolveError> {
     if rcond.is_nan() || rcond < MIN_RCOND {
         return Err(SolveError::Singular { rcond: if rcond.is_finite() { rcond } else { 0.0 } });
     }
-    let inverse = Matrix6::from_fn(|i, j| inv_scaled[(i, j)] * scale[i] * scale[j]);
-    Ok(Factored { inverse, rcond })
+    Ok(Matrix6::from_fn(|i, j| inv_scaled[(i, j)] * scale[i] * scale[j]))
 }
 
 /// Refines (dcm, biases) to the weighted least-squares minimum.
@@ -79,8 +72,7 @@ pub fn refine(
     let mut history = [f64::INFINITY; STALL_ITERATIONS];
     for iteration in 1..=MAX_ITERATIONS {
         let ne = problem.normal_equations(&c, &b);
-        let f = factor(problem, &ne.n)?;
-        let gn_step: Vector6<f64> = f.inverse * ne.g;
+        let gn_step: Vector6<f64> = inverse(problem, &ne.n)? * ne.g;
         let mut hessian = ne.n;
         {
             let mut block = hessian.fixed_view_mut::<3, 3>(0, 0);
@@ -185,13 +177,7 @@ pub fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
 /// Covariance (JᵀWJ)⁻¹ of (δ, biases) at a fit.
 pub fn covariance(problem: &Problem, fit: &Fit) -> Result<Matrix6<f64>, SolveError> {
     let n = problem.normal_equations(&fit.dcm, &fit.biases).n;
-    Ok(factor(problem, &n)?.inverse)
-}
-
-/// Estimated reciprocal condition number of the scaled normal matrix at a fit (diagnostics).
-pub fn rcond(problem: &Problem, fit: &Fit) -> f64 {
-    let n = problem.normal_equations(&fit.dcm, &fit.biases).n;
-    factor(problem, &n).map(|f| f.rcond).unwrap_or(0.0)
+    inverse(problem, &n)
 }
 
 /// 1-sigma of every reported angle and bias at a fit, from (JᵀWJ)⁻¹.
