@@ -38,12 +38,12 @@ impl JournalSink {
     /// that cannot be read back still opens (with a warning), one that cannot be opened not.
     pub(super) fn open(path: &Path) -> Result<Self, DaemonError> {
         let journal = Journal::open(path)?;
-        let last_record = match journal::read_journal_as::<serde_json::Map<String, Value>>(path) {
+        let last_record = match journal::read_journal(path) {
             Ok(mut read) => {
                 for (line, reason) in &read.skipped {
                     warn!(journal = %path.display(), line, "journal line skipped: {reason}");
                 }
-                read.records.pop().map(Value::Object)
+                read.records.pop().and_then(|record| serde_json::to_value(record).ok())
             }
             Err(err) => {
                 warn!("{err}");

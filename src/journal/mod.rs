@@ -17,7 +17,7 @@ use std::sync::Mutex;
 pub mod read;
 pub mod record;
 
-pub use read::{JournalRead, read_journal, read_journal_as};
+pub use read::{JournalRead, read_journal};
 pub use record::{PositionRecord, QcFlag, RECORD_VERSION, Record, Status, format_utc};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).

@@ -5,8 +5,6 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
-use serde::de::DeserializeOwned;
-
 use super::{JournalError, Record};
 
 /// Longest line read as a record; a longer one is corrupt (real records are a few kB).
@@ -14,29 +12,24 @@ pub const MAX_RECORD_LINE_BYTES: usize = 1 << 20;
 
 /// What [`read_journal`] found.
 #[derive(Debug, Clone, PartialEq)]
-pub struct JournalRead<T = Record> {
+pub struct JournalRead {
     /// Every line that is a valid record, in file order.
-    pub records: Vec<T>,
+    pub records: Vec<Record>,
     /// Lines that are not (1-based line number, reason). Blank lines are not reported.
     pub skipped: Vec<(usize, String)>,
 }
 
-impl<T> JournalRead<T> {
+impl JournalRead {
     /// The newest record, if any.
-    pub fn last(&self) -> Option<&T> {
+    pub fn last(&self) -> Option<&Record> {
         self.records.last()
     }
 }
 
-/// Reads every record of the journal at `path`. Only a failure to open or read the file is an
-/// error; bad lines are skipped and listed in [`JournalRead::skipped`].
+/// Reads every record of the journal at `path`, whatever its `record_version`. Only a failure to
+/// open or read the file is an error; bad lines are skipped and listed in
+/// [`JournalRead::skipped`].
 pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
-    read_journal_as(path)
-}
-
-/// [`read_journal`] into another record type, e.g. `serde_json::Map` to see every line that is
-/// a JSON object whatever its fields.
-pub fn read_journal_as<T: DeserializeOwned>(path: &Path) -> Result<JournalRead<T>, JournalError> {
     let read_error = |source| JournalError::Read { path: path.to_owned(), source };
     let mut reader = BufReader::new(File::open(path).map_err(read_error)?);
     let mut result = JournalRead { records: Vec::new(), skipped: Vec::new() };
@@ -65,11 +58,7 @@ pub fn read_journal_as<T: DeserializeOwned>(path: &Path) -> Result<JournalRead<T
 }
 
 /// Parses one line into `records`; returns why it was skipped, if it was.
-fn parse_line<T: DeserializeOwned>(
-    line: &[u8],
-    complete: bool,
-    records: &mut Vec<T>,
-) -> Option<String> {
+fn parse_line(line: &[u8], complete: bool, records: &mut Vec<Record>) -> Option<String> {
     let text = match std::str::from_utf8(line) {
         Ok(text) => text.trim(),
         Err(error) => return Some(format!("not UTF-8 text ({error})")),
@@ -77,7 +66,7 @@ fn parse_line<T: DeserializeOwned>(
     if text.is_empty() {
         return None;
     }
-    match serde_json::from_str::<T>(text) {
+    match serde_json::from_str::<Record>(text) {
         Ok(record) => {
             records.push(record);
             None
