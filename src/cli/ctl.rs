@@ -1,11 +1,15 @@
 //! `northfinder ctl`: sends one request to a running daemon's control socket and prints the
-//! reply as JSON.
+//! reply as JSON; `watch` follows the daemon's progress events, and `survey --wait` on a
+//! terminal shows the survey live and ends with a short summary (`--json`, or stdout not a
+//! terminal, prints the reply JSON exactly as before: a contract for scripts).
 //!
 //! Exit status: 0 the daemon carried the request out (for `survey --wait`: and the survey was
-//! accepted); 1 the daemon answered with an error; 2 bad arguments; 3 the daemon could not be
-//! reached or did not answer in time; 4 `survey --wait` ended with a survey that was not
-//! accepted (rejected, aborted or failed; the record is printed all the same).
+//! accepted); 1 the daemon answered with an error (a refused `reload` included); 2 bad
+//! arguments; 3 the daemon could not be reached, did not answer in time, or stopped before the
+//! survey ended; 4 `survey --wait` ended with a survey that was not accepted (rejected, aborted
+//! or failed; the record or the summary is printed all the same).
 
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -16,6 +20,8 @@ use crate::control::client;
 use crate::control::request::{self, Request, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
 use crate::control::{Reply, ReplyBody};
+
+use super::live;
 
 /// How long a request other than `survey --wait` waits for its reply unless `--timeout-s` says.
 const DEFAULT_TIMEOUT_S: f64 = 10.0;
@@ -33,6 +39,10 @@ pub struct Args {
     /// Print the reply on one line instead of pretty-printed.
     #[arg(long)]
     pub compact: bool,
+    /// Machine output even on a terminal: the reply JSON for `survey --wait`, JSON lines for
+    /// `watch` (what a pipe gets anyway).
+    #[arg(long, global = true)]
+    pub json: bool,
     /// The request.
     #[command(subcommand)]
     pub command: CtlCommand,
@@ -60,6 +70,12 @@ pub enum CtlCommand {
     Last,
     /// Cancel the survey in progress (recorded as aborted) and drop queued ones.
     Cancel,
+    /// Make the daemon load its config file again (what SIGHUP does); exits 1 if the new
+    /// config is refused (the old one stays in force, the reason is printed).
+    Reload,
+    /// Follow the daemon's progress events live until interrupted (human lines on a
+    /// terminal, JSON lines with `--json` or into a pipe).
+    Watch,
 }
 
 impl CtlCommand {
@@ -75,6 +91,8 @@ impl CtlCommand {
             CtlCommand::Status => Request::Status,
             CtlCommand::Last => Request::Last,
             CtlCommand::Cancel => Request::Cancel,
+            CtlCommand::Reload => Request::Reload,
+            CtlCommand::Watch => Request::Watch,
         })
     }
 }
@@ -98,6 +116,14 @@ pub fn run(args: Args) -> ExitCode {
         None if waits => None,
         None => Some(Duration::from_secs_f64(DEFAULT_TIMEOUT_S)),
     };
+    let terminal = std::io::stdout().is_terminal() && !args.json;
+    match &request {
+        Request::Watch => return follow(&args.socket, timeout, terminal),
+        Request::Survey(survey) if survey.wait && terminal && !args.compact => {
+            return live_survey(&args.socket, survey, timeout);
+        }
+        _ => {}
+    }
     let exchange = match client::request(&args.socket, &request, timeout) {
         Ok(exchange) => exchange,
         Err(error) => {
@@ -112,7 +138,7 @@ pub fn run(args: Args) -> ExitCode {
     };
     println!("{printed}");
     match &exchange.reply {
-        Reply::Error(text) => {
+        Reply::Error(text) | Reply::Refused { error: text, .. } => {
             eprintln!("northfinder ctl: the daemon refused the request: {text}");
             ExitCode::FAILURE
         }
@@ -131,6 +157,106 @@ pub fn run(args: Args) -> ExitCode {
             }
         }
         Reply::Ok(_) => ExitCode::SUCCESS,
+    }
+}
+
+/// `ctl watch`: every event until the daemon stops (exit 0) or the connection fails (3).
+fn follow(socket: &std::path::Path, timeout: Option<Duration>, terminal: bool) -> ExitCode {
+    let mut watch = match client::watch(socket, timeout) {
+        Ok(watch) => watch,
+        Err(error) => {
+            eprintln!("northfinder ctl: {error}");
+            return ExitCode::from(3);
+        }
+    };
+    let mut display = live::Display::new(true);
+    let mut out = std::io::stdout().lock();
+    loop {
+        match watch.next_line() {
+            Ok(Some(line)) => {
+                let text = match (&line.event, terminal) {
+                    (Some(event), true) => display.show(event),
+                    _ => format!("{}\n", line.raw),
+                };
+                if out.write_all(text.as_bytes()).and_then(|()| out.flush()).is_err() {
+                    // The reader went away (`ctl watch | head`): nothing left to do.
+                    return ExitCode::SUCCESS;
+                }
+            }
+            Ok(None) => {
+                let _ = out.write_all(display.close().as_bytes());
+                eprintln!("northfinder ctl: the daemon closed the event stream (stopped?)");
+                return ExitCode::SUCCESS;
+            }
+            Err(error) => {
+                eprintln!("northfinder ctl: {error}");
+                return ExitCode::from(3);
+            }
+        }
+    }
+}
+
+/// `ctl survey --wait` on a terminal: subscribe, queue the survey, show its events live, then
+/// the summary. Exit status as for the JSON form.
+fn live_survey(
+    socket: &std::path::Path,
+    survey: &SurveyRequest,
+    reply_timeout: Option<Duration>,
+) -> ExitCode {
+    let timeout = reply_timeout.or(Some(Duration::from_secs_f64(DEFAULT_TIMEOUT_S)));
+    let fail = |error: client::ClientError| {
+        eprintln!("northfinder ctl: {error}");
+        ExitCode::from(3)
+    };
+    // Subscribed before the survey is queued, so none of its events can be missed.
+    let mut watch = match client::watch(socket, timeout) {
+        Ok(watch) => watch,
+        Err(error) => return fail(error),
+    };
+    let queue = Request::Survey(SurveyRequest { wait: false, ..survey.clone() });
+    let survey_id = match client::request(socket, &queue, timeout) {
+        Ok(client::Exchange {
+            reply: Reply::Ok(ReplyBody::Queued { survey_id, ahead }), ..
+        }) => {
+            if ahead > 0 {
+                println!("survey {survey_id} queued behind {ahead}");
+            }
+            survey_id
+        }
+        Ok(exchange) => {
+            let text = exchange.reply.error_text().unwrap_or("unexpected reply").to_owned();
+            eprintln!("northfinder ctl: the daemon refused the request: {text}");
+            return ExitCode::FAILURE;
+        }
+        Err(error) => return fail(error),
+    };
+    let mut display = live::Display::new(false);
+    let mut summary = live::Summary::default();
+    let mut out = std::io::stdout().lock();
+    loop {
+        let line = match watch.next_line() {
+            Ok(Some(line)) => line,
+            Ok(None) => {
+                let _ = out.write_all(display.close().as_bytes());
+                eprintln!("northfinder ctl: the daemon stopped before survey {survey_id} ended");
+                return ExitCode::from(3);
+            }
+            Err(error) => return fail(error),
+        };
+        let Some(event) = line.event else { continue };
+        let ours = event.survey_id().is_none_or(|id| id == survey_id);
+        if !ours {
+            continue;
+        }
+        summary.note(&event);
+        let _ = out.write_all(display.show(&event).as_bytes());
+        let _ = out.flush();
+        if summary.ended() {
+            let _ = out.write_all(display.close().as_bytes());
+            let _ = out.write_all(summary.render().as_bytes());
+            let _ = out.flush();
+            return if summary.accepted() { ExitCode::SUCCESS } else { ExitCode::from(4) };
+        }
     }
 }
 

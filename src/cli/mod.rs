@@ -9,6 +9,7 @@ pub mod ctl;
 pub mod demo;
 pub mod generate;
 pub mod hole;
+pub mod live;
 pub mod plan;
 pub mod run;
 pub mod simulate;

@@ -100,6 +100,7 @@ pub fn run(args: Args) -> ExitCode {
         let settings = settings?;
         let shutdown = terminate_signal().map_err(daemon::DaemonError::Signals)?;
         // Bound before the daemon reports ready, so a bad socket setup stops the start.
+        let events = control.as_ref().map(|server_settings| server_settings.events.clone());
         let (control_rx, server) = match control {
             None => (None, None),
             Some(server_settings) => {
@@ -113,7 +114,8 @@ pub fn run(args: Args) -> ExitCode {
                 (Some(rx), Some((stop_tx, task)))
             }
         };
-        let options = Options { once, control: control_rx, reload: Some(reload), signals: true };
+        let options =
+            Options { once, control: control_rx, reload: Some(reload), events, signals: true };
         let outcome = daemon::service::run(settings, options, shutdown).await;
         if let Some((stop_tx, task)) = server {
             let _ = stop_tx.send(());

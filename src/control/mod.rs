@@ -2,15 +2,18 @@
 //! (which hands each request to the daemon loop) and the `northfinder ctl` client.
 //!
 //! Files: [`request`] (request types and their parser), [`reply`] (reply and status types),
-//! [`server`], [`client`].
+//! [`events`] (progress events for `watch` and their hub), [`server`], [`client`].
 
 pub mod client;
+pub mod events;
 pub mod reply;
 pub mod request;
 pub mod server;
 
+pub use events::{Event, EventHub};
 pub use reply::{
-    Counters, DaemonState, JournalHealth, Reply, ReplyBody, ResultSummary, StatusReport,
+    ConfigRefusal, Counters, DaemonState, JournalHealth, Reply, ReplyBody, ResultSummary,
+    StatusReport,
 };
 pub use request::{Request, RequestError, SurveyRequest, parse_request};
 pub use server::{

@@ -1,7 +1,8 @@
 //! Control replies: the reply and status types, and their one-line JSON form.
 //!
 //! One reply is one JSON object on one line and always carries `"ok"`:
-//! `{"ok":true,"reply":KIND,...}` on success, `{"ok":false,"error":TEXT}` otherwise.
+//! `{"ok":true,"reply":KIND,...}` on success, `{"ok":false,"error":TEXT}` otherwise; a refused
+//! `reload` adds the refusal key by key: `{"ok":false,"error":TEXT,"refusal":{...}}`.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -17,6 +18,29 @@ pub enum Reply {
     Ok(ReplyBody),
     /// The request was refused or failed; nothing was changed.
     Error(String),
+    /// `reload`: the new configuration was refused (the old one stays in force); `error` is
+    /// the whole message, `refusal` the same split into file, key, line and reason.
+    Refused {
+        /// The whole message, as the log has it.
+        error: String,
+        /// Where and why.
+        refusal: ConfigRefusal,
+    },
+}
+
+/// Why a reloaded configuration was refused, in parts a script can act on.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ConfigRefusal {
+    /// The config file (or `command line (--flag)` for an override), if known.
+    pub file: Option<String>,
+    /// The dotted key at fault (`site.latitude_deg`), if the refusal is about one key.
+    pub key: Option<String>,
+    /// Line in the file, from 1, if known.
+    pub line: Option<usize>,
+    /// Column in the line, from 1, if known.
+    pub column: Option<usize>,
+    /// What is wrong, and what would be right.
+    pub reason: String,
 }
 
 /// The payload of a successful reply. On the wire its fields sit beside `"ok":true`, with
@@ -50,6 +74,18 @@ pub enum ReplyBody {
         /// Ids of the surveys cancelled (the one in progress first, then dropped queued ones);
         /// empty if there was nothing to cancel.
         survey_ids: Vec<String>,
+    },
+    /// `reload`: the new configuration was taken.
+    Reloaded {
+        /// Digest of the configuration now loaded (journaled with every record).
+        config_digest: String,
+        /// `true` if a survey is in progress: the configuration takes effect when it ends.
+        deferred: bool,
+    },
+    /// `watch`: event lines follow on this connection (see `control::events`).
+    Watching {
+        /// Events buffered for this client before it lags (and is told how many it missed).
+        buffer_events: usize,
     },
 }
 
@@ -196,6 +232,14 @@ impl Reply {
         Reply::Error(text.into())
     }
 
+    /// The error text of an error reply.
+    pub fn error_text(&self) -> Option<&str> {
+        match self {
+            Reply::Ok(_) => None,
+            Reply::Error(text) | Reply::Refused { error: text, .. } => Some(text),
+        }
+    }
+
     /// Whether this is a success reply.
     pub fn is_ok(&self) -> bool {
         matches!(self, Reply::Ok(_))
@@ -219,6 +263,9 @@ impl Reply {
                 Value::Object(with_ok)
             }
             Reply::Error(text) => serde_json::json!({ "ok": false, "error": text }),
+            Reply::Refused { error, refusal } => {
+                serde_json::json!({ "ok": false, "error": error, "refusal": refusal })
+            }
         }
     }
 
@@ -238,8 +285,11 @@ impl Reply {
             Some(Value::Bool(true)) => serde_json::from_value(Value::Object(object))
                 .map(Reply::Ok)
                 .map_err(|e| ReplyError::Shape(e.to_string())),
-            Some(Value::Bool(false)) => match object.remove("error") {
-                Some(Value::String(text)) => Ok(Reply::Error(text)),
+            Some(Value::Bool(false)) => match (object.remove("error"), object.remove("refusal")) {
+                (Some(Value::String(text)), None) => Ok(Reply::Error(text)),
+                (Some(Value::String(error)), Some(refusal)) => serde_json::from_value(refusal)
+                    .map(|refusal| Reply::Refused { error, refusal })
+                    .map_err(|e| ReplyError::Shape(format!("refusal: {e}"))),
                 _ => Err(ReplyError::Shape("error reply without an `error` text".into())),
             },
             _ => Err(ReplyError::Shape("missing boolean `ok`".into())),
@@ -305,7 +355,19 @@ mod tests {
             Reply::Ok(ReplyBody::Status(Box::new(sample_status()))),
             Reply::Ok(ReplyBody::Last { record: None }),
             Reply::Ok(ReplyBody::Cancelled { survey_ids: vec!["s-1".into()] }),
+            Reply::Ok(ReplyBody::Reloaded { config_digest: "ab12".into(), deferred: true }),
+            Reply::Ok(ReplyBody::Watching { buffer_events: 256 }),
             Reply::error("nope"),
+            Reply::Refused {
+                error: "/etc/nf.toml:3:1: site.latitude_deg: required".into(),
+                refusal: ConfigRefusal {
+                    file: Some("/etc/nf.toml".into()),
+                    key: Some("site.latitude_deg".into()),
+                    line: Some(3),
+                    column: Some(1),
+                    reason: "required".into(),
+                },
+            },
         ];
         for reply in replies {
             let line = reply.to_line();

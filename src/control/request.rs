@@ -37,6 +37,11 @@ pub enum Request {
     Last,
     /// Cancel the survey in progress (recorded as `aborted`) and drop queued ones.
     Cancel,
+    /// Load the configuration file again (what SIGHUP does) and answer whether it was taken.
+    Reload,
+    /// Subscribe to the daemon's progress events: one reply, then event lines until the
+    /// client closes (see `control::events`).
+    Watch,
 }
 
 /// Parameters of a survey request.
@@ -60,6 +65,8 @@ impl Request {
             Request::Status => "status",
             Request::Last => "last",
             Request::Cancel => "cancel",
+            Request::Reload => "reload",
+            Request::Watch => "watch",
         }
     }
 
@@ -158,7 +165,7 @@ pub enum RequestError {
     },
 }
 
-const COMMANDS: &str = "survey, status, last, cancel";
+const COMMANDS: &str = "survey, status, last, cancel, reload, watch";
 const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m";
 const NO_FIELDS: &str = "cmd";
 
@@ -199,6 +206,8 @@ pub fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
         "status" => no_fields("status", object).map(|()| Request::Status),
         "last" => no_fields("last", object).map(|()| Request::Last),
         "cancel" => no_fields("cancel", object).map(|()| Request::Cancel),
+        "reload" => no_fields("reload", object).map(|()| Request::Reload),
+        "watch" => no_fields("watch", object).map(|()| Request::Watch),
         _ => Err(RequestError::UnknownCommand { cmd: truncate_for_message(&cmd) }),
     }
 }
@@ -400,6 +409,9 @@ mod tests {
         assert_eq!(parse(r#"{"cmd":"status"}"#), Ok(Request::Status));
         assert_eq!(parse("{\"cmd\":\"last\"}\r\n"), Ok(Request::Last));
         assert_eq!(parse(r#" { "cmd" : "cancel" } "#), Ok(Request::Cancel));
+        assert_eq!(parse(r#"{"cmd":"reload"}"#), Ok(Request::Reload));
+        assert_eq!(parse(r#"{"cmd":"watch"}"#), Ok(Request::Watch));
+        assert!(parse(r#"{"cmd":"watch","survey_id":"x"}"#).is_err());
         assert_eq!(
             parse(r#"{"cmd":"survey","wait":true,"label":"stn 12","depth_m":123.4}"#),
             Ok(Request::Survey(SurveyRequest {
@@ -501,7 +513,14 @@ mod tests {
             .prop_map(|(wait, label, depth_m)| {
                 Request::Survey(SurveyRequest { wait, label, depth_m })
             });
-        prop_oneof![survey, Just(Request::Status), Just(Request::Last), Just(Request::Cancel)]
+        prop_oneof![
+            survey,
+            Just(Request::Status),
+            Just(Request::Last),
+            Just(Request::Cancel),
+            Just(Request::Reload),
+            Just(Request::Watch),
+        ]
     }
 
     proptest! {

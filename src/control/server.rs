@@ -23,7 +23,8 @@ use tokio::sync::{Semaphore, mpsc, oneshot, watch};
 use tokio::task::JoinSet;
 use tokio::time::timeout;
 
-use super::reply::Reply;
+use super::events::{EVENT_BUFFER, Event, EventHub, MAX_WATCHERS};
+use super::reply::{Reply, ReplyBody};
 use super::request::{MAX_REQUEST_LINE_BYTES, Request, parse_request};
 
 /// Where the daemon listens unless configured otherwise (systemd's `RuntimeDirectory=`).
@@ -66,6 +67,8 @@ pub struct ServerSettings {
     /// After shutdown is requested, how long clients still waiting for an answer are given
     /// before their connections are dropped.
     pub shutdown_grace: Duration,
+    /// The progress events `watch` clients subscribe to (the daemon publishes into it).
+    pub events: EventHub,
 }
 
 impl ServerSettings {
@@ -81,6 +84,7 @@ impl ServerSettings {
             reply_timeout: Duration::from_secs(10),
             max_connections: 64,
             shutdown_grace: Duration::from_secs(2),
+            events: EventHub::new(),
         }
     }
 }
@@ -456,6 +460,11 @@ async fn serve_connection(
                 tracing::warn!(?peer_uid, %error, "control socket: request refused");
                 Reply::from(error)
             }
+            Ok(Request::Watch) => {
+                tracing::info!(?peer_uid, "control socket: watch");
+                serve_watcher(reader, writer, settings, stop_rx).await;
+                return;
+            }
             Ok(request) => {
                 tracing::info!(?peer_uid, request = %request.to_json(), "control request");
                 forward(request, settings, tx).await
@@ -463,6 +472,56 @@ async fn serve_connection(
         };
         if let Err(error) = write_reply(&mut writer, &reply, settings.write_timeout).await {
             tracing::debug!(%error, "control connection write failed");
+            return;
+        }
+    }
+}
+
+/// Serves a `watch` client: the `watching` reply, then every event until the client closes,
+/// stops taking bytes for the write timeout, or the server shuts down. The subscription is
+/// made before the reply is written, so the client misses nothing published after it.
+async fn serve_watcher<R: AsyncBufRead + Unpin>(
+    mut reader: R,
+    mut writer: tokio::net::unix::OwnedWriteHalf,
+    settings: &ServerSettings,
+    mut stop_rx: watch::Receiver<bool>,
+) {
+    let Some((_permit, mut events)) = settings.events.subscribe() else {
+        let reply = Reply::error(format!(
+            "too many watchers (at most {MAX_WATCHERS}); close one and try again"
+        ));
+        let _ = write_reply(&mut writer, &reply, settings.write_timeout).await;
+        return;
+    };
+    let reply = Reply::Ok(ReplyBody::Watching { buffer_events: EVENT_BUFFER });
+    if write_reply(&mut writer, &reply, settings.write_timeout).await.is_err() {
+        return;
+    }
+    let mut discard = [0u8; 256];
+    loop {
+        let line: std::sync::Arc<str> = tokio::select! {
+            received = events.recv() => match received {
+                Ok(line) => line,
+                Err(tokio::sync::broadcast::error::RecvError::Lagged(missed)) => {
+                    tracing::debug!(missed, "watch client lagging");
+                    Event::Lagged { missed }.to_line().into()
+                }
+                Err(tokio::sync::broadcast::error::RecvError::Closed) => return,
+            },
+            // Anything the client sends is ignored; its end of file ends the subscription.
+            read = reader.read(&mut discard) => match read {
+                Ok(0) | Err(_) => return,
+                Ok(_) => continue,
+            },
+            _ = stop_rx.wait_for(|stopped| *stopped) => return,
+        };
+        let written = timeout(settings.write_timeout, async {
+            writer.write_all(line.as_bytes()).await?;
+            writer.flush().await
+        })
+        .await;
+        if !matches!(written, Ok(Ok(()))) {
+            tracing::info!("watch client not taking events: disconnected");
             return;
         }
     }

@@ -142,6 +142,8 @@ impl Service {
         self.connection.state = LinkState::Down { retry_at: Instant::now() };
         let _ = self.drain_survey();
         let retry_in_s = self.connection.backoff.as_secs_f64();
+        let device_path = self.settings.port.path.display().to_string();
+        self.events.publish(&super::events::link_down(&device_path, reason));
         if was_up {
             warn!(reason, retry_in_s, "link to the sonde lost");
         } else {
@@ -174,6 +176,12 @@ impl Service {
         }
         connection.ever_connected = true;
         connection.backoff = self.settings.reconnect_min;
+        self.events.publish(&crate::control::Event::Link {
+            state: crate::control::events::LinkState::Up,
+            device_path: self.settings.port.path.display().to_string(),
+            device: Some(identity.clone()),
+            reason: None,
+        });
         connection.state = LinkState::Up { link, identity };
     }
 

@@ -6,6 +6,7 @@ use tracing::{debug, info, warn};
 
 use super::ControlEnvelope;
 use super::jobs::{MAX_QUEUED_SURVEYS, Trigger};
+use super::reload::Reloaded;
 use super::service::Service;
 use crate::control::{DaemonState, Reply, ReplyBody, Request, ResultSummary, StatusReport};
 use crate::sequencer::Phase;
@@ -53,10 +54,12 @@ impl Service {
                     let at = Instant::now().duration_since(self.origin);
                     running.survey.abort("cancelled by the operator", at);
                 }
-                for job in self.jobs.drain() {
+                let dropped: Vec<_> = self.jobs.drain().collect();
+                for job in dropped {
+                    let text = format!("survey {} cancelled before it started", job.id);
+                    self.publish_not_started(&job.id, &text);
                     for waiter in job.waiters {
-                        let text = format!("survey {} cancelled before it started", job.id);
-                        let _ = waiter.send(Reply::Error(text));
+                        let _ = waiter.send(Reply::Error(text.clone()));
                     }
                     ids.push(job.id);
                 }
@@ -65,7 +68,36 @@ impl Service {
                 let commands = self.drain_survey();
                 self.send_all(commands).await;
             }
+            Request::Reload => {
+                let answer = match self.reload("control reload") {
+                    Reloaded::Taken { config_digest, deferred } => {
+                        Reply::Ok(ReplyBody::Reloaded { config_digest, deferred })
+                    }
+                    Reloaded::NoConfigFile => Reply::error(
+                        "no config file to reload: the daemon was started without --config",
+                    ),
+                    Reloaded::Refused(err) => Reply::Refused {
+                        error: format!("new configuration refused, the old one stays: {err}"),
+                        refusal: err.refusal(),
+                    },
+                };
+                let _ = reply.send(answer);
+            }
+            // The server serves `watch` itself; one reaching the loop is answered, not lost.
+            Request::Watch => {
+                let _ = reply.send(Reply::error("watch is served by the control socket itself"));
+            }
         }
+    }
+
+    /// Tells watchers that a queued survey ended without starting (cancel, shutdown).
+    pub(super) fn publish_not_started(&self, survey_id: &str, why: &str) {
+        self.events.publish(&crate::control::Event::SurveyEnded {
+            survey_id: survey_id.to_owned(),
+            status: crate::journal::Status::Aborted,
+            attempts: 0,
+            error: Some(why.to_owned()),
+        });
     }
 
     fn status(&self) -> StatusReport {

@@ -9,12 +9,14 @@
 //! (the journal record); around them the tokio loop [`service`] (wakes and dispatch) with its
 //! parts `connection` (open, identify, backoff), `jobs` (the queue and its triggers), `running`
 //! (the survey in progress), `sink` (raw files, journal and its health), `control` (answering
-//! control requests) and `reload` (SIGHUP reload, the systemd watchdog); and [`settings`],
+//! control requests), `events` (progress events for `watch`) and `reload` (SIGHUP and control
+//! reload, the systemd watchdog); and [`settings`],
 //! [`progress`] (what is logged), [`raw`] (raw recording).
 
 pub mod attempts;
 mod connection;
 mod control;
+mod events;
 mod jobs;
 pub mod progress;
 pub mod raw;
@@ -48,14 +50,51 @@ pub enum ReloadError {
     Plan(#[from] crate::sequencer::PlanError),
 }
 
+impl ReloadError {
+    /// The refusal split into file, key, line and reason (the `reload` error reply).
+    pub fn refusal(&self) -> crate::control::ConfigRefusal {
+        use crate::config::ConfigError;
+        let mut refusal = crate::control::ConfigRefusal {
+            file: None,
+            key: None,
+            line: None,
+            column: None,
+            reason: self.to_string(),
+        };
+        match self {
+            ReloadError::Config(ConfigError::Read { path, source }) => {
+                refusal.file = Some(path.display().to_string());
+                refusal.reason = format!("cannot read it: {source}");
+            }
+            ReloadError::Config(ConfigError::Syntax { origin, location, message }) => {
+                refusal.file = Some(origin.clone());
+                refusal.line = Some(location.line);
+                refusal.column = Some(location.column);
+                refusal.reason = format!("TOML syntax error: {message}");
+            }
+            ReloadError::Config(ConfigError::Invalid { origin, key, location, reason }) => {
+                refusal.file = Some(origin.clone());
+                refusal.key = Some(key.clone());
+                refusal.line = location.map(|l| l.line);
+                refusal.column = location.map(|l| l.column);
+                refusal.reason = reason.clone();
+            }
+            ReloadError::Plan(_) => refusal.key = Some("survey".into()),
+        }
+        refusal
+    }
+}
+
 /// How the loop is run besides its settings.
 pub struct Options {
     /// One survey (with its retries) then return its status.
     pub once: bool,
     /// Control requests, if a control socket is served.
     pub control: Option<mpsc::Receiver<ControlEnvelope>>,
-    /// Re-reads the config on SIGHUP, if set.
+    /// Re-reads the config on SIGHUP and on a control `reload`, if set.
     pub reload: Option<ReloadFn>,
+    /// Where progress events go, if anyone may watch (the control socket's hub).
+    pub events: Option<crate::control::EventHub>,
     /// Install SIGUSR1 (survey now) and SIGHUP (reload) handlers.
     pub signals: bool,
 }
@@ -102,6 +141,6 @@ pub async fn run(
     settings: Settings,
     shutdown: impl Future<Output = ()>,
 ) -> Result<Outcome, DaemonError> {
-    let options = Options { once: false, control: None, reload: None, signals: true };
+    let options = Options { once: false, control: None, reload: None, events: None, signals: true };
     service::run(settings, options, shutdown).await
 }

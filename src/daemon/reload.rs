@@ -6,9 +6,24 @@ use std::time::Duration;
 use tokio::time::Instant;
 use tracing::{error, info};
 
-use super::ReloadFn;
+use super::ReloadError;
 use super::service::Service;
 use super::settings::Settings;
+
+/// What came of a reload.
+pub(super) enum Reloaded {
+    /// Taken: in force now, or (`deferred`) when the survey in progress ends.
+    Taken {
+        /// Digest of the new configuration.
+        config_digest: String,
+        /// Waiting for the survey in progress.
+        deferred: bool,
+    },
+    /// Nothing to reload: the daemon was started without a config file.
+    NoConfigFile,
+    /// Refused; the old configuration stays.
+    Refused(ReloadError),
+}
 
 /// The systemd watchdog (`WatchdogSec=`): notified every half period.
 pub(super) struct Watchdog {
@@ -37,23 +52,30 @@ impl Watchdog {
 }
 
 impl Service {
-    /// SIGHUP: loads the configuration again; a refused one leaves the old in force.
-    pub(super) async fn reload(&mut self, reload: Option<&mut ReloadFn>) {
-        let Some(reload) = reload else {
-            tracing::warn!("SIGHUP: no config file to reload (started without --config)");
-            return;
+    /// Loads the configuration again (SIGHUP, or a control `reload` — `why` says which); a
+    /// refused one leaves the old in force.
+    pub(super) fn reload(&mut self, why: &str) -> Reloaded {
+        let Some(reload) = self.reload_fn.as_mut() else {
+            tracing::warn!("{why}: no config file to reload (started without --config)");
+            return Reloaded::NoConfigFile;
         };
         match reload() {
             Ok(settings) => {
-                info!(config_digest = %settings.config_digest, "SIGHUP: configuration reloaded");
-                if self.running.is_some() {
+                let config_digest = settings.config_digest.clone();
+                info!(config_digest = %config_digest, "{why}: configuration reloaded");
+                let deferred = self.running.is_some();
+                if deferred {
                     info!("the new configuration takes effect after the survey in progress");
                     self.pending_settings = Some(settings);
                 } else {
                     self.apply_settings(settings);
                 }
+                Reloaded::Taken { config_digest, deferred }
             }
-            Err(err) => error!("SIGHUP: new configuration refused, keeping the old one: {err}"),
+            Err(err) => {
+                error!("{why}: new configuration refused, keeping the old one: {err}");
+                Reloaded::Refused(err)
+            }
         }
     }
 

@@ -6,6 +6,7 @@ use tokio::time::Instant;
 use tracing::{info, warn};
 
 use super::attempts::{AttemptStatus, Output, SolveFn, Survey};
+use super::events;
 use super::jobs::Job;
 use super::progress;
 use super::raw::RawRecorder;
@@ -62,6 +63,16 @@ impl Service {
             max_attempts = self.settings.max_attempts,
             "survey started"
         );
+        self.events.publish(&crate::control::Event::SurveyStarted {
+            survey_id: job.id.clone(),
+            trigger: job.trigger.as_str().to_owned(),
+            label: job.label.clone(),
+            depth_m: job.depth_m,
+            positions: self.settings.plan.positions.len(),
+            max_attempts: self.settings.max_attempts,
+            settle_s: self.settings.plan.settle_s,
+            dwell_s: self.settings.plan.dwell_s,
+        });
         survey.start(self.at());
         self.running = Some(Running {
             job,
@@ -84,6 +95,14 @@ impl Service {
                 Output::Send(command) => commands.push(command),
                 Output::Progress(action) => {
                     progress::log_action(&running.job.id, &action);
+                    let plan = &self.settings.plan;
+                    let attempt = running.survey.attempt();
+                    let (positions, limits) = (plan.positions.len(), &plan.stillness);
+                    if let Some(event) =
+                        events::of_action(&running.job.id, attempt, positions, limits, &action)
+                    {
+                        self.events.publish(&event);
+                    }
                     if let Action::DwellRejected { .. } = action {
                         self.counters.retries += 1;
                     }
@@ -94,6 +113,11 @@ impl Service {
                 Output::AttemptStarted(attempt) => {
                     running.attempt_started = Instant::now();
                     let id = running.job.id.clone();
+                    self.events.publish(&crate::control::Event::AttemptStarted {
+                        survey_id: id.clone(),
+                        attempt,
+                        max_attempts: self.settings.max_attempts,
+                    });
                     info!(survey_id = %id, attempt, max_attempts = self.settings.max_attempts, "attempt started");
                     if let Some(path) = self.settings.raw_samples_path(&id, attempt) {
                         match RawRecorder::create(&path) {
@@ -102,9 +126,18 @@ impl Service {
                         }
                     }
                 }
-                Output::Attempt(report) => self.journal_attempt(*report),
+                Output::Attempt(report) => {
+                    let ended = events::of_attempt(&running.job.id, &report);
+                    self.journal_attempt(*report);
+                    ended.iter().for_each(|event| self.events.publish(event));
+                }
                 Output::Finished(status) => self.finish_survey(status),
             }
+        }
+        if let Some(running) = &self.running
+            && let Some(progress) = running.survey.sequencer().progress()
+        {
+            self.events.progress(&running.job.id, running.survey.attempt(), &progress);
         }
         commands
     }
@@ -126,6 +159,18 @@ impl Service {
                 "survey ended without an accepted result"
             ),
         }
+        let error = running
+            .last_record
+            .as_ref()
+            .and_then(|r| r.get("error"))
+            .and_then(|e| e.as_str())
+            .map(str::to_owned);
+        self.events.publish(&crate::control::Event::SurveyEnded {
+            survey_id: running.job.id.clone(),
+            status: events::status(status),
+            attempts,
+            error,
+        });
         let record = running.last_record.unwrap_or(serde_json::Value::Null);
         for waiter in running.job.waiters {
             let _ = waiter.send(Reply::Ok(ReplyBody::Survey {

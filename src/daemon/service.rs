@@ -52,6 +52,10 @@ pub(super) struct Service {
     pub(super) counters: Counters,
     pub(super) watchdog: Option<Watchdog>,
     pub(super) once: bool,
+    /// Loads the configuration again (SIGHUP, control `reload`).
+    pub(super) reload_fn: Option<super::ReloadFn>,
+    /// Progress events for watchers.
+    pub(super) events: super::events::Publisher,
     pub(super) once_result: Option<AttemptStatus>,
     pub(super) stopping: bool,
 }
@@ -74,6 +78,8 @@ pub async fn run(
         counters: Counters::default(),
         watchdog: Watchdog::from_systemd(now),
         once: options.once,
+        reload_fn: options.reload.take(),
+        events: super::events::Publisher::new(options.events.take()),
         once_result: None,
         stopping: false,
         settings,
@@ -130,7 +136,9 @@ pub async fn run(
                 service.jobs.push(SurveyRequest::default(), Trigger::Sigusr1);
             }
             Wake::SurveySignal => info!("SIGUSR1 ignored (trigger.on_sigusr1 = false)"),
-            Wake::ReloadSignal => service.reload(options.reload.as_mut()).await,
+            Wake::ReloadSignal => {
+                let _ = service.reload("SIGHUP");
+            }
         }
     }
     service.stop().await;
@@ -279,12 +287,12 @@ impl Service {
         let commands = self.drain_survey();
         // Best effort: stop the stream so the sonde is quiet, but never hang on a dead port.
         let _ = tokio::time::timeout(Duration::from_millis(500), self.send_all(commands)).await;
-        for job in self.jobs.drain() {
+        let dropped: Vec<_> = self.jobs.drain().collect();
+        for job in dropped {
+            let text = format!("daemon shutting down: survey {} not started", job.id);
+            self.publish_not_started(&job.id, &text);
             for waiter in job.waiters {
-                let _ = waiter.send(Reply::Error(format!(
-                    "daemon shutting down: survey {} not started",
-                    job.id
-                )));
+                let _ = waiter.send(Reply::Error(text.clone()));
             }
         }
         info!("northfinder daemon stopped");

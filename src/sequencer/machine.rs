@@ -77,6 +77,20 @@ pub enum Phase {
     },
 }
 
+/// How far the position in progress is: its phase and, while settling or dwelling, the device
+/// time spent of the period's length.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct StepProgress {
+    /// The phase (never `Idle`).
+    pub phase: Phase,
+    /// Positions in the pass.
+    pub positions: usize,
+    /// Device time spent in this phase, µs (0 while moving).
+    pub device_elapsed_us: u64,
+    /// Length of this phase, µs (0 while moving).
+    pub device_total_us: u64,
+}
+
 /// Everything recorded about one finished position.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PositionStats {
@@ -343,6 +357,32 @@ impl Sequencer {
             Step::Settling { .. } => Phase::Settling { slot, index },
             Step::Dwelling { .. } => Phase::Dwelling { slot, index },
         }
+    }
+
+    /// How far the position in progress is, in device time (for progress displays).
+    pub fn progress(&self) -> Option<StepProgress> {
+        let pass = self.pass.as_ref()?;
+        let slot = pass.slot;
+        let index = self.plan.positions[slot];
+        let last = pass.last_device_us;
+        let since = |start: u64| last.map_or(0, |t| t.saturating_sub(start));
+        let (phase, elapsed_us, total_us) = match &pass.step {
+            Step::Moving { .. } => (Phase::Moving { slot, index }, 0, 0),
+            Step::Settling { start_us, .. } => {
+                let total = self.plan.settle_us();
+                (Phase::Settling { slot, index }, start_us.map_or(0, since), total)
+            }
+            Step::Dwelling { end_us, .. } => {
+                let total = self.plan.dwell_us();
+                (Phase::Dwelling { slot, index }, since(end_us.saturating_sub(total)), total)
+            }
+        };
+        Some(StepProgress {
+            phase,
+            positions: self.plan.positions.len(),
+            device_elapsed_us: elapsed_us.min(total_us),
+            device_total_us: total_us,
+        })
     }
 
     /// The next action, if any.

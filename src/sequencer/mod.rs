@@ -15,7 +15,7 @@ mod tests;
 
 pub use accumulate::{DwellStats, Welford};
 pub use machine::{
-    Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer, Silence,
+    Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer, Silence, StepProgress,
 };
 pub use plan::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
 pub use stillness::DwellRejection;

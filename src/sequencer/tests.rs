@@ -443,3 +443,27 @@ fn cancel_stops_the_stream_and_reports_finished_positions() {
     sonde.start();
     assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
 }
+
+#[test]
+fn progress_follows_the_settle_and_dwell_in_device_time() {
+    // Samples 0.5 s apart in device time: the 1 s settle and 2 s dwell advance in 0.5 s
+    // steps of device time whatever the host clock does.
+    let mut sonde = Sonde::new(SurveyPlan { min_dwell_samples: 2, ..plan() });
+    assert_eq!(sonde.seq.progress(), None);
+    sonde.start();
+    let moving = sonde.seq.progress().unwrap();
+    assert_eq!(moving.phase, Phase::Moving { slot: 0, index: 0 });
+    assert_eq!((moving.positions, moving.device_elapsed_us, moving.device_total_us), (4, 0, 0));
+    sonde.lock(0);
+    sonde.samples(0, 2, 1.0, 500_000);
+    let settling = sonde.seq.progress().unwrap();
+    assert_eq!(settling.phase, Phase::Settling { slot: 0, index: 0 });
+    assert_eq!((settling.device_elapsed_us, settling.device_total_us), (500_000, 1_000_000));
+    sonde.samples(0, 1, 1.0, 500_000);
+    sonde.samples(0, 2, 1.0, 500_000);
+    let dwelling = sonde.seq.progress().unwrap();
+    assert_eq!(dwelling.phase, Phase::Dwelling { slot: 0, index: 0 });
+    assert_eq!((dwelling.device_elapsed_us, dwelling.device_total_us), (1_000_000, 2_000_000));
+    sonde.samples(0, 3, 1.0, 500_000);
+    assert_eq!(sonde.seq.progress().unwrap().phase, Phase::Moving { slot: 1, index: 1 });
+}

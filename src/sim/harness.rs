@@ -66,7 +66,7 @@ pub async fn survey_against_simulator(
     let sim_task = tokio::spawn(simulator.run(async move {
         let _ = sim_stopped.await;
     }));
-    let options = Options { once: true, control: None, reload: None, signals: false };
+    let options = Options { once: true, control: None, reload: None, events: None, signals: false };
     let settings = Settings::from_config(&config).map_err(DaemonError::from)?;
     let outcome = daemon::service::run(settings, options, std::future::pending()).await;
     let _ = stop_sim.send(());

@@ -1,0 +1,314 @@
+//! Progress events as an operator reads them on a terminal: one line per step, the settling
+//! and dwelling line redrawn in place with a bar in device time, and the survey's summary.
+//! Pure text building (no IO), so the rendering is tested without a terminal.
+
+use crate::control::events::{Event, LinkState, PositionPhase};
+use crate::journal::Status;
+
+/// Width of the progress bar, characters.
+const BAR_WIDTH: usize = 24;
+
+/// Turns events into terminal text. A settling or dwelling line is left open (no newline) and
+/// redrawn with `\r` + erase-line while the same position and phase continue.
+#[derive(Debug, Default)]
+pub struct Display {
+    /// Name the survey on every survey line (`ctl watch`, where several may follow).
+    name_surveys: bool,
+    /// The (attempt, position, phase) of the line left open, if any.
+    open: Option<(u32, usize, PositionPhase)>,
+}
+
+impl Display {
+    /// A display; `name_surveys` prefixes lines with the survey id.
+    pub fn new(name_surveys: bool) -> Self {
+        Self { name_surveys, open: None }
+    }
+
+    /// The text for `event` (empty for events that show nothing).
+    pub fn show(&mut self, event: &Event) -> String {
+        let prefix = match (self.name_surveys, event.survey_id()) {
+            (true, Some(id)) => format!("[{id}] "),
+            _ => String::new(),
+        };
+        if let Event::Position { attempt, position, phase, .. } = event {
+            let key = (*attempt, *position, *phase);
+            let text = format!("{prefix}{}", line(event));
+            if *phase == PositionPhase::Moving {
+                return format!("{}{text}\n", self.close());
+            }
+            let redraw = self.open == Some(key);
+            let start = if redraw { "\r\x1b[K".to_owned() } else { self.close() };
+            self.open = Some(key);
+            return format!("{start}{text}");
+        }
+        let text = line(event);
+        if text.is_empty() {
+            return String::new();
+        }
+        format!("{}{prefix}{text}\n", self.close())
+    }
+
+    /// Ends a line left open (before other output, or at the end).
+    pub fn close(&mut self) -> String {
+        if self.open.take().is_some() { "\n".into() } else { String::new() }
+    }
+}
+
+fn bar(fraction: f64) -> String {
+    let filled = ((fraction.clamp(0.0, 1.0) * BAR_WIDTH as f64).round() as usize).min(BAR_WIDTH);
+    format!("[{}{}]", "#".repeat(filled), ".".repeat(BAR_WIDTH - filled))
+}
+
+fn optional(label: &Option<String>, depth_m: Option<f64>) -> String {
+    let mut parts = Vec::new();
+    if let Some(label) = label {
+        parts.push(format!("label \"{label}\""));
+    }
+    if let Some(depth_m) = depth_m {
+        parts.push(format!("depth {depth_m} m"));
+    }
+    if parts.is_empty() { String::new() } else { format!(", {}", parts.join(", ")) }
+}
+
+/// One event as one line of text (no newline; empty for nothing to show).
+pub fn line(event: &Event) -> String {
+    match event {
+        Event::SurveyStarted {
+            survey_id,
+            trigger,
+            label,
+            depth_m,
+            positions,
+            max_attempts,
+            settle_s,
+            dwell_s,
+        } => format!(
+            "survey {survey_id} started ({trigger}{}): {positions} positions, {settle_s} s \
+             settle + {dwell_s} s dwell each, up to {max_attempts} attempt(s)",
+            optional(label, *depth_m)
+        ),
+        Event::AttemptStarted { attempt, max_attempts, .. } => {
+            format!("attempt {attempt} of {max_attempts}")
+        }
+        Event::Position {
+            position,
+            positions,
+            index,
+            phase,
+            elapsed_s,
+            total_s,
+            remaining_s,
+            ..
+        } => {
+            let head = format!("  position {position} of {positions} (index {index}): ");
+            match phase {
+                PositionPhase::Moving => format!("{head}moving"),
+                _ => {
+                    let fraction = if *total_s > 0.0 { elapsed_s / total_s } else { 1.0 };
+                    format!(
+                        "{head}{:<9}{} {elapsed_s:5.1} of {total_s:.1} s, {remaining_s:.1} s left \
+                         (device time)",
+                        phase.as_str(),
+                        bar(fraction)
+                    )
+                }
+            }
+        }
+        Event::DwellRejected { position, positions, index, retry, reason, .. } => format!(
+            "  position {position} of {positions} (index {index}): dwell rejected, capturing it \
+             again (retry {retry}): {reason}"
+        ),
+        Event::PositionDone {
+            position,
+            positions,
+            index,
+            board_angle_deg,
+            samples,
+            gyro_mean_rad_s,
+            accel_x_mean_m_s2,
+            accel_y_mean_m_s2,
+            stillness_ratio,
+            ..
+        } => format!(
+            "  position {position} of {positions} (index {index}) done: board {board_angle_deg:.2}°, \
+             {samples} samples, gyro {gyro_mean_rad_s:.4e} rad/s, accel x {accel_x_mean_m_s2:.5} \
+             y {accel_y_mean_m_s2:.5} m/s², still (scatter {stillness_ratio:.2} × nominal)"
+        ),
+        Event::Solution { inclination_deg, azimuth_deg, toolface_deg, s, s_threshold, .. } => {
+            format!(
+                "  solved: inclination {inclination_deg:.3}°, azimuth {azimuth_deg:.3}°, \
+                 toolface {toolface_deg:.3}°, S = {s:.2} (threshold {s_threshold:.2})"
+            )
+        }
+        Event::AttemptEnded { attempt, status, error, retrying, .. } => {
+            let why = error.as_deref().map(|e| format!(": {e}")).unwrap_or_default();
+            let next = if *retrying { "; measuring again" } else { "" };
+            format!("attempt {attempt} {}{why}{next}", status.as_str())
+        }
+        Event::SurveyEnded { survey_id, status, attempts, error } => {
+            let why = error.as_deref().map(|e| format!(": {e}")).unwrap_or_default();
+            format!("survey {survey_id} {} after {attempts} attempt(s){why}", status.as_str())
+        }
+        Event::Link { state: LinkState::Up, device_path, device, .. } => match device {
+            Some(d) => format!(
+                "link up: {device_path}: {} serial {} firmware {}",
+                d.model, d.serial, d.firmware
+            ),
+            None => format!("link up: {device_path}"),
+        },
+        Event::Link { state: LinkState::Down, device_path, reason, .. } => {
+            format!("link down: {device_path}: {}", reason.as_deref().unwrap_or("lost"))
+        }
+        Event::Lagged { missed } => {
+            format!("({missed} events missed: this terminal fell behind the daemon)")
+        }
+    }
+}
+
+/// What the summary needs, gathered from one survey's events.
+#[derive(Debug, Default)]
+pub struct Summary {
+    solution: Option<Event>,
+    ended: Option<Event>,
+}
+
+impl Summary {
+    /// Takes note of one of the survey's events.
+    pub fn note(&mut self, event: &Event) {
+        match event {
+            Event::Solution { .. } => self.solution = Some(event.clone()),
+            Event::SurveyEnded { .. } => self.ended = Some(event.clone()),
+            _ => {}
+        }
+    }
+
+    /// Whether the survey has ended.
+    pub fn ended(&self) -> bool {
+        self.ended.is_some()
+    }
+
+    /// Whether it ended accepted.
+    pub fn accepted(&self) -> bool {
+        matches!(self.ended, Some(Event::SurveyEnded { status: Status::Accepted, .. }))
+    }
+
+    /// The summary: the tool axis's angles with their 1-sigma, S against the threshold and
+    /// the verdict (with the reason when not accepted).
+    pub fn render(&self) -> String {
+        let mut out = String::from("\n");
+        if let Some(Event::Solution {
+            inclination_deg,
+            azimuth_deg,
+            toolface_deg,
+            sigma_inclination_deg,
+            sigma_azimuth_deg,
+            sigma_toolface_deg,
+            s,
+            s_threshold,
+            accepted,
+            attempt,
+            ..
+        }) = &self.solution
+        {
+            out.push_str(&format!("{:<14}{:>11}{:>10}\n", "tool axis", "value", "1-sigma"));
+            for (name, value, sigma, what) in [
+                ("inclination", inclination_deg, sigma_inclination_deg, "from the vertical"),
+                ("azimuth", azimuth_deg, sigma_azimuth_deg, "from true North"),
+                ("toolface", toolface_deg, sigma_toolface_deg, "gravity toolface"),
+            ] {
+                out.push_str(&format!("{name:<14}{value:>10.3}°{sigma:>9.3}°  {what}\n"));
+            }
+            let within = if *accepted { "within" } else { "EXCEEDS" };
+            out.push_str(&format!(
+                "S = {s:.2} {within} the threshold {s_threshold:.2} (attempt {attempt})\n"
+            ));
+        }
+        match &self.ended {
+            Some(Event::SurveyEnded { survey_id, status: Status::Accepted, attempts, .. }) => {
+                out.push_str(&format!("survey {survey_id}: ACCEPTED after {attempts} attempt(s)\n"))
+            }
+            Some(Event::SurveyEnded { survey_id, status, attempts, error }) => {
+                out.push_str(&format!(
+                    "survey {survey_id}: NOT accepted ({} after {attempts} attempt(s)): {}\n",
+                    status.as_str(),
+                    error.as_deref().unwrap_or("no reason recorded")
+                ));
+            }
+            _ => out.push_str("the survey has not ended\n"),
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dwelling(position: usize, elapsed_s: f64) -> Event {
+        Event::Position {
+            survey_id: "s-1".into(),
+            attempt: 1,
+            position,
+            positions: 4,
+            index: position as u8 - 1,
+            phase: PositionPhase::Dwelling,
+            elapsed_s,
+            total_s: 20.0,
+            remaining_s: 20.0 - elapsed_s,
+        }
+    }
+
+    #[test]
+    fn a_dwell_is_redrawn_in_place_and_closed_before_the_next_line() {
+        let mut display = Display::new(false);
+        let first = display.show(&dwelling(1, 0.0));
+        assert!(first.contains("position 1 of 4 (index 0): dwelling"), "{first}");
+        assert!(first.contains("[........................]") && !first.ends_with('\n'));
+        let half = display.show(&dwelling(1, 10.0));
+        assert!(half.starts_with("\r\x1b[K"), "{half:?}");
+        assert!(half.contains("[############............]  10.0 of 20.0 s, 10.0 s left"), "{half}");
+        // Another position starts on a line of its own.
+        let next = display.show(&dwelling(2, 0.0));
+        assert!(next.starts_with("\n  position 2 of 4 (index 1): dwelling"), "{next:?}");
+        let ended = display.show(&Event::SurveyEnded {
+            survey_id: "s-1".into(),
+            status: Status::Aborted,
+            attempts: 1,
+            error: Some("cancelled by the operator".into()),
+        });
+        assert_eq!(ended, "\nsurvey s-1 aborted after 1 attempt(s): cancelled by the operator\n");
+        assert_eq!(display.close(), "");
+    }
+
+    #[test]
+    fn the_summary_names_the_angles_sigmas_s_and_verdict() {
+        let mut summary = Summary::default();
+        summary.note(&Event::Solution {
+            survey_id: "s-1".into(),
+            attempt: 2,
+            inclination_deg: 12.3456,
+            azimuth_deg: 123.4567,
+            toolface_deg: 45.6789,
+            sigma_inclination_deg: 0.0123,
+            sigma_azimuth_deg: 2.7012,
+            sigma_toolface_deg: 1.2345,
+            sigma_heading_deg: 2.6,
+            s: 30.5,
+            s_threshold: 21.67,
+            accepted: false,
+        });
+        assert!(!summary.ended());
+        summary.note(&Event::SurveyEnded {
+            survey_id: "s-1".into(),
+            status: Status::Rejected,
+            attempts: 2,
+            error: Some("S = 30.50 exceeds the threshold 21.67".into()),
+        });
+        assert!(summary.ended() && !summary.accepted());
+        let text = summary.render();
+        assert!(text.contains("azimuth          123.457°    2.701°  from true North"), "{text}");
+        assert!(text.contains("inclination       12.346°    0.012°"), "{text}");
+        assert!(text.contains("S = 30.50 EXCEEDS the threshold 21.67 (attempt 2)"), "{text}");
+        assert!(text.contains("NOT accepted (rejected after 2 attempt(s)): S = 30.50"), "{text}");
+    }
+}
