@@ -9,6 +9,7 @@ pub mod ctl;
 pub mod demo;
 pub mod generate;
 pub mod hole;
+pub mod journal;
 pub mod live;
 pub mod plan;
 pub mod run;
@@ -33,6 +34,8 @@ pub enum Command {
     Run(run::Args),
     /// Talk to a running daemon over its control socket.
     Ctl(ctl::Args),
+    /// List or show the survey journal as tables (filter by time, status, label, hole).
+    Journal(journal::Args),
     /// Solve logged captures offline (CSV in, JSON lines out).
     Solve(solve::Args),
     /// Predict the accuracy of a survey for a sensor spec and dwell time.
@@ -58,6 +61,7 @@ pub fn main() -> ExitCode {
         Command::Demo(args) => demo::run(args),
         Command::Run(args) => run::run(args),
         Command::Ctl(args) => ctl::run(args),
+        Command::Journal(args) => journal::run(args),
         Command::Solve(args) => solve::run(args),
         Command::Plan(args) => plan::run(args),
         Command::Simulate(args) => simulate::run(args),
