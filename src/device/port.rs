@@ -74,6 +74,14 @@ pub enum OpenError {
         /// What is wrong.
         what: BadSetting,
     },
+    /// The daemon's user may not open the device; `advice` says what to change.
+    #[error("cannot open serial port {path}: permission denied: {advice}")]
+    PermissionDenied {
+        /// The port.
+        path: PathBuf,
+        /// What to do, from the device's group: the group membership or the udev rule.
+        advice: String,
+    },
     /// The operating system refused.
     #[error("cannot open serial port {path}: {source}")]
     Open {
@@ -135,7 +143,40 @@ pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
         .parity(parity)
         .flow_control(flow_control)
         .open_native_async()
-        .map_err(|source| OpenError::Open { path: settings.path.clone(), source })
+        .map_err(|source| match source.kind {
+            tokio_serial::ErrorKind::Io(std::io::ErrorKind::PermissionDenied) => {
+                OpenError::PermissionDenied {
+                    path: settings.path.clone(),
+                    advice: device_advice(&settings.path),
+                }
+            }
+            _ => OpenError::Open { path: settings.path.clone(), source },
+        })
+}
+
+/// What to do when the device node refuses the daemon's user: join the node's group, or give
+/// the node the right group with the shipped udev rule (and, under systemd, allow it).
+pub(crate) fn device_advice(path: &std::path::Path) -> String {
+    use std::os::unix::fs::MetadataExt;
+    let group =
+        std::fs::metadata(path).ok().map(|m| nix::unistd::Gid::from_raw(m.gid())).map(|gid| {
+            nix::unistd::Group::from_gid(gid)
+                .ok()
+                .flatten()
+                .map_or_else(|| gid.to_string(), |g| g.name)
+        });
+    let user = nix::unistd::User::from_uid(nix::unistd::geteuid())
+        .ok()
+        .flatten()
+        .map_or_else(|| "northfinder".to_owned(), |u| u.name);
+    let group = group.unwrap_or_else(|| "dialout".into());
+    format!(
+        "the device belongs to group {group} and user {user} is not allowed to open it: \
+         `sudo usermod -aG {group} {user}` (then restart the daemon), or install \
+         systemd/99-northfinder.rules under /etc/udev/rules.d so the sonde's adapter gets the \
+         group the daemon runs with (`udevadm control --reload && udevadm trigger`); under \
+         systemd the unit's DeviceAllow= must also list it"
+    )
 }
 
 #[cfg(test)]

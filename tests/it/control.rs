@@ -66,6 +66,9 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
             Request::Cancel => {
                 let _ = reply.send(Reply::Ok(ReplyBody::Cancelled { survey_ids: vec![] }));
             }
+            Request::Reload | Request::Watch => {
+                let _ = reply.send(Reply::error("not in the fake daemon"));
+            }
             Request::Survey(survey) => {
                 next_id += 1;
                 let survey_id = format!("s-{next_id}");

@@ -8,6 +8,7 @@ mod config_journal;
 mod control;
 mod daemon_e2e;
 mod hole;
+mod operator;
 mod protocol;
 mod simulator;
 mod solve_cli;
