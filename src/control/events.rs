@@ -16,8 +16,8 @@ use tokio::sync::{OwnedSemaphorePermit, Semaphore, broadcast};
 use crate::journal::Status;
 use crate::protocol::frame::Identity;
 
-/// Events buffered per subscriber before it lags (a survey of 4 positions emits ~200 in all;
-/// 256 lets a client that pauses for a whole survey at time-scale max still see all of it).
+/// Events buffered per subscriber before it lags. A 4-position survey sends ~350 events, ~85
+/// per position: a client may stall for about three positions' worth without losing any.
 pub const EVENT_BUFFER: usize = 256;
 
 /// Subscribers served at once.
