@@ -19,7 +19,7 @@ use clap::Subcommand;
 use crate::control::client;
 use crate::control::request::{self, Request, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
-use crate::control::{Reply, ReplyBody};
+use crate::control::{Event, Reply, ReplyBody};
 
 use super::live;
 
@@ -249,6 +249,12 @@ fn live_survey(
             continue;
         }
         summary.note(&event);
+        if let Event::Lagged { .. } = event
+            && let Some(ended) = ended_meanwhile(socket, &survey_id, timeout)
+        {
+            // The survey's end may be among the events lost: its journal record tells.
+            summary = ended;
+        }
         let _ = out.write_all(display.show(&event).as_bytes());
         let _ = out.flush();
         if summary.ended() {
@@ -257,6 +263,29 @@ fn live_survey(
             let _ = out.flush();
             return if summary.accepted() { ExitCode::SUCCESS } else { ExitCode::from(4) };
         }
+    }
+}
+
+/// After a lag: the summary of `survey_id` from its final record, if it is no longer running
+/// and is the newest record (`None`: still running or queued, keep following).
+fn ended_meanwhile(
+    socket: &std::path::Path,
+    survey_id: &str,
+    timeout: Option<Duration>,
+) -> Option<live::Summary> {
+    let ask = |request: Request| client::request(socket, &request, timeout).ok().map(|e| e.reply);
+    if let Some(Reply::Ok(ReplyBody::Status(status))) = ask(Request::Status)
+        && status.survey_id.as_deref() == Some(survey_id)
+    {
+        return None;
+    }
+    match ask(Request::Last) {
+        Some(Reply::Ok(ReplyBody::Last { record: Some(record) }))
+            if record.get("survey_id").and_then(|v| v.as_str()) == Some(survey_id) =>
+        {
+            Some(live::Summary::from_record(&record))
+        }
+        _ => None,
     }
 }
 

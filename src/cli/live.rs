@@ -182,6 +182,36 @@ impl Summary {
         }
     }
 
+    /// The summary of a survey read from its final journal record (when its events were lost
+    /// to a lag).
+    pub fn from_record(record: &serde_json::Value) -> Self {
+        let number = |key: &str| record.get(key).and_then(serde_json::Value::as_f64);
+        let text = |key: &str| record.get(key).and_then(|v| v.as_str()).map(str::to_owned);
+        let survey_id = text("survey_id").unwrap_or_default();
+        let attempt = record.get("attempt").and_then(serde_json::Value::as_u64).unwrap_or(0) as u32;
+        let status = record
+            .get("status")
+            .and_then(|s| serde_json::from_value::<Status>(s.clone()).ok())
+            .unwrap_or(Status::Failed);
+        let solution = number("azimuth_deg").map(|azimuth_deg| Event::Solution {
+            survey_id: survey_id.clone(),
+            attempt,
+            inclination_deg: number("inclination_deg").unwrap_or(f64::NAN),
+            azimuth_deg,
+            toolface_deg: number("toolface_deg").unwrap_or(f64::NAN),
+            sigma_inclination_deg: number("sigma_tilt_deg").unwrap_or(f64::NAN),
+            sigma_azimuth_deg: number("sigma_azimuth_deg").unwrap_or(f64::NAN),
+            sigma_toolface_deg: number("sigma_toolface_deg").unwrap_or(f64::NAN),
+            sigma_heading_deg: number("sigma_heading_deg").unwrap_or(f64::NAN),
+            s: number("s").unwrap_or(f64::NAN),
+            s_threshold: number("s_threshold").unwrap_or(f64::NAN),
+            accepted: status == Status::Accepted,
+        });
+        let ended =
+            Event::SurveyEnded { survey_id, status, attempts: attempt, error: text("error") };
+        Self { solution, ended: Some(ended) }
+    }
+
     /// Whether the survey has ended.
     pub fn ended(&self) -> bool {
         self.ended.is_some()
@@ -310,5 +340,25 @@ mod tests {
         assert!(text.contains("inclination       12.346°    0.012°"), "{text}");
         assert!(text.contains("S = 30.50 EXCEEDS the threshold 21.67 (attempt 2)"), "{text}");
         assert!(text.contains("NOT accepted (rejected after 2 attempt(s)): S = 30.50"), "{text}");
+    }
+
+    #[test]
+    fn a_summary_from_a_record_matches_the_one_from_events() {
+        let record = serde_json::json!({
+            "survey_id": "s-1", "attempt": 2, "status": "accepted", "azimuth_deg": 123.4567,
+            "inclination_deg": 12.3456, "toolface_deg": 45.6789, "sigma_tilt_deg": 0.0123,
+            "sigma_azimuth_deg": 2.7012, "sigma_toolface_deg": 1.2345, "s": 3.0,
+            "s_threshold": 21.67,
+        });
+        let summary = Summary::from_record(&record);
+        assert!(summary.ended() && summary.accepted());
+        let text = summary.render();
+        assert!(text.contains("azimuth          123.457°    2.701°  from true North"), "{text}");
+        assert!(text.contains("survey s-1: ACCEPTED after 2 attempt(s)"), "{text}");
+        let aborted = serde_json::json!({"survey_id": "s-2", "attempt": 1, "status": "aborted",
+            "error": "link lost"});
+        let text = Summary::from_record(&aborted).render();
+        assert!(!text.contains("tool axis"), "{text}");
+        assert!(text.contains("NOT accepted (aborted after 1 attempt(s)): link lost"), "{text}");
     }
 }
