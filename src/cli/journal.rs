@@ -4,8 +4,9 @@
 //!
 //! Records are read with the typed journal reader ([`crate::journal::read_journal`]); fields
 //! are taken from each record's JSON form so that a record written by a newer version (more
-//! keys) still lists. `--hole` matches a `hole_id` key, read as an optional extra key until
-//! the record names it (records without one never match `--hole`).
+//! keys) still lists. `--hole` matches the record's `hole_id` key: the typed record has no such
+//! field yet (issue 9 adds it), so until then `--hole` matches nothing; once `Record` carries
+//! `hole_id` the filter works as it is.
 //!
 //! Exit status: 0 shown (also when nothing matches: "no records match" on stderr); 1 `show`
 //! found no such survey; 2 bad arguments or an unreadable journal.

@@ -143,11 +143,11 @@ pub fn line(event: &Event) -> String {
         Event::AttemptEnded { attempt, status, error, retrying, .. } => {
             let why = error.as_deref().map(|e| format!(": {e}")).unwrap_or_default();
             let next = if *retrying { "; measuring again" } else { "" };
-            format!("attempt {attempt} {}{why}{next}", status.as_str())
+            format!("attempt {attempt} {}{why}{next}", status)
         }
         Event::SurveyEnded { survey_id, status, attempts, error } => {
             let why = error.as_deref().map(|e| format!(": {e}")).unwrap_or_default();
-            format!("survey {survey_id} {} after {attempts} attempt(s){why}", status.as_str())
+            format!("survey {survey_id} {} after {attempts} attempt(s){why}", status)
         }
         Event::Link { state: LinkState::Up, device_path, device, .. } => match device {
             Some(d) => format!(
@@ -260,7 +260,7 @@ impl Summary {
             Some(Event::SurveyEnded { survey_id, status, attempts, error }) => {
                 out.push_str(&format!(
                     "survey {survey_id}: NOT accepted ({} after {attempts} attempt(s)): {}\n",
-                    status.as_str(),
+                    status,
                     error.as_deref().unwrap_or("no reason recorded")
                 ));
             }

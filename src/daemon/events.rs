@@ -3,11 +3,10 @@
 //! and throttling are pure; only [`Publisher::publish`] touches the hub.
 
 use crate::control::events::{Event, EventHub, LinkState, PositionPhase};
-use crate::journal::Status;
 use crate::sequencer::{Action, Phase, PositionStats, StepProgress, StillnessLimits};
 use crate::solver::Solution;
 
-use super::attempts::{AttemptReport, AttemptStatus};
+use super::attempts::AttemptReport;
 
 /// Progress steps per settling or dwelling period: one `position` event about every 2.5 % of
 /// it in device time (40 per period keeps a bar smooth without flooding a slow client: a
@@ -91,16 +90,6 @@ fn position_event(survey_id: &str, attempt: u32, progress: &StepProgress) -> Eve
     }
 }
 
-/// The journal's spelling of an attempt status.
-pub(super) fn status(status: AttemptStatus) -> Status {
-    match status {
-        AttemptStatus::Accepted => Status::Accepted,
-        AttemptStatus::Rejected => Status::Rejected,
-        AttemptStatus::Failed => Status::Failed,
-        AttemptStatus::Aborted => Status::Aborted,
-    }
-}
-
 /// The event of a sequencer report, if it has one (`DwellRejected`, `PositionDone`).
 pub(super) fn of_action(
     survey_id: &str,
@@ -168,7 +157,7 @@ pub(super) fn of_attempt(survey_id: &str, report: &AttemptReport) -> Vec<Event> 
     events.push(Event::AttemptEnded {
         survey_id: survey_id.to_owned(),
         attempt: report.attempt,
-        status: status(report.status),
+        status: report.status,
         error: report.error.clone(),
         retrying: report.retrying,
     });
@@ -179,13 +168,13 @@ fn solution_event(survey_id: &str, attempt: u32, s: &Solution) -> Event {
     Event::Solution {
         survey_id: survey_id.to_owned(),
         attempt,
-        inclination_deg: s.inclination_deg,
-        azimuth_deg: s.azimuth_deg,
-        toolface_deg: s.toolface_deg,
-        sigma_inclination_deg: s.sigma_tilt_deg,
-        sigma_azimuth_deg: s.sigma_azimuth_deg,
-        sigma_toolface_deg: s.sigma_toolface_deg,
-        sigma_heading_deg: s.sigma_heading_deg,
+        inclination_deg: s.angles.inclination_deg,
+        azimuth_deg: s.angles.azimuth_deg,
+        toolface_deg: s.angles.toolface_deg,
+        sigma_inclination_deg: s.sigma.tilt_deg,
+        sigma_azimuth_deg: s.sigma.azimuth_deg,
+        sigma_toolface_deg: s.sigma.toolface_deg,
+        sigma_heading_deg: s.sigma.heading_deg,
         s: s.s,
         s_threshold: s.s_threshold,
         accepted: s.accepted,

@@ -167,7 +167,7 @@ impl Service {
             .map(str::to_owned);
         self.events.publish(&crate::control::Event::SurveyEnded {
             survey_id: running.job.id.clone(),
-            status: events::status(status),
+            status,
             attempts,
             error,
         });
