@@ -274,6 +274,7 @@ mod tests {
                     gyro_rad_s: gyro[n],
                     accel_x_m_s2: 0.0,
                     accel_y_m_s2: 0.0,
+                    timing: None,
                 })
                 .collect(),
         };

@@ -151,6 +151,7 @@ mod tests {
                 gyro_rad_s: 1.0 / 3.0 * 1e-5,
                 accel_x_m_s2: 0.1,
                 accel_y_m_s2: -0.2,
+                timing: None,
             }],
         };
         let cpath = dir.path().join("s-1.capture.csv");

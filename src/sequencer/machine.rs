@@ -637,6 +637,12 @@ impl Sequencer {
             gyro_rad_s: stats.gyro_mean_rad_s,
             accel_x_m_s2: stats.accel_x_mean_m_s2,
             accel_y_m_s2: stats.accel_y_mean_m_s2,
+            // Device time of the first sample plus half the span: the mid-time of the average.
+            timing: Some(crate::solver::DwellTiming {
+                mid_time_s: stats.device_start_us as f64 * 1e-6 + 0.5 * stats.device_span_s,
+                duration_s: Some(stats.device_span_s).filter(|s| *s > 0.0),
+                temperature_c: Some(stats.temperature_mean_c).filter(|t| t.is_finite()),
+            }),
         });
         pass.finished.push(position.clone());
         self.actions.push_back(Action::PositionDone(position));

@@ -283,6 +283,7 @@ pub fn parse_row(
             gyro_rad_s: number(fields[header.gyro], "gyro_rad_s", line_no)?,
             accel_x_m_s2: number(fields[header.accel_x], "accel_x_m_s2", line_no)?,
             accel_y_m_s2: number(fields[header.accel_y], "accel_y_m_s2", line_no)?,
+            timing: None,
         },
     })
 }

@@ -18,11 +18,15 @@ pub mod angles;
 pub mod classic;
 pub mod closed_form;
 pub mod csv;
+pub mod fisher;
 pub mod gauss_newton;
+pub mod gls;
 pub mod integrity;
 pub mod mirror;
 pub mod model;
+pub mod noise_model;
 pub mod plan;
+pub mod systematics;
 
 pub use integrity::{CHI2_9_QUANTILE_99, DEFAULT_FALSE_ALARM};
 
@@ -39,6 +43,20 @@ pub struct IndexAverage {
     pub accel_x_m_s2: f64,
     /// Mean specific force along board y, m/s².
     pub accel_y_m_s2: f64,
+    /// When the dwell was taken (device time), for drift and correlated noise; `None` for the
+    /// paper's white model, which does not need it.
+    pub timing: Option<DwellTiming>,
+}
+
+/// The device time and temperature of one dwell.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct DwellTiming {
+    /// Device mid-time of the dwell, s (any fixed origin, e.g. sonde power-up).
+    pub mid_time_s: f64,
+    /// Length of the dwell, s; `None`: the survey model's nominal dwell.
+    pub duration_s: Option<f64>,
+    /// Mean board temperature over the dwell, °C, if measured.
+    pub temperature_c: Option<f64>,
 }
 
 /// One capture: the dwell averages of a full index sequence (usually 4 positions).
@@ -218,6 +236,24 @@ pub struct Biases {
     pub sigma_accel_y_m_s2: f64,
 }
 
+/// Estimated linear bias rates (with [`gls::SurveyModel::estimate_drift`]) and their 1-sigma;
+/// the biases of the solution are then those at the mean dwell mid-time.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Drift {
+    /// Gyro bias rate, rad/s per s.
+    pub gyro_rad_s_per_s: f64,
+    /// Accelerometer x bias rate, m/s² per s.
+    pub accel_x_m_s2_per_s: f64,
+    /// Accelerometer y bias rate, m/s² per s.
+    pub accel_y_m_s2_per_s: f64,
+    /// 1-sigma of the gyro bias rate.
+    pub sigma_gyro_rad_s_per_s: f64,
+    /// 1-sigma of the accelerometer x bias rate.
+    pub sigma_accel_x_m_s2_per_s: f64,
+    /// 1-sigma of the accelerometer y bias rate.
+    pub sigma_accel_y_m_s2_per_s: f64,
+}
+
 /// Residual of one dwell at the solution: measured minus predicted (biases included).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Residual {
@@ -285,6 +321,13 @@ pub struct Solution {
     pub mirror_separation_deg: f64,
     /// The mirror candidate not chosen.
     pub alternate: Candidate,
+    /// The attitude is only weakly observable here (tool axis near horizontal pointing
+    /// East-West): the solution is the least-squares one, its sigmas are large and honest.
+    #[serde(default)]
+    pub weakly_observable: bool,
+    /// Estimated drift rates, when the survey model estimates them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub drift: Option<Drift>,
 }
 
 /// Why a capture could not be solved.
@@ -329,6 +372,17 @@ pub enum SolveError {
 pub fn validate(config: &SolverConfig) -> Result<(), SolveError> {
     model::validate_config(config)?;
     integrity::threshold_value(config.threshold).map(|_| ())
+}
+
+/// Solves one capture under a survey model: any position sequence (repeats allowed), optional
+/// drift rates, the full covariance of the dwell averages from the sensor datasheet and the
+/// calibration uncertainties ([`gls`]). `config.noise` is not used (the model's noise is).
+pub fn solve_with(
+    capture: &Capture,
+    config: &SolverConfig,
+    model: &gls::SurveyModel,
+) -> Result<Solution, SolveError> {
+    gls::solve(capture, config, model)
 }
 
 /// Solves one capture.
@@ -400,6 +454,8 @@ fn assemble(
             s: other.s,
             accepted: other.s <= threshold,
         },
+        weakly_observable: false,
+        drift: None,
     }
 }
 

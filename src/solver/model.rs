@@ -364,6 +364,7 @@ mod tests {
                     gyro_rad_s: 1e-5 * f64::from(i),
                     accel_x_m_s2: 0.3 * f64::from(i),
                     accel_y_m_s2: -0.2,
+                    timing: None,
                 })
                 .collect(),
         };

@@ -33,6 +33,7 @@ pub fn noise_free_capture(
                 gyro_rad_s: m[0],
                 accel_x_m_s2: m[1],
                 accel_y_m_s2: m[2],
+                timing: None,
             })
         })
         .collect::<Result<_, SolveError>>()?;

@@ -383,6 +383,7 @@ mod journal {
                         gyro_rad_s: gyro[usize::from(index)],
                         accel_x_m_s2: 0.0,
                         accel_y_m_s2: 0.0,
+                        timing: None,
                     })
                     .collect(),
             };

@@ -1,0 +1,181 @@
+//! Systematic calibration uncertainties as consider parameters: the board angle of each dwell
+//! (calibrated index stop angles, stop repeatability, encoder noise) and the scale factors and
+//! misalignments of the gyro and accelerometers. Their Jacobian J_c at an attitude gives the
+//! extra covariance J_c·Σ_c·J_cᵀ of the dwell averages (Schmidt's consider covariance), which
+//! the generalised least squares adds to the noise covariance: the estimate stays the best
+//! linear one, and its covariance and S include the whole error budget.
+//!
+//! Forward model (`docs/CONVENTIONS.md`): reading_k = e_kᵀ·M·Rz(−θ)·v_B + b_k. With M = I + E,
+//! ∂reading_k/∂E_kl = (Rz(−θ)·v_B)_l, and ∂reading_k/∂θ = e_kᵀ·M·Rz(−θ)·K·v_B with
+//! K·v = (−v_y, v_x, 0) (d/dθ Rz(−θ) = Rz(−θ)·K).
+
+use nalgebra::{DMatrix, Matrix3, Vector3};
+
+use super::model::{Dwell, rz};
+
+/// 1-sigma calibration uncertainties; all default to 0 (the calibration taken as exact).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Systematics {
+    /// Each index number's calibrated stop angle, rad: one error shared by every dwell at that
+    /// index that has no measured board angle.
+    pub index_angle_sigma_rad: f64,
+    /// Each stop's repeatability about its calibrated angle, rad (independent per dwell; dwells
+    /// without a measured board angle).
+    pub stop_angle_sigma_rad: f64,
+    /// Each measured (encoder) board angle, rad (independent per dwell).
+    pub encoder_angle_sigma_rad: f64,
+    /// Gyro scale factor, relative (1e-4 = 100 ppm).
+    pub gyro_scale_factor_sigma: f64,
+    /// Gyro axis misalignment (each of the two cross-axis terms), rad.
+    pub gyro_misalignment_sigma_rad: f64,
+    /// Accelerometer scale factor of each axis, relative.
+    pub accel_scale_factor_sigma: f64,
+    /// Accelerometer misalignment (each cross-axis term of each axis), rad.
+    pub accel_misalignment_sigma_rad: f64,
+}
+
+impl Systematics {
+    /// True when every uncertainty is zero.
+    pub fn is_zero(&self) -> bool {
+        *self == Self::default()
+    }
+
+    /// J_c·Σ_c·J_cᵀ (3n × 3n, dwell by dwell as gyro, accel x, accel y) at body-frame Earth rate
+    /// `w_b` and specific force `f_b`. `measured_angle[i]` says whether dwell i's board angle
+    /// was measured (encoder) or taken from the calibration.
+    pub fn covariance(
+        &self,
+        dwells: &[Dwell],
+        measured_angle: &[bool],
+        gyro_matrix: &Matrix3<f64>,
+        accel_matrix: &Matrix3<f64>,
+        w_b: &Vector3<f64>,
+        f_b: &Vector3<f64>,
+    ) -> DMatrix<f64> {
+        let n = dwells.len();
+        // Columns: per-dwell angle error, per-index-number angle error, 3 gyro, 6 accel terms.
+        let indexes: Vec<u8> = {
+            let mut v: Vec<u8> = dwells.iter().map(|d| d.index).collect();
+            v.sort_unstable();
+            v.dedup();
+            v
+        };
+        let m = n + indexes.len() + 9;
+        let mut jc = DMatrix::<f64>::zeros(3 * n, m);
+        let mut var = vec![0.0; m];
+        for (i, d) in dwells.iter().enumerate() {
+            let board = rz(-d.board_angle_rad);
+            let w_board = board * w_b;
+            let f_board = board * f_b;
+            // ∂/∂θ of the three readings.
+            let kw = board * Vector3::new(-w_b.y, w_b.x, 0.0);
+            let kf = board * Vector3::new(-f_b.y, f_b.x, 0.0);
+            let d_theta = [
+                gyro_matrix.row(1).dot(&kw.transpose()),
+                accel_matrix.row(0).dot(&kf.transpose()),
+                accel_matrix.row(1).dot(&kf.transpose()),
+            ];
+            let slot = n + indexes.iter().position(|&x| x == d.index).unwrap_or(0);
+            for k in 0..3 {
+                jc[(3 * i + k, i)] = d_theta[k];
+                if !measured_angle[i] {
+                    jc[(3 * i + k, slot)] = d_theta[k];
+                }
+            }
+            var[i] = if measured_angle[i] {
+                self.encoder_angle_sigma_rad.powi(2)
+            } else {
+                self.stop_angle_sigma_rad.powi(2)
+            };
+            // Gyro row 1 of E: E_10 (misalignment), E_11 (scale), E_12 (misalignment).
+            let g0 = n + indexes.len();
+            for l in 0..3 {
+                jc[(3 * i, g0 + l)] = w_board[l];
+            }
+            // Accel rows 0 and 1: E_0l on accel x, E_1l on accel y.
+            for l in 0..3 {
+                jc[(3 * i + 1, g0 + 3 + l)] = f_board[l];
+                jc[(3 * i + 2, g0 + 6 + l)] = f_board[l];
+            }
+        }
+        let base = n;
+        for slot in 0..indexes.len() {
+            var[base + slot] = self.index_angle_sigma_rad.powi(2);
+        }
+        let g0 = n + indexes.len();
+        let (gs, gm) =
+            (self.gyro_scale_factor_sigma.powi(2), self.gyro_misalignment_sigma_rad.powi(2));
+        let (as_, am) =
+            (self.accel_scale_factor_sigma.powi(2), self.accel_misalignment_sigma_rad.powi(2));
+        var[g0] = gm;
+        var[g0 + 1] = gs;
+        var[g0 + 2] = gm;
+        for (l, v) in [as_, am, am].into_iter().enumerate() {
+            var[g0 + 3 + l] = v;
+        }
+        for (l, v) in [am, as_, am].into_iter().enumerate() {
+            var[g0 + 6 + l] = v;
+        }
+        // J_c·diag(var)·J_cᵀ.
+        let mut scaled = jc.clone();
+        for (c, v) in var.iter().enumerate() {
+            scaled.column_mut(c).scale_mut(*v);
+        }
+        scaled * jc.transpose()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::Calibration;
+    use crate::solver::model::{dcm_from_euler, earth_rate_local, predict_rows, sensing_rows};
+
+    #[test]
+    fn consider_jacobian_matches_finite_differences_of_the_forward_model() {
+        // One dwell; each uncertainty alone at 1, so the covariance diagonal is the squared
+        // derivative of the reading with respect to that parameter.
+        let c = dcm_from_euler(0.4, -0.3, 1.2);
+        let w_b = c * earth_rate_local(0.9);
+        let f_b = c * Vector3::new(0.0, 0.0, 9.8);
+        let cal = Calibration::default();
+        let theta = 0.7;
+        let dwell = Dwell {
+            index: 1,
+            board_angle_rad: theta,
+            rows: sensing_rows(&cal, theta),
+            measured: Vector3::zeros(),
+        };
+        let read = |cal: &Calibration, th: f64| {
+            predict_rows(&sensing_rows(cal, th), &w_b, &f_b, &Vector3::zeros())
+        };
+        let h = 1e-6;
+        let d_theta = (read(&cal, theta + h) - read(&cal, theta - h)) / (2.0 * h);
+        let s = Systematics { encoder_angle_sigma_rad: 1.0, ..Systematics::default() };
+        let cov = s.covariance(
+            &[dwell.clone()],
+            &[true],
+            &cal.gyro_matrix,
+            &cal.accel_matrix,
+            &w_b,
+            &f_b,
+        );
+        for k in 0..3 {
+            for l in 0..3 {
+                let e = d_theta[k] * d_theta[l];
+                assert!((cov[(k, l)] - e).abs() < 1e-6 * e.abs().max(1e-12), "{k}{l}");
+            }
+        }
+        // Accel x scale factor: ∂a_x/∂E_00 by perturbing the calibration matrix.
+        let mut cal_p = cal.clone();
+        cal_p.accel_matrix[(0, 0)] += h;
+        let mut cal_m = cal.clone();
+        cal_m.accel_matrix[(0, 0)] -= h;
+        let d = (read(&cal_p, theta) - read(&cal_m, theta)) / (2.0 * h);
+        let s = Systematics { accel_scale_factor_sigma: 1.0, ..Systematics::default() };
+        let cov = s.covariance(&[dwell], &[true], &cal.gyro_matrix, &cal.accel_matrix, &w_b, &f_b);
+        // Accel x sees E_00 (scale) only; accel y sees E_11 (its own scale).
+        assert!((cov[(1, 1)] - d[1] * d[1]).abs() < 1e-6 * d[1] * d[1]);
+        assert_eq!(cov[(0, 0)], 0.0);
+    }
+}
