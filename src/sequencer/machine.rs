@@ -638,9 +638,12 @@ impl Sequencer {
             accel_x_m_s2: stats.accel_x_mean_m_s2,
             accel_y_m_s2: stats.accel_y_mean_m_s2,
             // Device time of the first sample plus half the span: the mid-time of the average.
+            // N samples spaced span/(N − 1) average over N such steps.
             timing: Some(crate::solver::DwellTiming {
                 mid_time_s: stats.device_start_us as f64 * 1e-6 + 0.5 * stats.device_span_s,
-                duration_s: Some(stats.device_span_s).filter(|s| *s > 0.0),
+                duration_s: (stats.samples > 1).then(|| {
+                    stats.device_span_s * stats.samples as f64 / (stats.samples - 1) as f64
+                }),
                 temperature_c: Some(stats.temperature_mean_c).filter(|t| t.is_finite()),
             }),
         });

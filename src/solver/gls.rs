@@ -7,7 +7,8 @@
 //! Newton / Gauss-Newton / Levenberg-Marquardt iteration of [`super::gauss_newton`] runs
 //! unchanged on whitened residuals: N = J̃ᵀJ̃, g = J̃ᵀr̃, S = r̃ᵀr̃ = rᵀΣ⁻¹r, and the Newton
 //! curvature term Σ_m (Σ⁻¹r)_m·∇²h_m. The covariance of the estimate is N⁻¹ at the solution
-//! (the Cramér-Rao bound of the model), S is χ²(3n − p) with p = 6 or 9 unknowns.
+//! (the Cramér-Rao bound of the model), S is χ²(3n − p) with p = 6 or 9 unknowns, and a
+//! false-alarm threshold is the (1 − p_fa) quantile of that χ².
 //!
 //! Drift model: bias_k(t) = b_k + d_k·(t − t̄), t the dwell's device mid-time and t̄ the mean
 //! of the mid-times, so b_k is the bias at t̄. With a sequence symmetric in time about its
@@ -25,7 +26,9 @@ use super::angles::{self, Accuracy};
 use super::model::{Fit, Problem, exp_so3, predict_rows};
 use super::noise_model::{Interval, NoiseModel};
 use super::systematics::Systematics;
-use super::{Capture, Drift, Method, Noise, Solution, SolveError, SolverConfig, closed_form};
+use super::{
+    Capture, Drift, Method, Noise, Solution, SolveError, SolverConfig, Threshold, closed_form,
+};
 use super::{gauss_newton, integrity, mirror};
 
 /// How a survey is modelled beyond the dwell averages themselves.
@@ -566,7 +569,14 @@ pub fn solve(
         return Err(invalid("the survey model needs the Gauss-Newton method".into()));
     }
     let mut problem = GlsProblem::new(capture, config, model)?;
-    let threshold = integrity::threshold_value(config.threshold)?;
+    // The false-alarm form of the threshold refers to the χ² of the model in force, χ²(3n − p)
+    // (the white solver's χ²(9) is the product's specification for its 4-position survey).
+    let threshold = match config.threshold {
+        Threshold::FalseAlarm(p) if p > 0.0 && p < 1.0 => {
+            integrity::quantile(f64::from(problem.dof()), 1.0 - p)?
+        }
+        other => integrity::threshold_value(other)?,
+    };
     let (mut primary, mut mirrored) = fit_both(&problem)?;
     if !problem.systematics.is_zero() {
         // The consider covariance depends on the attitude: evaluate it at the first fit and

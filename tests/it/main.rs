@@ -7,6 +7,7 @@ mod characterize;
 mod config_journal;
 mod control;
 mod daemon_e2e;
+mod drift;
 mod hole;
 mod operator;
 mod protocol;

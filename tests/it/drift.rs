@@ -1,0 +1,252 @@
+//! Drift-robust surveys end to end at solver level: captures synthesised by the simulator's
+//! sensor model with the drift profile of issue 10, solved by the white 4-position solver
+//! (before) and by the generalised least squares with the datasheet's covariance and three
+//! drift rates on the mirrored 8-position sequence (after); the Fisher bound figures; the
+//! horizontal tool axis.
+
+pub mod synth;
+
+use northfinder::sim::SimConfig;
+use northfinder::solver::fisher::{self, SurveyTiming};
+use northfinder::solver::gls::SurveyModel;
+use northfinder::solver::model::dcm_from_euler;
+use northfinder::solver::noise_model::Datasheet;
+use northfinder::solver::{
+    Calibration, Capture, Method, Noise, Prior, Site, Solution, SolveError, SolverConfig,
+    Threshold, ZAxis, solve, solve_with,
+};
+use northfinder::units;
+use synth::{Survey, capture, heading_error_deg};
+
+const NAV_ARW_DEG_RT_H: f64 = 0.002;
+const PAPER_ARW_DEG_RT_H: f64 = 0.037_267_799_624_996_5; // 0.5·√(20/3600)
+const SAMPLE_RATE_HZ: f64 = 5.0;
+const SETTLE_S: f64 = 2.0;
+const TRAVEL_PER_90_S: f64 = 1.5;
+
+/// The issue's drift profile on a simulator at `attitude_deg` (roll, pitch, yaw) and latitude:
+/// bias instability 0.05 °/h (τ 300 s), rate random walk 0.01 °/h/√h, temperature coefficient
+/// 0.02 °/h/°C with the sonde warming from 25 °C towards a 45 °C hole (τ 900 s), linear drift
+/// 0.5 °/h/h; the paper's accelerometer.
+pub fn drift_profile(
+    arw_deg_rt_h: f64,
+    attitude_deg: (f64, f64, f64),
+    latitude_deg: f64,
+) -> SimConfig {
+    let mut sim = SimConfig::default();
+    sim.attitude.roll_deg = attitude_deg.0;
+    sim.attitude.pitch_deg = attitude_deg.1;
+    sim.attitude.yaw_deg = attitude_deg.2;
+    sim.site.latitude_deg = latitude_deg;
+    sim.gyro.arw_deg_rt_h = arw_deg_rt_h;
+    sim.gyro.bias_instability_dph = 0.05;
+    sim.gyro.bias_instability_correlation_time_s = 300.0;
+    sim.gyro.bias_random_walk_dph_rt_h = 0.01;
+    sim.gyro.bias_temp_coeff_dph_per_c = 0.02;
+    sim.gyro.bias_drift_dph_per_h = 0.5;
+    sim.temperature.start_c = 25.0;
+    sim.temperature.ambient_c = 45.0;
+    sim
+}
+
+/// The same figures as the daemon's `[sensors]` datasheet (one datasheet fills both).
+pub fn datasheet_of(sim: &SimConfig) -> Datasheet {
+    Datasheet {
+        gyro_arw_deg_rt_h: sim.gyro.arw_deg_rt_h,
+        gyro_bias_instability_dph: sim.gyro.bias_instability_dph,
+        gyro_bias_instability_correlation_time_s: sim.gyro.bias_instability_correlation_time_s,
+        gyro_bias_random_walk_dph_rt_h: sim.gyro.bias_random_walk_dph_rt_h,
+        gyro_bias_drift_dph_per_h: sim.gyro.bias_drift_dph_per_h,
+        gyro_bias_temp_coeff_dph_per_c: sim.gyro.bias_temp_coeff_dph_per_c,
+        gyro_lsb_dph: sim.gyro.lsb_dph,
+        accel_noise_ug_rt_hz: sim.accel.noise_ug_rt_hz,
+        accel_bias_instability_ug: sim.accel.bias_instability_ug,
+        accel_bias_instability_correlation_time_s: sim.accel.bias_instability_correlation_time_s,
+        accel_bias_random_walk_ug_rt_h: sim.accel.bias_random_walk_ug_rt_h,
+        accel_bias_drift_ug_per_h: sim.accel.bias_drift_ug_per_h,
+        accel_bias_temp_coeff_ug_per_c: sim.accel.bias_temp_coeff_ug_per_c,
+        accel_lsb_ug: sim.accel.lsb_ug,
+    }
+}
+
+pub fn solver_config(sim: &SimConfig, dwell_s: f64) -> SolverConfig {
+    SolverConfig {
+        site: Site::at_latitude(sim.site.latitude_deg.to_radians()),
+        noise: Noise::from_densities(
+            units::arw_deg_rt_h_to_rad_rt_s(sim.gyro.arw_deg_rt_h),
+            units::ug_rt_hz_to_m_s2_rt_hz(sim.accel.noise_ug_rt_hz),
+            dwell_s,
+        ),
+        calibration: Calibration::default(),
+        prior: Prior::ZAxis(ZAxis::Up),
+        threshold: Threshold::default(),
+        method: Method::GaussNewton,
+    }
+}
+
+pub fn survey(positions: &[u8], dwell_s: f64) -> Survey {
+    Survey {
+        positions: positions.to_vec(),
+        dwell_s,
+        settle_s: SETTLE_S,
+        travel_time_per_90_deg_s: TRAVEL_PER_90_S,
+        start_s: 60.0,
+        rate_hz: SAMPLE_RATE_HZ,
+    }
+}
+
+pub const FOUR: [u8; 4] = [0, 1, 2, 3];
+pub const MIRRORED: [u8; 8] = [0, 1, 2, 3, 3, 2, 1, 0];
+
+/// The white-noise Cramér-Rao heading sigma of a 4 × 20 s survey (the issue's yardstick), °.
+pub fn white_bound_deg(sim: &SimConfig) -> f64 {
+    let a = &sim.attitude;
+    let c =
+        dcm_from_euler(a.roll_deg.to_radians(), a.pitch_deg.to_radians(), a.yaw_deg.to_radians());
+    let cfg = solver_config(sim, 20.0);
+    let sheet = datasheet_of(sim);
+    let model = SurveyModel::white(
+        units::arw_deg_rt_h_to_rad_rt_s(sheet.gyro_arw_deg_rt_h),
+        units::ug_rt_hz_to_m_s2_rt_hz(sheet.accel_noise_ug_rt_hz),
+        20.0,
+    );
+    let timing = SurveyTiming {
+        dwell_s: 20.0,
+        settle_s: SETTLE_S,
+        travel_time_per_90_deg_s: TRAVEL_PER_90_S,
+    };
+    fisher::predict(&c, &cfg, &model, &FOUR, &timing).unwrap().accuracy.sigma_heading_deg
+}
+
+/// Heading statistics over seeded trials.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Stats {
+    pub rms_deg: f64,
+    pub mean_deg: f64,
+    pub sigma_deg: f64,
+    pub mean_s: f64,
+    pub rejected: usize,
+    pub failed: usize,
+    pub n: usize,
+}
+
+pub fn run(
+    sim: &SimConfig,
+    plan: &Survey,
+    trials: u64,
+    seed0: u64,
+    solver: impl Fn(&Capture) -> Result<Solution, SolveError>,
+) -> Stats {
+    let (mut sq, mut sum, mut sig, mut s_sum, mut rejected, mut failed) =
+        (0.0, 0.0, 0.0, 0.0, 0, 0);
+    for seed in seed0..seed0 + trials {
+        let (cap, truth) = capture(sim, plan, seed);
+        match solver(&cap) {
+            Ok(sol) => {
+                let e = heading_error_deg(&truth, &sol.dcm_local_to_body);
+                sq += e * e;
+                sum += e;
+                sig += sol.sigma_heading_deg.powi(2);
+                rejected += usize::from(!sol.accepted);
+                s_sum += sol.s;
+            }
+            Err(_) => failed += 1,
+        }
+    }
+    let n = (trials as usize - failed) as f64;
+    Stats {
+        rms_deg: (sq / n).sqrt(),
+        mean_deg: sum / n,
+        sigma_deg: (sig / n).sqrt(),
+        mean_s: s_sum / n,
+        rejected,
+        failed,
+        n: trials as usize,
+    }
+}
+
+/// The "after" solver: mirrored sequence, datasheet covariance, drift rates estimated.
+pub fn after(sim: &SimConfig, dwell_s: f64) -> impl Fn(&Capture) -> Result<Solution, SolveError> {
+    let cfg = solver_config(sim, dwell_s);
+    let model = SurveyModel {
+        noise: datasheet_of(sim).noise_model(SAMPLE_RATE_HZ),
+        dwell_s,
+        estimate_drift: true,
+        systematics: Default::default(),
+    };
+    move |cap| solve_with(cap, &cfg, &model)
+}
+
+/// The "before" solver: the paper's white model, 4 positions.
+pub fn before(sim: &SimConfig, dwell_s: f64) -> impl Fn(&Capture) -> Result<Solution, SolveError> {
+    let cfg = solver_config(sim, dwell_s);
+    move |cap| solve(cap, &cfg)
+}
+
+// Trials: the RMS of n trials has a relative standard error of 1/√(2n). The expected RMS of the
+// mirrored GLS is its own bound, 1.09-1.10 × the white 4-position bound here (the bias
+// instability over the 100 s survey), so the 15 % band leaves a 5 % margin; n = 4000 puts that
+// at 4.5 standard errors (1.1 %); the ±10 % check of the reported sigma against the RMS is 9
+// standard errors; the mean's standard error is σ/√n = 0.016 σ, so 0.2 σ is 12 of them. The
+// attitudes use disjoint seeds.
+const TRIALS: u64 = 4000;
+
+const ATTITUDES: [((f64, f64, f64), f64); 3] =
+    [((0.0, 30.0, 30.0), 60.5), ((0.0, 0.0, 0.0), 30.0), ((20.0, 60.0, 100.0), 60.5)];
+
+#[test]
+fn mirrored_gls_with_drift_meets_the_white_bound_honestly_under_drift() {
+    let mut rejected = 0;
+    for (k, (attitude, latitude)) in ATTITUDES.into_iter().enumerate() {
+        let sim = drift_profile(NAV_ARW_DEG_RT_H, attitude, latitude);
+        let bound = white_bound_deg(&sim);
+        let seed0 = 1000 + 100_000 * k as u64;
+        let s = run(&sim, &survey(&MIRRORED, 10.0), TRIALS, seed0, after(&sim, 10.0));
+        eprintln!("after {attitude:?} {latitude}: {s:?} bound {bound:.4}");
+        assert_eq!(s.failed, 0);
+        assert!(
+            (s.rms_deg / bound - 1.0).abs() < 0.15,
+            "RMS {:.4} vs white bound {bound:.4}",
+            s.rms_deg
+        );
+        assert!(s.mean_deg.abs() < 0.2 * bound, "mean {:.4} vs bound {bound:.4}", s.mean_deg);
+        assert!(
+            (s.sigma_deg / s.rms_deg - 1.0).abs() < 0.10,
+            "reported {:.4} vs RMS {:.4}",
+            s.sigma_deg,
+            s.rms_deg
+        );
+        // S is χ²(24 − 9 = 15): mean 15, standard error √(30/n) = 0.09.
+        assert!((s.mean_s - 15.0).abs() < 0.5, "mean S {:.3}", s.mean_s);
+        rejected += s.rejected;
+    }
+    // Default threshold: 1 % false alarm against χ²(15). Over 12000 trials the rate's standard
+    // error is 0.09 %; ±0.5 % is 5.5 of them.
+    let rate = rejected as f64 / (3 * TRIALS) as f64;
+    assert!((rate - 0.01).abs() < 0.005, "false re-measure rate {rate}");
+}
+
+#[test]
+fn the_white_four_position_solver_is_overconfident_and_biased_under_drift() {
+    // The "before" of the issue: same profile, the paper's model. Its sigma is the white bound
+    // while drift adds error it does not model: RMS/σ well above 1 and a mean error of several
+    // tenths of σ (the deterministic drift and warming). 1000 trials: RMS to ±2.2 %.
+    let sim = drift_profile(NAV_ARW_DEG_RT_H, (0.0, 30.0, 30.0), 60.5);
+    let s = run(&sim, &survey(&FOUR, 20.0), 1000, 7, before(&sim, 20.0));
+    eprintln!("before: {s:?}");
+    assert!(s.rms_deg / s.sigma_deg > 1.3, "{s:?}");
+    assert!(s.mean_deg.abs() > 0.5 * s.sigma_deg, "{s:?}");
+}
+
+#[test]
+fn with_the_papers_gyro_the_drift_model_costs_nothing() {
+    // The paper's FOG hides the drift under its noise; the mirrored GLS must stay on the white
+    // bound there too (its correlated part is negligible beside 2.7° of white noise).
+    // 2000 trials: RMS to ±1.6 %, the bound ratio expected ≈ 1.00.
+    let sim = drift_profile(PAPER_ARW_DEG_RT_H, (0.0, 30.0, 30.0), 60.5);
+    let bound = white_bound_deg(&sim);
+    let s = run(&sim, &survey(&MIRRORED, 10.0), 2000, 3, after(&sim, 10.0));
+    eprintln!("paper gyro after: {s:?} bound {bound:.4}");
+    assert!((s.rms_deg / bound - 1.0).abs() < 0.08, "{s:?} bound {bound}");
+    assert!((s.sigma_deg / s.rms_deg - 1.0).abs() < 0.08, "{s:?}");
+}

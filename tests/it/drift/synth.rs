@@ -1,0 +1,92 @@
+//! Captures synthesised sample by sample by the SIMULATOR's physics and sensor model
+//! (`northfinder::sim::physics`), never the solver's: the independent truth of the drift tests
+//! and of the drift section of `examples/accuracy_report.rs`.
+
+use nalgebra::Matrix3;
+use northfinder::sim::SimConfig;
+use northfinder::sim::physics::{
+    Reading, SensorModel, board_temperature_c, body_to_board, dcm_local_to_body,
+    earth_rate_local_rad_s, specific_force_local_m_s2,
+};
+use northfinder::sim::sonde::{RngStream, rng_for};
+use northfinder::solver::{Capture, DwellTiming, IndexAverage};
+
+/// How the survey is run: positions in order, dwell, settling after a move, motor travel.
+#[derive(Debug, Clone)]
+pub struct Survey {
+    /// Index positions (index n is board angle n·90°).
+    pub positions: Vec<u8>,
+    /// Dwell per position, s.
+    pub dwell_s: f64,
+    /// Settling after each move, s.
+    pub settle_s: f64,
+    /// Motor travel per 90°, s.
+    pub travel_time_per_90_deg_s: f64,
+    /// Device time of the first dwell's start (time since power-up), s.
+    pub start_s: f64,
+    /// Sample rate, Hz.
+    pub rate_hz: f64,
+}
+
+/// One capture of `sim` (its attitude, site and sensor settings; `seed` replaces its seed) and
+/// the true DCM. Dwell timing is reported as the sequencer does: mid-time of the samples,
+/// duration N/rate, mean board temperature.
+pub fn capture(sim: &SimConfig, survey: &Survey, seed: u64) -> (Capture, Matrix3<f64>) {
+    let a = &sim.attitude;
+    let c = dcm_local_to_body(
+        a.roll_deg.to_radians(),
+        a.pitch_deg.to_radians(),
+        a.yaw_deg.to_radians(),
+    );
+    let w_b = c * earth_rate_local_rad_s(sim.site.latitude_deg.to_radians());
+    let f_b = c * specific_force_local_m_s2(sim.gravity_m_s2());
+    let mut sensors = SensorModel::new(sim, rng_for(seed, RngStream::Sensors));
+    let dt = 1.0 / survey.rate_hz;
+    let samples = (survey.dwell_s * survey.rate_hz).round() as usize;
+    let mut t = survey.start_s;
+    let mut positions = Vec::new();
+    for (i, &index) in survey.positions.iter().enumerate() {
+        let angle = f64::from(index) * std::f64::consts::FRAC_PI_2;
+        if i > 0 && index != survey.positions[i - 1] {
+            let previous = f64::from(survey.positions[i - 1]) * std::f64::consts::FRAC_PI_2;
+            t += (angle - previous).abs() / std::f64::consts::FRAC_PI_2
+                * survey.travel_time_per_90_deg_s
+                + survey.settle_s;
+        }
+        let board = body_to_board(angle);
+        let (w, f) = (board * w_b, board * f_b);
+        let mut sum = Reading::default();
+        let mut temperature = 0.0;
+        let first = t + 0.5 * dt;
+        for k in 0..samples {
+            let ts = first + k as f64 * dt;
+            let temp = board_temperature_c(sim, ts);
+            sum = sum + sensors.measure(ts, survey.rate_hz, &w, &f, temp, Reading::default());
+            temperature += temp;
+        }
+        let n = samples as f64;
+        positions.push(IndexAverage {
+            index,
+            board_angle_rad: None,
+            gyro_rad_s: sum.gyro_rad_s / n,
+            accel_x_m_s2: sum.accel_x_m_s2 / n,
+            accel_y_m_s2: sum.accel_y_m_s2 / n,
+            timing: Some(DwellTiming {
+                mid_time_s: first + 0.5 * (n - 1.0) * dt,
+                duration_s: Some(n * dt),
+                temperature_c: Some(temperature / n),
+            }),
+        });
+        t += survey.dwell_s;
+    }
+    (Capture { positions }, c)
+}
+
+/// Heading error about the local vertical, degrees (estimate = truth·(I + [ε×]), ε_Up).
+pub fn heading_error_deg(truth: &Matrix3<f64>, rows: &[[f64; 3]; 3]) -> f64 {
+    let est = Matrix3::from_fn(|i, j| rows[i][j]);
+    let r = truth.transpose() * est;
+    let s = 0.5 * (r[(1, 0)] - r[(0, 1)]);
+    let c = 0.5 * (r[(0, 0)] + r[(1, 1)]);
+    s.atan2(c).to_degrees()
+}
