@@ -120,13 +120,14 @@ pub fn predict(
         iterations: 0,
     };
     let information = problem.normal_equations(dcm, &fit.params).n;
-    let (accuracy, rcond, _) = gls::accuracy(&problem, &fit)?;
+    // Noise-free: the residuals vanish, so the covariance is N⁻¹ (the curvature term is 0).
+    let cov = gls::accuracy(&problem, &fit)?;
     Ok(Prediction {
-        accuracy,
+        accuracy: cov.accuracy,
         information,
         dof: problem.dof(),
         survey_s,
-        weakly_observable: rcond < gls::WEAK_RCOND,
+        weakly_observable: cov.weak,
     })
 }
 

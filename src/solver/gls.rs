@@ -55,6 +55,12 @@ impl SurveyModel {
         }
     }
 
+    /// The white model of the paper's per-average sigmas (dwell length 1 s, densities equal to
+    /// the sigmas): what [`super::solve`] falls back on.
+    pub fn per_average(noise: Noise) -> Self {
+        Self::white(noise.gyro_sigma_rad_s, noise.accel_sigma_m_s2, 1.0)
+    }
+
     /// True when the model needs each dwell's device time (correlated noise or drift).
     pub fn needs_times(&self) -> bool {
         self.estimate_drift || !self.noise.is_white()
@@ -427,8 +433,8 @@ fn step_state(
 }
 
 /// Refines (dcm, params) to the minimum of S: Newton where its Hessian is positive definite,
-/// else Gauss-Newton halved, else Levenberg-Marquardt (the scheme of
-/// [`gauss_newton::refine`], on whitened residuals). A near-singular N does not stop the
+/// else the Gauss-Newton step, else adaptive Levenberg-Marquardt (on whitened residuals; the
+/// white solver's [`gauss_newton::refine`] halves Gauss-Newton steps instead). A near-singular N does not stop the
 /// iteration: the Newton Hessian carries the second-order information that remains.
 pub fn refine(
     problem: &GlsProblem,
@@ -439,6 +445,7 @@ pub fn refine(
     let mut x = params;
     let mut last_step = f64::INFINITY;
     let mut history = [f64::INFINITY; gauss_newton::STALL_ITERATIONS];
+    let mut lm_mu = 1e-3;
     for iteration in 1..=gauss_newton::MAX_ITERATIONS {
         let ne = problem.normal_equations(&c, &x);
         if !ne.s.is_finite() {
@@ -460,19 +467,26 @@ pub fn refine(
             .and_then(|ch| try_step(&ch.solve(&ne.g)))
             .map(|(c1, x1, st, s1)| (c1, x1, st, s1, true));
         if let Some(gn) = &gn_step {
-            let mut scale = 1.0;
-            while accepted.is_none() && scale > 1e-3 {
-                accepted = try_step(&(gn * scale)).map(|(c1, x1, st, s1)| (c1, x1, st, s1, false));
-                scale *= 0.5;
+            if accepted.is_none() {
+                accepted = try_step(gn).map(|(c1, x1, st, s1)| (c1, x1, st, s1, false));
             }
         }
-        let mut mu = 1e-3;
-        let diag = DMatrix::from_diagonal(&ne.n.diagonal());
-        while accepted.is_none() && mu < 1e12 {
-            accepted = nalgebra::Cholesky::new(&hessian + &diag * mu)
+        // Levenberg-Marquardt on the Newton Hessian with a damping that adapts across
+        // iterations (Marquardt: shrink after a success, grow after a failure): it follows the
+        // curved, nearly flat valley of a weakly observable attitude where halved
+        // Gauss-Newton steps crawl.
+        let diag = DMatrix::from_diagonal(&ne.n.diagonal().map(|v| v.max(1e-300)));
+        let mut tries = 0;
+        while accepted.is_none() && tries < 60 {
+            tries += 1;
+            accepted = nalgebra::Cholesky::new(&hessian + &diag * lm_mu)
                 .and_then(|ch| try_step(&ch.solve(&ne.g)))
                 .map(|(c1, x1, st, s1)| (c1, x1, st, s1, false));
-            mu *= 10.0;
+            if accepted.is_some() {
+                lm_mu = (lm_mu / 3.0).max(1e-12);
+            } else {
+                lm_mu *= 4.0;
+            }
         }
         let Some((c_new, x_new, step, s_new, undamped)) = accepted else {
             return Ok(GlsFit { dcm: c, params: x, s: ne.s, iterations: iteration });
@@ -545,18 +559,50 @@ pub fn fit_both(problem: &GlsProblem) -> Result<(GlsFit, GlsFit), SolveError> {
     Ok((a, b))
 }
 
-/// Accuracy of a fit and the rcond of its scaled normal matrix, with the covariance.
-pub fn accuracy(
-    problem: &GlsProblem,
-    fit: &GlsFit,
-) -> Result<(Accuracy, f64, DMatrix<f64>), SolveError> {
+/// The covariance of a fit and what it rests on.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FitCovariance {
+    /// 1-sigma of every reported angle and bias.
+    pub accuracy: Accuracy,
+    /// Covariance of (δ, biases[, drift]).
+    pub covariance: DMatrix<f64>,
+    /// Estimated reciprocal condition number of the scaled normal matrix N.
+    pub rcond: f64,
+    /// N is weak (rcond below [`WEAK_RCOND`]): the covariance is the inverse of the observed
+    /// information (the Newton Hessian N − Σ(Σ⁻¹r)·∇²h, whose curvature term carries the
+    /// second-order information left when the first-order one vanishes) where that is
+    /// positive definite, else N⁻¹.
+    pub weak: bool,
+}
+
+/// Covariance and sigmas at a fit: N⁻¹ (the Cramér-Rao bound) where the attitude is
+/// first-order observable; near the unobservable set the observed information; `Singular` only
+/// where neither is invertible (the data cannot decide).
+pub fn accuracy(problem: &GlsProblem, fit: &GlsFit) -> Result<FitCovariance, SolveError> {
     let ne = problem.normal_equations(&fit.dcm, &fit.params);
-    let f = factor(problem, &ne.n)?;
-    let p = &f.inverse;
+    let expected = factor(problem, &ne.n);
+    let (covariance, rcond, weak) = match expected {
+        Ok(f) if f.rcond >= WEAK_RCOND => (f.inverse, f.rcond, false),
+        other => {
+            let rcond = other.as_ref().map_or(0.0, |f| f.rcond);
+            let mut observed = ne.n.clone();
+            for a in 0..3 {
+                for b in 0..3 {
+                    observed[(a, b)] -= ne.curvature[(a, b)];
+                }
+            }
+            match (factor(problem, &observed), other) {
+                (Ok(h), _) => (h.inverse, rcond, true),
+                (Err(_), Ok(f)) => (f.inverse, rcond, true),
+                (Err(e), Err(_)) => return Err(e),
+            }
+        }
+    };
+    let p = &covariance;
     let p_rot = nalgebra::Matrix3::from_fn(|i, j| p[(i, j)]);
     let mut acc = angles::rotation_accuracy(&fit.dcm, &p_rot);
     acc.sigma_biases = [p[(3, 3)].sqrt(), p[(4, 4)].sqrt(), p[(5, 5)].sqrt()];
-    Ok((acc, f.rcond, f.inverse))
+    Ok(FitCovariance { accuracy: acc, covariance, rcond, weak })
 }
 
 /// Solves a capture under `model` (see [`super::solve_with`]).
@@ -585,20 +631,21 @@ pub fn solve(
         primary = refine(&problem, primary.dcm, primary.params.clone())?;
         mirrored = refine(&problem, mirrored.dcm, mirrored.params.clone())?;
     }
-    let (acc_primary, rcond_primary, cov_primary) = accuracy(&problem, &primary)?;
+    let cov_primary = accuracy(&problem, &primary)?;
     let choice = mirror::choose(
         &config.prior,
         &primary.as_fit(),
-        &acc_primary,
+        &cov_primary.accuracy,
         &mirrored.as_fit(),
-        &acc_primary,
+        &cov_primary.accuracy,
     );
-    let (chosen, (acc, rcond, cov), other) = if choice.first {
-        (primary, (acc_primary, rcond_primary, cov_primary), mirrored)
+    let (chosen, cov, other) = if choice.first {
+        (primary, cov_primary, mirrored)
     } else {
-        let a = accuracy(&problem, &mirrored)?;
-        (mirrored, a, primary)
+        let c = accuracy(&problem, &mirrored)?;
+        (mirrored, c, primary)
     };
+    let acc = cov.accuracy;
     let mut solution = super::assemble(
         &problem.base,
         Method::GaussNewton,
@@ -615,15 +662,15 @@ pub fn solve(
         res.accel_y_m_s2 = r[3 * i + 2];
     }
     solution.dof = problem.dof();
-    solution.weakly_observable = rcond < WEAK_RCOND;
+    solution.weakly_observable = cov.weak;
     if problem.estimate_drift {
         solution.drift = Some(Drift {
             gyro_rad_s_per_s: chosen.params[3],
             accel_x_m_s2_per_s: chosen.params[4],
             accel_y_m_s2_per_s: chosen.params[5],
-            sigma_gyro_rad_s_per_s: cov[(6, 6)].sqrt(),
-            sigma_accel_x_m_s2_per_s: cov[(7, 7)].sqrt(),
-            sigma_accel_y_m_s2_per_s: cov[(8, 8)].sqrt(),
+            sigma_gyro_rad_s_per_s: cov.covariance[(6, 6)].sqrt(),
+            sigma_accel_x_m_s2_per_s: cov.covariance[(7, 7)].sqrt(),
+            sigma_accel_y_m_s2_per_s: cov.covariance[(8, 8)].sqrt(),
         });
     }
     Ok(solution)

@@ -394,7 +394,23 @@ pub fn solve(capture: &Capture, config: &SolverConfig) -> Result<Solution, Solve
         Method::Classic => classic::accuracy(&problem, fit),
     };
     let (primary, mirrored) = match config.method {
-        Method::GaussNewton => gauss_newton::fit_both(&problem)?,
+        Method::GaussNewton => match gauss_newton::fit_both(&problem) {
+            Ok(fits) => fits,
+            // Near a horizontal tool axis pointing East-West the minimum is degenerate and the
+            // white iteration may stall or meet a near-singular step: the generalised solver's
+            // adaptive Levenberg-Marquardt reaches it; the S threshold stays the white one.
+            Err(SolveError::NotConverged { .. } | SolveError::Singular { .. }) => {
+                let mut solution =
+                    gls::solve(capture, config, &gls::SurveyModel::per_average(config.noise))?;
+                // Reached only near the unobservable set: flagged whatever the final rcond.
+                solution.weakly_observable = true;
+                solution.s_threshold = threshold;
+                solution.accepted = solution.s <= threshold;
+                solution.alternate.accepted = solution.alternate.s <= threshold;
+                return Ok(solution);
+            }
+            Err(e) => return Err(e),
+        },
         Method::Classic => classic::fit_both(&problem)?,
     };
     // The mirror image has the same sigmas (exactly so with the default calibration), so the

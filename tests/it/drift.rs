@@ -250,3 +250,70 @@ fn with_the_papers_gyro_the_drift_model_costs_nothing() {
     assert!((s.rms_deg / bound - 1.0).abs() < 0.08, "{s:?} bound {bound}");
     assert!((s.sigma_deg / s.rms_deg - 1.0).abs() < 0.08, "{s:?}");
 }
+
+#[test]
+fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
+    // Exactly horizontal tool axis (roll 90°), random azimuth, the paper's noise at 60.5°, an
+    // expected azimuth 10° off as the prior (a well plan). Before issue 10 about 5.7 % of these
+    // ended in `NotConverged` / `Singular` (114 of 2000 in the accuracy report's setting); now
+    // every one has a least-squares answer. Those flagged `weakly_observable` lie near
+    // of East-West (40° at most), and their reported heading sigma (from the observed information, or the
+    // 180° cap) is not below the error actually made there.
+    use nalgebra::Vector3;
+    use northfinder::solver::angles::Angles;
+    use northfinder::solver::plan::noise_free_capture;
+    use rand::{RngExt, SeedableRng};
+    use rand_distr::{Distribution, Normal};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let (mut weak, mut weak_err_sq, mut weak_sigma_sq) = (0usize, 0.0, 0.0);
+    let trials = 1000;
+    for _ in 0..trials {
+        let yaw: f64 = rng.random_range(-180.0..180.0);
+        let truth = dcm_from_euler(90f64.to_radians(), 0.0, yaw.to_radians());
+        let a = Angles::of(&truth);
+        let cfg = SolverConfig {
+            site: Site::at_latitude(60.5f64.to_radians()),
+            noise: Noise {
+                gyro_sigma_rad_s: 0.5 * units::DEG_PER_HOUR_RAD_S,
+                accel_sigma_m_s2: 30.0 * units::MICRO_G_M_S2,
+            },
+            calibration: Calibration::default(),
+            prior: Prior::Azimuth { azimuth_rad: (a.azimuth_deg + 10.0).to_radians() },
+            threshold: Threshold::default(),
+            method: Method::GaussNewton,
+        };
+        let ng = Normal::new(0.0, cfg.noise.gyro_sigma_rad_s).unwrap();
+        let na = Normal::new(0.0, cfg.noise.accel_sigma_m_s2).unwrap();
+        let biases = Vector3::new(5.0 * units::DEG_PER_HOUR_RAD_S, 0.0196, -0.0196);
+        let mut cap = noise_free_capture(
+            &truth,
+            &biases,
+            cfg.site.latitude_rad,
+            cfg.site.gravity_m_s2,
+            &cfg.calibration,
+            &FOUR,
+        )
+        .unwrap();
+        for p in &mut cap.positions {
+            p.gyro_rad_s += ng.sample(&mut rng);
+            p.accel_x_m_s2 += na.sample(&mut rng);
+            p.accel_y_m_s2 += na.sample(&mut rng);
+        }
+        let sol = solve(&cap, &cfg).unwrap_or_else(|e| panic!("azimuth {:.1}: {e}", a.azimuth_deg));
+        if sol.weakly_observable {
+            let from_east_west = (a.azimuth_deg.rem_euclid(180.0) - 90.0).abs();
+            assert!(from_east_west < 40.0, "weak at azimuth {:.1}", a.azimuth_deg);
+            weak += 1;
+            weak_err_sq += heading_error_deg(&truth, &sol.dcm_local_to_body).powi(2);
+            weak_sigma_sq += sol.sigma_heading_deg.powi(2);
+        }
+    }
+    eprintln!(
+        "horizontal: {weak} of {trials} weak; their heading RMS {:.2}°, reported {:.2}°",
+        (weak_err_sq / weak as f64).sqrt(),
+        (weak_sigma_sq / weak as f64).sqrt()
+    );
+    // Some, but few, are weak (about 4 % at this latitude).
+    assert!(weak > 5 && weak < 100, "{weak}");
+    assert!(weak_sigma_sq >= weak_err_sq, "reported sigma below the error made");
+}

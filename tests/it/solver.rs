@@ -84,6 +84,28 @@ fn noise_free_recovery_on_a_dense_grid_with_large_biases() {
                     let cfg = config(lat, Prior::ZAxis(up));
                     let cap = capture_at(&truth, biases, &cfg);
                     let sol = match solve(&cap, &cfg) {
+                        Ok(s) if s.weakly_observable => {
+                            // Only where the attitude is first-order unobservable: tool axis
+                            // horizontal and pointing East or West (f_z = ω_z = 0). The minimum
+                            // is then fourth-order flat (S ∝ δ⁴), so noise-free data pin it to
+                            // ~1e-4° only; S itself must vanish.
+                            let z = truth.row(2);
+                            assert!(
+                                z[2].abs() < 1e-9 && z[0].abs() < 1e-9,
+                                "({roll},{pitch},{yaw}) lat {lat}: weak, tool axis {z:?}"
+                            );
+                            let a = dcm_of(&s.dcm_local_to_body);
+                            let b = dcm_of(&s.alternate.dcm_local_to_body);
+                            let err =
+                                angle_between_deg(&a, &truth).min(angle_between_deg(&b, &truth));
+                            assert!(
+                                err < 1e-2,
+                                "({roll},{pitch},{yaw}) lat {lat}: weak, error {err}°"
+                            );
+                            assert!(s.s < 1e-6, "S {}", s.s);
+                            singular += 1;
+                            continue;
+                        }
                         Ok(s) => s,
                         Err(SolveError::Singular { .. }) => {
                             // Allowed only where the attitude is truly unobservable: tool axis
@@ -355,7 +377,12 @@ fn unobservable_cases_are_reported_not_guessed() {
     // Tool axis horizontal pointing East: f_z = ω_z = 0, tilt and heading first-order blind.
     let truth = euler_deg(0.0, 90.0, -90.0);
     let cap = capture_at(&truth, Vector3::zeros(), &cfg);
-    assert!(matches!(solve(&cap, &cfg), Err(SolveError::Singular { .. })));
+    // The least-squares solution still exists (S is fourth-order in the blind directions):
+    // it is returned, flagged, with sigmas that say "undefined" (the 180° cap).
+    let sol = solve(&cap, &cfg).unwrap();
+    assert!(sol.weakly_observable);
+    assert_eq!(sol.sigma_heading_deg, 180.0);
+    assert!(angle_between_deg(&dcm_of(&sol.dcm_local_to_body), &truth) < 1e-2);
     // Only two distinct board angles (0° and 180°, measured twice): ω_x is never seen.
     let level = capture_at(&euler_deg(1.0, 2.0, 3.0), Vector3::zeros(), &cfg);
     let two = Capture {
