@@ -317,3 +317,44 @@ fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
     assert!(weak > 5 && weak < 100, "{weak}");
     assert!(weak_sigma_sq >= weak_err_sq, "reported sigma below the error made");
 }
+
+#[test]
+fn mirrored_sequence_makes_linear_drift_free_in_the_fisher_bound() {
+    // Issue 10's figures: nav FOG (ARW 0.002 °/√h), latitude 60.5°, white noise. The 4 × 20 s
+    // survey without drift terms and the mirrored 8 × 10 s survey with three drift rates
+    // estimated have the same Cramér-Rao heading sigma: 0.147° level, 0.152° at pitch 30°,
+    // 0.288° at roll 20° pitch 60° yaw 100°. These need the gyro only: they hold to the third
+    // digit for any accelerometer at or below the paper's 30 µg per 20 s (134 µg/√Hz; checked
+    // at that and at 30 µg/√Hz); a 10× noisier accelerometer adds 0.5 % at level.
+    let arw = units::arw_deg_rt_h_to_rad_rt_s(NAV_ARW_DEG_RT_H);
+    let t4 = SurveyTiming {
+        dwell_s: 20.0,
+        settle_s: SETTLE_S,
+        travel_time_per_90_deg_s: TRAVEL_PER_90_S,
+    };
+    let t8 = SurveyTiming { dwell_s: 10.0, ..t4 };
+    for accel_ug_rt_hz in [134.164, 30.0] {
+        let accel = units::ug_rt_hz_to_m_s2_rt_hz(accel_ug_rt_hz);
+        let white = SurveyModel::white(arw, accel, 20.0);
+        let drift = SurveyModel { estimate_drift: true, ..white };
+        for ((r, p, y), expected) in
+            [((0.0, 0.0, 30.0), 0.147), ((0.0, 30.0, 30.0), 0.152), ((20.0, 60.0, 100.0), 0.288)]
+        {
+            let c = dcm_from_euler(f64::to_radians(r), f64::to_radians(p), f64::to_radians(y));
+            let sim = drift_profile(NAV_ARW_DEG_RT_H, (r, p, y), 60.5);
+            let cfg = solver_config(&sim, 20.0);
+            let four = fisher::predict(&c, &cfg, &white, &FOUR, &t4).unwrap();
+            let mirrored = fisher::predict(&c, &cfg, &drift, &MIRRORED, &t8).unwrap();
+            let four_drift = fisher::predict(&c, &cfg, &drift, &FOUR, &t4).unwrap();
+            let h4 = four.accuracy.sigma_heading_deg;
+            let h8 = mirrored.accuracy.sigma_heading_deg;
+            assert!((h4 - expected).abs() < 5e-4, "({r},{p},{y}): {h4}");
+            assert!((h8 / h4 - 1.0).abs() < 1e-9, "({r},{p},{y}): {h8} vs {h4}");
+            assert_eq!((four.dof, mirrored.dof), (6, 15));
+            // Without the symmetry, drift terms cost heading information.
+            assert!(four_drift.accuracy.sigma_heading_deg > 1.5 * h4);
+            // Only the motor time grows: 3 more moves of 90° (1.5 s) and settling (2 s).
+            assert!((mirrored.survey_s - four.survey_s - 3.0 * 3.5).abs() < 1e-9);
+        }
+    }
+}
