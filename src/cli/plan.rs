@@ -8,7 +8,10 @@ use serde::Serialize;
 
 use crate::angles::{ToolAngleSigmas, ToolAngles};
 use crate::solver::angles::{dcm_from_survey, tool_angles};
+use crate::solver::fisher::{self, SurveyTiming};
+use crate::solver::gls::SurveyModel;
 use crate::solver::model::dcm_from_euler;
+use crate::solver::noise_model::Datasheet;
 use crate::solver::{
     Calibration, Method, Noise, Prior, Site, SolverConfig, Threshold, ZAxis, plan, validate,
 };
@@ -72,6 +75,40 @@ pub struct Args {
     /// (needs the density form of the sensor spec).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
     pub target_heading_deg: Option<f64>,
+    /// Position sequence, index numbers in order, repeats allowed (e.g. 0,1,2,3,3,2,1,0);
+    /// default: each calibrated index once.
+    #[arg(long, value_delimiter = ',', value_name = "N,N,...")]
+    pub positions: Option<Vec<u8>>,
+    /// Estimate a linear bias rate per sensor (3 more unknowns).
+    #[arg(long)]
+    pub estimate_drift: bool,
+    /// Settling time after each move, s (survey time and dwell mid-times).
+    #[arg(long, value_name = "S", default_value_t = 2.0)]
+    pub settle_s: f64,
+    /// Motor travel time per 90° of board rotation, s.
+    #[arg(long, value_name = "S", default_value_t = 1.5)]
+    pub travel_time_per_90_deg_s: f64,
+    /// Gyro bias instability (first-order Gauss-Markov 1-sigma), °/h.
+    #[arg(long, value_name = "DPH", default_value_t = 0.0)]
+    pub gyro_bias_instability_dph: f64,
+    /// Correlation time of the gyro bias instability, s.
+    #[arg(long, value_name = "S", default_value_t = 300.0)]
+    pub gyro_bias_instability_correlation_time_s: f64,
+    /// Gyro rate random walk, °/h/√h.
+    #[arg(long, value_name = "DPH_RT_H", default_value_t = 0.0)]
+    pub gyro_bias_random_walk_dph_rt_h: f64,
+    /// Gyro linear bias drift (1-sigma of the rate), °/h per hour.
+    #[arg(long, value_name = "DPH_PER_H", default_value_t = 0.0)]
+    pub gyro_bias_drift_dph_per_h: f64,
+    /// Accelerometer bias instability (Gauss-Markov 1-sigma), µg.
+    #[arg(long, value_name = "UG", default_value_t = 0.0)]
+    pub accel_bias_instability_ug: f64,
+    /// Accelerometer bias random walk, µg/√h.
+    #[arg(long, value_name = "UG_RT_H", default_value_t = 0.0)]
+    pub accel_bias_random_walk_ug_rt_h: f64,
+    /// Accelerometer linear bias drift (1-sigma of the rate), µg per hour.
+    #[arg(long, value_name = "UG_PER_H", default_value_t = 0.0)]
+    pub accel_bias_drift_ug_per_h: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -98,6 +135,15 @@ pub struct PlanReport {
     pub sigma: ToolAngleSigmas,
     /// Dwell per position reaching `--target-heading-deg`, s.
     pub required_dwell_s: Option<f64>,
+    /// The position sequence, index numbers in order.
+    pub sequence: Vec<u8>,
+    /// Whether drift rates are estimated.
+    pub estimate_drift: bool,
+    /// Degrees of freedom of S.
+    pub dof: u32,
+    /// Survey time from the first dwell's start to the last one's end (moves and settling
+    /// included), s, when the dwell is given.
+    pub survey_s: Option<f64>,
 }
 
 fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, String> {
@@ -181,29 +227,197 @@ impl Args {
             method: Method::GaussNewton,
         };
         validate(&config).map_err(|e| e.to_string())?;
-        let acc = plan::predict(&dcm, &config).map_err(|e| format!("at this attitude: {e}"))?;
-        let required_dwell_s = match (self.target_heading_deg, dwell_s, self.gyro_arw_deg_rt_h) {
-            (Some(target), Some(t), Some(_)) => {
-                let target = finite_in("--target-heading-deg", target, 1e-6, 180.0)?;
-                // White noise: σ ∝ 1/√T for the gyro-limited heading.
-                Some(t * (acc.sigma.heading_deg / target).powi(2))
-            }
-            (Some(_), _, _) => {
-                return Err("--target-heading-deg needs --gyro-arw-deg-rt-h and --dwell-s".into());
-            }
-            _ => None,
+        let sequence: Vec<u8> = match &self.positions {
+            Some(p) => p.clone(),
+            None => (0..self.index_angles_deg.len() as u8).collect(),
+        };
+        if sequence.len() < 3 || sequence.len() > 256 {
+            return Err(format!("--positions needs 3..256 entries, got {}", sequence.len()));
+        }
+        if let Some(&bad) =
+            sequence.iter().find(|&&p| usize::from(p) >= self.index_angles_deg.len())
+        {
+            return Err(format!(
+                "--positions: index {bad} has no calibrated angle ({} in --index-angles-deg)",
+                self.index_angles_deg.len()
+            ));
+        }
+        let sheet = self.datasheet()?;
+        let general = self.positions.is_some() || self.estimate_drift || !sheet.is_white();
+        let (acc, dof, survey_s, required_dwell_s) = if general {
+            let (Some(t), Some(_), Some(_)) =
+                (dwell_s, self.gyro_arw_deg_rt_h, self.accel_noise_ug_rt_hz)
+            else {
+                return Err("--positions, --estimate-drift and the drift figures need \
+                            --gyro-arw-deg-rt-h, --accel-noise-ug-rt-hz and --dwell-s"
+                    .into());
+            };
+            let predict_at = |dwell: f64| {
+                let timing = SurveyTiming {
+                    dwell_s: dwell,
+                    settle_s: self.settle_s,
+                    travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
+                };
+                let model = SurveyModel {
+                    noise: sheet.sheet.noise_model(0.0),
+                    dwell_s: dwell,
+                    estimate_drift: self.estimate_drift,
+                    systematics: Default::default(),
+                };
+                fisher::predict(&dcm, &config, &model, &sequence, &timing)
+                    .map_err(|e| format!("at this attitude: {e}"))
+            };
+            let p = predict_at(t)?;
+            let required = match self.target_heading_deg {
+                Some(target) => {
+                    let target = finite_in("--target-heading-deg", target, 1e-6, 180.0)?;
+                    Some(required_dwell(target, &predict_at)?)
+                }
+                None => None,
+            };
+            (p.accuracy, p.dof, Some(p.survey_s), required)
+        } else {
+            let acc = plan::predict(&dcm, &config).map_err(|e| format!("at this attitude: {e}"))?;
+            let required = match (self.target_heading_deg, dwell_s, self.gyro_arw_deg_rt_h) {
+                (Some(target), Some(t), Some(_)) => {
+                    let target = finite_in("--target-heading-deg", target, 1e-6, 180.0)?;
+                    // White noise: σ ∝ 1/√T for the gyro-limited heading.
+                    Some(t * (acc.sigma.heading_deg / target).powi(2))
+                }
+                (Some(_), _, _) => {
+                    return Err(
+                        "--target-heading-deg needs --gyro-arw-deg-rt-h and --dwell-s".into()
+                    );
+                }
+                _ => None,
+            };
+            let moves = sequence.windows(2).filter(|w| w[0] != w[1]).count() as f64;
+            let turned: f64 = sequence
+                .windows(2)
+                .map(|w| {
+                    (self.index_angles_deg[usize::from(w[1])]
+                        - self.index_angles_deg[usize::from(w[0])])
+                    .abs()
+                })
+                .sum();
+            let survey = dwell_s.map(|t| {
+                sequence.len() as f64 * t
+                    + moves * self.settle_s
+                    + turned / 90.0 * self.travel_time_per_90_deg_s
+            });
+            (acc, (3 * sequence.len()).saturating_sub(6) as u32, survey, required)
         };
         Ok(PlanReport {
             latitude_deg,
             gyro_sigma_rad_s,
             accel_sigma_m_s2,
             dwell_s,
-            positions: self.index_angles_deg.len(),
+            positions: sequence.len(),
             attitude: tool_angles(&dcm),
             sigma: acc.sigma,
             required_dwell_s,
+            sequence,
+            estimate_drift: self.estimate_drift,
+            dof,
+            survey_s,
         })
     }
+
+    fn datasheet(&self) -> Result<Sheet, String> {
+        let nonneg = |name: &str, v: f64| finite_in(name, v, 0.0, 1e9);
+        let sheet = Datasheet {
+            gyro_arw_deg_rt_h: self.gyro_arw_deg_rt_h.unwrap_or(0.0),
+            gyro_bias_instability_dph: nonneg(
+                "--gyro-bias-instability-dph",
+                self.gyro_bias_instability_dph,
+            )?,
+            gyro_bias_instability_correlation_time_s: finite_in(
+                "--gyro-bias-instability-correlation-time-s",
+                self.gyro_bias_instability_correlation_time_s,
+                1e-3,
+                1e9,
+            )?,
+            gyro_bias_random_walk_dph_rt_h: nonneg(
+                "--gyro-bias-random-walk-dph-rt-h",
+                self.gyro_bias_random_walk_dph_rt_h,
+            )?,
+            gyro_bias_drift_dph_per_h: nonneg(
+                "--gyro-bias-drift-dph-per-h",
+                self.gyro_bias_drift_dph_per_h,
+            )?,
+            accel_noise_ug_rt_hz: self.accel_noise_ug_rt_hz.unwrap_or(0.0),
+            accel_bias_instability_ug: nonneg(
+                "--accel-bias-instability-ug",
+                self.accel_bias_instability_ug,
+            )?,
+            accel_bias_random_walk_ug_rt_h: nonneg(
+                "--accel-bias-random-walk-ug-rt-h",
+                self.accel_bias_random_walk_ug_rt_h,
+            )?,
+            accel_bias_drift_ug_per_h: nonneg(
+                "--accel-bias-drift-ug-per-h",
+                self.accel_bias_drift_ug_per_h,
+            )?,
+            ..Datasheet::default()
+        };
+        finite_in("--settle-s", self.settle_s, 0.0, 1e6)?;
+        finite_in("--travel-time-per-90-deg-s", self.travel_time_per_90_deg_s, 0.0, 1e6)?;
+        Ok(Sheet { sheet })
+    }
+}
+
+/// The datasheet of the flags.
+struct Sheet {
+    sheet: Datasheet,
+}
+
+impl Sheet {
+    /// No time-correlated term given.
+    fn is_white(&self) -> bool {
+        self.sheet.noise_model(0.0).is_white()
+    }
+}
+
+/// The shortest dwell per position at which the predicted heading sigma meets `target`. With
+/// correlated noise σ(T) is not ∝ 1/√T: it has a floor (a random walk grows with the survey),
+/// so the minimum over a log grid from 10 ms to 10⁵ s is found first, then bisection on the
+/// falling branch below it.
+fn required_dwell(
+    target: f64,
+    predict_at: &dyn Fn(f64) -> Result<fisher::Prediction, String>,
+) -> Result<f64, String> {
+    let sigma = |t: f64| predict_at(t).map(|p| p.accuracy.sigma.heading_deg);
+    let grid: Vec<f64> = (0..=70).map(|k| 1e-2 * 10f64.powf(f64::from(k) / 10.0)).collect();
+    let mut best = (f64::INFINITY, grid[0]);
+    for &t in &grid {
+        let s = sigma(t)?;
+        if s < best.0 {
+            best = (s, t);
+        }
+        if s <= target {
+            break;
+        }
+    }
+    if best.0 > target {
+        return Err(format!(
+            "no single survey reaches a heading sigma of {target}° with this drift model: the \
+             best is {:.4}° at a dwell of {:.1} s per position",
+            best.0, best.1
+        ));
+    }
+    let (mut lo, mut hi) = ((best.1 / 10f64.powf(0.1)).ln(), best.1.ln());
+    if sigma(lo.exp())? <= target {
+        lo = 1e-2f64.ln();
+    }
+    for _ in 0..60 {
+        let mid = 0.5 * (lo + hi);
+        if sigma(mid.exp())? > target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Ok(hi.exp())
 }
 
 fn print_text(r: &PlanReport) {
@@ -237,6 +451,19 @@ fn print_text(r: &PlanReport) {
         "  azimuth   {:.3}°   toolface {:.3}°   (180 = undefined at this attitude)",
         r.sigma.azimuth_deg, r.sigma.toolface_deg
     );
+    let sequence: Vec<String> = r.sequence.iter().map(u8::to_string).collect();
+    println!(
+        "  sequence  {} ({} dwells{}), S has {} degrees of freedom",
+        sequence.join(","),
+        r.sequence.len(),
+        if r.estimate_drift { ", drift rates estimated" } else { "" },
+        r.dof
+    );
+    if let Some(t) = r.survey_s {
+        println!(
+            "  survey    {t:.1} s from the first dwell to the last (moves and settling included)"
+        );
+    }
     if let Some(t) = r.required_dwell_s {
         println!("  dwell for the target heading sigma: {t:.1} s per position");
     }
@@ -263,5 +490,83 @@ pub fn run(args: Args) -> ExitCode {
             eprintln!("northfinder plan: {message}");
             ExitCode::from(2)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use clap::Parser;
+
+    #[derive(Parser)]
+    struct Cli {
+        #[command(flatten)]
+        args: Args,
+    }
+
+    fn report(extra: &[&str]) -> Result<PlanReport, String> {
+        let mut argv = vec![
+            "plan",
+            "--gyro-arw-deg-rt-h",
+            "0.002",
+            "--accel-noise-ug-rt-hz",
+            "134.164",
+            "--latitude-deg",
+            "60.5",
+            "--pitch-deg",
+            "30",
+            "--yaw-deg",
+            "30",
+        ];
+        argv.extend_from_slice(extra);
+        Cli::try_parse_from(argv).map_err(|e| e.to_string())?.args.report()
+    }
+
+    #[test]
+    fn sequence_and_drift_flags_reach_the_fisher_bound() {
+        // Issue 10: 0.152° at pitch 30 for 4 × 20 s, the same for the mirrored 8 × 10 s with
+        // drift rates; the latter takes three more moves (3 × (1.5 s + 2 s)).
+        let four = report(&["--dwell-s", "20"]).unwrap();
+        let mirrored =
+            report(&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"])
+                .unwrap();
+        assert!((four.sigma.heading_deg - 0.152).abs() < 5e-4, "{}", four.sigma.heading_deg);
+        assert!((mirrored.sigma.heading_deg / four.sigma.heading_deg - 1.0).abs() < 1e-9);
+        assert_eq!((four.dof, mirrored.dof), (6, 15));
+        assert!((mirrored.survey_s.unwrap() - four.survey_s.unwrap() - 10.5).abs() < 1e-9);
+        // White noise through the general path: σ ∝ 1/√T, so the required dwell for half the
+        // sigma is four times the dwell (independent of the bisection).
+        let target = format!("{}", mirrored.sigma.heading_deg / 2.0);
+        let r = report(&[
+            "--dwell-s",
+            "10",
+            "--positions",
+            "0,1,2,3,3,2,1,0",
+            "--estimate-drift",
+            "--target-heading-deg",
+            &target,
+        ])
+        .unwrap();
+        assert!((r.required_dwell_s.unwrap() / 40.0 - 1.0).abs() < 1e-6, "{r:?}");
+        // A drift model: the sigma grows, and a random walk puts a floor under it.
+        let drifting =
+            ["--gyro-bias-instability-dph", "0.05", "--gyro-bias-random-walk-dph-rt-h", "0.01"];
+        let mut args =
+            vec!["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"];
+        args.extend_from_slice(&drifting);
+        let d = report(&args).unwrap();
+        assert!(d.sigma.heading_deg > 1.05 * mirrored.sigma.heading_deg);
+        args.extend_from_slice(&["--target-heading-deg", "0.01"]);
+        assert!(report(&args).unwrap_err().contains("no single survey"));
+    }
+
+    #[test]
+    fn bad_sequences_are_refused() {
+        let e = report(&["--dwell-s", "10", "--positions", "0,1,9"]).unwrap_err();
+        assert!(e.contains("index 9"), "{e}");
+        let e = report(&["--dwell-s", "10", "--positions", "0,1"]).unwrap_err();
+        assert!(e.contains("3..256"), "{e}");
+        let e = report(&["--positions", "0,1,2,3,3,2,1,0"]).unwrap_err();
+        assert!(e.contains("--dwell-s"), "{e}");
     }
 }

@@ -164,8 +164,9 @@ mod tests {
             let white = plan::predict(&c, &cfg).unwrap();
             let gls = predict(&c, &cfg, &model, &[0, 1, 2, 3], &timing).unwrap();
             let rel = (gls.accuracy.sigma_heading_deg / white.sigma_heading_deg - 1.0).abs();
+            // Same model, different arithmetic (whitened residuals vs weights): rounding only.
             assert!(
-                rel < 1e-9,
+                rel < 1e-7,
                 "{r} {p} {y}: {} vs {}",
                 gls.accuracy.sigma_heading_deg,
                 white.sigma_heading_deg

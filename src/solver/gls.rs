@@ -24,8 +24,9 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use super::angles::{self, Accuracy};
 use super::model::{Fit, Problem, exp_so3, predict_rows};
-use super::noise_model::{Interval, NoiseModel};
+use super::noise_model::{Interval, NoiseModel, sensor_covariance};
 use super::systematics::Systematics;
+use super::whiten::Whitener;
 use super::{
     Capture, Drift, Method, Noise, Solution, SolveError, SolverConfig, Threshold, closed_form,
 };
@@ -84,9 +85,10 @@ pub struct GlsProblem {
     /// Whether drift rates are unknowns.
     pub estimate_drift: bool,
     intervals: Vec<Interval>,
-    noise_cov: DMatrix<f64>,
-    /// Lower Cholesky factor of the covariance in force.
-    factor: DMatrix<f64>,
+    /// Covariance blocks of the gyro and of each accelerometer axis (n × n).
+    noise_blocks: [DMatrix<f64>; 2],
+    /// Whitening by the covariance in force.
+    whitener: Whitener,
     measured_angle: Vec<bool>,
     systematics: Systematics,
     gyro_matrix: Matrix3<f64>,
@@ -123,11 +125,8 @@ fn invalid(reason: String) -> SolveError {
     SolveError::InvalidInput { reason }
 }
 
-/// Lower Cholesky factor of a covariance, or an error naming it.
-fn cholesky(cov: DMatrix<f64>) -> Result<DMatrix<f64>, SolveError> {
-    nalgebra::Cholesky::new(cov)
-        .map(|c| c.l())
-        .ok_or_else(|| invalid("the dwell covariance is not positive definite".into()))
+fn not_positive() -> SolveError {
+    invalid("the dwell covariance is not positive definite".into())
 }
 
 impl GlsProblem {
@@ -182,13 +181,15 @@ impl GlsProblem {
         let mean_mid = intervals.iter().map(Interval::mid_s).sum::<f64>() / n as f64;
         let centred_mid_s: Vec<f64> = intervals.iter().map(|i| i.mid_s() - mean_mid).collect();
         let estimate_drift = model.estimate_drift;
-        let noise_cov = noise.covariance(&intervals);
-        let factor = cholesky(noise_cov.clone())?;
+        let gyro_cov = sensor_covariance(&noise.gyro, &intervals, noise.sample_rate_hz);
+        let accel_cov = sensor_covariance(&noise.accel, &intervals, noise.sample_rate_hz);
+        let whitener =
+            Whitener::per_sensor([&gyro_cov, &accel_cov, &accel_cov]).ok_or_else(not_positive)?;
         // Column scales (see gauss_newton): a rotation at the gyro's full sensitivity, a bias at
         // its own sensor's, a drift rate over the RMS centred time.
         let root_n = (n as f64).sqrt();
-        let sg = (0..n).map(|i| noise_cov[(3 * i, 3 * i)]).sum::<f64>().sqrt() / root_n;
-        let sa = (0..n).map(|i| noise_cov[(3 * i + 1, 3 * i + 1)]).sum::<f64>().sqrt() / root_n;
+        let sg = gyro_cov.trace().sqrt() / root_n;
+        let sa = accel_cov.trace().sqrt() / root_n;
         let rot = sg / (base.earth_rate_local.norm() * root_n);
         let rms_t = (centred_mid_s.iter().map(|t| t * t).sum::<f64>() / n as f64).sqrt();
         let mut scales = vec![rot, rot, rot, sg / root_n, sa / root_n, sa / root_n];
@@ -207,8 +208,8 @@ impl GlsProblem {
             centred_mid_s,
             estimate_drift,
             intervals,
-            noise_cov,
-            factor,
+            noise_blocks: [gyro_cov, accel_cov],
+            whitener,
             measured_angle: capture.positions.iter().map(|p| p.board_angle_rad.is_some()).collect(),
             systematics: model.systematics,
             gyro_matrix: config.calibration.gyro_matrix,
@@ -253,7 +254,16 @@ impl GlsProblem {
             &w_b,
             &f_b,
         );
-        self.factor = cholesky(&self.noise_cov + extra)?;
+        let n = self.base.dwells.len();
+        let mut full = extra;
+        for i in 0..n {
+            for j in 0..n {
+                full[(3 * i, 3 * j)] += self.noise_blocks[0][(i, j)];
+                full[(3 * i + 1, 3 * j + 1)] += self.noise_blocks[1][(i, j)];
+                full[(3 * i + 2, 3 * j + 2)] += self.noise_blocks[1][(i, j)];
+            }
+        }
+        self.whitener = Whitener::dense(&full).ok_or_else(not_positive)?;
         Ok(())
     }
 
@@ -280,9 +290,7 @@ impl GlsProblem {
     /// S = rᵀΣ⁻¹r.
     pub fn s(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> f64 {
         let mut r = self.residuals(dcm, params);
-        if !self.factor.solve_lower_triangular_mut(&mut r) {
-            return f64::INFINITY;
-        }
+        self.whitener.forward(r.as_mut_slice(), 1);
         r.norm_squared()
     }
 
@@ -292,45 +300,72 @@ impl GlsProblem {
         let w_b = dcm * self.base.earth_rate_local;
         let f_b = dcm * self.base.gravity_local;
         let p = self.n_params();
+        let width = p + 1;
         let m = self.n_obs();
-        let mut j = DMatrix::zeros(m, p);
-        let r_raw = self.residuals(dcm, params);
+        // Rows of [J | r], row-major, whitened in place.
+        let mut rows = vec![0.0; m * width];
         for (i, d) in self.base.dwells.iter().enumerate() {
+            let predicted = predict_rows(&d.rows, &w_b, &f_b, &Vector3::zeros());
             for k in 0..3 {
                 let body = if k == 0 { &w_b } else { &f_b };
                 let rot = body.cross(&d.rows[k]);
-                let row = 3 * i + k;
-                for c in 0..3 {
-                    j[(row, c)] = rot[c];
-                }
-                j[(row, 3 + k)] = 1.0;
+                let row = &mut rows[(3 * i + k) * width..(3 * i + k + 1) * width];
+                row[..3].copy_from_slice(rot.as_slice());
+                row[3 + k] = 1.0;
                 if self.estimate_drift {
-                    j[(row, 6 + k)] = self.centred_mid_s[i];
+                    row[6 + k] = self.centred_mid_s[i];
+                }
+                row[p] = d.measured[k] - predicted[k] - self.bias(params, i, k);
+            }
+        }
+        self.whitener.forward(&mut rows, width);
+        let mut n = DMatrix::zeros(p, p);
+        let mut g = DVector::zeros(p);
+        let mut s = 0.0;
+        let mut z = vec![0.0; m];
+        // Whitening within a sensor keeps each row's zero pattern (rotation, that sensor's bias
+        // and drift): accumulate over the non-zero columns only.
+        let mut nonzero = [0usize; 9];
+        for (obs, row) in rows.chunks_exact(width).enumerate() {
+            let r = row[p];
+            let mut count = 0;
+            for (c, &v) in row[..p].iter().enumerate() {
+                if v != 0.0 {
+                    nonzero[count] = c;
+                    count += 1;
                 }
             }
+            let cols = &nonzero[..count];
+            for (ia, &a) in cols.iter().enumerate() {
+                let ja = row[a];
+                g[a] += ja * r;
+                for &b in &cols[ia..] {
+                    n[(a, b)] += ja * row[b];
+                }
+            }
+            s += r * r;
+            z[obs] = r;
         }
-        let mut r = r_raw;
-        let ok = self.factor.solve_lower_triangular_mut(&mut r)
-            && self.factor.solve_lower_triangular_mut(&mut j);
-        if !ok {
-            return Normal::failed(p);
-        }
-        let n = j.tr_mul(&j);
-        let g = j.tr_mul(&r);
-        let s = r.norm_squared();
-        // z = Σ⁻¹r = L⁻ᵀ·r̃.
-        let mut z = r;
-        self.factor.tr_solve_lower_triangular_mut(&mut z);
-        let mut curvature = Matrix3::zeros();
-        for (i, d) in self.base.dwells.iter().enumerate() {
-            for k in 0..3 {
-                let body = if k == 0 { &w_b } else { &f_b };
-                let u = &d.rows[k];
-                let uv = u * body.transpose();
-                curvature += z[3 * i + k]
-                    * (0.5 * (uv + uv.transpose()) - u.dot(body) * Matrix3::identity());
+        for a in 0..p {
+            for b in 0..a {
+                n[(a, b)] = n[(b, a)];
             }
         }
+        // z = Σ⁻¹r = L⁻ᵀ·r̃.
+        self.whitener.backward_transposed(&mut z);
+        // Σ z·(½(u·vᵀ + v·uᵀ) − (u·v)·I) = ½(A + Aᵀ) − c·I with A = Σ z·u·vᵀ, c = Σ z·u·v.
+        let mut outer = Matrix3::zeros();
+        let mut trace_part = 0.0;
+        for (i, d) in self.base.dwells.iter().enumerate() {
+            let zw = z[3 * i];
+            outer.ger(zw, &d.rows[0], &w_b, 1.0);
+            trace_part += zw * d.rows[0].dot(&w_b);
+            let mut u_f = d.rows[1] * z[3 * i + 1];
+            u_f.axpy(z[3 * i + 2], &d.rows[2], 1.0);
+            outer.ger(1.0, &u_f, &f_b, 1.0);
+            trace_part += u_f.dot(&f_b);
+        }
+        let curvature = 0.5 * (outer + outer.transpose()) - trace_part * Matrix3::identity();
         Normal { n, g, s, curvature }
     }
 }
@@ -346,17 +381,6 @@ pub struct Normal {
     pub s: f64,
     /// Curvature of the rotation block.
     pub curvature: Matrix3<f64>,
-}
-
-impl Normal {
-    fn failed(p: usize) -> Self {
-        Self {
-            n: DMatrix::from_element(p, p, f64::NAN),
-            g: DVector::from_element(p, f64::NAN),
-            s: f64::INFINITY,
-            curvature: Matrix3::zeros(),
-        }
-    }
 }
 
 /// The dwell intervals: from each dwell's timing, or for a white model without drift (where

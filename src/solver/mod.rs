@@ -27,6 +27,7 @@ pub mod model;
 pub mod noise_model;
 pub mod plan;
 pub mod systematics;
+pub mod whiten;
 
 pub use integrity::{CHI2_9_QUANTILE_99, DEFAULT_FALSE_ALARM};
 

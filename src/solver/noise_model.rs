@@ -259,24 +259,43 @@ pub fn sensor_covariance(
     let rw = noise.bias_random_walk_per_rt_s * noise.bias_random_walk_per_rt_s;
     let drift = noise.bias_drift_per_s * noise.bias_drift_per_s;
     let temp = noise.bias_temp_coeff_per_c * noise.bias_temp_coeff_per_c;
-    DMatrix::from_fn(n, n, |r, c| {
-        let (i, j) = (&intervals[r], &intervals[c]);
-        let norm = 1.0 / (i.duration_s() * j.duration_s());
-        let mut v = white * overlap_s(i, j) * norm;
-        if gm > 0.0 {
-            v += gm * gauss_markov_double_integral(i, j, tau) * norm;
+    // Per-interval factors of the Gauss-Markov integral of two disjoint intervals i before j:
+    // τ²·(1 − e^{−T_i/τ})·(1 − e^{−T_j/τ})·e^{−(a_j − b_i)/τ}, one exponential per pair.
+    let gm_edge: Vec<f64> = if gm > 0.0 {
+        intervals.iter().map(|i| -(-i.duration_s() / tau).exp_m1()).collect()
+    } else {
+        Vec::new()
+    };
+    let mut out = DMatrix::zeros(n, n);
+    for r in 0..n {
+        for c in r..n {
+            let (i, j) = (&intervals[r], &intervals[c]);
+            let norm = 1.0 / (i.duration_s() * j.duration_s());
+            let mut v = white * overlap_s(i, j) * norm;
+            if gm > 0.0 {
+                let integral = if i.end_s <= j.start_s {
+                    tau * tau * gm_edge[r] * gm_edge[c] * (-(j.start_s - i.end_s) / tau).exp()
+                } else if j.end_s <= i.start_s {
+                    tau * tau * gm_edge[r] * gm_edge[c] * (-(i.start_s - j.end_s) / tau).exp()
+                } else {
+                    gauss_markov_double_integral(i, j, tau)
+                };
+                v += gm * integral * norm;
+            }
+            if rw > 0.0 {
+                v += rw * random_walk_double_integral(i, j, t0) * norm;
+            }
+            if drift > 0.0 {
+                v += drift * (i.mid_s() - mean_mid) * (j.mid_s() - mean_mid);
+            }
+            if let (true, Some(t), Some(m)) = (temp > 0.0, temperatures.as_ref(), mean_temp) {
+                v += temp * (t[r] - m) * (t[c] - m);
+            }
+            out[(r, c)] = v;
+            out[(c, r)] = v;
         }
-        if rw > 0.0 {
-            v += rw * random_walk_double_integral(i, j, t0) * norm;
-        }
-        if drift > 0.0 {
-            v += drift * (i.mid_s() - mean_mid) * (j.mid_s() - mean_mid);
-        }
-        if let (true, Some(t), Some(m)) = (temp > 0.0, temperatures.as_ref(), mean_temp) {
-            v += temp * (t[r] - m) * (t[c] - m);
-        }
-        v
-    })
+    }
+    out
 }
 
 impl NoiseModel {
