@@ -1,7 +1,9 @@
 //! Criterion benchmarks of the solver: time per capture (goal < 10 µs) and the throughput of the
 //! whole `solve` pipeline (CSV parse + solve + JSON lines) on a 20,000-capture file (goal
-//! > 20,000 captures/s); and the generalised least squares with the full covariance for 4-, 8-
-//! and 16-dwell sequences (goal: 8 dwells < 20 µs).
+//! > 20,000 captures/s).
+//!
+//! Group `gls`: the generalised least squares with the full covariance for 4-, 8- and 16-dwell
+//! sequences (goal: 8 dwells under 20 µs per capture).
 
 use std::hint::black_box;
 

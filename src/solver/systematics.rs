@@ -153,7 +153,7 @@ mod tests {
         let d_theta = (read(&cal, theta + h) - read(&cal, theta - h)) / (2.0 * h);
         let s = Systematics { encoder_angle_sigma_rad: 1.0, ..Systematics::default() };
         let cov = s.covariance(
-            &[dwell.clone()],
+            &[dwell],
             &[true],
             &cal.gyro_matrix,
             &cal.accel_matrix,

@@ -127,7 +127,6 @@ pub struct Stats {
     pub mean_s: f64,
     pub rejected: usize,
     pub failed: usize,
-    pub n: usize,
 }
 
 pub fn run(
@@ -161,7 +160,6 @@ pub fn run(
         mean_s: s_sum / n,
         rejected,
         failed,
-        n: trials as usize,
     }
 }
 
