@@ -106,11 +106,18 @@ fn run(
         rejected += usize::from(!sol.accepted);
     }
     let n = TRIALS as f64;
-    Stats { rms: (sq / n).sqrt(), mean: sum / n, sigma: (sig / n).sqrt(), rejected: rejected as f64 / n }
+    Stats {
+        rms: (sq / n).sqrt(),
+        mean: sum / n,
+        sigma: (sig / n).sqrt(),
+        rejected: rejected as f64 / n,
+    }
 }
 
 fn main() {
-    println!("| gyro, drift | attitude (r, p, y), lat | white CR 4×20 s (°) | before: RMS / mean / σ (°) | before RMS/σ | after: RMS / mean / σ (°) | after RMS/CR | after σ/RMS | after S > thr |");
+    println!(
+        "| gyro, drift | attitude (r, p, y), lat | white CR 4×20 s (°) | before: RMS / mean / σ (°) | before RMS/σ | after: RMS / mean / σ (°) | after RMS/CR | after σ/RMS | after S > thr |"
+    );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- | --- |");
     let mirrored = [0u8, 1, 2, 3, 3, 2, 1, 0];
     let mut seed0 = 1;

@@ -152,14 +152,7 @@ mod tests {
         let h = 1e-6;
         let d_theta = (read(&cal, theta + h) - read(&cal, theta - h)) / (2.0 * h);
         let s = Systematics { encoder_angle_sigma_rad: 1.0, ..Systematics::default() };
-        let cov = s.covariance(
-            &[dwell],
-            &[true],
-            &cal.gyro_matrix,
-            &cal.accel_matrix,
-            &w_b,
-            &f_b,
-        );
+        let cov = s.covariance(&[dwell], &[true], &cal.gyro_matrix, &cal.accel_matrix, &w_b, &f_b);
         for k in 0..3 {
             for l in 0..3 {
                 let e = d_theta[k] * d_theta[l];
