@@ -102,7 +102,7 @@ fn run(
         let e = heading_error_deg(&truth, &sol.dcm_local_to_body);
         sq += e * e;
         sum += e;
-        sig += sol.sigma_heading_deg.powi(2);
+        sig += sol.sigma.heading_deg.powi(2);
         rejected += usize::from(!sol.accepted);
     }
     let n = TRIALS as f64;
@@ -145,7 +145,8 @@ fn main() {
             let bound = fisher::predict(&c, &config(&sim, 20.0), &white, &[0, 1, 2, 3], &t4)
                 .unwrap()
                 .accuracy
-                .sigma_heading_deg;
+                .sigma
+                .heading_deg;
             let cfg4 = config(&sim, 20.0);
             let before = run(&sim, &survey(&[0, 1, 2, 3], 20.0), seed0, &|cap| solve(cap, &cfg4));
             let cfg8 = config(&sim, 10.0);

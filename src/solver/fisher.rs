@@ -163,13 +163,13 @@ mod tests {
             cfg.noise = Noise::from_densities(arw, accel, 20.0);
             let white = plan::predict(&c, &cfg).unwrap();
             let gls = predict(&c, &cfg, &model, &[0, 1, 2, 3], &timing).unwrap();
-            let rel = (gls.accuracy.sigma_heading_deg / white.sigma_heading_deg - 1.0).abs();
+            let rel = (gls.accuracy.sigma.heading_deg / white.sigma.heading_deg - 1.0).abs();
             // Same model, different arithmetic (whitened residuals vs weights): rounding only.
             assert!(
                 rel < 1e-7,
                 "{r} {p} {y}: {} vs {}",
-                gls.accuracy.sigma_heading_deg,
-                white.sigma_heading_deg
+                gls.accuracy.sigma.heading_deg,
+                white.sigma.heading_deg
             );
             assert_eq!(gls.dof, 6);
         }

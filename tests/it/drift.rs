@@ -115,7 +115,7 @@ pub fn white_bound_deg(sim: &SimConfig) -> f64 {
         settle_s: SETTLE_S,
         travel_time_per_90_deg_s: TRAVEL_PER_90_S,
     };
-    fisher::predict(&c, &cfg, &model, &FOUR, &timing).unwrap().accuracy.sigma_heading_deg
+    fisher::predict(&c, &cfg, &model, &FOUR, &timing).unwrap().accuracy.sigma.heading_deg
 }
 
 /// Heading statistics over seeded trials.
@@ -145,7 +145,7 @@ pub fn run(
                 let e = heading_error_deg(&truth, &sol.dcm_local_to_body);
                 sq += e * e;
                 sum += e;
-                sig += sol.sigma_heading_deg.powi(2);
+                sig += sol.sigma.heading_deg.powi(2);
                 rejected += usize::from(!sol.accepted);
                 s_sum += sol.s;
             }
@@ -258,7 +258,7 @@ fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
     // of East-West (40° at most), and their reported heading sigma (from the observed information, or the
     // 180° cap) is not below the error actually made there.
     use nalgebra::Vector3;
-    use northfinder::solver::angles::Angles;
+    use northfinder::solver::angles::tool_angles;
     use northfinder::solver::plan::noise_free_capture;
     use rand::{RngExt, SeedableRng};
     use rand_distr::{Distribution, Normal};
@@ -268,7 +268,7 @@ fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
     for _ in 0..trials {
         let yaw: f64 = rng.random_range(-180.0..180.0);
         let truth = dcm_from_euler(90f64.to_radians(), 0.0, yaw.to_radians());
-        let a = Angles::of(&truth);
+        let a = tool_angles(&truth);
         let cfg = SolverConfig {
             site: Site::at_latitude(60.5f64.to_radians()),
             noise: Noise {
@@ -303,7 +303,7 @@ fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
             assert!(from_east_west < 40.0, "weak at azimuth {:.1}", a.azimuth_deg);
             weak += 1;
             weak_err_sq += heading_error_deg(&truth, &sol.dcm_local_to_body).powi(2);
-            weak_sigma_sq += sol.sigma_heading_deg.powi(2);
+            weak_sigma_sq += sol.sigma.heading_deg.powi(2);
         }
     }
     eprintln!(
@@ -344,13 +344,13 @@ fn mirrored_sequence_makes_linear_drift_free_in_the_fisher_bound() {
             let four = fisher::predict(&c, &cfg, &white, &FOUR, &t4).unwrap();
             let mirrored = fisher::predict(&c, &cfg, &drift, &MIRRORED, &t8).unwrap();
             let four_drift = fisher::predict(&c, &cfg, &drift, &FOUR, &t4).unwrap();
-            let h4 = four.accuracy.sigma_heading_deg;
-            let h8 = mirrored.accuracy.sigma_heading_deg;
+            let h4 = four.accuracy.sigma.heading_deg;
+            let h8 = mirrored.accuracy.sigma.heading_deg;
             assert!((h4 - expected).abs() < 5e-4, "({r},{p},{y}): {h4}");
             assert!((h8 / h4 - 1.0).abs() < 1e-9, "({r},{p},{y}): {h8} vs {h4}");
             assert_eq!((four.dof, mirrored.dof), (6, 15));
             // Without the symmetry, drift terms cost heading information.
-            assert!(four_drift.accuracy.sigma_heading_deg > 1.5 * h4);
+            assert!(four_drift.accuracy.sigma.heading_deg > 1.5 * h4);
             // Only the motor time grows: 3 more moves of 90° (1.5 s) and settling (2 s).
             assert!((mirrored.survey_s - four.survey_s - 3.0 * 3.5).abs() < 1e-9);
         }

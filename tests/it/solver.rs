@@ -381,7 +381,7 @@ fn unobservable_cases_are_reported_not_guessed() {
     // it is returned, flagged, with sigmas that say "undefined" (the 180° cap).
     let sol = solve(&cap, &cfg).unwrap();
     assert!(sol.weakly_observable);
-    assert_eq!(sol.sigma_heading_deg, 180.0);
+    assert_eq!(sol.sigma.heading_deg, 180.0);
     assert!(angle_between_deg(&dcm_of(&sol.dcm_local_to_body), &truth) < 1e-2);
     // Only two distinct board angles (0° and 180°, measured twice): ω_x is never seen.
     let level = capture_at(&euler_deg(1.0, 2.0, 3.0), Vector3::zeros(), &cfg);
