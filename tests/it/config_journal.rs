@@ -679,6 +679,11 @@ mod journal {
             assert_eq!(record.record_version, 1);
             let mut again = json(record);
             assert_eq!(again.as_object_mut().unwrap().remove("record_version"), Some(1.into()));
+            // Added since (issue 10): the weak-observability flag of a solution, `false` here.
+            if original.get("s").is_some() {
+                let flag = again.as_object_mut().unwrap().remove("weakly_observable");
+                assert_eq!(flag, Some(false.into()));
+            }
             assert_eq!(again, original, "{} attempt {}", record.survey_id, record.attempt);
             assert_eq!(record.solution.is_some(), original.get("s").is_some());
         }

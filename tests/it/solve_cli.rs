@@ -340,7 +340,10 @@ fn solve_output_keeps_its_fields_and_values() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
     let (want, want_keys) = first_line_keys(include_str!("../fixtures/solve-v1.jsonl"));
-    assert_eq!(got_keys, want_keys);
+    // Issue 10 appended the weak-observability flag; everything before it is unchanged.
+    assert_eq!(got_keys.last().map(String::as_str), Some("weakly_observable"));
+    assert_eq!(got_keys[..got_keys.len() - 1], want_keys[..]);
+    assert_eq!(got["weakly_observable"], serde_json::Value::Bool(false));
     assert_same_values(&got, &want, "solve");
 }
 
@@ -360,6 +363,19 @@ fn plan_output_keeps_its_fields_and_values() {
     assert_eq!(kept, want_keys.iter().collect::<Vec<_>>(), "earlier fields, in order");
     let added: Vec<&str> =
         got_keys.iter().filter(|k| !want_keys.contains(k)).map(String::as_str).collect();
-    assert_eq!(added, ["heading_deg", "sigma_roll_deg", "sigma_pitch_deg", "sigma_yaw_deg"]);
+    // Issue 10 added the sequence, the drift choice, S's degrees of freedom and survey time.
+    assert_eq!(
+        added,
+        [
+            "heading_deg",
+            "sigma_roll_deg",
+            "sigma_pitch_deg",
+            "sigma_yaw_deg",
+            "sequence",
+            "estimate_drift",
+            "dof",
+            "survey_s"
+        ]
+    );
     assert_same_values(&got, &want, "plan");
 }
