@@ -2,7 +2,8 @@
 //! human-readable by default or one JSON object per line, filtered by the config's level or by
 //! `RUST_LOG` when that is set.
 
-use std::io::IsTerminal;
+use std::io::{IsTerminal, Write};
+use std::sync::atomic::{AtomicU64, Ordering};
 
 use tracing::Subscriber;
 use tracing_subscriber::EnvFilter;
@@ -66,7 +67,7 @@ pub fn install(
     directive: &str,
 ) -> Result<ActiveFilter, LoggingError> {
     let ansi = std::io::stderr().is_terminal();
-    let subscriber = build(format, origin, directive, ansi, std::io::stderr)?;
+    let subscriber = build(format, origin, directive, ansi, || LossyStderr)?;
     tracing::subscriber::set_global_default(subscriber)
         .map_err(|_| LoggingError::AlreadyInitialised)?;
     Ok(ActiveFilter { origin, directive: directive.to_owned() })
@@ -91,7 +92,12 @@ where
             directive: directive.to_owned(),
             reason: error.to_string(),
         })?;
-    let builder = tracing_subscriber::fmt().with_env_filter(filter).with_writer(writer);
+    // A failed write must not become tracing-subscriber's own `eprintln!` about it (which
+    // panics when stderr is what failed); the writer counts it instead.
+    let builder = tracing_subscriber::fmt()
+        .with_env_filter(filter)
+        .with_writer(writer)
+        .log_internal_errors(false);
     Ok(match format {
         LogFormat::Human => Box::new(builder.with_ansi(ansi).with_target(true).finish()),
         // Event fields at the top level of each object, beside `timestamp`, `level`, `target`
@@ -105,6 +111,33 @@ where
                 .finish(),
         ),
     })
+}
+
+/// Log writes to stderr that failed (a full disk, a closed pipe) since the process started.
+static LOST_WRITES: AtomicU64 = AtomicU64::new(0);
+
+/// How many log lines could not be written to stderr since the process started.
+pub fn lost_writes() -> u64 {
+    LOST_WRITES.load(Ordering::Relaxed)
+}
+
+/// Stderr for the log: a write that fails is counted in [`lost_writes`] and reported as done,
+/// so nothing above it (tracing-subscriber, `eprintln!`) turns it into a panic. An instrument
+/// daemon whose log disk is full must go on surveying.
+struct LossyStderr;
+
+impl Write for LossyStderr {
+    fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+        if std::io::stderr().write_all(bytes).is_err() {
+            LOST_WRITES.fetch_add(1, Ordering::Relaxed);
+        }
+        Ok(bytes.len())
+    }
+
+    fn flush(&mut self) -> std::io::Result<()> {
+        let _ = std::io::stderr().flush();
+        Ok(())
+    }
 }
 
 #[cfg(test)]

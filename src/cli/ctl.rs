@@ -16,6 +16,7 @@ use std::time::Duration;
 
 use clap::Subcommand;
 
+use super::output::{complain, say};
 use crate::control::client;
 use crate::control::request::{self, Request, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
@@ -102,7 +103,7 @@ pub fn run(args: Args) -> ExitCode {
     let request = match args.command.to_request() {
         Ok(request) => request,
         Err(error) => {
-            eprintln!("northfinder ctl: {error}");
+            complain!("northfinder ctl: {error}");
             return ExitCode::from(2);
         }
     };
@@ -110,7 +111,7 @@ pub fn run(args: Args) -> ExitCode {
     let timeout = match args.timeout_s {
         Some(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Some(Duration::from_secs_f64(s)),
         Some(s) => {
-            eprintln!("northfinder ctl: --timeout-s {s}: must be a positive number of seconds");
+            complain!("northfinder ctl: --timeout-s {s}: must be a positive number of seconds");
             return ExitCode::from(2);
         }
         None if waits => None,
@@ -127,7 +128,7 @@ pub fn run(args: Args) -> ExitCode {
     let exchange = match client::request(&args.socket, &request, timeout) {
         Ok(exchange) => exchange,
         Err(error) => {
-            eprintln!("northfinder ctl: {error}");
+            complain!("northfinder ctl: {error}");
             return ExitCode::from(3);
         }
     };
@@ -136,10 +137,12 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         serde_json::to_string_pretty(&exchange.raw).unwrap_or_else(|_| exchange.raw.to_string())
     };
-    println!("{printed}");
+    if let Err(error) = say!("{printed}") {
+        return error.exit("ctl");
+    }
     match &exchange.reply {
         Reply::Error(text) | Reply::Refused { error: text, .. } => {
-            eprintln!("northfinder ctl: the daemon refused the request: {text}");
+            complain!("northfinder ctl: the daemon refused the request: {text}");
             ExitCode::FAILURE
         }
         Reply::Ok(ReplyBody::Survey { survey_id, record }) => {
@@ -148,7 +151,7 @@ pub fn run(args: Args) -> ExitCode {
                 ExitCode::SUCCESS
             } else {
                 let error = record.get("error").and_then(|e| e.as_str()).unwrap_or("");
-                eprintln!(
+                complain!(
                     "northfinder ctl: survey {survey_id} ended {}{}{error}",
                     status.unwrap_or("without a status"),
                     if error.is_empty() { "" } else { ": " }

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::output::{StdoutError, complain, say};
 use crate::config::Config;
 use crate::daemon::{AttemptStatus, Outcome};
 use crate::sim::harness::{Comparison, survey_against_simulator};
@@ -54,21 +55,42 @@ pub fn run(args: Args) -> ExitCode {
     let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
         Ok(runtime) => runtime,
         Err(err) => {
-            eprintln!("northfinder demo: cannot start the async runtime: {err}");
+            complain!("northfinder demo: cannot start the async runtime: {err}");
             return ExitCode::FAILURE;
         }
     };
     match runtime.block_on(demo(&args)) {
         Ok(true) => ExitCode::SUCCESS,
         Ok(false) => ExitCode::FAILURE,
-        Err(err) => {
-            eprintln!("northfinder demo: {err}");
+        Err(Stop::Output(error)) => error.exit("demo"),
+        Err(Stop::Failed(err)) => {
+            complain!("northfinder demo: {err}");
             ExitCode::FAILURE
         }
     }
 }
 
-async fn demo(args: &Args) -> Result<bool, String> {
+/// Why the demo stopped early.
+enum Stop {
+    /// The survey could not be run.
+    Failed(String),
+    /// Its report could not be printed.
+    Output(StdoutError),
+}
+
+impl From<String> for Stop {
+    fn from(message: String) -> Stop {
+        Stop::Failed(message)
+    }
+}
+
+impl From<StdoutError> for Stop {
+    fn from(error: StdoutError) -> Stop {
+        Stop::Output(error)
+    }
+}
+
+async fn demo(args: &Args) -> Result<bool, Stop> {
     let mut sim =
         SimConfig { seed: args.seed, time_scale: args.time_scale, ..SimConfig::default() };
     sim.attitude.roll_deg = args.roll_deg;
@@ -104,7 +126,7 @@ async fn demo(args: &Args) -> Result<bool, String> {
             path
         }
     };
-    println!(
+    say!(
         "northfinder demo: simulated sonde at roll {:.1}°, pitch {:.1}°, yaw {:.1}°, latitude {:.1}°, \
          time scale {}, {} s dwells",
         args.roll_deg,
@@ -116,39 +138,44 @@ async fn demo(args: &Args) -> Result<bool, String> {
             TimeScale::Factor(x) => format!("{x}x"),
         },
         args.dwell_s
-    );
+    )?;
     let started = std::time::Instant::now();
     let survey = survey_against_simulator(sim, config, &dir).await.map_err(|e| e.to_string())?;
     drop(temp);
     let wall_s = started.elapsed().as_secs_f64();
     for record in &survey.records {
         let error = record.error.as_deref().unwrap_or("");
-        println!("attempt {}: {} {}", record.attempt, record.status, error);
+        say!("attempt {}: {} {}", record.attempt, record.status, error)?;
     }
     let Some(last) = survey.records.last() else {
-        println!("no survey record was written ({:?})", survey.outcome);
+        say!("no survey record was written ({:?})", survey.outcome)?;
         return Ok(false);
     };
     let accepted = survey.outcome == Outcome::Surveyed(AttemptStatus::Accepted);
     let Some(comparison) = Comparison::of(last, &survey.truth) else {
-        println!("the last attempt has no solution: {}", last.error.as_deref().unwrap_or("?"));
+        say!("the last attempt has no solution: {}", last.error.as_deref().unwrap_or("?"))?;
         return Ok(false);
     };
-    println!();
-    println!(
+    say!("")?;
+    say!(
         "{:<16}{:>10}{:>10}{:>10}{:>10}{:>10}",
-        "", "truth", "measured", "error", "1-sigma", "error/σ"
-    );
+        "",
+        "truth",
+        "measured",
+        "error",
+        "1-sigma",
+        "error/σ"
+    )?;
     for (name, [t, m, e, s]) in [
         ("inclination °", comparison.inclination),
         ("azimuth °", comparison.azimuth),
         ("toolface °", comparison.toolface),
         ("heading °", comparison.heading),
     ] {
-        println!("{name:<16}{t:>10.3}{m:>10.3}{e:>10.3}{s:>10.3}{:>10.2}", e / s);
+        say!("{name:<16}{t:>10.3}{m:>10.3}{e:>10.3}{s:>10.3}{:>10.2}", e / s)?;
     }
     let solution = last.solution.as_ref();
-    println!(
+    say!(
         "S = {:.2} (threshold {:.2}), {}, {} attempt(s), {:.2} s wall, journal {}",
         solution.map_or(f64::NAN, |s| s.s),
         solution.map_or(f64::NAN, |s| s.s_threshold),
@@ -160,11 +187,11 @@ async fn demo(args: &Args) -> Result<bool, String> {
         } else {
             "(temporary)".into()
         },
-    );
+    )?;
     if let Some(alternate) = solution.filter(|s| !s.prior_decisive).map(|s| &s.alternate) {
         // Near a horizontal tool axis "z up/down" cannot tell the mirror candidates apart:
         // show the other one, so a wrong pick is visibly the ambiguity, not a bad solution.
-        println!(
+        say!(
             "mirror ambiguity: the z-axis prior cannot decide at this attitude; the other \
              candidate is azimuth {:.3}°, inclination {:.3}° (truth {:.3}°, {:.3}°); an expected \
              azimuth (solver.expected_azimuth_deg) decides",
@@ -172,11 +199,11 @@ async fn demo(args: &Args) -> Result<bool, String> {
             alternate.angles.inclination_deg,
             comparison.azimuth[0],
             comparison.inclination[0],
-        );
+        )?;
     }
     let within = comparison.worst_sigmas() <= MAX_ERROR_SIGMAS;
     if !within {
-        println!("error exceeds {MAX_ERROR_SIGMAS} sigma");
+        say!("error exceeds {MAX_ERROR_SIGMAS} sigma")?;
     }
     Ok(accepted && within)
 }
@@ -187,7 +214,7 @@ fn init_logging(verbose: bool) {
     if let Err(err @ crate::logging::LoggingError::BadFilter { .. }) =
         crate::logging::init(LogFormat::Human, level)
     {
-        eprintln!("northfinder demo: {err}; using {level:?}");
+        complain!("northfinder demo: {err}; using {level:?}");
         let _ = crate::logging::install(LogFormat::Human, "demo", level);
     }
 }

@@ -11,6 +11,7 @@ pub mod generate;
 pub mod hole;
 pub mod journal;
 pub mod live;
+pub mod output;
 pub mod plan;
 pub mod run;
 pub mod simulate;

@@ -6,6 +6,8 @@ use std::process::ExitCode;
 
 use serde::Serialize;
 
+use super::output::{StdoutError, complain, say};
+
 use crate::angles::{ToolAngleSigmas, ToolAngles};
 use crate::solver::angles::{dcm_from_survey, tool_angles};
 use crate::solver::fisher::{self, SurveyTiming};
@@ -420,23 +422,21 @@ fn required_dwell(
     Ok(hi.exp())
 }
 
-fn print_text(r: &PlanReport) {
-    println!(
-        "Predicted 1-sigma accuracy of one survey (Cramér-Rao bound of the Gauss-Newton solver)"
-    );
+fn print_text(r: &PlanReport) -> Result<(), StdoutError> {
+    say!("Predicted 1-sigma accuracy of one survey (Cramér-Rao bound of the Gauss-Newton solver)")?;
     let dwell = r
         .dwell_s
         .map(|t| format!(", dwell {t} s at each of {} positions", r.positions))
         .unwrap_or_default();
-    println!(
+    say!(
         "  sensors   gyro {:.3e} rad/s ({:.3} °/h), accel {:.3e} m/s² ({:.1} µg) per dwell average{dwell}",
         r.gyro_sigma_rad_s,
         r.gyro_sigma_rad_s / units::DEG_PER_HOUR_RAD_S,
         r.accel_sigma_m_s2,
         r.accel_sigma_m_s2 / units::MICRO_G_M_S2
-    );
-    println!("  latitude  {:.3}°", r.latitude_deg);
-    println!(
+    )?;
+    say!("  latitude  {:.3}°", r.latitude_deg)?;
+    say!(
         "  attitude  roll {:.2}°, pitch {:.2}°, yaw {:.2}° = inclination {:.2}°, azimuth {:.2}°, toolface {:.2}°",
         r.attitude.roll_deg,
         r.attitude.pitch_deg,
@@ -444,50 +444,50 @@ fn print_text(r: &PlanReport) {
         r.attitude.inclination_deg,
         r.attitude.azimuth_deg,
         r.attitude.toolface_deg
-    );
-    println!("  heading   {:.3}° (about the local vertical)", r.sigma.heading_deg);
-    println!("  tilt      {:.4}° (inclination)", r.sigma.tilt_deg);
-    println!(
+    )?;
+    say!("  heading   {:.3}° (about the local vertical)", r.sigma.heading_deg)?;
+    say!("  tilt      {:.4}° (inclination)", r.sigma.tilt_deg)?;
+    say!(
         "  azimuth   {:.3}°   toolface {:.3}°   (180 = undefined at this attitude)",
-        r.sigma.azimuth_deg, r.sigma.toolface_deg
-    );
+        r.sigma.azimuth_deg,
+        r.sigma.toolface_deg
+    )?;
     let sequence: Vec<String> = r.sequence.iter().map(u8::to_string).collect();
-    println!(
+    say!(
         "  sequence  {} ({} dwells{}), S has {} degrees of freedom",
         sequence.join(","),
         r.sequence.len(),
         if r.estimate_drift { ", drift rates estimated" } else { "" },
         r.dof
-    );
+    )?;
     if let Some(t) = r.survey_s {
-        println!(
-            "  survey    {t:.1} s from the first dwell to the last (moves and settling included)"
-        );
+        say!("  survey    {t:.1} s from the first dwell to the last (moves and settling included)")?;
     }
     if let Some(t) = r.required_dwell_s {
-        println!("  dwell for the target heading sigma: {t:.1} s per position");
+        say!("  dwell for the target heading sigma: {t:.1} s per position")?;
     }
+    Ok(())
 }
 
 /// Runs `northfinder plan`.
 pub fn run(args: Args) -> ExitCode {
     match args.report() {
         Ok(r) if args.json => match serde_json::to_string(&r) {
-            Ok(s) => {
-                println!("{s}");
-                ExitCode::SUCCESS
-            }
+            Ok(s) => match say!("{s}") {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(error) => error.exit("plan"),
+            },
             Err(e) => {
-                eprintln!("northfinder plan: {e}");
+                complain!("northfinder plan: {e}");
                 ExitCode::FAILURE
             }
         },
-        Ok(r) => {
-            print_text(&r);
-            ExitCode::SUCCESS
-        }
+        Ok(r) => match print_text(&r) {
+            Ok(()) => ExitCode::SUCCESS,
+            Err(error) => error.exit("plan"),
+        },
         Err(message) => {
-            eprintln!("northfinder plan: {message}");
+            complain!("northfinder plan: {message}");
             ExitCode::from(2)
         }
     }

@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::output::complain;
 use crate::config::{Config, Overrides};
 use crate::control::{self, ControlSocket, ServerSettings};
 use crate::daemon::{self, AttemptStatus, Options, Outcome, Settings};
@@ -73,7 +74,7 @@ pub fn run(args: Args) -> ExitCode {
     let config = match Config::load_with(&args.config, &overrides) {
         Ok(config) => config,
         Err(err) => {
-            eprintln!("northfinder run: {err}");
+            complain!("northfinder run: {err}");
             return ExitCode::from(EXIT_STARTUP);
         }
     };
@@ -84,7 +85,7 @@ pub fn run(args: Args) -> ExitCode {
     let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
         Ok(runtime) => runtime,
         Err(err) => {
-            eprintln!("northfinder run: cannot start the async runtime: {err}");
+            complain!("northfinder run: cannot start the async runtime: {err}");
             return ExitCode::from(EXIT_STARTUP);
         }
     };
@@ -130,16 +131,16 @@ pub fn run(args: Args) -> ExitCode {
     match outcome {
         Ok(Outcome::Stopped) | Ok(Outcome::Surveyed(AttemptStatus::Accepted)) => ExitCode::SUCCESS,
         Ok(Outcome::Surveyed(status)) => {
-            eprintln!("northfinder run: the survey ended {status}");
+            complain!("northfinder run: the survey ended {status}");
             ExitCode::from(EXIT_NOT_ACCEPTED)
         }
         Ok(Outcome::Interrupted) => {
-            eprintln!("northfinder run: stopped before the survey ended");
+            complain!("northfinder run: stopped before the survey ended");
             ExitCode::from(EXIT_NOT_ACCEPTED)
         }
         Err(err) => {
             tracing::error!("{err}");
-            eprintln!("northfinder run: {err}");
+            complain!("northfinder run: {err}");
             ExitCode::from(EXIT_STARTUP)
         }
     }
@@ -164,7 +165,7 @@ fn init_logging(config: &Config) {
     if let Err(err @ crate::logging::LoggingError::BadFilter { .. }) =
         crate::logging::init_from_config(&config.log)
     {
-        eprintln!("northfinder run: {err}; using log.level = {:?}", config.log.level);
+        complain!("northfinder run: {err}; using log.level = {:?}", config.log.level);
         let _ = crate::logging::install(config.log.format, "log.level", &config.log.level);
     }
 }

@@ -4,6 +4,7 @@ use std::io;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+use super::output::complain;
 use crate::config::LogFormat;
 use crate::logging::{self, LoggingError};
 use crate::sim::{SimConfig, SimConfigError, SimError, Simulator, TimeScale, Truth};
@@ -126,13 +127,13 @@ fn write_truth(path: &Path, truth: &Truth) -> Result<(), SimulateError> {
 pub fn run(args: Args) -> ExitCode {
     // A bad RUST_LOG must not stop the simulator: say so and log at the default level.
     if let Err(err @ LoggingError::BadFilter { .. }) = logging::init(LogFormat::Human, LOG_LEVEL) {
-        eprintln!("northfinder simulate: {err}; using {LOG_LEVEL}");
+        complain!("northfinder simulate: {err}; using {LOG_LEVEL}");
         let _ = logging::install(LogFormat::Human, "default", LOG_LEVEL);
     }
     match simulate(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
-            eprintln!("northfinder simulate: {err}");
+            complain!("northfinder simulate: {err}");
             ExitCode::FAILURE
         }
     }

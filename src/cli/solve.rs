@@ -10,6 +10,7 @@ use std::io::{self, BufRead, BufReader, BufWriter, Write};
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use super::output::{StdoutError, complain};
 use crate::solver::csv::{
     Assembler, CaptureId, CsvError, Header, MAX_LINE_BYTES, ParsedCapture, is_skippable,
     missing_indexes, parse_header, parse_row,
@@ -214,9 +215,12 @@ pub enum StreamError {
     /// The input is malformed.
     #[error("{0}")]
     Csv(#[from] CsvError),
-    /// Reading the input or writing the output failed.
+    /// Reading the input failed.
     #[error("{0}")]
-    Io(#[from] io::Error),
+    Input(io::Error),
+    /// Writing the output (stdout) failed.
+    #[error("cannot write to standard output: {0}")]
+    Output(io::Error),
 }
 
 /// Reads one line of at most `max` bytes (without its `\n` / `\r\n`) into `buf`. Returns
@@ -297,11 +301,12 @@ fn emit(
         }
         Err(message) => {
             summary.failed += 1;
-            writeln!(
+            // A full or closed stderr must not stop the solutions going to stdout.
+            let _ = writeln!(
                 diagnostics,
                 "northfinder solve: capture {} (line {}): {message}",
                 parsed.id, parsed.first_line
-            )?;
+            );
             write_error_line(out, &parsed.id, &message)
         }
     }
@@ -331,7 +336,7 @@ pub fn solve_stream(
             Err(None) => {
                 break Err(CsvError::LineTooLong { line: line_no, max: MAX_LINE_BYTES }.into());
             }
-            Err(Some(e)) => break Err(StreamError::Io(e)),
+            Err(Some(e)) => break Err(StreamError::Input(e)),
         }
         let Ok(text) = std::str::from_utf8(&line) else {
             break Err(CsvError::NotUtf8 { line: line_no }.into());
@@ -353,7 +358,8 @@ pub fn solve_stream(
             Err(e) => break Err(e.into()),
         };
         match assembler.push(row, line_no) {
-            Ok(Some(done)) => emit(&done, config, out, diagnostics, &mut scratch, &mut summary)?,
+            Ok(Some(done)) => emit(&done, config, out, diagnostics, &mut scratch, &mut summary)
+                .map_err(StreamError::Output)?,
             Ok(None) => {}
             Err(e) => break Err(e.into()),
         }
@@ -361,14 +367,15 @@ pub fn solve_stream(
     // Captures completed before a malformed line are still written; the partial one is not.
     if result.is_ok() {
         if header.is_none() {
-            out.flush()?;
+            out.flush().map_err(StreamError::Output)?;
             return Err(CsvError::Empty.into());
         }
         if let Some(last) = assembler.finish() {
-            emit(&last, config, out, diagnostics, &mut scratch, &mut summary)?;
+            emit(&last, config, out, diagnostics, &mut scratch, &mut summary)
+                .map_err(StreamError::Output)?;
         }
     }
-    out.flush()?;
+    out.flush().map_err(StreamError::Output)?;
     result.map(|()| summary)
 }
 
@@ -377,7 +384,7 @@ pub fn run(args: Args) -> ExitCode {
     let config = match args.config() {
         Ok(c) => c,
         Err(message) => {
-            eprintln!("northfinder solve: {message}");
+            complain!("northfinder solve: {message}");
             return ExitCode::from(2);
         }
     };
@@ -388,7 +395,7 @@ pub fn run(args: Args) -> ExitCode {
         match File::open(&path) {
             Ok(f) => Box::new(BufReader::with_capacity(1 << 16, f)),
             Err(e) => {
-                eprintln!("northfinder solve: cannot open {}: {e}", path.display());
+                complain!("northfinder solve: cannot open {}: {e}", path.display());
                 return ExitCode::from(2);
             }
         }
@@ -409,7 +416,7 @@ pub fn run(args: Args) -> ExitCode {
             );
             if summary.failed > 0 { ExitCode::FAILURE } else { ExitCode::SUCCESS }
         }
-        Err(StreamError::Io(e)) if e.kind() == io::ErrorKind::BrokenPipe => ExitCode::FAILURE,
+        Err(StreamError::Output(e)) => StdoutError(e).exit("solve"),
         Err(e) => {
             let _ = writeln!(diagnostics, "northfinder solve: {}: {e}", args.input);
             ExitCode::from(2)
