@@ -70,6 +70,7 @@ impl Args {
 
 /// Runs `northfinder run`.
 pub fn run(args: Args) -> ExitCode {
+    ignore_file_size_signal();
     let overrides = args.overrides();
     let config = match Config::load_with(&args.config, &overrides) {
         Ok(config) => config,
@@ -157,6 +158,17 @@ pub(super) fn terminate_signal() -> std::io::Result<impl std::future::Future<Out
             _ = int.recv() => tracing::info!("SIGINT: stopping"),
         }
     })
+}
+
+/// Ignores SIGXFSZ, so a write past the file-size limit (`ulimit -f`, `LimitFSIZE=`) fails
+/// with EFBIG, which the journal counts and reports like a full disk, instead of killing the
+/// daemon mid-record (exit 153) with its socket left behind and the survey lost.
+fn ignore_file_size_signal() {
+    use nix::sys::signal::{SigHandler, Signal, signal};
+    // SAFETY: installs SIG_IGN, no handler code; nothing else in the process sets this signal.
+    if let Err(err) = unsafe { signal(Signal::SIGXFSZ, SigHandler::SigIgn) } {
+        complain!("northfinder run: cannot ignore SIGXFSZ: {err}");
+    }
 }
 
 fn init_logging(config: &Config) {

@@ -910,9 +910,12 @@ mod e2e {
     }
 
     /// Journal write failures, as with a full disk: the daemon is restarted on an existing
-    /// journal under a file-size limit equal to that journal's size (`prlimit`, which binds
-    /// root too, unlike permissions), so every append fails with EFBIG. The daemon logs it,
-    /// reports it on `status`, keeps surveying and answering, and loses nothing already written.
+    /// journal under a file-size limit 10 bytes above that journal's size (`prlimit`, which
+    /// binds root too, unlike permissions; `ulimit -f` semantics: SIGXFSZ left at its default,
+    /// which kills a process that does not ignore it), so the first append is torn after 10
+    /// bytes and every later one fails. The daemon logs it, reports it on `status`, keeps
+    /// surveying and answering, and loses nothing already written (the reader skips the torn
+    /// line).
     #[test]
     fn a_failing_journal_is_reported_on_status_and_the_daemon_carries_on() {
         use std::os::unix::process::CommandExt;
@@ -932,7 +935,7 @@ mod e2e {
 
         let mut command = Command::new("prlimit");
         command
-            .arg(format!("--fsize={0}:{0}", written.len()))
+            .arg(format!("--fsize={0}:{0}", written.len() + 10))
             .arg("--")
             .arg(BIN)
             .args(["run", "--config"])
@@ -941,12 +944,12 @@ mod e2e {
             .stdout(Stdio::null())
             // A pipe: the log is not subject to the file-size limit.
             .stderr(Stdio::piped());
-        // SAFETY: only an async-signal-safe sigaction between fork and exec. An ignored SIGXFSZ
-        // (kept across exec) turns an over-limit write into an EFBIG error instead of killing
-        // the process, which is how a full disk (ENOSPC) behaves too.
+        // SAFETY: only an async-signal-safe sigaction between fork and exec. SIGXFSZ at its
+        // default, as a shell's `ulimit -f` leaves it (the test harness might not): the daemon
+        // must ignore it itself to get EFBIG instead of being killed (exit 153).
         unsafe {
             command.pre_exec(|| {
-                nix::sys::signal::signal(Signal::SIGXFSZ, nix::sys::signal::SigHandler::SigIgn)
+                nix::sys::signal::signal(Signal::SIGXFSZ, nix::sys::signal::SigHandler::SigDfl)
                     .map(|_| ())
                     .map_err(std::io::Error::from)
             });
@@ -974,7 +977,9 @@ mod e2e {
         assert_eq!(third["status"], "accepted");
         assert_eq!(daemon.status().journal.write_errors, 2);
         assert!(daemon.alive());
-        assert_eq!(std::fs::read(&daemon.journal).unwrap(), written, "nothing written is lost");
+        let now = std::fs::read(&daemon.journal).unwrap();
+        assert!(now.starts_with(&written), "nothing written is lost");
+        assert!(now.len() <= written.len() + 10, "at most the torn 10 bytes were added");
         // (The first survey may have taken more than one attempt: all of them are kept.)
         let before: Vec<Value> = String::from_utf8(written)
             .unwrap()
@@ -985,6 +990,7 @@ mod e2e {
         assert_eq!(daemon.journal_records(), before);
         daemon.signal(Signal::SIGTERM);
         assert_eq!(daemon.wait_exit(), Some(0));
+        assert!(!daemon.socket.exists(), "no stale control socket");
         copier.join().unwrap();
     }
 }
