@@ -196,7 +196,28 @@ impl ControlSocket {
             let path = path.clone();
             move |source| ServerError::Io { path, action, source }
         };
-        let listener = std::os::unix::net::UnixListener::bind(&path).map_err(io_error("bind"))?;
+        // Bound, given its mode and group inside a private (0700) directory beside the final
+        // path, then renamed into place: the socket is never reachable with the mode the
+        // umask left it (0777 under umask 000) before the chmod.
+        let parent = match path.parent() {
+            Some(dir) if !dir.as_os_str().is_empty() => dir.to_owned(),
+            _ => std::path::PathBuf::from("."),
+        };
+        let private = PrivateDir::create(&parent)
+            .map_err(io_error("create a private directory beside it"))?;
+        let staged = private.0.join("control.sock");
+        let listener = std::os::unix::net::UnixListener::bind(&staged).map_err(io_error("bind"))?;
+        std::fs::set_permissions(&staged, std::fs::Permissions::from_mode(settings.socket_mode))
+            .map_err(io_error("set its mode"))?;
+        if let Some(gid) = gid {
+            nix::unistd::chown(&staged, None, Some(gid)).map_err(|errno| ServerError::Io {
+                path: path.clone(),
+                action: "give it to the configured group",
+                source: io::Error::from(errno),
+            })?;
+        }
+        std::fs::rename(&staged, &path).map_err(io_error("move it into place"))?;
+        drop(private);
         let metadata = std::fs::symlink_metadata(&path).map_err(io_error("inspect"))?;
         // From here on the socket file exists and is ours: `socket` removes it on any error.
         let socket = ControlSocket {
@@ -204,15 +225,6 @@ impl ControlSocket {
             path: path.clone(),
             file_id: (metadata.dev(), metadata.ino()),
         };
-        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(settings.socket_mode))
-            .map_err(io_error("set its mode"))?;
-        if let Some(gid) = gid {
-            nix::unistd::chown(&path, None, Some(gid)).map_err(|errno| ServerError::Io {
-                path: path.clone(),
-                action: "give it to the configured group",
-                source: io::Error::from(errno),
-            })?;
-        }
         socket
             .listener
             .as_ref()
@@ -248,6 +260,31 @@ impl Drop for ControlSocket {
 }
 
 /// Removes `path` if it is a socket nobody listens on; leaves nothing else alone.
+/// A directory only the daemon can enter, removed (with anything left in it) on drop.
+struct PrivateDir(std::path::PathBuf);
+
+impl PrivateDir {
+    fn create(parent: &Path) -> io::Result<PrivateDir> {
+        use std::os::unix::fs::DirBuilderExt;
+        let mut attempt = 0u32;
+        loop {
+            let dir =
+                parent.join(format!(".northfinder-bind.{}.{attempt}.tmp", std::process::id()));
+            match std::fs::DirBuilder::new().mode(0o700).create(&dir) {
+                Ok(()) => return Ok(PrivateDir(dir)),
+                Err(e) if e.kind() == io::ErrorKind::AlreadyExists && attempt < 100 => attempt += 1,
+                Err(e) => return Err(e),
+            }
+        }
+    }
+}
+
+impl Drop for PrivateDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
 fn remove_stale_socket(path: &Path) -> Result<(), ServerError> {
     let metadata = match std::fs::symlink_metadata(path) {
         Ok(metadata) => metadata,

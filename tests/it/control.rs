@@ -1112,3 +1112,60 @@ mod unwritable_output {
         }
     }
 }
+
+/// The control socket appears at its path already with its configured mode, even under
+/// umask 000: no moment when anyone could connect to a world-writable socket.
+#[test]
+fn the_control_socket_never_appears_with_a_mode_wider_than_configured() {
+    use crate::common::daemon::{FAST_SURVEY, daemon_config};
+    use std::os::unix::process::CommandExt;
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let config = dir.path().join("northfinder.toml");
+    // No sonde: the daemon binds its socket and keeps looking for the device.
+    let text = daemon_config(dir.path(), &dir.path().join("no-sonde"), FAST_SURVEY);
+    std::fs::write(
+        &config,
+        format!("{text}\n").replace("[control]\n", "[control]\nsocket_mode = \"0600\"\n"),
+    )
+    .unwrap();
+    let socket = dir.path().join("control.sock");
+    // Each start races a tight stat loop against the daemon's bind; the first mode seen
+    // must be the final one. Before the fix the loop caught the 0777 window about once in 13
+    // starts here (start 13 of the first run), so 200 starts miss a present window with
+    // probability about (12/13)^200 = 1e-7.
+    for start in 0..200 {
+        let mut command = Command::new(BIN);
+        command
+            .args(["run", "--config"])
+            .arg(&config)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null());
+        // SAFETY: umask is async-signal-safe.
+        unsafe {
+            command.pre_exec(|| {
+                nix::sys::stat::umask(nix::sys::stat::Mode::empty());
+                Ok(())
+            });
+        }
+        let mut child = command.spawn().unwrap();
+        let started = std::time::Instant::now();
+        let first_mode = loop {
+            if let Ok(metadata) = std::fs::symlink_metadata(&socket) {
+                break metadata.permissions().mode() & 0o777;
+            }
+            assert!(started.elapsed() < Duration::from_secs(HANG_S), "no socket appeared");
+        };
+        let _ = nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(child.id() as i32),
+            nix::sys::signal::Signal::SIGTERM,
+        );
+        child.wait().unwrap();
+        assert_eq!(first_mode, 0o600, "start {start}: the socket appeared with {first_mode:o}");
+        assert!(!socket.exists());
+        let leftovers: Vec<_> =
+            std::fs::read_dir(dir.path()).unwrap().flatten().map(|e| e.file_name()).collect();
+        assert!(leftovers.iter().all(|n| !n.to_string_lossy().contains(".tmp")), "{leftovers:?}");
+    }
+}
