@@ -86,12 +86,11 @@ pub fn build<W>(
 where
     W: for<'writer> MakeWriter<'writer> + Send + Sync + 'static,
 {
-    let filter =
-        EnvFilter::builder().parse(directive).map_err(|error| LoggingError::BadFilter {
-            origin: origin.to_owned(),
-            directive: directive.to_owned(),
-            reason: error.to_string(),
-        })?;
+    let filter = parse_filter(directive).map_err(|reason| LoggingError::BadFilter {
+        origin: origin.to_owned(),
+        directive: directive.to_owned(),
+        reason,
+    })?;
     // A failed write must not become tracing-subscriber's own `eprintln!` about it (which
     // panics when stderr is what failed); the writer counts it instead.
     let builder = tracing_subscriber::fmt()
@@ -111,6 +110,36 @@ where
                 .finish(),
         ),
     })
+}
+
+/// The levels a bare directive may name.
+const LEVELS: [&str; 6] = ["trace", "debug", "info", "warn", "error", "off"];
+
+/// Parses an `EnvFilter` directive list, refusing what `EnvFilter` takes silently but nobody
+/// means: a bare word that is not a level (`infoo` is a *target* filter, which turns off every
+/// other log line) unless it names this crate or a module path. The error is the reason.
+pub fn parse_filter(directive: &str) -> Result<EnvFilter, String> {
+    for part in directive.split(',').map(str::trim).filter(|part| !part.is_empty()) {
+        let bare = !part.contains(['=', '[', ':']);
+        if bare
+            && !part.starts_with("northfinder")
+            && !LEVELS.contains(&part.to_ascii_lowercase().as_str())
+        {
+            return Err(format!(
+                "`{part}` is not a level (one of {}) nor `target=level`",
+                LEVELS.join(", ")
+            ));
+        }
+        if let Some((_, level)) = part.rsplit_once('=')
+            && !LEVELS.contains(&level.trim().to_ascii_lowercase().as_str())
+        {
+            return Err(format!(
+                "`{level}` in `{part}` is not a level (one of {})",
+                LEVELS.join(", ")
+            ));
+        }
+    }
+    EnvFilter::builder().parse(directive).map_err(|error| error.to_string())
 }
 
 /// Log writes to stderr that failed (a full disk, a closed pipe) since the process started.

@@ -87,13 +87,16 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
         (1..=100_000).contains(&sensors.sample_rate_hz),
         &format!("{} Hz is outside 1..=100000 Hz", sensors.sample_rate_hz),
     );
-    c.positive("sensors.gyro_arw_deg_rt_h", sensors.gyro_arw_deg_rt_h);
-    c.positive("sensors.accel_noise_ug_rt_hz", sensors.accel_noise_ug_rt_hz);
+    // Plausible ranges, far wider than any real sensor (a navigation FOG is ~0.001 °/√h, a
+    // MEMS gyro ~1 °/√h; accelerometers 1..1000 µg/√Hz): a value outside is a typo or a unit
+    // mix-up, which would otherwise surface as every survey failing for another reason.
+    c.within("sensors.gyro_arw_deg_rt_h", sensors.gyro_arw_deg_rt_h, 1e-6, 1e3, "°/√h");
+    c.within("sensors.accel_noise_ug_rt_hz", sensors.accel_noise_ug_rt_hz, 1e-3, 1e6, "µg/√Hz");
     if let Some(sigma) = sensors.gyro_average_sigma_rad_s {
-        c.positive("sensors.gyro_average_sigma_rad_s", sigma);
+        c.within("sensors.gyro_average_sigma_rad_s", sigma, 1e-15, 1.0, "rad/s");
     }
     if let Some(sigma) = sensors.accel_average_sigma_m_s2 {
-        c.positive("sensors.accel_average_sigma_m_s2", sigma);
+        c.within("sensors.accel_average_sigma_m_s2", sigma, 1e-12, 10.0, "m/s²");
     }
     if c.finite("sensors.stillness_factor", sensors.stillness_factor) {
         c.require(
@@ -200,8 +203,12 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     if let Some(p) = solver.false_alarm_probability {
         c.require(
             "solver.false_alarm_probability",
-            p > 0.0 && p < 1.0,
-            &format!("{p} is not a probability strictly between 0 and 1"),
+            (crate::solver::integrity::MIN_FALSE_ALARM..1.0).contains(&p),
+            &format!(
+                "{p} is not a probability strictly between 0 and 1 and at least {:e} (a smaller \
+                 one gives no finite threshold)",
+                crate::solver::integrity::MIN_FALSE_ALARM
+            ),
         );
     }
     c.require(
@@ -213,7 +220,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     c.path("journal.path", &config.journal.path);
     c.path("raw.directory", &config.raw.directory);
 
-    if let Err(error) = tracing_subscriber::EnvFilter::builder().parse(&config.log.level) {
+    if let Err(error) = crate::logging::parse_filter(&config.log.level) {
         c.fail("log.level", &format!("{:?} is not a log filter: {error}", config.log.level));
     }
 
@@ -312,6 +319,19 @@ impl Checks {
     fn positive(&mut self, key: &str, value: f64) -> bool {
         self.finite(key, value)
             && self.require(key, value > 0.0, &format!("{} must be > 0", number(value)))
+    }
+
+    /// A finite value in `min..=max` (`unit` for the message).
+    fn within(&mut self, key: &str, value: f64, min: f64, max: f64, unit: &str) -> bool {
+        self.positive(key, value)
+            && self.require(
+                key,
+                (min..=max).contains(&value),
+                &format!(
+                    "{} {unit} is outside the plausible {min:e}..={max:e} {unit}",
+                    number(value)
+                ),
+            )
     }
 
     /// A positive, finite time of at most `max_s` (so it always fits a `Duration`).

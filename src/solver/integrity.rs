@@ -21,6 +21,10 @@ pub const REFERENCE_DOF: f64 = 9.0;
 /// Unknowns estimated per capture: three angles and three biases.
 pub const UNKNOWNS: usize = 6;
 
+/// The smallest false-alarm probability accepted: below about 1.1e-16, `1 - p` rounds to 1 in
+/// f64 and the χ² quantile is infinite (integrity off); 1e-12 keeps well clear of that.
+pub const MIN_FALSE_ALARM: f64 = 1e-12;
+
 /// The threshold value in force.
 pub fn threshold_value(threshold: Threshold) -> Result<f64, SolveError> {
     match threshold {
@@ -29,9 +33,22 @@ pub fn threshold_value(threshold: Threshold) -> Result<f64, SolveError> {
             reason: format!("S threshold must be finite and > 0, got {v}"),
         }),
         Threshold::FalseAlarm(p) if p == DEFAULT_FALSE_ALARM => Ok(CHI2_9_QUANTILE_99),
-        Threshold::FalseAlarm(p) if p > 0.0 && p < 1.0 => quantile(REFERENCE_DOF, 1.0 - p),
+        Threshold::FalseAlarm(p) if (MIN_FALSE_ALARM..1.0).contains(&p) => {
+            let value = quantile(REFERENCE_DOF, 1.0 - p)?;
+            if value.is_finite() && value > 0.0 {
+                Ok(value)
+            } else {
+                Err(SolveError::InvalidInput {
+                    reason: format!(
+                        "false-alarm probability {p} gives no usable threshold ({value})"
+                    ),
+                })
+            }
+        }
         Threshold::FalseAlarm(p) => Err(SolveError::InvalidInput {
-            reason: format!("false-alarm probability must be in (0, 1), got {p}"),
+            reason: format!(
+                "false-alarm probability must be in (0, 1) and at least {MIN_FALSE_ALARM:e}, got {p}"
+            ),
         }),
     }
 }

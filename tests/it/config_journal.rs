@@ -203,6 +203,27 @@ fn consistency_rules_name_the_key() {
             "not both",
         ),
         ("[solver]\nfalse_alarm_probability = 1.5\n", "solver.false_alarm_probability", "0 and 1"),
+        // Below about 1.1e-16, 1 - p rounds to 1 and the χ² quantile is infinite.
+        ("[solver]\nfalse_alarm_probability = 1e-17\n", "solver.false_alarm_probability", "1e-12"),
+        // Subnormal, absurdly small or large densities: a config error naming the key, not a
+        // survey failing later for an unrelated-looking reason.
+        ("[sensors]\ngyro_arw_deg_rt_h = 5e-324\n", "sensors.gyro_arw_deg_rt_h", "outside"),
+        ("[sensors]\ngyro_arw_deg_rt_h = 1e308\n", "sensors.gyro_arw_deg_rt_h", "outside"),
+        ("[sensors]\naccel_noise_ug_rt_hz = 1e308\n", "sensors.accel_noise_ug_rt_hz", "outside"),
+        ("[sensors]\naccel_noise_ug_rt_hz = 1e-300\n", "sensors.accel_noise_ug_rt_hz", "outside"),
+        (
+            "[sensors]\ngyro_average_sigma_rad_s = 1e308\n",
+            "sensors.gyro_average_sigma_rad_s",
+            "outside",
+        ),
+        (
+            "[sensors]\naccel_average_sigma_m_s2 = 1e308\n",
+            "sensors.accel_average_sigma_m_s2",
+            "outside",
+        ),
+        // A misspelt level is not a target filter that silences everything.
+        ("[log]\nlevel = \"infoo\"\n", "log.level", "trace, debug, info, warn, error, off"),
+        ("[log]\nlevel = \"warn,northfinder=debugg\"\n", "log.level", "log filter"),
         ("[sensors]\nstillness_factor = 0.9\n", "sensors.stillness_factor", "exceed 1"),
         ("[sensors]\nsample_rate_hz = 0\n", "sensors.sample_rate_hz", "1..=100000"),
         ("[sensors]\ngyro_arw_deg_rt_h = -0.01\n", "sensors.gyro_arw_deg_rt_h", "> 0"),

@@ -159,6 +159,7 @@ fn bad_input_and_flags_exit_non_zero_with_a_message() {
             "--gyro-sigma-rad-s -1 must be a finite number > 0",
         ),
         (vec!["--false-alarm", "2"], header.into(), "false-alarm probability must be in (0, 1)"),
+        (vec!["--false-alarm", "1e-17"], header.into(), "at least 1e-12"),
         (
             vec!["--index-angles-deg", "0,90"],
             header.into(),
