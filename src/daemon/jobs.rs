@@ -67,9 +67,14 @@ pub(super) struct JobQueue {
 }
 
 impl JobQueue {
-    /// Empty, with the first interval trigger one `interval` after `now`.
-    pub(super) fn new(interval: Option<Duration>, now: Instant) -> Self {
-        Self { jobs: VecDeque::new(), serial: 0, next_interval: interval.map(|every| now + every) }
+    /// Empty, with the first interval trigger one `interval` after `now`; survey ids count on
+    /// from `last_serial` (the journal's newest), so they stay unique across restarts.
+    pub(super) fn new(interval: Option<Duration>, now: Instant, last_serial: u64) -> Self {
+        Self {
+            jobs: VecDeque::new(),
+            serial: last_serial,
+            next_interval: interval.map(|every| now + every),
+        }
     }
 
     /// Queues a survey; returns its id.

@@ -35,15 +35,14 @@ pub struct RawRecorder {
 }
 
 impl RawRecorder {
-    /// Creates (truncating) `path` and its directory, and writes the header.
+    /// Creates `path` (or, if a file is already there, a new name beside it: see
+    /// [`create_new`]) and its directory, and writes the header.
     pub fn create(path: &Path) -> Result<Self, RawError> {
-        let err = |source| RawError { path: path.to_owned(), source };
-        if let Some(dir) = path.parent() {
-            fs::create_dir_all(dir).map_err(err)?;
-        }
-        let mut out = BufWriter::with_capacity(64 * 1024, File::create(path).map_err(err)?);
+        let (file, path) = create_new(path)?;
+        let err = |source| RawError { path: path.clone(), source };
+        let mut out = BufWriter::with_capacity(64 * 1024, file);
         writeln!(out, "{SAMPLES_HEADER}").map_err(err)?;
-        Ok(Self { path: path.to_owned(), out, samples: 0 })
+        Ok(Self { path, out, samples: 0 })
     }
 
     /// Appends one sample with the phase the sequencer put it in (after handling it, so a
@@ -83,6 +82,40 @@ impl RawRecorder {
     }
 }
 
+/// Creates a new raw file at `path` (mode 0640, as the journal), making its directory; if a file
+/// is already there it is left alone and `<name>~N.<ext>` (first free N) is created instead, so
+/// a raw file is never overwritten. Returns the file and the path it got.
+pub fn create_new(path: &Path) -> Result<(File, PathBuf), RawError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let err = |source| RawError { path: path.to_owned(), source };
+    if let Some(dir) = path.parent().filter(|dir| !dir.as_os_str().is_empty()) {
+        fs::create_dir_all(dir).map_err(err)?;
+    }
+    let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let (stem, extension) = match name.find('.') {
+        Some(dot) => name.split_at(dot),
+        None => (name.as_str(), ""),
+    };
+    for n in 0u32..1000 {
+        let candidate = if n == 0 {
+            path.to_owned()
+        } else {
+            path.with_file_name(format!("{stem}~{n}{extension}"))
+        };
+        match fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(crate::journal::JOURNAL_FILE_MODE)
+            .open(&candidate)
+        {
+            Ok(file) => return Ok((file, candidate)),
+            Err(e) if e.kind() == io::ErrorKind::AlreadyExists => continue,
+            Err(e) => return Err(RawError { path: candidate, source: e }),
+        }
+    }
+    Err(err(io::Error::new(io::ErrorKind::AlreadyExists, "1000 files of this name already exist")))
+}
+
 /// Writes `capture` as capture number `capture_number` to `path` in the `northfinder solve
 /// --input` format (full precision, so re-solving reproduces the journaled solution), with the
 /// measured board angles in a `board_angle_deg` column when `with_board_angles` (as the daemon
@@ -92,11 +125,7 @@ pub fn write_capture(
     capture_number: u32,
     capture: &Capture,
     with_board_angles: bool,
-) -> Result<(), RawError> {
-    let err = |source| RawError { path: path.to_owned(), source };
-    if let Some(dir) = path.parent() {
-        fs::create_dir_all(dir).map_err(err)?;
-    }
+) -> Result<PathBuf, RawError> {
     let angles = with_board_angles && capture.positions.iter().all(|p| p.board_angle_rad.is_some());
     let mut text = CAPTURE_HEADER.to_owned();
     text.push_str(if angles { ",board_angle_deg\n" } else { "\n" });
@@ -111,9 +140,11 @@ pub fn write_capture(
             _ => text.push('\n'),
         }
     }
-    let mut file = File::create(path).map_err(err)?;
+    let (mut file, path) = create_new(path)?;
+    let err = |source| RawError { path: path.clone(), source };
     file.write_all(text.as_bytes()).map_err(err)?;
-    file.sync_all().map_err(err)
+    file.sync_all().map_err(err)?;
+    Ok(path)
 }
 
 #[cfg(test)]
@@ -161,8 +192,12 @@ mod tests {
         let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
         assert_eq!(row[..2], ["1", "2"]);
         assert_eq!(row[2].parse::<f64>().unwrap(), capture.positions[0].gyro_rad_s);
-        write_capture(&cpath, 1, &capture, true).unwrap();
-        let text = fs::read_to_string(&cpath).unwrap();
+        // A second write to the same name leaves the first file alone and gets a new name.
+        let first = fs::read_to_string(&cpath).unwrap();
+        let second = write_capture(&cpath, 1, &capture, true).unwrap();
+        assert_eq!(second, dir.path().join("s-1~1.capture.csv"));
+        assert_eq!(fs::read_to_string(&cpath).unwrap(), first, "never overwritten");
+        let text = fs::read_to_string(&second).unwrap();
         assert!(text.starts_with(&format!("{CAPTURE_HEADER},board_angle_deg\n")));
         let row: Vec<&str> = text.lines().nth(1).unwrap().split(',').collect();
         assert_eq!(row[5].parse::<f64>().unwrap(), 3f64.to_degrees());

@@ -68,12 +68,13 @@ pub async fn run(
 ) -> Result<Outcome, DaemonError> {
     let sink = JournalSink::open(&settings.journal_path)?;
     let now = Instant::now();
+    let jobs = JobQueue::new(settings.trigger_interval, now, sink.last_survey_serial());
     let mut service = Service {
         sink,
         pending_settings: None,
         origin: now,
         connection: Connection::new(now, settings.reconnect_min),
-        jobs: JobQueue::new(settings.trigger_interval, now),
+        jobs,
         running: None,
         counters: Counters::default(),
         watchdog: Watchdog::from_systemd(now),

@@ -73,6 +73,15 @@ impl JournalSink {
         self.last_record.as_ref()
     }
 
+    /// The survey counter of the newest record's `survey_id` (`<stamp>-<counter>`), so a
+    /// restarted daemon continues it instead of reusing ids; 0 if there is none.
+    pub(super) fn last_survey_serial(&self) -> u64 {
+        self.last_record
+            .as_ref()
+            .and_then(|record| record.get("survey_id")?.as_str()?.rsplit_once('-')?.1.parse().ok())
+            .unwrap_or(0)
+    }
+
     /// Appends and fsyncs `record`; a failed write is logged and counted, and the record is
     /// still the newest one in memory. Returns it as JSON, as journaled (for the replies).
     fn append(&mut self, survey_id: &str, record: &Record) -> Value {
@@ -122,7 +131,7 @@ impl Service {
                             capture,
                             self.settings.use_measured_board_angles,
                         ) {
-                            Ok(()) => capture_written = Some(path),
+                            Ok(written) => capture_written = Some(written),
                             Err(err) => warn!("{err}"),
                         }
                     }

@@ -1169,3 +1169,57 @@ fn the_control_socket_never_appears_with_a_mode_wider_than_configured() {
         assert!(leftovers.iter().all(|n| !n.to_string_lossy().contains(".tmp")), "{leftovers:?}");
     }
 }
+
+/// Quick restarts on one journal never reuse a survey id, and a raw file already on disk is
+/// never overwritten; raw files get the journal's mode (0640).
+#[test]
+fn survey_ids_are_unique_across_restarts_and_raw_files_are_never_overwritten() {
+    use crate::common::daemon::{FAST_SURVEY, Sim, daemon_config};
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(dir.path(), "", 41);
+    let raw = dir.path().join("raw");
+    let config = dir.path().join("northfinder.toml");
+    let text = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
+    std::fs::write(
+        &config,
+        format!("{text}\n[raw]\nenabled = true\ndirectory = \"{}\"\n", raw.display()),
+    )
+    .unwrap();
+    // Three `--once` runs, each well under a second: the same UTC second as a rule.
+    for _ in 0..3 {
+        let status = Command::new(BIN)
+            .args(["run", "--once", "--config"])
+            .arg(&config)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .status()
+            .unwrap();
+        assert_eq!(status.code(), Some(0));
+    }
+    let journal: Vec<Value> = std::fs::read_to_string(dir.path().join("journal.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| serde_json::from_str(line).unwrap())
+        .collect();
+    let mut keys: Vec<(String, u64)> = journal
+        .iter()
+        .map(|r| (r["survey_id"].as_str().unwrap().to_owned(), r["attempt"].as_u64().unwrap()))
+        .collect();
+    let count = keys.len();
+    keys.sort();
+    keys.dedup();
+    assert_eq!(keys.len(), count, "a (survey_id, attempt) repeats: {keys:?}");
+    // Each record's capture file holds that record's own data (not a later run's).
+    for record in &journal {
+        let Some(capture) = record["raw_capture_path"].as_str() else {
+            panic!("no capture path in {record}")
+        };
+        let text = std::fs::read_to_string(capture).unwrap();
+        let gyro = record["positions"][0]["gyro_mean_rad_s"].as_f64().unwrap();
+        assert!(text.contains(&format!("{gyro:?}")), "{capture} is not {record}");
+        let mode = std::fs::metadata(capture).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o640, "{capture}");
+    }
+}
