@@ -98,6 +98,11 @@ impl CtlCommand {
     }
 }
 
+/// The shortest `--timeout-s` (a zero socket timeout is refused by the OS).
+const MIN_TIMEOUT_S: f64 = 0.001;
+/// The longest `--timeout-s` (about 31 years; `survey --wait` without it waits for ever).
+const MAX_TIMEOUT_S: f64 = 1e9;
+
 /// Runs `northfinder ctl`.
 pub fn run(args: Args) -> ExitCode {
     let request = match args.command.to_request() {
@@ -109,9 +114,12 @@ pub fn run(args: Args) -> ExitCode {
     };
     let waits = matches!(&request, Request::Survey(survey) if survey.wait);
     let timeout = match args.timeout_s {
-        Some(s) if s.is_finite() && s > 0.0 && s <= 1e9 => Some(Duration::from_secs_f64(s)),
+        Some(s) if (MIN_TIMEOUT_S..=MAX_TIMEOUT_S).contains(&s) => Some(Duration::from_secs_f64(s)),
         Some(s) => {
-            complain!("northfinder ctl: --timeout-s {s}: must be a positive number of seconds");
+            complain!(
+                "northfinder ctl: --timeout-s {s}: must be between {MIN_TIMEOUT_S} and \
+                 {MAX_TIMEOUT_S} seconds"
+            );
             return ExitCode::from(2);
         }
         None if waits => None,

@@ -31,6 +31,14 @@ pub enum ClientError {
         /// Socket path.
         path: PathBuf,
     },
+    /// Something other than a socket is at the path.
+    #[error("{path} is {kind}, not the daemon's control socket (check --socket)")]
+    NotASocket {
+        /// The path.
+        path: PathBuf,
+        /// What is there: "a regular file", "a directory", ...
+        kind: &'static str,
+    },
     /// Not allowed to connect; `advice` says what to do (from the socket's group and ours).
     #[error("socket {path}: permission denied: {advice}")]
     PermissionDenied {
@@ -189,11 +197,35 @@ fn read_line(
     serde_json::from_slice(&line).map(Some).map_err(|e| bad_reply(e.to_string()))
 }
 
+/// What is at `path` if it is not a socket (`None` for a socket or what cannot be inspected).
+fn what_is_at(path: &Path) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = std::fs::metadata(path).ok()?.file_type();
+    Some(if kind.is_socket() {
+        return None;
+    } else if kind.is_file() {
+        "a regular file"
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_fifo() {
+        "a FIFO"
+    } else {
+        "not a socket"
+    })
+}
+
 fn classify(path: &Path, source: io::Error, timeout: Option<Duration>) -> ClientError {
     let path = path.to_path_buf();
     match source.kind() {
         io::ErrorKind::NotFound => ClientError::NoSocket { path },
-        io::ErrorKind::ConnectionRefused => ClientError::Refused { path },
+        io::ErrorKind::ConnectionRefused => match what_is_at(&path) {
+            Some(kind) => ClientError::NotASocket { path, kind },
+            None => ClientError::Refused { path },
+        },
         io::ErrorKind::PermissionDenied => {
             let advice = permission_advice(&path);
             ClientError::PermissionDenied { path, advice }

@@ -1223,3 +1223,28 @@ fn survey_ids_are_unique_across_restarts_and_raw_files_are_never_overwritten() {
         assert_eq!(mode, 0o640, "{capture}");
     }
 }
+
+/// `ctl` says what is at the socket path when it is not a socket, and names the valid range of
+/// a `--timeout-s` it refuses.
+#[test]
+fn ctl_names_a_non_socket_path_and_an_out_of_range_timeout() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    for (path, expected) in [
+        (file.as_path(), "a regular file"),
+        (dir.path(), "a directory"),
+        (Path::new("/dev/null"), "a character device"),
+    ] {
+        let output = crate::common::daemon::ctl(path, &["status"]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(3), "{stderr}");
+        assert!(stderr.contains(expected) && !stderr.contains("stale"), "{path:?}: {stderr}");
+    }
+    for value in ["1e10", "1e-300", "0", "nan"] {
+        let output = crate::common::daemon::ctl(&file, &["--timeout-s", value, "status"]);
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{value}: {stderr}");
+        assert!(stderr.contains("between 0.001 and 1000000000"), "{value}: {stderr}");
+    }
+}
