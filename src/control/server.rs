@@ -423,8 +423,14 @@ async fn read_bounded_line<R: AsyncBufRead + Unpin>(
     // Room for the content, then "\r\n"; the parser checks the content length exactly.
     let limit = (max_bytes + 2) as u64;
     let read = (&mut *reader).take(limit).read_until(b'\n', &mut line).await?;
+    let content = line.strip_suffix(b"\n").unwrap_or(&line);
+    let content = content.strip_suffix(b"\r").unwrap_or(content).len();
     Ok(if read == 0 {
         LineRead::Eof
+    } else if content > max_bytes {
+        // Over the cap even if the whole line fitted the read: refused and closed, the same
+        // whatever its length.
+        LineRead::TooLong
     } else if line.ends_with(b"\n") || line.len() <= max_bytes {
         // Either a full line, or a final unterminated line followed by EOF.
         LineRead::Line(line)

@@ -295,6 +295,32 @@ async fn an_oversized_line_is_refused_without_being_buffered() {
     harness.stop().await;
 }
 
+/// A line just over the cap (4097 bytes of content and its newline, all of it read): the error
+/// reply, then the connection closed, as for any oversized line (docs/DAEMON.md).
+#[tokio::test(flavor = "multi_thread", worker_threads = 2)]
+async fn a_line_one_byte_over_the_cap_closes_the_connection() {
+    let harness = Harness::start(|_| {}).await;
+    let path = harness.path.clone();
+    let text = tokio::task::spawn_blocking(move || {
+        let mut stream = UnixStream::connect(&path).unwrap();
+        stream.set_read_timeout(Some(Duration::from_secs(HANG_S))).unwrap();
+        let head = "{\"cmd\":\"status\",\"label\":\"";
+        let line = format!("{head}{}\"}}\n", "x".repeat(4097 - head.len() - 2));
+        assert_eq!(line.len(), 4098);
+        stream.write_all(line.as_bytes()).unwrap();
+        // A read timeout (the connection left open) fails the test via the error below.
+        let mut text = String::new();
+        stream.read_to_string(&mut text).map(|_| text)
+    })
+    .await
+    .unwrap()
+    .expect("the server closes the connection after the error");
+    let replies: Vec<Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
+    assert_eq!(replies.len(), 1, "{text}");
+    assert!(error_text(&replies[0]).contains("too long"), "{text}");
+    harness.stop().await;
+}
+
 #[tokio::test(flavor = "multi_thread", worker_threads = 2)]
 async fn stalled_clients_hold_nothing_up() {
     let harness = Harness::start(|settings| {
