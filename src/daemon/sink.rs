@@ -33,10 +33,35 @@ fn fresh_health(path: &Path) -> JournalHealth {
     }
 }
 
+/// Refuses a journal path that exists and is not a regular file (symlinks followed), before
+/// anything opens it.
+fn refuse_non_regular(path: &Path) -> Result<(), DaemonError> {
+    use std::os::unix::fs::FileTypeExt;
+    let Ok(metadata) = std::fs::metadata(path) else { return Ok(()) };
+    let kind = metadata.file_type();
+    let kind = if kind.is_file() {
+        return Ok(());
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "something else"
+    };
+    Err(DaemonError::JournalNotAFile { path: path.to_owned(), kind })
+}
+
 impl JournalSink {
     /// Opens (or creates) the journal at `path` and reads its newest record back; a journal
     /// that cannot be read back still opens (with a warning), one that cannot be opened not.
     pub(super) fn open(path: &Path) -> Result<Self, DaemonError> {
+        refuse_non_regular(path)?;
         let journal = Journal::open(path)?;
         let last_record = match journal::read_journal(path) {
             Ok(mut read) => {

@@ -1274,3 +1274,49 @@ fn ctl_names_a_non_socket_path_and_an_out_of_range_timeout() {
         assert!(stderr.contains("between 0.001 and 1000000000"), "{value}: {stderr}");
     }
 }
+
+/// A journal path that is not a regular file (a FIFO, which blocks an open for ever; a device
+/// like /dev/full, whose read never ends; a directory) is refused at start with a clear error.
+#[test]
+fn a_journal_that_is_not_a_regular_file_is_refused_at_start() {
+    use crate::common::daemon::{FAST_SURVEY, daemon_config};
+    use crate::common::wait_for;
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("fifo");
+    nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::from_bits_truncate(0o600)).unwrap();
+    let config = dir.path().join("northfinder.toml");
+    std::fs::write(&config, daemon_config(dir.path(), &dir.path().join("no-sonde"), FAST_SURVEY))
+        .unwrap();
+    for (journal, kind) in [
+        (fifo.as_path(), "a FIFO"),
+        (Path::new("/dev/full"), "a character device"),
+        (dir.path(), "a directory"),
+    ] {
+        let mut child = Command::new(BIN)
+            .args(["run", "--once", "--config"])
+            .arg(&config)
+            .arg("--journal")
+            .arg(journal)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let exited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            wait_for("the daemon to refuse the journal", || child.try_wait().unwrap())
+        }));
+        if exited.is_err() {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("{journal:?}: the daemon did not exit");
+        }
+        let output = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{journal:?}: {stderr}");
+        assert!(
+            stderr.contains(kind) && stderr.contains("not a regular file"),
+            "{journal:?}: {stderr}"
+        );
+    }
+}
