@@ -2,6 +2,7 @@
 //! noise parameters with their 95 % intervals, the `[sensors]` config lines to paste, and
 //! optionally the log-log Allan plot (SVG).
 
+use super::output::complain;
 use std::fs::File;
 use std::io::{self, BufReader, Write};
 use std::path::PathBuf;
@@ -36,18 +37,18 @@ pub fn run(args: Args) -> ExitCode {
     let file = match File::open(&args.input) {
         Ok(f) => f,
         Err(e) => {
-            eprintln!("northfinder characterize: cannot open {}: {e}", args.input.display());
+            complain!("northfinder characterize: cannot open {}: {e}", args.input.display());
             return ExitCode::from(2);
         }
     };
     let characterisation = match read(BufReader::with_capacity(256 * 1024, file)) {
         Ok(c) => c,
         Err(ReadError::Input(e)) => {
-            eprintln!("northfinder characterize: {}: {e}", args.input.display());
+            complain!("northfinder characterize: {}: {e}", args.input.display());
             return ExitCode::from(2);
         }
         Err(ReadError::Io(e)) => {
-            eprintln!("northfinder characterize: cannot read {}: {e}", args.input.display());
+            complain!("northfinder characterize: cannot read {}: {e}", args.input.display());
             return ExitCode::from(2);
         }
     };
@@ -57,7 +58,7 @@ pub fn run(args: Args) -> ExitCode {
             .map_err(|e| e.to_string())
             .and_then(|svg| std::fs::write(path, svg).map_err(|e| e.to_string()));
         if let Err(e) = written {
-            eprintln!("northfinder characterize: plot {}: {e}", path.display());
+            complain!("northfinder characterize: plot {}: {e}", path.display());
             status = ExitCode::FAILURE;
         }
     }
@@ -68,9 +69,9 @@ pub fn run(args: Args) -> ExitCode {
     } else {
         human(&characterisation, &args)
     };
-    match io::stdout().lock().write_all(text.as_bytes()) {
+    match io::stdout().lock().write_all(text.as_bytes()).and_then(|()| io::stdout().flush()) {
         Ok(()) => status,
-        Err(_) => ExitCode::FAILURE,
+        Err(e) => super::output::StdoutError(e).exit("characterize"),
     }
 }
 

@@ -2,6 +2,7 @@
 //! man pages and the shell completions from the command-line definition itself, so they cannot
 //! drift from it. The packaging script (`pkg/build-deb`) runs them before `cargo deb`.
 
+use super::output::complain;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -48,7 +49,7 @@ fn report(result: std::io::Result<()>, what: &str, dir: &std::path::Path) -> Exi
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("northfinder: cannot write the {what} into {}: {e}", dir.display());
+            complain!("northfinder: cannot write the {what} into {}: {e}", dir.display());
             ExitCode::FAILURE
         }
     }

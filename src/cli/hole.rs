@@ -5,6 +5,7 @@
 //! Exit status: 0 when written, 2 on bad input or options (the message names the file, line
 //! and column, or the option), 1 when the output cannot be written.
 
+use super::output::complain;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -299,7 +300,7 @@ pub fn run(args: Args) -> ExitCode {
             ExitCode::FAILURE
         }
         Err(e) => {
-            eprintln!("northfinder hole: {e}");
+            complain!("northfinder hole: {e}");
             e.exit_code()
         }
     }
