@@ -176,7 +176,7 @@ fn follow(socket: &std::path::Path, timeout: Option<Duration>, terminal: bool) -
     let mut watch = match client::watch(socket, timeout) {
         Ok(watch) => watch,
         Err(error) => {
-            eprintln!("northfinder ctl: {error}");
+            complain!("northfinder ctl: {error}");
             return ExitCode::from(3);
         }
     };
@@ -196,11 +196,11 @@ fn follow(socket: &std::path::Path, timeout: Option<Duration>, terminal: bool) -
             }
             Ok(None) => {
                 let _ = out.write_all(display.close().as_bytes());
-                eprintln!("northfinder ctl: the daemon closed the event stream (stopped?)");
+                complain!("northfinder ctl: the daemon closed the event stream (stopped?)");
                 return ExitCode::SUCCESS;
             }
             Err(error) => {
-                eprintln!("northfinder ctl: {error}");
+                complain!("northfinder ctl: {error}");
                 return ExitCode::from(3);
             }
         }
@@ -216,7 +216,7 @@ fn live_survey(
 ) -> ExitCode {
     let timeout = reply_timeout.or(Some(Duration::from_secs_f64(DEFAULT_TIMEOUT_S)));
     let fail = |error: client::ClientError| {
-        eprintln!("northfinder ctl: {error}");
+        complain!("northfinder ctl: {error}");
         ExitCode::from(3)
     };
     // Subscribed before the survey is queued, so none of its events can be missed.
@@ -230,13 +230,15 @@ fn live_survey(
             reply: Reply::Ok(ReplyBody::Queued { survey_id, ahead }), ..
         }) => {
             if ahead > 0 {
-                println!("survey {survey_id} queued behind {ahead}");
+                if let Err(error) = say!("survey {survey_id} queued behind {ahead}") {
+                    return error.exit("ctl");
+                }
             }
             survey_id
         }
         Ok(exchange) => {
             let text = exchange.reply.error_text().unwrap_or("unexpected reply").to_owned();
-            eprintln!("northfinder ctl: the daemon refused the request: {text}");
+            complain!("northfinder ctl: the daemon refused the request: {text}");
             return ExitCode::FAILURE;
         }
         Err(error) => return fail(error),
@@ -249,7 +251,7 @@ fn live_survey(
             Ok(Some(line)) => line,
             Ok(None) => {
                 let _ = out.write_all(display.close().as_bytes());
-                eprintln!("northfinder ctl: the daemon stopped before survey {survey_id} ended");
+                complain!("northfinder ctl: the daemon stopped before survey {survey_id} ended");
                 return ExitCode::from(3);
             }
             Err(error) => return fail(error),

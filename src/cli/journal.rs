@@ -19,6 +19,8 @@ use serde_json::Value;
 use time::OffsetDateTime;
 use time::format_description::well_known::Rfc3339;
 
+use super::output::{self, complain};
+
 use crate::journal::Status;
 
 /// Arguments of `northfinder journal`.
@@ -126,12 +128,12 @@ pub fn run(args: Args) -> ExitCode {
     let read = match crate::journal::read_journal(&args.journal) {
         Ok(read) => read,
         Err(err) => {
-            eprintln!("northfinder journal: {err}");
+            complain!("northfinder journal: {err}");
             return ExitCode::from(2);
         }
     };
     for (line, reason) in &read.skipped {
-        eprintln!("northfinder journal: {} line {line} skipped: {reason}", args.journal.display());
+        complain!("northfinder journal: {} line {line} skipped: {reason}", args.journal.display());
     }
     let records: Vec<Value> =
         read.records.iter().filter_map(|record| serde_json::to_value(record).ok()).collect();
@@ -146,7 +148,7 @@ pub fn run(args: Args) -> ExitCode {
     if let Some(View::Show { survey_id }) = &args.view {
         selected.retain(|r| text(r, "survey_id").as_deref() == Some(survey_id.as_str()));
         if selected.is_empty() {
-            eprintln!(
+            complain!(
                 "northfinder journal: no survey {survey_id} in {} (with these filters); \
                  `northfinder journal --journal {} list` shows the ids",
                 args.journal.display(),
@@ -164,13 +166,18 @@ pub fn run(args: Args) -> ExitCode {
     } else if matches!(args.view, Some(View::Show { .. })) {
         selected.iter().map(|r| show(r)).collect::<Vec<_>>().join("\n")
     } else if selected.is_empty() {
-        eprintln!("northfinder journal: no records match");
+        complain!("northfinder journal: no records match");
         String::new()
     } else {
         table(&selected)
     };
-    print!("{out}");
-    ExitCode::SUCCESS
+    let written = std::io::Write::write_all(&mut std::io::stdout(), out.as_bytes())
+        .map_err(output::StdoutError)
+        .and_then(|()| output::flush());
+    match written {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(error) => error.exit("journal"),
+    }
 }
 
 /// Column headers of `list`.
