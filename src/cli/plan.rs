@@ -461,7 +461,9 @@ fn print_text(r: &PlanReport) -> Result<(), StdoutError> {
         r.dof
     )?;
     if let Some(t) = r.survey_s {
-        say!("  survey    {t:.1} s from the first dwell to the last (moves and settling included)")?;
+        say!(
+            "  survey    {t:.1} s from the first dwell to the last (moves and settling included)"
+        )?;
     }
     if let Some(t) = r.required_dwell_s {
         say!("  dwell for the target heading sigma: {t:.1} s per position")?;
