@@ -7,8 +7,8 @@ use toml::de::{DeTable, DeValue};
 use super::error::Location;
 use super::{
     CalibrationConfig, Config, ConfigError, ControlConfig, JournalConfig, LogConfig, Overrides,
-    RawConfig, SensorsConfig, SerialConfig, SiteConfig, SolverSection, SurveyConfig, TriggerConfig,
-    validate,
+    QcConfig, RawConfig, SensorsConfig, SerialConfig, SiteConfig, SolverSection, SurveyConfig,
+    TriggerConfig, validate,
 };
 
 /// The file as written: like [`Config`] but the latitude may be missing (a flag may give it).
@@ -26,6 +26,7 @@ struct FileConfig {
     log: LogConfig,
     trigger: TriggerConfig,
     control: ControlConfig,
+    qc: QcConfig,
 }
 
 #[derive(Debug, Default, Deserialize)]
@@ -78,6 +79,7 @@ pub(crate) fn parse(
         log: file.log,
         trigger: file.trigger,
         control: file.control,
+        qc: file.qc,
     };
     overrides.apply_to(&mut config);
     match validate::check(&config).into_iter().next() {

@@ -235,6 +235,11 @@ fn consistency_rules_name_the_key() {
         ("[control]\nsocket_mode = \"0999\"\n", "control.socket_mode", "octal"),
         ("[trigger]\ninterval_s = -1.0\n", "trigger.interval_s", "> 0"),
         ("[site]\nheight_m = 1e6\n", "site.height_m", "height"),
+        ("[qc]\ndls_warn_deg_per_30m = 8.0\n", "qc.dls_fail_deg_per_30m", "stricter"),
+        ("[qc]\ncompare_warn_sigma = 0.0\n", "qc.compare_warn_sigma", "> 0"),
+        ("[qc]\nsame_depth_m = -0.1\n", "qc.same_depth_m", "> 0"),
+        ("[qc]\nnear_vertical_below_deg = 95.0\n", "qc.near_vertical_below_deg", "0..=90"),
+        ("[qc]\ntemperature_margin_c = -1.0\n", "qc.temperature_margin_c", "negative"),
     ];
     for (section, key, fragment) in cases {
         // Merge a second [site] table into the first by putting the latitude after it.
@@ -997,4 +1002,27 @@ mod properties {
             prop_assert_eq!(attempts, vec![1, 2, 3]);
         }
     }
+}
+
+#[test]
+fn tool_axis_and_qc_thresholds_are_read_and_a_bad_mounting_is_located() {
+    use northfinder::hole::ToolAxis;
+    let defaults = Config::for_latitude_deg(30.0).unwrap();
+    assert_eq!(defaults.calibration.tool_axis, ToolAxis::UpHole);
+    // The [qc] defaults are the hole module's own thresholds.
+    assert_eq!(defaults.qc.thresholds(), northfinder::hole::QcThresholds::default());
+
+    let text = "[site]\nlatitude_deg = 30.0\n[calibration]\ntool_axis = \"down-hole\"\n\
+                [qc]\ndls_warn_deg_per_30m = 2.0\ndls_fail_deg_per_30m = 4.5\n";
+    let config = Config::from_toml_str(text, "site.toml").unwrap();
+    assert_eq!(config.calibration.tool_axis, ToolAxis::DownHole);
+    let t = config.qc.thresholds();
+    assert_eq!((t.dls_deg_per_30m.warn, t.dls_deg_per_30m.fail), (2.0, 4.5));
+    assert_ne!(config.digest(), defaults.digest());
+
+    let (error, message) =
+        rejected("[site]\nlatitude_deg = 30.0\n[calibration]\ntool_axis = \"sideways\"\n");
+    assert_eq!(error.key(), Some("calibration.tool_axis"), "{message}");
+    assert!(message.starts_with("site.toml:4:"), "no line in {message:?}");
+    assert!(message.contains("up-hole") && message.contains("down-hole"), "{message}");
 }
