@@ -16,6 +16,10 @@ pub struct Accuracy {
     pub sigma: ToolAngleSigmas,
     /// Gyro (rad/s), accel x, accel y (m/s²) biases.
     pub sigma_biases: [f64; 3],
+    /// Covariance of (inclination, azimuth) of the tool axis, deg², rows [inclination,
+    /// azimuth]; an undefined azimuth (vertical tool axis) has variance 180² and no
+    /// correlation.
+    pub inclination_azimuth_covariance_deg2: [[f64; 2]; 2],
 }
 
 fn wrap_360(deg: f64) -> f64 {
@@ -134,12 +138,24 @@ pub fn propagate<const N: usize>(
     let p = grad * cov * grad.transpose();
     let (z_n, z_w) = (base[(2, 0)], base[(2, 1)]);
     let horizontal = z_n.hypot(z_w);
-    let tilt_var = if horizontal > 1e-12 {
+    // ΔI = a·ε_h, so cov(I, A) = a·cov(ε_h, A); at a vertical tool axis the azimuth is
+    // undefined and carries no correlation.
+    let (tilt_var, tilt_azimuth_cov) = if horizontal > 1e-12 {
         let a = nalgebra::Vector2::new(z_w / horizontal, -z_n / horizontal);
         let p_h = p.fixed_view::<2, 2>(0, 0);
-        (a.transpose() * p_h * a)[(0, 0)]
+        let p_ha = p.fixed_view::<2, 1>(0, 6);
+        ((a.transpose() * p_h * a)[(0, 0)], (a.transpose() * p_ha)[(0, 0)])
     } else {
-        0.5 * (p[(0, 0)] + p[(1, 1)])
+        (0.5 * (p[(0, 0)] + p[(1, 1)]), 0.0)
+    };
+    let sigma_azimuth_deg = capped_deg(p[(6, 6)]);
+    let rad2_to_deg2 = 1f64.to_degrees().powi(2);
+    let capped_azimuth = sigma_azimuth_deg >= SIGMA_CAP_DEG;
+    let var_inclination_deg2 = capped_deg(tilt_var).powi(2);
+    let cov_deg2 = if capped_azimuth || !tilt_azimuth_cov.is_finite() {
+        0.0
+    } else {
+        tilt_azimuth_cov * rad2_to_deg2
     };
     Accuracy {
         sigma: ToolAngleSigmas {
@@ -148,10 +164,14 @@ pub fn propagate<const N: usize>(
             roll_deg: capped_deg(p[(3, 3)]),
             pitch_deg: capped_deg(p[(4, 4)]),
             yaw_deg: capped_deg(p[(5, 5)]),
-            azimuth_deg: capped_deg(p[(6, 6)]),
+            azimuth_deg: sigma_azimuth_deg,
             toolface_deg: capped_deg(p[(7, 7)]),
         },
         sigma_biases: [0.0; 3],
+        inclination_azimuth_covariance_deg2: [
+            [var_inclination_deg2, cov_deg2],
+            [cov_deg2, sigma_azimuth_deg.powi(2)],
+        ],
     }
 }
 
@@ -229,6 +249,46 @@ mod tests {
         let v = tool_angles(&dcm_from_survey(0.0, 0.7, 0.3));
         let near = tool_angles(&dcm_from_survey(1e-7, 0.7, 0.3));
         assert!(angle_diff_deg(v.heading_deg, near.heading_deg).abs() < 1e-4);
+    }
+
+    /// The inclination-azimuth covariance against a seeded Monte Carlo of the same model
+    /// (C' = Exp(δ)·C, δ ~ N(0, P)). With n = 20000 samples a sample variance has relative
+    /// standard error √(2/n) = 1 %, a sample covariance σ_I·σ_A·√((1+ρ²)/n) ≤ 1 % of σ_I·σ_A:
+    /// 5 % relative (and 5 % of σ_I·σ_A for the cross term) is five standard errors.
+    #[test]
+    fn inclination_azimuth_covariance_matches_monte_carlo() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(9);
+        // A correlated rotation covariance (rad²), sigmas ~1 mrad: linear regime.
+        let l =
+            nalgebra::Matrix3::new(1.0e-3, 0.0, 0.0, 0.6e-3, 0.8e-3, 0.0, -0.3e-3, 0.4e-3, 1.5e-3);
+        let cov = l * l.transpose();
+        for &(i, a, t) in &[(30.0, 45.0, 10.0), (120.0, 300.0, 200.0), (70.0, 170.0, 90.0)] {
+            let c = dcm_from_survey(f64::to_radians(i), f64::to_radians(a), f64::to_radians(t));
+            let want = rotation_accuracy(&c, &cov).inclination_azimuth_covariance_deg2;
+            let base = tool_angles(&c);
+            let n = 20_000;
+            let (mut sii, mut saa, mut sia) = (0.0, 0.0, 0.0);
+            for _ in 0..n {
+                let z = Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+                let p = tool_angles(&(exp_so3(&(l * z)) * c));
+                let di = p.inclination_deg - base.inclination_deg;
+                let da = angle_diff_deg(p.azimuth_deg, base.azimuth_deg);
+                sii += di * di;
+                saa += da * da;
+                sia += di * da;
+            }
+            let nf = f64::from(n);
+            let (vi, va, ci) = (sii / nf, saa / nf, sia / nf);
+            assert!((vi / want[0][0] - 1.0).abs() < 0.05, "{i}/{a}: var I {vi} vs {}", want[0][0]);
+            assert!((va / want[1][1] - 1.0).abs() < 0.05, "{i}/{a}: var A {va} vs {}", want[1][1]);
+            let scale = (want[0][0] * want[1][1]).sqrt();
+            assert!((ci - want[0][1]).abs() < 0.05 * scale, "{i}/{a}: cov {ci} vs {}", want[0][1]);
+            assert_eq!(want[0][1], want[1][0]);
+            // The model has correlation here, so the test is not vacuous.
+            assert!(want[0][1].abs() > 0.1 * scale, "{i}/{a}: no correlation to test");
+        }
     }
 
     #[test]

@@ -299,6 +299,11 @@ pub struct Solution {
     /// Their 1-sigma (`sigma_heading_deg` ... `sigma_toolface_deg` in JSON).
     #[serde(flatten)]
     pub sigma: ToolAngleSigmas,
+    /// Covariance of the tool axis's (inclination, azimuth), deg², rows [inclination,
+    /// azimuth], from the same (J'WJ)⁻¹ (diagonal = the squares of `sigma_tilt_deg` and
+    /// `sigma_azimuth_deg`); the hole angles' covariance comes from it (`hole::angles`).
+    #[serde(default)]
+    pub tool_angle_covariance_deg2: [[f64; 2]; 2],
     /// Weighted residual square sum S = v'Wv.
     pub s: f64,
     /// Degrees of freedom of S (observations − 6 unknowns).
@@ -448,6 +453,7 @@ fn assemble(
         dcm_local_to_body: rows(&fit.dcm),
         angles: angles::tool_angles(&fit.dcm),
         sigma: accuracy.sigma,
+        tool_angle_covariance_deg2: accuracy.inclination_azimuth_covariance_deg2,
         s: fit.s,
         dof: integrity::dof(problem.n_obs()),
         s_threshold: threshold,
