@@ -148,8 +148,7 @@ pub fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFileError> 
                         .to_owned(),
                 ));
             }
-            let mut checked =
-                |key: &str, value: Option<f64>| value.map_or(Ok(0.0), |v| length(key, v));
+            let checked = |key: &str, value: Option<f64>| value.map_or(Ok(0.0), |v| length(key, v));
             let position = if projected.iter().any(Option::is_some) {
                 Position {
                     north_m: checked("tie_on.northing_m", t.northing_m)?,
