@@ -302,8 +302,9 @@ pub struct Solution {
     /// Covariance of the tool axis's (inclination, azimuth), deg², rows [inclination,
     /// azimuth], from the same (J'WJ)⁻¹ (diagonal = the squares of `sigma_tilt_deg` and
     /// `sigma_azimuth_deg`); the hole angles' covariance comes from it (`hole::angles`).
-    #[serde(default)]
-    pub tool_angle_covariance_deg2: [[f64; 2]; 2],
+    /// `None` only in records written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tool_angle_covariance_deg2: Option<[[f64; 2]; 2]>,
     /// Weighted residual square sum S = v'Wv.
     pub s: f64,
     /// Degrees of freedom of S (observations − 6 unknowns).
@@ -453,7 +454,7 @@ fn assemble(
         dcm_local_to_body: rows(&fit.dcm),
         angles: angles::tool_angles(&fit.dcm),
         sigma: accuracy.sigma,
-        tool_angle_covariance_deg2: accuracy.inclination_azimuth_covariance_deg2,
+        tool_angle_covariance_deg2: Some(accuracy.inclination_azimuth_covariance_deg2),
         s: fit.s,
         dof: integrity::dof(problem.n_obs()),
         s_threshold: threshold,
