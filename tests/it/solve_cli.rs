@@ -341,10 +341,16 @@ fn solve_output_keeps_its_fields_and_values() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
     let (want, want_keys) = first_line_keys(include_str!("../fixtures/solve-v1.jsonl"));
-    // Issue 10 appended the weak-observability flag; everything before it is unchanged.
-    assert_eq!(got_keys.last().map(String::as_str), Some("weakly_observable"));
-    assert_eq!(got_keys[..got_keys.len() - 1], want_keys[..]);
+    // Fields added since the fixture are the only change: the tool angles' covariance (issue
+    // 9, in its place after the sigmas) and the weak-observability flag (issue 10, last).
+    const ADDED: [&str; 2] = ["tool_angle_covariance_deg2", "weakly_observable"];
+    let toolface = got_keys.iter().position(|k| k == "sigma_toolface_deg").unwrap();
+    assert_eq!(got_keys[toolface + 1], ADDED[0]);
+    assert_eq!(got_keys.last().map(String::as_str), Some(ADDED[1]));
     assert_eq!(got["weakly_observable"], serde_json::Value::Bool(false));
+    let old_keys: Vec<String> =
+        got_keys.into_iter().filter(|k| !ADDED.contains(&k.as_str())).collect();
+    assert_eq!(old_keys, want_keys);
     assert_same_values(&got, &want, "solve");
 }
 
