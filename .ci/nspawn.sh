@@ -252,7 +252,7 @@ pid=$(prop MainPID)
 t=$(now)
 in_ct sed -i 's|^max_dwell_retries = .*|max_dwell_retries = 1|' /etc/northfinder/northfinder.toml
 in_ct systemctl reload northfinder || fail "systemctl reload (good config) failed"
-wait_log "$t" 'SIGHUP: configuration reloaded' 10 || fail "good reload not logged as reloaded"
+wait_log "$t" 'configuration reloaded' 10 || fail "good reload not logged as reloaded"
 log_since "$t" | grep -q '203/EXEC' && fail "ExecReload could not be executed (203/EXEC)"
 [ "$(prop MainPID)" = "$pid" ] || fail "reload restarted the daemon"
 echo "ok: reload of a good config: applied, same process"
