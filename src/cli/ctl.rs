@@ -6,8 +6,9 @@
 //! Exit status: 0 the daemon carried the request out (for `survey --wait`: and the survey was
 //! accepted); 1 the daemon answered with an error (a refused `reload` included); 2 bad
 //! arguments; 3 the daemon could not be reached, did not answer in time, or stopped before the
-//! survey ended; 4 `survey --wait` ended with a survey that was not accepted (rejected, aborted
-//! or failed; the record or the summary is printed all the same).
+//! survey ended; 4 `survey --wait` (or `record-static --wait`) ended with a survey that was not
+//! accepted (rejected, aborted or failed; the record or the summary is printed all the same; a
+//! recording that was cancelled or failed still names its file).
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -18,7 +19,7 @@ use clap::Subcommand;
 
 use super::output::{complain, say};
 use crate::control::client;
-use crate::control::request::{self, Request, SurveyRequest};
+use crate::control::request::{self, Request, StaticRequest, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
 use crate::control::{Event, Reply, ReplyBody};
 
@@ -77,6 +78,20 @@ pub enum CtlCommand {
     /// Follow the daemon's progress events live until interrupted (human lines on a
     /// terminal, JSON lines with `--json` or into a pipe).
     Watch,
+    /// Hold one index position and record every sample for a time, to the raw directory, for
+    /// `northfinder characterize --input FILE` (with `--wait`, the file is printed on stderr
+    /// and in the record's `raw_samples_path` when the recording ends).
+    RecordStatic {
+        /// Index position to hold (0..=3).
+        #[arg(long, value_name = "N")]
+        position: u64,
+        /// Device time to record, s (e.g. 43200 for 12 h).
+        #[arg(long, value_name = "S")]
+        duration_s: f64,
+        /// Wait for the recording to end and print its journal record.
+        #[arg(long)]
+        wait: bool,
+    },
 }
 
 impl CtlCommand {
@@ -94,6 +109,13 @@ impl CtlCommand {
             CtlCommand::Cancel => Request::Cancel,
             CtlCommand::Reload => Request::Reload,
             CtlCommand::Watch => Request::Watch,
+            CtlCommand::RecordStatic { position, duration_s, wait } => {
+                Request::RecordStatic(StaticRequest {
+                    position: request::validate_position(*position)?,
+                    duration_s: request::validate_duration_s(*duration_s)?,
+                    wait: *wait,
+                })
+            }
         })
     }
 }
@@ -112,7 +134,7 @@ pub fn run(args: Args) -> ExitCode {
             return ExitCode::from(2);
         }
     };
-    let waits = matches!(&request, Request::Survey(survey) if survey.wait);
+    let waits = request.waits();
     let timeout = match args.timeout_s {
         Some(s) if (MIN_TIMEOUT_S..=MAX_TIMEOUT_S).contains(&s) => Some(Duration::from_secs_f64(s)),
         Some(s) => {
@@ -155,6 +177,11 @@ pub fn run(args: Args) -> ExitCode {
         }
         Reply::Ok(ReplyBody::Survey { survey_id, record }) => {
             let status = record.get("status").and_then(|s| s.as_str());
+            if let Some(path) = record.pointer("/static_recording/path").and_then(|p| p.as_str()) {
+                eprintln!(
+                    "static recording: {path}\nnext: northfinder characterize --input {path}"
+                );
+            }
             if status == Some("accepted") {
                 ExitCode::SUCCESS
             } else {
@@ -336,6 +363,16 @@ mod tests {
         assert_eq!(parse(&["last"]).unwrap().command.to_request().unwrap(), Request::Last);
         assert_eq!(parse(&["cancel"]).unwrap().command.to_request().unwrap(), Request::Cancel);
         assert!(parse(&["reboot"]).is_err());
+        let args = parse(&["record-static", "--position", "1", "--duration-s", "43200", "--wait"]);
+        assert_eq!(
+            args.unwrap().command.to_request().unwrap(),
+            Request::RecordStatic(StaticRequest { position: 1, duration_s: 43200.0, wait: true })
+        );
+        let args = parse(&["record-static", "--position", "7", "--duration-s", "10"]).unwrap();
+        assert!(args.command.to_request().unwrap_err().to_string().contains("index position"));
+        let args = parse(&["record-static", "--position", "0", "--duration-s", "0"]).unwrap();
+        assert!(args.command.to_request().unwrap_err().to_string().contains("duration_s"));
+        assert!(parse(&["record-static", "--duration-s", "10"]).is_err());
     }
 
     #[test]

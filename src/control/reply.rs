@@ -130,6 +130,9 @@ pub struct StatusReport {
     pub last_result: Option<ResultSummary>,
     /// Seconds since the daemon started.
     pub uptime_s: f64,
+    /// The static recording in progress (`record_static`), absent otherwise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
 }
 
 /// Counters since the daemon started.
@@ -341,6 +344,7 @@ mod tests {
                 "survey_id": 6, "status": "accepted", "azimuth_deg": 12.5, "attempt": 1
             }))),
             uptime_s: 12.0,
+            static_recording: None,
         }
     }
 

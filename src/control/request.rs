@@ -42,6 +42,21 @@ pub enum Request {
     /// Subscribe to the daemon's progress events: one reply, then event lines until the
     /// client closes (see `control::events`).
     Watch,
+    /// Queue a static recording (`record_static`): hold one index position and record every
+    /// sample for a time, for `northfinder characterize`.
+    RecordStatic(StaticRequest),
+}
+
+/// Parameters of a `record_static` request.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StaticRequest {
+    /// Index position to hold (0..=3).
+    pub position: u8,
+    /// Device time to record, s (validated: finite, 0 < d ≤
+    /// [`crate::sequencer::MAX_STATIC_DURATION_S`]).
+    pub duration_s: f64,
+    /// Hold the reply until the recording has ended and answer with its journal record.
+    pub wait: bool,
 }
 
 /// Parameters of a survey request.
@@ -67,6 +82,16 @@ impl Request {
             Request::Cancel => "cancel",
             Request::Reload => "reload",
             Request::Watch => "watch",
+            Request::RecordStatic(_) => "record_static",
+        }
+    }
+
+    /// Whether the reply is held until the survey or recording ends (`wait`).
+    pub fn waits(&self) -> bool {
+        match self {
+            Request::Survey(survey) => survey.wait,
+            Request::RecordStatic(recording) => recording.wait,
+            _ => false,
         }
     }
 
@@ -83,6 +108,13 @@ impl Request {
             }
             if let Some(depth_m) = survey.depth_m {
                 object.insert("depth_m".into(), Value::from(depth_m));
+            }
+        }
+        if let Request::RecordStatic(recording) = self {
+            object.insert("position".into(), Value::from(recording.position));
+            object.insert("duration_s".into(), Value::from(recording.duration_s));
+            if recording.wait {
+                object.insert("wait".into(), Value::Bool(true));
             }
         }
         Value::Object(object)
@@ -165,7 +197,8 @@ pub enum RequestError {
     },
 }
 
-const COMMANDS: &str = "survey, status, last, cancel, reload, watch";
+const COMMANDS: &str = "survey, status, last, cancel, reload, watch, record_static";
+const STATIC_FIELDS: &str = "cmd, position, duration_s, wait";
 const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m";
 const NO_FIELDS: &str = "cmd";
 
@@ -208,6 +241,7 @@ pub fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
         "cancel" => no_fields("cancel", object).map(|()| Request::Cancel),
         "reload" => no_fields("reload", object).map(|()| Request::Reload),
         "watch" => no_fields("watch", object).map(|()| Request::Watch),
+        "record_static" => parse_static(object).map(Request::RecordStatic),
         _ => Err(RequestError::UnknownCommand { cmd: truncate_for_message(&cmd) }),
     }
 }
@@ -258,6 +292,67 @@ fn parse_survey(object: serde_json::Map<String, Value>) -> Result<SurveyRequest,
         }
     }
     Ok(survey)
+}
+
+fn parse_static(object: serde_json::Map<String, Value>) -> Result<StaticRequest, RequestError> {
+    let (mut position, mut duration_s, mut wait) = (None, None, false);
+    for (field, value) in object {
+        match field.as_str() {
+            "wait" => match value {
+                Value::Bool(w) => wait = w,
+                other => return Err(wrong_type("wait", "a boolean", &other)),
+            },
+            "position" => match value.as_u64() {
+                Some(p) => position = Some(validate_position(p)?),
+                None => return Err(wrong_type("position", "an index 0..=3", &value)),
+            },
+            "duration_s" => match value {
+                Value::Number(number) => {
+                    let d = number.as_f64().unwrap_or(f64::NAN);
+                    duration_s = Some(validate_duration_s(d)?);
+                }
+                other => return Err(wrong_type("duration_s", "a number (seconds)", &other)),
+            },
+            _ => {
+                return Err(RequestError::UnknownField {
+                    cmd: "record_static",
+                    field: truncate_for_message(&field),
+                    allowed: STATIC_FIELDS,
+                });
+            }
+        }
+    }
+    let missing = |field| RequestError::OutOfRange { field, reason: "is required".into() };
+    Ok(StaticRequest {
+        position: position.ok_or(missing("position"))?,
+        duration_s: duration_s.ok_or(missing("duration_s"))?,
+        wait,
+    })
+}
+
+/// Checks an index position: 0..=3.
+pub fn validate_position(position: u64) -> Result<u8, RequestError> {
+    match u8::try_from(position) {
+        Ok(p) if p <= 3 => Ok(p),
+        _ => Err(RequestError::OutOfRange {
+            field: "position",
+            reason: format!("{position} is not an index position (0..=3)"),
+        }),
+    }
+}
+
+/// Checks a static recording's duration: finite, positive, at most
+/// [`crate::sequencer::MAX_STATIC_DURATION_S`].
+pub fn validate_duration_s(duration_s: f64) -> Result<f64, RequestError> {
+    let max = crate::sequencer::MAX_STATIC_DURATION_S;
+    if duration_s.is_finite() && duration_s > 0.0 && duration_s <= max {
+        Ok(duration_s)
+    } else {
+        Err(RequestError::OutOfRange {
+            field: "duration_s",
+            reason: format!("{duration_s} s is outside (0, {max}] s"),
+        })
+    }
 }
 
 /// Checks a survey label: not empty, at most [`MAX_LABEL_CHARS`] characters, no control
@@ -471,6 +566,55 @@ mod tests {
     }
 
     #[test]
+    fn parses_and_checks_record_static() {
+        assert_eq!(
+            parse(r#"{"cmd":"record_static","position":2,"duration_s":43200,"wait":true}"#),
+            Ok(Request::RecordStatic(StaticRequest {
+                position: 2,
+                duration_s: 43200.0,
+                wait: true
+            }))
+        );
+        let request =
+            Request::RecordStatic(StaticRequest { position: 0, duration_s: 0.5, wait: false });
+        assert!(request.waits() == false && request.command_name() == "record_static");
+        assert_eq!(parse(&request.to_line()), Ok(request));
+        let cases: &[(&str, &str)] = &[
+            (
+                r#"{"cmd":"record_static","duration_s":10}"#,
+                "field `position` out of range: is required",
+            ),
+            (
+                r#"{"cmd":"record_static","position":1}"#,
+                "field `duration_s` out of range: is required",
+            ),
+            (
+                r#"{"cmd":"record_static","position":4,"duration_s":10}"#,
+                "4 is not an index position",
+            ),
+            (
+                r#"{"cmd":"record_static","position":-1,"duration_s":10}"#,
+                "field `position` must be an index",
+            ),
+            (
+                r#"{"cmd":"record_static","position":1.5,"duration_s":10}"#,
+                "field `position` must be an index",
+            ),
+            (r#"{"cmd":"record_static","position":1,"duration_s":0}"#, "0 s is outside"),
+            (r#"{"cmd":"record_static","position":1,"duration_s":1e9}"#, "outside"),
+            (r#"{"cmd":"record_static","position":1,"duration_s":"1h"}"#, "must be a number"),
+            (
+                r#"{"cmd":"record_static","position":1,"duration_s":1,"label":"x"}"#,
+                "unknown field `label`",
+            ),
+        ];
+        for (line, expected) in cases {
+            let error = parse(line).expect_err(line).to_string();
+            assert!(error.contains(expected), "{line:?} gave {error:?}, wanted {expected:?}");
+        }
+    }
+
+    #[test]
     fn enforces_the_line_cap_before_parsing() {
         // Exactly at the cap (padding whitespace) is accepted, one byte more is not.
         let body = r#"{"cmd":"status"}"#;
@@ -513,8 +657,12 @@ mod tests {
             .prop_map(|(wait, label, depth_m)| {
                 Request::Survey(SurveyRequest { wait, label, depth_m })
             });
+        let recording = (0u8..=3, 1u32..=604_800, any::<bool>()).prop_map(|(position, d, wait)| {
+            Request::RecordStatic(StaticRequest { position, duration_s: f64::from(d), wait })
+        });
         prop_oneof![
             survey,
+            recording,
             Just(Request::Status),
             Just(Request::Last),
             Just(Request::Cancel),

@@ -576,7 +576,7 @@ async fn forward(
     settings: &ServerSettings,
     tx: &mpsc::Sender<Envelope>,
 ) -> Reply {
-    let waits = matches!(&request, Request::Survey(survey) if survey.wait);
+    let waits = request.waits();
     let (reply_tx, reply_rx) = oneshot::channel();
     let envelope = Envelope { request, reply: reply_tx };
     match timeout(settings.reply_timeout, tx.send(envelope)).await {

@@ -56,6 +56,8 @@ pub struct Survey {
     max_attempts: u32,
     attempt: u32,
     running: bool,
+    /// A static recording: a completed pass is the result (`accepted`), never solved.
+    record_only: bool,
     outputs: VecDeque<Output>,
 }
 
@@ -79,8 +81,19 @@ impl Survey {
             max_attempts: max_attempts.max(1),
             attempt: 0,
             running: false,
+            record_only: false,
             outputs: VecDeque::new(),
         }
+    }
+
+    /// A static recording of one attempt with `sequencer` (on a
+    /// [`crate::sequencer::static_plan`]): a completed pass ends `accepted` with its one-position
+    /// capture and no solution; nothing is solved.
+    pub fn recording(sequencer: Sequencer) -> Self {
+        let unused: SolveFn = Box::new(|_| {
+            Err(SolveError::InvalidInput { reason: "a static recording is not solved".into() })
+        });
+        Self { record_only: true, ..Self::new(sequencer, unused, 1) }
     }
 
     /// Starts the first attempt.
@@ -196,16 +209,10 @@ impl Survey {
     }
 
     fn solved(&mut self, capture: Capture, positions: Vec<PositionStats>, at: Duration) {
-        let (status, error, solution) = match (self.solve)(&capture) {
-            Ok(solution) if solution.accepted => (AttemptStatus::Accepted, None, Some(solution)),
-            Ok(solution) => {
-                let error = format!(
-                    "S = {:.2} exceeds the threshold {:.2}: the capture is inconsistent",
-                    solution.s, solution.s_threshold
-                );
-                (AttemptStatus::Rejected, Some(error), Some(solution))
-            }
-            Err(err) => (AttemptStatus::Failed, Some(format!("solver: {err}")), None),
+        let outcome = if self.record_only { None } else { Some((self.solve)(&capture)) };
+        let (status, error, solution) = match outcome {
+            None => (AttemptStatus::Accepted, None, None),
+            Some(solved) => Self::judge(solved),
         };
         let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts;
         self.finish_attempt(AttemptReport {
@@ -220,6 +227,22 @@ impl Survey {
         if retrying {
             self.running = true;
             self.begin_attempt(at);
+        }
+    }
+
+    fn judge(
+        solved: Result<Solution, SolveError>,
+    ) -> (AttemptStatus, Option<String>, Option<Solution>) {
+        match solved {
+            Ok(solution) if solution.accepted => (AttemptStatus::Accepted, None, Some(solution)),
+            Ok(solution) => {
+                let error = format!(
+                    "S = {:.2} exceeds the threshold {:.2}: the capture is inconsistent",
+                    solution.s, solution.s_threshold
+                );
+                (AttemptStatus::Rejected, Some(error), Some(solution))
+            }
+            Err(err) => (AttemptStatus::Failed, Some(format!("solver: {err}")), None),
         }
     }
 

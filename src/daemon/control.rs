@@ -40,6 +40,24 @@ impl Service {
                     let _ = reply.send(Reply::Ok(ReplyBody::Queued { survey_id: id, ahead }));
                 }
             }
+            Request::RecordStatic(_) if self.jobs.len() >= MAX_QUEUED_SURVEYS => {
+                let text = format!("queue full: {} surveys are already queued", self.jobs.len());
+                let _ = reply.send(Reply::Error(text));
+            }
+            Request::RecordStatic(recording) => {
+                let wait = recording.wait;
+                let ahead = self.jobs.len() + usize::from(self.running.is_some());
+                let (position, duration_s) = (recording.position, recording.duration_s);
+                let id = self.jobs.push_static(recording);
+                info!(survey_id = %id, ahead, position, duration_s, "static recording requested");
+                if wait {
+                    if let Some(job) = self.jobs.back_mut() {
+                        job.waiters.push(reply);
+                    }
+                } else {
+                    let _ = reply.send(Reply::Ok(ReplyBody::Queued { survey_id: id, ahead }));
+                }
+            }
             Request::Status => {
                 let _ = reply.send(Reply::Ok(ReplyBody::Status(Box::new(self.status()))));
             }
@@ -129,6 +147,11 @@ impl Service {
             journal: self.sink.health().clone(),
             last_result: self.sink.last_record().map(ResultSummary::from_record),
             uptime_s: self.origin.elapsed().as_secs_f64(),
+            static_recording: self
+                .running
+                .as_ref()
+                .and_then(|r| r.static_recording.as_ref())
+                .map(|recording| recording.progress.clone()),
         }
     }
 }

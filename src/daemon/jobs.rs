@@ -9,7 +9,7 @@ use serde::Serialize;
 use tokio::sync::oneshot;
 use tokio::time::Instant;
 
-use crate::control::{Reply, SurveyRequest};
+use crate::control::{Reply, StaticRequest, SurveyRequest};
 
 /// Surveys that may wait in the queue behind the running one; more are refused.
 pub const MAX_QUEUED_SURVEYS: usize = 16;
@@ -57,6 +57,8 @@ pub(super) struct Job {
     pub(super) depth_m: Option<f64>,
     /// `survey --wait` clients, answered with the final record.
     pub(super) waiters: Vec<oneshot::Sender<Reply>>,
+    /// A static recording (`record_static`) instead of a survey.
+    pub(super) static_recording: Option<StaticRequest>,
 }
 
 /// Surveys waiting to start, the survey id counter and the interval trigger's next time.
@@ -86,6 +88,21 @@ impl JobQueue {
             label: request.label,
             depth_m: request.depth_m,
             waiters: Vec::new(),
+            static_recording: None,
+        });
+        id
+    }
+
+    /// Queues a static recording (it takes a survey id and waits in line like a survey).
+    pub(super) fn push_static(&mut self, request: StaticRequest) -> String {
+        let id = self.new_survey_id();
+        self.jobs.push_back(Job {
+            id: id.clone(),
+            trigger: Trigger::Control,
+            label: None,
+            depth_m: None,
+            waiters: Vec::new(),
+            static_recording: Some(request),
         });
         id
     }

@@ -11,7 +11,8 @@
 //! (the survey in progress), `sink` (raw files, journal and its health), `control` (answering
 //! control requests), `events` (progress events for `watch`) and `reload` (SIGHUP and control
 //! reload, the systemd watchdog); and [`settings`],
-//! [`progress`] (what is logged), [`raw`] (raw recording).
+//! [`progress`] (what is logged), [`raw`] (raw recording), [`static_recording`] (a static
+//! recording in progress, `ctl record-static`).
 
 pub mod attempts;
 mod connection;
@@ -26,6 +27,7 @@ mod running;
 pub mod service;
 pub mod settings;
 mod sink;
+pub mod static_recording;
 
 use std::future::Future;
 

@@ -73,6 +73,14 @@ impl RawRecorder {
         self.samples
     }
 
+    /// Flushes the buffer and syncs the file's data (a long recording calls this periodically,
+    /// so a crash loses only what came after).
+    pub fn sync(&mut self) -> Result<(), RawError> {
+        let err = |source| RawError { path: self.path.clone(), source };
+        self.out.flush().map_err(err)?;
+        self.out.get_ref().sync_data().map_err(err)
+    }
+
     /// Flushes and syncs the file.
     pub fn finish(mut self) -> Result<PathBuf, RawError> {
         let err = |source| RawError { path: self.path.clone(), source };

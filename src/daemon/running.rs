@@ -11,17 +11,21 @@ use super::jobs::Job;
 use super::progress;
 use super::raw::RawRecorder;
 use super::service::Service;
+use super::static_recording::StaticRecording;
 use crate::control::{Reply, ReplyBody};
 use crate::protocol::Command;
-use crate::sequencer::{Action, Sequencer};
+use crate::sequencer::{Action, Sequencer, static_plan};
 use crate::solver::Capture;
 
 /// A job being surveyed.
 pub(super) struct Running {
     pub(super) job: Job,
     pub(super) survey: Survey,
-    /// The raw sample file of the attempt in progress, if raw recording is on.
+    /// The raw sample file of the attempt in progress, if raw recording is on (always, for a
+    /// static recording).
     pub(super) raw: Option<RawRecorder>,
+    /// The static recording's progress, when the job is one (`ctl record-static`).
+    pub(super) static_recording: Option<StaticRecording>,
     pub(super) started: Instant,
     pub(super) attempt_started: Instant,
     /// The record of the survey's latest attempt (the `survey --wait` answer).
@@ -51,6 +55,44 @@ impl Service {
             }
             crate::solver::solve(&capture, &solver_config)
         });
+        if let Some(request) = &job.static_recording {
+            let mut survey =
+                match static_plan(&self.settings.plan, request.position, request.duration_s) {
+                    Ok(plan) => Survey::recording(Sequencer::new(plan)),
+                    Err(err) => {
+                        // The request was validated; only a config change could get here.
+                        warn!(survey_id = %job.id, "static recording refused: {err}");
+                        for waiter in job.waiters {
+                            let _ = waiter
+                                .send(Reply::Error(format!("static recording refused: {err}")));
+                        }
+                        return;
+                    }
+                };
+            let path = self.settings.static_samples_path(&job.id, request.position);
+            info!(
+                survey_id = %job.id,
+                position = request.position,
+                duration_s = request.duration_s,
+                sample_rate_hz = self.settings.plan.sample_rate_hz,
+                path = %path.display(),
+                "static recording started"
+            );
+            let recording = StaticRecording::new(request, &path);
+            survey.start(self.at());
+            self.running = Some(Running {
+                job,
+                survey,
+                raw: None,
+                static_recording: Some(recording),
+                started: Instant::now(),
+                attempt_started: Instant::now(),
+                last_record: None,
+            });
+            let commands = self.drain_survey();
+            self.send_all(commands).await;
+            return;
+        }
         let sequencer = Sequencer::new(self.settings.plan.clone());
         let mut survey = Survey::new(sequencer, solve, self.settings.max_attempts);
         info!(
@@ -78,6 +120,7 @@ impl Service {
             job,
             survey,
             raw: None,
+            static_recording: None,
             started: Instant::now(),
             attempt_started: Instant::now(),
             last_record: None,
@@ -119,7 +162,16 @@ impl Service {
                         max_attempts: self.settings.max_attempts,
                     });
                     info!(survey_id = %id, attempt, max_attempts = self.settings.max_attempts, "attempt started");
-                    if let Some(path) = self.settings.raw_samples_path(&id, attempt) {
+                    if let Some(recording) = &running.static_recording {
+                        // The file is the recording: without it there is nothing to do.
+                        match RawRecorder::create(recording.progress.path.as_ref()) {
+                            Ok(recorder) => running.raw = Some(recorder),
+                            Err(err) => {
+                                warn!(survey_id = %id, "{err}; static recording abandoned");
+                                running.survey.abort(&err.to_string(), self.origin.elapsed());
+                            }
+                        }
+                    } else if let Some(path) = self.settings.raw_samples_path(&id, attempt) {
                         match RawRecorder::create(&path) {
                             Ok(recorder) => running.raw = Some(recorder),
                             Err(err) => warn!("{err}; this attempt is not recorded raw"),
@@ -147,11 +199,23 @@ impl Service {
         self.counters.surveys += 1;
         let elapsed = running.started.elapsed().as_secs_f64();
         let attempts = running.survey.attempt();
-        match status {
-            AttemptStatus::Accepted => {
+        match (&running.static_recording, status) {
+            (Some(recording), _) => {
+                let p = &recording.progress;
+                info!(
+                    survey_id = %running.job.id,
+                    status = status.as_str(),
+                    samples = p.samples,
+                    recorded_s = p.recorded_s,
+                    seq_gaps = p.seq_gaps,
+                    path = %p.path,
+                    "static recording ended"
+                )
+            }
+            (None, AttemptStatus::Accepted) => {
                 info!(survey_id = %running.job.id, attempts, wall_s = elapsed, "survey accepted")
             }
-            _ => warn!(
+            (None, _) => warn!(
                 survey_id = %running.job.id,
                 attempts,
                 wall_s = elapsed,

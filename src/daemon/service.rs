@@ -241,9 +241,20 @@ impl Service {
                 running.survey.handle(Event::Message { message, at });
                 if let (Some(sample), Some(raw)) = (sample, &mut running.raw) {
                     let phase = running.survey.sequencer().phase();
-                    if let Err(err) = raw.record(&sample, phase) {
+                    let written = match &mut running.static_recording {
+                        Some(recording) => {
+                            recording.on_sample(&running.job.id, &sample, phase, raw)
+                        }
+                        None => raw.record(&sample, phase),
+                    };
+                    if let Err(err) = written {
                         warn!("{err}; raw recording of this attempt stopped");
                         running.raw = None;
+                        if running.static_recording.is_some() {
+                            // The file is the recording: stop rather than hold the sonde for
+                            // hours recording nothing.
+                            running.survey.abort(&err.to_string(), at);
+                        }
                     }
                 }
             }

@@ -34,6 +34,8 @@ pub struct Settings {
     pub journal_path: PathBuf,
     /// Raw recording directory, if raw recording is on.
     pub raw_directory: Option<PathBuf>,
+    /// Where static recordings go (`raw.directory`, whether or not `raw.enabled`).
+    pub static_directory: PathBuf,
     /// Survey once at start.
     pub trigger_at_start: bool,
     /// Survey every this often.
@@ -70,6 +72,7 @@ impl Settings {
             solver: config.solver_config(),
             journal_path: config.journal.path.clone(),
             raw_directory: config.raw.enabled.then(|| config.raw.directory.clone()),
+            static_directory: config.raw.directory.clone(),
             trigger_at_start: config.trigger.at_start,
             trigger_interval: config.trigger.interval_s.map(seconds),
             trigger_on_sigusr1: config.trigger.on_sigusr1,
@@ -81,6 +84,11 @@ impl Settings {
     pub fn raw_samples_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
         let dir = self.raw_directory.as_ref()?;
         Some(dir.join(format!("{survey_id}-{attempt}.samples.csv")))
+    }
+
+    /// Samples file of a static recording (`ctl record-static`).
+    pub fn static_samples_path(&self, survey_id: &str, position: u8) -> PathBuf {
+        self.static_directory.join(format!("{survey_id}-static{position}.samples.csv"))
     }
 
     /// Capture file (`northfinder solve --input` format) of one attempt.

@@ -147,7 +147,11 @@ impl Service {
             let samples = recorder.samples();
             match recorder.finish() {
                 Ok(samples_path) => {
-                    let capture_path = self.settings.raw_capture_path(&id, report.attempt);
+                    // A static recording's one-position average is no capture to solve.
+                    let capture_path = match running.static_recording {
+                        Some(_) => None,
+                        None => self.settings.raw_capture_path(&id, report.attempt),
+                    };
                     let mut capture_written = None;
                     if let (Some(path), Some(capture)) = (capture_path, &report.capture) {
                         match raw::write_capture(
@@ -187,7 +191,10 @@ impl Service {
             capture_path: capture.as_deref(),
         });
         let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
-        let record = record::build(&meta, &report, &time_utc, raw_refs);
+        let mut record = record::build(&meta, &report, &time_utc, raw_refs);
+        if let (Some(recording), Value::Object(fields)) = (&running.static_recording, &mut record) {
+            fields.insert("static_recording".into(), recording.record_json());
+        }
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
         running.last_record = Some(self.sink.append(&id, &record));
     }

@@ -8,6 +8,7 @@
 pub mod accumulate;
 pub mod machine;
 pub mod plan;
+pub mod static_pass;
 pub mod stillness;
 
 #[cfg(test)]
@@ -18,4 +19,5 @@ pub use machine::{
     Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer, Silence, StepProgress,
 };
 pub use plan::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
+pub use static_pass::{MAX_STATIC_DURATION_S, static_plan};
 pub use stillness::DwellRejection;

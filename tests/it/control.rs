@@ -46,6 +46,7 @@ fn status_report(survey_count: u64) -> StatusReport {
         },
         last_result: None,
         uptime_s: 1.0,
+        static_recording: None,
     }
 }
 
@@ -90,6 +91,9 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
                 } else {
                     let _ = reply.send(Reply::Ok(ReplyBody::Queued { survey_id, ahead: 0 }));
                 }
+            }
+            Request::RecordStatic(_) => {
+                let _ = reply.send(Reply::Error("not in this stand-in".into()));
             }
         }
     }
