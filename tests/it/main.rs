@@ -14,3 +14,4 @@ mod protocol;
 mod simulator;
 mod solve_cli;
 mod solver;
+mod static_recording;
