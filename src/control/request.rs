@@ -577,7 +577,7 @@ mod tests {
         );
         let request =
             Request::RecordStatic(StaticRequest { position: 0, duration_s: 0.5, wait: false });
-        assert!(request.waits() == false && request.command_name() == "record_static");
+        assert!(!request.waits() && request.command_name() == "record_static");
         assert_eq!(parse(&request.to_line()), Ok(request));
         let cases: &[(&str, &str)] = &[
             (

@@ -145,7 +145,7 @@ fn a_cancelled_recording_leaves_a_file_characterize_reads() {
     let recording = &record["static_recording"];
     let path = recording["path"].as_str().unwrap();
     let samples = recording["samples"].as_u64().unwrap();
-    assert!(samples >= 2000 && samples < 86_400, "{recording}");
+    assert!((2000..86_400).contains(&samples), "{recording}");
     let text = std::fs::read_to_string(path).unwrap();
     assert_eq!(text.lines().count() as u64, samples + 1, "every sample counted is in the file");
     assert!(text.lines().skip(1).all(|l| l.ends_with(",dwelling,0,2")));
