@@ -92,6 +92,7 @@ pub fn build(
         qc: qc_flags(report, meta.expected_samples_per_dwell),
         raw_samples_path: raw_files.map(|raw| raw.samples_path.to_owned()),
         raw_capture_path: raw_files.and_then(|raw| raw.capture_path).map(str::to_owned),
+        static_recording: None,
         solution: report.solution.clone(),
     }
 }

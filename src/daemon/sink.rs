@@ -192,9 +192,7 @@ impl Service {
         });
         let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
         let mut record = record::build(&meta, &report, &time_utc, raw_refs);
-        if let (Some(recording), Value::Object(fields)) = (&running.static_recording, &mut record) {
-            fields.insert("static_recording".into(), recording.record_json());
-        }
+        record.static_recording = running.static_recording.as_ref().map(|r| r.progress.clone());
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
         running.last_record = Some(self.sink.append(&id, &record));
     }

@@ -8,7 +8,6 @@
 //! fault truncated it (each row is written whole; the last fsync bounds what a crash loses).
 
 use serde::Serialize;
-use serde_json::{Value, json};
 use tracing::info;
 
 use super::raw::{RawError, RawRecorder};
@@ -111,11 +110,6 @@ impl StaticRecording {
         }
         Ok(())
     }
-
-    /// The journal record's `static_recording` object.
-    pub(super) fn record_json(&self) -> Value {
-        json!(self.progress)
-    }
 }
 
 #[cfg(test)]
@@ -151,6 +145,6 @@ mod tests {
         let text = std::fs::read_to_string(&path).unwrap();
         assert_eq!(text.lines().count(), 4, "{text}");
         assert!(text.lines().skip(1).all(|l| l.ends_with(",dwelling,0,1")), "{text}");
-        assert_eq!(recording.record_json()["samples"], 3);
+        assert_eq!(serde_json::to_value(p).unwrap()["samples"], 3);
     }
 }

@@ -119,6 +119,9 @@ pub struct Record {
     /// recording is on and the attempt completed a capture.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub raw_capture_path: Option<String>,
+    /// A static recording's summary (`ctl record-static`); absent for surveys.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
     /// The solution, its fields flattened into the record; `None` (no fields) if the attempt
     /// was not solved.
     #[serde(flatten)]

@@ -769,7 +769,17 @@ mod journal {
         assert_eq!(names.len(), documented.len(), "a field documented twice");
         assert!(names.contains("survey_id") && names.contains("positions[].wall_s"));
         // A record with everything: nothing undocumented, nothing documented never written.
-        let written = keys(&json(&record(1)));
+        // A survey record plus a static recording's summary (`ctl record-static`).
+        let mut full = record(1);
+        full.static_recording = Some(northfinder::daemon::static_recording::StaticProgress {
+            path: "/raw/s-static0.samples.csv".into(),
+            position: 0,
+            duration_s: 60.0,
+            recorded_s: 59.5,
+            samples: 120,
+            seq_gaps: 0,
+        });
+        let written = keys(&json(&full));
         let undocumented: Vec<_> = written.difference(&names).collect();
         let never_written: Vec<_> = names.difference(&written).collect();
         assert!(undocumented.is_empty(), "written but not in docs/JOURNAL.md: {undocumented:?}");
