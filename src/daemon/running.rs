@@ -204,7 +204,7 @@ impl Service {
                 let p = &recording.progress;
                 info!(
                     survey_id = %running.job.id,
-                    status = status.as_str(),
+                    status = %status,
                     samples = p.samples,
                     recorded_s = p.recorded_s,
                     seq_gaps = p.seq_gaps,

@@ -84,11 +84,11 @@ fn a_static_recording_characterizes_to_the_simulators_parameters() {
     // The journal holds the same record, and the log reported progress.
     let journal = daemon.journal_records();
     assert_eq!(journal.last().unwrap()["static_recording"], *recording);
-    // The typed reader knows the field (it does not land among the solution's).
+    // The typed reader reads the field back; a recording has no solution.
     let typed = northfinder::journal::read_journal(&daemon.journal).unwrap();
     let last = typed.records.last().unwrap();
     assert_eq!(last.static_recording.as_ref().unwrap().samples, samples);
-    assert!(last.solution.is_empty(), "{:?}", last.solution);
+    assert!(last.solution.is_none(), "{:?}", last.solution);
     assert!(daemon.log_text().matches("static recording progress").count() >= 10);
     let text = std::fs::read_to_string(path).unwrap();
     assert_eq!(text.lines().count() as u64, samples + 1);
