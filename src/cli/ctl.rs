@@ -178,7 +178,7 @@ pub fn run(args: Args) -> ExitCode {
         Reply::Ok(ReplyBody::Survey { survey_id, record }) => {
             let status = record.get("status").and_then(|s| s.as_str());
             if let Some(path) = record.pointer("/static_recording/path").and_then(|p| p.as_str()) {
-                eprintln!(
+                complain!(
                     "static recording: {path}\nnext: northfinder characterize --input {path}"
                 );
             }

@@ -45,6 +45,11 @@ impl RawRecorder {
         Ok(Self { path, out, samples: 0 })
     }
 
+    /// The file being written (the asked-for path, or `<name>~N` beside it on a clash).
+    pub fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Appends one sample with the phase the sequencer put it in (after handling it, so a
     /// row marked `dwelling` is one the dwell averaged, rejected dwells included).
     pub fn record(&mut self, sample: &Sample, phase: Phase) -> Result<(), RawError> {

@@ -162,10 +162,15 @@ impl Service {
                         max_attempts: self.settings.max_attempts,
                     });
                     info!(survey_id = %id, attempt, max_attempts = self.settings.max_attempts, "attempt started");
-                    if let Some(recording) = &running.static_recording {
+                    if let Some(recording) = &mut running.static_recording {
                         // The file is the recording: without it there is nothing to do.
                         match RawRecorder::create(recording.progress.path.as_ref()) {
-                            Ok(recorder) => running.raw = Some(recorder),
+                            Ok(recorder) => {
+                                // A name clash gives `<name>~N`: status and the record name
+                                // the file actually written.
+                                recording.progress.path = recorder.path().display().to_string();
+                                running.raw = Some(recorder);
+                            }
                             Err(err) => {
                                 warn!(survey_id = %id, "{err}; static recording abandoned");
                                 running.survey.abort(&err.to_string(), self.origin.elapsed());
