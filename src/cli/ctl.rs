@@ -61,9 +61,12 @@ pub enum CtlCommand {
         /// Text stored with the survey's journal records (at most 200 characters).
         #[arg(long, value_name = "TEXT")]
         label: Option<String>,
-        /// Measured depth of the station, metres.
+        /// Measured depth of the station, metres (required inside a run: `ctl run start`).
         #[arg(long, value_name = "D", allow_negative_numbers = true)]
         depth_m: Option<f64>,
+        /// A repeat station: on purpose at the depth of an earlier station of the open run.
+        #[arg(long, requires = "depth_m")]
+        repeat: bool,
     },
     /// Show what the daemon is doing: state, board position, link, device, counters, journal
     /// health, last result.
@@ -92,18 +95,115 @@ pub enum CtlCommand {
         #[arg(long)]
         wait: bool,
     },
+    /// Start or end a run of the sonde in a hole; stations (`survey --depth-m D`) taken
+    /// in between belong to it (journaled: `northfinder hole --journal` rebuilds the hole).
+    #[command(subcommand)]
+    Run(RunCommand),
+}
+
+/// `ctl run ...`.
+#[derive(Debug, Clone, PartialEq, Subcommand)]
+pub enum RunCommand {
+    /// Open a run in hole ID (known from an earlier run in the journal, or defined by
+    /// `--hole-file`).
+    Start {
+        /// The hole's id.
+        #[arg(long, value_name = "ID")]
+        hole: String,
+        /// Hole file (TOML: id, tie-on, grid convergence, vertical-section azimuth; docs/HOLE.md)
+        /// defining or redefining the hole.
+        #[arg(long, value_name = "FILE")]
+        hole_file: Option<PathBuf>,
+        /// `in` (going down, depths increasing) or `out` (coming up).
+        #[arg(long, value_name = "in|out", default_value = "in", value_parser = parse_direction)]
+        direction: crate::hole::RunDirection,
+    },
+    /// Close the open run.
+    End,
+}
+
+fn parse_direction(text: &str) -> Result<crate::hole::RunDirection, String> {
+    match text {
+        "in" => Ok(crate::hole::RunDirection::In),
+        "out" => Ok(crate::hole::RunDirection::Out),
+        other => Err(format!("{other:?}: `in` or `out`")),
+    }
+}
+
+/// Why `ctl` refused its arguments before sending anything.
+#[derive(Debug, thiserror::Error)]
+pub enum CtlArgError {
+    /// A value the daemon would refuse.
+    #[error(transparent)]
+    Request(#[from] request::RequestError),
+    /// The hole file cannot be read.
+    #[error("cannot read hole file {path}: {source}")]
+    HoleFileRead {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The hole file is refused (as the daemon would refuse it).
+    #[error(transparent)]
+    HoleFile(#[from] crate::hole::hole_file::HoleFileError),
+    /// The hole file defines another hole.
+    #[error("hole file {path} defines hole {defined}, not {asked}")]
+    HoleMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Its id.
+        defined: String,
+        /// `--hole`.
+        asked: String,
+    },
+}
+
+/// Reads and checks a hole file as the daemon will (so its errors name the file's own lines).
+fn read_hole_file(path: &std::path::Path, hole: &str) -> Result<request::HoleFileText, CtlArgError> {
+    use std::io::Read;
+    let read_error = |source| CtlArgError::HoleFileRead { path: path.to_owned(), source };
+    let mut bytes = Vec::new();
+    std::fs::File::open(path)
+        .and_then(|f| f.take(request::MAX_HOLE_FILE_BYTES as u64 + 1).read_to_end(&mut bytes))
+        .map_err(read_error)?;
+    let text = String::from_utf8(bytes).map_err(|e| {
+        read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e.utf8_error()))
+    })?;
+    let text = request::validate_hole_file_text(text)?;
+    let name = path.display().to_string();
+    let defined = crate::hole::hole_file::parse_hole_file(&text, &name)?;
+    if defined.id != hole {
+        return Err(CtlArgError::HoleMismatch {
+            path: path.to_owned(),
+            defined: defined.id,
+            asked: hole.to_owned(),
+        });
+    }
+    Ok(request::HoleFileText { name, text })
 }
 
 impl CtlCommand {
     /// The protocol request for this command, with the same validation the daemon applies (so
     /// a bad label or depth is refused before anything is sent).
-    pub fn to_request(&self) -> Result<Request, request::RequestError> {
+    pub fn to_request(&self) -> Result<Request, CtlArgError> {
         Ok(match self {
-            CtlCommand::Survey { wait, label, depth_m } => Request::Survey(SurveyRequest {
+            CtlCommand::Survey { wait, label, depth_m, repeat } => Request::Survey(SurveyRequest {
                 wait: *wait,
                 label: label.clone().map(request::validate_label).transpose()?,
                 depth_m: depth_m.map(request::validate_depth_m).transpose()?,
+                repeat: *repeat,
             }),
+            CtlCommand::Run(RunCommand::Start { hole, hole_file, direction }) => {
+                let hole_id = request::validate_hole_id(hole.clone())?;
+                let hole_file = hole_file.as_deref().map(|p| read_hole_file(p, hole)).transpose()?;
+                Request::RunStart(request::RunStartRequest {
+                    hole_id,
+                    direction: *direction,
+                    hole_file,
+                })
+            }
+            CtlCommand::Run(RunCommand::End) => Request::RunEnd,
             CtlCommand::Status => Request::Status,
             CtlCommand::Last => Request::Last,
             CtlCommand::Cancel => Request::Cancel,
@@ -354,6 +454,7 @@ mod tests {
                 wait: true,
                 label: Some("stn 4".into()),
                 depth_m: Some(1234.5),
+                repeat: false,
             })
         );
         let args = parse(&["--socket", "/tmp/x.sock", "--compact", "status"]).unwrap();

@@ -47,6 +47,26 @@ pub struct Args {
     /// Print the daemon's progress log.
     #[arg(long, short)]
     pub verbose: bool,
+    /// Hole mode: lower the sonde through a known synthetic hole, survey every station inside
+    /// a run, write the HTML report (to `--report`) and print the trajectory beside the truth
+    /// (the attitude flags are not used).
+    #[arg(long)]
+    pub hole: bool,
+    /// Hole mode: which way +body z points in the hole (`calibration.tool_axis`).
+    #[arg(long, value_name = "up-hole|down-hole", default_value = "up-hole", value_parser = parse_tool_axis)]
+    pub tool_axis: crate::hole::ToolAxis,
+    /// Hole mode: where the HTML report goes [default: DEMO-1.html in `--keep`, else in the
+    /// current directory].
+    #[arg(long, value_name = "FILE.html")]
+    pub report: Option<PathBuf>,
+}
+
+fn parse_tool_axis(text: &str) -> Result<crate::hole::ToolAxis, String> {
+    match text {
+        "up-hole" => Ok(crate::hole::ToolAxis::UpHole),
+        "down-hole" => Ok(crate::hole::ToolAxis::DownHole),
+        other => Err(format!("{other:?}: `up-hole` or `down-hole`")),
+    }
 }
 
 /// Runs `northfinder demo`.
@@ -71,7 +91,7 @@ pub fn run(args: Args) -> ExitCode {
 }
 
 /// Why the demo stopped early.
-enum Stop {
+pub(super) enum Stop {
     /// The survey could not be run.
     Failed(String),
     /// Its report could not be printed.
@@ -91,6 +111,9 @@ impl From<StdoutError> for Stop {
 }
 
 async fn demo(args: &Args) -> Result<bool, Stop> {
+    if args.hole {
+        return hole(args).await;
+    }
     let mut sim =
         SimConfig { seed: args.seed, time_scale: args.time_scale, ..SimConfig::default() };
     sim.attitude.roll_deg = args.roll_deg;
@@ -206,6 +229,46 @@ async fn demo(args: &Args) -> Result<bool, Stop> {
         say!("error exceeds {MAX_ERROR_SIGMAS} sigma")?;
     }
     Ok(accepted && within)
+}
+
+/// `demo --hole` (`demo_hole.rs`), in `--keep` or a temporary directory.
+async fn hole(args: &Args) -> Result<bool, Stop> {
+    let mut sim =
+        SimConfig { seed: args.seed, time_scale: args.time_scale, ..SimConfig::default() };
+    sim.site.latitude_deg = args.latitude_deg;
+    let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(|e| e.to_string())?;
+    config.survey.dwell_s = args.dwell_s;
+    config.calibration.use_measured_board_angles = true;
+    let mut temp = None;
+    let dir = match &args.keep {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            dir.clone()
+        }
+        None => {
+            let dir = TempDir::create()?;
+            let path = dir.0.clone();
+            temp = Some(dir);
+            path
+        }
+    };
+    let report = match (&args.report, &args.keep) {
+        (Some(report), _) => report.clone(),
+        (None, Some(dir)) => dir.join(format!("{}.html", super::demo_hole::DEMO_HOLE_ID)),
+        (None, None) => PathBuf::from(format!("{}.html", super::demo_hole::DEMO_HOLE_ID)),
+    };
+    say!(
+        "northfinder demo --hole: {} stations of hole {} ({:?} tool axis), latitude {:.1}°, {} s dwells",
+        super::demo_hole::DEMO_STATIONS.len(),
+        super::demo_hole::DEMO_HOLE_ID,
+        args.tool_axis,
+        args.latitude_deg,
+        args.dwell_s
+    )?;
+    let ok = super::demo_hole::hole_demo(sim, config, args.tool_axis, &dir, &report, MAX_ERROR_SIGMAS)
+        .await;
+    drop(temp);
+    ok
 }
 
 fn init_logging(verbose: bool) {

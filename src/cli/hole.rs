@@ -25,8 +25,11 @@ pub struct Args {
     pub hole: String,
     /// Stations CSV: header `md_m,inclination_deg,azimuth_deg` (hole angles) and optional
     /// `sigma_inclination_deg,sigma_azimuth_deg,toolface_deg,run_id,direction,repeat`.
-    #[arg(long, value_name = "FILE.csv")]
-    pub stations: PathBuf,
+    #[arg(long, value_name = "FILE.csv", required_unless_present = "journal", conflicts_with = "journal")]
+    pub stations: Option<PathBuf>,
+    /// The daemon's journal: the hole's runs (`ctl run start`) and their accepted stations.
+    #[arg(long, value_name = "PATH")]
+    pub journal: Option<PathBuf>,
     /// Only this run (default: every run; the first in-run is the definitive one).
     #[arg(long, value_name = "RUN")]
     pub run: Option<String>,
@@ -134,6 +137,30 @@ pub enum HoleError {
         /// The allowed range.
         range: &'static str,
     },
+    /// Neither `--stations` nor `--journal`.
+    #[error("give --stations FILE.csv or --journal PATH")]
+    NoSource,
+    /// The journal cannot be read.
+    #[error(transparent)]
+    Journal(#[from] crate::journal::JournalError),
+    /// The journal has no such hole or run.
+    #[error("{path}: {source}")]
+    FromJournal {
+        /// The journal.
+        path: PathBuf,
+        /// What is missing.
+        source: crate::hole::from_journal::FromJournalError,
+    },
+    /// The journal's hole has no accepted station.
+    #[error("{path}: hole {hole} has no accepted station{run}")]
+    NoStations {
+        /// The journal.
+        path: PathBuf,
+        /// The hole.
+        hole: String,
+        /// ` in run R` when `--run` was given.
+        run: String,
+    },
     /// The survey cannot be computed.
     #[error(transparent)]
     Survey(#[from] SurveyError),
@@ -172,7 +199,8 @@ fn check(
 }
 
 impl Args {
-    fn hole(&self) -> Result<Hole, HoleError> {
+    /// The hole from the options; `base` (the journal's definition) where they say nothing.
+    fn hole(&self, base: Option<&Hole>) -> Result<Hole, HoleError> {
         check("--tie-on-md-m", self.tie_on_md_m, -1e6, 1e6, "−1e6..1e6")?;
         check("--tie-on-inclination-deg", self.tie_on_inclination_deg, 0.0, 180.0, "0..180")?;
         check("--tie-on-azimuth-deg", self.tie_on_azimuth_deg, -360.0, 720.0, "−360..720")?;
@@ -203,9 +231,13 @@ impl Args {
         });
         Ok(Hole {
             id: self.hole.clone(),
-            tie_on,
-            grid_convergence_deg: self.grid_convergence_deg,
-            vertical_section_azimuth_deg: self.vertical_section_azimuth_deg,
+            tie_on: tie_on.or(base.and_then(|b| b.tie_on)),
+            grid_convergence_deg: self
+                .grid_convergence_deg
+                .or(base.and_then(|b| b.grid_convergence_deg)),
+            vertical_section_azimuth_deg: self
+                .vertical_section_azimuth_deg
+                .or(base.and_then(|b| b.vertical_section_azimuth_deg)),
         })
     }
 }
@@ -240,31 +272,17 @@ fn write_to(path: Option<&Path>, text: &str) -> Result<(), HoleError> {
 
 /// Computes the survey and writes the chosen format.
 pub fn execute(args: &Args) -> Result<(), HoleError> {
-    let hole = args.hole()?;
-    let bytes = read_capped(&args.stations)?;
-    let mut runs = parse_stations(&bytes)
-        .map_err(|source| HoleError::Csv { path: args.stations.clone(), source })?;
-    if let Some(wanted) = &args.run {
-        let available = runs.iter().map(|r| r.id.as_str()).collect::<Vec<_>>().join(", ");
-        runs.retain(|r| &r.id == wanted);
-        if runs.is_empty() {
-            return Err(HoleError::UnknownRun {
-                run: wanted.clone(),
-                path: args.stations.clone(),
-                available,
-            });
-        }
-    }
+    let (hole, runs, meta) = match (&args.journal, &args.stations) {
+        (Some(journal), _) => from_journal(args, journal)?,
+        (None, Some(stations)) => from_stations(args, stations)?,
+        (None, None) => return Err(HoleError::NoSource),
+    };
     let survey = survey_hole(&hole, &runs, &QcThresholds::default())?;
     let generated =
         time::OffsetDateTime::now_utc().format(&time::format_description::well_known::Rfc3339).ok();
     let options = ExportOptions {
         dls_per_100ft: args.dls_per_100ft,
-        meta: ReportMeta {
-            generated_utc: generated,
-            source: Some(args.stations.display().to_string()),
-            ..ReportMeta::default()
-        },
+        meta: ReportMeta { generated_utc: generated, ..meta },
     };
     let output = args.output.as_deref();
     match args.format {
@@ -290,6 +308,44 @@ pub fn execute(args: &Args) -> Result<(), HoleError> {
             }
         }
     }
+}
+
+type Source = (Hole, Vec<crate::hole::Run>, ReportMeta);
+
+fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
+    let hole = args.hole(None)?;
+    let bytes = read_capped(path)?;
+    let mut runs =
+        parse_stations(&bytes).map_err(|source| HoleError::Csv { path: path.into(), source })?;
+    if let Some(wanted) = &args.run {
+        let available = runs.iter().map(|r| r.id.as_str()).collect::<Vec<_>>().join(", ");
+        runs.retain(|r| &r.id == wanted);
+        if runs.is_empty() {
+            return Err(HoleError::UnknownRun { run: wanted.clone(), path: path.into(), available });
+        }
+    }
+    let meta = ReportMeta { source: Some(path.display().to_string()), ..ReportMeta::default() };
+    Ok((hole, runs, meta))
+}
+
+fn from_journal(args: &Args, path: &Path) -> Result<Source, HoleError> {
+    use crate::hole::from_journal::hole_from_journal;
+    let read = crate::journal::read_journal(path)?;
+    for (line, reason) in &read.skipped {
+        complain!("northfinder hole: {}:{line}: skipped: {reason}", path.display());
+    }
+    let found = hole_from_journal(&read, &args.hole, args.run.as_deref())
+        .map_err(|source| HoleError::FromJournal { path: path.into(), source })?;
+    if found.runs.is_empty() {
+        return Err(HoleError::NoStations {
+            path: path.into(),
+            hole: args.hole.clone(),
+            run: args.run.as_ref().map_or_else(String::new, |r| format!(" in run {r}")),
+        });
+    }
+    let hole = args.hole(Some(&found.hole))?;
+    let meta = ReportMeta { source: Some(path.display().to_string()), ..found.meta };
+    Ok((hole, found.runs, meta))
 }
 
 /// Runs `northfinder hole`.

@@ -8,6 +8,7 @@ pub mod characterize;
 pub mod ctl;
 pub mod demo;
 pub mod generate;
+pub mod demo_hole;
 pub mod hole;
 pub mod journal;
 pub mod live;

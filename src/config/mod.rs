@@ -572,4 +572,15 @@ impl Config {
         let hash = Sha256::digest(canonical.as_bytes());
         hash.iter().map(|byte| format!("{byte:02x}")).collect()
     }
+
+    /// SHA-256 (lower-case hex) of the `[calibration]` section alone, serialised as
+    /// [`Config::digest`] serialises the whole: two stations with the same calibration digest
+    /// were turned into hole angles by the same index angles, matrices and tool axis, whatever
+    /// else changed (journaled with every solved record and every run, `docs/JOURNAL.md`).
+    pub fn calibration_digest(&self) -> String {
+        let canonical =
+            serde_json::to_string(&self.calibration).unwrap_or_else(|_| format!("{self:?}"));
+        let hash = Sha256::digest(canonical.as_bytes());
+        hash.iter().map(|byte| format!("{byte:02x}")).collect()
+    }
 }

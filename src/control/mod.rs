@@ -15,7 +15,10 @@ pub use reply::{
     ConfigRefusal, Counters, DaemonState, JournalHealth, Reply, ReplyBody, ResultSummary,
     StatusReport,
 };
-pub use request::{Request, RequestError, StaticRequest, SurveyRequest, parse_request};
+pub use request::{
+    HoleFileText, Request, RequestError, RunStartRequest, StaticRequest, SurveyRequest,
+    parse_request,
+};
 pub use server::{
     ControlSocket, DEFAULT_SOCKET_MODE, DEFAULT_SOCKET_PATH, Envelope, ServerError, ServerSettings,
     serve,

@@ -82,6 +82,11 @@ pub enum ReplyBody {
         /// `true` if a survey is in progress: the configuration takes effect when it ends.
         deferred: bool,
     },
+    /// `run_start`, `run_end`: the run's start or end record, as written to the journal.
+    Run {
+        /// The run record (`docs/JOURNAL.md`, "Runs").
+        record: Value,
+    },
     /// `watch`: event lines follow on this connection (see `control::events`).
     Watching {
         /// Events buffered for this client before it lags (and is told how many it missed).

@@ -45,6 +45,36 @@ pub enum Request {
     /// Queue a static recording (`record_static`): hold one index position and record every
     /// sample for a time, for `northfinder characterize`.
     RecordStatic(StaticRequest),
+    /// Open a run of the sonde in a hole (`run_start`); journaled.
+    RunStart(RunStartRequest),
+    /// Close the open run (`run_end`); journaled.
+    RunEnd,
+}
+
+/// Largest hole file text a `run_start` carries, bytes (a hole file is a few lines; this keeps
+/// the request under [`MAX_REQUEST_LINE_BYTES`] with its JSON escapes).
+pub const MAX_HOLE_FILE_BYTES: usize = 2048;
+
+/// Parameters of a `run_start` request.
+#[derive(Debug, Clone, PartialEq)]
+pub struct RunStartRequest {
+    /// The hole (validated like a hole file's `id`).
+    pub hole_id: String,
+    /// In-run (default) or out-run.
+    pub direction: crate::hole::RunDirection,
+    /// A hole file defining (or redefining) the hole: its name (for errors) and its text,
+    /// parsed by the daemon (`hole::hole_file`); `None`: the hole's newest definition in the
+    /// journal.
+    pub hole_file: Option<HoleFileText>,
+}
+
+/// A hole file sent over the socket.
+#[derive(Debug, Clone, PartialEq)]
+pub struct HoleFileText {
+    /// Where it came from (names it in errors).
+    pub name: String,
+    /// Its TOML text.
+    pub text: String,
 }
 
 /// Parameters of a `record_static` request.
@@ -70,6 +100,8 @@ pub struct SurveyRequest {
     /// Measured depth of the survey station, metres (validated: finite, 0 ≤ d ≤
     /// [`MAX_DEPTH_M`]).
     pub depth_m: Option<f64>,
+    /// A repeat station: taken on purpose at the depth of an earlier station of the open run.
+    pub repeat: bool,
 }
 
 impl Request {
@@ -83,6 +115,8 @@ impl Request {
             Request::Reload => "reload",
             Request::Watch => "watch",
             Request::RecordStatic(_) => "record_static",
+            Request::RunStart(_) => "run_start",
+            Request::RunEnd => "run_end",
         }
     }
 
@@ -108,6 +142,21 @@ impl Request {
             }
             if let Some(depth_m) = survey.depth_m {
                 object.insert("depth_m".into(), Value::from(depth_m));
+            }
+            if survey.repeat {
+                object.insert("repeat".into(), Value::Bool(true));
+            }
+        }
+        if let Request::RunStart(run) = self {
+            object.insert("hole_id".into(), Value::from(run.hole_id.as_str()));
+            let direction = match run.direction {
+                crate::hole::RunDirection::In => "in",
+                crate::hole::RunDirection::Out => "out",
+            };
+            object.insert("direction".into(), Value::from(direction));
+            if let Some(file) = &run.hole_file {
+                object.insert("hole_file_name".into(), Value::from(file.name.as_str()));
+                object.insert("hole_file_text".into(), Value::from(file.text.as_str()));
             }
         }
         if let Request::RecordStatic(recording) = self {
@@ -197,9 +246,11 @@ pub enum RequestError {
     },
 }
 
-const COMMANDS: &str = "survey, status, last, cancel, reload, watch, record_static";
+const COMMANDS: &str =
+    "survey, status, last, cancel, reload, watch, record_static, run_start, run_end";
+const RUN_START_FIELDS: &str = "cmd, hole_id, direction, hole_file_name, hole_file_text";
 const STATIC_FIELDS: &str = "cmd, position, duration_s, wait";
-const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m";
+const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m, repeat";
 const NO_FIELDS: &str = "cmd";
 
 /// Parses one request line (without or with its trailing `\n` / `\r\n`).
@@ -242,6 +293,8 @@ pub fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
         "reload" => no_fields("reload", object).map(|()| Request::Reload),
         "watch" => no_fields("watch", object).map(|()| Request::Watch),
         "record_static" => parse_static(object).map(Request::RecordStatic),
+        "run_start" => parse_run_start(object).map(Request::RunStart),
+        "run_end" => no_fields("run_end", object).map(|()| Request::RunEnd),
         _ => Err(RequestError::UnknownCommand { cmd: truncate_for_message(&cmd) }),
     }
 }
@@ -281,6 +334,10 @@ fn parse_survey(object: serde_json::Map<String, Value>) -> Result<SurveyRequest,
                     survey.depth_m = Some(validate_depth_m(depth_m)?);
                 }
                 other => return Err(wrong_type("depth_m", "a number (metres)", &other)),
+            },
+            "repeat" => match value {
+                Value::Bool(repeat) => survey.repeat = repeat,
+                other => return Err(wrong_type("repeat", "a boolean", &other)),
             },
             _ => {
                 return Err(RequestError::UnknownField {
@@ -328,6 +385,79 @@ fn parse_static(object: serde_json::Map<String, Value>) -> Result<StaticRequest,
         duration_s: duration_s.ok_or(missing("duration_s"))?,
         wait,
     })
+}
+
+fn parse_run_start(
+    object: serde_json::Map<String, Value>,
+) -> Result<RunStartRequest, RequestError> {
+    let (mut hole_id, mut direction, mut name, mut text) = (None, None, None, None);
+    for (field, value) in object {
+        let string = |field: &'static str, value: Value| match value {
+            Value::String(s) => Ok(s),
+            other => Err(wrong_type(field, "a string", &other)),
+        };
+        match field.as_str() {
+            "hole_id" => hole_id = Some(validate_hole_id(string("hole_id", value)?)?),
+            "direction" => {
+                direction = Some(match string("direction", value)?.as_str() {
+                    "in" => crate::hole::RunDirection::In,
+                    "out" => crate::hole::RunDirection::Out,
+                    other => {
+                        return Err(RequestError::OutOfRange {
+                            field: "direction",
+                            reason: format!("{:?} is not `in` or `out`", truncate_for_message(other)),
+                        });
+                    }
+                })
+            }
+            "hole_file_name" => name = Some(string("hole_file_name", value)?),
+            "hole_file_text" => text = Some(validate_hole_file_text(string("hole_file_text", value)?)?),
+            _ => {
+                return Err(RequestError::UnknownField {
+                    cmd: "run_start",
+                    field: truncate_for_message(&field),
+                    allowed: RUN_START_FIELDS,
+                });
+            }
+        }
+    }
+    let hole_id =
+        hole_id.ok_or(RequestError::OutOfRange { field: "hole_id", reason: "is required".into() })?;
+    let hole_file = match (name, text) {
+        (None, None) => None,
+        (name, Some(text)) => Some(HoleFileText {
+            name: name.map_or_else(|| "hole file".to_owned(), |n| truncate_for_message(&n)),
+            text,
+        }),
+        (Some(_), None) => {
+            return Err(RequestError::OutOfRange {
+                field: "hole_file_text",
+                reason: "is required with hole_file_name".into(),
+            });
+        }
+    };
+    Ok(RunStartRequest { hole_id, direction: direction.unwrap_or_default(), hole_file })
+}
+
+/// Checks a hole id as a hole file's `id` is checked.
+pub fn validate_hole_id(hole_id: String) -> Result<String, RequestError> {
+    crate::hole::hole_file::validate_hole_id(&hole_id)
+        .map(|()| hole_id)
+        .map_err(|reason| RequestError::OutOfRange { field: "hole_id", reason })
+}
+
+/// Checks the size of a hole file's text (at most [`MAX_HOLE_FILE_BYTES`]).
+pub fn validate_hole_file_text(text: String) -> Result<String, RequestError> {
+    if text.len() > MAX_HOLE_FILE_BYTES {
+        return Err(RequestError::OutOfRange {
+            field: "hole_file_text",
+            reason: format!(
+                "{} bytes, at most {MAX_HOLE_FILE_BYTES} (a hole file is a few lines)",
+                text.len()
+            ),
+        });
+    }
+    Ok(text)
 }
 
 /// Checks an index position: 0..=3.
@@ -513,6 +643,7 @@ mod tests {
                 wait: true,
                 label: Some("stn 12".into()),
                 depth_m: Some(123.4),
+                repeat: false,
             }))
         );
         assert_eq!(
@@ -655,7 +786,7 @@ mod tests {
                 label.as_ref().is_none_or(|l| !l.trim().is_empty())
             })
             .prop_map(|(wait, label, depth_m)| {
-                Request::Survey(SurveyRequest { wait, label, depth_m })
+                Request::Survey(SurveyRequest { wait, label, depth_m, repeat: false })
             });
         let recording = (0u8..=3, 1u32..=604_800, any::<bool>()).prop_map(|(position, d, wait)| {
             Request::RecordStatic(StaticRequest { position, duration_s: f64::from(d), wait })

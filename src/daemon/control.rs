@@ -6,6 +6,7 @@ use tracing::{debug, info, warn};
 
 use super::ControlEnvelope;
 use super::jobs::{MAX_QUEUED_SURVEYS, Trigger};
+use super::hole_run::RunStamp;
 use super::reload::Reloaded;
 use super::service::Service;
 use crate::control::{DaemonState, Reply, ReplyBody, Request, ResultSummary, StatusReport};
@@ -28,10 +29,27 @@ impl Service {
                 let _ = reply.send(Reply::Error(text));
             }
             Request::Survey(survey) => {
+                let pending = self.pending_station_depths();
+                let station = match self.holes.check_station(
+                    survey.depth_m,
+                    survey.repeat,
+                    &pending,
+                    self.settings.same_depth_m,
+                ) {
+                    Ok(station) => station,
+                    Err(refusal) => {
+                        warn!("station refused: {refusal}");
+                        let _ = reply.send(Reply::Error(refusal.to_string()));
+                        return;
+                    }
+                };
                 let wait = survey.wait;
                 let ahead = self.jobs.len() + usize::from(self.running.is_some());
                 let id = self.jobs.push(survey, Trigger::Control);
                 info!(survey_id = %id, ahead, "survey requested over the control socket");
+                if let Some(job) = self.jobs.back_mut() {
+                    job.station = station;
+                }
                 if wait {
                     if let Some(job) = self.jobs.back_mut() {
                         job.waiters.push(reply);
@@ -101,10 +119,63 @@ impl Service {
                 };
                 let _ = reply.send(answer);
             }
+            Request::RunStart(start) => {
+                let time_utc = crate::journal::format_utc(time::OffsetDateTime::now_utc());
+                let answer = match self.holes.start(&start, &self.run_stamp(&time_utc)) {
+                    Err(refusal) => Reply::Error(refusal.to_string()),
+                    Ok(record) => self.journal_run(&record),
+                };
+                let _ = reply.send(answer);
+            }
+            Request::RunEnd => {
+                let pending = self.pending_station_depths().len();
+                let time_utc = crate::journal::format_utc(time::OffsetDateTime::now_utc());
+                let answer = match self.holes.end(pending, &self.run_stamp(&time_utc)) {
+                    Err(refusal) => Reply::Error(refusal.to_string()),
+                    Ok(record) => self.journal_run(&record),
+                };
+                let _ = reply.send(answer);
+            }
             // The server serves `watch` itself; one reaching the loop is answered, not lost.
             Request::Watch => {
                 let _ = reply.send(Reply::error("watch is served by the control socket itself"));
             }
+        }
+    }
+
+    /// Depths of the open run's stations queued or running (they count as taken).
+    fn pending_station_depths(&self) -> Vec<f64> {
+        let Some(open) = self.holes.open() else { return Vec::new() };
+        let ours = |job: &&super::jobs::Job| {
+            job.station.as_ref().is_some_and(|s| s.hole_id == open.hole.id && s.run_id == open.run_id)
+        };
+        let running = self.running.as_ref().map(|r| &r.job);
+        running.into_iter().chain(self.jobs.iter()).filter(ours).filter_map(|j| j.depth_m).collect()
+    }
+
+    fn run_stamp<'a>(&'a self, time_utc: &'a str) -> RunStamp<'a> {
+        RunStamp {
+            time_utc,
+            config_digest: &self.settings.config_digest,
+            calibration_digest: &self.settings.calibration_digest,
+            device: self.connection.identity(),
+        }
+    }
+
+    /// Journals a run record and, once it is durable, takes it into the book.
+    fn journal_run(&mut self, record: &crate::journal::RunRecord) -> Reply {
+        match self.sink.append_run(record) {
+            Ok(json) => {
+                self.holes.apply(record);
+                info!(
+                    hole_id = %record.hole_id,
+                    run_id = %record.run_id,
+                    event = ?record.run_event,
+                    "run journaled"
+                );
+                Reply::Ok(ReplyBody::Run { record: json })
+            }
+            Err(text) => Reply::Error(text),
         }
     }
 

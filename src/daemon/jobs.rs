@@ -59,6 +59,8 @@ pub(super) struct Job {
     pub(super) waiters: Vec<oneshot::Sender<Reply>>,
     /// A static recording (`record_static`) instead of a survey.
     pub(super) static_recording: Option<StaticRequest>,
+    /// The station's place in the open run, checked when it was queued.
+    pub(super) station: Option<crate::journal::StationRun>,
 }
 
 /// Surveys waiting to start, the survey id counter and the interval trigger's next time.
@@ -89,6 +91,7 @@ impl JobQueue {
             depth_m: request.depth_m,
             waiters: Vec::new(),
             static_recording: None,
+            station: None,
         });
         id
     }
@@ -103,6 +106,7 @@ impl JobQueue {
             depth_m: None,
             waiters: Vec::new(),
             static_recording: Some(request),
+            station: None,
         });
         id
     }
@@ -131,6 +135,11 @@ impl JobQueue {
     /// The job queued last (a `survey --wait` client waits on it).
     pub(super) fn back_mut(&mut self) -> Option<&mut Job> {
         self.jobs.back_mut()
+    }
+
+    /// The queued jobs, first to last.
+    pub(super) fn iter(&self) -> impl Iterator<Item = &Job> {
+        self.jobs.iter()
     }
 
     /// Takes every queued job out.

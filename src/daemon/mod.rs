@@ -6,7 +6,8 @@
 //! stops cleanly when `shutdown` completes.
 //!
 //! Layout, one job per file: the pure cores [`attempts`] (one survey's attempts) and [`record`]
-//! (the journal record); around them the tokio loop [`service`] (wakes and dispatch) with its
+//! (the journal record) and `hole_run` (the holes and the open run, from the journal);
+//! around them the tokio loop [`service`] (wakes and dispatch) with its
 //! parts `connection` (open, identify, backoff), `jobs` (the queue and its triggers), `running`
 //! (the survey in progress), `sink` (raw files, journal and its health), `control` (answering
 //! control requests), `events` (progress events for `watch`) and `reload` (SIGHUP and control
@@ -18,6 +19,7 @@ pub mod attempts;
 mod connection;
 mod control;
 mod events;
+pub(crate) mod hole_run;
 mod jobs;
 pub mod progress;
 pub mod raw;

@@ -2,7 +2,8 @@
 //! belongs to: the one place a [`Record`] is made (its fields: `docs/JOURNAL.md`).
 
 use super::attempts::{AttemptReport, AttemptStatus};
-use crate::journal::{PositionRecord, QcFlag, RECORD_VERSION, Record};
+use crate::hole::ToolAxis;
+use crate::journal::{HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun};
 use crate::protocol::Identity;
 use crate::sequencer::{PositionStats, StillnessLimits};
 
@@ -27,6 +28,12 @@ pub struct SurveyMeta<'a> {
     pub expected_samples_per_dwell: u64,
     /// The stillness limits in force (each position records the scatter they expect).
     pub stillness: &'a StillnessLimits,
+    /// The station's place in a hole, when taken inside a run.
+    pub station: Option<&'a StationRun>,
+    /// The sonde's mounting (`calibration.tool_axis`): the solution's hole angles.
+    pub tool_axis: ToolAxis,
+    /// Digest of the `[calibration]` section in force.
+    pub calibration_digest: &'a str,
 }
 
 /// The raw files an attempt left (raw recording on).
@@ -93,6 +100,11 @@ pub fn build(
         raw_samples_path: raw_files.map(|raw| raw.samples_path.to_owned()),
         raw_capture_path: raw_files.and_then(|raw| raw.capture_path).map(str::to_owned),
         static_recording: None,
+        station: meta.station.cloned(),
+        hole_angles: report
+            .solution
+            .as_ref()
+            .map(|s| HoleAngleFields::of(s, meta.tool_axis, meta.calibration_digest)),
         solution: report.solution.clone(),
     }
 }

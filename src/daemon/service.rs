@@ -44,6 +44,8 @@ pub(super) struct Service {
     /// A reloaded configuration waiting for the survey in progress to end.
     pub(super) pending_settings: Option<Settings>,
     pub(super) sink: JournalSink,
+    /// The holes the journal defines and the open run.
+    pub(super) holes: super::hole_run::HoleBook,
     /// Host time zero of the pure cores' `at` parameters.
     pub(super) origin: Instant,
     pub(super) connection: Connection,
@@ -66,11 +68,12 @@ pub async fn run(
     mut options: Options,
     shutdown: impl Future<Output = ()>,
 ) -> Result<Outcome, DaemonError> {
-    let sink = JournalSink::open(&settings.journal_path)?;
+    let (sink, holes) = JournalSink::open(&settings.journal_path)?;
     let now = Instant::now();
     let jobs = JobQueue::new(settings.trigger_interval, now, sink.last_survey_serial());
     let mut service = Service {
         sink,
+        holes,
         pending_settings: None,
         origin: now,
         connection: Connection::new(now, settings.reconnect_min),

@@ -44,6 +44,13 @@ pub struct Settings {
     pub trigger_on_sigusr1: bool,
     /// Digest of the config in force (journaled with every record).
     pub config_digest: String,
+    /// Digest of its `[calibration]` section (journaled with hole angles and runs).
+    pub calibration_digest: String,
+    /// Which way +body z points in the hole (`calibration.tool_axis`): the hole angles of
+    /// every solved record.
+    pub tool_axis: crate::hole::ToolAxis,
+    /// Depths this close are the same station (`qc.same_depth_m`): a repeat, or a refusal.
+    pub same_depth_m: f64,
 }
 
 impl Settings {
@@ -77,6 +84,9 @@ impl Settings {
             trigger_interval: config.trigger.interval_s.map(seconds),
             trigger_on_sigusr1: config.trigger.on_sigusr1,
             config_digest: config.digest(),
+            calibration_digest: config.calibration_digest(),
+            tool_axis: config.calibration.tool_axis,
+            same_depth_m: config.qc.same_depth_m,
         })
     }
 

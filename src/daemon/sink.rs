@@ -13,7 +13,8 @@ use super::raw;
 use super::record::{self, SurveyMeta};
 use super::service::Service;
 use crate::control::JournalHealth;
-use crate::journal::{self, Journal, Record};
+use super::hole_run::HoleBook;
+use crate::journal::{self, Journal, Record, RunRecord};
 
 /// The open journal, its health and its newest record.
 pub(super) struct JournalSink {
@@ -60,22 +61,52 @@ fn refuse_non_regular(path: &Path) -> Result<(), DaemonError> {
 impl JournalSink {
     /// Opens (or creates) the journal at `path` and reads its newest record back; a journal
     /// that cannot be read back still opens (with a warning), one that cannot be opened not.
-    pub(super) fn open(path: &Path) -> Result<Self, DaemonError> {
+    /// Also returns the holes and the open run the journal holds.
+    pub(super) fn open(path: &Path) -> Result<(Self, HoleBook), DaemonError> {
         refuse_non_regular(path)?;
         let journal = Journal::open(path)?;
-        let last_record = match journal::read_journal(path) {
+        let (last_record, holes) = match journal::read_journal(path) {
             Ok(mut read) => {
                 for (line, reason) in &read.skipped {
                     warn!(journal = %path.display(), line, "journal line skipped: {reason}");
                 }
-                read.records.pop().and_then(|record| serde_json::to_value(record).ok())
+                let holes = HoleBook::from_journal(&read);
+                if let Some(open) = holes.open() {
+                    info!(
+                        hole_id = %open.hole.id,
+                        run_id = %open.run_id,
+                        stations = open.depths_m.len(),
+                        "run left open in the journal: still open"
+                    );
+                }
+                let last = read.records.pop().and_then(|record| serde_json::to_value(record).ok());
+                (last, holes)
             }
             Err(err) => {
                 warn!("{err}");
-                None
+                (None, HoleBook::default())
             }
         };
-        Ok(Self { journal, health: fresh_health(path), last_record })
+        Ok((Self { journal, health: fresh_health(path), last_record }, holes))
+    }
+
+    /// Appends and fsyncs a run record; unlike a survey's, a run that is not durable does not
+    /// happen (the caller changes nothing on `Err`). Returns it as JSON, as journaled.
+    pub(super) fn append_run(&mut self, record: &RunRecord) -> Result<Value, String> {
+        match self.journal.append_run(record) {
+            Ok(()) => {
+                self.health.ok = true;
+                self.health.records_written += 1;
+                Ok(serde_json::to_value(record).unwrap_or(Value::Null))
+            }
+            Err(err) => {
+                error!(hole_id = %record.hole_id, run_id = %record.run_id, "journal write failed: {err}");
+                self.health.ok = false;
+                self.health.write_errors += 1;
+                self.health.last_error = Some(err.to_string());
+                Err(format!("the run record could not be journaled, nothing changed: {err}"))
+            }
+        }
     }
 
     /// Switches to the journal at `path` (reload), keeping the newest record; on failure the
@@ -185,6 +216,9 @@ impl Service {
             max_attempts: self.settings.max_attempts,
             expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
             stillness: &self.settings.plan.stillness,
+            station: running.job.station.as_ref(),
+            tool_axis: self.settings.tool_axis,
+            calibration_digest: &self.settings.calibration_digest,
         };
         let raw_refs = raw_files.as_ref().map(|(samples, capture)| record::RawFiles {
             samples_path: samples,
@@ -195,5 +229,10 @@ impl Service {
         record.static_recording = running.static_recording.as_ref().map(|r| r.progress.clone());
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
         running.last_record = Some(self.sink.append(&id, &record));
+        if let (journal::Status::Accepted, Some(station), Some(depth_m)) =
+            (record.status, &record.station, record.depth_m)
+        {
+            self.holes.station_accepted(station, depth_m);
+        }
     }
 }

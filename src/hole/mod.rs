@@ -5,6 +5,7 @@
 
 pub mod angles;
 pub mod export;
+pub mod from_journal;
 pub mod hole_file;
 pub(crate) mod interpolate;
 pub mod model;

@@ -1,11 +1,11 @@
 //! The hole's data: a hole with its tie-on, runs of the sonde in it, and the stations taken
 //! during a run (hole angles, their covariance and the QC inputs of each survey).
 
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// A position in the local frame of the hole: north and east of the origin, and true
 /// vertical depth (positive down) below it, metres.
-#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Position {
     /// North of the origin, m.
     pub north_m: f64,
@@ -16,7 +16,7 @@ pub struct Position {
 }
 
 /// The collar or tie-on point the trajectory starts from (hole angles).
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct TieOn {
     /// Measured depth along the hole, m.
     pub md_m: f64,
@@ -29,8 +29,9 @@ pub struct TieOn {
     pub position: Position,
 }
 
-/// A hole: its id, where its trajectory starts, and how to report it.
-#[derive(Debug, Clone, PartialEq)]
+/// A hole: its id, where its trajectory starts, and how to report it. Its JSON form is what
+/// a run's start record in the journal carries (`docs/JOURNAL.md`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Hole {
     /// The hole's id (any text; the journal's `hole_id`).
     pub id: String,
@@ -45,7 +46,7 @@ pub struct Hole {
 }
 
 /// Which way the sonde travelled during a run.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
 pub enum RunDirection {
     /// Going down: depths increase from station to station.

@@ -6,7 +6,8 @@
 //! which [`read_journal`] skips and reports; on the next open a fresh line is started after it
 //! so it stays isolated. The full argument is in `docs/JOURNAL.md`.
 //!
-//! Files: `mod.rs` (here) writes, [`record`] defines the record, [`read`] reads.
+//! Files: `mod.rs` (here) writes, [`record`] defines the record, [`run`] the run records of
+//! a hole, [`read`] reads.
 
 use std::fs::{DirBuilder, File, OpenOptions};
 use std::io::Write;
@@ -16,9 +17,14 @@ use std::sync::Mutex;
 
 pub mod read;
 pub mod record;
+pub mod run;
 
 pub use read::{JournalRead, read_journal};
-pub use record::{PositionRecord, QcFlag, RECORD_VERSION, Record, Status, format_utc};
+pub use record::{
+    HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun, Status,
+    format_utc,
+};
+pub use run::{RunEvent, RunRecord};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).
 pub const JOURNAL_FILE_MODE: u32 = 0o640;
@@ -106,7 +112,15 @@ impl Journal {
     /// line) and the file is reopened on the next call, so appends resume once the disk
     /// recovers (space freed, remounted read-write, file replaced).
     pub fn append(&self, record: &Record) -> Result<(), JournalError> {
-        let line = record.to_line()?;
+        self.append_line(&record.to_line()?)
+    }
+
+    /// Appends a run's start or end record, as [`Journal::append`] does a survey record.
+    pub fn append_run(&self, record: &RunRecord) -> Result<(), JournalError> {
+        self.append_line(&record.to_line()?)
+    }
+
+    fn append_line(&self, line: &str) -> Result<(), JournalError> {
         let mut writer = self.state.lock().unwrap_or_else(|poisoned| poisoned.into_inner());
         let result = writer.append(&self.path, line.as_bytes());
         if result.is_err() {

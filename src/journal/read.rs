@@ -5,7 +5,7 @@ use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
 use std::path::Path;
 
-use super::{JournalError, Record};
+use super::{JournalError, Record, RunRecord};
 
 /// Longest line read as a record; a longer one is corrupt (real records are a few kB).
 pub const MAX_RECORD_LINE_BYTES: usize = 1 << 20;
@@ -15,6 +15,8 @@ pub const MAX_RECORD_LINE_BYTES: usize = 1 << 20;
 pub struct JournalRead {
     /// Every line that is a valid record, in file order.
     pub records: Vec<Record>,
+    /// Every line that is a run's start or end record, in file order.
+    pub runs: Vec<RunRecord>,
     /// Lines that are not (1-based line number, reason). Blank lines are not reported.
     pub skipped: Vec<(usize, String)>,
 }
@@ -32,7 +34,7 @@ impl JournalRead {
 pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
     let read_error = |source| JournalError::Read { path: path.to_owned(), source };
     let mut reader = BufReader::new(File::open(path).map_err(read_error)?);
-    let mut result = JournalRead { records: Vec::new(), skipped: Vec::new() };
+    let mut result = JournalRead { records: Vec::new(), runs: Vec::new(), skipped: Vec::new() };
     let mut line = Vec::new();
     let mut line_no = 0;
     loop {
@@ -50,15 +52,15 @@ pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
             skip_rest_of_line(&mut reader).map_err(read_error)?;
             continue;
         }
-        if let Some(reason) = parse_line(&line, complete, &mut result.records) {
+        if let Some(reason) = parse_line(&line, complete, &mut result) {
             result.skipped.push((line_no, reason));
         }
     }
     Ok(result)
 }
 
-/// Parses one line into `records`; returns why it was skipped, if it was.
-fn parse_line(line: &[u8], complete: bool, records: &mut Vec<Record>) -> Option<String> {
+/// Parses one line into `read`; returns why it was skipped, if it was.
+fn parse_line(line: &[u8], complete: bool, read: &mut JournalRead) -> Option<String> {
     let text = match std::str::from_utf8(line) {
         Ok(text) => text.trim(),
         Err(error) => return Some(format!("not UTF-8 text ({error})")),
@@ -66,9 +68,16 @@ fn parse_line(line: &[u8], complete: bool, records: &mut Vec<Record>) -> Option<
     if text.is_empty() {
         return None;
     }
+    // A run line has `run_event`, which no survey record has; only those are tried as one.
+    if text.contains("\"run_event\"")
+        && let Ok(run) = serde_json::from_str::<RunRecord>(text)
+    {
+        read.runs.push(run);
+        return None;
+    }
     match serde_json::from_str::<Record>(text) {
         Ok(record) => {
-            records.push(record);
+            read.records.push(record);
             None
         }
         Err(error) if !complete => {

@@ -9,6 +9,7 @@ use serde::{Deserialize, Deserializer, Serialize};
 use time::OffsetDateTime;
 use time::format_description::well_known::Rfc3339;
 
+use crate::hole::{RunDirection, ToolAxis};
 use crate::protocol::Identity;
 use crate::sequencer::{PositionStats, StillnessLimits};
 use crate::solver::Solution;
@@ -122,10 +123,89 @@ pub struct Record {
     /// A static recording's summary (`ctl record-static`); absent for surveys.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
+    /// Where the station is in a hole: set for a survey taken inside a run (`ctl run start`),
+    /// its fields flattened into the record; `None` (no fields) outside a run.
+    #[serde(flatten)]
+    pub station: Option<StationRun>,
+    /// The solution's tool angles as hole angles for the mounting in force, flattened into the
+    /// record; `None` (no fields) if the attempt was not solved.
+    #[serde(flatten)]
+    pub hole_angles: Option<HoleAngleFields>,
     /// The solution, its fields flattened into the record; `None` (no fields) if the attempt
     /// was not solved.
     #[serde(flatten)]
     pub solution: Option<Solution>,
+}
+
+/// A station's place in a hole (the record's `hole_id`, `run_id`, `direction`, `repeat`); its
+/// measured depth is the record's `depth_m`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StationRun {
+    /// The hole (`ctl run start --hole`).
+    pub hole_id: String,
+    /// The run within the hole, as the run's start record names it.
+    pub run_id: String,
+    /// In-run (going down) or out-run (coming up).
+    pub direction: RunDirection,
+    /// Taken on purpose at the depth of an earlier station of the run (`ctl survey --repeat`).
+    pub repeat: bool,
+}
+
+/// The hole angles of a solved attempt (`docs/HOLE.md`): the solution's tool angles turned by
+/// the sonde's mounting (`calibration.tool_axis`), with their covariance.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HoleAngleFields {
+    /// Which way +body z pointed in the hole (`calibration.tool_axis`).
+    pub tool_axis: ToolAxis,
+    /// SHA-256 (hex) of the `[calibration]` section in force (`Config::calibration_digest`).
+    pub calibration_digest: String,
+    /// Hole inclination: 0 = vertically down, 90 = horizontal, up to 180 for an up-hole.
+    pub hole_inclination_deg: f64,
+    /// Hole azimuth: the down-hole direction, clockwise from true North, 0..360.
+    pub hole_azimuth_deg: f64,
+    /// Mining dip: hole inclination − 90 (−90 vertically down).
+    pub dip_deg: f64,
+    /// Hole toolface: clockwise looking down-hole from the high side to body x, 0..360.
+    pub hole_toolface_deg: f64,
+    /// 1-sigma of the hole inclination, degrees.
+    pub sigma_hole_inclination_deg: f64,
+    /// 1-sigma of the hole azimuth, degrees (capped at 180 like the tool's).
+    pub sigma_hole_azimuth_deg: f64,
+    /// Covariance of (hole inclination, hole azimuth), deg², rows [inclination, azimuth].
+    pub hole_angle_covariance_deg2: [[f64; 2]; 2],
+}
+
+impl HoleAngleFields {
+    /// The hole angles of `solution` for the mounting `tool_axis`. The covariance is the
+    /// solver's tool-angle covariance (for a solution without one, from before it existed:
+    /// the squared sigmas, uncorrelated), turned as `hole::hole_angles` turns it.
+    pub fn of(solution: &Solution, tool_axis: ToolAxis, calibration_digest: &str) -> Self {
+        let sigma = &solution.sigma;
+        let covariance = solution.tool_angle_covariance_deg2.unwrap_or([
+            [sigma.tilt_deg.powi(2), 0.0],
+            [0.0, sigma.azimuth_deg.powi(2)],
+        ]);
+        let tool = crate::hole::ToolAngles {
+            inclination_deg: solution.angles.inclination_deg,
+            azimuth_deg: solution.angles.azimuth_deg,
+            toolface_deg: Some(solution.angles.toolface_deg),
+            covariance_deg2: covariance,
+        };
+        let hole = crate::hole::hole_angles(&tool, tool_axis);
+        HoleAngleFields {
+            tool_axis,
+            calibration_digest: calibration_digest.to_owned(),
+            hole_inclination_deg: hole.inclination_deg,
+            hole_azimuth_deg: hole.azimuth_deg,
+            dip_deg: hole.dip_deg,
+            hole_toolface_deg: hole.toolface_deg.unwrap_or(0.0),
+            // The sigmas the solver reports (the azimuth's capped at 180 where undefined),
+            // which the mounting does not change: only the covariance's sign flips.
+            sigma_hole_inclination_deg: sigma.tilt_deg,
+            sigma_hole_azimuth_deg: sigma.azimuth_deg,
+            hole_angle_covariance_deg2: hole.covariance_deg2,
+        }
+    }
 }
 
 fn record_version_1() -> u32 {

@@ -38,7 +38,7 @@ pub mod sonde;
 pub mod truth;
 
 pub use config::{SimConfig, SimConfigError, TimeScale};
-pub use pty::{SimReport, Simulator, run};
+pub use pty::{PoseHandle, SimReport, Simulator, run};
 pub use sonde::Sonde;
 pub use truth::Truth;
 

@@ -184,6 +184,25 @@ pub struct Simulator {
     corruptor: ByteCorruptor,
     unplug: Option<Window>,
     report: SimReport,
+    /// A new attitude asked for through a [`PoseHandle`], taken before the next command.
+    pose: PoseHandle,
+}
+
+/// Moves a running [`Simulator`]'s sonde to a new true attitude between surveys (the hole
+/// demo's stations): the attitude set here is taken before the next command the sonde
+/// handles, so a survey started after [`PoseHandle::set`] runs wholly at it.
+#[derive(Debug, Clone, Default)]
+pub struct PoseHandle(std::sync::Arc<std::sync::Mutex<Option<super::config::AttitudeConfig>>>);
+
+impl PoseHandle {
+    /// Asks for `attitude` (replaces one not taken yet).
+    pub fn set(&self, attitude: super::config::AttitudeConfig) {
+        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(attitude);
+    }
+
+    fn take(&self) -> Option<super::config::AttitudeConfig> {
+        self.0.lock().unwrap_or_else(|p| p.into_inner()).take()
+    }
 }
 
 impl Simulator {
@@ -211,12 +230,18 @@ impl Simulator {
             pty: Some(pty),
             link: Some(published),
             report: SimReport::default(),
+            pose: PoseHandle::default(),
         })
     }
 
     /// The truth the simulator plays.
     pub fn truth(&self) -> &Truth {
         self.sonde.truth()
+    }
+
+    /// A handle that moves the sonde to a new attitude while it runs.
+    pub fn pose_handle(&self) -> PoseHandle {
+        self.pose.clone()
     }
 
     /// The path of the current pty slave (what the link points at).
@@ -455,6 +480,10 @@ impl Simulator {
                         self.sonde.advance_into(capped, &mut messages);
                     }
                     while let Some(frame) = decoder.next_frame() {
+                        if let Some(attitude) = self.pose.take() {
+                            tracing::info!(?attitude, "sonde moved to a new attitude");
+                            self.sonde.set_attitude(attitude);
+                        }
                         match frame {
                             Ok(command) => {
                                 tracing::debug!(?command, device_time_us = self.sonde.now_us(), "command");

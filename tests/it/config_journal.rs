@@ -483,6 +483,12 @@ mod journal {
             retrying: true,
         };
         let identity = identity();
+        let station = northfinder::journal::StationRun {
+            hole_id: "DDH-001".into(),
+            run_id: "1".into(),
+            direction: northfinder::hole::RunDirection::In,
+            repeat: false,
+        };
         let meta = SurveyMeta {
             survey_id: "20261214T011530Z-0001",
             label: Some("station 12"),
@@ -493,6 +499,9 @@ mod journal {
             max_attempts: 3,
             expected_samples_per_dwell: 2000,
             stillness: &LIMITS,
+            station: Some(&station),
+            tool_axis: northfinder::hole::ToolAxis::UpHole,
+            calibration_digest: &config.calibration_digest(),
         };
         let raw = RawFiles { samples_path: "a.samples.csv", capture_path: Some("a.capture.csv") };
         build(&meta, &report, "2026-12-14T01:15:30.25Z", Some(raw))
@@ -520,6 +529,9 @@ mod journal {
             max_attempts: 1,
             expected_samples_per_dwell: 2000,
             stillness: &LIMITS,
+            station: None,
+            tool_axis: northfinder::hole::ToolAxis::UpHole,
+            calibration_digest: "k",
         };
         build(&meta, &report, "2026-12-14T01:15:30Z", None)
     }

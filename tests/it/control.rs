@@ -406,6 +406,7 @@ async fn survey_wait_round_trip_carries_the_final_record() {
             wait: true,
             label: Some("stn 7".into()),
             depth_m: Some(1234.5),
+            repeat: false,
         }))
         .await;
     let Reply::Ok(ReplyBody::Survey { survey_id, record }) = reply else {
@@ -719,6 +720,7 @@ mod e2e {
                 wait: false,
                 label: None,
                 depth_m: None,
+                repeat: false,
             })
         };
         let replies: Vec<Reply> =

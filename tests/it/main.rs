@@ -9,6 +9,7 @@ mod control;
 mod daemon_e2e;
 mod drift;
 mod hole;
+mod hole_daemon;
 mod operator;
 mod protocol;
 mod simulator;

@@ -183,6 +183,7 @@ impl Daemon {
             wait: true,
             label: Some(label.into()),
             depth_m: None,
+            repeat: false,
         });
         match client::request(&self.socket, &request, Some(Duration::from_secs(120))).unwrap().reply
         {
@@ -235,6 +236,7 @@ pub fn queue_survey(daemon: &Daemon, label: &str) -> String {
         wait: false,
         label: Some(label.into()),
         depth_m: None,
+        repeat: false,
     });
     match daemon.ask(request) {
         Reply::Ok(ReplyBody::Queued { survey_id, .. }) => survey_id,

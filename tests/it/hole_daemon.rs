@@ -1,0 +1,237 @@
+//! The borehole workflow through the daemon (issue 9): hole angles of both mountings against
+//! the simulator's truth, `ctl run start/end` with their refusals and a restart, the hole
+//! rebuilt from the journal (`hole --journal`, `journal --hole`), and `demo --hole` end to end
+//! over the pty.
+
+use std::path::Path;
+use std::process::Command;
+
+use northfinder::hole::ToolAxis;
+use northfinder::sim::SimConfig;
+use serde_json::Value;
+
+use crate::common::BIN;
+use crate::common::daemon::{Daemon, FAST_SURVEY, Sim, ctl, daemon_config};
+
+/// The simulator attitude (roll 0: tool inclination = pitch, tool azimuth = −yaw) whose tool
+/// axis lies along a hole of inclination `i`, azimuth `a` for the mounting.
+fn attitude(i: f64, a: f64, axis: ToolAxis) -> (f64, f64) {
+    match axis {
+        ToolAxis::UpHole => (i, -(a + 180.0)),
+        ToolAxis::DownHole => (180.0 - i, -a),
+    }
+}
+
+/// The hole angles of the simulator's truth, from its DCM alone: body z in NWU is row 2 of
+/// C_LB; the down-hole direction is −z (up-hole mounting) or +z; its angle from Down and its
+/// azimuth clockwise from North by their definitions.
+fn true_hole_angles(sim: &SimConfig, axis: ToolAxis) -> (f64, f64) {
+    let truth = northfinder::sim::truth_of(sim).unwrap();
+    let z = truth.attitude.dcm_local_to_body[2];
+    let sign = if axis == ToolAxis::UpHole { -1.0 } else { 1.0 };
+    let (north, west, up) = (sign * z[0], sign * z[1], sign * z[2]);
+    let inclination = north.hypot(west).atan2(-up).to_degrees();
+    let azimuth = (-west).atan2(north).to_degrees().rem_euclid(360.0);
+    (inclination, azimuth)
+}
+
+fn wrap_180(d: f64) -> f64 {
+    (d + 180.0).rem_euclid(360.0) - 180.0
+}
+
+fn ctl_ok(socket: &Path, args: &[&str]) -> Value {
+    let out = ctl(socket, &[&["--json", "--compact"], args].concat());
+    assert!(out.status.success(), "ctl {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+fn ctl_refused(socket: &Path, args: &[&str], code: i32, says: &str) {
+    let out = ctl(socket, &[&["--json", "--compact"], args].concat());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "ctl {args:?}: {stderr}");
+    assert!(stderr.contains(says), "ctl {args:?}: {stderr:?} lacks {says:?}");
+}
+
+/// Both mountings, each through a daemon on the simulator: the station record (`ctl survey
+/// --wait --json` and `ctl last`) carries the hole, run, depth and hole angles, which agree
+/// with the truth within 4 of their sigmas (a wrong mounting sign is 180° or 2·i off).
+#[test]
+fn station_records_carry_hole_angles_of_both_mountings_against_the_truth() {
+    for (axis, name, z_axis) in
+        [(ToolAxis::UpHole, "up-hole", "up"), (ToolAxis::DownHole, "down-hole", "down")]
+    {
+        let dir = tempfile::tempdir().unwrap();
+        let (hole_i, hole_a) = (25.0, 40.0);
+        let (pitch, yaw) = attitude(hole_i, hole_a, axis);
+        let seed = 7;
+        let attitude_toml = format!("[attitude]\nroll_deg = 0.0\npitch_deg = {pitch}\nyaw_deg = {yaw}\n");
+        let sim = Sim::start(dir.path(), &attitude_toml, seed);
+        let mut sim_config = SimConfig { seed, ..SimConfig::default() };
+        sim_config.attitude.pitch_deg = pitch;
+        sim_config.attitude.yaw_deg = yaw;
+        let (true_i, true_a) = true_hole_angles(&sim_config, axis);
+        assert!((true_i - hole_i).abs() < 1e-9 && wrap_180(true_a - hole_a).abs() < 1e-9);
+        let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY)
+            + &format!("\n[calibration]\ntool_axis = \"{name}\"\n\n[solver]\nz_axis = \"{z_axis}\"\n");
+        let daemon = Daemon::start(dir.path(), &config);
+        let hole_file = dir.path().join("hole.toml");
+        std::fs::write(&hole_file, "id = \"H-1\"\n").unwrap();
+        let started = ctl_ok(
+            &daemon.socket,
+            &["run", "start", "--hole", "H-1", "--hole-file", hole_file.to_str().unwrap()],
+        );
+        assert_eq!(started["record"]["run_event"], "start");
+        let reply = ctl_ok(&daemon.socket, &["survey", "--wait", "--depth-m", "100"]);
+        let last = ctl_ok(&daemon.socket, &["last"]);
+        for record in [&reply["record"], &last["record"]] {
+            assert_eq!(record["status"], "accepted", "{record}");
+            assert_eq!((&record["hole_id"], &record["run_id"]), (&"H-1".into(), &"1".into()));
+            assert_eq!((&record["depth_m"], &record["direction"]), (&100.0.into(), &"in".into()));
+            assert_eq!(record["tool_axis"], name);
+            let f = |k: &str| record[k].as_f64().unwrap_or_else(|| panic!("{k} in {record}"));
+            let (i, a) = (f("hole_inclination_deg"), f("hole_azimuth_deg"));
+            let (si, sa) = (f("sigma_hole_inclination_deg"), f("sigma_hole_azimuth_deg"));
+            assert!((i - true_i).abs() < 4.0 * si, "{name}: inclination {i} vs {true_i} ± {si}");
+            assert!(wrap_180(a - true_a).abs() < 4.0 * sa, "{name}: azimuth {a} vs {true_a} ± {sa}");
+            assert!((f("dip_deg") - (i - 90.0)).abs() < 1e-12);
+            let c = &record["hole_angle_covariance_deg2"];
+            assert!((c[0][0].as_f64().unwrap() - si * si).abs() < 1e-9 * si * si);
+            assert!((c[1][1].as_f64().unwrap() - sa * sa).abs() < 1e-9 * sa * sa);
+            assert_eq!(c[0][1], c[1][0]);
+        }
+        drop(daemon);
+        drop(sim);
+    }
+}
+
+/// The run commands: every refusal changes nothing, a run left open survives a restart, and
+/// the journal alone rebuilds the hole (`hole --journal`, `journal --hole`).
+#[test]
+fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(dir.path(), "[attitude]\npitch_deg = 20.0\nyaw_deg = -200.0\n", 3);
+    let mut daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    let s = daemon.socket.clone();
+    let hole_file = dir.path().join("ddh.toml");
+    std::fs::write(
+        &hole_file,
+        "id = \"DDH-9\"\n[tie_on]\nmd_m = 0\ninclination_deg = 20\nazimuth_deg = 20\n",
+    )
+    .unwrap();
+    let file = hole_file.to_str().unwrap();
+    ctl_refused(&s, &["run", "end"], 1, "no run is open");
+    ctl_refused(&s, &["run", "start", "--hole", "DDH-9"], 1, "unknown hole DDH-9");
+    let bad = dir.path().join("bad.toml");
+    std::fs::write(&bad, "id = \"DDH-9\"\n[tie_on]\nmd_m = 0\ninclination_deg = 200\nazimuth_deg = 0\n")
+        .unwrap();
+    ctl_refused(&s, &["run", "start", "--hole", "DDH-9", "--hole-file", bad.to_str().unwrap()], 2, "bad.toml:4");
+    ctl_refused(&s, &["run", "start", "--hole", "OTHER", "--hole-file", file], 2, "defines hole DDH-9");
+    ctl_refused(&s, &["survey", "--depth-m", "5", "--repeat"], 1, "no run is open");
+    let started = ctl_ok(&s, &["run", "start", "--hole", "DDH-9", "--hole-file", file]);
+    assert_eq!(started["record"]["run_id"], "1");
+    ctl_refused(&s, &["run", "start", "--hole", "DDH-9"], 1, "still open");
+    ctl_refused(&s, &["survey", "--wait"], 1, "needs its depth");
+    assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "10"])["record"]["run_id"], "1");
+    assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "20"])["record"]["status"], "accepted");
+    ctl_refused(&s, &["survey", "--depth-m", "15"], 1, "goes backwards");
+    ctl_refused(&s, &["survey", "--depth-m", "20.01"], 1, "add --repeat");
+    ctl_refused(&s, &["survey", "--depth-m", "12", "--repeat"], 1, "no earlier station");
+    let repeat = ctl_ok(&s, &["survey", "--wait", "--depth-m", "10", "--repeat"]);
+    assert_eq!(repeat["record"]["repeat"], true);
+    let journaled = |daemon: &Daemon| daemon.journal_records().len();
+    let before = journaled(&daemon);
+
+    // A crash with the run open: the restarted daemon still has it, stations and all.
+    drop(daemon);
+    daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    assert_eq!(journaled(&daemon), before, "the refusals journaled nothing");
+    ctl_refused(&s, &["survey", "--wait"], 1, "run 1 of hole DDH-9 is open");
+    ctl_refused(&s, &["survey", "--depth-m", "18"], 1, "goes backwards");
+    assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "30"])["record"]["hole_id"], "DDH-9");
+    let ended = ctl_ok(&s, &["run", "end"]);
+    assert_eq!((&ended["record"]["run_event"], &ended["record"]["stations"]), (&"end".into(), &4.into()));
+    ctl_refused(&s, &["run", "end"], 1, "no run is open");
+    // Known now: a second run needs no file.
+    let out = ctl_ok(&s, &["run", "start", "--hole", "DDH-9", "--direction", "out"]);
+    assert_eq!((&out["record"]["run_id"], &out["record"]["direction"]), (&"2".into(), &"out".into()));
+    assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "25"])["record"]["direction"], "out");
+    ctl_refused(&s, &["survey", "--depth-m", "28"], 1, "shallowest");
+    ctl_ok(&s, &["run", "end"]);
+    drop(daemon);
+
+    // The journal alone: both runs, every accepted station, the tie-on of the hole file.
+    let journal = dir.path().join("journal.jsonl");
+    let hole = Command::new(BIN)
+        .args(["hole", "--hole", "DDH-9", "--journal"])
+        .arg(&journal)
+        .args(["--format", "json"])
+        .output()
+        .unwrap();
+    assert!(hole.status.success(), "{}", String::from_utf8_lossy(&hole.stderr));
+    let hole: Value = serde_json::from_slice(&hole.stdout).unwrap();
+    let stations = hole["stations"].as_array().unwrap();
+    let depths: Vec<(String, f64)> = stations
+        .iter()
+        .map(|s| (s["run_id"].as_str().unwrap().to_owned(), s["md_m"].as_f64().unwrap()))
+        .collect();
+    assert_eq!(depths.iter().filter(|(r, _)| r == "1").count(), 4, "{depths:?}");
+    assert_eq!(depths.iter().filter(|(r, _)| r == "2").count(), 1, "{depths:?}");
+    assert_eq!(hole["tie_on"]["inclination_deg"], 20.0);
+    let html = dir.path().join("r.html");
+    let report = Command::new(BIN)
+        .args(["hole", "--hole", "DDH-9", "--run", "1", "--format", "html", "--journal"])
+        .arg(&journal)
+        .arg("--output")
+        .arg(&html)
+        .output()
+        .unwrap();
+    assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
+    let html = std::fs::read_to_string(&html).unwrap();
+    let record: Value = serde_json::from_str(
+        std::fs::read_to_string(&journal).unwrap().lines().find(|l| l.contains("\"survey_id\"")).unwrap(),
+    )
+    .unwrap();
+    for key in ["config_digest", "calibration_digest"] {
+        let digest = record[key].as_str().unwrap();
+        assert!(html.contains(digest), "the report lacks the {key} {digest}");
+    }
+    assert!(html.contains(record["device"]["serial"].as_str().unwrap()));
+    let missing = Command::new(BIN)
+        .args(["hole", "--hole", "NOPE", "--journal"])
+        .arg(&journal)
+        .output()
+        .unwrap();
+    assert_eq!(missing.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no run of hole NOPE"));
+    // `journal --hole` lists the hole's station attempts.
+    let listed = Command::new(BIN)
+        .args(["journal", "--hole", "DDH-9", "--journal"])
+        .arg(&journal)
+        .output()
+        .unwrap();
+    assert!(listed.status.success(), "{}", String::from_utf8_lossy(&listed.stderr));
+    let listed = String::from_utf8_lossy(&listed.stdout);
+    assert!(listed.matches("accepted").count() >= 5, "{listed}");
+}
+
+/// `demo --hole` over the pty: eight stations of a known hole surveyed inside a run, the
+/// hole rebuilt from the journal, the report written, and every station's computed position
+/// within 4 of its propagated sigmas of the truth's (the demo's own verdict, exit 0; each
+/// coordinate's error is a sum of independent per-station angle errors, Gaussian with that
+/// sigma, so 24 coordinates pass 4σ together with probability 0.998).
+#[test]
+fn the_hole_demo_surveys_a_known_hole_and_writes_its_report() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = Command::new(BIN)
+        .args(["demo", "--hole", "--dwell-s", "5", "--keep"])
+        .arg(dir.path())
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+    assert!(stdout.contains("8/8 stations accepted"), "{stdout}");
+    let report = std::fs::read_to_string(dir.path().join("DEMO-1.html")).unwrap();
+    assert!(report.contains("<svg") && report.contains("DEMO-1"));
+    let journal = std::fs::read_to_string(dir.path().join("journal.jsonl")).unwrap();
+    assert_eq!(journal.matches("\"run_event\"").count(), 2);
+}
