@@ -160,7 +160,10 @@ pub enum CtlArgError {
 }
 
 /// Reads and checks a hole file as the daemon will (so its errors name the file's own lines).
-fn read_hole_file(path: &std::path::Path, hole: &str) -> Result<request::HoleFileText, CtlArgError> {
+fn read_hole_file(
+    path: &std::path::Path,
+    hole: &str,
+) -> Result<request::HoleFileText, CtlArgError> {
     use std::io::Read;
     let read_error = |source| CtlArgError::HoleFileRead { path: path.to_owned(), source };
     let mut bytes = Vec::new();
@@ -196,7 +199,8 @@ impl CtlCommand {
             }),
             CtlCommand::Run(RunCommand::Start { hole, hole_file, direction }) => {
                 let hole_id = request::validate_hole_id(hole.clone())?;
-                let hole_file = hole_file.as_deref().map(|p| read_hole_file(p, hole)).transpose()?;
+                let hole_file =
+                    hole_file.as_deref().map(|p| read_hole_file(p, hole)).transpose()?;
                 Request::RunStart(request::RunStartRequest {
                     hole_id,
                     direction: *direction,

@@ -258,15 +258,27 @@ async fn hole(args: &Args) -> Result<bool, Stop> {
         (None, None) => PathBuf::from(format!("{}.html", super::demo_hole::DEMO_HOLE_ID)),
     };
     say!(
-        "northfinder demo --hole: {} stations of hole {} ({:?} tool axis), latitude {:.1}°, {} s dwells",
+        "northfinder demo --hole: {} stations of hole {} ({} tool axis), latitude {:.1}°, {} s dwells",
         super::demo_hole::DEMO_STATIONS.len(),
         super::demo_hole::DEMO_HOLE_ID,
-        args.tool_axis,
+        match args.tool_axis {
+            crate::hole::ToolAxis::UpHole => "up-hole",
+            crate::hole::ToolAxis::DownHole => "down-hole",
+        },
         args.latitude_deg,
         args.dwell_s
     )?;
-    let ok = super::demo_hole::hole_demo(sim, config, args.tool_axis, &dir, &report, MAX_ERROR_SIGMAS)
-        .await;
+    let kept = args.keep.is_some();
+    let ok = super::demo_hole::hole_demo(
+        sim,
+        config,
+        args.tool_axis,
+        &dir,
+        &report,
+        MAX_ERROR_SIGMAS,
+        kept,
+    )
+    .await;
     drop(temp);
     ok
 }

@@ -71,6 +71,7 @@ pub(super) async fn hole_demo(
     dir: &Path,
     report: &Path,
     max_sigmas: f64,
+    keep: bool,
 ) -> Result<bool, super::demo::Stop> {
     let link = dir.join("sonde");
     let journal = dir.join("journal.jsonl");
@@ -94,8 +95,13 @@ pub(super) async fn hole_demo(
     let settings = Settings::from_config(&config).map_err(|e| e.to_string())?;
     let (control, requests) = mpsc::channel(4);
     let (stop_daemon, daemon_stopped) = oneshot::channel::<()>();
-    let options =
-        Options { once: false, control: Some(requests), reload: None, events: None, signals: false };
+    let options = Options {
+        once: false,
+        control: Some(requests),
+        reload: None,
+        events: None,
+        signals: false,
+    };
     let daemon = crate::daemon::service::run(settings, options, async move {
         let _ = daemon_stopped.await;
     });
@@ -107,10 +113,15 @@ pub(super) async fn hole_demo(
         let start = Request::RunStart(RunStartRequest {
             hole_id: DEMO_HOLE_ID.into(),
             direction: RunDirection::In,
-            hole_file: Some(crate::control::HoleFileText { name: "demo hole".into(), text: hole_file }),
+            hole_file: Some(crate::control::HoleFileText {
+                name: "demo hole".into(),
+                text: hole_file,
+            }),
         });
         let reply = ask(&control, start).await?;
-        let Reply::Ok(ReplyBody::Run { .. }) = reply else { return Err(refused("run start", &reply)) };
+        let Reply::Ok(ReplyBody::Run { .. }) = reply else {
+            return Err(refused("run start", &reply));
+        };
         let mut accepted = 0;
         for &(md_m, inclination_deg, azimuth_deg) in &DEMO_STATIONS {
             pose.set(attitude_for(inclination_deg, azimuth_deg, axis));
@@ -136,7 +147,9 @@ pub(super) async fn hole_demo(
             .map_err(|_| "standard output closed".to_owned())?;
         }
         let reply = ask(&control, Request::RunEnd).await?;
-        let Reply::Ok(ReplyBody::Run { .. }) = reply else { return Err(refused("run end", &reply)) };
+        let Reply::Ok(ReplyBody::Run { .. }) = reply else {
+            return Err(refused("run end", &reply));
+        };
         Ok::<usize, String>(accepted)
     };
     let (outcome, accepted) = tokio::join!(daemon, async {
@@ -188,7 +201,16 @@ pub(super) async fn hole_demo(
     say!("")?;
     say!(
         "{:>7} {:>8} {:>8} {:>9} {:>9} {:>9} {:>9} {:>9} {:>9} {:>7}",
-        "md m", "incl °", "azi °", "north m", "true", "east m", "true", "tvd m", "true", "worst σ"
+        "md m",
+        "incl °",
+        "azi °",
+        "north m",
+        "true",
+        "east m",
+        "true",
+        "tvd m",
+        "true",
+        "worst σ"
     )?;
     let mut worst = 0.0_f64;
     let run = measured.definitive_run();
@@ -221,7 +243,7 @@ pub(super) async fn hole_demo(
          report {}; journal {}",
         DEMO_STATIONS.len(),
         report.display(),
-        journal.display()
+        if keep { journal.display().to_string() } else { "(temporary)".into() }
     )?;
     Ok(all && worst <= max_sigmas)
 }

@@ -25,7 +25,12 @@ pub struct Args {
     pub hole: String,
     /// Stations CSV: header `md_m,inclination_deg,azimuth_deg` (hole angles) and optional
     /// `sigma_inclination_deg,sigma_azimuth_deg,toolface_deg,run_id,direction,repeat`.
-    #[arg(long, value_name = "FILE.csv", required_unless_present = "journal", conflicts_with = "journal")]
+    #[arg(
+        long,
+        value_name = "FILE.csv",
+        required_unless_present = "journal",
+        conflicts_with = "journal"
+    )]
     pub stations: Option<PathBuf>,
     /// The daemon's journal: the hole's runs (`ctl run start`) and their accepted stations.
     #[arg(long, value_name = "PATH")]
@@ -321,7 +326,11 @@ fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
         let available = runs.iter().map(|r| r.id.as_str()).collect::<Vec<_>>().join(", ");
         runs.retain(|r| &r.id == wanted);
         if runs.is_empty() {
-            return Err(HoleError::UnknownRun { run: wanted.clone(), path: path.into(), available });
+            return Err(HoleError::UnknownRun {
+                run: wanted.clone(),
+                path: path.into(),
+                available,
+            });
         }
     }
     let meta = ReportMeta { source: Some(path.display().to_string()), ..ReportMeta::default() };

@@ -4,9 +4,8 @@
 //!
 //! Records are read with the typed journal reader ([`crate::journal::read_journal`]); fields
 //! are taken from each record's JSON form so that a record written by a newer version (more
-//! keys) still lists. `--hole` matches the record's `hole_id` key: the typed record has no such
-//! field yet (issue 9 adds it), so until then `--hole` matches nothing; once `Record` carries
-//! `hole_id` the filter works as it is.
+//! keys) still lists. `--hole` matches the record's `hole_id` key (the stations of a run,
+//! `ctl run start`); the journal's run lines are not attempts and are not listed.
 //!
 //! Exit status: 0 shown (also when nothing matches: "no records match" on stderr); 1 `show`
 //! found no such survey; 2 bad arguments or an unreadable journal.

@@ -405,13 +405,18 @@ fn parse_run_start(
                     other => {
                         return Err(RequestError::OutOfRange {
                             field: "direction",
-                            reason: format!("{:?} is not `in` or `out`", truncate_for_message(other)),
+                            reason: format!(
+                                "{:?} is not `in` or `out`",
+                                truncate_for_message(other)
+                            ),
                         });
                     }
                 })
             }
             "hole_file_name" => name = Some(string("hole_file_name", value)?),
-            "hole_file_text" => text = Some(validate_hole_file_text(string("hole_file_text", value)?)?),
+            "hole_file_text" => {
+                text = Some(validate_hole_file_text(string("hole_file_text", value)?)?)
+            }
             _ => {
                 return Err(RequestError::UnknownField {
                     cmd: "run_start",
@@ -421,8 +426,8 @@ fn parse_run_start(
             }
         }
     }
-    let hole_id =
-        hole_id.ok_or(RequestError::OutOfRange { field: "hole_id", reason: "is required".into() })?;
+    let hole_id = hole_id
+        .ok_or(RequestError::OutOfRange { field: "hole_id", reason: "is required".into() })?;
     let hole_file = match (name, text) {
         (None, None) => None,
         (name, Some(text)) => Some(HoleFileText {

@@ -5,8 +5,8 @@ use tokio::time::Instant;
 use tracing::{debug, info, warn};
 
 use super::ControlEnvelope;
-use super::jobs::{MAX_QUEUED_SURVEYS, Trigger};
 use super::hole_run::RunStamp;
+use super::jobs::{MAX_QUEUED_SURVEYS, Trigger};
 use super::reload::Reloaded;
 use super::service::Service;
 use crate::control::{DaemonState, Reply, ReplyBody, Request, ResultSummary, StatusReport};
@@ -147,7 +147,9 @@ impl Service {
     fn pending_station_depths(&self) -> Vec<f64> {
         let Some(open) = self.holes.open() else { return Vec::new() };
         let ours = |job: &&super::jobs::Job| {
-            job.station.as_ref().is_some_and(|s| s.hole_id == open.hole.id && s.run_id == open.run_id)
+            job.station
+                .as_ref()
+                .is_some_and(|s| s.hole_id == open.hole.id && s.run_id == open.run_id)
         };
         let running = self.running.as_ref().map(|r| &r.job);
         running.into_iter().chain(self.jobs.iter()).filter(ours).filter_map(|j| j.depth_m).collect()

@@ -55,7 +55,9 @@ pub(crate) enum RunRefusal {
         asked: String,
     },
     /// `run_end` while stations of the run are still queued or running.
-    #[error("{pending} station(s) of run {run_id} are queued or running: wait for them or `cancel`")]
+    #[error(
+        "{pending} station(s) of run {run_id} are queued or running: wait for them or `cancel`"
+    )]
     StationsPending {
         /// The run.
         run_id: String,
@@ -63,9 +65,7 @@ pub(crate) enum RunRefusal {
         pending: usize,
     },
     /// A survey inside a run without a depth.
-    #[error(
-        "run {run_id} of hole {hole_id} is open: a station needs its depth (--depth-m D)"
-    )]
+    #[error("run {run_id} of hole {hole_id} is open: a station needs its depth (--depth-m D)")]
     NoDepth {
         /// The hole.
         hole_id: String,
@@ -208,7 +208,10 @@ impl HoleBook {
                 });
             }
             RunEvent::End => {
-                if self.open.as_ref().is_some_and(|o| o.run_id == run.run_id && o.hole.id == run.hole_id)
+                if self
+                    .open
+                    .as_ref()
+                    .is_some_and(|o| o.run_id == run.run_id && o.hole.id == run.hole_id)
                 {
                     self.open = None;
                 }
@@ -276,7 +279,11 @@ impl HoleBook {
     }
 
     /// The end record of the open run, or why not (`pending`: its stations queued or running).
-    pub(crate) fn end(&self, pending: usize, stamp: &RunStamp<'_>) -> Result<RunRecord, RunRefusal> {
+    pub(crate) fn end(
+        &self,
+        pending: usize,
+        stamp: &RunStamp<'_>,
+    ) -> Result<RunRecord, RunRefusal> {
         let open = self.open.as_ref().ok_or(RunRefusal::NoneOpen)?;
         if pending > 0 {
             return Err(RunRefusal::StationsPending { run_id: open.run_id.clone(), pending });
@@ -435,7 +442,10 @@ mod tests {
         assert_eq!(book.check_station(None, true, &[], same), Err(RunRefusal::RepeatOutsideRun));
 
         let book = opened(RunDirection::In, &[10.0, 20.0]);
-        assert!(matches!(book.check_station(None, false, &[], same), Err(RunRefusal::NoDepth { .. })));
+        assert!(matches!(
+            book.check_station(None, false, &[], same),
+            Err(RunRefusal::NoDepth { .. })
+        ));
         assert!(book.check_station(Some(30.0), false, &[], same).unwrap().is_some());
         let back = book.check_station(Some(15.0), false, &[], same).unwrap_err();
         assert!(back.to_string().contains("backwards for in run 1"), "{back}");
@@ -465,7 +475,11 @@ mod tests {
             r.stations = None;
             r
         });
-        let read = JournalRead { records: Vec::new(), runs: vec![start_record.unwrap()], skipped: Vec::new() };
+        let read = JournalRead {
+            records: Vec::new(),
+            runs: vec![start_record.unwrap()],
+            skipped: Vec::new(),
+        };
         let rebuilt = HoleBook::from_journal(&read);
         assert_eq!(rebuilt.open().map(|o| o.run_id.as_str()), Some("1"));
     }

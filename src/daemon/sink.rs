@@ -8,12 +8,12 @@ use tracing::{error, info, warn};
 
 use super::DaemonError;
 use super::attempts::AttemptReport;
+use super::hole_run::HoleBook;
 use super::progress;
 use super::raw;
 use super::record::{self, SurveyMeta};
 use super::service::Service;
 use crate::control::JournalHealth;
-use super::hole_run::HoleBook;
 use crate::journal::{self, Journal, Record, RunRecord};
 
 /// The open journal, its health and its newest record.

@@ -57,9 +57,9 @@ fn station_of(record: &Record) -> Option<Station> {
         .iter()
         .flat_map(|p| {
             let gyro = p.expected_gyro_std_rad_s.map(|e| p.gyro_std_rad_s / e);
-            let accel = p.expected_accel_std_m_s2.map(|e| {
-                (p.accel_x_std_m_s2 / e).max(p.accel_y_std_m_s2 / e)
-            });
+            let accel = p
+                .expected_accel_std_m_s2
+                .map(|e| (p.accel_x_std_m_s2 / e).max(p.accel_y_std_m_s2 / e));
             [gyro, accel]
         })
         .flatten()

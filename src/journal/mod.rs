@@ -21,8 +21,7 @@ pub mod run;
 
 pub use read::{JournalRead, read_journal};
 pub use record::{
-    HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun, Status,
-    format_utc,
+    HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun, Status, format_utc,
 };
 pub use run::{RunEvent, RunRecord};
 

@@ -181,10 +181,9 @@ impl HoleAngleFields {
     /// the squared sigmas, uncorrelated), turned as `hole::hole_angles` turns it.
     pub fn of(solution: &Solution, tool_axis: ToolAxis, calibration_digest: &str) -> Self {
         let sigma = &solution.sigma;
-        let covariance = solution.tool_angle_covariance_deg2.unwrap_or([
-            [sigma.tilt_deg.powi(2), 0.0],
-            [0.0, sigma.azimuth_deg.powi(2)],
-        ]);
+        let covariance = solution
+            .tool_angle_covariance_deg2
+            .unwrap_or([[sigma.tilt_deg.powi(2), 0.0], [0.0, sigma.azimuth_deg.powi(2)]]);
         let tool = crate::hole::ToolAngles {
             inclination_deg: solution.angles.inclination_deg,
             azimuth_deg: solution.angles.azimuth_deg,

@@ -67,7 +67,7 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
             Request::Cancel => {
                 let _ = reply.send(Reply::Ok(ReplyBody::Cancelled { survey_ids: vec![] }));
             }
-            Request::Reload | Request::Watch => {
+            Request::Reload | Request::Watch | Request::RunStart(_) | Request::RunEnd => {
                 let _ = reply.send(Reply::error("not in the fake daemon"));
             }
             Request::Survey(survey) => {

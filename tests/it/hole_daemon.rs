@@ -64,7 +64,8 @@ fn station_records_carry_hole_angles_of_both_mountings_against_the_truth() {
         let (hole_i, hole_a) = (25.0, 40.0);
         let (pitch, yaw) = attitude(hole_i, hole_a, axis);
         let seed = 7;
-        let attitude_toml = format!("[attitude]\nroll_deg = 0.0\npitch_deg = {pitch}\nyaw_deg = {yaw}\n");
+        let attitude_toml =
+            format!("[attitude]\nroll_deg = 0.0\npitch_deg = {pitch}\nyaw_deg = {yaw}\n");
         let sim = Sim::start(dir.path(), &attitude_toml, seed);
         let mut sim_config = SimConfig { seed, ..SimConfig::default() };
         sim_config.attitude.pitch_deg = pitch;
@@ -72,7 +73,9 @@ fn station_records_carry_hole_angles_of_both_mountings_against_the_truth() {
         let (true_i, true_a) = true_hole_angles(&sim_config, axis);
         assert!((true_i - hole_i).abs() < 1e-9 && wrap_180(true_a - hole_a).abs() < 1e-9);
         let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY)
-            + &format!("\n[calibration]\ntool_axis = \"{name}\"\n\n[solver]\nz_axis = \"{z_axis}\"\n");
+            + &format!(
+                "\n[calibration]\ntool_axis = \"{name}\"\n\n[solver]\nz_axis = \"{z_axis}\"\n"
+            );
         let daemon = Daemon::start(dir.path(), &config);
         let hole_file = dir.path().join("hole.toml");
         std::fs::write(&hole_file, "id = \"H-1\"\n").unwrap();
@@ -92,7 +95,10 @@ fn station_records_carry_hole_angles_of_both_mountings_against_the_truth() {
             let (i, a) = (f("hole_inclination_deg"), f("hole_azimuth_deg"));
             let (si, sa) = (f("sigma_hole_inclination_deg"), f("sigma_hole_azimuth_deg"));
             assert!((i - true_i).abs() < 4.0 * si, "{name}: inclination {i} vs {true_i} ± {si}");
-            assert!(wrap_180(a - true_a).abs() < 4.0 * sa, "{name}: azimuth {a} vs {true_a} ± {sa}");
+            assert!(
+                wrap_180(a - true_a).abs() < 4.0 * sa,
+                "{name}: azimuth {a} vs {true_a} ± {sa}"
+            );
             assert!((f("dip_deg") - (i - 90.0)).abs() < 1e-12);
             let c = &record["hole_angle_covariance_deg2"];
             assert!((c[0][0].as_f64().unwrap() - si * si).abs() < 1e-9 * si * si);
@@ -122,17 +128,33 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     ctl_refused(&s, &["run", "end"], 1, "no run is open");
     ctl_refused(&s, &["run", "start", "--hole", "DDH-9"], 1, "unknown hole DDH-9");
     let bad = dir.path().join("bad.toml");
-    std::fs::write(&bad, "id = \"DDH-9\"\n[tie_on]\nmd_m = 0\ninclination_deg = 200\nazimuth_deg = 0\n")
-        .unwrap();
-    ctl_refused(&s, &["run", "start", "--hole", "DDH-9", "--hole-file", bad.to_str().unwrap()], 2, "bad.toml:4");
-    ctl_refused(&s, &["run", "start", "--hole", "OTHER", "--hole-file", file], 2, "defines hole DDH-9");
+    std::fs::write(
+        &bad,
+        "id = \"DDH-9\"\n[tie_on]\nmd_m = 0\ninclination_deg = 200\nazimuth_deg = 0\n",
+    )
+    .unwrap();
+    ctl_refused(
+        &s,
+        &["run", "start", "--hole", "DDH-9", "--hole-file", bad.to_str().unwrap()],
+        2,
+        "bad.toml:4",
+    );
+    ctl_refused(
+        &s,
+        &["run", "start", "--hole", "OTHER", "--hole-file", file],
+        2,
+        "defines hole DDH-9",
+    );
     ctl_refused(&s, &["survey", "--depth-m", "5", "--repeat"], 1, "no run is open");
     let started = ctl_ok(&s, &["run", "start", "--hole", "DDH-9", "--hole-file", file]);
     assert_eq!(started["record"]["run_id"], "1");
     ctl_refused(&s, &["run", "start", "--hole", "DDH-9"], 1, "still open");
     ctl_refused(&s, &["survey", "--wait"], 1, "needs its depth");
     assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "10"])["record"]["run_id"], "1");
-    assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "20"])["record"]["status"], "accepted");
+    assert_eq!(
+        ctl_ok(&s, &["survey", "--wait", "--depth-m", "20"])["record"]["status"],
+        "accepted"
+    );
     ctl_refused(&s, &["survey", "--depth-m", "15"], 1, "goes backwards");
     ctl_refused(&s, &["survey", "--depth-m", "20.01"], 1, "add --repeat");
     ctl_refused(&s, &["survey", "--depth-m", "12", "--repeat"], 1, "no earlier station");
@@ -149,11 +171,17 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     ctl_refused(&s, &["survey", "--depth-m", "18"], 1, "goes backwards");
     assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "30"])["record"]["hole_id"], "DDH-9");
     let ended = ctl_ok(&s, &["run", "end"]);
-    assert_eq!((&ended["record"]["run_event"], &ended["record"]["stations"]), (&"end".into(), &4.into()));
+    assert_eq!(
+        (&ended["record"]["run_event"], &ended["record"]["stations"]),
+        (&"end".into(), &4.into())
+    );
     ctl_refused(&s, &["run", "end"], 1, "no run is open");
     // Known now: a second run needs no file.
     let out = ctl_ok(&s, &["run", "start", "--hole", "DDH-9", "--direction", "out"]);
-    assert_eq!((&out["record"]["run_id"], &out["record"]["direction"]), (&"2".into(), &"out".into()));
+    assert_eq!(
+        (&out["record"]["run_id"], &out["record"]["direction"]),
+        (&"2".into(), &"out".into())
+    );
     assert_eq!(ctl_ok(&s, &["survey", "--wait", "--depth-m", "25"])["record"]["direction"], "out");
     ctl_refused(&s, &["survey", "--depth-m", "28"], 1, "shallowest");
     ctl_ok(&s, &["run", "end"]);
@@ -188,7 +216,11 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     assert!(report.status.success(), "{}", String::from_utf8_lossy(&report.stderr));
     let html = std::fs::read_to_string(&html).unwrap();
     let record: Value = serde_json::from_str(
-        std::fs::read_to_string(&journal).unwrap().lines().find(|l| l.contains("\"survey_id\"")).unwrap(),
+        std::fs::read_to_string(&journal)
+            .unwrap()
+            .lines()
+            .find(|l| l.contains("\"survey_id\""))
+            .unwrap(),
     )
     .unwrap();
     for key in ["config_digest", "calibration_digest"] {
