@@ -622,6 +622,16 @@ mod journal {
         for raw in ["raw_samples_path", "raw_capture_path"] {
             own.insert(raw.into(), Value::Null);
         }
+        // The station and hole-angle blocks (issue 9) are the record's own fields too.
+        let full = record(1);
+        for block in [
+            serde_json::to_value(full.station.as_ref().unwrap()).unwrap(),
+            serde_json::to_value(full.hole_angles.as_ref().unwrap()).unwrap(),
+        ] {
+            for (key, value) in block.as_object().unwrap() {
+                assert!(own.insert(key.clone(), value.clone()).is_none(), "{key} twice");
+            }
+        }
         let solution = serde_json::to_value(&level_solution().1).unwrap();
         let solution = solution.as_object().unwrap();
         let clashes: Vec<&String> = solution.keys().filter(|k| own.contains_key(*k)).collect();
