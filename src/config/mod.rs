@@ -81,9 +81,12 @@ pub struct SerialConfig {
     pub stop_bits: u8,
     /// Flow control.
     pub flow_control: FlowControl,
-    /// How long to wait for the sonde's identity after opening the port, s (lock and silence
-    /// timeouts are `survey.lock_timeout_s` and `survey.silence_timeout_s`).
+    /// How long to wait for the sonde's answer to identify or to a status poll, s (lock and
+    /// silence timeouts are `survey.lock_timeout_s` and `survey.silence_timeout_s`).
     pub reply_timeout_s: f64,
+    /// Between surveys, how often the link is probed with a status poll, s; a sonde that does
+    /// not answer within `reply_timeout_s` counts as lost.
+    pub idle_probe_interval_s: f64,
     /// First delay before reopening a port that failed, s; doubled after each failure.
     pub reconnect_min_s: f64,
     /// Upper bound of the reopen delay, s.
@@ -100,6 +103,7 @@ impl Default for SerialConfig {
             stop_bits: 1,
             flow_control: FlowControl::None,
             reply_timeout_s: 2.0,
+            idle_probe_interval_s: 10.0,
             reconnect_min_s: 0.5,
             reconnect_max_s: 30.0,
         }

@@ -42,6 +42,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
         &format!("{} is not a stop-bit count: use 1 or 2", serial.stop_bits),
     );
     c.seconds("serial.reply_timeout_s", serial.reply_timeout_s, HOUR_S);
+    c.seconds("serial.idle_probe_interval_s", serial.idle_probe_interval_s, HOUR_S);
     c.seconds("serial.reconnect_min_s", serial.reconnect_min_s, HOUR_S);
     if c.seconds("serial.reconnect_max_s", serial.reconnect_max_s, HOUR_S) {
         c.require(

@@ -12,8 +12,8 @@ pub mod server;
 
 pub use events::{Event, EventHub};
 pub use reply::{
-    ConfigRefusal, Counters, DaemonState, JournalHealth, Reply, ReplyBody, ResultSummary,
-    StatusReport,
+    ConfigRefusal, Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody,
+    ResultSummary, StatusReport,
 };
 pub use request::{
     HoleFileText, Request, RequestError, RunStartRequest, StaticRequest, SurveyRequest,

@@ -123,6 +123,8 @@ pub struct StatusReport {
     pub board_locked: bool,
     /// Whether the serial link to the sonde is open and identified.
     pub connected: bool,
+    /// The link: up or down, since when, and why it is down.
+    pub link: LinkStatus,
     /// The configured device path.
     pub device_path: String,
     /// The identity the sonde reported, if connected.
@@ -138,6 +140,19 @@ pub struct StatusReport {
     /// The static recording in progress (`record_static`), absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
+}
+
+/// The link to the sonde, as `status` reports it.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct LinkStatus {
+    /// Up (identified and usable) or down (being reopened, identified or refused).
+    pub state: crate::control::events::LinkState,
+    /// When it last came up or went down (the daemon's start if it never came up), UTC,
+    /// RFC 3339.
+    pub since_utc: String,
+    /// Why it is down: the last loss, refusal or open error (`null` while up, and before the
+    /// first try).
+    pub reason: Option<String>,
 }
 
 /// Counters since the daemon started.
@@ -330,6 +345,11 @@ mod tests {
             board_position: Some(2),
             board_locked: true,
             connected: true,
+            link: LinkStatus {
+                state: crate::control::events::LinkState::Up,
+                since_utc: "2026-12-14T01:15:30Z".into(),
+                reason: None,
+            },
             device_path: "/dev/northfinder-sonde".into(),
             device: Some(Identity {
                 model: "NF-1".into(),

@@ -42,9 +42,17 @@ pub enum Output {
     AttemptStarted(u32),
     /// An attempt ended: journal it.
     Attempt(Box<AttemptReport>),
+    /// The sequencer heard nothing for the silence timeout: close the port and reconnect
+    /// (after the attempt's report, so its record still names the sonde).
+    LinkLost(String),
     /// The survey is over; its last attempt ended with this status.
     Finished(AttemptStatus),
 }
+
+/// Attempts of one survey aborted by a link loss (silence, EOF or I/O error, a sonde reset)
+/// that are tried again once the link is back (`docs/DAEMON.md`); they do not count against
+/// `max_attempts`, and a third loss ends the survey `aborted`.
+pub const LINK_LOSS_RETRIES: u32 = 2;
 
 /// A solver: the capture in, a solution or an error out.
 pub type SolveFn = Box<dyn FnMut(&Capture) -> Result<Solution, SolveError> + Send>;
@@ -56,6 +64,12 @@ pub struct Survey {
     max_attempts: u32,
     attempt: u32,
     running: bool,
+    /// Attempts aborted by a link loss may still be tried again this many times.
+    link_retries_left: u32,
+    /// Attempts aborted by a link loss so far (each adds one to the attempts allowed).
+    link_losses: u32,
+    /// An attempt was aborted by a link loss and is tried again at [`Survey::resume`].
+    awaiting_link: bool,
     /// A static recording: a completed pass is the result (`accepted`), never solved.
     record_only: bool,
     outputs: VecDeque<Output>,
@@ -81,6 +95,9 @@ impl Survey {
             max_attempts: max_attempts.max(1),
             attempt: 0,
             running: false,
+            link_retries_left: LINK_LOSS_RETRIES,
+            link_losses: 0,
+            awaiting_link: false,
             record_only: false,
             outputs: VecDeque::new(),
         }
@@ -93,7 +110,15 @@ impl Survey {
         let unused: SolveFn = Box::new(|_| {
             Err(SolveError::InvalidInput { reason: "a static recording is not solved".into() })
         });
-        Self { record_only: true, ..Self::new(sequencer, unused, 1) }
+        // Never retried after a link loss either: the file is the recording, and a second
+        // one would be a different recording.
+        Self { record_only: true, link_retries_left: 0, ..Self::new(sequencer, unused, 1) }
+    }
+
+    /// No attempt is tried again after a link loss (`run --once` gives up at the first).
+    #[must_use]
+    pub fn without_link_retries(self) -> Self {
+        Self { link_retries_left: 0, ..self }
     }
 
     /// Starts the first attempt.
@@ -104,9 +129,40 @@ impl Survey {
         }
     }
 
-    /// Whether the survey is still running.
+    /// Whether an attempt is in progress.
     pub fn is_running(&self) -> bool {
         self.running
+    }
+
+    /// Whether the survey waits for the link to try again an attempt it lost.
+    pub fn awaiting_link(&self) -> bool {
+        self.awaiting_link
+    }
+
+    /// Attempts the survey is allowed as of now: `max_attempts` plus those lost to the link.
+    pub fn max_attempts(&self) -> u32 {
+        self.max_attempts + self.link_losses
+    }
+
+    /// The link is back: the attempt lost to it is tried again (a new attempt).
+    pub fn resume(&mut self, at: Duration) {
+        if self.awaiting_link {
+            self.awaiting_link = false;
+            self.running = true;
+            self.begin_attempt(at);
+        }
+    }
+
+    /// The link was lost (or the sonde reset) while this survey runs: the attempt in progress
+    /// is reported `aborted` with `reason` and, while retries are left, tried again at
+    /// [`resume`](Self::resume). Nothing happens while already waiting for the link.
+    pub fn link_lost(&mut self, reason: &str, at: Duration) {
+        if !self.running {
+            return;
+        }
+        self.sequencer.handle(Event::Cancel { at });
+        let positions = self.drain_cancel();
+        self.lose_attempt(reason.to_owned(), positions, None);
     }
 
     /// The attempt in progress (or the last one), from 1.
@@ -149,19 +205,19 @@ impl Survey {
 
     /// Ends the survey from outside (link loss, cancel, shutdown): the attempt in progress is
     /// reported `aborted` with `reason` (after a `Send` stopping the stream, for a live link).
+    /// While waiting for the link no attempt is in progress: the survey just ends, its last
+    /// attempt (the one the link lost) its result.
     pub fn abort(&mut self, reason: &str, at: Duration) {
+        if self.awaiting_link {
+            self.awaiting_link = false;
+            self.outputs.push_back(Output::Finished(AttemptStatus::Aborted));
+            return;
+        }
         if !self.running {
             return;
         }
         self.sequencer.handle(Event::Cancel { at });
-        let mut positions = Vec::new();
-        while let Some(action) = self.sequencer.poll_action() {
-            match action {
-                Action::Send(command) => self.outputs.push_back(Output::Send(command)),
-                Action::Cancelled { positions: done } => positions = done,
-                other => self.outputs.push_back(Output::Progress(other)),
-            }
-        }
+        let positions = self.drain_cancel();
         self.finish_attempt(AttemptReport {
             attempt: self.attempt,
             status: AttemptStatus::Aborted,
@@ -171,6 +227,51 @@ impl Survey {
             solution: None,
             retrying: false,
         });
+    }
+
+    /// The cancelled pass's outputs; the positions it had finished.
+    fn drain_cancel(&mut self) -> Vec<PositionStats> {
+        let mut positions = Vec::new();
+        while let Some(action) = self.sequencer.poll_action() {
+            match action {
+                Action::Send(command) => self.outputs.push_back(Output::Send(command)),
+                Action::Cancelled { positions: done } => positions = done,
+                other => self.outputs.push_back(Output::Progress(other)),
+            }
+        }
+        positions
+    }
+
+    /// Reports the attempt in progress `aborted` (`error`) by a link loss; waits for the link
+    /// to try it again if retries are left. `found_here`: the loss was found by the sequencer
+    /// (silence), so the daemon is told why to drop the port.
+    fn lose_attempt(
+        &mut self,
+        error: String,
+        positions: Vec<PositionStats>,
+        found_here: Option<String>,
+    ) {
+        let retrying = self.link_retries_left > 0;
+        self.outputs.push_back(Output::Attempt(Box::new(AttemptReport {
+            attempt: self.attempt,
+            status: AttemptStatus::Aborted,
+            error: Some(error),
+            positions,
+            capture: None,
+            solution: None,
+            retrying,
+        })));
+        if let Some(reason) = found_here {
+            self.outputs.push_back(Output::LinkLost(reason));
+        }
+        self.running = false;
+        if retrying {
+            self.link_retries_left -= 1;
+            self.link_losses += 1;
+            self.awaiting_link = true;
+        } else {
+            self.outputs.push_back(Output::Finished(AttemptStatus::Aborted));
+        }
     }
 
     fn begin_attempt(&mut self, at: Duration) {
@@ -185,15 +286,14 @@ impl Survey {
             match action {
                 Action::Send(command) => self.outputs.push_back(Output::Send(command)),
                 Action::CaptureReady(result) => self.solved(result.capture, result.positions, at),
+                Action::Failed { failure, positions } if failure.is_link_loss() => {
+                    let reason = failure.to_string();
+                    self.lose_attempt(format!("link lost: {reason}"), positions, Some(reason));
+                }
                 Action::Failed { failure, positions } => {
-                    let status = if failure.is_link_loss() {
-                        AttemptStatus::Aborted
-                    } else {
-                        AttemptStatus::Failed
-                    };
                     self.finish_attempt(AttemptReport {
                         attempt: self.attempt,
-                        status,
+                        status: AttemptStatus::Failed,
                         error: Some(failure.to_string()),
                         positions,
                         capture: None,
@@ -214,7 +314,7 @@ impl Survey {
             None => (AttemptStatus::Accepted, None, None),
             Some(solved) => Self::judge(solved),
         };
-        let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts;
+        let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts();
         self.finish_attempt(AttemptReport {
             attempt: self.attempt,
             status,
@@ -428,6 +528,73 @@ mod tests {
             assert_eq!(*calls.lock().unwrap(), 0);
             assert!(!survey.is_running());
         }
+    }
+
+    /// Starts `survey`'s pending attempt and lets it fall silent; its outputs.
+    fn silence(survey: &mut Survey) -> Vec<Output> {
+        let mut outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
+        let wake = survey.poll_timeout().unwrap();
+        survey.handle(Event::Tick { at: wake });
+        outputs.extend(std::iter::from_fn(|| survey.poll()));
+        outputs
+    }
+
+    #[test]
+    fn an_attempt_lost_to_silence_drops_the_link_and_is_tried_again_a_bounded_number_of_times() {
+        let (solve, _) = scripted_solver(vec![]);
+        let plan = SurveyPlan { silence_timeout_s: 1.0, ..plan() };
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan).unwrap()), solve, 3);
+        survey.start(Duration::ZERO);
+        for lost in 1..=LINK_LOSS_RETRIES + 1 {
+            let outputs = silence(&mut survey);
+            let reports = reports(&outputs);
+            assert_eq!(reports.len(), 1, "{outputs:?}");
+            assert_eq!((reports[0].attempt, reports[0].status), (lost, AttemptStatus::Aborted));
+            let error = reports[0].error.as_deref().unwrap();
+            assert!(error.starts_with("link lost: no frame from the sonde for 1.0 s"), "{error}");
+            // The daemon is told to drop the port, after the report (whose record still names
+            // the sonde).
+            let at = |f: fn(&Output) -> bool| outputs.iter().position(f);
+            let report_at = at(|o| matches!(o, Output::Attempt(_))).unwrap();
+            let lost_at = at(|o| matches!(o, Output::LinkLost(r) if r.contains("no frame")));
+            assert!(lost_at.is_some_and(|i| i > report_at), "{outputs:?}");
+            let finished = outputs.contains(&Output::Finished(AttemptStatus::Aborted));
+            // Lost attempts do not count against max_attempts.
+            assert_eq!(survey.max_attempts(), 3 + lost.min(LINK_LOSS_RETRIES));
+            if lost <= LINK_LOSS_RETRIES {
+                assert!(reports[0].retrying && !finished && survey.awaiting_link());
+                assert_eq!(survey.poll_timeout(), None, "nothing to time while the link is away");
+                survey.resume(Duration::from_secs(10 * u64::from(lost)));
+            } else {
+                assert!(!reports[0].retrying && finished && !survey.awaiting_link());
+            }
+        }
+        assert!(!survey.is_running());
+    }
+
+    #[test]
+    fn a_survey_waiting_for_the_link_ends_on_abort_and_a_loss_from_outside_is_retried() {
+        let (solve, _) = scripted_solver(vec![3.0]);
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3);
+        survey.start(Duration::ZERO);
+        while survey.poll().is_some() {}
+        survey.link_lost("link lost: end of file", Duration::from_secs(1));
+        let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
+        let reports = reports(&outputs);
+        assert_eq!(reports[0].error.as_deref(), Some("link lost: end of file"));
+        assert!(reports[0].retrying && survey.awaiting_link());
+        // Found outside: the daemon knows, no LinkLost back to it.
+        assert!(!outputs.iter().any(|o| matches!(o, Output::LinkLost(_))), "{outputs:?}");
+        survey.abort("cancelled by the operator", Duration::from_secs(2));
+        let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
+        assert_eq!(outputs, [Output::Finished(AttemptStatus::Aborted)]);
+        assert!(!survey.awaiting_link() && !survey.is_running());
+        // A static recording is never tried again.
+        let mut recording = Survey::recording(Sequencer::new(ValidPlan::new(plan()).unwrap()));
+        recording.start(Duration::ZERO);
+        recording.link_lost("link lost: end of file", Duration::from_secs(1));
+        let outputs: Vec<_> = std::iter::from_fn(|| recording.poll()).collect();
+        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Aborted)));
     }
 
     #[test]

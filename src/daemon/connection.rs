@@ -1,87 +1,55 @@
-//! The link to the sonde: open the port, identify the sonde, and reopen a lost link with
-//! exponential backoff (never a busy loop).
+//! The link to the sonde, the shell around the pure [`LinkMonitor`]: open and close the port,
+//! write what the monitor asks, and carry its verdicts (up, lost, refused, reset) to the
+//! survey, the logs and the watchers.
 
 use std::time::Duration;
 
 use tokio::time::Instant;
-use tracing::{debug, info, warn};
+use tracing::{debug, error, info, warn};
 
 use super::DaemonError;
 use super::attempts::AttemptStatus;
+use super::link_monitor::{LinkAction, LinkMonitor, LinkPhase};
 use super::service::Service;
 use crate::device::{self, Inbound, Link};
-use crate::protocol::{Command, Identity};
+use crate::protocol::{Command, Identity, Message};
 
 type SerialLink = Link<tokio_serial::SerialStream>;
 
-enum LinkState {
-    /// No port; reopen at `retry_at`.
-    Down { retry_at: Instant },
-    /// Port open, waiting for the identity until `deadline`.
-    Identifying { link: SerialLink, deadline: Instant },
-    /// Identified and usable.
-    Up { link: SerialLink, identity: Identity },
-}
-
-/// The port's state and the reconnect backoff.
+/// The port (while open) and the link's state machine.
 pub(super) struct Connection {
-    state: LinkState,
-    /// Pause before the next reopen; doubles up to `reconnect_max`, reset on identify.
-    backoff: Duration,
+    port: Option<SerialLink>,
+    pub(super) monitor: LinkMonitor,
     /// Whether a sonde was ever identified (so the next identify counts as a reconnect).
     ever_connected: bool,
 }
 
 impl Connection {
-    /// Down, due to open at `now`.
-    pub(super) fn new(now: Instant, backoff: Duration) -> Self {
-        Self { state: LinkState::Down { retry_at: now }, backoff, ever_connected: false }
+    /// Down, due to open at once.
+    pub(super) fn new(monitor: LinkMonitor) -> Self {
+        Self { port: None, monitor, ever_connected: false }
     }
 
     /// Identified and usable.
     pub(super) fn is_up(&self) -> bool {
-        matches!(self.state, LinkState::Up { .. })
-    }
-
-    pub(super) fn is_identifying(&self) -> bool {
-        matches!(self.state, LinkState::Identifying { .. })
+        self.monitor.is_up()
     }
 
     /// The identity of the sonde, while up.
     pub(super) fn identity(&self) -> Option<&Identity> {
-        match &self.state {
-            LinkState::Up { identity, .. } => Some(identity),
-            _ => None,
-        }
+        self.monitor.identity()
     }
 
-    /// When the connection wants a wake: the reopen time or the identify deadline.
-    pub(super) fn deadline(&self) -> Option<Instant> {
-        match &self.state {
-            LinkState::Down { retry_at } => Some(*retry_at),
-            LinkState::Identifying { deadline, .. } => Some(*deadline),
-            LinkState::Up { .. } => None,
-        }
-    }
-
-    /// The identify deadline, while identifying.
-    pub(super) fn identify_deadline(&self) -> Option<Instant> {
-        match &self.state {
-            LinkState::Identifying { deadline, .. } => Some(*deadline),
-            _ => None,
-        }
-    }
-
-    fn link_mut(&mut self) -> Option<&mut SerialLink> {
-        match &mut self.state {
-            LinkState::Identifying { link, .. } | LinkState::Up { link, .. } => Some(link),
-            LinkState::Down { .. } => None,
-        }
+    /// Drops the port (if open) and reopens it at once with the backoff reset (new serial
+    /// settings).
+    pub(super) fn restart(&mut self, at: Duration) {
+        self.port = None;
+        self.monitor.restart(at);
     }
 
     /// The next frame from the sonde; pending forever while the port is closed.
     pub(super) async fn recv(&mut self) -> Result<Inbound, device::LinkError> {
-        match self.link_mut() {
+        match &mut self.port {
             Some(link) => link.recv().await,
             None => std::future::pending().await,
         }
@@ -89,81 +57,119 @@ impl Connection {
 
     /// A frame already decoded from the last read, if any.
     pub(super) fn try_recv(&mut self) -> Option<Inbound> {
-        self.link_mut()?.try_recv()
-    }
-
-    /// Drops the port (if open) and reopens it at once with the backoff reset (new serial
-    /// settings).
-    pub(super) fn restart(&mut self, backoff: Duration) {
-        self.backoff = backoff;
-        self.state = LinkState::Down { retry_at: Instant::now() };
-    }
-
-    fn schedule_reconnect(&mut self, reconnect_max: Duration) {
-        self.state = LinkState::Down { retry_at: Instant::now() + self.backoff };
-        self.backoff = (self.backoff * 2).min(reconnect_max);
+        self.port.as_mut()?.try_recv()
     }
 }
 
 impl Service {
-    /// Opens the port and sends `Identify` if the reopen time has come.
-    pub(super) async fn connect_if_due(&mut self) -> Result<(), DaemonError> {
-        let LinkState::Down { retry_at } = self.connection.state else { return Ok(()) };
-        if Instant::now() < retry_at || self.stopping {
-            return Ok(());
+    /// Runs the link's state machine at host time now: opens the port when due, writes what it
+    /// asks, and acts on its verdicts.
+    pub(super) async fn drive_link(&mut self) -> Result<(), DaemonError> {
+        let at = self.at();
+        if !self.stopping {
+            self.connection.monitor.tick(at);
         }
-        match device::open(&self.settings.port) {
-            Ok(stream) => {
-                info!(device = %self.settings.port.path.display(), "serial port open, identifying the sonde");
-                let mut link = Link::new(stream);
-                let deadline = Instant::now() + self.settings.identify_timeout;
-                match link.send(&Command::Identify).await {
-                    Ok(()) => self.connection.state = LinkState::Identifying { link, deadline },
-                    Err(err) => self.link_lost(&format!("identify: {err}")),
+        self.link_actions().await
+    }
+
+    /// Carries out the monitor's pending actions.
+    pub(super) async fn link_actions(&mut self) -> Result<(), DaemonError> {
+        while let Some(action) = self.connection.monitor.poll() {
+            match action {
+                LinkAction::Open if self.stopping => {}
+                LinkAction::Open => self.open_port()?,
+                LinkAction::Send(command) => {
+                    let Some(link) = &mut self.connection.port else { continue };
+                    debug!(?command, "send");
+                    if let Err(err) = link.send(&command).await {
+                        self.connection.monitor.lost(self.at(), &err.to_string());
+                    }
                 }
-            }
-            Err(err) if self.once => return Err(DaemonError::Open(err)),
-            Err(err) => {
-                warn!(retry_in_s = self.connection.backoff.as_secs_f64(), "{err}");
-                self.connection.schedule_reconnect(self.settings.reconnect_max);
+                LinkAction::Lost { reason, was_up } => {
+                    self.connection.port = None;
+                    self.link_down(&reason);
+                    let retry_in_s = self.connection.monitor.backoff().as_secs_f64() / 2.0;
+                    if was_up {
+                        warn!(reason, retry_in_s, "link to the sonde lost");
+                    } else {
+                        warn!(reason, retry_in_s, "sonde not usable");
+                    }
+                }
+                LinkAction::Refused { reason } => {
+                    self.connection.port = None;
+                    self.link_down(&reason);
+                    let retry_in_s = self.connection.monitor.backoff().as_secs_f64() / 2.0;
+                    error!(reason, retry_in_s, "sonde refused");
+                }
+                LinkAction::Up(identity) => self.identified(identity),
+                LinkAction::Reset(identity) => {
+                    let reason = format!(
+                        "sonde reset (it identified itself unasked: serial {}, firmware {})",
+                        identity.serial, identity.firmware
+                    );
+                    warn!(reason, "sonde reset: identifying it again");
+                    self.abort_for_link(&reason);
+                    let device_path = self.settings.port.path.display().to_string();
+                    self.events.publish(&super::events::link_down(&device_path, &reason));
+                }
             }
         }
         Ok(())
     }
 
-    /// The link is gone: abort the survey in progress, close the port, reopen later.
-    pub(super) fn link_lost(&mut self, reason: &str) {
-        let was_up = self.connection.is_up();
-        if let Some(running) = &mut self.running {
-            let at = Instant::now().duration_since(self.origin);
-            running.survey.abort(&format!("link lost: {reason}"), at);
+    fn open_port(&mut self) -> Result<(), DaemonError> {
+        let at = self.at();
+        match device::open(&self.settings.port) {
+            Ok(stream) => {
+                info!(device = %self.settings.port.path.display(), "serial port open, identifying the sonde");
+                self.connection.port = Some(Link::new(stream));
+                self.connection.monitor.opened(at);
+            }
+            Err(err) if self.once => return Err(DaemonError::Open(err)),
+            Err(err) => {
+                let reason = err.to_string();
+                warn!(retry_in_s = self.connection.monitor.backoff().as_secs_f64(), "{reason}");
+                self.connection.monitor.open_failed(at, &reason);
+            }
         }
-        // Drain the aborted attempt (its `Send`s go nowhere: the port is being dropped).
-        self.connection.state = LinkState::Down { retry_at: Instant::now() };
-        let _ = self.drain_survey();
-        let retry_in_s = self.connection.backoff.as_secs_f64();
-        let device_path = self.settings.port.path.display().to_string();
-        self.events.publish(&super::events::link_down(&device_path, reason));
-        if was_up {
-            warn!(reason, retry_in_s, "link to the sonde lost");
-        } else {
-            warn!(reason, retry_in_s, "sonde not usable");
-        }
-        if self.once && self.once_result.is_none() {
-            self.once_result = Some(AttemptStatus::Aborted);
-        }
-        self.connection.schedule_reconnect(self.settings.reconnect_max);
+        Ok(())
     }
 
-    /// The sonde answered `Identify`: the link is up.
-    pub(super) fn identified(&mut self, identity: Identity) {
-        let connection = &mut self.connection;
-        let LinkState::Identifying { .. } = connection.state else { return };
-        let LinkState::Identifying { link, .. } =
-            std::mem::replace(&mut connection.state, LinkState::Down { retry_at: Instant::now() })
-        else {
-            unreachable!()
-        };
+    /// The port failed (EOF, a read or write error): the link is lost.
+    pub(super) async fn port_failed(&mut self, reason: &str) {
+        self.connection.monitor.lost(self.at(), reason);
+        // Only `Open` can fail, and it is never queued by a loss.
+        let _ = self.link_actions().await;
+    }
+
+    /// The attempt in progress is void (link lost, sonde reset): journaled `aborted`, tried
+    /// again once the link is back if the survey has retries left.
+    fn abort_for_link(&mut self, reason: &str) {
+        if let Some(running) = &mut self.running {
+            running.survey.link_lost(reason, self.origin.elapsed());
+        }
+        // Its `Send`s go nowhere that matters: the port is closed or being re-identified.
+        let _ = self.drain_survey();
+    }
+
+    /// The link is down: the survey's attempt is aborted, watchers are told.
+    fn link_down(&mut self, reason: &str) {
+        self.abort_for_link(&format!("link lost: {reason}"));
+        let device_path = self.settings.port.path.display().to_string();
+        self.events.publish(&super::events::link_down(&device_path, reason));
+        if self.once && self.once_result.is_none() && self.running.is_none() {
+            self.once_result = Some(AttemptStatus::Aborted);
+        }
+    }
+
+    /// A frame for the link's state machine (identities, status replies).
+    pub(super) fn link_frame(&mut self, message: &Message) {
+        let at = self.at();
+        self.connection.monitor.on_message(message, at);
+    }
+
+    /// The sonde is identified and usable.
+    fn identified(&mut self, identity: Identity) {
         info!(
             model = %identity.model,
             serial = %identity.serial,
@@ -171,29 +177,42 @@ impl Service {
             protocol_version = identity.protocol_version,
             "sonde identified"
         );
-        if connection.ever_connected {
+        if self.connection.ever_connected {
             self.counters.reconnects += 1;
         }
-        connection.ever_connected = true;
-        connection.backoff = self.settings.reconnect_min;
+        self.connection.ever_connected = true;
         self.events.publish(&crate::control::Event::Link {
             state: crate::control::events::LinkState::Up,
             device_path: self.settings.port.path.display().to_string(),
-            device: Some(identity.clone()),
+            device: Some(identity),
             reason: None,
         });
-        connection.state = LinkState::Up { link, identity };
     }
 
     /// Writes `commands` to the sonde; a failed write loses the link.
     pub(super) async fn send_all(&mut self, commands: Vec<Command>) {
         for command in commands {
-            let Some(link) = self.connection.link_mut() else { return };
+            let Some(link) = &mut self.connection.port else { return };
             debug!(?command, "send");
             if let Err(err) = link.send(&command).await {
-                self.link_lost(&err.to_string());
+                self.port_failed(&err.to_string()).await;
                 return;
             }
         }
+    }
+
+    /// Whether the link is identified with no status poll in flight.
+    pub(super) fn link_ready(&self) -> bool {
+        self.connection.monitor.ready_for_survey()
+    }
+
+    /// The link's phase and since when, for `status`.
+    pub(super) fn link_phase(&self) -> (LinkPhase, Duration) {
+        (self.connection.monitor.phase(), self.connection.monitor.since())
+    }
+
+    /// When the link wants a wake.
+    pub(super) fn link_deadline(&self) -> Option<Instant> {
+        self.connection.monitor.poll_timeout().map(|t| self.origin + t)
     }
 }

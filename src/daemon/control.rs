@@ -7,9 +7,13 @@ use tracing::{debug, info, warn};
 use super::ControlEnvelope;
 use super::hole_run::RunStamp;
 use super::jobs::{MAX_QUEUED_SURVEYS, Trigger};
+use super::link_monitor::LinkPhase;
 use super::reload::Reloaded;
 use super::service::Service;
-use crate::control::{DaemonState, Reply, ReplyBody, Request, ResultSummary, StatusReport};
+use crate::control::events::LinkState;
+use crate::control::{
+    DaemonState, LinkStatus, Reply, ReplyBody, Request, ResultSummary, StatusReport,
+};
 use crate::sequencer::Phase;
 
 impl Service {
@@ -191,6 +195,18 @@ impl Service {
         });
     }
 
+    fn link_status(&self) -> LinkStatus {
+        let (phase, since) = self.link_phase();
+        let ago = self.at().saturating_sub(since);
+        let since_utc = time::OffsetDateTime::now_utc()
+            - time::Duration::try_from(ago).unwrap_or(time::Duration::ZERO);
+        LinkStatus {
+            state: if phase == LinkPhase::Up { LinkState::Up } else { LinkState::Down },
+            since_utc: crate::journal::format_utc(since_utc),
+            reason: self.connection.monitor.reason().map(str::to_owned),
+        }
+    }
+
     fn status(&self) -> StatusReport {
         let phase = self.running.as_ref().map_or(Phase::Idle, |r| r.survey.sequencer().phase());
         let (board_position, board_locked) = match phase {
@@ -200,7 +216,7 @@ impl Service {
         };
         let state = if self.stopping {
             DaemonState::Stopping
-        } else if self.running.is_some() {
+        } else if self.running.as_ref().is_some_and(|r| !r.survey.awaiting_link()) {
             DaemonState::Surveying
         } else if self.connection.is_up() {
             DaemonState::Idle
@@ -214,6 +230,7 @@ impl Service {
             board_position,
             board_locked,
             connected: self.connection.is_up(),
+            link: self.link_status(),
             device_path: self.settings.port.path.display().to_string(),
             device: self.connection.identity().cloned(),
             counters: self.counters,

@@ -8,7 +8,8 @@
 //! Layout, one job per file: the pure cores [`attempts`] (one survey's attempts) and [`record`]
 //! (the journal record) and `hole_run` (the holes and the open run, from the journal);
 //! around them the tokio loop [`service`] (wakes and dispatch) with its
-//! parts `connection` (open, identify, backoff), `jobs` (the queue and its triggers), `running`
+//! parts `connection` (the port around the pure `link_monitor`: open, identify, probe an idle
+//! link, backoff), `jobs` (the queue and its triggers), `running`
 //! (the survey in progress), `sink` (raw files, journal and its health), `control` (answering
 //! control requests), `events` (progress events for `watch`) and `reload` (SIGHUP and control
 //! reload, the systemd watchdog); and [`settings`],
@@ -21,6 +22,7 @@ mod control;
 mod events;
 pub(crate) mod hole_run;
 mod jobs;
+mod link_monitor;
 pub mod progress;
 pub mod raw;
 pub mod record;

@@ -90,9 +90,11 @@ impl Service {
             self.jobs.set_interval(settings.trigger_interval);
         }
         self.settings = settings;
+        self.connection.monitor.set_times(self.settings.link_times());
         if port_changed {
             info!(device = %self.settings.port.path.display(), "serial settings changed: reconnecting");
-            self.connection.restart(self.settings.reconnect_min);
+            let at = self.at();
+            self.connection.restart(at);
         }
     }
 }

@@ -30,19 +30,32 @@ pub(super) struct Running {
     pub(super) attempt_started: Instant,
     /// The record of the survey's latest attempt (the `survey --wait` answer).
     pub(super) last_record: Option<serde_json::Value>,
+    /// The sonde the attempt in progress runs on (its record names it even when the link
+    /// is gone by the time it is journaled).
+    pub(super) identity: Option<crate::protocol::Identity>,
 }
 
 impl Service {
     /// Starts the next queued survey if none is running and the sonde is up (applying a
     /// reloaded configuration first).
     pub(super) async fn start_next_survey(&mut self) {
-        if self.running.is_some() || self.stopping {
+        if self.stopping {
+            return;
+        }
+        if let Some(running) = &mut self.running {
+            // A survey whose attempt the link lost tries again once the link is back.
+            if running.survey.awaiting_link() && self.connection.monitor.ready_for_survey() {
+                info!(survey_id = %running.job.id, "link back: trying the survey again");
+                running.survey.resume(self.origin.elapsed());
+                let commands = self.drain_survey();
+                self.send_all(commands).await;
+            }
             return;
         }
         if let Some(settings) = self.pending_settings.take() {
             self.apply_settings(settings);
         }
-        if !self.connection.is_up() {
+        if !self.link_ready() {
             return;
         }
         let Some(job) = self.jobs.pop_front() else { return };
@@ -88,6 +101,7 @@ impl Service {
                 started: Instant::now(),
                 attempt_started: Instant::now(),
                 last_record: None,
+                identity: None,
             });
             let commands = self.drain_survey();
             self.send_all(commands).await;
@@ -95,6 +109,10 @@ impl Service {
         }
         let sequencer = Sequencer::new(self.settings.plan.clone());
         let mut survey = Survey::new(sequencer, solve, self.settings.max_attempts);
+        if self.once {
+            // `--once` is for scripts: it ends at the first link loss rather than wait.
+            survey = survey.without_link_retries();
+        }
         info!(
             survey_id = %job.id,
             trigger = job.trigger.as_str(),
@@ -124,6 +142,7 @@ impl Service {
             started: Instant::now(),
             attempt_started: Instant::now(),
             last_record: None,
+            identity: None,
         });
         let commands = self.drain_survey();
         self.send_all(commands).await;
@@ -155,13 +174,15 @@ impl Service {
                 }
                 Output::AttemptStarted(attempt) => {
                     running.attempt_started = Instant::now();
+                    running.identity = self.connection.identity().cloned();
                     let id = running.job.id.clone();
+                    let max_attempts = running.survey.max_attempts();
                     self.events.publish(&crate::control::Event::AttemptStarted {
                         survey_id: id.clone(),
                         attempt,
-                        max_attempts: self.settings.max_attempts,
+                        max_attempts,
                     });
-                    info!(survey_id = %id, attempt, max_attempts = self.settings.max_attempts, "attempt started");
+                    info!(survey_id = %id, attempt, max_attempts, "attempt started");
                     if let Some(recording) = &mut running.static_recording {
                         // The file is the recording: without it there is nothing to do.
                         match RawRecorder::create(recording.progress.path.as_ref()) {
@@ -187,6 +208,11 @@ impl Service {
                     let ended = events::of_attempt(&running.job.id, &report);
                     self.journal_attempt(*report);
                     ended.iter().for_each(|event| self.events.publish(event));
+                }
+                Output::LinkLost(reason) => {
+                    // Closed and reopened by the link's shell on its next turn.
+                    let at = self.origin.elapsed();
+                    self.connection.monitor.lost(at, &reason);
                 }
                 Output::Finished(status) => self.finish_survey(status),
             }

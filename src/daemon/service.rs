@@ -16,6 +16,7 @@ use tracing::{debug, info, warn};
 use super::attempts::AttemptStatus;
 use super::connection::Connection;
 use super::jobs::{JobQueue, Trigger};
+use super::link_monitor::LinkMonitor;
 use super::reload::Watchdog;
 use super::running::Running;
 use super::settings::Settings;
@@ -76,7 +77,7 @@ pub async fn run(
         holes,
         pending_settings: None,
         origin: now,
-        connection: Connection::new(now, settings.reconnect_min),
+        connection: Connection::new(LinkMonitor::new(settings.link_times(), Duration::ZERO)),
         jobs,
         running: None,
         counters: Counters::default(),
@@ -112,8 +113,9 @@ pub async fn run(
     tokio::pin!(shutdown);
 
     loop {
-        service.connect_if_due().await?;
+        service.drive_link().await?;
         service.start_next_survey().await;
+        service.sync_probe();
         if service.once && service.once_result.is_some() {
             break;
         }
@@ -175,6 +177,13 @@ impl Service {
         Instant::now().duration_since(self.origin)
     }
 
+    /// The idle-link probe pauses while a survey attempt runs.
+    fn sync_probe(&mut self) {
+        let surveying = self.running.as_ref().is_some_and(|r| r.survey.is_running());
+        let at = self.at();
+        self.connection.monitor.set_surveying(surveying, at);
+    }
+
     fn next_wake(&self) -> Instant {
         let mut wake = Instant::now() + Duration::from_secs(3600);
         let mut consider = |t: Instant| wake = wake.min(t);
@@ -183,7 +192,7 @@ impl Service {
         {
             consider(self.origin + timeout);
         }
-        if let Some(t) = self.connection.deadline() {
+        if let Some(t) = self.link_deadline() {
             consider(t);
         }
         if let Some(t) = self.jobs.next_interval() {
@@ -200,11 +209,14 @@ impl Service {
         while let Some(inbound) = next.take() {
             match inbound {
                 Err(err) => {
-                    self.link_lost(&err.to_string());
+                    self.port_failed(&err.to_string()).await;
                     return;
                 }
                 Ok(inbound) => self.on_frame(inbound),
             }
+            // A reset or a refusal acts before the next frame reaches the survey. Only an
+            // `Open` can fail, and frames never queue one.
+            let _ = self.link_actions().await;
             // Frames already decoded from the same read: handle them without another
             // trip through `select!` (at time-scale max a read holds a hundred frames).
             next = self.connection.try_recv().map(Ok);
@@ -225,11 +237,10 @@ impl Service {
             }
             Inbound::Message(message) => {
                 self.counters.frames += 1;
+                self.link_frame(&message);
                 match &message {
-                    Message::Identity(identity) if self.connection.is_identifying() => {
-                        self.identified(identity.clone());
-                        return;
-                    }
+                    // The link's business (identification, reset), never the survey's.
+                    Message::Identity(_) => return,
                     Message::Error { code, text } => {
                         warn!(code, text, "the sonde reports an error")
                     }
@@ -268,12 +279,6 @@ impl Service {
         let now = Instant::now();
         if let Some(watchdog) = &mut self.watchdog {
             watchdog.pet_if_due(now);
-        }
-        if let Some(deadline) = self.connection.identify_deadline()
-            && now >= deadline
-        {
-            let timeout_s = self.settings.identify_timeout.as_secs_f64();
-            self.link_lost(&format!("the sonde did not answer identify within {timeout_s:.1} s"));
         }
         let every = self.settings.trigger_interval.unwrap_or(Duration::from_secs(3600));
         if self.jobs.interval_due(now, every) {

@@ -14,8 +14,10 @@ use crate::solver::SolverConfig;
 pub struct Settings {
     /// The serial port.
     pub port: PortSettings,
-    /// Longest wait for the sonde's identity after opening the port.
+    /// Longest wait for the sonde's answer to `Identify` or `Status`.
     pub identify_timeout: Duration,
+    /// Pause between status polls of an idle link.
+    pub idle_probe_interval: Duration,
     /// First pause before reopening a lost port; doubles up to `reconnect_max`.
     pub reconnect_min: Duration,
     /// Longest pause between reopening attempts.
@@ -70,6 +72,7 @@ impl Settings {
         Ok(Self {
             port,
             identify_timeout: seconds(serial.reply_timeout_s),
+            idle_probe_interval: seconds(serial.idle_probe_interval_s),
             reconnect_min: seconds(serial.reconnect_min_s),
             reconnect_max: seconds(serial.reconnect_max_s.max(serial.reconnect_min_s)),
             plan: config.survey_plan()?,
@@ -88,6 +91,16 @@ impl Settings {
             tool_axis: config.calibration.tool_axis,
             same_depth_m: config.qc.same_depth_m,
         })
+    }
+
+    /// The link's timing, for the pure link monitor.
+    pub(crate) fn link_times(&self) -> super::link_monitor::LinkTimes {
+        super::link_monitor::LinkTimes {
+            reply_timeout: self.identify_timeout,
+            idle_probe_interval: self.idle_probe_interval,
+            reconnect_min: self.reconnect_min,
+            reconnect_max: self.reconnect_max,
+        }
     }
 
     /// Raw sample file of one attempt.

@@ -204,7 +204,7 @@ impl Service {
                 Err(err) => warn!("{err}"),
             }
         }
-        let identity = self.connection.identity().cloned();
+        let identity = running.identity.clone();
         let device_path = self.settings.port.path.display().to_string();
         let meta = SurveyMeta {
             survey_id: &id,
@@ -213,7 +213,7 @@ impl Service {
             device: identity.as_ref(),
             device_path: &device_path,
             config_digest: &self.settings.config_digest,
-            max_attempts: self.settings.max_attempts,
+            max_attempts: running.survey.max_attempts(),
             expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
             stillness: &self.settings.plan.stillness,
             station: running.job.station.as_ref(),

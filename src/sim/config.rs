@@ -154,6 +154,9 @@ pub struct IdentityConfig {
     pub serial: String,
     /// Firmware version.
     pub firmware: String,
+    /// Protocol version reported (`docs/PROTOCOL.md` is version 1; another lets a host's
+    /// refusal be tested).
+    pub protocol_version: u16,
 }
 
 /// Sample stream limits.
@@ -277,6 +280,8 @@ pub struct FaultsConfig {
     pub silence: SilenceFault,
     /// The tty goes away and comes back.
     pub unplug: UnplugFault,
+    /// The sonde resets itself once.
+    pub reset: ResetFault,
 }
 
 /// Vibration bursts: broadband shaking added to every sensor.
@@ -367,6 +372,21 @@ pub struct UnplugFault {
     pub duration_s: f64,
 }
 
+/// The sonde resets itself once (a brown-out, a watchdog, a firmware update): as at power-up
+/// it stops the stream and sends an unsolicited identity and its motor state. Its clock runs
+/// on (the other faults' windows are in device time).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct ResetFault {
+    /// Switch.
+    pub enabled: bool,
+    /// Index commands carried out before the reset: the next one resets the sonde instead (so
+    /// a reset falls mid-survey whatever the time scale).
+    pub after_index_commands: u32,
+    /// Firmware version reported after the reset (empty: unchanged).
+    pub firmware: String,
+}
+
 impl Default for SimConfig {
     fn default() -> Self {
         Self {
@@ -403,6 +423,7 @@ impl Default for IdentityConfig {
             model: "NF-SIM".into(),
             serial: "SIM-0001".into(),
             firmware: env!("CARGO_PKG_VERSION").into(),
+            protocol_version: crate::protocol::codec::PROTOCOL_VERSION,
         }
     }
 }
@@ -712,6 +733,9 @@ impl SimConfig {
         non_negative("faults.silence.duration_s", f.silence.duration_s)?;
         non_negative("faults.unplug.start_s", f.unplug.start_s)?;
         non_negative("faults.unplug.duration_s", f.unplug.duration_s)?;
+        if !f.reset.firmware.is_empty() {
+            wire_text("faults.reset.firmware", &f.reset.firmware)?;
+        }
         Ok(())
     }
 }

@@ -15,7 +15,7 @@ use super::faults::{self, FrameDropper, MotorStaller, VibrationBursts, Window};
 use super::motor::Motor;
 use super::physics::{self, SensorModel};
 use super::truth::Truth;
-use crate::protocol::codec::{DecodeError, PROTOCOL_VERSION};
+use crate::protocol::codec::DecodeError;
 use crate::protocol::{Command, CommandKind, DeviceStatus, Identity, Message, MotorState, Sample};
 
 /// `NFERR` code for a command line the sonde could not decode (`docs/PROTOCOL.md` §7).
@@ -95,6 +95,8 @@ pub struct Sonde {
     dropper: FrameDropper,
     staller: MotorStaller,
     silence: Option<Window>,
+    /// Index commands still carried out before the reset fault, until it has happened.
+    index_commands_before_reset: Option<u32>,
     temperature_rng: ChaCha8Rng,
     now_us: u64,
     stream: Option<Stream>,
@@ -123,6 +125,11 @@ impl Sonde {
             dropper: FrameDropper::new(&config.faults, rng_for(seed, RngStream::Drop)),
             staller: MotorStaller::new(&config.faults),
             silence: faults::silence_window(config),
+            index_commands_before_reset: config
+                .faults
+                .reset
+                .enabled
+                .then_some(config.faults.reset.after_index_commands),
             temperature_rng: rng_for(seed, RngStream::Temperature),
             now_us: 0,
             stream: None,
@@ -223,7 +230,7 @@ impl Sonde {
                 model: self.config.identity.model.clone(),
                 serial: self.config.identity.serial.clone(),
                 firmware: self.config.identity.firmware.clone(),
-                protocol_version: PROTOCOL_VERSION,
+                protocol_version: self.config.identity.protocol_version,
             })),
             Command::Status => {
                 let temperature_c = self.reported_temperature_c(now);
@@ -252,6 +259,15 @@ impl Sonde {
                         reason: "motor busy: still moving".into(),
                     });
                     return;
+                }
+                match &mut self.index_commands_before_reset {
+                    Some(0) => {
+                        self.index_commands_before_reset = None;
+                        self.reset();
+                        return;
+                    }
+                    Some(n) => *n -= 1,
+                    None => {}
                 }
                 out.push(Message::Ack(CommandKind::Index));
                 let stall = self.staller.next_index();
@@ -318,7 +334,7 @@ impl Sonde {
             self.handle_into(&Command::Identify, &mut report);
             report.push(Message::Motor(self.motor.state()));
             for message in report {
-                self.emit(0, message, out);
+                self.emit(self.now_us, message, out);
             }
         }
         loop {
@@ -348,6 +364,17 @@ impl Sonde {
         }
         self.now_us = self.now_us.max(until_us);
         true
+    }
+
+    /// The reset fault: as at power-up, the stream stopped and the unsolicited report due
+    /// (the motor stays where it is).
+    fn reset(&mut self) {
+        self.stream = None;
+        let firmware = &self.config.faults.reset.firmware;
+        if !firmware.is_empty() {
+            self.config.identity.firmware = firmware.clone();
+        }
+        self.power_up_pending = true;
     }
 
     fn emit(&mut self, t_us: u64, message: Message, out: &mut Vec<Message>) {
@@ -449,7 +476,7 @@ mod tests {
         let out = s.advance(0);
         assert!(
             matches!(&out[..], [Message::Identity(i), Message::Motor(MotorState::Locked { position: 0, .. })]
-            if i.model == "NF-SIM" && i.protocol_version == PROTOCOL_VERSION),
+            if i.model == "NF-SIM" && i.protocol_version == crate::protocol::codec::PROTOCOL_VERSION),
             "{out:?}"
         );
         let out = s.handle(&Command::Identify, 0);
@@ -589,6 +616,35 @@ mod tests {
         assert_eq!(out[0].seq, 29);
         assert_eq!(s.stats().muted, 20);
         assert_eq!(s.stats().commands_ignored, 1);
+    }
+
+    #[test]
+    fn the_reset_fault_stops_the_stream_and_identifies_anew_unasked() {
+        let mut config = SimConfig::default();
+        config.identity.protocol_version = 7;
+        config.faults.reset.enabled = true;
+        config.faults.reset.after_index_commands = 1;
+        config.faults.reset.firmware = "9.9.9".into();
+        let mut s = Sonde::new(&config).unwrap();
+        dwell(&mut s, 1, 10, 1);
+        let now = s.now_us();
+        let _ = s.handle(&Command::Stream { rate_hz: 10 }, now);
+        // The second index command resets the sonde instead of moving the board.
+        assert!(s.handle(&Command::Index { position: 2 }, now).is_empty());
+        assert_eq!(s.stream_rate_hz(), 0);
+        let out = s.advance(now + 1_000_000);
+        assert!(
+            matches!(&out[..], [Message::Identity(i), Message::Motor(MotorState::Locked { position: 1, .. })]
+                if i.firmware == "9.9.9" && i.protocol_version == 7),
+            "{out:?}"
+        );
+        // Once only: the next index command works, and a new stream starts at seq 0.
+        let out = s.handle(&Command::Index { position: 2 }, now + 1_000_000);
+        assert_eq!(out[0], Message::Ack(CommandKind::Index));
+        let _ = s.advance(s.next_event_us().unwrap());
+        let now = s.now_us();
+        let _ = s.handle(&Command::Stream { rate_hz: 10 }, now);
+        assert_eq!(samples(&s.advance(now + 1_000_000))[0].seq, 0);
     }
 
     #[test]

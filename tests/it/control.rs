@@ -34,6 +34,11 @@ fn status_report(survey_count: u64) -> StatusReport {
         board_position: Some(0),
         board_locked: true,
         connected: true,
+        link: northfinder::control::LinkStatus {
+            state: northfinder::control::events::LinkState::Up,
+            since_utc: "2026-12-14T01:15:30Z".into(),
+            reason: None,
+        },
         device_path: "/dev/fake".into(),
         device: None,
         counters: Counters { surveys: survey_count, ..Default::default() },
@@ -772,38 +777,6 @@ mod e2e {
         assert_eq!(daemon.pid(), pid, "no restart of the daemon");
         assert!(daemon.alive());
         assert!(daemon.status().counters.reconnects >= 1);
-        daemon.signal(Signal::SIGTERM);
-        assert_eq!(daemon.wait_exit(), Some(0));
-    }
-
-    #[test]
-    fn a_silent_device_aborts_the_survey_and_the_daemon_recovers() {
-        let dir = tempfile::tempdir().unwrap();
-        // Silent from 6 s of device time (inside the first survey) for 40 s (4 s of wall time,
-        // well past the 1 s silence timeout).
-        let faults = "[faults.silence]\nenabled = true\nstart_s = 6.0\nduration_s = 40.0\n";
-        let sim = Sim::start_at(dir.path(), TEN_X, faults, 4);
-        let mut daemon =
-            Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
-        let (_, first) = daemon.survey_wait("into the silence");
-        assert_eq!(first["status"], "aborted", "{first}");
-        let error = first["error"].as_str().unwrap();
-        assert!(error.contains("from the sonde for"), "{error}");
-        // Surveys asked for while the sonde is still silent end the same way; once it talks
-        // again the next one is accepted, with no restart of the daemon.
-        let mut outcomes = Vec::new();
-        let accepted = (0..10).any(|i| {
-            let (_, record) = daemon.survey_wait(&format!("after the silence {i}"));
-            let status = record["status"].as_str().unwrap().to_owned();
-            if status == "aborted" {
-                assert!(record["error"].as_str().unwrap().contains("from the sonde for"));
-            }
-            outcomes.push(status.clone());
-            status == "accepted"
-        });
-        assert!(accepted, "{outcomes:?}\n{}", daemon.log_text());
-        eprintln!("silent device: surveys after the first ended {outcomes:?}");
-        assert!(daemon.alive());
         daemon.signal(Signal::SIGTERM);
         assert_eq!(daemon.wait_exit(), Some(0));
     }

@@ -10,6 +10,7 @@ mod daemon_e2e;
 mod drift;
 mod hole;
 mod hole_daemon;
+mod link;
 mod operator;
 mod protocol;
 mod simulator;
