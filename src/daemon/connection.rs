@@ -88,7 +88,7 @@ impl Service {
                 LinkAction::Lost { reason, was_up } => {
                     self.connection.port = None;
                     self.link_down(&reason);
-                    let retry_in_s = self.connection.monitor.backoff().as_secs_f64() / 2.0;
+                    let retry_in_s = self.retry_in_s();
                     if was_up {
                         warn!(reason, retry_in_s, "link to the sonde lost");
                     } else {
@@ -98,7 +98,7 @@ impl Service {
                 LinkAction::Refused { reason } => {
                     self.connection.port = None;
                     self.link_down(&reason);
-                    let retry_in_s = self.connection.monitor.backoff().as_secs_f64() / 2.0;
+                    let retry_in_s = self.retry_in_s();
                     error!(reason, retry_in_s, "sonde refused");
                 }
                 LinkAction::Up(identity) => self.identified(identity),
@@ -128,11 +128,16 @@ impl Service {
             Err(err) if self.once => return Err(DaemonError::Open(err)),
             Err(err) => {
                 let reason = err.to_string();
-                warn!(retry_in_s = self.connection.monitor.backoff().as_secs_f64(), "{reason}");
                 self.connection.monitor.open_failed(at, &reason);
+                warn!(retry_in_s = self.retry_in_s(), "{reason}");
             }
         }
         Ok(())
+    }
+
+    /// While down, seconds until the port is reopened (logged with a loss).
+    fn retry_in_s(&self) -> f64 {
+        self.connection.monitor.retry_in(self.at()).unwrap_or_default().as_secs_f64()
     }
 
     /// The port failed (EOF, a read or write error): the link is lost.

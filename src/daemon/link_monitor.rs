@@ -319,6 +319,14 @@ impl LinkMonitor {
     pub(crate) fn backoff(&self) -> Duration {
         self.backoff
     }
+
+    /// While down, how long from `at` until the port is reopened.
+    pub(crate) fn retry_in(&self, at: Duration) -> Option<Duration> {
+        match self.state {
+            State::Down { retry_at } => Some(retry_at.saturating_sub(at)),
+            _ => None,
+        }
+    }
 }
 
 fn supported_list() -> String {
