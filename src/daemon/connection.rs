@@ -218,6 +218,7 @@ impl Service {
 
     /// When the link wants a wake.
     pub(super) fn link_deadline(&self) -> Option<Instant> {
-        self.connection.monitor.poll_timeout().map(|t| self.origin + t)
+        // `checked_add`: a time that far out (no wake due) is no wake at all.
+        self.connection.monitor.poll_timeout().and_then(|t| self.origin.checked_add(t))
     }
 }

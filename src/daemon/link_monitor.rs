@@ -315,7 +315,8 @@ impl LinkMonitor {
         self.backoff = (self.backoff * 2).min(self.times.reconnect_max);
     }
 
-    /// The pause before the next reopen.
+    /// The pause after the next failed reopen.
+    #[cfg(test)]
     pub(crate) fn backoff(&self) -> Duration {
         self.backoff
     }
