@@ -3,23 +3,23 @@
 //! > 20,000 captures/s).
 //!
 //! Group `gls`: the generalised least squares with the full covariance for 4-, 8- and 16-dwell
-//! sequences (goal: 8 dwells under 20 µs per capture).
+//! sequences beside the white 4-position solve (goal: 8 dwells under 20 µs per capture); the
+//! workload is `support/gls_workload.rs`, shared with `examples/gls_profile.rs` (callgrind).
+
+#[path = "support/gls_workload.rs"]
+mod gls_workload;
 
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use nalgebra::{Matrix3, Vector3};
 use northfinder::cli::solve::solve_stream;
-use northfinder::solver::fisher::{self, SurveyTiming};
-use northfinder::solver::gls::SurveyModel;
 use northfinder::solver::model::dcm_from_euler;
-use northfinder::solver::noise_model::Datasheet;
 use northfinder::solver::plan::noise_free_capture;
 use northfinder::solver::{
     Calibration, Capture, Method, Noise, Prior, Site, SolverConfig, Threshold, ZAxis, solve,
     solve_with,
 };
-use northfinder::units;
 use rand::{RngExt, SeedableRng};
 use rand_distr::{Distribution, Normal};
 
@@ -122,66 +122,24 @@ fn bench_solver(c: &mut Criterion) {
     group.finish();
 }
 
-/// The issue-10 datasheet (nav FOG, drifting bias) as the solver's noise model.
-fn drift_datasheet() -> Datasheet {
-    Datasheet {
-        gyro_arw_deg_rt_h: 0.002,
-        gyro_bias_instability_dph: 0.05,
-        gyro_bias_instability_correlation_time_s: 300.0,
-        gyro_bias_random_walk_dph_rt_h: 0.01,
-        gyro_bias_drift_dph_per_h: 0.5,
-        gyro_bias_temp_coeff_dph_per_c: 0.02,
-        ..Datasheet::default()
-    }
-}
-
 /// Generalised least squares with the full covariance of the dwell averages (Gauss-Markov,
-/// random walk, drift, temperature terms) for 4-, 8- and 16-dwell sequences; drift rates
-/// estimated for the mirrored ones. Goal: 8 dwells under 20 µs per capture.
+/// random walk, drift, temperature terms) for 4-, 8- and 16-dwell sequences, drift rates
+/// estimated for the mirrored ones, beside the white 4-position solve measured in the same run
+/// (the reference that makes numbers from a loaded machine comparable). Goal: 8 dwells under
+/// 20 µs per capture.
 fn bench_gls(c: &mut Criterion) {
-    let cfg = config(Method::GaussNewton);
-    let sheet = drift_datasheet();
-    let mirrored: Vec<u8> = vec![0, 1, 2, 3, 3, 2, 1, 0];
-    let sixteen: Vec<u8> = mirrored.iter().chain(mirrored.iter()).copied().collect();
+    let cfg = gls_workload::config();
     let mut group = c.benchmark_group("gls");
-    for (name, positions, dwell_s, drift) in [
-        ("full_covariance_4_dwells_per_64", vec![0u8, 1, 2, 3], 20.0, false),
-        ("full_covariance_drift_8_dwells_per_64", mirrored, 10.0, true),
-        ("full_covariance_drift_16_dwells_per_64", sixteen, 5.0, true),
-    ] {
-        let timing = SurveyTiming { dwell_s, settle_s: 2.0, travel_time_per_90_deg_s: 1.5 };
-        let model = SurveyModel {
-            noise: sheet.noise_model(100.0),
-            dwell_s,
-            estimate_drift: drift,
-            systematics: Default::default(),
-        };
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-        let sg = units::arw_deg_rt_h_to_rad_rt_s(sheet.gyro_arw_deg_rt_h) / dwell_s.sqrt();
-        let sa = units::ug_rt_hz_to_m_s2_rt_hz(sheet.accel_noise_ug_rt_hz) / dwell_s.sqrt();
-        let (ng, na) = (Normal::new(0.0, sg).unwrap(), Normal::new(0.0, sa).unwrap());
-        let caps: Vec<Capture> = (0..64)
-            .map(|_| {
-                let dcm = dcm_from_euler(
-                    rng.random_range(-0.9..0.9),
-                    rng.random_range(-0.9..0.9),
-                    rng.random_range(-3.1..3.1),
-                );
-                let (mut cap, _) =
-                    fisher::noise_free_capture(&dcm, &cfg, &positions, &timing).unwrap();
-                for p in &mut cap.positions {
-                    p.gyro_rad_s += 1e-5 + ng.sample(&mut rng);
-                    p.accel_x_m_s2 += 0.01 + na.sample(&mut rng);
-                    p.accel_y_m_s2 += -0.02 + na.sample(&mut rng);
-                }
-                cap
-            })
-            .collect();
-        group.throughput(Throughput::Elements(caps.len() as u64));
-        group.bench_function(name, |b| {
+    for case in gls_workload::cases() {
+        group.throughput(Throughput::Elements(case.captures.len() as u64));
+        group.bench_function(case.name, |b| {
             b.iter(|| {
-                for cap in &caps {
-                    black_box(solve_with(black_box(cap), &cfg, &model).unwrap());
+                for cap in &case.captures {
+                    let solution = match &case.model {
+                        Some(model) => solve_with(black_box(cap), &cfg, model),
+                        None => solve(black_box(cap), &cfg),
+                    };
+                    black_box(solution.unwrap());
                 }
             })
         });

@@ -6,7 +6,11 @@
 //! The covariance Σ = L·Lᵀ (Cholesky) whitens the problem: r̃ = L⁻¹·r, J̃ = L⁻¹·J, so the
 //! Newton / Gauss-Newton / Levenberg-Marquardt iteration of [`super::gauss_newton`] runs
 //! unchanged on whitened residuals: N = J̃ᵀJ̃, g = J̃ᵀr̃, S = r̃ᵀr̃ = rᵀΣ⁻¹r, and the Newton
-//! curvature term Σ_m (Σ⁻¹r)_m·∇²h_m. The covariance of the estimate is N⁻¹ at the solution
+//! curvature term Σ_m (Σ⁻¹r)_m·∇²h_m. The whitening is done once per covariance, not per
+//! iteration: L⁻¹ is linear and the model is linear in the body vectors ω_B, f_B and in the
+//! biases and drift rates, so L⁻¹ applied to the sensing rows, the measurements and the bias and
+//! drift columns ([`WhiteRow`]) gives r̃ and J̃ at any state in O(n) with fixed-size algebra
+//! (no allocation in the iteration). The covariance of the estimate is N⁻¹ at the solution
 //! (the Cramér-Rao bound of the model), S is χ²(3n − p) with p = 6 or 9 unknowns, and a
 //! false-alarm threshold is the (1 − p_fa) quantile of that χ².
 //!
@@ -20,7 +24,7 @@
 //! direction is merely weak (near a horizontal tool axis pointing East-West) is returned with
 //! its honest, large sigma and `weakly_observable` set.
 
-use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Matrix6, SMatrix, SVector, Vector3, Vector6};
 
 use super::angles::{self, Accuracy};
 use super::model::{Fit, Problem, exp_so3, predict_rows};
@@ -89,6 +93,12 @@ pub struct GlsProblem {
     noise_blocks: [DMatrix<f64>; 2],
     /// Whitening by the covariance in force.
     whitener: Whitener,
+    /// The whitened model under `whitener`, one row per observation.
+    white_rows: Vec<WhiteRow>,
+    /// Σ over the whitened rows of params·paramsᵀ: the constant (biases, drift) block of N.
+    params_block: Matrix6<f64>,
+    /// Products of the whitened sensing rows, for the rotation blocks of N.
+    gram: Gram,
     measured_angle: Vec<bool>,
     systematics: Systematics,
     gyro_matrix: Matrix3<f64>,
@@ -203,19 +213,74 @@ impl GlsProblem {
             let t = rms_t * root_n;
             scales.extend([sg / t, sa / t, sa / t]);
         }
-        Ok(Self {
+        let mut problem = Self {
             base,
             centred_mid_s,
             estimate_drift,
             intervals,
             noise_blocks: [gyro_cov, accel_cov],
             whitener,
+            white_rows: Vec::new(),
+            params_block: Matrix6::zeros(),
+            gram: Gram::default(),
             measured_angle: capture.positions.iter().map(|p| p.board_angle_rad.is_some()).collect(),
             systematics: model.systematics,
             gyro_matrix: config.calibration.gyro_matrix,
             accel_matrix: config.calibration.accel_matrix,
             scales: DVector::from_vec(scales),
-        })
+        };
+        problem.whiten_model();
+        Ok(problem)
+    }
+
+    /// Whitens the model once under the covariance in force: rows of [u_ω | u_f | measured |
+    /// bias columns | drift columns] through L⁻¹ (see [`WhiteRow`]).
+    fn whiten_model(&mut self) {
+        const WIDTH: usize = 13;
+        let m = self.n_obs();
+        let mut data = vec![0.0; m * WIDTH];
+        for (i, d) in self.base.dwells.iter().enumerate() {
+            for k in 0..3 {
+                let row = &mut data[(3 * i + k) * WIDTH..(3 * i + k + 1) * WIDTH];
+                let at = if k == 0 { 0 } else { 3 };
+                row[at..at + 3].copy_from_slice(d.rows[k].as_slice());
+                row[6] = d.measured[k];
+                row[7 + k] = 1.0;
+                if self.estimate_drift {
+                    row[10 + k] = self.centred_mid_s[i];
+                }
+            }
+        }
+        self.whitener.forward(&mut data, WIDTH);
+        self.white_rows = data
+            .chunks_exact(WIDTH)
+            .map(|r| WhiteRow {
+                uw: Vector3::new(r[0], r[1], r[2]),
+                uf: Vector3::new(r[3], r[4], r[5]),
+                measured: r[6],
+                params: Vector6::from_column_slice(&r[7..13]),
+            })
+            .collect();
+        let mut block = Matrix6::zeros();
+        let mut gram = Gram::default();
+        for r in &self.white_rows {
+            block.ger(1.0, &r.params, &r.params, 1.0);
+            // Without calibration uncertainties a row is the gyro's or an accelerometer's.
+            let (has_w, has_f) = (r.uw != Vector3::zeros(), r.uf != Vector3::zeros());
+            if has_w {
+                gram.ww.ger(1.0, &r.uw, &r.uw, 1.0);
+                gram.w_params.ger(1.0, &r.uw, &r.params, 1.0);
+            }
+            if has_w && has_f {
+                gram.wf.ger(1.0, &r.uw, &r.uf, 1.0);
+            }
+            if has_f {
+                gram.ff.ger(1.0, &r.uf, &r.uf, 1.0);
+                gram.f_params.ger(1.0, &r.uf, &r.params, 1.0);
+            }
+        }
+        self.params_block = block;
+        self.gram = gram;
     }
 
     /// Number of unknowns: 3 angles, 3 biases, and 3 drift rates if estimated.
@@ -264,6 +329,7 @@ impl GlsProblem {
             }
         }
         self.whitener = Whitener::dense(&full).ok_or_else(not_positive)?;
+        self.whiten_model();
         Ok(())
     }
 
@@ -289,20 +355,96 @@ impl GlsProblem {
 
     /// S = rᵀΣ⁻¹r.
     pub fn s(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> f64 {
-        let mut r = self.residuals(dcm, params);
-        self.whitener.forward(r.as_mut_slice(), 1);
-        r.norm_squared()
+        self.s_at(dcm, &params6(params))
+    }
+
+    /// S at (dcm, biases and drift rates as a 6-vector, drift 0 when not estimated).
+    fn s_at(&self, dcm: &Matrix3<f64>, x: &Vector6<f64>) -> f64 {
+        let w_b = dcm * self.base.earth_rate_local;
+        let f_b = dcm * self.base.gravity_local;
+        self.white_rows.iter().map(|row| row.residual(&w_b, &f_b, x).powi(2)).sum()
     }
 
     /// Whitened normal equations at (dcm, params): N = J̃ᵀJ̃, g = J̃ᵀr̃, S, and the Newton
     /// curvature Σ_m (Σ⁻¹r)_m·∇²h_m of the rotation block (see `model::normal_equations`).
     pub fn normal_equations(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> Normal {
+        let x = params6(params);
+        if self.estimate_drift {
+            self.normal_fixed::<9>(dcm, &x).into_dynamic()
+        } else {
+            self.normal_fixed::<6>(dcm, &x).into_dynamic()
+        }
+    }
+
+    /// [`Self::normal_equations`] for P = n_params() unknowns, fixed-size. The whitened
+    /// rotation row of observation m is ω_B × ũ_ω + f_B × ũ_f, and Σ_o (Σ⁻¹r)_o·u_o over the
+    /// gyro (accelerometer) observations, which the curvature needs, is Σ_m r̃_m·ũ_ω (ũ_f):
+    /// no triangular solve per iteration.
+    fn normal_fixed<const P: usize>(&self, dcm: &Matrix3<f64>, x: &Vector6<f64>) -> FixedNormal<P> {
+        debug_assert_eq!(P, self.n_params());
+        let w_b = dcm * self.base.earth_rate_local;
+        let f_b = dcm * self.base.gravity_local;
+        let (wx, fx) = (w_b.cross_matrix(), f_b.cross_matrix());
+        let mut g_p = Vector6::zeros();
+        let mut v_w = Vector3::zeros();
+        let mut v_f = Vector3::zeros();
+        let mut s = 0.0;
+        for row in &self.white_rows {
+            let r = row.residual(&w_b, &f_b, x);
+            g_p.axpy(r, &row.params, 1.0);
+            v_w.axpy(r, &row.uw, 1.0);
+            v_f.axpy(r, &row.uf, 1.0);
+            s += r * r;
+        }
+        // J̃_rot = [ω_B×]·ũ_ω + [f_B×]·ũ_f row by row, so its products are the constant Gram
+        // matrices of the whitened rows between the cross-product matrices.
+        let gram = &self.gram;
+        let n_rr = wx * gram.ww * wx.transpose()
+            + wx * gram.wf * fx.transpose()
+            + fx * gram.wf.transpose() * wx.transpose()
+            + fx * gram.ff * fx.transpose();
+        let n_rp = wx * gram.w_params + fx * gram.f_params;
+        let g_r = wx * v_w + fx * v_f;
+        let mut n = SMatrix::<f64, P, P>::zeros();
+        let mut g = SVector::<f64, P>::zeros();
+        for a in 0..3 {
+            g[a] = g_r[a];
+            for b in 0..3 {
+                n[(a, b)] = n_rr[(a, b)];
+            }
+            for b in 3..P {
+                n[(a, b)] = n_rp[(a, b - 3)];
+                n[(b, a)] = n_rp[(a, b - 3)];
+            }
+        }
+        for a in 3..P {
+            g[a] = g_p[a - 3];
+            for b in 3..P {
+                n[(a, b)] = self.params_block[(a - 3, b - 3)];
+            }
+        }
+        // Σ z·(½(u·vᵀ + v·uᵀ) − (u·v)·I) = ½(A + Aᵀ) − c·I with A = Σ z·u·vᵀ, c = Σ z·u·v.
+        let outer = v_w * w_b.transpose() + v_f * f_b.transpose();
+        let trace_part = v_w.dot(&w_b) + v_f.dot(&f_b);
+        let curvature = 0.5 * (outer + outer.transpose()) - trace_part * Matrix3::identity();
+        FixedNormal { n, g, s, curvature }
+    }
+
+    /// The straightforward whitened normal equations (whiten [J | r] at the state, then
+    /// J̃ᵀJ̃; the curvature from Σ⁻¹r by a backward solve): the reference the precomputed
+    /// whitening is tested against.
+    #[cfg(test)]
+    fn normal_equations_reference(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> Normal {
         let w_b = dcm * self.base.earth_rate_local;
         let f_b = dcm * self.base.gravity_local;
         let p = self.n_params();
         let width = p + 1;
         let m = self.n_obs();
-        // Rows of [J | r], row-major, whitened in place.
+        let bias = |i: usize, k: usize| {
+            let drift =
+                if self.estimate_drift { params[3 + k] * self.centred_mid_s[i] } else { 0.0 };
+            params[k] + drift
+        };
         let mut rows = vec![0.0; m * width];
         for (i, d) in self.base.dwells.iter().enumerate() {
             let predicted = predict_rows(&d.rows, &w_b, &f_b, &Vector3::zeros());
@@ -315,7 +457,7 @@ impl GlsProblem {
                 if self.estimate_drift {
                     row[6 + k] = self.centred_mid_s[i];
                 }
-                row[p] = d.measured[k] - predicted[k] - self.bias(params, i, k);
+                row[p] = d.measured[k] - predicted[k] - bias(i, k);
             }
         }
         self.whitener.forward(&mut rows, width);
@@ -323,50 +465,89 @@ impl GlsProblem {
         let mut g = DVector::zeros(p);
         let mut s = 0.0;
         let mut z = vec![0.0; m];
-        // Whitening within a sensor keeps each row's zero pattern (rotation, that sensor's bias
-        // and drift): accumulate over the non-zero columns only.
-        let mut nonzero = [0usize; 9];
         for (obs, row) in rows.chunks_exact(width).enumerate() {
             let r = row[p];
-            let mut count = 0;
-            for (c, &v) in row[..p].iter().enumerate() {
-                if v != 0.0 {
-                    nonzero[count] = c;
-                    count += 1;
-                }
-            }
-            let cols = &nonzero[..count];
-            for (ia, &a) in cols.iter().enumerate() {
-                let ja = row[a];
-                g[a] += ja * r;
-                for &b in &cols[ia..] {
-                    n[(a, b)] += ja * row[b];
+            for a in 0..p {
+                g[a] += row[a] * r;
+                for b in 0..p {
+                    n[(a, b)] += row[a] * row[b];
                 }
             }
             s += r * r;
             z[obs] = r;
         }
-        for a in 0..p {
-            for b in 0..a {
-                n[(a, b)] = n[(b, a)];
+        self.whitener.backward_transposed(&mut z);
+        let mut curvature = Matrix3::zeros();
+        for (i, d) in self.base.dwells.iter().enumerate() {
+            for k in 0..3 {
+                let body = if k == 0 { &w_b } else { &f_b };
+                let u = &d.rows[k];
+                let uv = u * body.transpose();
+                curvature += z[3 * i + k]
+                    * (0.5 * (uv + uv.transpose()) - u.dot(body) * Matrix3::identity());
             }
         }
-        // z = Σ⁻¹r = L⁻ᵀ·r̃.
-        self.whitener.backward_transposed(&mut z);
-        // Σ z·(½(u·vᵀ + v·uᵀ) − (u·v)·I) = ½(A + Aᵀ) − c·I with A = Σ z·u·vᵀ, c = Σ z·u·v.
-        let mut outer = Matrix3::zeros();
-        let mut trace_part = 0.0;
-        for (i, d) in self.base.dwells.iter().enumerate() {
-            let zw = z[3 * i];
-            outer.ger(zw, &d.rows[0], &w_b, 1.0);
-            trace_part += zw * d.rows[0].dot(&w_b);
-            let mut u_f = d.rows[1] * z[3 * i + 1];
-            u_f.axpy(z[3 * i + 2], &d.rows[2], 1.0);
-            outer.ger(1.0, &u_f, &f_b, 1.0);
-            trace_part += u_f.dot(&f_b);
-        }
-        let curvature = 0.5 * (outer + outer.transpose()) - trace_part * Matrix3::identity();
         Normal { n, g, s, curvature }
+    }
+}
+
+/// One observation of the whitened model: row m of L⁻¹ applied to the raw model's rows. A raw
+/// gyro reading is u·ω_B + bias (+ drift·t), an accelerometer reading u·f_B + bias (+ drift·t),
+/// so the whitened residual is r̃ = measured − ũ_ω·ω_B − ũ_f·f_B − params·x and the whitened
+/// rotation row is ω_B × ũ_ω + f_B × ũ_f, where ũ_ω (ũ_f) combines the sensing rows of the
+/// gyro (accelerometer) observations. Without calibration uncertainties one of the two is zero.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WhiteRow {
+    uw: Vector3<f64>,
+    uf: Vector3<f64>,
+    measured: f64,
+    /// The whitened columns of the three biases and the three drift rates (zero when drift is
+    /// not estimated).
+    params: Vector6<f64>,
+}
+
+impl WhiteRow {
+    fn residual(&self, w_b: &Vector3<f64>, f_b: &Vector3<f64>, x: &Vector6<f64>) -> f64 {
+        self.measured - self.uw.dot(w_b) - self.uf.dot(f_b) - self.params.dot(x)
+    }
+}
+
+/// Sums over the whitened rows of ũ_ω·ũ_ωᵀ, ũ_ω·ũ_fᵀ, ũ_f·ũ_fᵀ, ũ_ω·paramsᵀ and
+/// ũ_f·paramsᵀ.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+struct Gram {
+    ww: Matrix3<f64>,
+    wf: Matrix3<f64>,
+    ff: Matrix3<f64>,
+    w_params: SMatrix<f64, 3, 6>,
+    f_params: SMatrix<f64, 3, 6>,
+}
+
+/// Biases and drift rates as a 6-vector (drift 0 when not estimated).
+fn params6(params: &DVector<f64>) -> Vector6<f64> {
+    let mut x = Vector6::zeros();
+    for (k, v) in params.iter().take(6).enumerate() {
+        x[k] = *v;
+    }
+    x
+}
+
+/// Whitened normal equations of P unknowns, fixed-size.
+struct FixedNormal<const P: usize> {
+    n: SMatrix<f64, P, P>,
+    g: SVector<f64, P>,
+    s: f64,
+    curvature: Matrix3<f64>,
+}
+
+impl<const P: usize> FixedNormal<P> {
+    fn into_dynamic(self) -> Normal {
+        Normal {
+            n: DMatrix::from_fn(P, P, |a, b| self.n[(a, b)]),
+            g: DVector::from_fn(P, |a, _| self.g[a]),
+            s: self.s,
+            curvature: self.curvature,
+        }
     }
 }
 
@@ -418,42 +599,31 @@ fn intervals_of(capture: &Capture, model: &SurveyModel) -> Result<Vec<Interval>,
 }
 
 /// The covariance N⁻¹ of (δ, biases, drift) and the rcond of the scaled normal matrix.
-pub struct Factored {
+struct Factored<const P: usize> {
     /// Covariance of the unknowns.
-    pub inverse: DMatrix<f64>,
+    inverse: SMatrix<f64, P, P>,
     /// Estimated reciprocal condition number of the scaled normal matrix.
-    pub rcond: f64,
+    rcond: f64,
 }
 
 /// Factors N; `Singular` only when the scaled matrix is singular to rounding.
-pub fn factor(problem: &GlsProblem, n: &DMatrix<f64>) -> Result<Factored, SolveError> {
+fn factor<const P: usize>(
+    problem: &GlsProblem,
+    n: &SMatrix<f64, P, P>,
+) -> Result<Factored<P>, SolveError> {
     if n.iter().any(|v| !v.is_finite()) {
         return Err(SolveError::Singular { rcond: 0.0 });
     }
     let sc = &problem.scales;
-    let p = n.nrows();
-    let scaled = DMatrix::from_fn(p, p, |i, j| n[(i, j)] * sc[i] * sc[j]);
+    let scaled = SMatrix::<f64, P, P>::from_fn(|i, j| n[(i, j)] * sc[i] * sc[j]);
     let chol = nalgebra::Cholesky::new(scaled).ok_or(SolveError::Singular { rcond: 0.0 })?;
     let inv_scaled = chol.inverse();
     let rcond = 1.0 / inv_scaled.trace();
     if rcond.is_nan() || rcond < SINGULAR_RCOND {
         return Err(SolveError::Singular { rcond: if rcond.is_finite() { rcond } else { 0.0 } });
     }
-    let inverse = DMatrix::from_fn(p, p, |i, j| inv_scaled[(i, j)] * sc[i] * sc[j]);
+    let inverse = SMatrix::<f64, P, P>::from_fn(|i, j| inv_scaled[(i, j)] * sc[i] * sc[j]);
     Ok(Factored { inverse, rcond })
-}
-
-fn step_state(
-    dcm: &Matrix3<f64>,
-    params: &DVector<f64>,
-    dx: &DVector<f64>,
-) -> (Matrix3<f64>, DVector<f64>, f64) {
-    let delta = Vector3::new(dx[0], dx[1], dx[2]);
-    let mut p = params.clone();
-    for k in 0..p.len() {
-        p[k] += dx[3 + k];
-    }
-    (exp_so3(&delta) * dcm, p, delta.norm())
 }
 
 /// Refines (dcm, params) to the minimum of S: Newton where its Hessian is positive definite,
@@ -465,29 +635,51 @@ pub fn refine(
     dcm: Matrix3<f64>,
     params: DVector<f64>,
 ) -> Result<GlsFit, SolveError> {
+    let x = params6(&params);
+    let (dcm, x, s, iterations) = if problem.estimate_drift {
+        refine_fixed::<9>(problem, dcm, x)?
+    } else {
+        refine_fixed::<6>(problem, dcm, x)?
+    };
+    let params = DVector::from_fn(problem.n_params() - 3, |k, _| x[k]);
+    Ok(GlsFit { dcm, params, s, iterations })
+}
+
+/// [`refine`] with P unknowns in fixed-size algebra: (dcm, biases and drift rates, S,
+/// iterations).
+fn refine_fixed<const P: usize>(
+    problem: &GlsProblem,
+    dcm: Matrix3<f64>,
+    params: Vector6<f64>,
+) -> Result<(Matrix3<f64>, Vector6<f64>, f64, u32), SolveError> {
     let mut c = dcm;
     let mut x = params;
     let mut last_step = f64::INFINITY;
     let mut history = [f64::INFINITY; gauss_newton::STALL_ITERATIONS];
     let mut lm_mu = 1e-3;
     for iteration in 1..=gauss_newton::MAX_ITERATIONS {
-        let ne = problem.normal_equations(&c, &x);
+        let ne = problem.normal_fixed::<P>(&c, &x);
         if !ne.s.is_finite() {
             return Err(SolveError::Singular { rcond: 0.0 });
         }
-        let gn_step = nalgebra::Cholesky::new(ne.n.clone()).map(|ch| ch.solve(&ne.g));
-        let mut hessian = ne.n.clone();
+        let gn_step = nalgebra::Cholesky::new(ne.n).map(|ch| ch.solve(&ne.g));
+        let mut hessian = ne.n;
         for a in 0..3 {
             for b in 0..3 {
                 hessian[(a, b)] -= ne.curvature[(a, b)];
             }
         }
-        let try_step = |dx: &DVector<f64>| {
-            let (c_new, x_new, st) = step_state(&c, &x, dx);
-            let s_new = problem.s(&c_new, &x_new);
-            (s_new <= ne.s * (1.0 + 1e-12) + 1e-300).then_some((c_new, x_new, st, s_new))
+        let try_step = |dx: &SVector<f64, P>| {
+            let delta = Vector3::new(dx[0], dx[1], dx[2]);
+            let c_new = exp_so3(&delta) * c;
+            let mut x_new = x;
+            for k in 3..P {
+                x_new[k - 3] += dx[k];
+            }
+            let s_new = problem.s_at(&c_new, &x_new);
+            (s_new <= ne.s * (1.0 + 1e-12) + 1e-300).then_some((c_new, x_new, delta.norm(), s_new))
         };
-        let mut accepted = nalgebra::Cholesky::new(hessian.clone())
+        let mut accepted = nalgebra::Cholesky::new(hessian)
             .and_then(|ch| try_step(&ch.solve(&ne.g)))
             .map(|(c1, x1, st, s1)| (c1, x1, st, s1, true));
         if let Some(gn) = &gn_step {
@@ -499,11 +691,11 @@ pub fn refine(
         // iterations (Marquardt: shrink after a success, grow after a failure): it follows the
         // curved, nearly flat valley of a weakly observable attitude where halved
         // Gauss-Newton steps crawl.
-        let diag = DMatrix::from_diagonal(&ne.n.diagonal().map(|v| v.max(1e-300)));
+        let diag = SMatrix::<f64, P, P>::from_diagonal(&ne.n.diagonal().map(|v| v.max(1e-300)));
         let mut tries = 0;
         while accepted.is_none() && tries < 60 {
             tries += 1;
-            accepted = nalgebra::Cholesky::new(&hessian + &diag * lm_mu)
+            accepted = nalgebra::Cholesky::new(hessian + diag * lm_mu)
                 .and_then(|ch| try_step(&ch.solve(&ne.g)))
                 .map(|(c1, x1, st, s1)| (c1, x1, st, s1, false));
             if accepted.is_some() {
@@ -513,7 +705,7 @@ pub fn refine(
             }
         }
         let Some((c_new, x_new, step, s_new, undamped)) = accepted else {
-            return Ok(GlsFit { dcm: c, params: x, s: ne.s, iterations: iteration });
+            return Ok((c, x, ne.s, iteration));
         };
         c = c_new;
         x = x_new;
@@ -531,12 +723,7 @@ pub fn refine(
             || negligible_decrease
             || stalled
         {
-            return Ok(GlsFit {
-                dcm: orthonormalize(&c),
-                params: x,
-                s: s_new,
-                iterations: iteration,
-            });
+            return Ok((orthonormalize(&c), x, s_new, iteration));
         }
     }
     Err(SolveError::NotConverged { iterations: gauss_newton::MAX_ITERATIONS, step_rad: last_step })
@@ -603,13 +790,24 @@ pub struct FitCovariance {
 /// first-order observable; near the unobservable set the observed information; `Singular` only
 /// where neither is invertible (the data cannot decide).
 pub fn accuracy(problem: &GlsProblem, fit: &GlsFit) -> Result<FitCovariance, SolveError> {
-    let ne = problem.normal_equations(&fit.dcm, &fit.params);
+    if problem.estimate_drift {
+        accuracy_fixed::<9>(problem, fit)
+    } else {
+        accuracy_fixed::<6>(problem, fit)
+    }
+}
+
+fn accuracy_fixed<const P: usize>(
+    problem: &GlsProblem,
+    fit: &GlsFit,
+) -> Result<FitCovariance, SolveError> {
+    let ne = problem.normal_fixed::<P>(&fit.dcm, &params6(&fit.params));
     let expected = factor(problem, &ne.n);
-    let (covariance, rcond, weak) = match expected {
+    let (p, rcond, weak) = match expected {
         Ok(f) if f.rcond >= WEAK_RCOND => (f.inverse, f.rcond, false),
         other => {
             let rcond = other.as_ref().map_or(0.0, |f| f.rcond);
-            let mut observed = ne.n.clone();
+            let mut observed = ne.n;
             for a in 0..3 {
                 for b in 0..3 {
                     observed[(a, b)] -= ne.curvature[(a, b)];
@@ -622,10 +820,10 @@ pub fn accuracy(problem: &GlsProblem, fit: &GlsFit) -> Result<FitCovariance, Sol
             }
         }
     };
-    let p = &covariance;
     let p_rot = nalgebra::Matrix3::from_fn(|i, j| p[(i, j)]);
     let mut acc = angles::rotation_accuracy(&fit.dcm, &p_rot);
     acc.sigma_biases = [p[(3, 3)].sqrt(), p[(4, 4)].sqrt(), p[(5, 5)].sqrt()];
+    let covariance = DMatrix::from_fn(P, P, |i, j| p[(i, j)]);
     Ok(FitCovariance { accuracy: acc, covariance, rcond, weak })
 }
 
@@ -698,4 +896,110 @@ pub fn solve(
         });
     }
     Ok(solution)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::fisher::{self, SurveyTiming};
+    use crate::solver::model::dcm_from_euler;
+    use crate::solver::noise_model::Datasheet;
+    use crate::solver::{Calibration, Prior, Site, ZAxis};
+
+    fn config() -> SolverConfig {
+        SolverConfig {
+            site: Site::at_latitude(60.5f64.to_radians()),
+            noise: Noise { gyro_sigma_rad_s: 1.0, accel_sigma_m_s2: 1.0 },
+            calibration: Calibration::default(),
+            prior: Prior::ZAxis(ZAxis::Up),
+            threshold: Threshold::default(),
+            method: Method::GaussNewton,
+        }
+    }
+
+    /// |a − b| ≤ tol·√(|a_ii|·|b_jj|)-style check on every element, against the largest
+    /// entry of the reference's diagonal (the quantities have very different units).
+    fn close(a: f64, b: f64, scale: f64, what: &str) {
+        assert!((a - b).abs() <= 1e-10 * scale, "{what}: fast {a:e} reference {b:e}");
+    }
+
+    #[test]
+    fn precomputed_whitening_equals_whitening_at_every_state() {
+        // The fast normal equations (whitened model, Gram matrices) against the straightforward
+        // ones (whiten [J | r] at the state, backward solve for Σ⁻¹r), away from any solution
+        // (large residuals, so the curvature term is exercised), for per-sensor and dense
+        // (calibration uncertainties) whitening, with and without drift rates. The same sums
+        // in another order: they agree to rounding, far below 1e-10 of each block's scale.
+        let cfg = config();
+        let sheet = Datasheet {
+            gyro_arw_deg_rt_h: 0.002,
+            gyro_bias_instability_dph: 0.05,
+            gyro_bias_instability_correlation_time_s: 300.0,
+            gyro_bias_random_walk_dph_rt_h: 0.01,
+            gyro_bias_drift_dph_per_h: 0.5,
+            accel_bias_instability_ug: 20.0,
+            accel_bias_drift_ug_per_h: 30.0,
+            ..Datasheet::default()
+        };
+        let timing = SurveyTiming { dwell_s: 10.0, settle_s: 2.0, travel_time_per_90_deg_s: 1.5 };
+        let truth = dcm_from_euler(0.3, -0.5, 2.0);
+        let systematics = Systematics {
+            index_angle_sigma_rad: 1e-4,
+            stop_angle_sigma_rad: 5e-5,
+            gyro_scale_factor_sigma: 1e-4,
+            accel_misalignment_sigma_rad: 1e-4,
+            ..Systematics::default()
+        };
+        for positions in [&[0u8, 1, 2, 3][..], &[0, 1, 2, 3, 3, 2, 1, 0]] {
+            let (mut capture, _) =
+                fisher::noise_free_capture(&truth, &cfg, positions, &timing).unwrap();
+            for (i, p) in capture.positions.iter_mut().enumerate() {
+                let e = (i as f64 * 1.7).sin();
+                p.gyro_rad_s += 1e-5 + 3e-7 * e;
+                p.accel_x_m_s2 += 0.01 - 2e-4 * e;
+                p.accel_y_m_s2 += -0.02 + 1e-4 * e;
+            }
+            for (drift, sys) in [(false, false), (true, false), (false, true), (true, true)] {
+                let model = SurveyModel {
+                    noise: sheet.noise_model(100.0),
+                    dwell_s: timing.dwell_s,
+                    estimate_drift: drift,
+                    systematics: if sys { systematics } else { Systematics::default() },
+                };
+                let mut problem = GlsProblem::new(&capture, &cfg, &model).unwrap();
+                problem.set_systematics_at(&truth).unwrap();
+                // States off the solution: rotated by ~1°-20°, biases and drifts off.
+                for (k, delta) in [[0.02, -0.01, 0.015], [0.3, 0.1, -0.2]].iter().enumerate() {
+                    let dcm = exp_so3(&Vector3::from_column_slice(delta)) * truth;
+                    let mut params = DVector::zeros(problem.n_params() - 3);
+                    params[0] = 2e-6 * (k as f64 + 1.0);
+                    params[1] = 0.003;
+                    params[2] = -0.004;
+                    if drift {
+                        params[3] = 1e-9;
+                        params[4] = -2e-6;
+                        params[5] = 3e-6;
+                    }
+                    let fast = problem.normal_equations(&dcm, &params);
+                    let slow = problem.normal_equations_reference(&dcm, &params);
+                    let what = format!("{positions:?} drift {drift} sys {sys} state {k}");
+                    let p = problem.n_params();
+                    for a in 0..p {
+                        for b in 0..p {
+                            let scale = (slow.n[(a, a)] * slow.n[(b, b)]).sqrt();
+                            close(fast.n[(a, b)], slow.n[(a, b)], scale, &format!("{what} N"));
+                        }
+                        let scale = (slow.n[(a, a)] * slow.s).sqrt();
+                        close(fast.g[a], slow.g[a], scale, &format!("{what} g"));
+                    }
+                    close(fast.s, slow.s, slow.s, &format!("{what} S"));
+                    close(problem.s(&dcm, &params), slow.s, slow.s, &format!("{what} s()"));
+                    let scale = slow.curvature.abs().max();
+                    for (x, y) in fast.curvature.iter().zip(slow.curvature.iter()) {
+                        close(*x, *y, scale, &format!("{what} curvature"));
+                    }
+                }
+            }
+        }
+    }
 }

@@ -5,6 +5,8 @@
 //! nevertheless the 99 % quantile of χ²(9) (21.67), as specified; against the true χ²(6) that
 //! threshold has a false-alarm rate of about 0.14 % (see `docs/ACCURACY.md`).
 
+use std::cell::Cell;
+
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
 use super::{SolveError, Threshold};
@@ -53,11 +55,26 @@ pub fn threshold_value(threshold: Threshold) -> Result<f64, SolveError> {
     }
 }
 
+thread_local! {
+    /// The last quantile computed on this thread, keyed by the bits of (dof, q): a survey
+    /// solves capture after capture under one model, and the inverse CDF (a root search) costs
+    /// more than the rest of a generalised least squares solve.
+    static LAST_QUANTILE: Cell<Option<(u64, u64, f64)>> = const { Cell::new(None) };
+}
+
 /// The `q` quantile of χ²(`dof`).
 pub fn quantile(dof: f64, q: f64) -> Result<f64, SolveError> {
+    let key = (dof.to_bits(), q.to_bits());
+    if let Some((d, p, value)) = LAST_QUANTILE.get() {
+        if (d, p) == key {
+            return Ok(value);
+        }
+    }
     let d = ChiSquared::new(dof)
         .map_err(|e| SolveError::InvalidInput { reason: format!("chi-square({dof}): {e}") })?;
-    Ok(d.inverse_cdf(q))
+    let value = d.inverse_cdf(q);
+    LAST_QUANTILE.set(Some((key.0, key.1, value)));
+    Ok(value)
 }
 
 /// P(χ²(`dof`) > `s`): the false-alarm rate of threshold `s` if S really has `dof` degrees of
@@ -84,6 +101,20 @@ mod tests {
         assert!(
             (threshold_value(Threshold::FalseAlarm(0.05)).unwrap() - 16.918_977_6).abs() < 1e-5
         );
+    }
+
+    #[test]
+    fn the_remembered_quantile_is_the_one_asked_for() {
+        // The per-thread memo must answer for its own (dof, q) only: alternate two keys and
+        // compare with statrs directly.
+        let direct = |dof: f64, q: f64| ChiSquared::new(dof).unwrap().inverse_cdf(q);
+        for _ in 0..2 {
+            for (dof, q) in [(15.0, 0.99), (15.0, 0.95), (9.0, 0.99), (15.0, 0.99)] {
+                assert_eq!(quantile(dof, q).unwrap(), direct(dof, q));
+            }
+        }
+        // 99 % of χ²(15) = 30.578.
+        assert!((quantile(15.0, 0.99).unwrap() - 30.577_914).abs() < 1e-5);
     }
 
     #[test]

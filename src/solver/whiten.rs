@@ -20,10 +20,29 @@ pub struct Whitener {
     groups: Vec<Group>,
 }
 
+/// The lower Cholesky factor of `cov`, row-major; `None` unless positive definite.
 fn lower_of(cov: &DMatrix<f64>) -> Option<Vec<f64>> {
-    let l = nalgebra::Cholesky::new(cov.clone())?.l();
-    let m = l.nrows();
-    Some((0..m * m).map(|k| l[(k / m, k % m)]).collect())
+    // Cholesky-Banachiewicz, row by row straight into the row-major factor (no copy of the
+    // matrix and no decomposition object: this runs once per capture).
+    let m = cov.nrows();
+    let mut l = vec![0.0; m * m];
+    for i in 0..m {
+        for j in 0..=i {
+            let mut sum = cov[(i, j)];
+            for k in 0..j {
+                sum -= l[i * m + k] * l[j * m + k];
+            }
+            if i == j {
+                if !(sum > 0.0 && sum.is_finite()) {
+                    return None;
+                }
+                l[i * m + i] = sum.sqrt();
+            } else {
+                l[i * m + j] = sum / l[j * m + j];
+            }
+        }
+    }
+    Some(l)
 }
 
 impl Whitener {
@@ -33,13 +52,18 @@ impl Whitener {
         Some(Self { groups: vec![Group { rows: (0..cov.nrows()).collect(), lower }] })
     }
 
-    /// Independent sensors: `blocks[k]` (n × n) is the covariance of rows 3i + k.
+    /// Independent sensors: `blocks[k]` (n × n) is the covariance of rows 3i + k. A block
+    /// that is the same matrix as the previous one (the two accelerometer axes) is factored
+    /// once.
     pub fn per_sensor(blocks: [&DMatrix<f64>; 3]) -> Option<Self> {
-        let mut groups = Vec::with_capacity(3);
+        let mut groups: Vec<Group> = Vec::with_capacity(3);
         for (k, block) in blocks.into_iter().enumerate() {
             let n = block.nrows();
-            groups
-                .push(Group { rows: (0..n).map(|i| 3 * i + k).collect(), lower: lower_of(block)? });
+            let lower = match groups.last() {
+                Some(last) if std::ptr::eq(block, blocks[k - 1]) => last.lower.clone(),
+                _ => lower_of(block)?,
+            };
+            groups.push(Group { rows: (0..n).map(|i| 3 * i + k).collect(), lower });
         }
         Some(Self { groups })
     }
