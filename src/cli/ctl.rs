@@ -67,6 +67,10 @@ pub enum CtlCommand {
         /// A repeat station: on purpose at the depth of an earlier station of the open run.
         #[arg(long, requires = "depth_m")]
         repeat: bool,
+        /// Survey this station to this 1-sigma heading, degrees (cycles of the position
+        /// sequence until met or `survey.max_survey_s`), instead of the config's target.
+        #[arg(long, value_name = "DEG", allow_negative_numbers = true)]
+        target_sigma_heading_deg: Option<f64>,
     },
     /// Show what the daemon is doing: state, board position, link, device, counters, journal
     /// health, last result.
@@ -191,12 +195,17 @@ impl CtlCommand {
     /// a bad label or depth is refused before anything is sent).
     pub fn to_request(&self) -> Result<Request, CtlArgError> {
         Ok(match self {
-            CtlCommand::Survey { wait, label, depth_m, repeat } => Request::Survey(SurveyRequest {
-                wait: *wait,
-                label: label.clone().map(request::validate_label).transpose()?,
-                depth_m: depth_m.map(request::validate_depth_m).transpose()?,
-                repeat: *repeat,
-            }),
+            CtlCommand::Survey { wait, label, depth_m, repeat, target_sigma_heading_deg } => {
+                Request::Survey(SurveyRequest {
+                    wait: *wait,
+                    label: label.clone().map(request::validate_label).transpose()?,
+                    depth_m: depth_m.map(request::validate_depth_m).transpose()?,
+                    repeat: *repeat,
+                    target_sigma_heading_deg: target_sigma_heading_deg
+                        .map(request::validate_target_sigma_heading_deg)
+                        .transpose()?,
+                })
+            }
             CtlCommand::Run(RunCommand::Start { hole, hole_file, direction }) => {
                 let hole_id = request::validate_hole_id(hole.clone())?;
                 let hole_file =
@@ -459,6 +468,7 @@ mod tests {
                 label: Some("stn 4".into()),
                 depth_m: Some(1234.5),
                 repeat: false,
+                target_sigma_heading_deg: None,
             })
         );
         let args = parse(&["--socket", "/tmp/x.sock", "--compact", "status"]).unwrap();

@@ -140,6 +140,23 @@ pub fn line(event: &Event) -> String {
                  toolface {toolface_deg:.3}°, S = {s:.2} (threshold {s_threshold:.2})"
             )
         }
+        Event::CycleDone {
+            cycles,
+            sigma_heading_deg,
+            survey_s,
+            predicted_cycles,
+            predicted_remaining_s,
+            ..
+        } => {
+            let forecast = match (predicted_cycles, predicted_remaining_s) {
+                (Some(n), Some(t)) => format!("; about {n} cycle(s) in all, {t:.0} s more"),
+                _ => String::new(),
+            };
+            format!(
+                "  cycle {cycles} done after {survey_s:.0} s: heading sigma \
+                 {sigma_heading_deg:.4}°, short of the target{forecast}"
+            )
+        }
         Event::AttemptEnded { attempt, status, error, retrying, .. } => {
             let why = error.as_deref().map(|e| format!(": {e}")).unwrap_or_default();
             let next = if *retrying { "; measuring again" } else { "" };

@@ -140,6 +140,30 @@ pub struct SensorsConfig {
     /// A dwell whose sample standard deviation exceeds the expected one by more than this
     /// factor (on any sensor) was not still, and is captured again.
     pub stillness_factor: f64,
+    /// Gyro bias instability (first-order Gauss-Markov 1-sigma), °/h.
+    pub gyro_bias_instability_dph: f64,
+    /// Correlation time of the gyro bias instability, s (> 0 when the instability is set).
+    pub gyro_bias_instability_correlation_time_s: f64,
+    /// Gyro rate random walk, °/h/√h.
+    pub gyro_bias_random_walk_dph_rt_h: f64,
+    /// 1-sigma of an unknown linear gyro bias drift, °/h per hour.
+    pub gyro_bias_drift_dph_per_h: f64,
+    /// 1-sigma of the gyro bias temperature coefficient, °/h per °C.
+    pub gyro_bias_temp_coeff_dph_per_c: f64,
+    /// Gyro output quantisation step, °/h.
+    pub gyro_lsb_dph: f64,
+    /// Accelerometer bias instability (Gauss-Markov 1-sigma), µg, each axis.
+    pub accel_bias_instability_ug: f64,
+    /// Correlation time of the accelerometer bias instability, s.
+    pub accel_bias_instability_correlation_time_s: f64,
+    /// Accelerometer bias random walk, µg/√h.
+    pub accel_bias_random_walk_ug_rt_h: f64,
+    /// 1-sigma of an unknown linear accelerometer bias drift, µg per hour.
+    pub accel_bias_drift_ug_per_h: f64,
+    /// 1-sigma of the accelerometer bias temperature coefficient, µg per °C.
+    pub accel_bias_temp_coeff_ug_per_c: f64,
+    /// Accelerometer output quantisation step, µg.
+    pub accel_lsb_ug: f64,
 }
 
 /// The paper's FOG: 0.5 °/h 1-sigma per 20 s average, as an angle random walk in °/√h.
@@ -156,6 +180,18 @@ impl Default for SensorsConfig {
             gyro_average_sigma_rad_s: None,
             accel_average_sigma_m_s2: None,
             stillness_factor: 3.0,
+            gyro_bias_instability_dph: 0.0,
+            gyro_bias_instability_correlation_time_s: 0.0,
+            gyro_bias_random_walk_dph_rt_h: 0.0,
+            gyro_bias_drift_dph_per_h: 0.0,
+            gyro_bias_temp_coeff_dph_per_c: 0.0,
+            gyro_lsb_dph: 0.0,
+            accel_bias_instability_ug: 0.0,
+            accel_bias_instability_correlation_time_s: 0.0,
+            accel_bias_random_walk_ug_rt_h: 0.0,
+            accel_bias_drift_ug_per_h: 0.0,
+            accel_bias_temp_coeff_ug_per_c: 0.0,
+            accel_lsb_ug: 0.0,
         }
     }
 }
@@ -180,6 +216,21 @@ pub struct CalibrationConfig {
     pub accel_matrix: [[f64; 3]; 3],
     /// Which way +body z points in the hole: turns the solver's tool angles into hole angles.
     pub tool_axis: ToolAxis,
+    /// 1-sigma of each index number's calibrated stop angle, degrees (one error shared by every
+    /// dwell at that index whose board angle is not measured).
+    pub index_angle_sigma_deg: f64,
+    /// 1-sigma repeatability of a stop about its calibrated angle, degrees (per dwell).
+    pub stop_angle_sigma_deg: f64,
+    /// 1-sigma of each measured (encoder) board angle, degrees (per dwell).
+    pub encoder_angle_sigma_deg: f64,
+    /// 1-sigma of the gyro scale factor, ppm.
+    pub gyro_scale_factor_sigma_ppm: f64,
+    /// 1-sigma of each gyro cross-axis misalignment term, degrees.
+    pub gyro_misalignment_sigma_deg: f64,
+    /// 1-sigma of each accelerometer axis's scale factor, ppm.
+    pub accel_scale_factor_sigma_ppm: f64,
+    /// 1-sigma of each accelerometer cross-axis misalignment term, degrees.
+    pub accel_misalignment_sigma_deg: f64,
 }
 
 const IDENTITY_3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -193,6 +244,13 @@ impl Default for CalibrationConfig {
             gyro_matrix: IDENTITY_3,
             accel_matrix: IDENTITY_3,
             tool_axis: ToolAxis::UpHole,
+            index_angle_sigma_deg: 0.0,
+            stop_angle_sigma_deg: 0.0,
+            encoder_angle_sigma_deg: 0.0,
+            gyro_scale_factor_sigma_ppm: 0.0,
+            gyro_misalignment_sigma_deg: 0.0,
+            accel_scale_factor_sigma_ppm: 0.0,
+            accel_misalignment_sigma_deg: 0.0,
         }
     }
 }
@@ -201,7 +259,8 @@ impl Default for CalibrationConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SurveyConfig {
-    /// Index positions to dwell at, in order (distinct, each 0..=3, at least 3).
+    /// Index positions to dwell at, in order (each 0..=3, at least 3, at least 3 distinct;
+    /// repeats allowed, e.g. the mirrored `[0, 1, 2, 3, 3, 2, 1, 0]`).
     pub positions: Vec<u8>,
     /// Device time discarded after each lock while the board settles, s.
     pub settle_s: f64,
@@ -215,6 +274,13 @@ pub struct SurveyConfig {
     pub max_attempts: u32,
     /// Re-captures of one position's dwell rejected as not still, per attempt.
     pub max_dwell_retries: u32,
+    /// Survey to this 1-sigma heading: cycles of `positions` are run, solved after each, until
+    /// the solved heading sigma meets it or `max_survey_s` is reached. Unset: one cycle.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_sigma_heading_deg: Option<f64>,
+    /// Cap on one attempt's survey time (device time from the first dwell's start to the last
+    /// one's end), s, when surveying to a target: no cycle is begun that would end after it.
+    pub max_survey_s: f64,
 }
 
 impl Default for SurveyConfig {
@@ -227,6 +293,8 @@ impl Default for SurveyConfig {
             silence_timeout_s: 3.0,
             max_attempts: 3,
             max_dwell_retries: 2,
+            target_sigma_heading_deg: None,
+            max_survey_s: 1800.0,
         }
     }
 }
@@ -250,6 +318,10 @@ pub struct SolverSection {
     pub false_alarm_probability: Option<f64>,
     /// Estimation method.
     pub method: Method,
+    /// Estimate a linear bias rate per sensor (three more unknowns). Unset: on when
+    /// `survey.positions` revisits a position (the mirrored sequence makes linear drift free).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub estimate_drift: Option<bool>,
 }
 
 /// False-alarm probability of the default threshold: 1 % gives S > 21.67 with χ²(9).
@@ -263,6 +335,7 @@ impl Default for SolverSection {
             s_threshold: None,
             false_alarm_probability: None,
             method: Method::GaussNewton,
+            estimate_drift: None,
         }
     }
 }

@@ -5,6 +5,9 @@ use nalgebra::Matrix3;
 
 use super::{Config, DEFAULT_FALSE_ALARM_PROBABILITY};
 use crate::sequencer::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
+use crate::solver::gls::SurveyModel;
+use crate::solver::noise_model::Datasheet;
+use crate::solver::systematics::Systematics;
 use crate::solver::{Calibration, Noise, Prior, Site, SolverConfig, Threshold};
 use crate::units;
 
@@ -87,6 +90,82 @@ impl Config {
             },
             method: solver.method,
         }
+    }
+
+    /// Whether drift rates are estimated: `solver.estimate_drift`, by default on when
+    /// `survey.positions` revisits a position.
+    pub fn estimate_drift(&self) -> bool {
+        let positions = &self.survey.positions;
+        let revisits = positions.iter().enumerate().any(|(i, p)| positions[..i].contains(p));
+        self.solver.estimate_drift.unwrap_or(revisits)
+    }
+
+    /// The `[sensors]` datasheet (the simulator's names), white densities as configured.
+    pub fn datasheet(&self) -> Datasheet {
+        let s = &self.sensors;
+        Datasheet {
+            gyro_arw_deg_rt_h: s.gyro_arw_deg_rt_h,
+            gyro_bias_instability_dph: s.gyro_bias_instability_dph,
+            gyro_bias_instability_correlation_time_s: s.gyro_bias_instability_correlation_time_s,
+            gyro_bias_random_walk_dph_rt_h: s.gyro_bias_random_walk_dph_rt_h,
+            gyro_bias_drift_dph_per_h: s.gyro_bias_drift_dph_per_h,
+            gyro_bias_temp_coeff_dph_per_c: s.gyro_bias_temp_coeff_dph_per_c,
+            gyro_lsb_dph: s.gyro_lsb_dph,
+            accel_noise_ug_rt_hz: s.accel_noise_ug_rt_hz,
+            accel_bias_instability_ug: s.accel_bias_instability_ug,
+            accel_bias_instability_correlation_time_s: s.accel_bias_instability_correlation_time_s,
+            accel_bias_random_walk_ug_rt_h: s.accel_bias_random_walk_ug_rt_h,
+            accel_bias_drift_ug_per_h: s.accel_bias_drift_ug_per_h,
+            accel_bias_temp_coeff_ug_per_c: s.accel_bias_temp_coeff_ug_per_c,
+            accel_lsb_ug: s.accel_lsb_ug,
+        }
+    }
+
+    /// The calibration uncertainties of `[calibration]` in SI.
+    pub fn systematics(&self) -> Systematics {
+        let c = &self.calibration;
+        Systematics {
+            index_angle_sigma_rad: c.index_angle_sigma_deg.to_radians(),
+            stop_angle_sigma_rad: c.stop_angle_sigma_deg.to_radians(),
+            encoder_angle_sigma_rad: c.encoder_angle_sigma_deg.to_radians(),
+            gyro_scale_factor_sigma: c.gyro_scale_factor_sigma_ppm * 1e-6,
+            gyro_misalignment_sigma_rad: c.gyro_misalignment_sigma_deg.to_radians(),
+            accel_scale_factor_sigma: c.accel_scale_factor_sigma_ppm * 1e-6,
+            accel_misalignment_sigma_rad: c.accel_misalignment_sigma_deg.to_radians(),
+        }
+    }
+
+    /// The survey model of the generalised least squares (`solver::solve_with`): the datasheet's
+    /// noise (white densities as [`Config::average_noise`] takes them, so the per-average
+    /// overrides hold here too), the drift flag and the calibration uncertainties.
+    pub fn survey_model(&self) -> SurveyModel {
+        let mut noise = self.datasheet().noise_model(f64::from(self.sensors.sample_rate_hz));
+        let density = self.noise_densities();
+        noise.gyro.white_density = density.gyro_rad_s;
+        noise.accel.white_density = density.accel_m_s2;
+        SurveyModel {
+            noise,
+            dwell_s: self.survey.dwell_s,
+            estimate_drift: self.estimate_drift(),
+            systematics: self.systematics(),
+        }
+    }
+
+    /// True when the survey is the paper's: white noise, exact calibration, no drift terms, each
+    /// position once, one cycle. Such surveys keep the paper's solver (`solver::solve`, S against
+    /// χ²(9) as the product specifies); any other goes through `solver::solve_with`, S against
+    /// χ²(3n − p) of the model in force.
+    pub fn is_papers_survey(&self) -> bool {
+        let model = self.survey_model();
+        let positions = &self.survey.positions;
+        let distinct = positions.iter().enumerate().all(|(i, p)| !positions[..i].contains(p));
+        model.noise.is_white()
+            && model.noise.gyro.lsb == 0.0
+            && model.noise.accel.lsb == 0.0
+            && !model.estimate_drift
+            && model.systematics.is_zero()
+            && distinct
+            && self.survey.target_sigma_heading_deg.is_none()
     }
 
     /// Samples a full dwell holds at the nominal rate (`dwell_s × sample_rate_hz`, rounded);

@@ -22,6 +22,8 @@ const RATED_LATITUDE_DEG: f64 = 85.0;
 const HOUR_S: f64 = 3600.0;
 /// Upper bound of the survey interval.
 const YEAR_S: f64 = 366.0 * 86_400.0;
+/// Upper bound of a survey's time cap.
+const DAY_S: f64 = 86_400.0;
 
 /// Every problem in `config`, in file order (an empty list means valid).
 pub(crate) fn check(config: &Config) -> Vec<Issue> {
@@ -99,6 +101,44 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     if let Some(sigma) = sensors.accel_average_sigma_m_s2 {
         c.within("sensors.accel_average_sigma_m_s2", sigma, 1e-12, 10.0, "m/s²");
     }
+    // The correlated-noise datasheet: every figure >= 0 (0 = absent, the paper's white model),
+    // bounded far beyond any real sensor so a unit mix-up is caught.
+    let figures = [
+        ("sensors.gyro_bias_instability_dph", sensors.gyro_bias_instability_dph, 1e3),
+        ("sensors.gyro_bias_random_walk_dph_rt_h", sensors.gyro_bias_random_walk_dph_rt_h, 1e3),
+        ("sensors.gyro_bias_drift_dph_per_h", sensors.gyro_bias_drift_dph_per_h, 1e3),
+        ("sensors.gyro_bias_temp_coeff_dph_per_c", sensors.gyro_bias_temp_coeff_dph_per_c, 1e3),
+        ("sensors.gyro_lsb_dph", sensors.gyro_lsb_dph, 1e3),
+        ("sensors.accel_bias_instability_ug", sensors.accel_bias_instability_ug, 1e6),
+        ("sensors.accel_bias_random_walk_ug_rt_h", sensors.accel_bias_random_walk_ug_rt_h, 1e6),
+        ("sensors.accel_bias_drift_ug_per_h", sensors.accel_bias_drift_ug_per_h, 1e6),
+        ("sensors.accel_bias_temp_coeff_ug_per_c", sensors.accel_bias_temp_coeff_ug_per_c, 1e6),
+        ("sensors.accel_lsb_ug", sensors.accel_lsb_ug, 1e6),
+    ];
+    for (key, value, max) in figures {
+        c.non_negative(key, value, max);
+    }
+    for (instability, key, tau) in [
+        (
+            sensors.gyro_bias_instability_dph,
+            "sensors.gyro_bias_instability_correlation_time_s",
+            sensors.gyro_bias_instability_correlation_time_s,
+        ),
+        (
+            sensors.accel_bias_instability_ug,
+            "sensors.accel_bias_instability_correlation_time_s",
+            sensors.accel_bias_instability_correlation_time_s,
+        ),
+    ] {
+        if c.non_negative(key, tau, YEAR_S) && instability > 0.0 {
+            c.require(
+                key,
+                tau > 0.0,
+                "must be > 0 when the bias instability is set: it is the Gauss-Markov \
+                 process's correlation time (the Allan deviation's minimum lies near 1.9 × it)",
+            );
+        }
+    }
     if c.finite("sensors.stillness_factor", sensors.stillness_factor) {
         c.require(
             "sensors.stillness_factor",
@@ -121,6 +161,21 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     }
     c.matrix("calibration.gyro_matrix", &calibration.gyro_matrix);
     c.matrix("calibration.accel_matrix", &calibration.accel_matrix);
+    for (key, value, max) in [
+        ("calibration.index_angle_sigma_deg", calibration.index_angle_sigma_deg, 10.0),
+        ("calibration.stop_angle_sigma_deg", calibration.stop_angle_sigma_deg, 10.0),
+        ("calibration.encoder_angle_sigma_deg", calibration.encoder_angle_sigma_deg, 10.0),
+        ("calibration.gyro_scale_factor_sigma_ppm", calibration.gyro_scale_factor_sigma_ppm, 1e5),
+        ("calibration.gyro_misalignment_sigma_deg", calibration.gyro_misalignment_sigma_deg, 10.0),
+        ("calibration.accel_scale_factor_sigma_ppm", calibration.accel_scale_factor_sigma_ppm, 1e5),
+        (
+            "calibration.accel_misalignment_sigma_deg",
+            calibration.accel_misalignment_sigma_deg,
+            10.0,
+        ),
+    ] {
+        c.non_negative(key, value, max);
+    }
 
     c.require(
         "survey.positions",
@@ -134,10 +189,21 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     for (n, position) in survey.positions.iter().enumerate() {
         let key = format!("survey.positions[{n}]");
         c.require(&key, *position <= 3, &format!("{position} is not an index position (0..=3)"));
+    }
+    // Repeats are allowed (the mirrored 0-1-2-3-3-2-1-0 makes linear drift free), but three
+    // distinct board angles are what separates the attitude from the biases.
+    let mut distinct = survey.positions.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    if survey.positions.len() >= 3 {
         c.require(
-            &key,
-            !survey.positions[..n].contains(position),
-            &format!("position {position} is listed twice"),
+            "survey.positions",
+            distinct.len() >= 3,
+            &format!(
+                "{:?} visits only {} distinct position(s): at least 3 distinct ones are needed                  to separate attitude from the three sensor biases",
+                survey.positions,
+                distinct.len()
+            ),
         );
     }
     // Only once every position is valid is the highest one a meaningful index.
@@ -187,6 +253,16 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
         );
     }
     c.require("survey.max_attempts", survey.max_attempts >= 1, "must be at least 1");
+    if let Some(target) = survey.target_sigma_heading_deg {
+        if c.positive("survey.target_sigma_heading_deg", target) {
+            c.require(
+                "survey.target_sigma_heading_deg",
+                target <= 180.0,
+                &format!("{}° is not a heading sigma (0 < target <= 180°)", number(target)),
+            );
+        }
+    }
+    c.seconds("survey.max_survey_s", survey.max_survey_s, DAY_S);
 
     let solver = &config.solver;
     if let Some(azimuth) =
@@ -209,6 +285,18 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
                 "{p} is not a probability strictly between 0 and 1 and at least {:e} (a smaller \
                  one gives no finite threshold)",
                 crate::solver::integrity::MIN_FALSE_ALARM
+            ),
+        );
+    }
+    if config.estimate_drift() {
+        // Three more unknowns: 3n observations must exceed the 9, or S has no degree of freedom.
+        c.require(
+            "solver.estimate_drift",
+            survey.positions.len() >= 4,
+            &format!(
+                "drift rates need at least 4 dwells ({} in survey.positions): 3 per dwell must \
+                 exceed the 9 unknowns",
+                survey.positions.len()
             ),
         );
     }
@@ -367,6 +455,17 @@ impl Checks {
     fn positive(&mut self, key: &str, value: f64) -> bool {
         self.finite(key, value)
             && self.require(key, value > 0.0, &format!("{} must be > 0", number(value)))
+    }
+
+    /// A finite value in `0..=max` (0 meaning absent).
+    fn non_negative(&mut self, key: &str, value: f64, max: f64) -> bool {
+        self.finite(key, value)
+            && self.require(key, value >= 0.0, &format!("{} is negative", number(value)))
+            && self.require(
+                key,
+                value <= max,
+                &format!("{} is outside the plausible 0..={max:e}", number(value)),
+            )
     }
 
     /// A finite value in `min..=max` (`unit` for the message).

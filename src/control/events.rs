@@ -184,6 +184,25 @@ pub enum Event {
         /// `s <= s_threshold`.
         accepted: bool,
     },
+    /// A cycle of a survey to a target heading sigma ended short of the target; another
+    /// cycle of the position sequence follows.
+    CycleDone {
+        /// Survey id.
+        survey_id: String,
+        /// Attempt number.
+        attempt: u32,
+        /// Cycles completed in this attempt.
+        cycles: u32,
+        /// 1-sigma heading of those cycles' solution, degrees.
+        sigma_heading_deg: f64,
+        /// Survey time so far (device time, first dwell start to last dwell end), s.
+        survey_s: f64,
+        /// After the first cycle: the cycles in all the attitude's Cramér-Rao bound says reach
+        /// the target (or the most the time cap allows).
+        predicted_cycles: Option<u32>,
+        /// After the first cycle: the survey time predicted to remain, s.
+        predicted_remaining_s: Option<f64>,
+    },
     /// An attempt ended (and was journaled).
     AttemptEnded {
         /// Survey id.
@@ -237,6 +256,7 @@ impl Event {
             | Event::DwellRejected { survey_id, .. }
             | Event::PositionDone { survey_id, .. }
             | Event::Solution { survey_id, .. }
+            | Event::CycleDone { survey_id, .. }
             | Event::AttemptEnded { survey_id, .. }
             | Event::SurveyEnded { survey_id, .. } => Some(survey_id),
             Event::Link { .. } | Event::Lagged { .. } => None,

@@ -102,6 +102,9 @@ pub struct SurveyRequest {
     pub depth_m: Option<f64>,
     /// A repeat station: taken on purpose at the depth of an earlier station of the open run.
     pub repeat: bool,
+    /// Survey this station to this 1-sigma heading, degrees, instead of the config's
+    /// `survey.target_sigma_heading_deg` (validated: finite, 0 < x ≤ 180).
+    pub target_sigma_heading_deg: Option<f64>,
 }
 
 impl Request {
@@ -145,6 +148,9 @@ impl Request {
             }
             if survey.repeat {
                 object.insert("repeat".into(), Value::Bool(true));
+            }
+            if let Some(target) = survey.target_sigma_heading_deg {
+                object.insert("target_sigma_heading_deg".into(), Value::from(target));
             }
         }
         if let Request::RunStart(run) = self {
@@ -250,7 +256,7 @@ const COMMANDS: &str =
     "survey, status, last, cancel, reload, watch, record_static, run_start, run_end";
 const RUN_START_FIELDS: &str = "cmd, hole_id, direction, hole_file_name, hole_file_text";
 const STATIC_FIELDS: &str = "cmd, position, duration_s, wait";
-const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m, repeat";
+const SURVEY_FIELDS: &str = "cmd, wait, label, depth_m, repeat, target_sigma_heading_deg";
 const NO_FIELDS: &str = "cmd";
 
 /// Parses one request line (without or with its trailing `\n` / `\r\n`).
@@ -338,6 +344,21 @@ fn parse_survey(object: serde_json::Map<String, Value>) -> Result<SurveyRequest,
             "repeat" => match value {
                 Value::Bool(repeat) => survey.repeat = repeat,
                 other => return Err(wrong_type("repeat", "a boolean", &other)),
+            },
+            "target_sigma_heading_deg" => match value {
+                Value::Null => {}
+                Value::Number(number) => {
+                    let target = number.as_f64().unwrap_or(f64::NAN);
+                    survey.target_sigma_heading_deg =
+                        Some(validate_target_sigma_heading_deg(target)?);
+                }
+                other => {
+                    return Err(wrong_type(
+                        "target_sigma_heading_deg",
+                        "a number (degrees)",
+                        &other,
+                    ));
+                }
             },
             _ => {
                 return Err(RequestError::UnknownField {
@@ -532,6 +553,17 @@ pub fn validate_depth_m(depth_m: f64) -> Result<f64, RequestError> {
     Ok(depth_m)
 }
 
+/// Checks a target heading sigma: finite, 0 < target ≤ 180 degrees.
+pub fn validate_target_sigma_heading_deg(target: f64) -> Result<f64, RequestError> {
+    if !(target.is_finite() && target > 0.0 && target <= 180.0) {
+        return Err(RequestError::OutOfRange {
+            field: "target_sigma_heading_deg",
+            reason: format!("{target}° is not a heading sigma: give 0 < x <= 180 degrees"),
+        });
+    }
+    Ok(target)
+}
+
 fn wrong_type(field: &'static str, expected: &'static str, found: &Value) -> RequestError {
     RequestError::WrongType { field, expected, found: json_type(found) }
 }
@@ -649,8 +681,21 @@ mod tests {
                 label: Some("stn 12".into()),
                 depth_m: Some(123.4),
                 repeat: false,
+                target_sigma_heading_deg: None,
             }))
         );
+        assert_eq!(
+            parse(r#"{"cmd":"survey","target_sigma_heading_deg":0.1}"#),
+            Ok(Request::Survey(SurveyRequest {
+                target_sigma_heading_deg: Some(0.1),
+                ..Default::default()
+            }))
+        );
+        for bad in ["0", "-1", "181", "\"x\""] {
+            let line = format!(r#"{{"cmd":"survey","target_sigma_heading_deg":{bad}}}"#);
+            let error = parse(&line).unwrap_err().to_string();
+            assert!(error.contains("target_sigma_heading_deg"), "{bad}: {error}");
+        }
         assert_eq!(
             parse(r#"{"cmd":"survey","depth_m":0}"#),
             Ok(Request::Survey(SurveyRequest { depth_m: Some(0.0), ..Default::default() }))
@@ -775,6 +820,8 @@ mod tests {
         request.map(|request| match request {
             Request::Survey(mut survey) => {
                 survey.depth_m = survey.depth_m.map(|d| (d * 1e9).round() / 1e9);
+                survey.target_sigma_heading_deg =
+                    survey.target_sigma_heading_deg.map(|d| (d * 1e9).round() / 1e9);
                 Request::Survey(survey)
             }
             other => other,
@@ -786,12 +833,19 @@ mod tests {
             any::<bool>(),
             proptest::option::of("[a-zA-Z0-9 éø_./-]{1,200}"),
             proptest::option::of(0.0..=MAX_DEPTH_M),
+            proptest::option::of(1e-3..=180.0f64),
         )
-            .prop_filter("label not blank", |(_, label, _)| {
+            .prop_filter("label not blank", |(_, label, _, _)| {
                 label.as_ref().is_none_or(|l| !l.trim().is_empty())
             })
-            .prop_map(|(wait, label, depth_m)| {
-                Request::Survey(SurveyRequest { wait, label, depth_m, repeat: false })
+            .prop_map(|(wait, label, depth_m, target_sigma_heading_deg)| {
+                Request::Survey(SurveyRequest {
+                    wait,
+                    label,
+                    depth_m,
+                    repeat: false,
+                    target_sigma_heading_deg,
+                })
             });
         let recording = (0u8..=3, 1u32..=604_800, any::<bool>()).prop_map(|(position, d, wait)| {
             Request::RecordStatic(StaticRequest { position, duration_s: f64::from(d), wait })

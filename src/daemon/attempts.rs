@@ -1,5 +1,11 @@
 //! One survey's attempts: capture passes through the sequencer, solve each, re-capture while S
 //! exceeds the threshold, and report every attempt. Pure: no IO, no clock (like the sequencer).
+//!
+//! Surveying to a target heading sigma ([`Target`]), an attempt is one or more cycles of the
+//! position sequence: after each the capture of all its cycles so far is solved, and another
+//! cycle follows while the solved heading sigma is above the target and one more cycle fits
+//! the survey-time cap (device time, first dwell start to last dwell end). After the first
+//! cycle the attitude is known, and the cycles still needed are predicted from it.
 
 use std::collections::VecDeque;
 use std::time::Duration;
@@ -29,7 +35,48 @@ pub struct AttemptReport {
     pub solution: Option<Solution>,
     /// Whether another attempt follows this one.
     pub retrying: bool,
+    /// The cycles of the position sequence in `capture`, and the target they were run to.
+    pub cycles: CycleOutcome,
 }
+
+/// How many cycles an attempt ran and whether they met the survey's target.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct CycleOutcome {
+    /// Complete cycles of the position sequence in the capture (0: none completed).
+    pub cycles: u32,
+    /// The target heading sigma in force, degrees, when surveying to one.
+    pub target_sigma_heading_deg: Option<f64>,
+    /// With a target: whether the solved heading sigma met it.
+    pub target_met: Option<bool>,
+    /// Device time from the capture's first dwell start to its last dwell end, s.
+    pub survey_s: Option<f64>,
+}
+
+/// Survey to a target heading sigma: cycles until met or the time cap.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Target {
+    /// The 1-sigma heading to reach, degrees.
+    pub sigma_heading_deg: f64,
+    /// No cycle is begun that is expected to end later than this after the first dwell's
+    /// start (device time), s.
+    pub max_survey_s: f64,
+}
+
+/// The predicted remainder of a survey to a target, from its first cycle's solution.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CyclePrediction {
+    /// Cycles in all that reach the target (at most the cap allows).
+    pub cycles: u32,
+    /// Their predicted heading sigma, degrees.
+    pub sigma_heading_deg: f64,
+    /// Predicted survey time of those cycles, s.
+    pub survey_s: f64,
+    /// Whether the target is reached within the cap.
+    pub reaches_target: bool,
+}
+
+/// Predicts the cycles a survey to `target` needs, from the first cycle's solution and capture.
+pub type PredictFn = Box<dyn FnMut(&Solution, &Capture, &Target) -> Option<CyclePrediction> + Send>;
 
 /// What the survey wants done or reported.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,6 +87,19 @@ pub enum Output {
     Progress(Action),
     /// An attempt started (its number).
     AttemptStarted(u32),
+    /// A cycle of a survey to a target ended short of it and another follows.
+    CycleDone {
+        /// The attempt.
+        attempt: u32,
+        /// Cycles completed.
+        cycles: u32,
+        /// The solved heading sigma of those cycles, degrees.
+        sigma_heading_deg: f64,
+        /// Survey time so far, s (device time).
+        survey_s: f64,
+        /// After the first cycle: the prediction of the rest.
+        prediction: Option<CyclePrediction>,
+    },
     /// An attempt ended: journal it.
     Attempt(Box<AttemptReport>),
     /// The sequencer heard nothing for the silence timeout: close the port and reconnect
@@ -72,7 +132,21 @@ pub struct Survey {
     awaiting_link: bool,
     /// A static recording: a completed pass is the result (`accepted`), never solved.
     record_only: bool,
+    /// Survey to a target, with the prediction of the cycles needed.
+    target: Option<(Target, PredictFn)>,
+    /// The cycles of the attempt in progress.
+    cycles: Cycles,
     outputs: VecDeque<Output>,
+}
+
+/// What the completed cycles of the attempt in progress hold.
+#[derive(Debug, Clone, Default)]
+struct Cycles {
+    done: u32,
+    capture: Capture,
+    positions: Vec<PositionStats>,
+    /// The solution of the completed cycles (accepted, short of the target).
+    solution: Option<Solution>,
 }
 
 impl std::fmt::Debug for Survey {
@@ -99,8 +173,17 @@ impl Survey {
             link_losses: 0,
             awaiting_link: false,
             record_only: false,
+            target: None,
+            cycles: Cycles::default(),
             outputs: VecDeque::new(),
         }
+    }
+
+    /// Surveys to `target`: cycles of the sequence until the solved heading sigma meets it or
+    /// the time cap stops them; `predict` foretells the cycles needed after the first.
+    pub fn with_target(mut self, target: Target, predict: PredictFn) -> Self {
+        self.target = Some((target, predict));
+        self
     }
 
     /// A static recording of one attempt with `sequencer` (on a
@@ -218,15 +301,7 @@ impl Survey {
         }
         self.sequencer.handle(Event::Cancel { at });
         let positions = self.drain_cancel();
-        self.finish_attempt(AttemptReport {
-            attempt: self.attempt,
-            status: AttemptStatus::Aborted,
-            error: Some(reason.to_owned()),
-            positions,
-            capture: None,
-            solution: None,
-            retrying: false,
-        });
+        self.end_unfinished(AttemptStatus::Aborted, reason.to_owned(), positions);
     }
 
     /// The cancelled pass's outputs; the positions it had finished.
@@ -251,15 +326,31 @@ impl Survey {
         positions: Vec<PositionStats>,
         found_here: Option<String>,
     ) {
+        if self.cycles.solution.is_some() {
+            // A later cycle of a survey to a target: the completed cycles' result stands.
+            if let Some(reason) = found_here {
+                self.outputs.push_back(Output::LinkLost(reason));
+            }
+            self.end_unfinished(AttemptStatus::Aborted, error, positions);
+            return;
+        }
         let retrying = self.link_retries_left > 0;
+        let offset = self.cycles.positions.len();
+        let mut all = std::mem::take(&mut self.cycles.positions);
+        all.extend(positions.into_iter().map(|mut p| {
+            p.slot += offset;
+            p
+        }));
+        let cycles = self.outcome(None);
         self.outputs.push_back(Output::Attempt(Box::new(AttemptReport {
             attempt: self.attempt,
             status: AttemptStatus::Aborted,
             error: Some(error),
-            positions,
+            positions: all,
             capture: None,
             solution: None,
             retrying,
+            cycles,
         })));
         if let Some(reason) = found_here {
             self.outputs.push_back(Output::LinkLost(reason));
@@ -276,9 +367,64 @@ impl Survey {
 
     fn begin_attempt(&mut self, at: Duration) {
         self.attempt += 1;
+        self.cycles = Cycles::default();
         self.outputs.push_back(Output::AttemptStarted(self.attempt));
         self.sequencer.handle(Event::Start { at });
         self.drain(at);
+    }
+
+    /// The cycle outcome of the attempt as it stands.
+    fn outcome(&self, met: Option<bool>) -> CycleOutcome {
+        let target = self.target.as_ref().map(|(t, _)| t.sigma_heading_deg);
+        CycleOutcome {
+            cycles: self.cycles.done,
+            target_sigma_heading_deg: target,
+            target_met: target.and(met),
+            survey_s: survey_span_s(&self.cycles.capture),
+        }
+    }
+
+    /// A pass that did not complete. In a survey to a target whose earlier cycles were solved
+    /// and accepted, those stand: the attempt is theirs (accepted, target not met), and `error`
+    /// says why the next cycle did not finish. Otherwise the attempt ends `status`.
+    fn end_unfinished(
+        &mut self,
+        status: AttemptStatus,
+        error: String,
+        mut positions: Vec<PositionStats>,
+    ) {
+        let offset = self.cycles.positions.len();
+        positions.iter_mut().for_each(|p| p.slot += offset);
+        let mut all = std::mem::take(&mut self.cycles.positions);
+        all.extend(positions);
+        let report = match self.cycles.solution.take() {
+            Some(solution) => AttemptReport {
+                attempt: self.attempt,
+                status: AttemptStatus::Accepted,
+                error: Some(format!(
+                    "cycle {} did not finish ({status}: {error}); the result is that of the {} \
+                     completed cycle(s)",
+                    self.cycles.done + 1,
+                    self.cycles.done
+                )),
+                positions: all,
+                capture: Some(self.cycles.capture.clone()),
+                solution: Some(solution),
+                retrying: false,
+                cycles: self.outcome(Some(false)),
+            },
+            None => AttemptReport {
+                attempt: self.attempt,
+                status,
+                error: Some(error),
+                positions: all,
+                capture: None,
+                solution: None,
+                retrying: false,
+                cycles: self.outcome(None),
+            },
+        };
+        self.finish_attempt(report);
     }
 
     fn drain(&mut self, at: Duration) {
@@ -291,15 +437,7 @@ impl Survey {
                     self.lose_attempt(format!("link lost: {reason}"), positions, Some(reason));
                 }
                 Action::Failed { failure, positions } => {
-                    self.finish_attempt(AttemptReport {
-                        attempt: self.attempt,
-                        status: AttemptStatus::Failed,
-                        error: Some(failure.to_string()),
-                        positions,
-                        capture: None,
-                        solution: None,
-                        retrying: false,
-                    });
+                    self.end_unfinished(AttemptStatus::Failed, failure.to_string(), positions);
                 }
                 // Only `abort` cancels the sequencer, and it drains the cancel itself.
                 Action::Cancelled { .. } => {}
@@ -308,21 +446,61 @@ impl Survey {
         }
     }
 
-    fn solved(&mut self, capture: Capture, positions: Vec<PositionStats>, at: Duration) {
-        let outcome = if self.record_only { None } else { Some((self.solve)(&capture)) };
+    fn solved(&mut self, capture: Capture, mut positions: Vec<PositionStats>, at: Duration) {
+        let offset = self.cycles.positions.len();
+        positions.iter_mut().for_each(|p| p.slot += offset);
+        self.cycles.done += 1;
+        self.cycles.capture.positions.extend(capture.positions);
+        self.cycles.positions.extend(positions);
+        let outcome =
+            if self.record_only { None } else { Some((self.solve)(&self.cycles.capture)) };
         let (status, error, solution) = match outcome {
             None => (AttemptStatus::Accepted, None, None),
             Some(solved) => Self::judge(solved),
         };
+        let met = match (&mut self.target, &solution) {
+            (Some((target, predict)), Some(sol)) if status == AttemptStatus::Accepted => {
+                let sigma = sol.sigma.heading_deg;
+                let met = sigma <= target.sigma_heading_deg;
+                let cycles = &self.cycles;
+                let elapsed = survey_span_s(&cycles.capture).unwrap_or(0.0);
+                // The next cycle lasts about as long as the average one so far, plus the move
+                // back to the start of the sequence (about a mean move between dwells).
+                let gap = mean_gap_s(&cycles.capture);
+                let next_end = elapsed + (elapsed + gap) / f64::from(cycles.done);
+                if !met && next_end <= target.max_survey_s {
+                    let prediction =
+                        if cycles.done == 1 { predict(sol, &cycles.capture, target) } else { None };
+                    self.outputs.push_back(Output::CycleDone {
+                        attempt: self.attempt,
+                        cycles: cycles.done,
+                        sigma_heading_deg: sigma,
+                        survey_s: elapsed,
+                        prediction,
+                    });
+                    self.cycles.solution = solution;
+                    self.sequencer.handle(Event::Start { at });
+                    self.drain(at);
+                    return;
+                }
+                Some(met)
+            }
+            _ => None,
+        };
         let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts();
+        let cycles = self.outcome(met);
+        self.cycles.solution = None;
+        let positions = std::mem::take(&mut self.cycles.positions);
+        let capture = Some(std::mem::take(&mut self.cycles.capture));
         self.finish_attempt(AttemptReport {
             attempt: self.attempt,
             status,
             error,
             positions,
-            capture: Some(capture),
+            capture,
             solution,
             retrying,
+            cycles,
         });
         if retrying {
             self.running = true;
@@ -355,6 +533,34 @@ impl Survey {
             self.outputs.push_back(Output::Finished(status));
         }
     }
+}
+
+/// Device time from the first dwell's start to the last one's end, s (dwells with timing).
+pub fn survey_span_s(capture: &Capture) -> Option<f64> {
+    let bounds = |p: &crate::solver::IndexAverage| {
+        p.timing.map(|t| {
+            let half = 0.5 * t.duration_s.unwrap_or(0.0);
+            (t.mid_time_s - half, t.mid_time_s + half)
+        })
+    };
+    let first = capture.positions.first().and_then(bounds)?;
+    let last = capture.positions.last().and_then(bounds)?;
+    Some(last.1 - first.0)
+}
+
+/// Mean device time between one dwell's end and the next one's start, s (0 if unknown).
+fn mean_gap_s(capture: &Capture) -> f64 {
+    let gaps: Vec<f64> = capture
+        .positions
+        .windows(2)
+        .filter_map(|w| {
+            let (a, b) = (w[0].timing?, w[1].timing?);
+            let end = a.mid_time_s + 0.5 * a.duration_s.unwrap_or(0.0);
+            let start = b.mid_time_s - 0.5 * b.duration_s.unwrap_or(0.0);
+            Some((start - end).max(0.0))
+        })
+        .collect();
+    if gaps.is_empty() { 0.0 } else { gaps.iter().sum::<f64>() / gaps.len() as f64 }
 }
 
 #[cfg(test)]

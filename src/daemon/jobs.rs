@@ -55,6 +55,9 @@ pub(super) struct Job {
     pub(super) trigger: Trigger,
     pub(super) label: Option<String>,
     pub(super) depth_m: Option<f64>,
+    /// This station's target heading sigma (`ctl survey --target-sigma-heading-deg`), over the
+    /// config's.
+    pub(super) target_sigma_heading_deg: Option<f64>,
     /// `survey --wait` clients, answered with the final record.
     pub(super) waiters: Vec<oneshot::Sender<Reply>>,
     /// A static recording (`record_static`) instead of a survey.
@@ -89,6 +92,7 @@ impl JobQueue {
             trigger,
             label: request.label,
             depth_m: request.depth_m,
+            target_sigma_heading_deg: request.target_sigma_heading_deg,
             waiters: Vec::new(),
             static_recording: None,
             station: None,
@@ -104,6 +108,7 @@ impl JobQueue {
             trigger: Trigger::Control,
             label: None,
             depth_m: None,
+            target_sigma_heading_deg: None,
             waiters: Vec::new(),
             static_recording: Some(request),
             station: None,

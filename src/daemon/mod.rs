@@ -32,6 +32,7 @@ pub mod service;
 pub mod settings;
 mod sink;
 pub mod static_recording;
+mod target;
 
 use std::future::Future;
 

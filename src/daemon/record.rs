@@ -105,6 +105,10 @@ pub fn build(
             .solution
             .as_ref()
             .map(|s| HoleAngleFields::of(s, meta.tool_axis, meta.calibration_digest)),
+        cycles: Some(report.cycles.cycles).filter(|&n| n > 0),
+        survey_s: report.cycles.survey_s,
+        target_sigma_heading_deg: report.cycles.target_sigma_heading_deg,
+        target_met: report.cycles.target_met,
         solution: report.solution.clone(),
     }
 }

@@ -5,7 +5,7 @@
 use tokio::time::Instant;
 use tracing::{info, warn};
 
-use super::attempts::{AttemptStatus, Output, SolveFn, Survey};
+use super::attempts::{AttemptStatus, Output, SolveFn, Survey, Target};
 use super::events;
 use super::jobs::Job;
 use super::progress;
@@ -61,12 +61,24 @@ impl Service {
         let Some(job) = self.jobs.pop_front() else { return };
         let solver_config = self.settings.solver.clone();
         let use_angles = self.settings.use_measured_board_angles;
+        let target_sigma = job.target_sigma_heading_deg.or(self.settings.target_sigma_heading_deg);
+        // The paper's survey keeps the paper's solver (S against χ²(9)); anything else, and
+        // any survey to a target (its captures span several cycles), the general one.
+        let model = (!self.settings.papers_survey || target_sigma.is_some())
+            .then_some(self.settings.survey_model);
         let solve: SolveFn = Box::new(move |capture: &Capture| {
             let mut capture = capture.clone();
             if !use_angles {
                 capture.positions.iter_mut().for_each(|p| p.board_angle_rad = None);
             }
-            crate::solver::solve(&capture, &solver_config)
+            match &model {
+                Some(model) => crate::solver::solve_with(&capture, &solver_config, model),
+                None => crate::solver::solve(&capture, &solver_config),
+            }
+        });
+        let target = target_sigma.map(|sigma_heading_deg| Target {
+            sigma_heading_deg,
+            max_survey_s: self.settings.max_survey_s,
         });
         if let Some(request) = &job.static_recording {
             let mut survey =
@@ -113,6 +125,15 @@ impl Service {
             // `--once` is for scripts: it ends at the first link loss rather than wait.
             survey = survey.without_link_retries();
         }
+        if let Some(target) = target {
+            let predict = super::target::predictor(
+                self.settings.solver.clone(),
+                self.settings.survey_model,
+                self.settings.plan.positions.clone(),
+                self.settings.plan.settle_s,
+            );
+            survey = survey.with_target(target, predict);
+        }
         info!(
             survey_id = %job.id,
             trigger = job.trigger.as_str(),
@@ -121,6 +142,8 @@ impl Service {
             dwell_s = self.settings.plan.dwell_s,
             settle_s = self.settings.plan.settle_s,
             max_attempts = self.settings.max_attempts,
+            estimate_drift = model.is_some_and(|m| m.estimate_drift),
+            target_sigma_heading_deg = target_sigma,
             "survey started"
         );
         self.events.publish(&crate::control::Event::SurveyStarted {
@@ -203,6 +226,40 @@ impl Service {
                             Err(err) => warn!("{err}; this attempt is not recorded raw"),
                         }
                     }
+                }
+                Output::CycleDone { attempt, cycles, sigma_heading_deg, survey_s, prediction } => {
+                    let id = running.job.id.clone();
+                    match prediction {
+                        Some(p) => info!(
+                            survey_id = %id,
+                            attempt,
+                            cycles,
+                            sigma_heading_deg,
+                            survey_s,
+                            predicted_cycles = p.cycles,
+                            predicted_sigma_heading_deg = p.sigma_heading_deg,
+                            predicted_remaining_s = (p.survey_s - survey_s).max(0.0),
+                            reaches_target = p.reaches_target,
+                            "cycle done, target not yet met: remaining time predicted from the attitude"
+                        ),
+                        None => info!(
+                            survey_id = %id,
+                            attempt,
+                            cycles,
+                            sigma_heading_deg,
+                            survey_s,
+                            "cycle done, target not yet met"
+                        ),
+                    }
+                    self.events.publish(&crate::control::Event::CycleDone {
+                        survey_id: id,
+                        attempt,
+                        cycles,
+                        sigma_heading_deg,
+                        survey_s,
+                        predicted_cycles: prediction.map(|p| p.cycles),
+                        predicted_remaining_s: prediction.map(|p| (p.survey_s - survey_s).max(0.0)),
+                    });
                 }
                 Output::Attempt(report) => {
                     let ended = events::of_attempt(&running.job.id, &report);

@@ -8,6 +8,7 @@ use crate::config::Config;
 use crate::device::PortSettings;
 use crate::sequencer::{PlanError, ValidPlan};
 use crate::solver::SolverConfig;
+use crate::solver::gls::SurveyModel;
 
 /// Everything the daemon loop runs by.
 #[derive(Debug, Clone, PartialEq)]
@@ -32,6 +33,15 @@ pub struct Settings {
     pub max_attempts: u32,
     /// The solver.
     pub solver: SolverConfig,
+    /// The survey model of the generalised least squares (`solver::solve_with`).
+    pub survey_model: SurveyModel,
+    /// The paper's survey ([`Config::is_papers_survey`]): solved by `solver::solve` unless a
+    /// station is surveyed to a target (several cycles need the general solver).
+    pub papers_survey: bool,
+    /// Survey to this heading sigma by default (`survey.target_sigma_heading_deg`), degrees.
+    pub target_sigma_heading_deg: Option<f64>,
+    /// Cap on one attempt's survey time when surveying to a target, s.
+    pub max_survey_s: f64,
     /// Journal file.
     pub journal_path: PathBuf,
     /// Raw recording directory, if raw recording is on.
@@ -80,6 +90,10 @@ impl Settings {
             expected_samples_per_dwell: config.expected_samples_per_dwell(),
             max_attempts: config.survey.max_attempts,
             solver: config.solver_config(),
+            survey_model: config.survey_model(),
+            papers_survey: config.is_papers_survey(),
+            target_sigma_heading_deg: config.survey.target_sigma_heading_deg,
+            max_survey_s: config.survey.max_survey_s,
             journal_path: config.journal.path.clone(),
             raw_directory: config.raw.enabled.then(|| config.raw.directory.clone()),
             static_directory: config.raw.directory.clone(),

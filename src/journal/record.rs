@@ -131,6 +131,22 @@ pub struct Record {
     /// record; `None` (no fields) if the attempt was not solved.
     #[serde(flatten)]
     pub hole_angles: Option<HoleAngleFields>,
+    /// Complete cycles of the position sequence in the attempt's capture (more than 1 only
+    /// when surveying to a target); absent when none completed, and in older records.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cycles: Option<u32>,
+    /// Device time from the capture's first dwell start to its last dwell end, s; absent
+    /// without a capture.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub survey_s: Option<f64>,
+    /// The target heading sigma the survey ran to, degrees (`survey.target_sigma_heading_deg`
+    /// or `ctl survey --target-sigma-heading-deg`); absent without one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_sigma_heading_deg: Option<f64>,
+    /// With a target and a solution: whether the solved heading sigma met it (`false`: the
+    /// time cap, or a later cycle that did not finish, ended the survey first).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub target_met: Option<bool>,
     /// The solution, its fields flattened into the record; `None` (no fields) if the attempt
     /// was not solved.
     #[serde(flatten)]

@@ -131,6 +131,57 @@ pub fn predict(
     })
 }
 
+/// The fewest cycles of a sequence that reach a target heading sigma.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CyclesToTarget {
+    /// Cycles: the first count whose bound meets the target, else the most that fit the cap.
+    pub cycles: u32,
+    /// The prediction for that many cycles back to back.
+    pub prediction: Prediction,
+    /// Whether the target is met within the cap.
+    pub reaches_target: bool,
+}
+
+/// Most cycles [`cycles_to_target`] considers.
+pub const MAX_CYCLES: u32 = 256;
+
+/// The fewest back-to-back cycles of `positions` (each cycle the whole sequence, the next one
+/// starting where the last ended) whose Cramér-Rao heading sigma at `dcm` meets `target_deg`,
+/// among those whose survey time is within `max_survey_s` (at least one cycle is always
+/// considered). With correlated noise or drift the sigma need not fall as 1/√cycles, so every
+/// count is evaluated in turn rather than extrapolated.
+pub fn cycles_to_target(
+    dcm: &Matrix3<f64>,
+    config: &SolverConfig,
+    model: &SurveyModel,
+    positions: &[u8],
+    timing: &SurveyTiming,
+    target_deg: f64,
+    max_survey_s: f64,
+) -> Result<CyclesToTarget, SolveError> {
+    let mut sequence = positions.to_vec();
+    let mut best = CyclesToTarget {
+        cycles: 1,
+        prediction: predict(dcm, config, model, &sequence, timing)?,
+        reaches_target: false,
+    };
+    for cycles in 1..=MAX_CYCLES {
+        if cycles > 1 {
+            sequence.extend_from_slice(positions);
+            let prediction = predict(dcm, config, model, &sequence, timing)?;
+            if prediction.survey_s > max_survey_s {
+                break;
+            }
+            best = CyclesToTarget { cycles, prediction, reaches_target: false };
+        }
+        if best.prediction.accuracy.sigma.heading_deg <= target_deg {
+            best.reaches_target = true;
+            break;
+        }
+    }
+    Ok(best)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

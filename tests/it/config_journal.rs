@@ -187,7 +187,29 @@ fn missing_file_names_the_path_and_the_os_error() {
 fn consistency_rules_name_the_key() {
     let site = "[site]\nlatitude_deg = 30.0\n";
     let cases: &[(&str, &str, &str)] = &[
-        ("[survey]\npositions = [0, 1, 1, 3]\n", "survey.positions[2]", "twice"),
+        ("[survey]\npositions = [0, 1, 1, 0]\n", "survey.positions", "distinct"),
+        (
+            "[survey]\npositions = [0, 1, 2]\n[solver]\nestimate_drift = true\n",
+            "solver.estimate_drift",
+            "4 dwells",
+        ),
+        ("[survey]\ntarget_sigma_heading_deg = 0.0\n", "survey.target_sigma_heading_deg", "> 0"),
+        ("[survey]\nmax_survey_s = -1.0\n", "survey.max_survey_s", "> 0"),
+        (
+            "[sensors]\ngyro_bias_instability_dph = 0.05\n",
+            "sensors.gyro_bias_instability_correlation_time_s",
+            "> 0 when the bias instability is set",
+        ),
+        (
+            "[sensors]\naccel_bias_drift_ug_per_h = -1.0\n",
+            "sensors.accel_bias_drift_ug_per_h",
+            "negative",
+        ),
+        (
+            "[calibration]\nencoder_angle_sigma_deg = 20.0\n",
+            "calibration.encoder_angle_sigma_deg",
+            "plausible",
+        ),
         ("[survey]\npositions = [0, 2]\n", "survey.positions", "at least 3"),
         ("[survey]\npositions = [0, 1, 4]\n", "survey.positions[2]", "0..=3"),
         ("[survey]\nmax_attempts = 0\n", "survey.max_attempts", "at least 1"),
@@ -372,7 +394,7 @@ mod journal {
     use std::os::unix::fs::PermissionsExt;
     use std::sync::{Arc, OnceLock};
 
-    use northfinder::daemon::attempts::{AttemptReport, AttemptStatus};
+    use northfinder::daemon::attempts::{AttemptReport, AttemptStatus, CycleOutcome};
     use northfinder::daemon::record::{RawFiles, SurveyMeta, build};
     use northfinder::journal::{
         Journal, JournalError, QcFlag, RECORD_VERSION, Record, Status, read_journal,
@@ -473,14 +495,30 @@ mod journal {
     /// solution (rejected by a scripted S), an identified sonde, label, depth, raw files.
     pub(crate) fn record(attempt: u32) -> Record {
         let (config, solution) = level_solution();
+        // Every optional solution field too: drift rates (a drift-estimating survey model).
+        let drift = northfinder::solver::Drift {
+            gyro_rad_s_per_s: 1e-10,
+            accel_x_m_s2_per_s: 2e-9,
+            accel_y_m_s2_per_s: -3e-9,
+            sigma_gyro_rad_s_per_s: 4e-11,
+            sigma_accel_x_m_s2_per_s: 5e-10,
+            sigma_accel_y_m_s2_per_s: 6e-10,
+        };
         let report = AttemptReport {
             attempt,
             status: AttemptStatus::Rejected,
             error: Some("S = 40.10 exceeds the threshold 21.67".into()),
             positions: vec![position()],
             capture: None,
-            solution: Some(solution.clone()),
+            solution: Some(Solution { drift: Some(drift), ..solution.clone() }),
             retrying: true,
+            // A survey to a target: three cycles, met.
+            cycles: CycleOutcome {
+                cycles: 3,
+                target_sigma_heading_deg: Some(0.1),
+                target_met: Some(true),
+                survey_s: Some(312.5),
+            },
         };
         let identity = identity();
         let station = northfinder::journal::StationRun {
@@ -518,6 +556,7 @@ mod journal {
             capture: None,
             solution: None,
             retrying: false,
+            cycles: CycleOutcome::default(),
         };
         let meta = SurveyMeta {
             survey_id: "s",
@@ -602,8 +641,11 @@ mod journal {
 
     #[test]
     fn record_carries_every_field_of_a_real_solution() {
-        let (config, solution) = level_solution();
-        let written = json(&record(1));
+        let (config, _) = level_solution();
+        let full = record(1);
+        let solution = full.solution.as_ref().unwrap();
+        assert!(solution.drift.is_some());
+        let written = json(&full);
         let solution_json = serde_json::to_value(solution).unwrap();
         for (key, value) in solution_json.as_object().unwrap() {
             assert_eq!(&written[key], value, "solution field {key} not flattened as is");
@@ -619,8 +661,15 @@ mod journal {
     fn no_solution_field_has_the_name_of_a_record_field() {
         let mut own = json(&minimal_record());
         let own = own.as_object_mut().unwrap();
-        for raw in ["raw_samples_path", "raw_capture_path"] {
-            own.insert(raw.into(), Value::Null);
+        let optional = [
+            "raw_samples_path",
+            "raw_capture_path",
+            "cycles",
+            "survey_s",
+            "target_sigma_heading_deg",
+        ];
+        for key in optional.into_iter().chain(["target_met"]) {
+            own.insert(key.into(), Value::Null);
         }
         // The station and hole-angle blocks (issue 9) are the record's own fields too.
         let full = record(1);
@@ -632,7 +681,7 @@ mod journal {
                 assert!(own.insert(key.clone(), value.clone()).is_none(), "{key} twice");
             }
         }
-        let solution = serde_json::to_value(&level_solution().1).unwrap();
+        let solution = serde_json::to_value(full.solution.as_ref().unwrap()).unwrap();
         let solution = solution.as_object().unwrap();
         let clashes: Vec<&String> = solution.keys().filter(|k| own.contains_key(*k)).collect();
         assert!(clashes.is_empty(), "solution fields named like record fields: {clashes:?}");

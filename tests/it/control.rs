@@ -412,6 +412,7 @@ async fn survey_wait_round_trip_carries_the_final_record() {
             label: Some("stn 7".into()),
             depth_m: Some(1234.5),
             repeat: false,
+            target_sigma_heading_deg: None,
         }))
         .await;
     let Reply::Ok(ReplyBody::Survey { survey_id, record }) = reply else {
@@ -726,6 +727,7 @@ mod e2e {
                 label: None,
                 depth_m: None,
                 repeat: false,
+                target_sigma_heading_deg: None,
             })
         };
         let replies: Vec<Reply> =

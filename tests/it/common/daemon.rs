@@ -184,6 +184,7 @@ impl Daemon {
             label: Some(label.into()),
             depth_m: None,
             repeat: false,
+            target_sigma_heading_deg: None,
         });
         match client::request(&self.socket, &request, Some(Duration::from_secs(120))).unwrap().reply
         {
@@ -237,6 +238,7 @@ pub fn queue_survey(daemon: &Daemon, label: &str) -> String {
         label: Some(label.into()),
         depth_m: None,
         repeat: false,
+        target_sigma_heading_deg: None,
     });
     match daemon.ask(request) {
         Reply::Ok(ReplyBody::Queued { survey_id, .. }) => survey_id,
