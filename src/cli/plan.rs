@@ -111,6 +111,10 @@ pub struct Args {
     /// Accelerometer linear bias drift (1-sigma of the rate), µg per hour.
     #[arg(long, value_name = "UG_PER_H", default_value_t = 0.0)]
     pub accel_bias_drift_ug_per_h: f64,
+    /// Cap on the survey time when surveying to --target-heading-deg in cycles, s (as the
+    /// daemon's `survey.max_survey_s`).
+    #[arg(long, value_name = "S", default_value_t = 1800.0)]
+    pub max_survey_s: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub json: bool,
@@ -146,6 +150,12 @@ pub struct PlanReport {
     /// Survey time from the first dwell's start to the last one's end (moves and settling
     /// included), s, when the dwell is given.
     pub survey_s: Option<f64>,
+    /// Surveying to `--target-heading-deg` in cycles of the sequence at this dwell (the
+    /// daemon's `survey.target_sigma_heading_deg`): the fewest cycles that reach it within
+    /// `--max-survey-s` (`None`: none do).
+    pub required_cycles: Option<u32>,
+    /// The survey time of those cycles, s: the minimum a survey to the target takes.
+    pub survey_to_target_s: Option<f64>,
 }
 
 fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, String> {
@@ -246,7 +256,7 @@ impl Args {
         }
         let sheet = self.datasheet()?;
         let general = self.positions.is_some() || self.estimate_drift || !sheet.is_white();
-        let (acc, dof, survey_s, required_dwell_s) = if general {
+        let (acc, dof, survey_s, required_dwell_s, cycles) = if general {
             let (Some(t), Some(_), Some(_)) =
                 (dwell_s, self.gyro_arw_deg_rt_h, self.accel_noise_ug_rt_hz)
             else {
@@ -270,14 +280,42 @@ impl Args {
                     .map_err(|e| format!("at this attitude: {e}"))
             };
             let p = predict_at(t)?;
+            let mut cycles = None;
             let required = match self.target_heading_deg {
                 Some(target) => {
                     let target = finite_in("--target-heading-deg", target, 1e-6, 180.0)?;
-                    Some(required_dwell(target, &predict_at)?)
+                    let cap = finite_in("--max-survey-s", self.max_survey_s, 1.0, 86_400.0)?;
+                    let timing = SurveyTiming {
+                        dwell_s: t,
+                        settle_s: self.settle_s,
+                        travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
+                    };
+                    let model = SurveyModel {
+                        noise: sheet.sheet.noise_model(0.0),
+                        dwell_s: t,
+                        estimate_drift: self.estimate_drift,
+                        systematics: Default::default(),
+                    };
+                    let found = fisher::cycles_to_target(
+                        &dcm, &config, &model, &sequence, &timing, target, cap,
+                    )
+                    .map_err(|e| format!("at this attitude: {e}"))?;
+                    cycles = found.reaches_target.then_some(found);
+                    // With correlated noise one long survey may not reach the target where
+                    // cycles of short ones do: an error only when neither does.
+                    match (required_dwell(target, &predict_at), &cycles) {
+                        (Ok(dwell), _) => Some(dwell),
+                        (Err(_), Some(_)) => None,
+                        (Err(e), None) => {
+                            return Err(format!(
+                                "{e}; nor do cycles of {t} s dwells within --max-survey-s {cap} s"
+                            ));
+                        }
+                    }
                 }
                 None => None,
             };
-            (p.accuracy, p.dof, Some(p.survey_s), required)
+            (p.accuracy, p.dof, Some(p.survey_s), required, cycles)
         } else {
             let acc = plan::predict(&dcm, &config).map_err(|e| format!("at this attitude: {e}"))?;
             let required = match (self.target_heading_deg, dwell_s, self.gyro_arw_deg_rt_h) {
@@ -307,7 +345,7 @@ impl Args {
                     + moves * self.settle_s
                     + turned / 90.0 * self.travel_time_per_90_deg_s
             });
-            (acc, (3 * sequence.len()).saturating_sub(6) as u32, survey, required)
+            (acc, (3 * sequence.len()).saturating_sub(6) as u32, survey, required, None)
         };
         Ok(PlanReport {
             latitude_deg,
@@ -322,6 +360,8 @@ impl Args {
             estimate_drift: self.estimate_drift,
             dof,
             survey_s,
+            required_cycles: cycles.as_ref().map(|c| c.cycles),
+            survey_to_target_s: cycles.as_ref().map(|c| c.prediction.survey_s),
         })
     }
 
@@ -468,6 +508,12 @@ fn print_text(r: &PlanReport) -> Result<(), StdoutError> {
     if let Some(t) = r.required_dwell_s {
         say!("  dwell for the target heading sigma: {t:.1} s per position")?;
     }
+    if let (Some(n), Some(t)) = (r.required_cycles, r.survey_to_target_s) {
+        say!(
+            "  or surveying to the target: {n} cycle(s) of this sequence and dwell, {t:.1} s \
+             (survey.target_sigma_heading_deg)"
+        )?;
+    }
     Ok(())
 }
 
@@ -559,7 +605,47 @@ mod tests {
         let d = report(&args).unwrap();
         assert!(d.sigma.heading_deg > 1.05 * mirrored.sigma.heading_deg);
         args.extend_from_slice(&["--target-heading-deg", "0.01"]);
-        assert!(report(&args).unwrap_err().contains("no single survey"));
+        let e = report(&args).unwrap_err();
+        assert!(e.contains("no single survey") && e.contains("nor do cycles"), "{e}");
+    }
+
+    #[test]
+    fn cycles_to_a_target_follow_the_white_bound() {
+        // White noise, mirrored sequence with drift rates: k back-to-back cycles have k times
+        // the information, so σ(k) = σ(1)/√k exactly; a target just above σ(3) needs 3 cycles,
+        // and their time is 3 cycles plus two returns from index 0 to 0 (no move).
+        let one =
+            report(&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"])
+                .unwrap();
+        let target = format!("{}", one.sigma.heading_deg / 3f64.sqrt() * 1.001);
+        let r = report(&[
+            "--dwell-s",
+            "10",
+            "--positions",
+            "0,1,2,3,3,2,1,0",
+            "--estimate-drift",
+            "--target-heading-deg",
+            &target,
+        ])
+        .unwrap();
+        assert_eq!(r.required_cycles, Some(3), "{r:?}");
+        assert!((r.survey_to_target_s.unwrap() - 3.0 * one.survey_s.unwrap()).abs() < 1e-9);
+        // A cap shorter than three cycles: not reachable in cycles (the single longer dwell is).
+        let cap = format!("{}", 2.5 * one.survey_s.unwrap());
+        let r = report(&[
+            "--dwell-s",
+            "10",
+            "--positions",
+            "0,1,2,3,3,2,1,0",
+            "--estimate-drift",
+            "--target-heading-deg",
+            &target,
+            "--max-survey-s",
+            &cap,
+        ])
+        .unwrap();
+        assert_eq!(r.required_cycles, None);
+        assert!(r.required_dwell_s.is_some());
     }
 
     #[test]

@@ -8,6 +8,7 @@ mod config_journal;
 mod control;
 mod daemon_e2e;
 mod drift;
+mod drift_daemon;
 mod hole;
 mod hole_daemon;
 mod link;

@@ -370,7 +370,8 @@ fn plan_output_keeps_its_fields_and_values() {
     assert_eq!(kept, want_keys.iter().collect::<Vec<_>>(), "earlier fields, in order");
     let added: Vec<&str> =
         got_keys.iter().filter(|k| !want_keys.contains(k)).map(String::as_str).collect();
-    // Issue 10 added the sequence, the drift choice, S's degrees of freedom and survey time.
+    // Issue 10 added the sequence, the drift choice, S's degrees of freedom, survey time and
+    // the cycles (and their time) of a survey to the target.
     assert_eq!(
         added,
         [
@@ -381,7 +382,9 @@ fn plan_output_keeps_its_fields_and_values() {
             "sequence",
             "estimate_drift",
             "dof",
-            "survey_s"
+            "survey_s",
+            "required_cycles",
+            "survey_to_target_s"
         ]
     );
     assert_same_values(&got, &want, "plan");
