@@ -428,10 +428,24 @@ impl Survey {
     }
 
     fn drain(&mut self, at: Duration) {
+        // Surveying to a target, the stream stop that ends a pass is held until the capture is
+        // judged: when another cycle follows, the stream runs on (no restart between cycles, so
+        // the next cycle's first move follows at once, in device time too).
+        let mut held_stop = None;
         while let Some(action) = self.sequencer.poll_action() {
+            if let Action::CaptureReady(result) = action {
+                self.solved(result.capture, result.positions, at, held_stop.take());
+                continue;
+            }
+            if let Some(stop) = held_stop.take() {
+                self.outputs.push_back(Output::Send(stop));
+            }
             match action {
+                Action::Send(Command::Stream { rate_hz: 0 }) if self.target.is_some() => {
+                    held_stop = Some(Command::Stream { rate_hz: 0 });
+                }
                 Action::Send(command) => self.outputs.push_back(Output::Send(command)),
-                Action::CaptureReady(result) => self.solved(result.capture, result.positions, at),
+                Action::CaptureReady(_) => {}
                 Action::Failed { failure, positions } if failure.is_link_loss() => {
                     let reason = failure.to_string();
                     self.lose_attempt(format!("link lost: {reason}"), positions, Some(reason));
@@ -444,9 +458,20 @@ impl Survey {
                 progress => self.outputs.push_back(Output::Progress(progress)),
             }
         }
+        if let Some(stop) = held_stop {
+            self.outputs.push_back(Output::Send(stop));
+        }
     }
 
-    fn solved(&mut self, capture: Capture, mut positions: Vec<PositionStats>, at: Duration) {
+    /// A pass completed: solve all the attempt's cycles. `stop`, the pass's held stream stop,
+    /// is sent unless another cycle follows.
+    fn solved(
+        &mut self,
+        capture: Capture,
+        mut positions: Vec<PositionStats>,
+        at: Duration,
+        stop: Option<Command>,
+    ) {
         let offset = self.cycles.positions.len();
         positions.iter_mut().for_each(|p| p.slot += offset);
         self.cycles.done += 1;
@@ -487,6 +512,9 @@ impl Survey {
             }
             _ => None,
         };
+        if let Some(stop) = stop {
+            self.outputs.push_back(Output::Send(stop));
+        }
         let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts();
         let cycles = self.outcome(met);
         self.cycles.solution = None;
@@ -696,6 +724,104 @@ mod tests {
         let indexes =
             outputs.iter().filter(|o| matches!(o, Output::Send(Command::Index { .. }))).count();
         assert_eq!(indexes, 8);
+    }
+
+    /// A solver whose heading sigma falls as 1/√cycles (white noise), counting its calls.
+    fn cycling_solver() -> (SolveFn, Arc<Mutex<Vec<usize>>>) {
+        let calls = Arc::new(Mutex::new(Vec::new()));
+        let seen = calls.clone();
+        let solve: SolveFn = Box::new(move |capture: &Capture| {
+            let dwells = capture.positions.len();
+            seen.lock().unwrap().push(dwells);
+            let mut sol = solution(3.0);
+            sol.sigma.heading_deg = 1.0 / ((dwells / 4) as f64).sqrt();
+            Ok(sol)
+        });
+        (solve, calls)
+    }
+
+    fn predicting() -> (PredictFn, Arc<Mutex<u32>>) {
+        let calls = Arc::new(Mutex::new(0));
+        let counter = calls.clone();
+        let predict: PredictFn = Box::new(move |_, capture, target| {
+            *counter.lock().unwrap() += 1;
+            assert_eq!(capture.positions.len(), 4, "predicted from the first cycle");
+            let cycles = (1.0 / target.sigma_heading_deg).powi(2).ceil() as u32;
+            Some(CyclePrediction {
+                cycles,
+                sigma_heading_deg: 1.0 / f64::from(cycles).sqrt(),
+                survey_s: 1.0,
+                reaches_target: true,
+            })
+        });
+        (predict, calls)
+    }
+
+    #[test]
+    fn a_survey_to_a_target_runs_cycles_until_the_sigma_meets_it() {
+        // σ = 1, 0.707, 0.577 after 1, 2, 3 cycles: a target of 0.6 takes three.
+        let (solve, calls) = cycling_solver();
+        let (predict, predictions) = predicting();
+        let target = Target { sigma_heading_deg: 0.6, max_survey_s: 1e6 };
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3)
+            .with_target(target, predict);
+        let outputs = play(&mut survey);
+        assert_eq!(*calls.lock().unwrap(), [4, 8, 12], "all cycles so far solved after each");
+        assert_eq!(*predictions.lock().unwrap(), 1);
+        let done: Vec<(u32, Option<u32>)> = outputs
+            .iter()
+            .filter_map(|o| match o {
+                Output::CycleDone { cycles, prediction, .. } => {
+                    Some((*cycles, prediction.map(|p| p.cycles)))
+                }
+                _ => None,
+            })
+            .collect();
+        assert_eq!(done, [(1, Some(3)), (2, None)]);
+        let reports = reports(&outputs);
+        assert_eq!(reports.len(), 1, "one attempt of three cycles");
+        let r = &reports[0];
+        assert_eq!(r.status, AttemptStatus::Accepted);
+        assert_eq!(r.cycles.cycles, 3);
+        assert_eq!(
+            (r.cycles.target_sigma_heading_deg, r.cycles.target_met),
+            (Some(0.6), Some(true))
+        );
+        assert_eq!(r.capture.as_ref().unwrap().positions.len(), 12);
+        let slots: Vec<usize> = r.positions.iter().map(|p| p.slot).collect();
+        assert_eq!(slots, (0..12).collect::<Vec<_>>(), "slots count on across cycles");
+        assert!(r.cycles.survey_s.unwrap() > 0.0);
+        // The stream runs on between cycles: one stop, at the end.
+        let stops = outputs
+            .iter()
+            .filter(|o| matches!(o, Output::Send(Command::Stream { rate_hz: 0 })))
+            .count();
+        assert_eq!(stops, 1);
+        let indexes =
+            outputs.iter().filter(|o| matches!(o, Output::Send(Command::Index { .. }))).count();
+        assert_eq!(indexes, 12);
+    }
+
+    #[test]
+    fn the_time_cap_ends_a_survey_to_a_target_unmet() {
+        // One cycle lasts about 0.4 s of device time here: a 0.5 s cap leaves no room for a
+        // second, so the survey ends after one with the target not met.
+        let (solve, calls) = cycling_solver();
+        let (predict, _) = predicting();
+        let target = Target { sigma_heading_deg: 0.6, max_survey_s: 0.5 };
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3)
+            .with_target(target, predict);
+        let outputs = play(&mut survey);
+        assert_eq!(*calls.lock().unwrap(), [4]);
+        let reports = reports(&outputs);
+        assert_eq!(reports[0].status, AttemptStatus::Accepted);
+        assert_eq!((reports[0].cycles.cycles, reports[0].cycles.target_met), (1, Some(false)));
+        // Without a target: one cycle, nothing said about a target.
+        let (solve, _) = cycling_solver();
+        let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3);
+        let reports = reports(&play(&mut survey));
+        assert_eq!(reports[0].cycles.cycles, 1);
+        assert_eq!(reports[0].cycles.target_met, None);
     }
 
     #[test]

@@ -23,6 +23,8 @@ use crate::drift::{FOUR, MIRRORED, datasheet_of, drift_profile, solver_config, w
 const RATE_HZ: u32 = 10;
 const SETTLE_S: f64 = 2.0;
 const NAV_ARW_DEG_RT_H: f64 = 0.002;
+/// Device time per wall time of the simulator.
+const TIME_SCALE: f64 = 2000.0;
 const PAPER_ARW_DEG_RT_H: f64 = 0.037_267_799_624_996_5;
 
 /// A drift profile of the issue on the simulator (time-scale max).
@@ -63,9 +65,16 @@ pub const PROFILES: [Profile; 4] = [
 
 impl Profile {
     pub fn sim(&self, seed: u64) -> SimConfig {
+        self.sim_at(seed, TIME_SCALE)
+    }
+
+    pub fn sim_at(&self, seed: u64, time_scale: f64) -> SimConfig {
         let mut sim = drift_profile(self.arw_deg_rt_h, self.attitude_deg, self.latitude_deg);
         sim.seed = seed;
-        sim.time_scale = TimeScale::Max;
+        // Paced, not `max`: at `max` the sonde runs ahead of the host by what the pty buffers
+        // (tens of seconds of device time at 10 Hz), which would stretch every move between
+        // dwells; paced at 2000× the host's turn-round costs a fraction of a device second.
+        sim.time_scale = TimeScale::Factor(time_scale);
         sim
     }
 }
@@ -214,7 +223,9 @@ fn table(n: u64) -> Vec<(Profile, f64, Stats, Stats, f64)> {
     for (k, profile) in PROFILES.iter().enumerate() {
         let seed0 = 10_000 * (k as u64 + 1);
         let white = white_bound_deg(&profile.sim(0));
-        let before = stats(&surveys(profile, Scheme::Before, n, seed0));
+        // The before survey only has to show its failure (RMS / sigma ≈ 2 at the nav-grade
+        // profile): a third of the surveys suffices.
+        let before = stats(&surveys(profile, Scheme::Before, n.div_ceil(3), seed0));
         let after = stats(&surveys(profile, Scheme::After, n, seed0 + 5_000));
         let own = after_bound(profile, 1).accuracy.sigma.heading_deg;
         eprintln!(
@@ -235,7 +246,7 @@ fn table(n: u64) -> Vec<(Profile, f64, Stats, Stats, f64)> {
     rows
 }
 
-// CI-sized: 120 surveys per profile and scheme (960 real-path surveys). With n surveys the RMS
+// CI-sized: 120 surveys per profile after, 40 before (640 real-path surveys). With n surveys the RMS
 // has a relative standard error of 1/√(2n) = 6.5 %, too coarse to test the issue's 15 % band
 // directly (the mirrored survey's expected RMS is its own bound, 1.00-1.10 × the white bound:
 // the bias instability over the longer survey). So the CI test splits the claim in two parts it
@@ -247,7 +258,7 @@ fn table(n: u64) -> Vec<(Profile, f64, Stats, Stats, f64)> {
 // standard error is 0.046 bound: 4.4 of them). The "before" survey must show the issue's
 // failure at the nav-grade profile: RMS / reported sigma above 1.3 (expected ≈ 2). The long
 // version below asserts the issue's criteria per profile.
-const CI_SURVEYS: u64 = 5;
+const CI_SURVEYS: u64 = 120;
 
 #[test]
 fn real_path_mirrored_gls_is_accurate_and_honest_under_drift() {
@@ -271,15 +282,132 @@ fn real_path_mirrored_gls_is_accurate_and_honest_under_drift() {
     assert!(mean.abs() < 0.2, "pooled mean {mean:+.3} bound");
 }
 
-// The issue's criteria per profile: 1000 surveys per profile and scheme (8000 real-path surveys,
-// several minutes): RMS to ±2.2 %, so the 15 % band around the white bound (expected ratio
+// The issue's criteria per profile: 1000 surveys per profile after, 334 before (5336 real-path
+// surveys, several minutes): RMS to ±2.2 %, so the 15 % band around the white bound (expected ratio
 // 1.00-1.10) holds by 2.3+ standard errors and the ±10 % honesty check by 4.5.
 #[test]
-#[ignore = "long: 8000 real-path surveys; run with --ignored for the docs/ACCURACY.md table"]
+#[ignore = "long: 5336 real-path surveys; run with --ignored for the docs/ACCURACY.md table"]
 fn real_path_drift_table_meets_the_issue_criteria_per_profile() {
     for (profile, white, _, after, _) in table(1000) {
         assert!((after.rms_deg / white - 1.0).abs() < 0.15, "{}: {after:?}", profile.name);
         assert!(after.mean_deg.abs() < 0.2 * white, "{}: {after:?}", profile.name);
         assert!((after.sigma_deg / after.rms_deg - 1.0).abs() < 0.10, "{}", profile.name);
+    }
+}
+
+/// `northfinder plan --json` for the mirrored survey of `profile` (drift rates estimated, the
+/// profile's drift figures) with `--target-heading-deg target`: its JSON object.
+fn plan_to_target(profile: &Profile, target_deg: f64) -> serde_json::Value {
+    let sim = profile.sim(0);
+    let g = &sim.gyro;
+    let (r, p, y) = profile.attitude_deg;
+    let arg = |v: f64| format!("{v}");
+    let args: Vec<String> = [
+        ("--gyro-arw-deg-rt-h", g.arw_deg_rt_h),
+        ("--accel-noise-ug-rt-hz", sim.accel.noise_ug_rt_hz),
+        ("--dwell-s", 10.0),
+        ("--latitude-deg", profile.latitude_deg),
+        ("--roll-deg", r),
+        ("--pitch-deg", p),
+        ("--yaw-deg", y),
+        ("--settle-s", SETTLE_S),
+        ("--travel-time-per-90-deg-s", sim.motor.travel_time_per_90_deg_s),
+        ("--gyro-bias-instability-dph", g.bias_instability_dph),
+        ("--gyro-bias-instability-correlation-time-s", g.bias_instability_correlation_time_s),
+        ("--gyro-bias-random-walk-dph-rt-h", g.bias_random_walk_dph_rt_h),
+        ("--gyro-bias-drift-dph-per-h", g.bias_drift_dph_per_h),
+        ("--target-heading-deg", target_deg),
+        ("--max-survey-s", 3600.0),
+    ]
+    .into_iter()
+    .flat_map(|(flag, v)| [flag.to_owned(), arg(v)])
+    .chain(["--positions", "0,1,2,3,3,2,1,0", "--estimate-drift", "--json"].map(String::from))
+    .collect();
+    let out =
+        std::process::Command::new(crate::common::BIN).arg("plan").args(&args).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+// Survey to a target at three nav-grade attitudes and latitudes, the issue's drift profile on a
+// sonde soaked at the hole's temperature (the warming's temperature term is not part of `plan`'s
+// model, so a warming sonde would need more cycles than `plan` says: a different test). The
+// target is 3 % above the Cramér-Rao sigma of two cycles, so `plan` says 2 cycles (one cycle's
+// sigma is ≈ √2 × above) and an honest daemon stops after 2 with an RMS 1.5-3 % under the
+// target (the paced simulator's turn-rounds stretch the survey a little). 120 surveys per
+// attitude, pooled (360, errors in units of their target): the RMS has a standard error of
+// 1/√720 = 3.7 %, so ±10 % of the target is 2.3+ standard errors on either side of the
+// expected 0.97-0.985. The survey time is nearly deterministic (the cycle count and
+// the motor's travel; the sequencer settles after a repeated index too, which `plan`'s timing
+// does not count: 2 s per repeat, under 5 % of the 2-cycle survey), so ±10 % of `plan`'s
+// minimum is a firm check of the cycle logic.
+const TARGET_SURVEYS: u64 = 120;
+/// The survey time is judged on a few surveys with the simulator paced at 200×: each host
+/// turn-round (about a millisecond) then costs 0.2 device seconds, not 2.
+const TIMED_SURVEYS: u64 = 3;
+const TIMED_SCALE: f64 = 200.0;
+
+#[test]
+fn surveys_to_a_target_reach_it_in_plans_minimum_time() {
+    let (mut sq, mut count) = (0.0, 0.0);
+    for (k, profile) in PROFILES[..3].iter().enumerate() {
+        let two = after_bound(profile, 2).accuracy.sigma.heading_deg;
+        let target = 1.03 * two;
+        let plan = plan_to_target(profile, target);
+        assert_eq!(plan["required_cycles"], 2, "{}: {plan}", profile.name);
+        let minimum_s = plan["survey_to_target_s"].as_f64().unwrap();
+        let runs =
+            target_surveys(profile, target, TARGET_SURVEYS, 70_000 + 1_000 * k as u64, TIME_SCALE);
+        let timed =
+            target_surveys(profile, target, TIMED_SURVEYS, 90_000 + 1_000 * k as u64, TIMED_SCALE);
+        let st = stats(&runs);
+        let timed = stats(&timed);
+        eprintln!(
+            "target {}: {target:.4}° (2-cycle bound {two:.4}), plan minimum {minimum_s:.1} s; \
+             {st:?}; timed at {TIMED_SCALE}×: {timed:?}",
+            profile.name
+        );
+        for run in &runs {
+            let record = &run.record;
+            // Two cycles as planned; a third only where the host's turn-rounds (stretched 2000×
+            // in device time) lengthened the survey enough to lift the sigma over the target.
+            assert!(matches!(record.cycles, Some(2 | 3)), "{}: {:?}", profile.name, record.cycles);
+            assert_eq!(record.target_sigma_heading_deg, Some(target));
+            let sigma = record.solution.as_ref().unwrap().sigma.heading_deg;
+            // Met exactly when the solved sigma is at or under the target.
+            assert_eq!(record.target_met, Some(sigma <= target), "{record:?}");
+        }
+        assert!(st.mean_cycles < 2.05, "{}: mostly 2 cycles: {st:?}", profile.name);
+        assert!(
+            (timed.mean_survey_s / minimum_s - 1.0).abs() < 0.10,
+            "{}: mean survey {:.1} s vs plan's minimum {minimum_s:.1} s",
+            profile.name,
+            timed.mean_survey_s
+        );
+        sq += (st.rms_deg / target).powi(2) * st.n as f64;
+        count += st.n as f64;
+    }
+    let rms = (sq / count).sqrt();
+    eprintln!("pooled RMS / target {rms:.3}");
+    assert!((rms - 1.0).abs() < 0.10, "pooled RMS / target {rms:.3}");
+}
+
+/// `n` surveys of `profile` to `target` on a sonde soaked at the hole's temperature.
+fn target_surveys(profile: &Profile, target: f64, n: u64, seed0: u64, scale: f64) -> Vec<Surveyed> {
+    {
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        (seed0..seed0 + n)
+            .map(|seed| {
+                let mut sim = profile.sim_at(seed, scale);
+                sim.temperature.start_c = sim.temperature.ambient_c;
+                let config = daemon_config(&sim, Scheme::Target(target));
+                let dir = tempfile::tempdir().unwrap();
+                let survey =
+                    runtime.block_on(survey_against_simulator(sim, config, dir.path())).unwrap();
+                assert_eq!(survey.records.len(), 1);
+                let record = survey.records.into_iter().next().unwrap();
+                Surveyed { record, truth: survey.truth }
+            })
+            .collect()
     }
 }
