@@ -813,9 +813,9 @@ mod tests {
             .with_target(target, predict);
         let outputs = play(&mut survey);
         assert_eq!(*calls.lock().unwrap(), [4]);
-        let reports = reports(&outputs);
-        assert_eq!(reports[0].status, AttemptStatus::Accepted);
-        assert_eq!((reports[0].cycles.cycles, reports[0].cycles.target_met), (1, Some(false)));
+        let capped = reports(&outputs);
+        assert_eq!(capped[0].status, AttemptStatus::Accepted);
+        assert_eq!((capped[0].cycles.cycles, capped[0].cycles.target_met), (1, Some(false)));
         // Without a target: one cycle, nothing said about a target.
         let (solve, _) = cycling_solver();
         let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan()).unwrap()), solve, 3);
