@@ -246,24 +246,33 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     assert!(listed.matches("accepted").count() >= 5, "{listed}");
 }
 
-/// `demo --hole` over the pty: eight stations of a known hole surveyed inside a run, the
-/// hole rebuilt from the journal, the report written, and every station's computed position
-/// within 4 of its propagated sigmas of the truth's (the demo's own verdict, exit 0; each
-/// coordinate's error is a sum of independent per-station angle errors, Gaussian with that
-/// sigma, so 24 coordinates pass 4σ together with probability 0.998).
+/// `demo --hole` over the pty, both mountings: eight stations of a known hole surveyed
+/// inside a run, the hole rebuilt from the journal, the report written, and the demo's own
+/// verdict (exit 0): every station's hole angles within χ²(2) = 19.3 of the truth on their
+/// covariance and every coordinate within a Gaussian-equivalent 4 σ tail of a Monte Carlo of
+/// the true hole. Under the model each of the 8 χ² and 24 tails exceeds its bound with
+/// probability 6.3e-5, so a run fails by chance with at most 32 × 6.3e-5 = 0.2 % (union
+/// bound), both mountings 0.4 %. Measured before this verdict (seeds 1-20, 5 s dwells): the
+/// station angles' χ² matched χ²(2) for both mountings (mean 2.02 down-hole, 1.80 up-hole) but
+/// the linear per-coordinate check failed 1 run in 20 of each. A wrong mounting sign (180°
+/// or 2·i off) makes χ² ≈ 1e3 and fails.
 #[test]
-fn the_hole_demo_surveys_a_known_hole_and_writes_its_report() {
-    let dir = tempfile::tempdir().unwrap();
-    let out = Command::new(BIN)
-        .args(["demo", "--hole", "--dwell-s", "5", "--keep"])
-        .arg(dir.path())
-        .output()
-        .unwrap();
-    let stdout = String::from_utf8_lossy(&out.stdout);
-    assert!(out.status.success(), "{stdout}\n{}", String::from_utf8_lossy(&out.stderr));
-    assert!(stdout.contains("8/8 stations accepted"), "{stdout}");
-    let report = std::fs::read_to_string(dir.path().join("DEMO-1.html")).unwrap();
-    assert!(report.contains("<svg") && report.contains("DEMO-1"));
-    let journal = std::fs::read_to_string(dir.path().join("journal.jsonl")).unwrap();
-    assert_eq!(journal.matches("\"run_event\"").count(), 2);
+fn the_hole_demo_surveys_a_known_hole_in_both_mountings_and_writes_its_report() {
+    for axis in ["up-hole", "down-hole"] {
+        let dir = tempfile::tempdir().unwrap();
+        let out = Command::new(BIN)
+            .args(["demo", "--hole", "--dwell-s", "5", "--tool-axis", axis, "--keep"])
+            .arg(dir.path())
+            .output()
+            .unwrap();
+        let stdout = String::from_utf8_lossy(&out.stdout);
+        assert!(out.status.success(), "{axis}: {stdout}\n{}", String::from_utf8_lossy(&out.stderr));
+        assert!(stdout.contains("8/8 stations accepted"), "{stdout}");
+        assert!(stdout.contains(&format!("({axis} tool axis)")), "{stdout}");
+        let report = std::fs::read_to_string(dir.path().join("DEMO-1.html")).unwrap();
+        assert!(report.contains("<svg") && report.contains("DEMO-1"));
+        let journal = std::fs::read_to_string(dir.path().join("journal.jsonl")).unwrap();
+        assert_eq!(journal.matches("\"run_event\"").count(), 2);
+        assert!(journal.contains(&format!("\"tool_axis\":\"{axis}\"")), "{axis}");
+    }
 }
