@@ -284,7 +284,7 @@ pub(super) async fn hole_demo(
     let read = crate::journal::read_journal(&journal).map_err(|e| e.to_string())?;
     let found = crate::hole::from_journal::hole_from_journal(&read, DEMO_HOLE_ID, None)
         .map_err(|e| e.to_string())?;
-    let measured = survey_hole(&found.hole, &found.runs, &QcThresholds::default())
+    let measured = survey_hole(&found.hole, &found.runs, &found.qc.unwrap_or_default())
         .map_err(|e| e.to_string())?;
     let truth_run = Run {
         id: "truth".into(),
@@ -470,12 +470,12 @@ mod tests {
         let tails = truth_tail_sigmas(&tie_on(), &DEMO_STATIONS, &covs, &measured, 20_000, 1);
         let worst = tails.iter().flatten().map(|s| s.abs()).fold(0.0, f64::max);
         assert!(worst < 3.5, "{tails:?}");
-        // The truth's own TVD at 30 m lies under nearly every trial: the first interval is
-        // straight in truth, and any azimuth error bends it (ratio factor > 1, deeper), a
-        // one-sided second-order error no linear sigma describes.
+        // The truth's own TVD reads low in its Monte Carlo (−1.3 σ at 30 m): the first
+        // interval is straight in truth, and any azimuth error bends it (ratio factor > 1,
+        // deeper), a one-sided second-order error no linear sigma describes.
         let at_truth = truth_tail_sigmas(&tie_on(), &DEMO_STATIONS, &covs, &truth, 20_000, 2);
         assert!(at_truth.iter().all(|t| t[1].abs() < 2.5), "{at_truth:?}");
-        assert!(at_truth[0][2] < -2.0, "{at_truth:?}");
+        assert!(at_truth[0][2] < -1.0, "{at_truth:?}");
         // Far off: east 10 linear sigmas away at every station saturates the tail.
         let sigma_e = 0.3;
         let shifted: Vec<Position> = truth

@@ -70,6 +70,10 @@ pub struct Args {
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
+    /// QC thresholds from this config's `[qc]` [default: those journaled with the hole's
+    /// newest run start (`--journal`), else the built-in defaults].
+    #[arg(long, value_name = "FILE.toml")]
+    pub config: Option<PathBuf>,
     /// Write to this file instead of standard output (collar-survey: PATH is a prefix, the
     /// files are PATH-collar.csv and PATH-survey.csv).
     #[arg(long, value_name = "PATH")]
@@ -169,6 +173,9 @@ pub enum HoleError {
     /// The survey cannot be computed.
     #[error(transparent)]
     Survey(#[from] SurveyError),
+    /// `--config` cannot be loaded.
+    #[error(transparent)]
+    Config(#[from] crate::config::ConfigError),
     /// The output cannot be written.
     #[error("cannot write {path}: {source}")]
     Write {
@@ -277,12 +284,16 @@ fn write_to(path: Option<&Path>, text: &str) -> Result<(), HoleError> {
 
 /// Computes the survey and writes the chosen format.
 pub fn execute(args: &Args) -> Result<(), HoleError> {
-    let (hole, runs, meta) = match (&args.journal, &args.stations) {
+    let (hole, runs, meta, journaled_qc) = match (&args.journal, &args.stations) {
         (Some(journal), _) => from_journal(args, journal)?,
         (None, Some(stations)) => from_stations(args, stations)?,
         (None, None) => return Err(HoleError::NoSource),
     };
-    let survey = survey_hole(&hole, &runs, &QcThresholds::default())?;
+    let thresholds = match &args.config {
+        Some(path) => crate::config::Config::load(path)?.qc.thresholds(),
+        None => journaled_qc.unwrap_or_default(),
+    };
+    let survey = survey_hole(&hole, &runs, &thresholds)?;
     let generated =
         time::OffsetDateTime::now_utc().format(&time::format_description::well_known::Rfc3339).ok();
     let options = ExportOptions {
@@ -315,7 +326,7 @@ pub fn execute(args: &Args) -> Result<(), HoleError> {
     }
 }
 
-type Source = (Hole, Vec<crate::hole::Run>, ReportMeta);
+type Source = (Hole, Vec<crate::hole::Run>, ReportMeta, Option<QcThresholds>);
 
 fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
     let hole = args.hole(None)?;
@@ -334,7 +345,7 @@ fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
         }
     }
     let meta = ReportMeta { source: Some(path.display().to_string()), ..ReportMeta::default() };
-    Ok((hole, runs, meta))
+    Ok((hole, runs, meta, None))
 }
 
 fn from_journal(args: &Args, path: &Path) -> Result<Source, HoleError> {
@@ -354,7 +365,7 @@ fn from_journal(args: &Args, path: &Path) -> Result<Source, HoleError> {
     }
     let hole = args.hole(Some(&found.hole))?;
     let meta = ReportMeta { source: Some(path.display().to_string()), ..found.meta };
-    Ok((hole, found.runs, meta))
+    Ok((hole, found.runs, meta, found.qc))
 }
 
 /// Runs `northfinder hole`.

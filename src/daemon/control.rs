@@ -165,6 +165,7 @@ impl Service {
             config_digest: &self.settings.config_digest,
             calibration_digest: &self.settings.calibration_digest,
             device: self.connection.identity(),
+            qc: Some(&self.settings.qc),
         }
     }
 

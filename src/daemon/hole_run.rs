@@ -138,6 +138,7 @@ impl OpenRun {
             run_id: self.run_id.clone(),
             direction: self.direction,
             repeat,
+            stillness_limit: None,
         }
     }
 }
@@ -160,6 +161,8 @@ pub(crate) struct RunStamp<'a> {
     pub(crate) calibration_digest: &'a str,
     /// The sonde connected, if any.
     pub(crate) device: Option<&'a Identity>,
+    /// The config's `[qc]` in force (journaled with the run, so `hole --journal` uses it).
+    pub(crate) qc: Option<&'a crate::config::QcConfig>,
 }
 
 fn direction_name(direction: RunDirection) -> &'static str {
@@ -274,6 +277,7 @@ impl HoleBook {
             config_digest: stamp.config_digest.to_owned(),
             calibration_digest: stamp.calibration_digest.to_owned(),
             device: stamp.device.cloned(),
+            qc: stamp.qc.cloned(),
             stations: None,
         })
     }
@@ -299,6 +303,7 @@ impl HoleBook {
             config_digest: stamp.config_digest.to_owned(),
             calibration_digest: stamp.calibration_digest.to_owned(),
             device: stamp.device.cloned(),
+            qc: stamp.qc.cloned(),
             stations: Some(open.depths_m.len() as u64),
         })
     }
@@ -380,6 +385,7 @@ mod tests {
         config_digest: "c",
         calibration_digest: "k",
         device: None,
+        qc: None,
     };
 
     fn start(hole_id: &str, file: Option<&str>, direction: RunDirection) -> RunStartRequest {

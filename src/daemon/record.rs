@@ -100,7 +100,10 @@ pub fn build(
         raw_samples_path: raw_files.map(|raw| raw.samples_path.to_owned()),
         raw_capture_path: raw_files.and_then(|raw| raw.capture_path).map(str::to_owned),
         static_recording: None,
-        station: meta.station.cloned(),
+        station: meta.station.cloned().map(|mut s| {
+            s.stillness_limit = Some(meta.stillness.factor);
+            s
+        }),
         hole_angles: report
             .solution
             .as_ref()

@@ -63,6 +63,8 @@ pub struct Settings {
     pub tool_axis: crate::hole::ToolAxis,
     /// Depths this close are the same station (`qc.same_depth_m`): a repeat, or a refusal.
     pub same_depth_m: f64,
+    /// The `[qc]` thresholds, journaled with every run start and end.
+    pub qc: crate::config::QcConfig,
 }
 
 impl Settings {
@@ -104,6 +106,7 @@ impl Settings {
             calibration_digest: config.calibration_digest(),
             tool_axis: config.calibration.tool_axis,
             same_depth_m: config.qc.same_depth_m,
+            qc: config.qc.clone(),
         })
     }
 

@@ -42,6 +42,8 @@ pub struct JournalHole {
     pub runs: Vec<Run>,
     /// Provenance for the report's header.
     pub meta: ReportMeta,
+    /// The QC thresholds the newest run start of the hole journaled (`None`: none did).
+    pub qc: Option<super::QcThresholds>,
 }
 
 /// A station of a solved, accepted record with a depth and hole angles.
@@ -80,7 +82,7 @@ fn station_of(record: &Record) -> Option<Station> {
             s: Some(solution.s),
             s_threshold: Some(solution.s_threshold),
             stillness_ratio,
-            stillness_limit: None,
+            stillness_limit: record.station.as_ref().and_then(|s| s.stillness_limit),
             biases: Some(BiasEstimate {
                 gyro_rad_s: b.gyro_rad_s,
                 accel_x_m_s2: b.accel_x_m_s2,
@@ -176,5 +178,6 @@ pub fn hole_from_journal(
         (Some(first), Some(last)) => Some(((*first).to_owned(), (*last).to_owned())),
         _ => None,
     };
-    Ok(JournalHole { hole: newest.hole.clone(), runs, meta })
+    let qc = starts.iter().rev().find_map(|s| s.qc.as_ref()).map(|q| q.thresholds());
+    Ok(JournalHole { hole: newest.hole.clone(), runs, meta, qc })
 }

@@ -165,6 +165,10 @@ pub struct StationRun {
     pub direction: RunDirection,
     /// Taken on purpose at the depth of an earlier station of the run (`ctl survey --repeat`).
     pub repeat: bool,
+    /// The stillness limit in force: the largest sample scatter over its expected still
+    /// value a dwell may show (`sensors.stillness_factor`); absent in older records.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stillness_limit: Option<f64>,
 }
 
 /// The hole angles of a solved attempt (`docs/HOLE.md`): the solution's tool angles turned by

@@ -43,6 +43,10 @@ pub struct RunRecord {
     pub calibration_digest: String,
     /// The sonde connected at the time (`null` if none was identified).
     pub device: Option<Identity>,
+    /// The config's `[qc]` thresholds in force at the start, so the journal alone rebuilds the
+    /// QC of every output (`hole --journal`; absent in records written before it was added).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub qc: Option<crate::config::QcConfig>,
     /// The end record: accepted stations the run holds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stations: Option<u64>,

@@ -526,6 +526,7 @@ mod journal {
             run_id: "1".into(),
             direction: northfinder::hole::RunDirection::In,
             repeat: false,
+            stillness_limit: None,
         };
         let meta = SurveyMeta {
             survey_id: "20261214T011530Z-0001",
@@ -806,11 +807,17 @@ mod journal {
     /// backticks, and a row whose type cell says `optional` (or a table marked so) may be
     /// absent from a record. Returns (path, optional).
     fn documented_fields() -> Vec<(String, bool)> {
+        documented_fields_of("<!-- fields:")
+    }
+
+    /// The same for the tables of one kind of line (`<!-- fields:` survey records,
+    /// `<!-- run-fields:` run records).
+    fn documented_fields_of(marker_start: &str) -> Vec<(String, bool)> {
         let mut fields = Vec::new();
         let mut table: Option<(String, bool)> = None;
         for line in JOURNAL_DOC.lines() {
             if let Some(marker) =
-                line.strip_prefix("<!-- fields:").and_then(|m| m.strip_suffix("-->"))
+                line.strip_prefix(marker_start).and_then(|m| m.strip_suffix("-->"))
             {
                 let words: Vec<&str> = marker.split_whitespace().collect();
                 let prefix = words.iter().find(|w| **w != "optional" && **w != "-").copied();
@@ -867,6 +874,70 @@ mod journal {
                 parent.is_none_or(|p| minimal.iter().any(|k| k.starts_with(&format!("{p}."))));
             if !optional && parent_written {
                 assert!(minimal.contains(name), "{name} is not documented as optional");
+            }
+        }
+    }
+
+    /// The run records' table (and its `hole` object's) in `docs/JOURNAL.md` against what the
+    /// writer writes: a start line with everything, an end line with as little as possible.
+    /// `device` is a survey record's (documented there) and `qc` the config's `[qc]` section
+    /// (its keys are `QcConfig`'s, `docs/HOLE.md`); their insides are not listed again.
+    #[test]
+    fn the_documented_run_fields_are_exactly_the_written_ones() {
+        use northfinder::hole::{Hole, Position, RunDirection, TieOn};
+        use northfinder::journal::{RunEvent, RunRecord};
+        let documented = documented_fields_of("<!-- run-fields:");
+        let names: BTreeSet<String> = documented.iter().map(|(name, _)| name.clone()).collect();
+        assert_eq!(names.len(), documented.len(), "a run field documented twice");
+        let ours = |k: &String| !k.starts_with("device.") && !k.starts_with("qc.");
+        let full = RunRecord {
+            record_version: RECORD_VERSION,
+            run_event: RunEvent::End,
+            time_utc: "2026-12-14T01:15:30Z".into(),
+            hole_id: "DDH-1".into(),
+            run_id: "1".into(),
+            direction: RunDirection::In,
+            hole: Hole {
+                id: "DDH-1".into(),
+                tie_on: Some(TieOn {
+                    md_m: 0.0,
+                    inclination_deg: 10.0,
+                    azimuth_deg: 20.0,
+                    position: Position::default(),
+                }),
+                grid_convergence_deg: Some(1.0),
+                vertical_section_azimuth_deg: Some(2.0),
+            },
+            config_digest: "c".into(),
+            calibration_digest: "k".into(),
+            device: Some(identity()),
+            qc: Some(northfinder::config::QcConfig::default()),
+            stations: Some(3),
+        };
+        let written: BTreeSet<String> =
+            keys(&serde_json::from_str(&full.to_line().unwrap()).unwrap())
+                .into_iter()
+                .filter(ours)
+                .collect();
+        let undocumented: Vec<_> = written.difference(&names).collect();
+        let never_written: Vec<_> = names.difference(&written).collect();
+        assert!(undocumented.is_empty(), "run field not in docs/JOURNAL.md: {undocumented:?}");
+        assert!(never_written.is_empty(), "in docs/JOURNAL.md, never written: {never_written:?}");
+        let minimal = RunRecord {
+            run_event: RunEvent::Start,
+            hole: Hole { tie_on: None, grid_convergence_deg: None, ..full.hole.clone() },
+            device: None,
+            qc: None,
+            stations: None,
+            ..full
+        };
+        let minimal = keys(&serde_json::from_str(&minimal.to_line().unwrap()).unwrap());
+        for (name, optional) in &documented {
+            let parent_written = name
+                .rsplit_once('.')
+                .is_none_or(|(p, _)| minimal.iter().any(|k| k.starts_with(&format!("{p}."))));
+            if !optional && parent_written {
+                assert!(minimal.contains(name), "run field {name} is not documented as optional");
             }
         }
     }

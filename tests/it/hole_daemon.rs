@@ -116,7 +116,10 @@ fn station_records_carry_hole_angles_of_both_mountings_against_the_truth() {
 fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     let dir = tempfile::tempdir().unwrap();
     let sim = Sim::start(dir.path(), "[attitude]\npitch_deg = 20.0\nyaw_deg = -200.0\n", 3);
-    let mut daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    // A [qc] that is not the default: `hole --journal` must judge by it, from the journal.
+    let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY)
+        + "\n[qc]\ndls_warn_deg_per_30m = 0.001\n";
+    let mut daemon = Daemon::start(dir.path(), &config);
     let s = daemon.socket.clone();
     let hole_file = dir.path().join("ddh.toml");
     std::fs::write(
@@ -165,7 +168,7 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
 
     // A crash with the run open: the restarted daemon still has it, stations and all.
     drop(daemon);
-    daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    daemon = Daemon::start(dir.path(), &config);
     assert_eq!(journaled(&daemon), before, "the refusals journaled nothing");
     ctl_refused(&s, &["survey", "--wait"], 1, "run 1 of hole DDH-9 is open");
     ctl_refused(&s, &["survey", "--depth-m", "18"], 1, "goes backwards");
@@ -205,6 +208,40 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     assert_eq!(depths.iter().filter(|(r, _)| r == "1").count(), 4, "{depths:?}");
     assert_eq!(depths.iter().filter(|(r, _)| r == "2").count(), 1, "{depths:?}");
     assert_eq!(hole["tie_on"]["inclination_deg"], 20.0);
+    // The QC thresholds are the journaled [qc], and every station carries its stillness limit.
+    let dls_thresholds = |hole: &Value| -> Vec<f64> {
+        hole["stations"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .flat_map(|s| s["qc"].as_array().unwrap().clone())
+            .filter(|c| c["name"] == "dls_deg_per_30m" && c["result"] != "fail")
+            .map(|c| c["threshold"].as_f64().unwrap())
+            .collect()
+    };
+    let journaled = dls_thresholds(&hole);
+    assert!(!journaled.is_empty() && journaled.iter().all(|&t| t == 0.001), "{journaled:?}");
+    let text = std::fs::read_to_string(dir.path().join("journal.jsonl")).unwrap();
+    let start: Value =
+        serde_json::from_str(text.lines().find(|l| l.contains("\"run_event\"")).unwrap()).unwrap();
+    assert_eq!(start["qc"]["dls_warn_deg_per_30m"], 0.001, "{start}");
+    for line in text.lines().filter(|l| l.contains("\"hole_id\"") && l.contains("\"survey_id\"")) {
+        let record: Value = serde_json::from_str(line).unwrap();
+        assert_eq!(record["stillness_limit"], 3.0, "sensors.stillness_factor");
+    }
+    // `--config` overrides the journal's thresholds.
+    let other = dir.path().join("other.toml");
+    std::fs::write(&other, "[qc]\ndls_warn_deg_per_30m = 0.25\n").unwrap();
+    let overridden = Command::new(BIN)
+        .args(["hole", "--hole", "DDH-9", "--format", "json", "--config"])
+        .arg(&other)
+        .arg("--journal")
+        .arg(&journal)
+        .output()
+        .unwrap();
+    assert!(overridden.status.success(), "{}", String::from_utf8_lossy(&overridden.stderr));
+    let overridden = dls_thresholds(&serde_json::from_slice(&overridden.stdout).unwrap());
+    assert!(!overridden.is_empty() && overridden.iter().all(|&t| t == 0.25), "{overridden:?}");
     let html = dir.path().join("r.html");
     let report = Command::new(BIN)
         .args(["hole", "--hole", "DDH-9", "--run", "1", "--format", "html", "--journal"])
