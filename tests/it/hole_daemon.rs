@@ -231,7 +231,8 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
     }
     // `--config` overrides the journal's thresholds.
     let other = dir.path().join("other.toml");
-    std::fs::write(&other, "[qc]\ndls_warn_deg_per_30m = 0.25\n").unwrap();
+    std::fs::write(&other, "[site]\nlatitude_deg = 60.0\n\n[qc]\ndls_warn_deg_per_30m = 0.25\n")
+        .unwrap();
     let overridden = Command::new(BIN)
         .args(["hole", "--hole", "DDH-9", "--format", "json", "--config"])
         .arg(&other)
