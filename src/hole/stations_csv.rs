@@ -365,6 +365,26 @@ mod tests {
             }
         }
 
+        /// What the fuzz target `hole_stations_csv` checks, in `cargo test` (cargo-fuzz is
+        /// not installed on every machine): any file the reader accepts, built from arbitrary
+        /// numbers (mostly valid, unsorted, out of range, repeated, no azimuth, tiny or huge
+        /// sigmas) goes through the survey and every export without a panic.
+        #[test]
+        fn accepted_files_survey_and_export_without_panic(rows in "([0-9]{1,4}(\\.[0-9]{1,3})?,1?[0-9]{1,2}(\\.[0-9]{1,4})?,([0-9]{1,3}(\\.[0-9])?)?,[0-9](\\.[0-9]{1,3})?(e-?[0-9])?\n){1,12}") {
+            use crate::hole::export::{self, ExportOptions};
+            let text = format!("md_m,inclination_deg,azimuth_deg,sigma_azimuth_deg\n{rows}");
+            let Ok(runs) = parse_stations(text.as_bytes()) else { return Ok(()) };
+            let hole = crate::hole::Hole { id: "P".into(), tie_on: None, grid_convergence_deg: None, vertical_section_azimuth_deg: None };
+            let Ok(survey) = crate::hole::survey_hole(&hole, &runs, &crate::hole::QcThresholds::default()) else { return Ok(()) };
+            let options = ExportOptions::default();
+            let _ = export::json::json(&survey, &options);
+            let _ = export::las::las(&survey, &options);
+            let _ = export::witsml::witsml(&survey, &options);
+            let _ = export::csv::station_listing(&survey, &options);
+            let _ = export::collar_survey::collar_survey(&survey);
+            let _ = export::html::html(&survey, &options);
+        }
+
         /// Written stations read back exactly (Rust's shortest round-trip float format).
         #[test]
         fn round_trips(values in proptest::collection::vec((0.0f64..5000.0, 0.0f64..180.0, 0.0f64..360.0, 0.0f64..5.0), 1..50)) {
