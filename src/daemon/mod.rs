@@ -141,6 +141,12 @@ pub enum DaemonError {
         /// What is there: "a FIFO", "a directory", ...
         kind: &'static str,
     },
+    /// The thread opening the journal died without an answer.
+    #[error("journal {}: opening it failed unexpectedly (the thread opening it panicked)", path.display())]
+    JournalOpenPanicked {
+        /// The journal path.
+        path: std::path::PathBuf,
+    },
     /// The serial port could not be opened (`--once` only; the daemon retries).
     #[error(transparent)]
     Open(#[from] crate::device::OpenError),

@@ -69,7 +69,17 @@ pub async fn run(
     mut options: Options,
     shutdown: impl Future<Output = ()>,
 ) -> Result<Outcome, DaemonError> {
-    let (sink, holes) = JournalSink::open(&settings.journal_path)?;
+    tokio::pin!(shutdown);
+    // The journal is opened and read back on a thread of its own while this task still
+    // answers SIGTERM/SIGINT: a journal on a stalled filesystem (a hung NFS server, a file
+    // under another process's lease) must not make the daemon unstoppable.
+    let (sink, holes) = tokio::select! {
+        opened = open_journal(&settings.journal_path) => opened?,
+        () = &mut shutdown => {
+            info!(journal = %settings.journal_path.display(), "stopped while opening the journal");
+            return Ok(if options.once { Outcome::Interrupted } else { Outcome::Stopped });
+        }
+    };
     let now = Instant::now();
     let jobs = JobQueue::new(settings.trigger_interval, now, sink.last_survey_serial());
     let mut service = Service {
@@ -110,7 +120,6 @@ pub async fn run(
         (None, None)
     };
     let mut control = options.control.take();
-    tokio::pin!(shutdown);
 
     loop {
         service.drive_link().await?;
@@ -152,6 +161,28 @@ pub async fn run(
         (true, Some(status)) => Ok(Outcome::Surveyed(status)),
         (true, None) => Ok(Outcome::Interrupted),
         (false, _) => Ok(Outcome::Stopped),
+    }
+}
+
+/// [`JournalSink::open`] on a thread of its own. A plain thread rather than tokio's blocking
+/// pool: the runtime waits for its blocking tasks when it shuts down, and a thread stuck in
+/// `open` must not hold up the exit once the daemon is told to stop.
+async fn open_journal(
+    path: &std::path::Path,
+) -> Result<(JournalSink, super::hole_run::HoleBook), DaemonError> {
+    let (tx, rx) = tokio::sync::oneshot::channel();
+    let owned = path.to_owned();
+    let spawned = std::thread::Builder::new().name("journal-open".into()).spawn(move || {
+        let _ = tx.send(JournalSink::open(&owned));
+    });
+    match spawned {
+        Ok(_) => match rx.await {
+            Ok(opened) => opened,
+            // The thread panicked before answering.
+            Err(_) => Err(DaemonError::JournalOpenPanicked { path: path.to_owned() }),
+        },
+        // No thread to be had: open it here, unguarded.
+        Err(_) => JournalSink::open(path),
     }
 }
 

@@ -112,6 +112,10 @@ impl JournalSink {
     /// Switches to the journal at `path` (reload), keeping the newest record; on failure the
     /// old journal stays.
     pub(super) fn reopen(&mut self, path: &Path) {
+        if let Err(err) = refuse_non_regular(path) {
+            error!("cannot open the new journal, keeping the old one: {err}");
+            return;
+        }
         match Journal::open(path) {
             Ok(journal) => {
                 self.journal = journal;

@@ -19,7 +19,7 @@ pub mod read;
 pub mod record;
 pub mod run;
 
-pub use read::{JournalRead, read_journal};
+pub use read::{JournalRead, TailRead, read_journal, read_last_record};
 pub use record::{
     HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun, Status, format_utc,
 };

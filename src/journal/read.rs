@@ -1,8 +1,11 @@
 //! Reading a journal back: every good record, and a report of each line that is not one
-//! (a torn last line after a power cut, or corruption), never failing on content.
+//! (a torn last line after a power cut, or corruption), never failing on content; or, for the
+//! daemon's start, only the newest record, read backwards from the end within a fixed bound
+//! ([`read_last_record`]), so a start costs the same for a journal of any size.
 
 use std::fs::File;
 use std::io::{BufRead, BufReader, Read};
+use std::os::unix::fs::FileExt;
 use std::path::Path;
 
 use super::{JournalError, Record, RunRecord};
@@ -59,6 +62,125 @@ pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
     Ok(result)
 }
 
+/// Most bytes [`read_last_record`] reads back from the end of a journal looking for its newest
+/// record: four of the longest lines a record may have, so a torn or corrupt tail of up to three
+/// such lines still leaves the newest good record found.
+pub const TAIL_SEARCH_BYTES: u64 = 4 * MAX_RECORD_LINE_BYTES as u64;
+
+/// Bytes read backwards at a time by [`read_last_record`] (a real record is a few kB, so one
+/// read usually finds it).
+const TAIL_CHUNK_BYTES: u64 = 64 * 1024;
+
+/// What [`read_last_record`] found in the journal's tail.
+#[derive(Debug, Clone, PartialEq)]
+pub struct TailRead {
+    /// The newest valid record, if one lies within [`TAIL_SEARCH_BYTES`] of the end.
+    pub last: Option<Record>,
+    /// Lines after it that are not records (byte offset of the line in the file, reason),
+    /// newest first. Blank lines are not reported.
+    pub skipped: Vec<(u64, String)>,
+    /// Bytes read from the file (at most [`TAIL_SEARCH_BYTES`]).
+    pub bytes_read: u64,
+    /// The search stopped at [`TAIL_SEARCH_BYTES`] before the start of the file without
+    /// finding a record (an older record may exist further back).
+    pub gave_up: bool,
+}
+
+/// Reads the newest record of the journal at `path` backwards from its end, reading at most
+/// [`TAIL_SEARCH_BYTES`]: memory and time do not depend on the journal's size. Lines after the
+/// newest record that are not records are reported in [`TailRead::skipped`]; only a failure to
+/// open or read the file is an error.
+pub fn read_last_record(path: &Path) -> Result<TailRead, JournalError> {
+    let read_error = |source| JournalError::Read { path: path.to_owned(), source };
+    let file = File::open(path).map_err(read_error)?;
+    let length = file.metadata().map_err(read_error)?.len();
+    let mut tail = TailRead { last: None, skipped: Vec::new(), bytes_read: 0, gave_up: false };
+    // Bytes [cursor, ..) are examined, except `carry`: the start of the line that begins
+    // before `cursor` (its first bytes not read yet), and whether it ended with a newline.
+    let mut cursor = length;
+    let mut carry: Vec<u8> = Vec::new();
+    let mut carry_complete = false;
+    // The line being carried was already found too long: drop its earlier bytes too.
+    let mut carry_overlong = false;
+    while cursor > 0 {
+        if tail.bytes_read >= TAIL_SEARCH_BYTES {
+            tail.gave_up = true;
+            return Ok(tail);
+        }
+        let n = TAIL_CHUNK_BYTES.min(cursor).min(TAIL_SEARCH_BYTES - tail.bytes_read);
+        let start = cursor - n;
+        let mut chunk = vec![0u8; n as usize];
+        file.read_exact_at(&mut chunk, start).map_err(read_error)?;
+        tail.bytes_read += n;
+        cursor = start;
+        let newlines: Vec<usize> =
+            chunk.iter().enumerate().filter(|(_, b)| **b == b'\n').map(|(i, _)| i).collect();
+        let Some(&first_newline) = newlines.first() else {
+            // Still inside the carried line.
+            if !carry_overlong {
+                chunk.extend_from_slice(&carry);
+                carry = chunk;
+                if carry.len() > MAX_RECORD_LINE_BYTES {
+                    let reason = format!("longer than {MAX_RECORD_LINE_BYTES} bytes");
+                    tail.skipped.push((cursor, reason));
+                    carry = Vec::new();
+                    carry_overlong = true;
+                }
+            }
+            continue;
+        };
+        // The lines starting in this chunk, newest first: line k runs from just after newline
+        // k to newline k + 1, the newest one on into the carried bytes.
+        for k in (0..newlines.len()).rev() {
+            let line_start = newlines[k] + 1;
+            let offset = start + line_start as u64;
+            let found = match newlines.get(k + 1) {
+                Some(&end) => examine(&chunk[line_start..end], true, offset, &mut tail),
+                None if carry_overlong => {
+                    // The start of the over-long line, already reported.
+                    carry_overlong = false;
+                    None
+                }
+                None => {
+                    let mut line = chunk[line_start..].to_vec();
+                    line.extend_from_slice(&carry);
+                    examine(&line, carry_complete, offset, &mut tail)
+                }
+            };
+            if found.is_some() {
+                tail.last = found;
+                return Ok(tail);
+            }
+        }
+        carry = chunk[..first_newline].to_vec();
+        carry_complete = true;
+    }
+    // The file's first line.
+    if !carry_overlong {
+        if let Some(found) = examine(&carry, carry_complete, 0, &mut tail) {
+            tail.last = Some(found);
+        }
+    }
+    Ok(tail)
+}
+
+/// One line of the tail: the record it holds, or its skip reason noted in `tail`.
+fn examine(line: &[u8], complete: bool, offset: u64, tail: &mut TailRead) -> Option<Record> {
+    let mut read = JournalRead { records: Vec::new(), runs: Vec::new(), skipped: Vec::new() };
+    if line.len() > MAX_RECORD_LINE_BYTES {
+        tail.skipped.push((offset, format!("longer than {MAX_RECORD_LINE_BYTES} bytes")));
+        return None;
+    }
+    // A run record is a good line but not a survey record: passed over, not reported.
+    match parse_line(line, complete, &mut read) {
+        Some(reason) => {
+            tail.skipped.push((offset, reason));
+            None
+        }
+        None => read.records.pop(),
+    }
+}
+
 /// Parses one line into `read`; returns why it was skipped, if it was.
 fn parse_line(line: &[u8], complete: bool, read: &mut JournalRead) -> Option<String> {
     let text = match std::str::from_utf8(line) {
@@ -103,5 +225,149 @@ fn skip_rest_of_line(reader: &mut impl BufRead) -> std::io::Result<()> {
                 reader.consume(n);
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::journal::Status;
+    use std::io::Write;
+
+    /// A small record whose survey id carries `n`; `label_bytes` pads it to a chosen length.
+    fn record(n: usize, label_bytes: usize) -> Record {
+        Record {
+            record_version: crate::journal::RECORD_VERSION,
+            survey_id: format!("20261214T011530Z-{n:04}"),
+            time_utc: "2026-12-14T01:15:30Z".into(),
+            attempt: 1,
+            max_attempts: 1,
+            status: Status::Failed,
+            error: Some("motor fault".into()),
+            label: Some("x".repeat(label_bytes)),
+            depth_m: None,
+            device: None,
+            device_path: "/dev/ttyUSB0".into(),
+            config_digest: "d".into(),
+            positions: Vec::new(),
+            qc: Vec::new(),
+            raw_samples_path: None,
+            raw_capture_path: None,
+            static_recording: None,
+            station: None,
+            hole_angles: None,
+            solution: None,
+        }
+    }
+
+    fn line(record: &Record) -> Vec<u8> {
+        let mut line = record.to_line().unwrap().into_bytes();
+        if line.last() != Some(&b'\n') {
+            line.push(b'\n');
+        }
+        line
+    }
+
+    fn write(path: &Path, bytes: &[u8]) {
+        std::fs::write(path, bytes).unwrap();
+    }
+
+    #[test]
+    fn the_tail_finds_what_the_full_reader_finds_last() {
+        // Records of mixed lengths, so lines straddle the 64 KiB chunks at every offset, and
+        // each truncation of the file (a torn tail at any byte) compared with the full reader.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let mut bytes = Vec::new();
+        let mut ends = Vec::new();
+        for n in 0..60 {
+            bytes.extend(line(&record(n, (n * 7919) % 9000)));
+            ends.push(bytes.len());
+        }
+        let cuts =
+            ends.iter().flat_map(|&e| [e - 1, e, e + 1, e + 40]).filter(|&c| c <= bytes.len());
+        for cut in cuts.chain([0, 1, 65_536, 65_537, 131_071]) {
+            let cut = cut.min(bytes.len());
+            write(&path, &bytes[..cut]);
+            let full = read_journal(&path).unwrap();
+            let tail = read_last_record(&path).unwrap();
+            assert_eq!(tail.last.as_ref(), full.last(), "cut at {cut}");
+            assert!(!tail.gave_up);
+            // The only bad line there can be is the torn last one.
+            assert_eq!(tail.skipped.len(), full.skipped.len(), "cut at {cut}: {:?}", tail.skipped);
+            if let (Some((offset, reason)), Some((_, full_reason))) =
+                (tail.skipped.first(), full.skipped.first())
+            {
+                assert_eq!(reason, full_reason);
+                assert_eq!(
+                    *offset as usize,
+                    ends.iter().rev().find(|&&e| e < cut).map_or(0, |&e| e)
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn corrupt_and_over_long_lines_after_the_newest_record_are_skipped_and_reported() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let mut bytes = line(&record(1, 10));
+        bytes.extend(line(&record(2, 10)));
+        let newest_end = bytes.len() as u64;
+        bytes.extend(vec![b'y'; 3 * MAX_RECORD_LINE_BYTES / 2]);
+        bytes.extend(b"\n\n{\"not\": \"a record\"}\n\xff\xfe\n");
+        bytes.extend(b"{\"survey_id\": \"torn");
+        write(&path, &bytes);
+        let tail = read_last_record(&path).unwrap();
+        assert_eq!(tail.last, Some(record(2, 10)));
+        let reasons: Vec<&str> = tail.skipped.iter().map(|(_, r)| r.as_str()).collect();
+        assert_eq!(reasons.len(), 4, "{reasons:?}");
+        assert!(reasons[0].starts_with("incomplete last line"), "{reasons:?}");
+        assert!(reasons[1].starts_with("not UTF-8"), "{reasons:?}");
+        assert!(reasons[2].starts_with("not a journal record"), "{reasons:?}");
+        assert_eq!(reasons[3], format!("longer than {MAX_RECORD_LINE_BYTES} bytes"));
+        // Reported where the over-long line starts (or, found from its end, at or before it).
+        assert!(tail.skipped[3].0 >= newest_end);
+        assert!(tail.bytes_read < bytes.len() as u64 + 1);
+    }
+
+    #[test]
+    fn a_huge_journal_costs_a_bounded_read() {
+        // 1 GiB, sparse: a record at the very start, zeros, one record at the end. The tail
+        // reader reads one chunk; with no record at the end it gives up at the bound.
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let size = 1u64 << 30;
+        let newest = line(&record(7, 100));
+        {
+            let mut file = File::create(&path).unwrap();
+            file.write_all(&line(&record(1, 100))).unwrap();
+            file.set_len(size - newest.len() as u64 - 1).unwrap();
+            file.write_all_at(b"\n", size - newest.len() as u64 - 1).unwrap();
+            file.write_all_at(&newest, size - newest.len() as u64).unwrap();
+        }
+        let tail = read_last_record(&path).unwrap();
+        assert_eq!(tail.last, Some(record(7, 100)));
+        assert_eq!(tail.bytes_read, TAIL_CHUNK_BYTES);
+        assert!(tail.skipped.is_empty(), "{:?}", tail.skipped);
+
+        let file = std::fs::OpenOptions::new().write(true).open(&path).unwrap();
+        file.write_all_at(&vec![0u8; newest.len()], size - newest.len() as u64).unwrap();
+        let tail = read_last_record(&path).unwrap();
+        assert_eq!(tail.last, None);
+        assert!(tail.gave_up);
+        assert_eq!(tail.bytes_read, TAIL_SEARCH_BYTES);
+    }
+
+    #[test]
+    fn an_empty_journal_has_no_newest_record() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        write(&path, b"");
+        let tail = read_last_record(&path).unwrap();
+        assert_eq!((tail.last, tail.bytes_read, tail.gave_up), (None, 0, false));
+        write(&path, b"\n\n");
+        assert_eq!(read_last_record(&path).unwrap().last, None);
+        assert!(read_last_record(&dir.path().join("missing")).is_err());
     }
 }

@@ -1306,3 +1306,113 @@ fn a_journal_that_is_not_a_regular_file_is_refused_at_start() {
         );
     }
 }
+
+/// A journal that stalls the daemon's start (another process's lease holds its `open` for
+/// `lease-break-time`, as a hung network filesystem would) does not keep SIGTERM from stopping
+/// the daemon (fault 4).
+mod journal_start {
+    use super::*;
+    use crate::common::daemon::{FAST_SURVEY, daemon_config};
+    use crate::common::wait_for;
+    use northfinder::journal::{RECORD_VERSION, Record, Status};
+    use std::os::fd::AsRawFd;
+    use std::process::Stdio;
+
+    fn record(survey_id: &str) -> Record {
+        Record {
+            record_version: RECORD_VERSION,
+            survey_id: survey_id.into(),
+            time_utc: "2026-12-14T01:15:30Z".into(),
+            attempt: 1,
+            max_attempts: 1,
+            status: Status::Failed,
+            error: Some("motor fault".into()),
+            label: Some("the newest".into()),
+            depth_m: None,
+            device: None,
+            device_path: "/dev/ttyUSB0".into(),
+            config_digest: "d".into(),
+            positions: Vec::new(),
+            qc: Vec::new(),
+            raw_samples_path: None,
+            raw_capture_path: None,
+            static_recording: None,
+            station: None,
+            hole_angles: None,
+            solution: None,
+        }
+    }
+
+    #[test]
+    fn sigterm_stops_a_daemon_whose_journal_open_is_stalled() {
+        let lease_break_s: u64 = std::fs::read_to_string("/proc/sys/fs/lease-break-time")
+            .unwrap()
+            .trim()
+            .parse()
+            .unwrap();
+        assert!(
+            lease_break_s > 2 * crate::common::HANG_S,
+            "the stall must outlast the test's bound: lease-break-time is {lease_break_s} s"
+        );
+        let dir = tempfile::tempdir().unwrap();
+        let config_path = dir.path().join("northfinder.toml");
+        std::fs::write(
+            &config_path,
+            daemon_config(dir.path(), &dir.path().join("no-sonde"), FAST_SURVEY),
+        )
+        .unwrap();
+        let journal = dir.path().join("journal.jsonl");
+        let content = format!("{}\n", record("20261214T011530Z-0007").to_line().unwrap());
+        std::fs::write(&journal, &content).unwrap();
+        // A read lease: another process's open for writing waits until we let go (or for
+        // lease-break-time). The break notice (SIGIO) is ignored: the test only holds on.
+        // SAFETY: installs SIG_IGN, no handler code runs.
+        unsafe {
+            nix::sys::signal::signal(
+                nix::sys::signal::Signal::SIGIO,
+                nix::sys::signal::SigHandler::SigIgn,
+            )
+        }
+        .unwrap();
+        let leased = std::fs::File::open(&journal).unwrap();
+        // SAFETY: fcntl on a descriptor we own, integer arguments only.
+        let set = unsafe {
+            nix::libc::fcntl(leased.as_raw_fd(), nix::libc::F_SETLEASE, nix::libc::F_RDLCK)
+        };
+        assert_eq!(set, 0, "F_SETLEASE: {}", std::io::Error::last_os_error());
+        let mut child = Command::new(BIN)
+            .args(["run", "--config"])
+            .arg(&config_path)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        // The lease is being broken (F_GETLEASE says what we must downgrade to): the daemon
+        // is inside its open of the journal.
+        wait_for("the daemon to block opening the journal", || {
+            // SAFETY: as above.
+            let lease = unsafe { nix::libc::fcntl(leased.as_raw_fd(), nix::libc::F_GETLEASE) };
+            (lease == nix::libc::F_UNLCK).then_some(())
+        });
+        nix::sys::signal::kill(
+            nix::unistd::Pid::from_raw(child.id() as i32),
+            nix::sys::signal::Signal::SIGTERM,
+        )
+        .unwrap();
+        let exited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            wait_for("the daemon to stop on SIGTERM", || child.try_wait().unwrap())
+        }));
+        if exited.is_err() {
+            let _ = child.kill();
+            let _ = child.wait();
+            panic!("SIGTERM did not stop a daemon whose journal open is stalled");
+        }
+        let output = child.wait_with_output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(0), "{stderr}");
+        assert!(stderr.contains("stopped while opening the journal"), "{stderr}");
+        drop(leased);
+        assert_eq!(std::fs::read_to_string(&journal).unwrap(), content, "journal untouched");
+    }
+}
