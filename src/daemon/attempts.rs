@@ -451,7 +451,12 @@ impl Survey {
                     self.lose_attempt(format!("link lost: {reason}"), positions, Some(reason));
                 }
                 Action::Failed { failure, positions } => {
-                    self.end_unfinished(AttemptStatus::Failed, failure.to_string(), positions);
+                    let status = if failure.is_abort() {
+                        AttemptStatus::Aborted
+                    } else {
+                        AttemptStatus::Failed
+                    };
+                    self.end_unfinished(status, failure.to_string(), positions);
                 }
                 // Only `abort` cancels the sequencer, and it drains the cancel itself.
                 Action::Cancelled { .. } => {}

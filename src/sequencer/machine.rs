@@ -177,6 +177,53 @@ pub enum Failure {
         /// The last rejection.
         last: DwellRejection,
     },
+    /// Samples kept arriving but the sonde's clock did not advance with the host's: the
+    /// settling period or the dwell would never end ([`super::CLOCK_STALL_RATE`]).
+    #[error(
+        "the sonde's clock stalled: its device time advanced {device_elapsed_s:.6} s in {host_elapsed_s:.1} s of host time during the {period} at index {index} (a {period_s:.1} s {period} is allowed {bound_s:.1} s)"
+    )]
+    DeviceClockStalled {
+        /// Index position.
+        index: u8,
+        /// Which period it was.
+        period: Period,
+        /// The period's configured length, device s.
+        period_s: f64,
+        /// Device time the samples showed passing in the period, s.
+        device_elapsed_s: f64,
+        /// Host time spent in the period, s.
+        host_elapsed_s: f64,
+        /// The host-time bound that ran out, s.
+        bound_s: f64,
+    },
+    /// A sample's device time is so near the end of the u64 range that the end of the dwell
+    /// cannot be represented (a corrupt or wrapping sonde clock).
+    #[error(
+        "the sonde's device time {device_time_us} µs at index {index} is too near the end of its range to time a {dwell_s:.1} s dwell"
+    )]
+    DeviceTimeOverflow {
+        /// Index position.
+        index: u8,
+        /// The sample's device time, µs.
+        device_time_us: u64,
+        /// The dwell, s.
+        dwell_s: f64,
+    },
+    /// Samples kept arriving for the silence timeout but none could be used: each repeated
+    /// or went back on the sequence number or the device time.
+    #[error(
+        "no usable sample from the sonde for {timeout_s:.1} s (at index {index}): {dropped} samples arrived with non-increasing sequence numbers or device times ({unusable})"
+    )]
+    NoUsableSample {
+        /// Index position.
+        index: u8,
+        /// Samples dropped since the last one used.
+        dropped: u64,
+        /// Why they were dropped.
+        unusable: Unusable,
+        /// The silence timeout, s.
+        timeout_s: f64,
+    },
     /// Nothing arrived for the silence timeout: the link is presumed lost.
     #[error("no {what} from the sonde for {timeout_s:.1} s (at index {index})")]
     Silent {
@@ -208,11 +255,70 @@ impl std::fmt::Display for Silence {
     }
 }
 
+/// A device-time period of a position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Period {
+    /// The settling period after the lock.
+    Settle,
+    /// The dwell.
+    Dwell,
+}
+
+impl std::fmt::Display for Period {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(match self {
+            Period::Settle => "settling period",
+            Period::Dwell => "dwell",
+        })
+    }
+}
+
+/// Samples dropped since the last one used, by reason.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+pub struct Unusable {
+    /// The same sequence number as the last sample used.
+    pub duplicate_seq: u64,
+    /// A sequence number before the last one used.
+    pub older_seq: u64,
+    /// A device time before the last one used.
+    pub device_time_backwards: u64,
+}
+
+impl Unusable {
+    /// All of them.
+    pub fn total(&self) -> u64 {
+        self.duplicate_seq + self.older_seq + self.device_time_backwards
+    }
+}
+
+impl std::fmt::Display for Unusable {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} duplicate sequence numbers, {} older sequence numbers, {} device times going backwards",
+            self.duplicate_seq, self.older_seq, self.device_time_backwards
+        )
+    }
+}
+
 impl Failure {
     /// Whether this failure means the link is gone (journaled `aborted`, then reconnect)
     /// rather than a fault of the measurement (journaled `failed`).
     pub fn is_link_loss(&self) -> bool {
         matches!(self, Failure::Silent { .. })
+    }
+
+    /// Whether the attempt is journaled `aborted` (the sonde's link or clock failed, nothing
+    /// was wrong with the measurement) rather than `failed`.
+    pub fn is_abort(&self) -> bool {
+        self.is_link_loss()
+            || matches!(
+                self,
+                Failure::DeviceClockStalled { .. }
+                    | Failure::DeviceTimeOverflow { .. }
+                    | Failure::NoUsableSample { .. }
+            )
     }
 }
 
@@ -276,19 +382,12 @@ pub enum Action {
 enum Step {
     /// `status_at`: when to ask the sonde for its status if no lock report has come (a lock
     /// report lost to line noise must not cost the whole lock timeout); `None` once asked.
-    Moving {
-        deadline: Duration,
-        status_at: Option<Duration>,
-    },
-    Settling {
-        angle_rad: f64,
-        start_us: Option<u64>,
-    },
-    Dwelling {
-        angle_rad: f64,
-        end_us: u64,
-        acc: DwellAccumulator,
-    },
+    Moving { deadline: Duration, status_at: Option<Duration> },
+    /// `since`: host time the period began (the lock, or the rejection of a dwell), for the
+    /// stalled-clock bound.
+    Settling { angle_rad: f64, start_us: Option<u64>, since: Duration },
+    /// `since`: host time of the dwell's first sample.
+    Dwelling { angle_rad: f64, start_us: u64, end_us: u64, acc: DwellAccumulator, since: Duration },
 }
 
 /// Counters of the position in progress.
@@ -315,6 +414,8 @@ struct Pass {
     last_device_us: Option<u64>,
     last_sample_at: Duration,
     last_frame_at: Duration,
+    /// Samples dropped since the last one used (a stream of them is no silence).
+    unusable: Unusable,
 }
 
 /// The survey sequencer. Feed it [`Event`]s, drain [`Action`]s, wake it at
@@ -372,9 +473,9 @@ impl Sequencer {
                 let total = self.plan.settle_us();
                 (Phase::Settling { slot, index }, start_us.map_or(0, since), total)
             }
-            Step::Dwelling { end_us, .. } => {
+            Step::Dwelling { start_us, .. } => {
                 let total = self.plan.dwell_us();
-                (Phase::Dwelling { slot, index }, since(end_us.saturating_sub(total)), total)
+                (Phase::Dwelling { slot, index }, since(*start_us), total)
             }
         };
         Some(StepProgress {
@@ -400,8 +501,20 @@ impl Sequencer {
             Step::Moving { deadline, status_at } => {
                 status_at.unwrap_or(deadline).min(deadline).min(pass.last_frame_at + silence)
             }
-            _ => pass.last_sample_at.max(pass.counters.locked_at) + silence,
+            Step::Settling { since, .. } | Step::Dwelling { since, .. } => {
+                let silent_at = pass.last_sample_at.max(pass.counters.locked_at) + silence;
+                silent_at.min(self.stall_deadline(&pass.step, since))
+            }
         })
+    }
+
+    /// Host time at which the settling period or dwell begun at `since` counts as stalled.
+    fn stall_deadline(&self, step: &Step, since: Duration) -> Duration {
+        let bound = match step {
+            Step::Dwelling { .. } => self.plan.dwell_host_bound(),
+            _ => self.plan.settle_host_bound(),
+        };
+        since.saturating_add(bound)
     }
 
     /// Handles one event; its consequences are queued for [`poll_action`](Self::poll_action).
@@ -440,6 +553,7 @@ impl Sequencer {
             last_device_us: None,
             last_sample_at: at,
             last_frame_at: at,
+            unusable: Unusable::default(),
         });
         self.actions.push_back(Action::Send(Command::Stream { rate_hz: self.plan.sample_rate_hz }));
         self.actions.push_back(Action::Send(Command::Index { position: first }));
@@ -487,16 +601,55 @@ impl Sequencer {
             Step::Settling { .. } | Step::Dwelling { .. }
                 if at >= pass.last_sample_at.max(pass.counters.locked_at) + silence =>
             {
-                Some(Failure::Silent {
-                    what: Silence::Sample,
-                    index,
-                    timeout_s: self.plan.silence_timeout_s,
+                // Frames that kept coming but could not be used are no silence: say what
+                // they were.
+                let timeout_s = self.plan.silence_timeout_s;
+                Some(match pass.unusable.total() {
+                    0 => Failure::Silent { what: Silence::Sample, index, timeout_s },
+                    dropped => Failure::NoUsableSample {
+                        index,
+                        dropped,
+                        unusable: pass.unusable,
+                        timeout_s,
+                    },
                 })
+            }
+            Step::Settling { since, .. } | Step::Dwelling { since, .. }
+                if at >= self.stall_deadline(&pass.step, since) =>
+            {
+                Some(self.stalled(pass, at))
             }
             _ => None,
         };
         if let Some(failure) = failure {
             self.fail(failure);
+        }
+    }
+
+    /// The stalled-clock failure of the settling period or dwell in progress at `at`.
+    fn stalled(&self, pass: &Pass, at: Duration) -> Failure {
+        let index = self.plan.positions[pass.slot];
+        let last = pass.last_device_us.unwrap_or(0);
+        let (period, period_s, start_us, since, bound) = match pass.step {
+            Step::Dwelling { start_us, since, .. } => (
+                Period::Dwell,
+                self.plan.dwell_s,
+                Some(start_us),
+                since,
+                self.plan.dwell_host_bound(),
+            ),
+            Step::Settling { start_us, since, .. } => {
+                (Period::Settle, self.plan.settle_s, start_us, since, self.plan.settle_host_bound())
+            }
+            Step::Moving { .. } => (Period::Settle, self.plan.settle_s, None, at, Duration::ZERO),
+        };
+        Failure::DeviceClockStalled {
+            index,
+            period,
+            period_s,
+            device_elapsed_s: start_us.map_or(0, |start| last.saturating_sub(start)) as f64 * 1e-6,
+            host_elapsed_s: at.saturating_sub(since).as_secs_f64(),
+            bound_s: bound.as_secs_f64(),
         }
     }
 
@@ -514,7 +667,7 @@ impl Sequencer {
                 if let Step::Moving { .. } = pass.step {
                     // A lock elsewhere (a stale report) is not ours; the lock timeout still runs.
                     if position == index {
-                        pass.step = Step::Settling { angle_rad, start_us: None };
+                        pass.step = Step::Settling { angle_rad, start_us: None, since: at };
                         pass.counters.locked_at = at;
                         let wait_s = (at.saturating_sub(pass.counters.index_sent_at)).as_secs_f64();
                         let slot = pass.slot;
@@ -547,6 +700,11 @@ impl Sequencer {
                 // A step of 0 is a duplicate; one past half the range is an older frame.
                 if step == 0 || step > u32::MAX / 2 {
                     pass.counters.out_of_order += 1;
+                    if step == 0 {
+                        pass.unusable.duplicate_seq += 1;
+                    } else {
+                        pass.unusable.older_seq += 1;
+                    }
                     return;
                 }
                 u64::from(step - 1)
@@ -554,11 +712,13 @@ impl Sequencer {
         };
         if pass.last_device_us.is_some_and(|last| sample.device_time_us < last) {
             pass.counters.out_of_order += 1;
+            pass.unusable.device_time_backwards += 1;
             return;
         }
         pass.last_seq = Some(sample.seq);
         pass.last_device_us = Some(sample.device_time_us);
         pass.last_sample_at = at;
+        pass.unusable = Unusable::default();
         pass.counters.seq_gaps += missing;
         let t = sample.device_time_us;
         match &mut pass.step {
@@ -568,30 +728,45 @@ impl Sequencer {
                 self.finish_dwell(at);
                 // The closing sample lies after the dwell: it may open the next settling period.
                 if let Some(Pass { step: Step::Settling { .. }, .. }) = &self.pass {
-                    self.settle(sample);
+                    self.settle(sample, at);
                 }
             }
-            Step::Settling { .. } => self.settle(sample),
+            Step::Settling { .. } => self.settle(sample, at),
+        }
+        // A stalled clock shows while the samples flow: end it here too, not only on a tick.
+        if let Some(pass) = &self.pass
+            && let Step::Settling { since, .. } | Step::Dwelling { since, .. } = pass.step
+            && at >= self.stall_deadline(&pass.step, since)
+        {
+            let failure = self.stalled(pass, at);
+            self.fail(failure);
         }
     }
 
     /// A sample while settling: discard it, or open the dwell with it once settled.
-    fn settle(&mut self, sample: &Sample) {
+    fn settle(&mut self, sample: &Sample, at: Duration) {
         let settle_us = self.plan.settle_us();
         let dwell_us = self.plan.dwell_us();
         let Some(pass) = &mut self.pass else { return };
-        let Step::Settling { angle_rad, start_us } = &mut pass.step else { return };
+        let Step::Settling { angle_rad, start_us, .. } = &mut pass.step else { return };
         let t = sample.device_time_us;
         let start = *start_us.get_or_insert(t);
-        if t - start < settle_us {
+        // Device times never decrease within a pass (older ones are dropped), so t ≥ start.
+        if t.saturating_sub(start) < settle_us {
             pass.counters.settle_discarded += 1;
             return;
         }
-        let mut acc = DwellAccumulator::default();
-        acc.push(sample, 0);
-        pass.step = Step::Dwelling { angle_rad: *angle_rad, end_us: t + dwell_us, acc };
+        let angle_rad = *angle_rad;
         let slot = pass.slot;
         let index = self.plan.positions[slot];
+        let Some(end_us) = t.checked_add(dwell_us) else {
+            let dwell_s = self.plan.dwell_s;
+            self.fail(Failure::DeviceTimeOverflow { index, device_time_us: t, dwell_s });
+            return;
+        };
+        let mut acc = DwellAccumulator::default();
+        acc.push(sample, 0);
+        pass.step = Step::Dwelling { angle_rad, start_us: t, end_us, acc, since: at };
         self.actions.push_back(Action::DwellStarted { slot, index, device_time_us: t });
     }
 
@@ -611,7 +786,7 @@ impl Sequencer {
                 self.fail(Failure::NotStill { index, dwells: rejected, last: reason });
                 return;
             }
-            pass.step = Step::Settling { angle_rad, start_us: None };
+            pass.step = Step::Settling { angle_rad, start_us: None, since: at };
             let retry = rejected;
             self.actions.push_back(Action::DwellRejected { slot, index, retry, reason, stats });
             return;

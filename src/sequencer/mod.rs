@@ -3,7 +3,9 @@
 //! [`Sequencer`] runs one capture pass: for each position of the [`SurveyPlan`] it commands the
 //! motor, waits for the lock (host-time timeout), discards the settling period and averages the
 //! dwell (both in device time), rejects and re-captures shaken dwells, and counts lost and
-//! rejected frames. It does no IO and reads no clock; the daemon drives it.
+//! rejected frames. It does no IO and reads no clock; the daemon drives it. A sonde whose clock
+//! stalls (samples arriving, device time not advancing) is caught by a host-time bound on the
+//! settle and the dwell ([`CLOCK_STALL_RATE`]).
 
 pub mod accumulate;
 pub mod machine;
@@ -16,8 +18,11 @@ mod tests;
 
 pub use accumulate::{DwellStats, Welford};
 pub use machine::{
-    Action, CaptureResult, Event, Failure, Phase, PositionStats, Sequencer, Silence, StepProgress,
+    Action, CaptureResult, Event, Failure, Period, Phase, PositionStats, Sequencer, Silence,
+    StepProgress, Unusable,
 };
-pub use plan::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
+pub use plan::{
+    CLOCK_STALL_RATE, PlanError, StillnessLimits, SurveyPlan, ValidPlan, host_bound_of,
+};
 pub use static_pass::{MAX_STATIC_DURATION_S, static_plan};
 pub use stillness::DwellRejection;

@@ -130,6 +130,33 @@ impl SurveyPlan {
     pub fn silence_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.silence_timeout_s.max(0.0))
     }
+
+    /// Host time the settling period may take before the sonde's clock counts as stalled
+    /// ([`host_bound_of`]).
+    pub fn settle_host_bound(&self) -> Duration {
+        host_bound_of(self.settle_s, self.silence_timeout_s)
+    }
+
+    /// Host time a dwell may take before the sonde's clock counts as stalled
+    /// ([`host_bound_of`]).
+    pub fn dwell_host_bound(&self) -> Duration {
+        host_bound_of(self.dwell_s, self.silence_timeout_s)
+    }
+}
+
+/// A settling period or dwell of `period_s` device seconds must end within
+/// `period_s / CLOCK_STALL_RATE + silence_timeout_s` host seconds, or the sonde's clock counts
+/// as stalled: a device clock running at half the host's rate or faster passes (real clocks
+/// differ by parts per million), the silence timeout covers the wait for the first sample and
+/// the link's delivery delay, and a frozen clock, or one creeping by a microsecond per sample,
+/// ends the attempt instead of holding it for ever.
+pub const CLOCK_STALL_RATE: f64 = 0.5;
+
+/// The host-time bound of a device-time period ([`CLOCK_STALL_RATE`]).
+pub fn host_bound_of(period_s: f64, silence_timeout_s: f64) -> Duration {
+    // Saturating: a plan of absurd length gets no bound rather than a panic.
+    Duration::try_from_secs_f64((period_s / CLOCK_STALL_RATE + silence_timeout_s).max(0.0))
+        .unwrap_or(Duration::MAX)
 }
 
 /// A [`SurveyPlan`] that passed [`SurveyPlan::validate`]. The sequencer takes only this, so it

@@ -467,3 +467,150 @@ fn progress_follows_the_settle_and_dwell_in_device_time() {
     sonde.samples(0, 3, 1.0, 500_000);
     assert_eq!(sonde.seq.progress().unwrap().phase, Phase::Moving { slot: 1, index: 1 });
 }
+
+/// The sample after the last one sent, at device time `device_us` (the scripted clock is not
+/// advanced).
+fn raw_sample(seq: u32, device_us: u64) -> Sample {
+    let (g, ax, ay) = truth(0);
+    Sample {
+        seq,
+        device_time_us: device_us,
+        gyro_rad_s: g,
+        accel_x_m_s2: ax,
+        accel_y_m_s2: ay,
+        temperature_c: 25.0,
+    }
+}
+
+#[test]
+fn a_frozen_device_clock_ends_the_settling_period_by_its_host_bound() {
+    // 1 s settle, 3 s silence timeout: the settle may take 1/0.5 + 3 = 5 s of host time.
+    let mut sonde = Sonde::new(plan());
+    let bound = Duration::from_secs(5);
+    assert_eq!(sonde.seq.plan().settle_host_bound(), bound);
+    sonde.start();
+    sonde.lock(0);
+    let locked_at = sonde.host;
+    // Samples keep coming every 10 ms of host time, their timestamps frozen: never silent.
+    sonde.samples(0, 499, 1.0, 0);
+    assert!(sonde.failure().is_none(), "{:?}", sonde.failure());
+    assert_eq!(sonde.seq.poll_timeout(), Some(locked_at + bound));
+    sonde.samples(0, 1, 1.0, 0);
+    let failure = sonde.failure().expect("the stalled clock ends the pass").clone();
+    assert!(
+        matches!(
+            failure,
+            Failure::DeviceClockStalled { index: 0, period: Period::Settle, device_elapsed_s, .. }
+                if device_elapsed_s == 0.0
+        ),
+        "{failure:?}"
+    );
+    assert!(failure.is_abort() && !failure.is_link_loss());
+    let text = failure.to_string();
+    assert!(text.contains("the sonde's clock stalled"), "{text}");
+    assert!(text.contains("settling period at index 0"), "{text}");
+    assert!(sonde.seq.is_idle());
+    assert_eq!(sonde.sent().last(), Some(&Command::Stream { rate_hz: 0 }));
+}
+
+#[test]
+fn a_creeping_device_clock_ends_the_dwell_on_a_tick() {
+    // 1 µs per sample (100 µs of device time per host second): the 2 s dwell would take
+    // 5.6 hours; its bound is 2/0.5 + 3 = 7 s of host time from its first sample.
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 101, 1.0, 10_000);
+    assert!(matches!(sonde.seq.phase(), Phase::Dwelling { .. }));
+    let dwell_started = sonde.host;
+    // 6 s of creeping samples: the silence timer never runs out.
+    sonde.samples(0, 600, 1.0, 1);
+    let deadline = dwell_started + Duration::from_secs(7);
+    assert_eq!(sonde.seq.poll_timeout(), Some(deadline));
+    // The link stays busy but the tick at the deadline (the daemon's timer) ends it.
+    sonde.event(Event::Tick { at: deadline - Duration::from_millis(1) });
+    assert!(sonde.failure().is_none());
+    sonde.event(Event::Tick { at: deadline });
+    match sonde.failure().expect("stalled") {
+        Failure::DeviceClockStalled {
+            period, device_elapsed_s, host_elapsed_s, bound_s, ..
+        } => {
+            assert_eq!(*period, Period::Dwell);
+            // The dwell's first sample, then 10 ms to the next, then 599 × 1 µs.
+            assert!((device_elapsed_s - 10_599e-6).abs() < 1e-9, "{device_elapsed_s}");
+            assert!((host_elapsed_s - 7.0).abs() < 1e-9 && (bound_s - 7.0).abs() < 1e-9);
+        }
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn a_device_clock_at_a_fraction_of_the_host_rate_above_the_bound_still_surveys() {
+    // 6 ms of device time per 10 ms of host time (0.6 × the host's rate, above the 0.5 the
+    // bound allows): slow, but every position completes.
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    for index in 0..4 {
+        sonde.lock(index);
+        sonde.samples(index, 520, 1.0, 6_000);
+    }
+    assert!(sonde.failure().is_none(), "{:?}", sonde.failure());
+    assert!(sonde.capture().is_some());
+}
+
+#[test]
+fn a_device_time_near_u64_max_is_an_error_not_a_wrap() {
+    let mut sonde = Sonde::new(plan());
+    sonde.device_us = u64::MAX - 1_500_000; // settles, then the 2 s dwell's end overflows
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 101, 1.0, 10_000);
+    let failure = sonde.failure().expect("overflow reported").clone();
+    assert!(
+        matches!(failure, Failure::DeviceTimeOverflow { index: 0, device_time_us, .. }
+            if device_time_us == u64::MAX - 500_000),
+        "{failure:?}"
+    );
+    assert!(failure.is_abort());
+    assert!(failure.to_string().contains("too near the end of its range"), "{failure}");
+    assert!(sonde.seq.is_idle());
+}
+
+#[test]
+fn a_stream_of_duplicate_sequence_numbers_is_named_not_called_silence() {
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 10, 1.0, 10_000);
+    let last_used = sonde.host;
+    let seq = sonde.next_seq.wrapping_sub(1);
+    let device_us = sonde.device_us - 10_000;
+    // The sonde repeats its last frame every 10 ms; a few older seqs and times mixed in.
+    for k in 0..300u64 {
+        sonde.host += Duration::from_millis(10);
+        let sample = match k % 100 {
+            0 => raw_sample(seq.wrapping_sub(3), device_us),
+            1 => raw_sample(seq.wrapping_add(1), device_us - 1),
+            _ => raw_sample(seq, device_us),
+        };
+        sonde.message(Message::Sample(sample));
+    }
+    let deadline = last_used + Duration::from_secs(3);
+    sonde.event(Event::Tick { at: deadline });
+    let failure = sonde.failure().expect("ends at the silence timeout").clone();
+    match &failure {
+        Failure::NoUsableSample { index: 0, dropped, unusable, .. } => {
+            assert_eq!(*dropped, 300);
+            assert_eq!(
+                *unusable,
+                Unusable { duplicate_seq: 294, older_seq: 3, device_time_backwards: 3 }
+            );
+        }
+        other => panic!("{other:?}"),
+    }
+    let text = failure.to_string();
+    assert!(!text.contains("no sample from the sonde"), "{text}");
+    assert!(text.contains("300 samples arrived with non-increasing sequence numbers"), "{text}");
+    assert!(text.contains("294 duplicate sequence numbers"), "{text}");
+    assert!(failure.is_abort() && !failure.is_link_loss());
+}
