@@ -282,6 +282,8 @@ pub struct FaultsConfig {
     pub unplug: UnplugFault,
     /// The sonde resets itself once.
     pub reset: ResetFault,
+    /// The sonde's clock stalls: timestamps stop advancing (or creep).
+    pub clock: ClockFault,
 }
 
 /// Vibration bursts: broadband shaking added to every sensor.
@@ -385,6 +387,36 @@ pub struct ResetFault {
     pub after_index_commands: u32,
     /// Firmware version reported after the reset (empty: unchanged).
     pub firmware: String,
+}
+
+/// What a stalled sonde clock reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ClockStallMode {
+    /// Every timestamp from `start_s` on is the time reached at `start_s`.
+    #[default]
+    Frozen,
+    /// From `start_s` on each sample's timestamp is 1 µs after the previous one.
+    Creep,
+}
+
+/// The sonde's clock stalls: from `start_s` (the true device time) the timestamps of samples
+/// and status reports stop following it. Sampling, pacing and physics go on at the true time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ClockFault {
+    /// Switch.
+    pub enabled: bool,
+    /// Device time at which the clock stalls, s.
+    pub start_s: f64,
+    /// What the stalled clock reports.
+    pub mode: ClockStallMode,
+}
+
+impl Default for ClockFault {
+    fn default() -> Self {
+        Self { enabled: false, start_s: 30.0, mode: ClockStallMode::Frozen }
+    }
 }
 
 impl Default for SimConfig {
@@ -736,6 +768,7 @@ impl SimConfig {
         if !f.reset.firmware.is_empty() {
             wire_text("faults.reset.firmware", &f.reset.firmware)?;
         }
+        non_negative("faults.clock.start_s", f.clock.start_s)?;
         Ok(())
     }
 }

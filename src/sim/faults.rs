@@ -1,5 +1,5 @@
 //! The injectable faults: vibration bursts, dropped frames, a stalling motor, silence, unplug
-//! windows and corrupted bytes. Each is off unless switched on in the config; each random one
+//! windows, corrupted bytes and a stalling clock. Each is off unless switched on in the config; each random one
 //! draws from its own RNG stream, so switching one on does not change the others' numbers.
 //!
 //! Pure: device time (µs) is a parameter.
@@ -8,7 +8,7 @@ use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::config::{FaultsConfig, SimConfig};
+use super::config::{ClockStallMode, FaultsConfig, SimConfig};
 use super::motor::Stall;
 use super::physics::Reading;
 use crate::units;
@@ -164,6 +164,43 @@ impl Window {
     /// Whether `t_us` is inside.
     pub fn contains(&self, t_us: u64) -> bool {
         (self.start_us..self.end_us).contains(&t_us)
+    }
+}
+
+/// The timestamps a sonde with a stalling clock reports.
+#[derive(Debug, Clone)]
+pub struct StalledClock {
+    /// When it stalls and how, if switched on.
+    stall: Option<(u64, ClockStallMode)>,
+    /// Samples stamped since the stall (the creep's microseconds).
+    stamped: u64,
+}
+
+impl StalledClock {
+    /// From the config.
+    pub fn new(config: &FaultsConfig) -> Self {
+        let c = &config.clock;
+        Self { stall: c.enabled.then_some((seconds_to_us(c.start_s), c.mode)), stamped: 0 }
+    }
+
+    /// The timestamp of a sample taken at the true device time `t_us`.
+    pub fn stamp_sample(&mut self, t_us: u64) -> u64 {
+        let stamp = self.stamp(t_us);
+        if self.stall.is_some_and(|(start, _)| t_us >= start) {
+            self.stamped += 1;
+        }
+        stamp
+    }
+
+    /// The timestamp of a report (status) at `t_us`; it does not move the creep.
+    pub fn stamp(&self, t_us: u64) -> u64 {
+        match self.stall {
+            Some((start, mode)) if t_us >= start => match mode {
+                ClockStallMode::Frozen => start,
+                ClockStallMode::Creep => start.saturating_add(self.stamped),
+            },
+            _ => t_us,
+        }
     }
 }
 

@@ -97,6 +97,7 @@ pub struct Sonde {
     silence: Option<Window>,
     /// Index commands still carried out before the reset fault, until it has happened.
     index_commands_before_reset: Option<u32>,
+    clock: faults::StalledClock,
     temperature_rng: ChaCha8Rng,
     now_us: u64,
     stream: Option<Stream>,
@@ -130,6 +131,7 @@ impl Sonde {
                 .reset
                 .enabled
                 .then_some(config.faults.reset.after_index_commands),
+            clock: faults::StalledClock::new(&config.faults),
             temperature_rng: rng_for(seed, RngStream::Temperature),
             now_us: 0,
             stream: None,
@@ -238,7 +240,7 @@ impl Sonde {
                     motor: self.motor.state(),
                     stream_rate_hz: self.stream_rate_hz(),
                     temperature_c,
-                    device_time_us: now,
+                    device_time_us: self.clock.stamp(now),
                 }));
             }
             Command::Index { position } => {
@@ -418,7 +420,7 @@ impl Sonde {
         self.seq = self.seq.wrapping_add(1);
         Sample {
             seq,
-            device_time_us: t_us,
+            device_time_us: self.clock.stamp_sample(t_us),
             gyro_rad_s: r.gyro_rad_s,
             accel_x_m_s2: r.accel_x_m_s2,
             accel_y_m_s2: r.accel_y_m_s2,
@@ -645,6 +647,40 @@ mod tests {
         let now = s.now_us();
         let _ = s.handle(&Command::Stream { rate_hz: 10 }, now);
         assert_eq!(samples(&s.advance(now + 1_000_000))[0].seq, 0);
+    }
+
+    #[test]
+    fn a_stalled_clock_freezes_or_creeps_the_stamps_while_frames_keep_coming() {
+        use super::super::config::ClockStallMode;
+        for (mode, step_us) in [(ClockStallMode::Frozen, 0), (ClockStallMode::Creep, 1)] {
+            let mut config = SimConfig::default();
+            config.faults.clock.enabled = true;
+            config.faults.clock.start_s = 1.0;
+            config.faults.clock.mode = mode;
+            let clean = {
+                let mut s = Sonde::new(&SimConfig::default()).unwrap();
+                let _ = s.handle(&Command::Stream { rate_hz: 10 }, 0);
+                samples(&s.advance(3_000_000))
+            };
+            let mut s = Sonde::new(&config).unwrap();
+            let _ = s.handle(&Command::Stream { rate_hz: 10 }, 0);
+            let out = samples(&s.advance(3_000_000));
+            // Same frames at the same rate, consecutive seqs, same readings: only the stamps.
+            assert_eq!(out.len(), clean.len());
+            for (k, (got, want)) in out.iter().zip(&clean).enumerate() {
+                assert_eq!((got.seq, got.gyro_rad_s), (want.seq, want.gyro_rad_s));
+                let expected = if want.device_time_us < 1_000_000 {
+                    want.device_time_us
+                } else {
+                    1_000_000 + step_us * (k as u64 - 9)
+                };
+                assert_eq!(got.device_time_us, expected, "{mode:?} sample {k}");
+            }
+            let now = s.now_us();
+            let status = s.handle(&Command::Status, now);
+            let Some(Message::Status(status)) = status.first() else { panic!("{status:?}") };
+            assert_eq!(status.device_time_us, 1_000_000 + step_us * 21, "{mode:?}");
+        }
     }
 
     #[test]

@@ -122,6 +122,46 @@ fn a_motor_that_never_locks_gives_a_failed_record_with_a_clear_error() {
     assert!(record.solution.is_none());
 }
 
+/// A sonde whose clock stalls mid-survey (fault 6): frames keep coming, device time stops (or
+/// creeps by 1 µs a sample), and the attempt ends `aborted` by the host-time bound of the
+/// settle or dwell (period / 0.5 + silence timeout), naming the stalled clock, instead of never.
+#[test]
+fn a_stalled_sonde_clock_ends_the_survey_aborted_naming_the_clock() {
+    use northfinder::sim::config::ClockStallMode;
+    // settle 1 s, dwell 2 s, silence 1 s: bounds 3 s and 5 s of host time. The first
+    // position settles over device time 0..1 s and dwells over 1..3 s.
+    for (mode, start_s, period) in
+        [(ClockStallMode::Frozen, 2.0, "dwell"), (ClockStallMode::Creep, 0.5, "settling period")]
+    {
+        let mut sim = sim(0.0, 20.0, 0.0, 45.0, 9);
+        sim.faults.clock.enabled = true;
+        sim.faults.clock.start_s = start_s;
+        sim.faults.clock.mode = mode;
+        let mut config = config(45.0, ZAxis::Up);
+        config.survey.settle_s = 1.0;
+        config.survey.dwell_s = 2.0;
+        config.survey.silence_timeout_s = 1.0;
+        // Bounded: before the fix this survey never ended.
+        let dir = tempfile::tempdir().unwrap();
+        let runtime = tokio::runtime::Builder::new_current_thread().enable_all().build().unwrap();
+        let bound = std::time::Duration::from_secs(3 * crate::common::HANG_S);
+        let survey = runtime
+            .block_on(async {
+                tokio::time::timeout(bound, survey_against_simulator(sim, config, dir.path())).await
+            })
+            .unwrap_or_else(|_| panic!("{mode:?}: the survey did not end"))
+            .unwrap();
+        assert_eq!(survey.outcome, Outcome::Surveyed(AttemptStatus::Aborted), "{mode:?}");
+        assert_eq!(survey.records.len(), 1, "{mode:?}: not retried: {:?}", survey.records);
+        let record = &survey.records[0];
+        assert_eq!(record.status, Status::Aborted);
+        let error = record.error.as_deref().unwrap_or_default();
+        assert!(error.starts_with("the sonde's clock stalled"), "{mode:?}: {error}");
+        assert!(error.contains(&format!("during the {period} at index 0")), "{mode:?}: {error}");
+        assert!(record.positions.is_empty(), "{mode:?}: {:?}", record.positions);
+    }
+}
+
 #[test]
 fn corrupted_bytes_and_dropped_frames_are_survived_with_a_correct_result() {
     let mut sim = sim(10.0, 35.0, 140.0, 52.0, 11);
