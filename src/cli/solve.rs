@@ -24,7 +24,9 @@ use crate::solver::{
 #[derive(Debug, Clone, clap::Args)]
 pub struct Args {
     /// Input CSV (`-` for standard input); header
-    /// `capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2` (capture and board_angle_deg optional).
+    /// `capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2` (capture and board_angle_deg optional);
+    /// the rows of one capture together, at most 1024 of them. Read as a stream in bounded
+    /// memory, whatever its length.
     #[arg(long, value_name = "PATH|-")]
     pub input: String,
     /// Geodetic latitude of the site, degrees (−89..89).

@@ -5,8 +5,14 @@
 //! `capture` column a new capture starts whenever an index already present in the current one
 //! appears again, and captures are numbered 1, 2, … Blank lines and lines starting with `#` are
 //! skipped. Pure: the caller reads the lines (and caps their length, [`MAX_LINE_BYTES`]).
+//!
+//! Memory is bounded whatever the input's length: a capture holds at most
+//! [`MAX_ROWS_PER_CAPTURE`] rows (more is an error naming the line), and a capture id that
+//! reappears after other captures is caught while it is among the last
+//! [`MAX_REMEMBERED_CAPTURES`] ids (and [`MAX_REMEMBERED_ID_BYTES`] of id text); an id older
+//! than that is not remembered, and its rows are solved as a capture of their own.
 
-use std::collections::HashSet;
+use std::collections::{HashMap, VecDeque};
 
 use serde::Serialize;
 
@@ -14,6 +20,17 @@ use super::{Capture, IndexAverage};
 
 /// Longest accepted input line, bytes (a valid row is well under 200).
 pub const MAX_LINE_BYTES: usize = 4096;
+
+/// Most rows one capture may have: a survey dwells at a handful of positions (the daemon's
+/// plans at 3 or 4, a file without a capture column at most 256 distinct indexes), so a longer
+/// run of one id is a malformed file, not a capture to hold in memory.
+pub const MAX_ROWS_PER_CAPTURE: usize = 1024;
+
+/// How many of the latest capture ids are remembered to catch one that reappears.
+pub const MAX_REMEMBERED_CAPTURES: usize = 16_384;
+
+/// Most bytes of id text remembered (long ids shorten the memory to fewer captures).
+pub const MAX_REMEMBERED_ID_BYTES: usize = 1 << 20;
 
 /// A bad input line: always says which line and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
@@ -111,13 +128,29 @@ pub enum CsvError {
     },
     /// Rows of one capture are not contiguous.
     #[error(
-        "line {line}: capture `{capture}` appeared earlier; rows of one capture must be together"
+        "line {line}: capture `{capture}` appeared earlier (from line {first_line}); rows of one capture must be together"
     )]
     CaptureNotContiguous {
         /// Line number.
         line: usize,
         /// The capture id.
         capture: String,
+        /// The line its earlier rows started at.
+        first_line: usize,
+    },
+    /// A capture has more rows than [`MAX_ROWS_PER_CAPTURE`].
+    #[error(
+        "line {line}: capture `{capture}` (from line {first_line}) has more than {max} rows: a capture is one row per dwell position"
+    )]
+    CaptureTooLong {
+        /// Line number of the row past the limit.
+        line: usize,
+        /// The capture id (its ordinal without a capture column).
+        capture: String,
+        /// The line its rows started at.
+        first_line: usize,
+        /// The limit.
+        max: usize,
     },
 }
 
@@ -299,12 +332,39 @@ pub struct ParsedCapture {
     pub capture: Capture,
 }
 
-/// Groups rows into captures (rows of one capture contiguous).
+/// Groups rows into captures (rows of one capture contiguous), in bounded memory.
 #[derive(Debug, Default)]
 pub struct Assembler {
     current: Option<(String, ParsedCapture)>,
-    seen: HashSet<String>,
+    recent: RecentIds,
     ordinal: u64,
+}
+
+/// The latest capture ids and the line each started at, oldest forgotten first, within
+/// [`MAX_REMEMBERED_CAPTURES`] ids and [`MAX_REMEMBERED_ID_BYTES`] of text.
+#[derive(Debug, Default)]
+struct RecentIds {
+    first_lines: HashMap<Box<str>, usize>,
+    order: VecDeque<Box<str>>,
+    bytes: usize,
+}
+
+impl RecentIds {
+    /// Remembers `id` starting at `line`; the line it started at before, if remembered.
+    fn insert(&mut self, id: &str, line: usize) -> Option<usize> {
+        if let Some(&first) = self.first_lines.get(id) {
+            return Some(first);
+        }
+        self.bytes += id.len();
+        self.first_lines.insert(id.into(), line);
+        self.order.push_back(id.into());
+        while self.order.len() > MAX_REMEMBERED_CAPTURES || self.bytes > MAX_REMEMBERED_ID_BYTES {
+            let Some(oldest) = self.order.pop_front() else { break };
+            self.bytes -= oldest.len();
+            self.first_lines.remove(&oldest);
+        }
+        None
+    }
 }
 
 impl Assembler {
@@ -319,6 +379,14 @@ impl Assembler {
         };
         if !starts_new {
             if let Some((_, pc)) = self.current.as_mut() {
+                if pc.capture.positions.len() >= MAX_ROWS_PER_CAPTURE {
+                    return Err(CsvError::CaptureTooLong {
+                        line: line_no,
+                        capture: truncated(&pc.id.to_string()),
+                        first_line: pc.first_line,
+                        max: MAX_ROWS_PER_CAPTURE,
+                    });
+                }
                 pc.capture.positions.push(row.average);
             }
             return Ok(None);
@@ -326,10 +394,11 @@ impl Assembler {
         self.ordinal += 1;
         let (key, id) = match row.capture {
             Some(text) => {
-                if !self.seen.insert(text.clone()) {
+                if let Some(first_line) = self.recent.insert(&text, line_no) {
                     return Err(CsvError::CaptureNotContiguous {
                         line: line_no,
                         capture: truncated(&text),
+                        first_line,
                     });
                 }
                 let id = CaptureId::parse(&text);
@@ -425,6 +494,53 @@ mod tests {
         assert!(a.push(parse_row(&h, "a,0,0,0,0", 2, 4).unwrap(), 2).unwrap().is_none());
         assert!(a.push(parse_row(&h, "b,0,0,0,0", 3, 4).unwrap(), 3).unwrap().is_some());
         let e = a.push(parse_row(&h, "a,1,0,0,0", 4, 4).unwrap(), 4).unwrap_err();
-        assert!(matches!(e, CsvError::CaptureNotContiguous { line: 4, .. }));
+        assert!(matches!(e, CsvError::CaptureNotContiguous { line: 4, first_line: 2, .. }));
+    }
+
+    #[test]
+    fn a_capture_longer_than_the_bound_is_an_error_naming_its_line() {
+        let h = parse_header("capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2", 1).unwrap();
+        let mut a = Assembler::default();
+        for line in 2..2 + MAX_ROWS_PER_CAPTURE {
+            assert!(a.push(parse_row(&h, "c7,0,0,0,0", line, 4).unwrap(), line).unwrap().is_none());
+        }
+        let line = 2 + MAX_ROWS_PER_CAPTURE;
+        let e = a.push(parse_row(&h, "c7,0,0,0,0", line, 4).unwrap(), line).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            format!(
+                "line {line}: capture `c7` (from line 2) has more than {MAX_ROWS_PER_CAPTURE} rows: a capture is one row per dwell position"
+            )
+        );
+    }
+
+    #[test]
+    fn reappearing_ids_are_caught_within_the_remembered_window_in_bounded_memory() {
+        let h = parse_header("capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2", 1).unwrap();
+        let mut a = Assembler::default();
+        let total = 3 * MAX_REMEMBERED_CAPTURES;
+        for n in 0..total {
+            let line = n + 2;
+            a.push(parse_row(&h, &format!("{n},0,0,0,0"), line, 4).unwrap(), line).unwrap();
+            assert!(a.recent.order.len() <= MAX_REMEMBERED_CAPTURES);
+            assert_eq!(a.recent.order.len(), a.recent.first_lines.len());
+        }
+        // The oldest remembered id is caught, with the line it started at.
+        let oldest = total - MAX_REMEMBERED_CAPTURES;
+        let row = parse_row(&h, &format!("{oldest},0,0,0,0"), total + 2, 4).unwrap();
+        let e = a.push(row, total + 2).unwrap_err();
+        assert!(
+            matches!(e, CsvError::CaptureNotContiguous { first_line, .. } if first_line == oldest + 2),
+            "{e:?}"
+        );
+        // Long ids: the text budget holds, fewer of them are remembered.
+        let mut a = Assembler::default();
+        let long = "x".repeat(3000);
+        for n in 0..1000 {
+            let line = n + 2;
+            a.push(parse_row(&h, &format!("{long}{n},0,0,0,0"), line, 4).unwrap(), line).unwrap();
+        }
+        assert!(a.recent.bytes <= MAX_REMEMBERED_ID_BYTES);
+        assert!(a.recent.order.len() < 1000 && a.recent.order.len() > 300);
     }
 }

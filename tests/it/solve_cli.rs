@@ -389,3 +389,70 @@ fn plan_output_keeps_its_fields_and_values() {
     );
     assert_same_values(&got, &want, "plan");
 }
+
+/// Peak resident memory of a running process, kB (`VmHWM` of /proc/PID/status).
+fn peak_rss_kb(pid: u32) -> u64 {
+    let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap();
+    let line = status.lines().find(|l| l.starts_with("VmHWM:")).unwrap();
+    line["VmHWM:".len()..].trim().trim_end_matches("kB").trim().parse().unwrap()
+}
+
+/// `solve`'s memory does not grow with its input (fault 8): a million distinct capture ids
+/// streamed through it. Its peak is read while it waits for more input, after it has taken
+/// in all but the last 128 KiB (the pipe and its read buffer): before, every id was kept in
+/// a set (~110 MB per million); now only the last 16,384 ids are remembered (~2 MB).
+#[test]
+fn a_million_captures_stream_through_solve_in_bounded_memory() {
+    let captures = 1_000_000usize;
+    let mut input = String::from("capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2\n");
+    for n in 0..captures {
+        // One dwell each: every capture fails quickly ("missing index position(s)"), so the
+        // run measures the reader, not the solver.
+        input.push_str(&format!("{n},0,1e-5,0.1,9.8\n"));
+    }
+    let mut args = vec!["solve", "--input", "-", "--latitude-deg", "60.5"];
+    args.extend_from_slice(&PAPER_NOISE);
+    let mut child = Command::new(BIN)
+        .args(&args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::null())
+        .stderr(Stdio::null())
+        .spawn()
+        .unwrap();
+    let mut pipe = child.stdin.take().unwrap();
+    pipe.write_all(input.as_bytes()).unwrap();
+    pipe.flush().unwrap();
+    let peak_kb = peak_rss_kb(child.id());
+    drop(pipe);
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(1), "every capture fails, none is malformed");
+    // The binary alone peaks at a few MB; 30 MB leaves room for the allocator while a
+    // set of a million ids would need several times that.
+    assert!(peak_kb < 30_000, "peak resident memory {peak_kb} kB");
+}
+
+/// An endless capture (one id on every row) is refused at the bound with the file and line,
+/// instead of being held in memory until it ends (fault 8: 1.27 GB before).
+#[test]
+fn an_endless_capture_is_refused_naming_file_and_line() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("endless.csv");
+    let mut input = String::from("capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2\n");
+    for _ in 0..2_000_000 {
+        input.push_str("7,0,1e-5,0.1,9.8\n");
+    }
+    std::fs::write(&path, input).unwrap();
+    let path_text = path.to_str().unwrap();
+    let mut args = vec!["solve", "--input", path_text, "--latitude-deg", "60.5"];
+    args.extend_from_slice(&PAPER_NOISE);
+    let out = Command::new(BIN).args(&args).output().unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(2), "{stderr}");
+    let max = northfinder::solver::csv::MAX_ROWS_PER_CAPTURE;
+    let expected = format!(
+        "northfinder solve: {path_text}: line {}: capture `7` (from line 2) has more than {max} rows",
+        max + 2
+    );
+    assert!(stderr.contains(&expected), "{stderr}");
+    assert!(out.stdout.is_empty(), "the partial capture is not solved");
+}
