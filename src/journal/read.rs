@@ -256,6 +256,10 @@ mod tests {
             static_recording: None,
             station: None,
             hole_angles: None,
+            cycles: None,
+            survey_s: None,
+            target_sigma_heading_deg: None,
+            target_met: None,
             solution: None,
         }
     }

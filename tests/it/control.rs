@@ -1339,6 +1339,10 @@ mod journal_start {
             static_recording: None,
             station: None,
             hole_angles: None,
+            cycles: None,
+            survey_s: None,
+            target_sigma_heading_deg: None,
+            target_met: None,
             solution: None,
         }
     }
