@@ -306,7 +306,9 @@ impl Failure {
     /// Whether this failure means the link is gone (journaled `aborted`, then reconnect)
     /// rather than a fault of the measurement (journaled `failed`).
     pub fn is_link_loss(&self) -> bool {
-        matches!(self, Failure::Silent { .. })
+        // Only unusable samples for the silence timeout is a silence too: a sonde that restarted
+        // its stream (seq and time from 0) or repeats itself is re-identified on a new link.
+        matches!(self, Failure::Silent { .. } | Failure::NoUsableSample { .. })
     }
 
     /// Whether the attempt is journaled `aborted` (the sonde's link or clock failed, nothing
@@ -315,9 +317,7 @@ impl Failure {
         self.is_link_loss()
             || matches!(
                 self,
-                Failure::DeviceClockStalled { .. }
-                    | Failure::DeviceTimeOverflow { .. }
-                    | Failure::NoUsableSample { .. }
+                Failure::DeviceClockStalled { .. } | Failure::DeviceTimeOverflow { .. }
             )
     }
 }

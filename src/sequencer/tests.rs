@@ -612,5 +612,6 @@ fn a_stream_of_duplicate_sequence_numbers_is_named_not_called_silence() {
     assert!(!text.contains("no sample from the sonde"), "{text}");
     assert!(text.contains("300 samples arrived with non-increasing sequence numbers"), "{text}");
     assert!(text.contains("294 duplicate sequence numbers"), "{text}");
-    assert!(failure.is_abort() && !failure.is_link_loss());
+    // As a silence would be: the link is dropped and the sonde identified again.
+    assert!(failure.is_abort() && failure.is_link_loss());
 }

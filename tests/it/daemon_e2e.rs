@@ -137,6 +137,11 @@ fn a_stalled_sonde_clock_ends_the_survey_aborted_naming_the_clock() {
         sim.faults.clock.enabled = true;
         sim.faults.clock.start_s = start_s;
         sim.faults.clock.mode = mode;
+        if mode == ClockStallMode::Creep {
+            // 1 µs per sample is a stall only at a real sample rate: at time-scale max the
+            // sonde puts out samples as fast as they are read (hundreds of thousands a second).
+            sim.time_scale = TimeScale::Factor(1.0);
+        }
         let mut config = config(45.0, ZAxis::Up);
         config.survey.settle_s = 1.0;
         config.survey.dwell_s = 2.0;
