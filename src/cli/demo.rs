@@ -6,7 +6,8 @@ use std::process::ExitCode;
 
 use super::output::{StdoutError, complain, say};
 use crate::config::Config;
-use crate::daemon::{AttemptStatus, Outcome};
+use crate::daemon::Outcome;
+use crate::journal::Status;
 use crate::sim::harness::{Comparison, survey_against_simulator};
 use crate::sim::{SimConfig, TimeScale};
 use crate::solver::ZAxis;
@@ -174,7 +175,7 @@ async fn demo(args: &Args) -> Result<bool, Stop> {
         say!("no survey record was written ({:?})", survey.outcome)?;
         return Ok(false);
     };
-    let accepted = survey.outcome == Outcome::Surveyed(AttemptStatus::Accepted);
+    let accepted = survey.outcome == Outcome::Surveyed(Status::Accepted);
     let Some(comparison) = Comparison::of(last, &survey.truth) else {
         say!("the last attempt has no solution: {}", last.error.as_deref().unwrap_or("?"))?;
         return Ok(false);

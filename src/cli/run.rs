@@ -7,7 +7,8 @@ use std::process::ExitCode;
 use super::output::complain;
 use crate::config::{Config, Overrides};
 use crate::control::{self, ControlSocket, ServerSettings};
-use crate::daemon::{self, AttemptStatus, Options, Outcome, Settings};
+use crate::daemon::{self, Options, Outcome, Settings};
+use crate::journal::Status;
 use crate::solver::ZAxis;
 
 /// Exit status of `--once` when the survey ended without an accepted result.
@@ -130,7 +131,7 @@ pub fn run(args: Args) -> ExitCode {
         outcome
     });
     match outcome {
-        Ok(Outcome::Stopped) | Ok(Outcome::Surveyed(AttemptStatus::Accepted)) => ExitCode::SUCCESS,
+        Ok(Outcome::Stopped) | Ok(Outcome::Surveyed(Status::Accepted)) => ExitCode::SUCCESS,
         Ok(Outcome::Surveyed(status)) => {
             complain!("northfinder run: the survey ended {status}");
             ExitCode::from(EXIT_NOT_ACCEPTED)

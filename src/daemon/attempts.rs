@@ -10,13 +10,10 @@
 use std::collections::VecDeque;
 use std::time::Duration;
 
+use crate::journal::Status;
 use crate::protocol::Command;
 use crate::sequencer::{Action, Event, PositionStats, Sequencer};
 use crate::solver::{Capture, Solution, SolveError};
-
-/// How an attempt ended: the journal's [`Status`](crate::journal::Status) (one enum, one
-/// spelling), named for what it describes here.
-pub use crate::journal::Status as AttemptStatus;
 
 /// Everything known about one finished attempt.
 #[derive(Debug, Clone, PartialEq)]
@@ -24,7 +21,7 @@ pub struct AttemptReport {
     /// Attempt number, from 1.
     pub attempt: u32,
     /// How it ended.
-    pub status: AttemptStatus,
+    pub status: Status,
     /// What went wrong, if anything (for `rejected`: S against the threshold).
     pub error: Option<String>,
     /// Positions finished.
@@ -106,7 +103,7 @@ pub enum Output {
     /// (after the attempt's report, so its record still names the sonde).
     LinkLost(String),
     /// The survey is over; its last attempt ended with this status.
-    Finished(AttemptStatus),
+    Finished(Status),
 }
 
 /// Attempts of one survey aborted by a link loss (silence, EOF or I/O error, a sonde reset)
@@ -485,7 +482,7 @@ impl Survey {
         let outcome =
             if self.record_only { None } else { Some((self.solve)(&self.cycles.capture)) };
         let (status, error, solution) = match outcome {
-            None => (AttemptStatus::Accepted, None, None),
+            None => (Status::Accepted, None, None),
             Some(solved) => Self::judge(solved),
         };
         let met = match (&mut self.target, &solution) {
@@ -541,19 +538,17 @@ impl Survey {
         }
     }
 
-    fn judge(
-        solved: Result<Solution, SolveError>,
-    ) -> (AttemptStatus, Option<String>, Option<Solution>) {
+    fn judge(solved: Result<Solution, SolveError>) -> (Status, Option<String>, Option<Solution>) {
         match solved {
-            Ok(solution) if solution.accepted => (AttemptStatus::Accepted, None, Some(solution)),
+            Ok(solution) if solution.accepted => (Status::Accepted, None, Some(solution)),
             Ok(solution) => {
                 let error = format!(
                     "S = {:.2} exceeds the threshold {:.2}: the capture is inconsistent",
                     solution.s, solution.s_threshold
                 );
-                (AttemptStatus::Rejected, Some(error), Some(solution))
+                (Status::Rejected, Some(error), Some(solution))
             }
-            Err(err) => (AttemptStatus::Failed, Some(format!("solver: {err}")), None),
+            Err(err) => (Status::Failed, Some(format!("solver: {err}")), None),
         }
     }
 
@@ -719,12 +714,12 @@ mod tests {
         let reports = reports(&outputs);
         assert_eq!(*calls.lock().unwrap(), 2);
         assert_eq!(reports.len(), 2);
-        assert_eq!((reports[0].attempt, reports[0].status), (1, AttemptStatus::Rejected));
+        assert_eq!((reports[0].attempt, reports[0].status), (1, Status::Rejected));
         assert!(reports[0].retrying);
         assert!(reports[0].error.as_deref().unwrap().contains("S = 40.00 exceeds"));
-        assert_eq!((reports[1].attempt, reports[1].status), (2, AttemptStatus::Accepted));
+        assert_eq!((reports[1].attempt, reports[1].status), (2, Status::Accepted));
         assert_eq!(reports[1].capture.as_ref().unwrap().positions.len(), 4);
-        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Accepted)));
+        assert_eq!(outputs.last(), Some(&Output::Finished(Status::Accepted)));
         // Each attempt re-ran the whole index sequence.
         let indexes =
             outputs.iter().filter(|o| matches!(o, Output::Send(Command::Index { .. }))).count();
@@ -836,15 +831,14 @@ mod tests {
         let outputs = play(&mut survey);
         let reports = reports(&outputs);
         assert_eq!(*calls.lock().unwrap(), 3);
-        assert!(reports.iter().all(|r| r.status == AttemptStatus::Rejected));
+        assert!(reports.iter().all(|r| r.status == Status::Rejected));
         assert_eq!(reports.iter().map(|r| r.retrying).collect::<Vec<_>>(), [true, true, false]);
-        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Rejected)));
+        assert_eq!(outputs.last(), Some(&Output::Finished(Status::Rejected)));
     }
 
     #[test]
     fn a_lock_timeout_fails_the_survey_and_silence_aborts_it() {
-        for (silence_s, expected) in [(100.0, AttemptStatus::Failed), (1.0, AttemptStatus::Aborted)]
-        {
+        for (silence_s, expected) in [(100.0, Status::Failed), (1.0, Status::Aborted)] {
             let (solve, calls) = scripted_solver(vec![]);
             let plan = SurveyPlan { silence_timeout_s: silence_s, ..plan() };
             let mut survey = Survey::new(Sequencer::new(ValidPlan::new(plan).unwrap()), solve, 3);
@@ -858,7 +852,7 @@ mod tests {
                 outputs.extend(std::iter::from_fn(|| survey.poll()));
             }
             let polled = outputs.contains(&Output::Send(Command::Status));
-            assert_eq!(polled, expected == AttemptStatus::Failed, "{outputs:?}");
+            assert_eq!(polled, expected == Status::Failed, "{outputs:?}");
             let reports = reports(&outputs);
             assert_eq!(reports.len(), 1);
             assert_eq!(reports[0].status, expected, "{reports:?}");
@@ -944,8 +938,8 @@ mod tests {
         let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
         assert_eq!(outputs[0], Output::Send(Command::Stream { rate_hz: 0 }));
         let reports = reports(&outputs);
-        assert_eq!(reports[0].status, AttemptStatus::Aborted);
+        assert_eq!(reports[0].status, Status::Aborted);
         assert_eq!(reports[0].error.as_deref(), Some("daemon shutting down"));
-        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Aborted)));
+        assert_eq!(outputs.last(), Some(&Output::Finished(Status::Aborted)));
     }
 }

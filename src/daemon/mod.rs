@@ -38,10 +38,10 @@ use std::future::Future;
 
 use tokio::sync::mpsc;
 
-pub use attempts::AttemptStatus;
 pub use settings::Settings;
 
 pub use crate::control::Envelope as ControlEnvelope;
+use crate::journal::Status;
 
 /// Loads the configuration again (SIGHUP); `Err` carries the reason it was refused.
 pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, ReloadError> + Send>;
@@ -118,7 +118,7 @@ pub enum Outcome {
     /// Stopped on request.
     Stopped,
     /// `--once`: the survey ended with this status.
-    Surveyed(AttemptStatus),
+    Surveyed(Status),
     /// `--once`: stopped before the survey ended.
     Interrupted,
 }

@@ -3,7 +3,8 @@
 
 use tracing::{error, info, warn};
 
-use super::attempts::{AttemptReport, AttemptStatus};
+use super::attempts::AttemptReport;
+use crate::journal::Status;
 use crate::sequencer::Action;
 
 /// Logs one sequencer report.
@@ -50,7 +51,7 @@ pub fn log_attempt(survey_id: &str, report: &AttemptReport, wall_s: f64) {
     let attempt = report.attempt;
     let error = report.error.as_deref().unwrap_or("");
     match (report.status, &report.solution) {
-        (AttemptStatus::Accepted, Some(s)) => info!(
+        (Status::Accepted, Some(s)) => info!(
             survey_id,
             attempt,
             azimuth_deg = s.angles.azimuth_deg,
@@ -62,7 +63,7 @@ pub fn log_attempt(survey_id: &str, report: &AttemptReport, wall_s: f64) {
             wall_s,
             "attempt accepted"
         ),
-        (AttemptStatus::Rejected, Some(s)) => warn!(
+        (Status::Rejected, Some(s)) => warn!(
             survey_id,
             attempt,
             s = s.s,
@@ -71,7 +72,7 @@ pub fn log_attempt(survey_id: &str, report: &AttemptReport, wall_s: f64) {
             wall_s,
             "attempt rejected: {error}"
         ),
-        (AttemptStatus::Aborted, _) => {
+        (Status::Aborted, _) => {
             warn!(survey_id, attempt, wall_s, "attempt aborted: {error}")
         }
         _ => error!(survey_id, attempt, wall_s, "attempt failed: {error}"),

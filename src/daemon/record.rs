@@ -65,7 +65,7 @@ pub fn qc_flags(report: &AttemptReport, expected_samples_per_dwell: u64) -> Vec<
     if any(&|p| p.dwell.samples * 100 < expected_samples_per_dwell * 95) {
         flags.push(QcFlag::ShortDwell);
     }
-    if report.status == AttemptStatus::Rejected {
+    if report.status == Status::Rejected {
         flags.push(QcFlag::SOverThreshold);
     }
     flags

@@ -13,6 +13,7 @@ use super::raw::RawRecorder;
 use super::service::Service;
 use super::static_recording::StaticRecording;
 use crate::control::{Reply, ReplyBody};
+use crate::journal::Status;
 use crate::protocol::Command;
 use crate::sequencer::{Action, Sequencer, static_plan};
 use crate::solver::Capture;
@@ -282,7 +283,7 @@ impl Service {
         commands
     }
 
-    fn finish_survey(&mut self, status: AttemptStatus) {
+    fn finish_survey(&mut self, status: Status) {
         let Some(running) = self.running.take() else { return };
         self.counters.surveys += 1;
         let elapsed = running.started.elapsed().as_secs_f64();
@@ -300,7 +301,7 @@ impl Service {
                     "static recording ended"
                 )
             }
-            (None, AttemptStatus::Accepted) => {
+            (None, Status::Accepted) => {
                 info!(survey_id = %running.job.id, attempts, wall_s = elapsed, "survey accepted")
             }
             (None, _) => warn!(

@@ -13,7 +13,6 @@ use tokio::sync::mpsc;
 use tokio::time::Instant;
 use tracing::{debug, info, warn};
 
-use super::attempts::AttemptStatus;
 use super::connection::Connection;
 use super::jobs::{JobQueue, Trigger};
 use super::link_monitor::LinkMonitor;
@@ -24,6 +23,7 @@ use super::sink::JournalSink;
 use super::{ControlEnvelope, DaemonError, Options, Outcome};
 use crate::control::{Counters, Reply, SurveyRequest};
 use crate::device::{self, Inbound};
+use crate::journal::Status;
 use crate::protocol::{Message, MotorState};
 use crate::sequencer::Event;
 
@@ -59,7 +59,7 @@ pub(super) struct Service {
     pub(super) reload_fn: Option<super::ReloadFn>,
     /// Progress events for watchers.
     pub(super) events: super::events::Publisher,
-    pub(super) once_result: Option<AttemptStatus>,
+    pub(super) once_result: Option<Status>,
     pub(super) stopping: bool,
 }
 

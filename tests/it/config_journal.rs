@@ -506,7 +506,7 @@ mod journal {
         };
         let report = AttemptReport {
             attempt,
-            status: AttemptStatus::Rejected,
+            status: Status::Rejected,
             error: Some("S = 40.10 exceeds the threshold 21.67".into()),
             positions: vec![position()],
             capture: None,
@@ -551,7 +551,7 @@ mod journal {
     fn minimal_record() -> Record {
         let report = AttemptReport {
             attempt: 1,
-            status: AttemptStatus::Failed,
+            status: Status::Failed,
             error: Some("motor fault".into()),
             positions: vec![position()],
             capture: None,

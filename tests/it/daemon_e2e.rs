@@ -9,7 +9,7 @@ use std::path::Path;
 use std::process::Command;
 
 use northfinder::config::Config;
-use northfinder::daemon::{AttemptStatus, Outcome};
+use northfinder::daemon::Outcome;
 use northfinder::journal::{QcFlag, Status};
 use northfinder::sim::harness::{Comparison, SimulatedSurvey, survey_against_simulator};
 use northfinder::sim::{SimConfig, TimeScale};
@@ -48,7 +48,7 @@ fn survey(sim: SimConfig, config: Config) -> (SimulatedSurvey, tempfile::TempDir
 }
 
 fn assert_accepted_within_4_sigma(survey: &SimulatedSurvey, case: &str) {
-    assert_eq!(survey.outcome, Outcome::Surveyed(AttemptStatus::Accepted), "{case}: {survey:?}");
+    assert_eq!(survey.outcome, Outcome::Surveyed(Status::Accepted), "{case}: {survey:?}");
     let last = survey.records.last().unwrap();
     assert_eq!(last.status, Status::Accepted, "{case}");
     let comparison = Comparison::of(last, &survey.truth).unwrap();
@@ -113,7 +113,7 @@ fn a_motor_that_never_locks_gives_a_failed_record_with_a_clear_error() {
     let mut config = config(45.0, ZAxis::Up);
     config.survey.lock_timeout_s = 1.0;
     let (survey, _dir) = survey(sim, config);
-    assert_eq!(survey.outcome, Outcome::Surveyed(AttemptStatus::Failed));
+    assert_eq!(survey.outcome, Outcome::Surveyed(Status::Failed));
     assert_eq!(survey.records.len(), 1, "a failure is not retried: {:?}", survey.records);
     let record = &survey.records[0];
     assert_eq!(record.status, Status::Failed);
