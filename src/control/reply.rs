@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::request::RequestError;
-use crate::journal::Status;
+use crate::journal::{Record, Status};
 use crate::protocol::frame::Identity;
 
 /// A reply to a control client.
@@ -213,27 +213,21 @@ pub struct ResultSummary {
 }
 
 impl ResultSummary {
-    /// Picks the headline fields out of a journal record serialised as JSON (missing or
-    /// mistyped fields become `None`, so a record format change degrades `status`, never
-    /// breaks it). A numeric survey id is rendered as a string.
-    pub fn from_record(record: &Value) -> Self {
-        let text = |key: &str| match record.get(key) {
-            Some(Value::String(s)) => Some(s.clone()),
-            Some(Value::Number(n)) => Some(n.to_string()),
-            _ => None,
-        };
-        let number = |key: &str| record.get(key).and_then(Value::as_f64);
+    /// The headline fields of a journal record; the angles and S are `None` for an attempt
+    /// that was not solved.
+    pub fn from_record(record: &Record) -> Self {
+        let solution = record.solution.as_ref();
         ResultSummary {
-            survey_id: text("survey_id"),
-            time_utc: text("time_utc"),
-            attempt: record.get("attempt").and_then(Value::as_u64),
-            status: record.get("status").and_then(|s| Status::deserialize(s).ok()),
-            error: text("error"),
-            azimuth_deg: number("azimuth_deg"),
-            inclination_deg: number("inclination_deg"),
-            toolface_deg: number("toolface_deg"),
-            sigma_heading_deg: number("sigma_heading_deg"),
-            s: number("s"),
+            survey_id: Some(record.survey_id.clone()),
+            time_utc: Some(record.time_utc.clone()),
+            attempt: Some(u64::from(record.attempt)),
+            status: Some(record.status),
+            error: record.error.clone(),
+            azimuth_deg: solution.map(|s| s.angles.azimuth_deg),
+            inclination_deg: solution.map(|s| s.angles.inclination_deg),
+            toolface_deg: solution.map(|s| s.angles.toolface_deg),
+            sigma_heading_deg: solution.map(|s| s.sigma.heading_deg),
+            s: solution.map(|s| s.s),
         }
     }
 }
@@ -365,9 +359,13 @@ mod tests {
                 write_errors: 1,
                 last_error: Some("No space left on device".into()),
             },
-            last_result: Some(ResultSummary::from_record(&serde_json::json!({
-                "survey_id": 6, "status": "accepted", "azimuth_deg": 12.5, "attempt": 1
-            }))),
+            last_result: Some(ResultSummary {
+                survey_id: Some("s-6".into()),
+                status: Some(Status::Accepted),
+                azimuth_deg: Some(12.5),
+                attempt: Some(1),
+                ..Default::default()
+            }),
             uptime_s: 12.0,
             static_recording: None,
         }
@@ -409,12 +407,25 @@ mod tests {
         assert_eq!(status["reply"], "status");
         assert_eq!(status["state"], "surveying");
         assert_eq!(status["counters"]["frames"], 1000);
-        assert_eq!(status["last_result"]["survey_id"], "6");
+        assert_eq!(status["last_result"]["survey_id"], "s-6");
         assert_eq!(status["last_result"]["azimuth_deg"], 12.5);
-        // The status keeps the journal's spelling; one this version does not know reads as none.
+        // The status keeps the journal's spelling.
         assert_eq!(status["last_result"]["status"], "accepted");
-        let unknown = ResultSummary::from_record(&serde_json::json!({ "status": "exploded" }));
-        assert_eq!(unknown.status, None);
+    }
+
+    #[test]
+    fn result_summary_of_an_unsolved_record_has_no_angles() {
+        let record: Record = serde_json::from_value(serde_json::json!({
+            "survey_id": "s-3", "time_utc": "2026-12-14T01:15:30Z", "attempt": 2,
+            "max_attempts": 3, "status": "failed", "error": "motor fault",
+            "device_path": "/dev/ttyUSB0", "config_digest": "d", "positions": [], "qc": []
+        }))
+        .unwrap();
+        let summary = ResultSummary::from_record(&record);
+        assert_eq!(summary.survey_id.as_deref(), Some("s-3"));
+        assert_eq!((summary.attempt, summary.status), (Some(2), Some(Status::Failed)));
+        assert_eq!(summary.error.as_deref(), Some("motor fault"));
+        assert_eq!((summary.azimuth_deg, summary.sigma_heading_deg, summary.s), (None, None, None));
     }
 
     #[test]

@@ -84,7 +84,7 @@ impl Service {
                 let _ = reply.send(Reply::Ok(ReplyBody::Status(Box::new(self.status()))));
             }
             Request::Last => {
-                let record = self.sink.last_record().cloned();
+                let record = self.sink.last_record().map(Record::to_json);
                 let _ = reply.send(Reply::Ok(ReplyBody::Last { record }));
             }
             Request::Cancel => {

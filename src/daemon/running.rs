@@ -13,7 +13,7 @@ use super::raw::RawRecorder;
 use super::service::Service;
 use super::static_recording::StaticRecording;
 use crate::control::{Reply, ReplyBody};
-use crate::journal::Status;
+use crate::journal::{Record, Status};
 use crate::protocol::Command;
 use crate::sequencer::{Action, Sequencer, static_plan};
 use crate::solver::Capture;
@@ -312,19 +312,14 @@ impl Service {
                 "survey ended without an accepted result"
             ),
         }
-        let error = running
-            .last_record
-            .as_ref()
-            .and_then(|r| r.get("error"))
-            .and_then(|e| e.as_str())
-            .map(str::to_owned);
+        let error = running.last_record.as_ref().and_then(|r| r.error.clone());
         self.events.publish(&crate::control::Event::SurveyEnded {
             survey_id: running.job.id.clone(),
             status,
             attempts,
             error,
         });
-        let record = running.last_record.unwrap_or(serde_json::Value::Null);
+        let record = running.last_record.map_or(serde_json::Value::Null, |r| r.to_json());
         for waiter in running.job.waiters {
             let _ = waiter.send(Reply::Ok(ReplyBody::Survey {
                 survey_id: running.job.id.clone(),

@@ -3,7 +3,6 @@
 
 use std::path::Path;
 
-use serde_json::Value;
 use tracing::{error, info, warn};
 
 use super::DaemonError;
@@ -21,7 +20,7 @@ pub(super) struct JournalSink {
     journal: Journal,
     health: JournalHealth,
     /// The newest record, read back at start and replaced by each append.
-    last_record: Option<Value>,
+    last_record: Option<Record>,
 }
 
 fn fresh_health(path: &Path) -> JournalHealth {
@@ -129,7 +128,7 @@ impl JournalSink {
         &self.health
     }
 
-    pub(super) fn last_record(&self) -> Option<&Value> {
+    pub(super) fn last_record(&self) -> Option<&Record> {
         self.last_record.as_ref()
     }
 
@@ -138,14 +137,14 @@ impl JournalSink {
     pub(super) fn last_survey_serial(&self) -> u64 {
         self.last_record
             .as_ref()
-            .and_then(|record| record.get("survey_id")?.as_str()?.rsplit_once('-')?.1.parse().ok())
+            .and_then(|record| record.survey_id.rsplit_once('-')?.1.parse().ok())
             .unwrap_or(0)
     }
 
     /// Appends and fsyncs `record`; a failed write is logged and counted, and the record is
-    /// still the newest one in memory. Returns it as JSON, as journaled (for the replies).
-    fn append(&mut self, survey_id: &str, record: &Record) -> Value {
-        match self.journal.append(record) {
+    /// still the newest one in memory.
+    fn append(&mut self, survey_id: &str, record: Record) {
+        match self.journal.append(&record) {
             Ok(()) => {
                 // `ok` describes the last write (the `status` contract): a disk that recovers
                 // shows healthy again, with the old error still in `last_error`.
@@ -162,9 +161,7 @@ impl JournalSink {
                 self.health.last_error = Some(err.to_string());
             }
         }
-        let record = serde_json::to_value(record).unwrap_or(Value::Null);
-        self.last_record = Some(record.clone());
-        record
+        self.last_record = Some(record);
     }
 }
 

@@ -13,7 +13,7 @@ use std::time::Duration;
 use northfinder::control::client;
 use northfinder::control::{
     ControlSocket, Counters, DaemonState, Envelope, JournalHealth, Reply, ReplyBody, Request,
-    ResultSummary, ServerSettings, StatusReport, serve,
+    ServerSettings, StatusReport, serve,
 };
 use serde_json::{Value, json};
 use tokio::sync::{mpsc, oneshot};
@@ -421,9 +421,9 @@ async fn survey_wait_round_trip_carries_the_final_record() {
     assert_eq!(record["survey_id"], survey_id.as_str());
     assert_eq!(record["label"], "stn 7");
     assert_eq!(record["depth_m"], 1234.5);
-    let summary = ResultSummary::from_record(&record);
-    assert_eq!(summary.status, Some(northfinder::journal::Status::Accepted));
-    assert_eq!(summary.azimuth_deg, Some(42.0));
+    // The stand-in's record is not a whole journal Record: the socket carries it as it is.
+    assert_eq!(record["status"], "accepted");
+    assert_eq!(record["azimuth_deg"], 42.0);
     harness.stop().await;
 }
 
