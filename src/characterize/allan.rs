@@ -12,7 +12,7 @@
 //! to well under a per cent (checked against the full estimator in the tests).
 
 /// Default number of cluster offsets per averaging time kept in full before thinning.
-pub const DEFAULT_FULL_OVERLAP_LAG: u64 = 1024;
+pub(crate) const DEFAULT_FULL_OVERLAP_LAG: u64 = 1024;
 
 /// Octaves accumulated: m = 1, 2, 4, … 2^(LEVELS−1) samples (2^31 samples is 248 days at 100 Hz).
 const LEVELS: u32 = 32;
@@ -70,23 +70,23 @@ pub struct AllanPoint {
     /// Averaging time, s.
     pub tau_s: f64,
     /// Overlapping Allan variance, in the series' unit squared.
-    pub avar: f64,
+    pub(crate) avar: f64,
     /// Squared second differences summed (N − 2m + 1 when nothing was thinned).
-    pub terms: u64,
+    pub(crate) terms: u64,
     /// Samples in the series.
     pub samples: u64,
 }
 
 impl AllanPoint {
     /// Overlapping Allan deviation, in the series' unit.
-    pub fn adev(&self) -> f64 {
+    pub(crate) fn adev(&self) -> f64 {
         self.avar.sqrt()
     }
 }
 
 /// Streams one series in, one sample at a time; [`Self::points`] gives the Allan variances.
 #[derive(Debug, Clone)]
-pub struct AllanAccumulator {
+pub(crate) struct AllanAccumulator {
     octaves: Vec<Octave>,
     /// First sample, subtracted from every sample so the running sum stays small (a constant
     /// offset does not change the Allan variance, but a 1 g accelerometer summed over millions
@@ -106,7 +106,7 @@ impl AllanAccumulator {
     /// An empty accumulator that keeps every cluster offset up to `full_overlap_lag` samples of
     /// averaging time (rounded up to a power of two) and thins above it (`u64::MAX`: never thin, the textbook estimator, with
     /// memory growing as the longest averaging time).
-    pub fn new(full_overlap_lag: u64) -> Self {
+    pub(crate) fn new(full_overlap_lag: u64) -> Self {
         // A power of two, so every stride is one and divides its m.
         let lag = full_overlap_lag.max(1).checked_next_power_of_two().unwrap_or(1 << 63);
         let octaves = (0..LEVELS).map(|k| Octave::new(1 << k, lag)).collect();
@@ -128,7 +128,7 @@ impl AllanAccumulator {
     }
 
     /// Adds the next sample.
-    pub fn push(&mut self, value: f64) {
+    pub(crate) fn push(&mut self, value: f64) {
         let offset = *self.offset.get_or_insert(value);
         self.running_sum += value - offset;
         self.samples += 1;
@@ -136,14 +136,14 @@ impl AllanAccumulator {
     }
 
     /// Samples added so far.
-    pub fn samples(&self) -> u64 {
+    pub(crate) fn samples(&self) -> u64 {
         self.samples
     }
 
     /// The overlapping Allan variance at every octave m = 1, 2, 4, … with m ≤ N/4 (at least
     /// two clusters of the longest averaging time fit twice over, so the longest point still
     /// rests on ≥ 2 degrees of freedom), for sample interval `tau0_s`.
-    pub fn points(&self, tau0_s: f64) -> Vec<AllanPoint> {
+    pub(crate) fn points(&self, tau0_s: f64) -> Vec<AllanPoint> {
         self.octaves
             .iter()
             .filter(|o| o.terms > 0 && 4 * o.m <= self.samples)

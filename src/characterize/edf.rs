@@ -21,7 +21,7 @@ pub enum NoiseType {
 
 impl NoiseType {
     /// The type whose σ²(τ) slope is nearest `log_slope` = d ln σ² / d ln τ (−1, 0, +1).
-    pub fn nearest(log_slope: f64) -> Self {
+    pub(crate) fn nearest(log_slope: f64) -> Self {
         if log_slope < -0.5 {
             Self::WhiteFm
         } else if log_slope <= 0.5 {

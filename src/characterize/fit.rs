@@ -70,21 +70,21 @@ impl Estimate {
 
 /// The noise model, in the series' unit u (rad/s or m/s²).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NoiseModel {
+pub(crate) struct NoiseModel {
     /// White noise density N, u·√s (= u/√Hz in the one-second-average convention of
     /// `units::white_noise_sample_sigma`).
-    pub white_density: f64,
+    pub(crate) white_density: f64,
     /// Gauss-Markov bias 1-sigma σ_b, u.
-    pub instability_sigma: f64,
+    pub(crate) instability_sigma: f64,
     /// Gauss-Markov correlation time T_c, s.
-    pub correlation_time_s: f64,
+    pub(crate) correlation_time_s: f64,
     /// Bias random walk density K, u/√s.
-    pub random_walk_density: f64,
+    pub(crate) random_walk_density: f64,
 }
 
 impl NoiseModel {
     /// Allan variance of the model at `tau_s`, u².
-    pub fn avar(&self, tau_s: f64) -> f64 {
+    pub(crate) fn avar(&self, tau_s: f64) -> f64 {
         let c = columns(tau_s, self.correlation_time_s);
         c[0] * self.white_density.powi(2)
             + c[1] * self.instability_sigma.powi(2)
@@ -92,38 +92,38 @@ impl NoiseModel {
     }
 
     /// Allan deviation of the white term alone (the −1/2 asymptote), u.
-    pub fn white_asymptote(&self, tau_s: f64) -> f64 {
+    pub(crate) fn white_asymptote(&self, tau_s: f64) -> f64 {
         self.white_density / tau_s.sqrt()
     }
 
     /// Allan deviation of the random-walk term alone (the +1/2 asymptote), u.
-    pub fn random_walk_asymptote(&self, tau_s: f64) -> f64 {
+    pub(crate) fn random_walk_asymptote(&self, tau_s: f64) -> f64 {
         self.random_walk_density * (tau_s / 3.0).sqrt()
     }
 
     /// Allan deviation of the Gauss-Markov term alone, u.
-    pub fn instability_part(&self, tau_s: f64) -> f64 {
+    pub(crate) fn instability_part(&self, tau_s: f64) -> f64 {
         self.instability_sigma * gauss_markov_shape(tau_s / self.correlation_time_s).sqrt()
     }
 }
 
 /// The fit of one sensor.
 #[derive(Debug, Clone, PartialEq)]
-pub struct NoiseFit {
+pub(crate) struct NoiseFit {
     /// The maximum-likelihood model.
-    pub model: NoiseModel,
+    pub(crate) model: NoiseModel,
     /// White noise density N with its interval, u·√s.
-    pub white_density: Estimate,
+    pub(crate) white_density: Estimate,
     /// Gauss-Markov 1-sigma σ_b with its interval, u.
-    pub instability_sigma: Estimate,
+    pub(crate) instability_sigma: Estimate,
     /// Correlation time T_c with its interval (on the fit's grid, ±19 %), s.
-    pub correlation_time_s: Estimate,
+    pub(crate) correlation_time_s: Estimate,
     /// Random-walk density K with its interval, u/√s.
-    pub random_walk_density: Estimate,
+    pub(crate) random_walk_density: Estimate,
     /// Equivalent degrees of freedom used at each point (same order as the input).
-    pub edf: Vec<f64>,
+    pub(crate) edf: Vec<f64>,
     /// IEEE 952 flat-region reading for a flicker bias: the lowest Allan deviation / 0.664, u.
-    pub flicker_floor: f64,
+    pub(crate) flicker_floor: f64,
 }
 
 /// How much larger than the independent-octaves likelihood says the variance of each estimate
@@ -141,7 +141,7 @@ const MIN_POINTS: usize = 6;
 const GRID_PER_OCTAVE: f64 = 4.0;
 
 /// Fits the noise model to overlapping Allan variances (all from one series).
-pub fn fit(points: &[AllanPoint]) -> Result<NoiseFit, FitError> {
+pub(crate) fn fit(points: &[AllanPoint]) -> Result<NoiseFit, FitError> {
     if points.len() < MIN_POINTS {
         return Err(FitError::TooFewPoints { got: points.len(), need: MIN_POINTS });
     }

@@ -11,17 +11,18 @@
 //!
 //! See `docs/CHARACTERIZE.md` for the workflow, the reading of the curve and the limits.
 
-pub mod allan;
+pub(crate) mod allan;
 pub mod edf;
-pub mod fit;
-pub mod plot;
-pub mod samples;
+pub(crate) mod fit;
+pub(crate) mod plot;
+pub(crate) mod samples;
 
 use statrs::distribution::{ChiSquared, ContinuousCDF};
 
-pub use allan::{AllanAccumulator, AllanPoint, DEFAULT_FULL_OVERLAP_LAG};
-pub use fit::{Estimate, FitError, NoiseFit, NoiseModel};
-pub use samples::{SampleColumns, SampleRow, SamplesError};
+pub(crate) use allan::{AllanAccumulator, AllanPoint, DEFAULT_FULL_OVERLAP_LAG};
+pub(crate) use fit::{Estimate, FitError, NoiseFit};
+pub use samples::SampleRow;
+pub(crate) use samples::{SampleColumns, SamplesError};
 
 use crate::units;
 
@@ -76,9 +77,6 @@ pub enum Sensor {
 }
 
 impl Sensor {
-    /// All three, in output order.
-    pub const ALL: [Sensor; 3] = [Sensor::Gyro, Sensor::AccelX, Sensor::AccelY];
-
     /// The name in the JSON output and the error messages.
     pub fn name(self) -> &'static str {
         match self {
@@ -89,7 +87,7 @@ impl Sensor {
     }
 
     /// One datasheet unit (°/h or µg) in SI (rad/s or m/s²).
-    pub fn unit_si(self) -> f64 {
+    pub(crate) fn unit_si(self) -> f64 {
         match self {
             Sensor::Gyro => units::DEG_PER_HOUR_RAD_S,
             Sensor::AccelX | Sensor::AccelY => units::MICRO_G_M_S2,
@@ -99,7 +97,7 @@ impl Sensor {
     /// SI white density (u·√s) to the datasheet's: °/√h for the gyro (°/h·√s ÷ √3600 s/√h),
     /// µg/√Hz for the accelerometers (the one-second-average convention of
     /// `units::white_noise_sample_sigma`, which the simulator uses).
-    pub fn white_factor(self) -> f64 {
+    pub(crate) fn white_factor(self) -> f64 {
         match self {
             Sensor::Gyro => 1.0 / (self.unit_si() * 60.0),
             Sensor::AccelX | Sensor::AccelY => 1.0 / self.unit_si(),
@@ -107,7 +105,7 @@ impl Sensor {
     }
 
     /// SI random-walk density (u/√s) to the datasheet's per √h (√h = 60 √s).
-    pub fn random_walk_factor(self) -> f64 {
+    pub(crate) fn random_walk_factor(self) -> f64 {
         60.0 / self.unit_si()
     }
 }
@@ -120,7 +118,7 @@ pub struct SensorReport {
     /// Overlapping Allan variances, SI.
     pub points: Vec<AllanPoint>,
     /// The fit, SI.
-    pub fit: NoiseFit,
+    pub(crate) fit: NoiseFit,
 }
 
 impl SensorReport {
@@ -145,12 +143,12 @@ impl SensorReport {
     }
 
     /// IEEE 952 flat-region reading of a flicker bias instability (min ADEV / 0.664): °/h or µg.
-    pub fn flicker_floor(&self) -> f64 {
+    pub(crate) fn flicker_floor(&self) -> f64 {
         self.fit.flicker_floor / self.sensor.unit_si()
     }
 
     /// Averaging times, s.
-    pub fn tau_s(&self) -> Vec<f64> {
+    pub(crate) fn tau_s(&self) -> Vec<f64> {
         self.points.iter().map(|p| p.tau_s).collect()
     }
 
@@ -160,7 +158,7 @@ impl SensorReport {
     }
 
     /// 95 % chi-square interval of each Allan deviation (ν from the fit): °/h or µg.
-    pub fn adev_intervals(&self) -> Vec<(f64, f64)> {
+    pub(crate) fn adev_intervals(&self) -> Vec<(f64, f64)> {
         self.adev()
             .iter()
             .zip(&self.fit.edf)
@@ -173,15 +171,10 @@ impl SensorReport {
             })
             .collect()
     }
-
-    /// The fitted model in datasheet units (°/h or µg Allan deviation at each τ).
-    pub fn model_adev(&self, tau_s: f64) -> f64 {
-        self.fit.model.avar(tau_s).sqrt() / self.sensor.unit_si()
-    }
 }
 
 /// `x` with `digits` significant digits, in a form TOML reads back.
-pub fn significant(x: f64, digits: usize) -> String {
+pub(crate) fn significant(x: f64, digits: usize) -> String {
     if x == 0.0 || !x.is_finite() {
         return format!("{x:?}");
     }
@@ -202,16 +195,16 @@ fn scale(e: Estimate, factor: f64) -> Estimate {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Characterisation {
     /// Samples used.
-    pub samples: u64,
+    pub(crate) samples: u64,
     /// Mean sample interval, s.
-    pub sample_interval_s: f64,
+    pub(crate) sample_interval_s: f64,
     /// Gyro, accel x, accel y.
     pub sensors: [SensorReport; 3],
 }
 
 impl Characterisation {
     /// The report of one sensor.
-    pub fn sensor(&self, sensor: Sensor) -> &SensorReport {
+    pub(crate) fn sensor(&self, sensor: Sensor) -> &SensorReport {
         &self.sensors[sensor as usize]
     }
 }
@@ -235,7 +228,7 @@ impl Default for Characterizer {
 
 impl Characterizer {
     /// An empty characterizer (`full_overlap_lag`: see [`AllanAccumulator::new`]).
-    pub fn new(full_overlap_lag: u64) -> Self {
+    pub(crate) fn new(full_overlap_lag: u64) -> Self {
         Self {
             columns: None,
             accumulators: std::array::from_fn(|_| AllanAccumulator::new(full_overlap_lag)),
@@ -300,7 +293,7 @@ impl Characterizer {
     }
 
     /// Whether a header has been read.
-    pub fn has_header(&self) -> bool {
+    pub(crate) fn has_header(&self) -> bool {
         self.columns.is_some()
     }
 

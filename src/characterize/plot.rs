@@ -9,13 +9,13 @@ use super::{Characterisation, Estimate, Sensor, SensorReport, significant};
 /// Why the plot could not be drawn.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("cannot draw the Allan deviation plot: {0}")]
-pub struct PlotError(String);
+pub(crate) struct PlotError(String);
 
 /// Width and height of the whole plot, pixels.
 const SIZE: (u32, u32) = (900, 1500);
 
 /// The SVG document of the three panels.
-pub fn allan_svg(characterisation: &Characterisation) -> Result<String, PlotError> {
+pub(crate) fn allan_svg(characterisation: &Characterisation) -> Result<String, PlotError> {
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, SIZE).into_drawing_area();

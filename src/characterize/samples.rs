@@ -4,7 +4,7 @@
 //! characterisation needs one static position). Pure: the caller reads the lines.
 
 /// Longest accepted input line, bytes (a raw sample row is well under 200).
-pub const MAX_LINE_BYTES: usize = 4096;
+pub(crate) const MAX_LINE_BYTES: usize = 4096;
 
 /// The required columns.
 const REQUIRED: [&str; 4] = ["device_time_us", "gyro_rad_s", "accel_x_m_s2", "accel_y_m_s2"];
@@ -96,7 +96,7 @@ pub struct SampleRow {
 
 /// Where the columns are, from the header.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct SampleColumns {
+pub(crate) struct SampleColumns {
     positions: [usize; 4],
     index: Option<usize>,
     fields: usize,
@@ -104,14 +104,14 @@ pub struct SampleColumns {
 }
 
 /// Whether a line carries no data (blank or a `#` comment).
-pub fn is_skippable(line: &str) -> bool {
+pub(crate) fn is_skippable(line: &str) -> bool {
     let t = line.trim();
     t.is_empty() || t.starts_with('#')
 }
 
 impl SampleColumns {
     /// Reads the header line `line` (number `line_no`).
-    pub fn from_header(line: &str, line_no: usize) -> Result<Self, SamplesError> {
+    pub(crate) fn from_header(line: &str, line_no: usize) -> Result<Self, SamplesError> {
         let names: Vec<&str> = line.split(',').map(str::trim).collect();
         for (i, name) in names.iter().enumerate() {
             if names[..i].contains(name) {
@@ -130,7 +130,7 @@ impl SampleColumns {
     }
 
     /// Reads one data row.
-    pub fn row(&mut self, line: &str, line_no: usize) -> Result<SampleRow, SamplesError> {
+    pub(crate) fn row(&mut self, line: &str, line_no: usize) -> Result<SampleRow, SamplesError> {
         // One pass over the fields, no allocation: this runs 4 M times for a 12 h record.
         let mut wanted = [""; 4];
         let mut index_field = "";
