@@ -19,21 +19,21 @@ use crate::characterize::{
 
 /// Arguments of `northfinder characterize`.
 #[derive(Debug, Clone, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Samples CSV of a static recording (the raw samples format of docs/JOURNAL.md; only
     /// device_time_us, gyro_rad_s, accel_x_m_s2 and accel_y_m_s2 are required).
     #[arg(long, value_name = "SAMPLES.csv")]
-    pub input: PathBuf,
+    pub(crate) input: PathBuf,
     /// Print JSON instead of the human report.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Also draw the Allan deviation plot (log-log, with the fitted asymptotes) to this SVG file.
     #[arg(long, value_name = "PATH.svg")]
-    pub plot: Option<PathBuf>,
+    pub(crate) plot: Option<PathBuf>,
 }
 
 /// Runs the command: exit 0, 2 for a bad input, 1 if the plot or the output cannot be written.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     let file = match File::open(&args.input) {
         Ok(f) => f,
         Err(e) => {

@@ -30,29 +30,29 @@ const DEFAULT_TIMEOUT_S: f64 = 10.0;
 
 /// Arguments of `northfinder ctl`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The daemon's control socket.
     #[arg(long, value_name = "PATH", default_value = DEFAULT_SOCKET_PATH)]
-    pub socket: PathBuf,
+    pub(crate) socket: PathBuf,
     /// Seconds to wait for the reply [default: 10; `survey --wait` waits for the survey to end
     /// however long it takes].
     #[arg(long, value_name = "S")]
-    pub timeout_s: Option<f64>,
+    pub(crate) timeout_s: Option<f64>,
     /// Print the reply on one line instead of pretty-printed.
     #[arg(long)]
-    pub compact: bool,
+    pub(crate) compact: bool,
     /// Machine output even on a terminal: the reply JSON for `survey --wait`, JSON lines for
     /// `watch` (what a pipe gets anyway).
     #[arg(long, global = true)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// The request.
     #[command(subcommand)]
-    pub command: CtlCommand,
+    pub(crate) command: CtlCommand,
 }
 
 /// The requests `ctl` can send.
 #[derive(Debug, Clone, PartialEq, Subcommand)]
-pub enum CtlCommand {
+pub(crate) enum CtlCommand {
     /// Queue a survey (it starts at once if the daemon is idle).
     Survey {
         /// Wait for the survey to end and print its final journal record.
@@ -239,7 +239,7 @@ const MIN_TIMEOUT_S: f64 = 0.001;
 const MAX_TIMEOUT_S: f64 = 1e9;
 
 /// Runs `northfinder ctl`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     let request = match args.command.to_request() {
         Ok(request) => request,
         Err(error) => {

@@ -17,34 +17,34 @@ const MAX_ERROR_SIGMAS: f64 = 4.0;
 
 /// Arguments of `northfinder demo`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// True roll of the simulated sonde, degrees.
     #[arg(long, value_name = "R", default_value_t = 0.0, allow_hyphen_values = true)]
-    pub roll_deg: f64,
+    pub(crate) roll_deg: f64,
     /// True pitch, degrees.
     #[arg(long, value_name = "P", default_value_t = 30.0, allow_hyphen_values = true)]
-    pub pitch_deg: f64,
+    pub(crate) pitch_deg: f64,
     /// True yaw, degrees (turns North toward West).
     #[arg(long, value_name = "Y", default_value_t = 30.0, allow_hyphen_values = true)]
-    pub yaw_deg: f64,
+    pub(crate) yaw_deg: f64,
     /// Site latitude, degrees.
     #[arg(long, value_name = "L", default_value_t = 60.5, allow_hyphen_values = true)]
-    pub latitude_deg: f64,
+    pub(crate) latitude_deg: f64,
     /// Which way the tool axis points (the solver's mirror-ambiguity prior).
     #[arg(long, value_name = "up|down", value_parser = super::run::parse_z_axis)]
-    pub z_axis: Option<ZAxis>,
+    pub(crate) z_axis: Option<ZAxis>,
     /// Seed of the simulator's random processes.
     #[arg(long, value_name = "N", default_value_t = 1)]
-    pub seed: u64,
+    pub(crate) seed: u64,
     /// Simulator device time against wall time: a factor (1 = real time) or `max`.
     #[arg(long, value_name = "X|max", default_value = "max")]
-    pub time_scale: TimeScale,
+    pub(crate) time_scale: TimeScale,
     /// Dwell per index position, device seconds.
     #[arg(long, value_name = "S", default_value_t = 20.0)]
-    pub dwell_s: f64,
+    pub(crate) dwell_s: f64,
     /// Keep the raw samples and capture files (and the journal) in this directory.
     #[arg(long, value_name = "DIR")]
-    pub keep: Option<PathBuf>,
+    pub(crate) keep: Option<PathBuf>,
     /// Print the daemon's progress log.
     #[arg(long, short)]
     pub verbose: bool,
@@ -71,7 +71,7 @@ fn parse_tool_axis(text: &str) -> Result<crate::hole::ToolAxis, String> {
 }
 
 /// Runs `northfinder demo`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     init_logging(args.verbose);
     let runtime = match tokio::runtime::Builder::new_current_thread().enable_all().build() {
         Ok(runtime) => runtime,

@@ -11,14 +11,14 @@ use clap_complete::Shell;
 
 /// Arguments of the hidden generators.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The directory to write into (created if missing).
     #[arg(value_name = "DIR")]
-    pub dir: PathBuf,
+    pub(crate) dir: PathBuf,
 }
 
 /// Writes `northfinder.1` and one page per subcommand (`northfinder-run.1`, ...) into the dir.
-pub fn man(args: Args) -> ExitCode {
+pub(crate) fn man(args: Args) -> ExitCode {
     report(
         std::fs::create_dir_all(&args.dir)
             .and_then(|()| clap_mangen::generate_to(super::Cli::command(), &args.dir)),
@@ -29,7 +29,7 @@ pub fn man(args: Args) -> ExitCode {
 
 /// Writes the bash, zsh and fish completions into the dir, under the names those shells'
 /// vendor directories expect (`northfinder`, `_northfinder`, `northfinder.fish`).
-pub fn completions(args: Args) -> ExitCode {
+pub(crate) fn completions(args: Args) -> ExitCode {
     let written = std::fs::create_dir_all(&args.dir).and_then(|()| {
         let mut cmd = super::Cli::command();
         for shell in [Shell::Bash, Shell::Zsh, Shell::Fish] {

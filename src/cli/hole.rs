@@ -19,10 +19,10 @@ const MAX_INPUT_BYTES: u64 = 256 << 20;
 
 /// Arguments of `northfinder hole`.
 #[derive(Debug, Clone, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The hole's id.
     #[arg(long, value_name = "ID")]
-    pub hole: String,
+    pub(crate) hole: String,
     /// Stations CSV: header `md_m,inclination_deg,azimuth_deg` (hole angles) and optional
     /// `sigma_inclination_deg,sigma_azimuth_deg,toolface_deg,run_id,direction,repeat`.
     #[arg(
@@ -37,36 +37,36 @@ pub struct Args {
     pub journal: Option<PathBuf>,
     /// Only this run (default: every run; the first in-run is the definitive one).
     #[arg(long, value_name = "RUN")]
-    pub run: Option<String>,
+    pub(crate) run: Option<String>,
     /// Tie-on measured depth, m (with the tie-on inclination and azimuth; default: the first
     /// station of each run, at the origin).
     #[arg(long, allow_hyphen_values = true, value_name = "M", requires_all = ["tie_on_inclination_deg", "tie_on_azimuth_deg"])]
-    pub tie_on_md_m: Option<f64>,
+    pub(crate) tie_on_md_m: Option<f64>,
     /// Tie-on hole inclination, degrees (0 = vertically down).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG", requires = "tie_on_md_m")]
-    pub tie_on_inclination_deg: Option<f64>,
+    pub(crate) tie_on_inclination_deg: Option<f64>,
     /// Tie-on hole azimuth, degrees clockwise from true North.
     #[arg(long, allow_hyphen_values = true, value_name = "DEG", requires = "tie_on_md_m")]
-    pub tie_on_azimuth_deg: Option<f64>,
+    pub(crate) tie_on_azimuth_deg: Option<f64>,
     /// Tie-on north, m (default 0).
     #[arg(long, allow_hyphen_values = true, value_name = "M", requires = "tie_on_md_m")]
-    pub tie_on_north_m: Option<f64>,
+    pub(crate) tie_on_north_m: Option<f64>,
     /// Tie-on east, m (default 0).
     #[arg(long, allow_hyphen_values = true, value_name = "M", requires = "tie_on_md_m")]
-    pub tie_on_east_m: Option<f64>,
+    pub(crate) tie_on_east_m: Option<f64>,
     /// Tie-on true vertical depth, m (default 0).
     #[arg(long, allow_hyphen_values = true, value_name = "M", requires = "tie_on_md_m")]
-    pub tie_on_tvd_m: Option<f64>,
+    pub(crate) tie_on_tvd_m: Option<f64>,
     /// Grid convergence, degrees (grid azimuth = true azimuth − convergence).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
-    pub grid_convergence_deg: Option<f64>,
+    pub(crate) grid_convergence_deg: Option<f64>,
     /// Vertical-section azimuth, degrees (default: the closure direction of the deepest
     /// station of the definitive run).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
-    pub vertical_section_azimuth_deg: Option<f64>,
+    pub(crate) vertical_section_azimuth_deg: Option<f64>,
     /// Also give dogleg severity in °/100 ft.
     #[arg(long)]
-    pub dls_per_100ft: bool,
+    pub(crate) dls_per_100ft: bool,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: Format,
@@ -77,12 +77,12 @@ pub struct Args {
     /// Write to this file instead of standard output (collar-survey: PATH is a prefix, the
     /// files are PATH-collar.csv and PATH-survey.csv).
     #[arg(long, value_name = "PATH")]
-    pub output: Option<PathBuf>,
+    pub(crate) output: Option<PathBuf>,
 }
 
 /// `--format` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum Format {
+pub(crate) enum Format {
     /// Station table for the terminal.
     Table,
     /// CSV station listing.
@@ -101,7 +101,7 @@ pub enum Format {
 
 /// Why `northfinder hole` failed.
 #[derive(Debug, thiserror::Error)]
-pub enum HoleError {
+pub(crate) enum HoleError {
     /// The stations file cannot be read.
     #[error("cannot read {path}: {source}")]
     Read {
@@ -369,7 +369,7 @@ fn from_journal(args: &Args, path: &Path) -> Result<Source, HoleError> {
 }
 
 /// Runs `northfinder hole`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     match execute(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(HoleError::Write { source, .. }) if source.kind() == std::io::ErrorKind::BrokenPipe => {

@@ -24,39 +24,39 @@ use crate::journal::Status;
 
 /// Arguments of `northfinder journal`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The journal file (journal.path of the daemon's config).
     #[arg(long, value_name = "PATH", default_value = "/var/lib/northfinder/journal.jsonl")]
-    pub journal: PathBuf,
+    pub(crate) journal: PathBuf,
     /// Only records at or after this time (RFC 3339, e.g. 2026-12-16T08:00:00Z).
     #[arg(long, value_name = "RFC3339", global = true, value_parser = parse_time)]
-    pub since: Option<OffsetDateTime>,
+    pub(crate) since: Option<OffsetDateTime>,
     /// Only records before this time (RFC 3339).
     #[arg(long, value_name = "RFC3339", global = true, value_parser = parse_time)]
-    pub until: Option<OffsetDateTime>,
+    pub(crate) until: Option<OffsetDateTime>,
     /// Only attempts that ended so: accepted, rejected, aborted or failed.
     #[arg(long, value_name = "STATUS", global = true, value_parser = parse_status)]
-    pub status: Option<Status>,
+    pub(crate) status: Option<Status>,
     /// Only records whose label contains this text (case-insensitive).
     #[arg(long, value_name = "TEXT", global = true)]
-    pub label: Option<String>,
+    pub(crate) label: Option<String>,
     /// Only records of this hole (their `hole_id`).
     #[arg(long, value_name = "ID", global = true)]
-    pub hole: Option<String>,
+    pub(crate) hole: Option<String>,
     /// Only the newest N matching records.
     #[arg(long, value_name = "N", global = true)]
-    pub last: Option<usize>,
+    pub(crate) last: Option<usize>,
     /// The matching records as stored, one JSON object per line.
     #[arg(long, global = true)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// What to show (default: list).
     #[command(subcommand)]
-    pub view: Option<View>,
+    pub(crate) view: Option<View>,
 }
 
 /// What `journal` shows.
 #[derive(Debug, Clone, PartialEq, Subcommand)]
-pub enum View {
+pub(crate) enum View {
     /// One line per attempt: time, survey, attempt, status, label, depth, the tool axis's
     /// inclination, azimuth and toolface, the azimuth's 1-sigma, S against the threshold.
     List,
@@ -123,7 +123,7 @@ fn number(record: &Value, key: &str) -> Option<f64> {
 }
 
 /// Runs `northfinder journal`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     let read = match crate::journal::read_journal(&args.journal) {
         Ok(read) => read,
         Err(err) => {

@@ -11,7 +11,7 @@ const BAR_WIDTH: usize = 24;
 /// Turns events into terminal text. A settling or dwelling line is left open (no newline) and
 /// redrawn with `\r` + erase-line while the same position and phase continue.
 #[derive(Debug, Default)]
-pub struct Display {
+pub(crate) struct Display {
     /// Name the survey on every survey line (`ctl watch`, where several may follow).
     name_surveys: bool,
     /// The (attempt, position, phase) of the line left open, if any.
@@ -20,12 +20,12 @@ pub struct Display {
 
 impl Display {
     /// A display; `name_surveys` prefixes lines with the survey id.
-    pub fn new(name_surveys: bool) -> Self {
+    pub(crate) fn new(name_surveys: bool) -> Self {
         Self { name_surveys, open: None }
     }
 
     /// The text for `event` (empty for events that show nothing).
-    pub fn show(&mut self, event: &Event) -> String {
+    pub(crate) fn show(&mut self, event: &Event) -> String {
         let prefix = match (self.name_surveys, event.survey_id()) {
             (true, Some(id)) => format!("[{id}] "),
             _ => String::new(),
@@ -49,7 +49,7 @@ impl Display {
     }
 
     /// Ends a line left open (before other output, or at the end).
-    pub fn close(&mut self) -> String {
+    pub(crate) fn close(&mut self) -> String {
         if self.open.take().is_some() { "\n".into() } else { String::new() }
     }
 }
@@ -71,7 +71,7 @@ fn optional(label: &Option<String>, depth_m: Option<f64>) -> String {
 }
 
 /// One event as one line of text (no newline; empty for nothing to show).
-pub fn line(event: &Event) -> String {
+pub(crate) fn line(event: &Event) -> String {
     match event {
         Event::SurveyStarted {
             survey_id,
@@ -184,14 +184,14 @@ pub fn line(event: &Event) -> String {
 
 /// What the summary needs, gathered from one survey's events.
 #[derive(Debug, Default)]
-pub struct Summary {
+pub(crate) struct Summary {
     solution: Option<Event>,
     ended: Option<Event>,
 }
 
 impl Summary {
     /// Takes note of one of the survey's events.
-    pub fn note(&mut self, event: &Event) {
+    pub(crate) fn note(&mut self, event: &Event) {
         match event {
             Event::Solution { .. } => self.solution = Some(event.clone()),
             Event::SurveyEnded { .. } => self.ended = Some(event.clone()),
@@ -201,7 +201,7 @@ impl Summary {
 
     /// The summary of a survey read from its final journal record (when its events were lost
     /// to a lag).
-    pub fn from_record(record: &serde_json::Value) -> Self {
+    pub(crate) fn from_record(record: &serde_json::Value) -> Self {
         let number = |key: &str| record.get(key).and_then(serde_json::Value::as_f64);
         let text = |key: &str| record.get(key).and_then(|v| v.as_str()).map(str::to_owned);
         let survey_id = text("survey_id").unwrap_or_default();
@@ -230,18 +230,18 @@ impl Summary {
     }
 
     /// Whether the survey has ended.
-    pub fn ended(&self) -> bool {
+    pub(crate) fn ended(&self) -> bool {
         self.ended.is_some()
     }
 
     /// Whether it ended accepted.
-    pub fn accepted(&self) -> bool {
+    pub(crate) fn accepted(&self) -> bool {
         matches!(self.ended, Some(Event::SurveyEnded { status: Status::Accepted, .. }))
     }
 
     /// The summary: the tool axis's angles with their 1-sigma, S against the threshold and
     /// the verdict (with the reason when not accepted).
-    pub fn render(&self) -> String {
+    pub(crate) fn render(&self) -> String {
         let mut out = String::from("\n");
         if let Some(Event::Solution {
             inclination_deg,

@@ -21,15 +21,15 @@ pub mod solve;
 /// North finding for an indexed FOG + accelerometer borehole sonde.
 #[derive(Debug, Parser)]
 #[command(name = "northfinder", version, about)]
-pub struct Cli {
+pub(crate) struct Cli {
     /// What to do.
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Run one full survey against the built-in simulated sonde and print it beside the truth.
     Demo(demo::Args),
     /// Run the survey daemon on a sonde.

@@ -6,10 +6,10 @@ use std::io::{self, Write};
 use std::process::ExitCode;
 
 /// Exit status when stdout could not be written (other than a closed pipe): `EX_IOERR`.
-pub const EXIT_OUTPUT: u8 = 74;
+pub(crate) const EXIT_OUTPUT: u8 = 74;
 /// Exit status when the reader of stdout went away (EPIPE): what a shell reports for a tool
 /// killed by SIGPIPE (128 + 13), the way standard tools end quietly in `... | head`.
-pub const EXIT_BROKEN_PIPE: u8 = 141;
+pub(crate) const EXIT_BROKEN_PIPE: u8 = 141;
 
 /// Writes one line to stderr; a failure to write it is ignored (stderr is the last resort).
 macro_rules! complain {
@@ -32,7 +32,7 @@ pub(crate) use {complain, say};
 /// Stdout could not be written.
 #[derive(Debug, thiserror::Error)]
 #[error("cannot write to standard output: {0}")]
-pub struct StdoutError(pub io::Error);
+pub(crate) struct StdoutError(pub(crate) io::Error);
 
 impl From<io::Error> for StdoutError {
     fn from(error: io::Error) -> StdoutError {
@@ -43,7 +43,7 @@ impl From<io::Error> for StdoutError {
 impl StdoutError {
     /// The exit status for this error, after a message on stderr naming `command` (none for a
     /// closed pipe: the reader left on purpose).
-    pub fn exit(&self, command: &str) -> ExitCode {
+    pub(crate) fn exit(&self, command: &str) -> ExitCode {
         if self.0.kind() == io::ErrorKind::BrokenPipe {
             ExitCode::from(EXIT_BROKEN_PIPE)
         } else {
@@ -55,6 +55,6 @@ impl StdoutError {
 
 /// Flushes stdout (`say!` writes through Rust's line buffer, so a last partial line would
 /// otherwise be flushed, and its error lost, at exit).
-pub fn flush() -> Result<(), StdoutError> {
+pub(crate) fn flush() -> Result<(), StdoutError> {
     io::stdout().flush().map_err(StdoutError)
 }

@@ -21,7 +21,7 @@ use crate::units;
 
 /// Arguments of `northfinder plan`.
 #[derive(Debug, Clone, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Gyro angle random walk, °/√h (needs --dwell-s).
     #[arg(
         long,
@@ -30,7 +30,7 @@ pub struct Args {
         requires = "dwell_s",
         conflicts_with = "gyro_sigma_rad_s"
     )]
-    pub gyro_arw_deg_rt_h: Option<f64>,
+    pub(crate) gyro_arw_deg_rt_h: Option<f64>,
     /// Accelerometer noise density, µg/√Hz (needs --dwell-s).
     #[arg(
         long,
@@ -39,75 +39,75 @@ pub struct Args {
         requires = "dwell_s",
         conflicts_with = "accel_sigma_m_s2"
     )]
-    pub accel_noise_ug_rt_hz: Option<f64>,
+    pub(crate) accel_noise_ug_rt_hz: Option<f64>,
     /// 1-sigma of one gyro dwell average, rad/s (instead of --gyro-arw-deg-rt-h).
     #[arg(long, allow_hyphen_values = true, value_name = "RAD_S")]
-    pub gyro_sigma_rad_s: Option<f64>,
+    pub(crate) gyro_sigma_rad_s: Option<f64>,
     /// 1-sigma of one accelerometer dwell average, m/s² (instead of --accel-noise-ug-rt-hz).
     #[arg(long, allow_hyphen_values = true, value_name = "M_S2")]
-    pub accel_sigma_m_s2: Option<f64>,
+    pub(crate) accel_sigma_m_s2: Option<f64>,
     /// Dwell time at each index position, s.
     #[arg(long, allow_hyphen_values = true, value_name = "S")]
-    pub dwell_s: Option<f64>,
+    pub(crate) dwell_s: Option<f64>,
     /// Geodetic latitude, degrees (−89..89).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
-    pub latitude_deg: f64,
+    pub(crate) latitude_deg: f64,
     /// Roll, degrees (paper convention C_LB = Rx(roll)·Ry(pitch)·Rz(yaw)).
     #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["inclination_deg", "azimuth_deg", "toolface_deg"])]
-    pub roll_deg: Option<f64>,
+    pub(crate) roll_deg: Option<f64>,
     /// Pitch, degrees.
     #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["inclination_deg", "azimuth_deg", "toolface_deg"])]
-    pub pitch_deg: Option<f64>,
+    pub(crate) pitch_deg: Option<f64>,
     /// Yaw, degrees (North toward West).
     #[arg(long, allow_hyphen_values = true, conflicts_with_all = ["inclination_deg", "azimuth_deg", "toolface_deg"])]
-    pub yaw_deg: Option<f64>,
+    pub(crate) yaw_deg: Option<f64>,
     /// Inclination of the tool axis from the upward vertical, degrees (0..180).
     #[arg(long, allow_hyphen_values = true)]
-    pub inclination_deg: Option<f64>,
+    pub(crate) inclination_deg: Option<f64>,
     /// Azimuth of the tool axis, degrees clockwise from true North.
     #[arg(long, allow_hyphen_values = true)]
-    pub azimuth_deg: Option<f64>,
+    pub(crate) azimuth_deg: Option<f64>,
     /// Gravity toolface, degrees.
     #[arg(long, allow_hyphen_values = true)]
-    pub toolface_deg: Option<f64>,
+    pub(crate) toolface_deg: Option<f64>,
     /// Calibrated board angle of each index position, degrees, comma separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, default_value = "0,90,180,270")]
-    pub index_angles_deg: Vec<f64>,
+    pub(crate) index_angles_deg: Vec<f64>,
     /// Also print the dwell time per position that reaches this 1-sigma heading, degrees
     /// (needs the density form of the sensor spec).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
-    pub target_heading_deg: Option<f64>,
+    pub(crate) target_heading_deg: Option<f64>,
     /// Position sequence, index numbers in order, repeats allowed (e.g. 0,1,2,3,3,2,1,0);
     /// default: each calibrated index once.
     #[arg(long, value_delimiter = ',', value_name = "N,N,...")]
-    pub positions: Option<Vec<u8>>,
+    pub(crate) positions: Option<Vec<u8>>,
     /// Estimate a linear bias rate per sensor (3 more unknowns).
     #[arg(long)]
-    pub estimate_drift: bool,
+    pub(crate) estimate_drift: bool,
     /// Settling time after each move, s (survey time and dwell mid-times).
     #[arg(long, value_name = "S", default_value_t = 2.0)]
-    pub settle_s: f64,
+    pub(crate) settle_s: f64,
     /// Motor travel time per 90° of board rotation, s.
     #[arg(long, value_name = "S", default_value_t = 1.5)]
-    pub travel_time_per_90_deg_s: f64,
+    pub(crate) travel_time_per_90_deg_s: f64,
     /// Gyro bias instability (first-order Gauss-Markov 1-sigma), °/h.
     #[arg(long, value_name = "DPH", default_value_t = 0.0)]
-    pub gyro_bias_instability_dph: f64,
+    pub(crate) gyro_bias_instability_dph: f64,
     /// Correlation time of the gyro bias instability, s.
     #[arg(long, value_name = "S", default_value_t = 300.0)]
-    pub gyro_bias_instability_correlation_time_s: f64,
+    pub(crate) gyro_bias_instability_correlation_time_s: f64,
     /// Gyro rate random walk, °/h/√h.
     #[arg(long, value_name = "DPH_RT_H", default_value_t = 0.0)]
-    pub gyro_bias_random_walk_dph_rt_h: f64,
+    pub(crate) gyro_bias_random_walk_dph_rt_h: f64,
     /// Gyro linear bias drift (1-sigma of the rate), °/h per hour.
     #[arg(long, value_name = "DPH_PER_H", default_value_t = 0.0)]
-    pub gyro_bias_drift_dph_per_h: f64,
+    pub(crate) gyro_bias_drift_dph_per_h: f64,
     /// Accelerometer bias instability (Gauss-Markov 1-sigma), µg.
     #[arg(long, value_name = "UG", default_value_t = 0.0)]
-    pub accel_bias_instability_ug: f64,
+    pub(crate) accel_bias_instability_ug: f64,
     /// Accelerometer bias random walk, µg/√h.
     #[arg(long, value_name = "UG_RT_H", default_value_t = 0.0)]
-    pub accel_bias_random_walk_ug_rt_h: f64,
+    pub(crate) accel_bias_random_walk_ug_rt_h: f64,
     /// Accelerometer linear bias drift (1-sigma of the rate), µg per hour.
     #[arg(long, value_name = "UG_PER_H", default_value_t = 0.0)]
     pub accel_bias_drift_ug_per_h: f64,
@@ -117,36 +117,36 @@ pub struct Args {
     pub max_survey_s: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 /// The prediction `plan` prints.
 #[derive(Debug, Clone, PartialEq, Serialize)]
-pub struct PlanReport {
+pub(crate) struct PlanReport {
     /// Latitude, degrees.
-    pub latitude_deg: f64,
+    pub(crate) latitude_deg: f64,
     /// 1-sigma of one gyro dwell average, rad/s.
-    pub gyro_sigma_rad_s: f64,
+    pub(crate) gyro_sigma_rad_s: f64,
     /// 1-sigma of one accelerometer dwell average, m/s².
-    pub accel_sigma_m_s2: f64,
+    pub(crate) accel_sigma_m_s2: f64,
     /// Dwell per position, s (if given).
-    pub dwell_s: Option<f64>,
+    pub(crate) dwell_s: Option<f64>,
     /// Index positions per survey.
-    pub positions: usize,
+    pub(crate) positions: usize,
     /// The attitude planned for: the tool's angles (`roll_deg` ... `heading_deg` in JSON).
     #[serde(flatten)]
-    pub attitude: ToolAngles,
+    pub(crate) attitude: ToolAngles,
     /// Their predicted 1-sigma (`sigma_heading_deg` ... `sigma_toolface_deg` in JSON).
     #[serde(flatten)]
-    pub sigma: ToolAngleSigmas,
+    pub(crate) sigma: ToolAngleSigmas,
     /// Dwell per position reaching `--target-heading-deg`, s.
-    pub required_dwell_s: Option<f64>,
+    pub(crate) required_dwell_s: Option<f64>,
     /// The position sequence, index numbers in order.
-    pub sequence: Vec<u8>,
+    pub(crate) sequence: Vec<u8>,
     /// Whether drift rates are estimated.
-    pub estimate_drift: bool,
+    pub(crate) estimate_drift: bool,
     /// Degrees of freedom of S.
-    pub dof: u32,
+    pub(crate) dof: u32,
     /// Survey time from the first dwell's start to the last one's end (moves and settling
     /// included), s, when the dwell is given.
     pub survey_s: Option<f64>,
@@ -168,7 +168,7 @@ fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, String> {
 
 impl Args {
     /// Computes the prediction.
-    pub fn report(&self) -> Result<PlanReport, String> {
+    pub(crate) fn report(&self) -> Result<PlanReport, String> {
         let latitude_deg = finite_in("--latitude-deg", self.latitude_deg, -89.0, 89.0)?;
         let dwell_s = self.dwell_s.map(|d| finite_in("--dwell-s", d, 1e-3, 1e6)).transpose()?;
         // Densities go through Noise::from_densities (σ of a dwell mean = density/√T), the
@@ -518,7 +518,7 @@ fn print_text(r: &PlanReport) -> Result<(), StdoutError> {
 }
 
 /// Runs `northfinder plan`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     match args.report() {
         Ok(r) if args.json => match serde_json::to_string(&r) {
             Ok(s) => match say!("{s}") {

@@ -12,44 +12,44 @@ use crate::journal::Status;
 use crate::solver::ZAxis;
 
 /// Exit status of `--once` when the survey ended without an accepted result.
-pub const EXIT_NOT_ACCEPTED: u8 = 1;
+pub(crate) const EXIT_NOT_ACCEPTED: u8 = 1;
 /// Exit status when the daemon could not start (bad config, journal, port, ...).
-pub const EXIT_STARTUP: u8 = 2;
+pub(crate) const EXIT_STARTUP: u8 = 2;
 
 /// Arguments of `northfinder run`.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// The daemon's TOML config file (see config/northfinder.toml).
     #[arg(long, value_name = "FILE")]
-    pub config: PathBuf,
+    pub(crate) config: PathBuf,
     /// Serial device of the sonde (overrides serial.device).
     #[arg(long, value_name = "PATH")]
-    pub device: Option<PathBuf>,
+    pub(crate) device: Option<PathBuf>,
     /// Journal file (overrides journal.path).
     #[arg(long, value_name = "PATH")]
-    pub journal: Option<PathBuf>,
+    pub(crate) journal: Option<PathBuf>,
     /// Site latitude, degrees north (overrides site.latitude_deg).
     #[arg(long, value_name = "L", allow_negative_numbers = true)]
-    pub latitude_deg: Option<f64>,
+    pub(crate) latitude_deg: Option<f64>,
     /// Which way the tool axis points, the mirror-ambiguity prior (overrides solver.z_axis).
     #[arg(long, value_name = "up|down", value_parser = parse_z_axis)]
-    pub z_axis: Option<ZAxis>,
+    pub(crate) z_axis: Option<ZAxis>,
     /// Control socket path (overrides control.socket_path).
     #[arg(long, value_name = "PATH")]
-    pub control_socket: Option<PathBuf>,
+    pub(crate) control_socket: Option<PathBuf>,
     /// Run one survey (with its re-captures), then exit: 0 if accepted, 1 if not, 2 if the
     /// daemon could not start.
     #[arg(long)]
-    pub once: bool,
+    pub(crate) once: bool,
 }
 
 /// A `--z-axis` value that is neither `up` nor `down`.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 #[error("`{0}` is not `up` or `down`")]
-pub struct ZAxisError(String);
+pub(crate) struct ZAxisError(String);
 
 /// Parses `up` or `down`.
-pub fn parse_z_axis(text: &str) -> Result<ZAxis, ZAxisError> {
+pub(crate) fn parse_z_axis(text: &str) -> Result<ZAxis, ZAxisError> {
     match text {
         "up" => Ok(ZAxis::Up),
         "down" => Ok(ZAxis::Down),
@@ -70,7 +70,7 @@ impl Args {
 }
 
 /// Runs `northfinder run`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     ignore_file_size_signal();
     let overrides = args.overrides();
     let config = match Config::load_with(&args.config, &overrides) {

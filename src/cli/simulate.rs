@@ -14,40 +14,40 @@ const LOG_LEVEL: &str = "info";
 
 /// Arguments of `northfinder simulate`. Command-line values override the config file.
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Publish the pty's slave at this symlink (a stale symlink is replaced; a regular file is
     /// never clobbered). Removed on exit.
     #[arg(long, value_name = "PATH")]
-    pub link: PathBuf,
+    pub(crate) link: PathBuf,
     /// Simulator config (TOML); see config/simulator.toml for every setting.
     #[arg(long, value_name = "FILE")]
-    pub config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// True roll, degrees.
     #[arg(long, value_name = "R", allow_hyphen_values = true)]
-    pub roll_deg: Option<f64>,
+    pub(crate) roll_deg: Option<f64>,
     /// True pitch, degrees.
     #[arg(long, value_name = "P", allow_hyphen_values = true)]
-    pub pitch_deg: Option<f64>,
+    pub(crate) pitch_deg: Option<f64>,
     /// True yaw, degrees (turns North toward West).
     #[arg(long, value_name = "Y", allow_hyphen_values = true)]
-    pub yaw_deg: Option<f64>,
+    pub(crate) yaw_deg: Option<f64>,
     /// Site latitude, degrees (-90..90).
     #[arg(long, value_name = "L", allow_hyphen_values = true)]
-    pub latitude_deg: Option<f64>,
+    pub(crate) latitude_deg: Option<f64>,
     /// Seed of every random process.
     #[arg(long, value_name = "N")]
-    pub seed: Option<u64>,
+    pub(crate) seed: Option<u64>,
     /// Device time against wall time: a positive factor (1 = real time) or `max`.
     #[arg(long, value_name = "X|max")]
-    pub time_scale: Option<TimeScale>,
+    pub(crate) time_scale: Option<TimeScale>,
     /// Write the truth the simulator plays (attitude, biases, site) as JSON to this file.
     #[arg(long, value_name = "PATH")]
-    pub truth: Option<PathBuf>,
+    pub(crate) truth: Option<PathBuf>,
 }
 
 /// Why `northfinder simulate` could not run.
 #[derive(Debug, thiserror::Error)]
-pub enum SimulateError {
+pub(crate) enum SimulateError {
     /// The config file was refused, or a value in it or on the command line is out of range.
     #[error(transparent)]
     Config(#[from] SimConfigError),
@@ -82,7 +82,7 @@ pub enum SimulateError {
 }
 
 /// The config file (or the defaults) with the command-line overrides applied and validated.
-pub fn build_config(args: &Args) -> Result<SimConfig, SimulateError> {
+pub(crate) fn build_config(args: &Args) -> Result<SimConfig, SimulateError> {
     let mut config = match &args.config {
         Some(path) => SimConfig::load(path)?,
         None => SimConfig::default(),
@@ -124,7 +124,7 @@ fn write_truth(path: &Path, truth: &Truth) -> Result<(), SimulateError> {
 }
 
 /// Runs `northfinder simulate`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     // A bad RUST_LOG must not stop the simulator: say so and log at the default level.
     if let Err(err @ LoggingError::BadFilter { .. }) = logging::init(LogFormat::Human, LOG_LEVEL) {
         complain!("northfinder simulate: {err}; using {LOG_LEVEL}");

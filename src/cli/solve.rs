@@ -22,52 +22,52 @@ use crate::solver::{
 
 /// Arguments of `northfinder solve`.
 #[derive(Debug, Clone, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Input CSV (`-` for standard input); header
     /// `capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2` (capture and board_angle_deg optional);
     /// the rows of one capture together, at most 1024 of them. Read as a stream in bounded
     /// memory, whatever its length.
     #[arg(long, value_name = "PATH|-")]
-    pub input: String,
+    pub(crate) input: String,
     /// Geodetic latitude of the site, degrees (−89..89).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
-    pub latitude_deg: f64,
+    pub(crate) latitude_deg: f64,
     /// Local gravity, m/s² (default: WGS-84 normal gravity at the latitude).
     #[arg(long, allow_hyphen_values = true, value_name = "M_S2")]
-    pub gravity_m_s2: Option<f64>,
+    pub(crate) gravity_m_s2: Option<f64>,
     /// 1-sigma noise of one gyro dwell average, rad/s.
     #[arg(long, allow_hyphen_values = true, value_name = "RAD_S")]
-    pub gyro_sigma_rad_s: f64,
+    pub(crate) gyro_sigma_rad_s: f64,
     /// 1-sigma noise of one accelerometer dwell average (each axis), m/s².
     #[arg(long, allow_hyphen_values = true, value_name = "M_S2")]
-    pub accel_sigma_m_s2: f64,
+    pub(crate) accel_sigma_m_s2: f64,
     /// Which way the tool (body z) axis points; the prior that picks the mirror candidate.
     #[arg(long, value_enum, default_value = "up", conflicts_with = "expected_azimuth_deg")]
-    pub z_axis: ZAxisArg,
+    pub(crate) z_axis: ZAxisArg,
     /// Expected azimuth of the tool axis (well plan or previous survey), degrees clockwise from
     /// true North; replaces the z-axis prior (use it when the tool lies near horizontal).
     #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
-    pub expected_azimuth_deg: Option<f64>,
+    pub(crate) expected_azimuth_deg: Option<f64>,
     /// Estimation method.
     #[arg(long, value_enum, default_value = "gauss-newton")]
-    pub method: MethodArg,
+    pub(crate) method: MethodArg,
     /// Re-measure threshold on S as a value (default: 99 % quantile of χ²(9) = 21.67).
     #[arg(long, allow_hyphen_values = true, value_name = "S", conflicts_with = "false_alarm")]
-    pub s_threshold: Option<f64>,
+    pub(crate) s_threshold: Option<f64>,
     /// Re-measure threshold as a false-alarm probability against χ²(9), in (0, 1).
     #[arg(long, allow_hyphen_values = true, value_name = "P")]
-    pub false_alarm: Option<f64>,
+    pub(crate) false_alarm: Option<f64>,
     /// Calibrated board angle of each index position, degrees, comma separated.
     #[arg(long, value_delimiter = ',', allow_hyphen_values = true, default_value = "0,90,180,270")]
-    pub index_angles_deg: Vec<f64>,
+    pub(crate) index_angles_deg: Vec<f64>,
     /// Turning direction of the indexing motor.
     #[arg(long, value_enum, default_value = "positive")]
-    pub motor_direction: DirectionArg,
+    pub(crate) motor_direction: DirectionArg,
 }
 
 /// `--z-axis` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum ZAxisArg {
+pub(crate) enum ZAxisArg {
     /// Tool axis points up.
     Up,
     /// Tool axis points down.
@@ -76,7 +76,7 @@ pub enum ZAxisArg {
 
 /// `--method` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum MethodArg {
+pub(crate) enum MethodArg {
     /// Weighted Gauss-Newton with biases (default).
     GaussNewton,
     /// Classic level-assumption baseline.
@@ -85,7 +85,7 @@ pub enum MethodArg {
 
 /// `--motor-direction` values.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum DirectionArg {
+pub(crate) enum DirectionArg {
     /// Index n is the board turned by +n·90°.
     Positive,
     /// Index n is the board turned by −n·90°.
@@ -94,7 +94,7 @@ pub enum DirectionArg {
 
 /// Why the options do not describe a usable solver configuration.
 #[derive(Debug, thiserror::Error)]
-pub enum OptionsError {
+pub(crate) enum OptionsError {
     /// A value outside its range.
     #[error("{flag} {value} out of range {range}")]
     OutOfRange {
@@ -126,7 +126,7 @@ pub enum OptionsError {
 
 impl Args {
     /// The solver configuration these options describe, validated.
-    pub fn config(&self) -> Result<SolverConfig, OptionsError> {
+    pub(crate) fn config(&self) -> Result<SolverConfig, OptionsError> {
         let out_of_range =
             |flag, value, range| Err(OptionsError::OutOfRange { flag, value, range });
         if !(self.latitude_deg.is_finite() && self.latitude_deg.abs() <= 89.0) {
@@ -202,11 +202,11 @@ impl Args {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct Summary {
     /// Captures read.
-    pub captures: usize,
+    pub(crate) captures: usize,
     /// Captures solved (a JSON solution line written).
     pub solved: usize,
     /// Of those, captures with S above the threshold (`accepted: false`).
-    pub rejected: usize,
+    pub(crate) rejected: usize,
     /// Captures that could not be solved (an `error` line written).
     pub failed: usize,
 }
@@ -382,7 +382,7 @@ pub fn solve_stream(
 }
 
 /// Runs `northfinder solve`.
-pub fn run(args: Args) -> ExitCode {
+pub(crate) fn run(args: Args) -> ExitCode {
     let config = match args.config() {
         Ok(c) => c,
         Err(message) => {
