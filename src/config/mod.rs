@@ -23,15 +23,15 @@ use crate::device::{FlowControl, Parity};
 use crate::hole::ToolAxis;
 use crate::solver::{Method, MotorDirection, ZAxis};
 
-pub mod error;
-pub mod overrides;
+pub(crate) mod error;
+pub(crate) mod overrides;
 mod parse;
-pub mod settings;
+pub(crate) mod settings;
 mod validate;
 
-pub use error::{ConfigError, ConfigWarning};
+pub use error::ConfigError;
+pub(crate) use error::ConfigWarning;
 pub use overrides::Overrides;
-pub use settings::SensorSigmas;
 
 /// The whole daemon configuration, validated: every value is in range and consistent.
 ///
@@ -72,11 +72,10 @@ pub struct SerialConfig {
     /// Serial device path, e.g. `/dev/ttyUSB0` or a stable udev name.
     pub device: PathBuf,
     /// Line speed, bit/s.
-    pub baud_rate: u32,
+    pub(crate) baud_rate: u32,
     /// Data bits per character (5..=8).
-    pub data_bits: u8,
-    /// Parity.
-    pub parity: Parity,
+    pub(crate) data_bits: u8,
+    pub(crate) parity: Parity,
     /// Stop bits (1 or 2).
     pub stop_bits: u8,
     /// Flow control.
@@ -88,9 +87,9 @@ pub struct SerialConfig {
     /// not answer within `reply_timeout_s` counts as lost.
     pub idle_probe_interval_s: f64,
     /// First delay before reopening a port that failed, s; doubled after each failure.
-    pub reconnect_min_s: f64,
+    pub(crate) reconnect_min_s: f64,
     /// Upper bound of the reopen delay, s.
-    pub reconnect_max_s: f64,
+    pub(crate) reconnect_max_s: f64,
 }
 
 impl Default for SerialConfig {
@@ -126,17 +125,17 @@ pub struct SiteConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct SensorsConfig {
     /// Sample stream rate requested from the sonde, Hz.
-    pub sample_rate_hz: u32,
+    pub(crate) sample_rate_hz: u32,
     /// Gyro angle random walk, °/√h (see `crate::units` for the density convention).
-    pub gyro_arw_deg_rt_h: f64,
+    pub(crate) gyro_arw_deg_rt_h: f64,
     /// Accelerometer noise density, µg/√Hz, each axis.
-    pub accel_noise_ug_rt_hz: f64,
+    pub(crate) accel_noise_ug_rt_hz: f64,
     /// 1-sigma of one dwell's gyro mean, rad/s; overrides the figure from `gyro_arw_deg_rt_h`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gyro_average_sigma_rad_s: Option<f64>,
     /// 1-sigma of one dwell's accelerometer mean, m/s²; overrides `accel_noise_ug_rt_hz`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub accel_average_sigma_m_s2: Option<f64>,
+    pub(crate) accel_average_sigma_m_s2: Option<f64>,
     /// A dwell whose sample standard deviation exceeds the expected one by more than this
     /// factor (on any sensor) was not still, and is captured again.
     pub stillness_factor: f64,
@@ -201,9 +200,9 @@ impl Default for SensorsConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct CalibrationConfig {
     /// True board angle of each index number (entry n for index n), degrees.
-    pub index_angles_deg: Vec<f64>,
+    pub(crate) index_angles_deg: Vec<f64>,
     /// Which way the motor turns the board for increasing index numbers.
-    pub motor_direction: MotorDirection,
+    pub(crate) motor_direction: MotorDirection,
     /// Use the board angle the motor reports with each lock instead of `index_angles_deg`.
     ///
     /// On by default: a motor stops within a few hundredths of a degree of its nominal angle,
@@ -211,9 +210,9 @@ pub struct CalibrationConfig {
     /// lock report's encoder reading is good to ~0.0001°.
     pub use_measured_board_angles: bool,
     /// Gyro scale-factor and misalignment matrix (paper eq. 1), rows.
-    pub gyro_matrix: [[f64; 3]; 3],
+    pub(crate) gyro_matrix: [[f64; 3]; 3],
     /// Accelerometer scale-factor and misalignment matrix (paper eq. 2), rows.
-    pub accel_matrix: [[f64; 3]; 3],
+    pub(crate) accel_matrix: [[f64; 3]; 3],
     /// Which way +body z points in the hole: turns the solver's tool angles into hole angles.
     pub tool_axis: ToolAxis,
     /// 1-sigma of each index number's calibrated stop angle, degrees (one error shared by every
@@ -269,9 +268,9 @@ pub struct SurveyConfig {
     /// Wall time allowed for the motor to report a lock after an index command, s.
     pub lock_timeout_s: f64,
     /// Wall time without any frame from the sonde after which the link counts as dead, s.
-    pub silence_timeout_s: f64,
+    pub(crate) silence_timeout_s: f64,
     /// Captures of the whole position set per survey while S exceeds the threshold (>= 1).
-    pub max_attempts: u32,
+    pub(crate) max_attempts: u32,
     /// Re-captures of one position's dwell rejected as not still, per attempt.
     pub max_dwell_retries: u32,
     /// Survey to this 1-sigma heading: cycles of `positions` are run, solved after each, until
@@ -311,7 +310,7 @@ pub struct SolverSection {
     pub expected_azimuth_deg: Option<f64>,
     /// Re-measure when S exceeds this value. Exclusive with `false_alarm_probability`.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub s_threshold: Option<f64>,
+    pub(crate) s_threshold: Option<f64>,
     /// Re-measure when S exceeds the (1 − p) quantile of χ²(9). Exclusive with `s_threshold`;
     /// when neither is set, p = [`DEFAULT_FALSE_ALARM_PROBABILITY`].
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -325,7 +324,7 @@ pub struct SolverSection {
 }
 
 /// False-alarm probability of the default threshold: 1 % gives S > 21.67 with χ²(9).
-pub const DEFAULT_FALSE_ALARM_PROBABILITY: f64 = 0.01;
+pub(crate) const DEFAULT_FALSE_ALARM_PROBABILITY: f64 = 0.01;
 
 impl Default for SolverSection {
     fn default() -> Self {
@@ -380,7 +379,7 @@ impl Default for RawConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct LogConfig {
     /// Output format.
-    pub format: LogFormat,
+    pub(crate) format: LogFormat,
     /// Filter directive (`tracing_subscriber::EnvFilter` syntax, e.g. `info` or
     /// `info,northfinder::sequencer=debug`); `RUST_LOG`, when set, takes precedence.
     pub level: String,
@@ -395,7 +394,7 @@ impl Default for LogConfig {
 /// Log output format.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum LogFormat {
+pub(crate) enum LogFormat {
     /// One readable line per event.
     #[default]
     Human,
@@ -408,12 +407,12 @@ pub enum LogFormat {
 #[serde(deny_unknown_fields, default)]
 pub struct TriggerConfig {
     /// Survey once as soon as the sonde is connected and identified at start.
-    pub at_start: bool,
+    pub(crate) at_start: bool,
     /// Survey every this many seconds (wall time, from the start of the previous survey).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub interval_s: Option<f64>,
     /// Survey on SIGUSR1.
-    pub on_sigusr1: bool,
+    pub(crate) on_sigusr1: bool,
 }
 
 impl Default for TriggerConfig {
@@ -427,14 +426,14 @@ impl Default for TriggerConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct ControlConfig {
     /// Listen on the control socket.
-    pub enabled: bool,
+    pub(crate) enabled: bool,
     /// Socket path (its directory must exist; systemd's `RuntimeDirectory=` makes it).
     pub socket_path: PathBuf,
     /// Group to give the socket; `None` keeps the daemon's own group.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub socket_group: Option<String>,
     /// Permission bits of the socket, octal text (e.g. `"0660"`).
-    pub socket_mode: String,
+    pub(crate) socket_mode: String,
 }
 
 impl Default for ControlConfig {
@@ -450,7 +449,7 @@ impl Default for ControlConfig {
 
 impl ControlConfig {
     /// `socket_mode` as permission bits (validated: octal, at most `0o777`).
-    pub fn socket_mode_bits(&self) -> u32 {
+    pub(crate) fn socket_mode_bits(&self) -> u32 {
         parse_octal_mode(&self.socket_mode).unwrap_or(0o660)
     }
 }
@@ -461,37 +460,37 @@ impl ControlConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct QcConfig {
     /// Estimated bias against the run's median, in sigmas of the station's bias: warn.
-    pub bias_run_warn_sigma: f64,
+    pub(crate) bias_run_warn_sigma: f64,
     /// The same: fail.
-    pub bias_run_fail_sigma: f64,
+    pub(crate) bias_run_fail_sigma: f64,
     /// Estimated bias against the calibration's expected value, in combined sigmas: warn.
-    pub bias_calibration_warn_sigma: f64,
+    pub(crate) bias_calibration_warn_sigma: f64,
     /// The same: fail.
-    pub bias_calibration_fail_sigma: f64,
+    pub(crate) bias_calibration_fail_sigma: f64,
     /// Board temperature beyond the calibrated range that only warns, °C.
-    pub temperature_margin_c: f64,
+    pub(crate) temperature_margin_c: f64,
     /// Depth step between consecutive stations of a run above which a gap warns, m.
-    pub station_spacing_warn_m: f64,
+    pub(crate) station_spacing_warn_m: f64,
     /// The same: fail.
-    pub station_spacing_fail_m: f64,
+    pub(crate) station_spacing_fail_m: f64,
     /// Two depths closer than this are the same depth (duplicates, repeats), m.
-    pub same_depth_m: f64,
+    pub(crate) same_depth_m: f64,
     /// Dogleg severity between stations: warn, °/30 m.
-    pub dls_warn_deg_per_30m: f64,
+    pub(crate) dls_warn_deg_per_30m: f64,
     /// The same: fail.
-    pub dls_fail_deg_per_30m: f64,
+    pub(crate) dls_fail_deg_per_30m: f64,
     /// In-run/out-run and repeat differences over their combined sigma: warn.
-    pub compare_warn_sigma: f64,
+    pub(crate) compare_warn_sigma: f64,
     /// The same: fail.
-    pub compare_fail_sigma: f64,
+    pub(crate) compare_fail_sigma: f64,
     /// Industry tolerance on an inclination difference, degrees (second opinion).
-    pub inclination_tolerance_deg: f64,
+    pub(crate) inclination_tolerance_deg: f64,
     /// Industry tolerance on an azimuth difference at inclination >= `near_vertical_below_deg`.
-    pub azimuth_tolerance_deg: f64,
+    pub(crate) azimuth_tolerance_deg: f64,
     /// The same nearer vertical than `near_vertical_below_deg`.
-    pub azimuth_tolerance_near_vertical_deg: f64,
+    pub(crate) azimuth_tolerance_near_vertical_deg: f64,
     /// Hole inclination below which the near-vertical azimuth tolerance applies, degrees.
-    pub near_vertical_below_deg: f64,
+    pub(crate) near_vertical_below_deg: f64,
 }
 
 impl Default for QcConfig {
@@ -621,7 +620,7 @@ impl Config {
     }
 
     /// Checks every range and consistency rule; `origin` names the config in the error.
-    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+    pub(crate) fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         match validate::check(self).into_iter().next() {
             None => Ok(()),
             Some(issue) => Err(ConfigError::Invalid {

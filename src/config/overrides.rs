@@ -26,7 +26,7 @@ pub struct Overrides {
 
 impl Overrides {
     /// The flag that sets config key `key`, if one of these overrides does.
-    pub fn flag_for(&self, key: &str) -> Option<&'static str> {
+    pub(crate) fn flag_for(&self, key: &str) -> Option<&'static str> {
         match key {
             "serial.device" if self.device.is_some() => Some("--device"),
             "journal.path" if self.journal.is_some() => Some("--journal"),

@@ -12,21 +12,20 @@ use crate::solver::{Calibration, Noise, Prior, Site, SolverConfig, Threshold};
 use crate::units;
 
 /// Free-air gravity gradient, (m/s²)/m: normal gravity falls by 0.3086 mGal per metre of height.
-pub const FREE_AIR_GRADIENT_S2: f64 = 3.086e-6;
+pub(crate) const FREE_AIR_GRADIENT_S2: f64 = 3.086e-6;
 
 /// A 1-sigma figure for each sensor (the accelerometer figure holds for each axis).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct SensorSigmas {
-    /// Gyro, rad/s.
-    pub gyro_rad_s: f64,
+pub(crate) struct SensorSigmas {
+    pub(crate) gyro_rad_s: f64,
     /// Each accelerometer axis, m/s².
-    pub accel_m_s2: f64,
+    pub(crate) accel_m_s2: f64,
 }
 
 impl Config {
     /// The site: latitude, and gravity (configured, or WGS-84 normal gravity at the latitude
     /// less the free-air gradient times the height).
-    pub fn site(&self) -> Site {
+    pub(crate) fn site(&self) -> Site {
         let latitude_rad = self.site.latitude_deg.to_radians();
         let gravity_m_s2 = self.site.gravity_m_s2.unwrap_or_else(|| {
             units::normal_gravity_m_s2(latitude_rad) - FREE_AIR_GRADIENT_S2 * self.site.height_m

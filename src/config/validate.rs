@@ -8,9 +8,9 @@ use super::{Config, ConfigWarning, parse_octal_mode};
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Issue {
     /// Dotted key path.
-    pub key: String,
+    pub(crate) key: String,
     /// What is wrong.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 /// The latitude range the solver is specified for; beyond it the heading sigma (∝ sec φ) grows
