@@ -14,7 +14,7 @@ use super::request::Request;
 
 /// Largest reply line the client accepts, in bytes. A status or a journal record is a few KiB;
 /// 1 MiB is far beyond any legitimate reply while keeping a confused peer from exhausting memory.
-pub const MAX_REPLY_LINE_BYTES: usize = 1 << 20;
+pub(crate) const MAX_REPLY_LINE_BYTES: usize = 1 << 20;
 
 /// Why an exchange with the daemon failed.
 #[derive(Debug, thiserror::Error)]
@@ -86,7 +86,7 @@ pub struct Exchange {
     /// The typed reply.
     pub reply: Reply,
     /// The reply's JSON object as the daemon sent it.
-    pub raw: serde_json::Value,
+    pub(crate) raw: serde_json::Value,
 }
 
 /// Sends `request` to the daemon at `socket_path` and returns its reply.

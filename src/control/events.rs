@@ -18,10 +18,10 @@ use crate::protocol::frame::Identity;
 
 /// Events buffered per subscriber before it lags. A 4-position survey sends ~350 events, ~85
 /// per position: a client may stall for about three positions' worth without losing any.
-pub const EVENT_BUFFER: usize = 256;
+pub(crate) const EVENT_BUFFER: usize = 256;
 
 /// Subscribers served at once.
-pub const MAX_WATCHERS: usize = 16;
+pub(crate) const MAX_WATCHERS: usize = 16;
 
 /// What a position is doing.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -37,7 +37,7 @@ pub enum PositionPhase {
 
 impl PositionPhase {
     /// The wire spelling.
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             PositionPhase::Moving => "moving",
             PositionPhase::Settling => "settling",
@@ -264,7 +264,7 @@ impl Event {
     }
 
     /// This event as one protocol line, newline included.
-    pub fn to_line(&self) -> String {
+    pub(crate) fn to_line(&self) -> String {
         // Plain fields only: serialisation cannot fail; the fallback keeps the line valid.
         let mut line = serde_json::to_string(self)
             .unwrap_or_else(|_| r#"{"event":"lagged","missed":1}"#.to_owned());
@@ -276,7 +276,7 @@ impl Event {
 /// The fan-out of events to subscribers: cheap to clone, shared by the daemon (which
 /// publishes) and the control server (which subscribes clients).
 #[derive(Debug, Clone)]
-pub struct EventHub {
+pub(crate) struct EventHub {
     tx: broadcast::Sender<Arc<str>>,
     watchers: Arc<Semaphore>,
 }
@@ -295,27 +295,29 @@ impl Default for EventHub {
 
 impl EventHub {
     /// A hub with no subscribers.
-    pub fn new() -> Self {
+    pub(crate) fn new() -> Self {
         let (tx, _) = broadcast::channel(EVENT_BUFFER);
         Self { tx, watchers: Arc::new(Semaphore::new(MAX_WATCHERS)) }
     }
 
     /// Sends `event` to every subscriber; never waits (a full subscriber lags instead).
     /// Nothing is serialised while nobody watches.
-    pub fn publish(&self, event: &Event) {
+    pub(crate) fn publish(&self, event: &Event) {
         if self.tx.receiver_count() > 0 {
             let _ = self.tx.send(Arc::from(event.to_line()));
         }
     }
 
     /// Whether anyone watches.
-    pub fn has_watchers(&self) -> bool {
+    pub(crate) fn has_watchers(&self) -> bool {
         self.tx.receiver_count() > 0
     }
 
     /// A new subscriber, or `None` if [`MAX_WATCHERS`] are already served. The permit must be
     /// kept as long as the subscription.
-    pub fn subscribe(&self) -> Option<(OwnedSemaphorePermit, broadcast::Receiver<Arc<str>>)> {
+    pub(crate) fn subscribe(
+        &self,
+    ) -> Option<(OwnedSemaphorePermit, broadcast::Receiver<Arc<str>>)> {
         let permit = Arc::clone(&self.watchers).try_acquire_owned().ok()?;
         Some((permit, self.tx.subscribe()))
     }

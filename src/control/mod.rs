@@ -6,11 +6,12 @@
 
 pub mod client;
 pub mod events;
-pub mod reply;
-pub mod request;
-pub mod server;
+pub(crate) mod reply;
+pub(crate) mod request;
+pub(crate) mod server;
 
-pub use events::{Event, EventHub};
+pub(crate) use events::{Event, EventHub};
+pub(crate) use reply::ConfigRefusal;
 pub use reply::{
     ConfigRefusal, Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody,
     ResultSummary, StatusReport,
@@ -23,3 +24,8 @@ pub use server::{
     ControlSocket, DEFAULT_SOCKET_MODE, DEFAULT_SOCKET_PATH, Envelope, ServerError, ServerSettings,
     serve,
 };
+pub(crate) use request::StaticRequest;
+pub use request::{Request, SurveyRequest};
+pub use request::{RequestError, parse_request};
+pub(crate) use server::ServerError;
+pub use server::{ControlSocket, Envelope, ServerSettings, serve};

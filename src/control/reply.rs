@@ -32,15 +32,15 @@ pub enum Reply {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct ConfigRefusal {
     /// The config file (or `command line (--flag)` for an override), if known.
-    pub file: Option<String>,
+    pub(crate) file: Option<String>,
     /// The dotted key at fault (`site.latitude_deg`), if the refusal is about one key.
-    pub key: Option<String>,
+    pub(crate) key: Option<String>,
     /// Line in the file, from 1, if known.
-    pub line: Option<usize>,
+    pub(crate) line: Option<usize>,
     /// Column in the line, from 1, if known.
-    pub column: Option<usize>,
+    pub(crate) column: Option<usize>,
     /// What is wrong, and what would be right.
-    pub reason: String,
+    pub(crate) reason: String,
 }
 
 /// The payload of a successful reply. On the wire its fields sit beside `"ok":true`, with
@@ -193,23 +193,23 @@ pub struct ResultSummary {
     /// Survey id.
     pub survey_id: Option<String>,
     /// UTC time of the record.
-    pub time_utc: Option<String>,
+    pub(crate) time_utc: Option<String>,
     /// Attempt number.
-    pub attempt: Option<u64>,
+    pub(crate) attempt: Option<u64>,
     /// How the attempt ended.
     pub status: Option<Status>,
     /// Error text, if any.
-    pub error: Option<String>,
+    pub(crate) error: Option<String>,
     /// Azimuth, degrees.
     pub azimuth_deg: Option<f64>,
     /// Inclination, degrees.
-    pub inclination_deg: Option<f64>,
+    pub(crate) inclination_deg: Option<f64>,
     /// Toolface, degrees.
-    pub toolface_deg: Option<f64>,
+    pub(crate) toolface_deg: Option<f64>,
     /// 1-sigma heading accuracy, degrees.
-    pub sigma_heading_deg: Option<f64>,
+    pub(crate) sigma_heading_deg: Option<f64>,
     /// The chi-square integrity statistic.
-    pub s: Option<f64>,
+    pub(crate) s: Option<f64>,
 }
 
 impl ResultSummary {
@@ -234,10 +234,7 @@ impl ResultSummary {
 
 /// Why a reply line could not be understood (client side).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum ReplyError {
-    /// Not JSON.
-    #[error("reply is not valid JSON: {0}")]
-    Json(String),
+pub(crate) enum ReplyError {
     /// JSON, but not a reply object.
     #[error("reply is not a protocol reply: {0}")]
     Shape(String),
@@ -250,7 +247,7 @@ impl Reply {
     }
 
     /// The error text of an error reply.
-    pub fn error_text(&self) -> Option<&str> {
+    pub(crate) fn error_text(&self) -> Option<&str> {
         match self {
             Reply::Ok(_) => None,
             Reply::Error(text) | Reply::Refused { error: text, .. } => Some(text),
@@ -263,7 +260,7 @@ impl Reply {
     }
 
     /// This reply as a JSON object.
-    pub fn to_json(&self) -> Value {
+    pub(crate) fn to_json(&self) -> Value {
         match self {
             Reply::Ok(body) => {
                 // A ReplyBody is a map of plain fields, so this serialisation cannot fail;
@@ -287,14 +284,14 @@ impl Reply {
     }
 
     /// This reply as one line of the protocol, newline included.
-    pub fn to_line(&self) -> String {
+    pub(crate) fn to_line(&self) -> String {
         let mut line = self.to_json().to_string();
         line.push('\n');
         line
     }
 
     /// Reads a reply from its JSON object (the inverse of [`Reply::to_json`]).
-    pub fn from_json(value: Value) -> Result<Self, ReplyError> {
+    pub(crate) fn from_json(value: Value) -> Result<Self, ReplyError> {
         let Value::Object(mut object) = value else {
             return Err(ReplyError::Shape("not a JSON object".into()));
         };
@@ -312,13 +309,6 @@ impl Reply {
             _ => Err(ReplyError::Shape("missing boolean `ok`".into())),
         }
     }
-
-    /// Reads a reply from one line.
-    pub fn from_line(line: &str) -> Result<Self, ReplyError> {
-        let value: Value =
-            serde_json::from_str(line.trim_end()).map_err(|e| ReplyError::Json(e.to_string()))?;
-        Reply::from_json(value)
-    }
 }
 
 impl From<RequestError> for Reply {
@@ -330,6 +320,11 @@ impl From<RequestError> for Reply {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// A reply line as the client reads it (the line is JSON here).
+    fn from_line(line: &str) -> Result<Reply, ReplyError> {
+        Reply::from_json(serde_json::from_str(line).unwrap())
+    }
 
     fn sample_status() -> StatusReport {
         StatusReport {
@@ -399,7 +394,7 @@ mod tests {
         for reply in replies {
             let line = reply.to_line();
             assert!(line.ends_with('\n') && !line[..line.len() - 1].contains('\n'));
-            assert_eq!(Reply::from_line(&line), Ok(reply.clone()), "{line}");
+            assert_eq!(from_line(&line), Ok(reply.clone()), "{line}");
             let value: Value = serde_json::from_str(&line).unwrap();
             assert_eq!(value["ok"], Value::Bool(reply.is_ok()));
         }
@@ -430,12 +425,8 @@ mod tests {
 
     #[test]
     fn reply_parser_refuses_non_replies() {
-        assert!(matches!(Reply::from_line("nope"), Err(ReplyError::Json(_))));
-        assert!(matches!(Reply::from_line("[]"), Err(ReplyError::Shape(_))));
-        assert!(matches!(Reply::from_line(r#"{"ok":false}"#), Err(ReplyError::Shape(_))));
-        assert!(matches!(
-            Reply::from_line(r#"{"ok":true,"reply":"bogus"}"#),
-            Err(ReplyError::Shape(_))
-        ));
+        assert!(matches!(from_line("[]"), Err(ReplyError::Shape(_))));
+        assert!(matches!(from_line(r#"{"ok":false}"#), Err(ReplyError::Shape(_))));
+        assert!(matches!(from_line(r#"{"ok":true,"reply":"bogus"}"#), Err(ReplyError::Shape(_))));
     }
 }

@@ -17,14 +17,14 @@ use serde_json::Value;
 ///
 /// The biggest legitimate request (a survey with a maximal label) is well under 1 KiB; 4 KiB
 /// leaves room for whitespace while bounding what a misbehaving client can make us buffer.
-pub const MAX_REQUEST_LINE_BYTES: usize = 4096;
+pub(crate) const MAX_REQUEST_LINE_BYTES: usize = 4096;
 
 /// Longest survey label accepted, in characters (Unicode scalar values).
-pub const MAX_LABEL_CHARS: usize = 200;
+pub(crate) const MAX_LABEL_CHARS: usize = 200;
 
 /// Largest measured depth accepted, metres. The deepest boreholes drilled are ~12.3 km; 20 km
 /// catches a unit slip (feet for metres, millimetres) without refusing any real well.
-pub const MAX_DEPTH_M: f64 = 20_000.0;
+pub(crate) const MAX_DEPTH_M: f64 = 20_000.0;
 
 /// A request from a control client.
 #[derive(Debug, Clone, PartialEq)]
@@ -81,12 +81,12 @@ pub struct HoleFileText {
 #[derive(Debug, Clone, PartialEq)]
 pub struct StaticRequest {
     /// Index position to hold (0..=3).
-    pub position: u8,
+    pub(crate) position: u8,
     /// Device time to record, s (validated: finite, 0 < d ≤
     /// [`crate::sequencer::MAX_STATIC_DURATION_S`]).
-    pub duration_s: f64,
+    pub(crate) duration_s: f64,
     /// Hold the reply until the recording has ended and answer with its journal record.
-    pub wait: bool,
+    pub(crate) wait: bool,
 }
 
 /// Parameters of a survey request.
@@ -109,7 +109,7 @@ pub struct SurveyRequest {
 
 impl Request {
     /// The command name as written in the `cmd` field.
-    pub fn command_name(&self) -> &'static str {
+    pub(crate) fn command_name(&self) -> &'static str {
         match self {
             Request::Survey(_) => "survey",
             Request::Status => "status",
@@ -124,7 +124,7 @@ impl Request {
     }
 
     /// Whether the reply is held until the survey or recording ends (`wait`).
-    pub fn waits(&self) -> bool {
+    pub(crate) fn waits(&self) -> bool {
         match self {
             Request::Survey(survey) => survey.wait,
             Request::RecordStatic(recording) => recording.wait,
@@ -133,7 +133,7 @@ impl Request {
     }
 
     /// This request as a JSON object (the inverse of [`parse_request`]).
-    pub fn to_json(&self) -> Value {
+    pub(crate) fn to_json(&self) -> Value {
         let mut object = serde_json::Map::new();
         object.insert("cmd".into(), Value::from(self.command_name()));
         if let Request::Survey(survey) = self {
@@ -176,7 +176,7 @@ impl Request {
     }
 
     /// This request as one line of the protocol, newline included.
-    pub fn to_line(&self) -> String {
+    pub(crate) fn to_line(&self) -> String {
         let mut line = self.to_json().to_string();
         line.push('\n');
         line
@@ -487,7 +487,7 @@ pub fn validate_hole_file_text(text: String) -> Result<String, RequestError> {
 }
 
 /// Checks an index position: 0..=3.
-pub fn validate_position(position: u64) -> Result<u8, RequestError> {
+pub(crate) fn validate_position(position: u64) -> Result<u8, RequestError> {
     match u8::try_from(position) {
         Ok(p) if p <= 3 => Ok(p),
         _ => Err(RequestError::OutOfRange {
@@ -499,7 +499,7 @@ pub fn validate_position(position: u64) -> Result<u8, RequestError> {
 
 /// Checks a static recording's duration: finite, positive, at most
 /// [`crate::sequencer::MAX_STATIC_DURATION_S`].
-pub fn validate_duration_s(duration_s: f64) -> Result<f64, RequestError> {
+pub(crate) fn validate_duration_s(duration_s: f64) -> Result<f64, RequestError> {
     let max = crate::sequencer::MAX_STATIC_DURATION_S;
     if duration_s.is_finite() && duration_s > 0.0 && duration_s <= max {
         Ok(duration_s)
@@ -513,7 +513,7 @@ pub fn validate_duration_s(duration_s: f64) -> Result<f64, RequestError> {
 
 /// Checks a survey label: not empty, at most [`MAX_LABEL_CHARS`] characters, no control
 /// characters (they would corrupt log lines and terminals).
-pub fn validate_label(label: String) -> Result<String, RequestError> {
+pub(crate) fn validate_label(label: String) -> Result<String, RequestError> {
     let chars = label.chars().count();
     if label.trim().is_empty() {
         return Err(RequestError::OutOfRange {
@@ -537,7 +537,7 @@ pub fn validate_label(label: String) -> Result<String, RequestError> {
 }
 
 /// Checks a measured depth: finite and within 0..=[`MAX_DEPTH_M`] metres.
-pub fn validate_depth_m(depth_m: f64) -> Result<f64, RequestError> {
+pub(crate) fn validate_depth_m(depth_m: f64) -> Result<f64, RequestError> {
     if !depth_m.is_finite() {
         return Err(RequestError::OutOfRange {
             field: "depth_m",

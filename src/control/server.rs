@@ -28,10 +28,10 @@ use super::reply::{Reply, ReplyBody};
 use super::request::{MAX_REQUEST_LINE_BYTES, Request, parse_request};
 
 /// Where the daemon listens unless configured otherwise (systemd's `RuntimeDirectory=`).
-pub const DEFAULT_SOCKET_PATH: &str = "/run/northfinder/control.sock";
+pub(crate) const DEFAULT_SOCKET_PATH: &str = "/run/northfinder/control.sock";
 
 /// Socket permissions unless configured otherwise: owner and group may connect, others not.
-pub const DEFAULT_SOCKET_MODE: u32 = 0o660;
+pub(crate) const DEFAULT_SOCKET_MODE: u32 = 0o660;
 
 /// One request handed to the daemon loop, with the channel its answer goes back on.
 ///
@@ -48,12 +48,11 @@ pub struct Envelope {
 /// How the server binds and treats clients.
 #[derive(Debug, Clone, PartialEq)]
 pub struct ServerSettings {
-    /// Socket path.
-    pub socket_path: PathBuf,
+    pub(crate) socket_path: PathBuf,
     /// Group given ownership of the socket (`None`: the daemon's primary group).
-    pub socket_group: Option<String>,
+    pub(crate) socket_group: Option<String>,
     /// Permission bits of the socket (e.g. `0o660`).
-    pub socket_mode: u32,
+    pub(crate) socket_mode: u32,
     /// Longest a client may take to send a complete request line (and longest an idle
     /// connection is kept open between requests).
     pub read_timeout: Duration,
@@ -66,9 +65,9 @@ pub struct ServerSettings {
     pub max_connections: usize,
     /// After shutdown is requested, how long clients still waiting for an answer are given
     /// before their connections are dropped.
-    pub shutdown_grace: Duration,
+    pub(crate) shutdown_grace: Duration,
     /// The progress events `watch` clients subscribe to (the daemon publishes into it).
-    pub events: EventHub,
+    pub(crate) events: EventHub,
 }
 
 impl ServerSettings {
@@ -91,7 +90,7 @@ impl ServerSettings {
 
 impl ServerSettings {
     /// The settings of the config's `[control]` section, with the default timeouts and limits.
-    pub fn from_config(control: &crate::config::ControlConfig) -> Self {
+    pub(crate) fn from_config(control: &crate::config::ControlConfig) -> Self {
         ServerSettings {
             socket_group: control.socket_group.clone(),
             socket_mode: control.socket_mode_bits(),
@@ -238,11 +237,6 @@ impl ControlSocket {
             "control socket listening"
         );
         Ok(socket)
-    }
-
-    /// The socket path.
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 }
 
