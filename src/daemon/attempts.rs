@@ -77,7 +77,7 @@ pub type PredictFn = Box<dyn FnMut(&Solution, &Capture, &Target) -> Option<Cycle
 
 /// What the survey wants done or reported.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Output {
+pub(crate) enum Output {
     /// Write this command to the sonde.
     Send(Command),
     /// A sequencer report, for the logs (never `Send` or a terminal action).
@@ -112,10 +112,10 @@ pub enum Output {
 pub const LINK_LOSS_RETRIES: u32 = 2;
 
 /// A solver: the capture in, a solution or an error out.
-pub type SolveFn = Box<dyn FnMut(&Capture) -> Result<Solution, SolveError> + Send>;
+pub(crate) type SolveFn = Box<dyn FnMut(&Capture) -> Result<Solution, SolveError> + Send>;
 
 /// One survey, from its first attempt to its verdict.
-pub struct Survey {
+pub(crate) struct Survey {
     sequencer: Sequencer,
     solve: SolveFn,
     max_attempts: u32,
@@ -159,7 +159,7 @@ impl std::fmt::Debug for Survey {
 impl Survey {
     /// A survey of up to `max_attempts` capture passes with `sequencer`, solved by `solve`.
     /// Nothing happens before [`start`](Self::start).
-    pub fn new(sequencer: Sequencer, solve: SolveFn, max_attempts: u32) -> Self {
+    pub(crate) fn new(sequencer: Sequencer, solve: SolveFn, max_attempts: u32) -> Self {
         Self {
             sequencer,
             solve,
@@ -186,7 +186,7 @@ impl Survey {
     /// A static recording of one attempt with `sequencer` (on a
     /// [`crate::sequencer::static_plan`]): a completed pass ends `accepted` with its one-position
     /// capture and no solution; nothing is solved.
-    pub fn recording(sequencer: Sequencer) -> Self {
+    pub(crate) fn recording(sequencer: Sequencer) -> Self {
         let unused: SolveFn = Box::new(|_| {
             Err(SolveError::InvalidInput { reason: "a static recording is not solved".into() })
         });
@@ -202,7 +202,7 @@ impl Survey {
     }
 
     /// Starts the first attempt.
-    pub fn start(&mut self, at: Duration) {
+    pub(crate) fn start(&mut self, at: Duration) {
         if !self.running && self.attempt == 0 {
             self.running = true;
             self.begin_attempt(at);
@@ -246,29 +246,29 @@ impl Survey {
     }
 
     /// The attempt in progress (or the last one), from 1.
-    pub fn attempt(&self) -> u32 {
+    pub(crate) fn attempt(&self) -> u32 {
         self.attempt
     }
 
     /// The sequencer (for its phase).
-    pub fn sequencer(&self) -> &Sequencer {
+    pub(crate) fn sequencer(&self) -> &Sequencer {
         &self.sequencer
     }
 
     /// When the survey wants an [`Event::Tick`].
     #[must_use]
-    pub fn poll_timeout(&self) -> Option<Duration> {
+    pub(crate) fn poll_timeout(&self) -> Option<Duration> {
         if self.running { self.sequencer.poll_timeout() } else { None }
     }
 
     /// The next output, if any.
     #[must_use]
-    pub fn poll(&mut self) -> Option<Output> {
+    pub(crate) fn poll(&mut self) -> Option<Output> {
         self.outputs.pop_front()
     }
 
     /// Feeds an event to the running attempt (message, decode error or tick).
-    pub fn handle(&mut self, event: Event) {
+    pub(crate) fn handle(&mut self, event: Event) {
         if !self.running {
             return;
         }

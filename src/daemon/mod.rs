@@ -29,26 +29,24 @@ pub mod record;
 mod reload;
 mod running;
 pub mod service;
-pub mod settings;
+pub(crate) mod settings;
 mod sink;
 pub mod static_recording;
 mod target;
 
-use std::future::Future;
-
 use tokio::sync::mpsc;
 
-pub use settings::Settings;
+pub(crate) use settings::Settings;
 
-pub use crate::control::Envelope as ControlEnvelope;
+pub(crate) use crate::control::Envelope as ControlEnvelope;
 use crate::journal::Status;
 
 /// Loads the configuration again (SIGHUP); `Err` carries the reason it was refused.
-pub type ReloadFn = Box<dyn FnMut() -> Result<Settings, ReloadError> + Send>;
+pub(crate) type ReloadFn = Box<dyn FnMut() -> Result<Settings, ReloadError> + Send>;
 
 /// Why a reloaded configuration was refused (the one in force stays).
 #[derive(Debug, thiserror::Error)]
-pub enum ReloadError {
+pub(crate) enum ReloadError {
     /// The config file does not load.
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
@@ -59,7 +57,7 @@ pub enum ReloadError {
 
 impl ReloadError {
     /// The refusal split into file, key, line and reason (the `reload` error reply).
-    pub fn refusal(&self) -> crate::control::ConfigRefusal {
+    pub(crate) fn refusal(&self) -> crate::control::ConfigRefusal {
         use crate::config::ConfigError;
         let mut refusal = crate::control::ConfigRefusal {
             file: None,
@@ -93,17 +91,17 @@ impl ReloadError {
 }
 
 /// How the loop is run besides its settings.
-pub struct Options {
+pub(crate) struct Options {
     /// One survey (with its retries) then return its status.
-    pub once: bool,
+    pub(crate) once: bool,
     /// Control requests, if a control socket is served.
-    pub control: Option<mpsc::Receiver<ControlEnvelope>>,
+    pub(crate) control: Option<mpsc::Receiver<ControlEnvelope>>,
     /// Re-reads the config on SIGHUP and on a control `reload`, if set.
-    pub reload: Option<ReloadFn>,
+    pub(crate) reload: Option<ReloadFn>,
     /// Where progress events go, if anyone may watch (the control socket's hub).
-    pub events: Option<crate::control::EventHub>,
+    pub(crate) events: Option<crate::control::EventHub>,
     /// Install SIGUSR1 (survey now) and SIGHUP (reload) handlers.
-    pub signals: bool,
+    pub(crate) signals: bool,
 }
 
 impl std::fmt::Debug for Options {
@@ -156,13 +154,4 @@ pub enum DaemonError {
     /// Signal handlers could not be installed.
     #[error("cannot install signal handlers: {0}")]
     Signals(#[source] std::io::Error),
-}
-
-/// Runs the daemon with `settings` until `shutdown` completes.
-pub async fn run(
-    settings: Settings,
-    shutdown: impl Future<Output = ()>,
-) -> Result<Outcome, DaemonError> {
-    let options = Options { once: false, control: None, reload: None, events: None, signals: true };
-    service::run(settings, options, shutdown).await
 }

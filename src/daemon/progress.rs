@@ -8,7 +8,7 @@ use crate::journal::Status;
 use crate::sequencer::Action;
 
 /// Logs one sequencer report.
-pub fn log_action(survey_id: &str, action: &Action) {
+pub(crate) fn log_action(survey_id: &str, action: &Action) {
     match action {
         Action::Locked { slot, index, angle_rad, wait_s } => info!(
             survey_id,
@@ -47,7 +47,7 @@ pub fn log_action(survey_id: &str, action: &Action) {
 }
 
 /// Logs the end of one attempt.
-pub fn log_attempt(survey_id: &str, report: &AttemptReport, wall_s: f64) {
+pub(crate) fn log_attempt(survey_id: &str, report: &AttemptReport, wall_s: f64) {
     let attempt = report.attempt;
     let error = report.error.as_deref().unwrap_or("");
     match (report.status, &report.solution) {

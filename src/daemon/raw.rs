@@ -10,25 +10,25 @@ use crate::sequencer::Phase;
 use crate::solver::Capture;
 
 /// Header of the raw sample file.
-pub const SAMPLES_HEADER: &str =
+pub(crate) const SAMPLES_HEADER: &str =
     "seq,device_time_us,gyro_rad_s,accel_x_m_s2,accel_y_m_s2,temperature_c,phase,slot,index";
 
 /// Header of the capture file (`northfinder solve --input`).
-pub const CAPTURE_HEADER: &str = "capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2";
+pub(crate) const CAPTURE_HEADER: &str = "capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2";
 
 /// Why a raw file could not be written.
 #[derive(Debug, thiserror::Error)]
 #[error("raw recording {path}: {source}")]
-pub struct RawError {
+pub(crate) struct RawError {
     /// The file.
-    pub path: PathBuf,
+    pub(crate) path: PathBuf,
     /// The cause.
-    pub source: io::Error,
+    pub(crate) source: io::Error,
 }
 
 /// The raw sample file of one attempt, open for appending samples.
 #[derive(Debug)]
-pub struct RawRecorder {
+pub(crate) struct RawRecorder {
     path: PathBuf,
     out: BufWriter<File>,
     samples: u64,
@@ -37,7 +37,7 @@ pub struct RawRecorder {
 impl RawRecorder {
     /// Creates `path` (or, if a file is already there, a new name beside it: see
     /// [`create_new`]) and its directory, and writes the header.
-    pub fn create(path: &Path) -> Result<Self, RawError> {
+    pub(crate) fn create(path: &Path) -> Result<Self, RawError> {
         let (file, path) = create_new(path)?;
         let err = |source| RawError { path: path.clone(), source };
         let mut out = BufWriter::with_capacity(64 * 1024, file);
@@ -46,13 +46,13 @@ impl RawRecorder {
     }
 
     /// The file being written (the asked-for path, or `<name>~N` beside it on a clash).
-    pub fn path(&self) -> &Path {
+    pub(crate) fn path(&self) -> &Path {
         &self.path
     }
 
     /// Appends one sample with the phase the sequencer put it in (after handling it, so a
     /// row marked `dwelling` is one the dwell averaged, rejected dwells included).
-    pub fn record(&mut self, sample: &Sample, phase: Phase) -> Result<(), RawError> {
+    pub(crate) fn record(&mut self, sample: &Sample, phase: Phase) -> Result<(), RawError> {
         let (name, slot, index) = match phase {
             Phase::Idle => ("idle", String::new(), String::new()),
             Phase::Moving { slot, index } => ("moving", slot.to_string(), index.to_string()),
@@ -74,20 +74,20 @@ impl RawRecorder {
     }
 
     /// Samples recorded.
-    pub fn samples(&self) -> u64 {
+    pub(crate) fn samples(&self) -> u64 {
         self.samples
     }
 
     /// Flushes the buffer and syncs the file's data (a long recording calls this periodically,
     /// so a crash loses only what came after).
-    pub fn sync(&mut self) -> Result<(), RawError> {
+    pub(crate) fn sync(&mut self) -> Result<(), RawError> {
         let err = |source| RawError { path: self.path.clone(), source };
         self.out.flush().map_err(err)?;
         self.out.get_ref().sync_data().map_err(err)
     }
 
     /// Flushes and syncs the file.
-    pub fn finish(mut self) -> Result<PathBuf, RawError> {
+    pub(crate) fn finish(mut self) -> Result<PathBuf, RawError> {
         let err = |source| RawError { path: self.path.clone(), source };
         self.out.flush().map_err(err)?;
         self.out.get_ref().sync_all().map_err(err)?;
@@ -98,7 +98,7 @@ impl RawRecorder {
 /// Creates a new raw file at `path` (mode 0640, as the journal), making its directory; if a file
 /// is already there it is left alone and `<name>~N.<ext>` (first free N) is created instead, so
 /// a raw file is never overwritten. Returns the file and the path it got.
-pub fn create_new(path: &Path) -> Result<(File, PathBuf), RawError> {
+pub(crate) fn create_new(path: &Path) -> Result<(File, PathBuf), RawError> {
     use std::os::unix::fs::OpenOptionsExt;
     let err = |source| RawError { path: path.to_owned(), source };
     if let Some(dir) = path.parent().filter(|dir| !dir.as_os_str().is_empty()) {
@@ -133,7 +133,7 @@ pub fn create_new(path: &Path) -> Result<(File, PathBuf), RawError> {
 /// --input` format (full precision, so re-solving reproduces the journaled solution), with the
 /// measured board angles in a `board_angle_deg` column when `with_board_angles` (as the daemon
 /// solved it when it used them).
-pub fn write_capture(
+pub(crate) fn write_capture(
     path: &Path,
     capture_number: u32,
     capture: &Capture,

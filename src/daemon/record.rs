@@ -46,7 +46,7 @@ pub struct RawFiles<'a> {
 }
 
 /// The QC flags of an attempt, in a fixed order.
-pub fn qc_flags(report: &AttemptReport, expected_samples_per_dwell: u64) -> Vec<QcFlag> {
+pub(crate) fn qc_flags(report: &AttemptReport, expected_samples_per_dwell: u64) -> Vec<QcFlag> {
     let any = |f: &dyn Fn(&PositionStats) -> bool| report.positions.iter().any(f);
     let mut flags = Vec::new();
     if any(&|p| p.dwell.seq_gaps > 0) {

@@ -64,7 +64,7 @@ pub(super) struct Service {
 }
 
 /// Runs the loop until `shutdown` completes (or, with `once`, the survey ends).
-pub async fn run(
+pub(crate) async fn run(
     settings: Settings,
     mut options: Options,
     shutdown: impl Future<Output = ()>,

@@ -12,7 +12,7 @@ use crate::solver::gls::SurveyModel;
 
 /// Everything the daemon loop runs by.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Settings {
+pub(crate) struct Settings {
     /// The serial port.
     pub port: PortSettings,
     /// Longest wait for the sonde's answer to `Identify` or `Status`.
@@ -20,15 +20,15 @@ pub struct Settings {
     /// Pause between status polls of an idle link.
     pub idle_probe_interval: Duration,
     /// First pause before reopening a lost port; doubles up to `reconnect_max`.
-    pub reconnect_min: Duration,
+    pub(crate) reconnect_min: Duration,
     /// Longest pause between reopening attempts.
-    pub reconnect_max: Duration,
+    pub(crate) reconnect_max: Duration,
     /// The capture pass.
-    pub plan: ValidPlan,
+    pub(crate) plan: ValidPlan,
     /// Pass the motor's measured board angles to the solver (else the calibration's).
-    pub use_measured_board_angles: bool,
+    pub(crate) use_measured_board_angles: bool,
     /// Samples a full dwell holds at the nominal rate (for the short-dwell QC flag).
-    pub expected_samples_per_dwell: u64,
+    pub(crate) expected_samples_per_dwell: u64,
     /// Capture passes per survey while S exceeds the threshold.
     pub max_attempts: u32,
     /// The solver.
@@ -43,17 +43,17 @@ pub struct Settings {
     /// Cap on one attempt's survey time when surveying to a target, s.
     pub max_survey_s: f64,
     /// Journal file.
-    pub journal_path: PathBuf,
+    pub(crate) journal_path: PathBuf,
     /// Raw recording directory, if raw recording is on.
-    pub raw_directory: Option<PathBuf>,
+    pub(crate) raw_directory: Option<PathBuf>,
     /// Where static recordings go (`raw.directory`, whether or not `raw.enabled`).
-    pub static_directory: PathBuf,
+    pub(crate) static_directory: PathBuf,
     /// Survey once at start.
-    pub trigger_at_start: bool,
+    pub(crate) trigger_at_start: bool,
     /// Survey every this often.
-    pub trigger_interval: Option<Duration>,
+    pub(crate) trigger_interval: Option<Duration>,
     /// Survey on SIGUSR1.
-    pub trigger_on_sigusr1: bool,
+    pub(crate) trigger_on_sigusr1: bool,
     /// Digest of the config in force (journaled with every record).
     pub config_digest: String,
     /// Digest of its `[calibration]` section (journaled with hole angles and runs).
@@ -70,7 +70,7 @@ pub struct Settings {
 impl Settings {
     /// The daemon's settings from a validated config (the survey plan is checked once more,
     /// as the sequencer's own type).
-    pub fn from_config(config: &Config) -> Result<Self, PlanError> {
+    pub(crate) fn from_config(config: &Config) -> Result<Self, PlanError> {
         let serial = &config.serial;
         let port = PortSettings {
             path: serial.device.clone(),
@@ -121,18 +121,18 @@ impl Settings {
     }
 
     /// Raw sample file of one attempt.
-    pub fn raw_samples_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
+    pub(crate) fn raw_samples_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
         let dir = self.raw_directory.as_ref()?;
         Some(dir.join(format!("{survey_id}-{attempt}.samples.csv")))
     }
 
     /// Samples file of a static recording (`ctl record-static`).
-    pub fn static_samples_path(&self, survey_id: &str, position: u8) -> PathBuf {
+    pub(crate) fn static_samples_path(&self, survey_id: &str, position: u8) -> PathBuf {
         self.static_directory.join(format!("{survey_id}-static{position}.samples.csv"))
     }
 
     /// Capture file (`northfinder solve --input` format) of one attempt.
-    pub fn raw_capture_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
+    pub(crate) fn raw_capture_path(&self, survey_id: &str, attempt: u32) -> Option<PathBuf> {
         let dir = self.raw_directory.as_ref()?;
         Some(dir.join(format!("{survey_id}-{attempt}.capture.csv")))
     }

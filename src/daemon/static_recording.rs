@@ -17,7 +17,7 @@ use crate::sequencer::Phase;
 
 /// Device time between fsyncs of a static recording's file, s: a crash or power cut loses at
 /// most this much of a recording that may run for days.
-pub const SYNC_EVERY_S: f64 = 60.0;
+pub(crate) const SYNC_EVERY_S: f64 = 60.0;
 
 /// Progress reports (log lines) over one recording.
 const PROGRESS_STEPS: u32 = 20;
