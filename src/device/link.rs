@@ -2,19 +2,18 @@
 //! [`Command`]s back to bytes.
 
 use std::io;
-use std::time::Duration;
 
 use tokio::io::{AsyncRead, AsyncReadExt, AsyncWrite, AsyncWriteExt};
 
-use crate::protocol::codec::{self, DecodeError, DecodeStats, Decoder};
-use crate::protocol::{Command, Identity, Message};
+use crate::protocol::codec::{self, DecodeError, Decoder};
+use crate::protocol::{Command, Message};
 
 /// Bytes read from the port per system call at most.
 const READ_CHUNK: usize = 8192;
 
 /// What arrived on the link.
 #[derive(Debug, Clone, PartialEq)]
-pub enum Inbound {
+pub(crate) enum Inbound {
     /// A decoded frame.
     Message(Message),
     /// A line the codec rejected (counted; the stream carries on).
@@ -23,7 +22,7 @@ pub enum Inbound {
 
 /// Why the link is unusable. Every variant means "the sonde is gone": close and reconnect.
 #[derive(Debug, thiserror::Error)]
-pub enum LinkError {
+pub(crate) enum LinkError {
     /// The port reported end of file (the other side closed, e.g. the pty master went away).
     #[error("the serial port was closed by the other side (end of file)")]
     Closed,
@@ -35,18 +34,12 @@ pub enum LinkError {
         /// The cause.
         source: io::Error,
     },
-    /// No identity reply arrived.
-    #[error("the sonde did not answer the identify command within {timeout_s:.1} s")]
-    IdentifyTimeout {
-        /// How long we waited, s.
-        timeout_s: f64,
-    },
 }
 
 /// A framed, full-duplex link to the sonde over any byte stream (a serial port, a pty, or an
 /// in-memory pipe in tests).
 #[derive(Debug)]
-pub struct Link<S> {
+pub(crate) struct Link<S> {
     stream: S,
     decoder: Decoder<Message>,
     read_buf: Box<[u8]>,
@@ -55,7 +48,7 @@ pub struct Link<S> {
 
 impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
     /// Wraps `stream`.
-    pub fn new(stream: S) -> Self {
+    pub(crate) fn new(stream: S) -> Self {
         Self {
             stream,
             decoder: Decoder::new(),
@@ -68,7 +61,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
     ///
     /// Cancel-safe: bytes are handed to the decoder only once a read has completed, so it can
     /// sit in a `select!` beside timers and control requests.
-    pub async fn recv(&mut self) -> Result<Inbound, LinkError> {
+    pub(crate) async fn recv(&mut self) -> Result<Inbound, LinkError> {
         loop {
             if let Some(frame) = self.try_recv() {
                 return Ok(frame);
@@ -84,7 +77,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
     }
 
     /// A frame already decoded from bytes received, without waiting.
-    pub fn try_recv(&mut self) -> Option<Inbound> {
+    pub(crate) fn try_recv(&mut self) -> Option<Inbound> {
         self.decoder.next_frame().map(|frame| match frame {
             Ok(message) => Inbound::Message(message),
             Err(err) => Inbound::Rejected(err),
@@ -92,7 +85,7 @@ impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
     }
 
     /// Writes one command and flushes it.
-    pub async fn send(&mut self, command: &Command) -> Result<(), LinkError> {
+    pub(crate) async fn send(&mut self, command: &Command) -> Result<(), LinkError> {
         self.write_buf.clear();
         codec::encode_command(command, &mut self.write_buf);
         let io = |source| LinkError::Io { op: "write", source };
@@ -100,32 +93,10 @@ impl<S: AsyncRead + AsyncWrite + Unpin> Link<S> {
         self.stream.flush().await.map_err(io)
     }
 
-    /// Asks the sonde who it is and waits up to `timeout` for the answer, skipping other
-    /// traffic meanwhile; repeats the command once halfway, in case the first was lost.
-    pub async fn identify(&mut self, timeout: Duration) -> Result<Identity, LinkError> {
-        let deadline = tokio::time::Instant::now() + timeout;
-        for attempt_deadline in [tokio::time::Instant::now() + timeout / 2, deadline] {
-            self.send(&Command::Identify).await?;
-            loop {
-                match tokio::time::timeout_at(attempt_deadline, self.recv()).await {
-                    Err(_elapsed) => break,
-                    Ok(Ok(Inbound::Message(Message::Identity(identity)))) => return Ok(identity),
-                    Ok(Ok(_)) => {}
-                    Ok(Err(err)) => return Err(err),
-                }
-            }
-        }
-        Err(LinkError::IdentifyTimeout { timeout_s: timeout.as_secs_f64() })
-    }
-
+    #[cfg(test)]
     /// Codec counters so far.
-    pub fn stats(&self) -> DecodeStats {
+    pub(crate) fn stats(&self) -> crate::protocol::codec::DecodeStats {
         self.decoder.stats()
-    }
-
-    /// The wrapped stream.
-    pub fn get_ref(&self) -> &S {
-        &self.stream
     }
 }
 
@@ -134,7 +105,7 @@ mod tests {
     use tokio::io::duplex;
 
     use super::*;
-    use crate::protocol::Sample;
+    use crate::protocol::{Identity, Sample};
 
     fn identity() -> Identity {
         Identity {
@@ -152,7 +123,7 @@ mod tests {
     }
 
     #[tokio::test]
-    async fn identify_round_trip_over_a_pipe_skipping_other_traffic() {
+    async fn identify_round_trip_over_a_pipe_with_other_traffic() {
         let (host, mut sonde) = duplex(4096);
         let mut link = Link::new(host);
         let sonde_task = tokio::spawn(async move {
@@ -181,8 +152,16 @@ mod tests {
             }
             sonde
         });
-        let got = link.identify(Duration::from_secs(5)).await.unwrap();
-        assert_eq!(got, identity());
+        link.send(&Command::Identify).await.unwrap();
+        // The garbage is passed over, the sample comes through, then the identity.
+        let mut messages = Vec::new();
+        while !matches!(messages.last(), Some(Message::Identity(_))) {
+            if let Inbound::Message(message) = link.recv().await.unwrap() {
+                messages.push(message);
+            }
+        }
+        assert!(matches!(messages[..], [Message::Sample(_), Message::Identity(_)]), "{messages:?}");
+        assert_eq!(messages[1], Message::Identity(identity()));
         assert_eq!(link.stats().frames, 2);
         // The sonde hangs up: the link reports it closed.
         drop(sonde_task.await.unwrap());
@@ -203,13 +182,5 @@ mod tests {
             link.recv().await.unwrap(),
             Inbound::Message(Message::Ack(crate::protocol::CommandKind::Stream))
         );
-    }
-
-    #[tokio::test]
-    async fn identify_times_out_on_a_mute_sonde() {
-        let (host, _sonde) = duplex(4096);
-        let mut link = Link::new(host);
-        let err = link.identify(Duration::from_millis(50)).await.unwrap_err();
-        assert!(matches!(err, LinkError::IdentifyTimeout { .. }), "{err}");
     }
 }

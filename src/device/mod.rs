@@ -4,8 +4,8 @@
 //! any `AsyncRead + AsyncWrite` stream (the port, a pty, an in-memory pipe in tests) into
 //! [`crate::protocol::Message`]s in and [`crate::protocol::Command`]s out.
 
-pub mod link;
-pub mod port;
+pub(crate) mod link;
+pub(crate) mod port;
 
-pub use link::{Inbound, Link, LinkError};
-pub use port::{BadSetting, FlowControl, OpenError, Parity, PortSettings, open};
+pub(crate) use link::{Inbound, Link, LinkError};
+pub(crate) use port::{FlowControl, OpenError, Parity, PortSettings, open};

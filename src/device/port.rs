@@ -8,7 +8,7 @@ use tokio_serial::{DataBits, SerialPortBuilderExt, SerialStream, StopBits};
 /// Parity setting of the line (`serial.parity` in the config: `none`, `odd`, `even`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum Parity {
+pub(crate) enum Parity {
     /// No parity bit.
     #[default]
     None,
@@ -22,7 +22,7 @@ pub enum Parity {
 /// `hardware`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
-pub enum FlowControl {
+pub(crate) enum FlowControl {
     /// None.
     #[default]
     None,
@@ -34,24 +34,22 @@ pub enum FlowControl {
 
 /// Where the sonde is and how the line is set up.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
-pub struct PortSettings {
+pub(crate) struct PortSettings {
     /// Device path, e.g. `/dev/ttyUSB0` or a udev symlink.
-    pub path: PathBuf,
-    /// Baud rate.
-    pub baud_rate: u32,
+    pub(crate) path: PathBuf,
+    pub(crate) baud_rate: u32,
     /// Data bits per character (5..=8).
-    pub data_bits: u8,
-    /// Parity.
-    pub parity: Parity,
+    pub(crate) data_bits: u8,
+    pub(crate) parity: Parity,
     /// Stop bits (1 or 2).
-    pub stop_bits: u8,
-    /// Flow control.
-    pub flow_control: FlowControl,
+    pub(crate) stop_bits: u8,
+    pub(crate) flow_control: FlowControl,
 }
 
 impl PortSettings {
+    #[cfg(test)]
     /// 115200 8N1 without flow control on `path`, the sonde's documented default.
-    pub fn new(path: impl Into<PathBuf>) -> Self {
+    pub(crate) fn new(path: impl Into<PathBuf>) -> Self {
         Self {
             path: path.into(),
             baud_rate: 115_200,
@@ -109,7 +107,7 @@ pub enum BadSetting {
 /// Opens the serial port raw, exclusive, non-blocking, with `settings`' line settings.
 ///
 /// Must be called inside a tokio runtime (the port registers with its reactor).
-pub fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
+pub(crate) fn open(settings: &PortSettings) -> Result<SerialStream, OpenError> {
     let bad = |what| OpenError::BadSetting { path: settings.path.clone(), what };
     let data_bits = match settings.data_bits {
         5 => DataBits::Five,
