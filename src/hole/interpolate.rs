@@ -9,15 +9,15 @@ use super::qc::Survey;
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Node {
     /// Measured depth, m.
-    pub md_m: f64,
+    pub(crate) md_m: f64,
     /// Hole inclination, degrees.
-    pub inclination_deg: f64,
+    pub(crate) inclination_deg: f64,
     /// Azimuth as used by the trajectory (carried where undefined), degrees.
-    pub azimuth_deg: f64,
+    pub(crate) azimuth_deg: f64,
     /// Whether the station had its own azimuth.
-    pub azimuth_defined: bool,
+    pub(crate) azimuth_defined: bool,
     /// Covariance of (inclination, azimuth), deg².
-    pub covariance_deg2: [[f64; 2]; 2],
+    pub(crate) covariance_deg2: [[f64; 2]; 2],
 }
 
 /// The survey at `md_m` interpolated between the nodes (sorted by depth) that bracket it;

@@ -8,11 +8,11 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Position {
     /// North of the origin, m.
-    pub north_m: f64,
+    pub(crate) north_m: f64,
     /// East of the origin, m.
-    pub east_m: f64,
+    pub(crate) east_m: f64,
     /// True vertical depth below the origin (positive down), m.
-    pub tvd_m: f64,
+    pub(crate) tvd_m: f64,
 }
 
 /// The collar or tie-on point the trajectory starts from (hole angles).

@@ -24,7 +24,7 @@ pub enum QcResult {
 
 impl QcResult {
     /// `pass`, `warn` or `fail`.
-    pub fn as_str(self) -> &'static str {
+    pub(crate) fn as_str(self) -> &'static str {
         match self {
             QcResult::Pass => "pass",
             QcResult::Warn => "warn",
@@ -42,7 +42,7 @@ pub struct QcCheck {
     pub value: f64,
     /// The threshold that decided: the warning threshold for pass and warn, the failure
     /// threshold for fail.
-    pub threshold: f64,
+    pub(crate) threshold: f64,
     /// The verdict.
     pub result: QcResult,
 }
@@ -59,17 +59,17 @@ pub struct Limits {
 
 impl Limits {
     /// A pass/fail check at `t`.
-    pub const fn pass_fail(t: f64) -> Self {
+    pub(crate) const fn pass_fail(t: f64) -> Self {
         Self { warn: t, fail: t }
     }
 
     /// A second-opinion tolerance: beyond it only warns.
-    pub const fn warn_only(t: f64) -> Self {
+    pub(crate) const fn warn_only(t: f64) -> Self {
         Self { warn: t, fail: f64::INFINITY }
     }
 
     /// Judges `value` under check `name`.
-    pub fn judge(&self, name: impl Into<String>, value: f64) -> QcCheck {
+    pub(crate) fn judge(&self, name: impl Into<String>, value: f64) -> QcCheck {
         let (result, threshold) = if value <= self.warn {
             (QcResult::Pass, self.warn)
         } else if value <= self.fail {
@@ -97,34 +97,34 @@ pub struct CalibrationExpectation {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QcThresholds {
     /// S threshold where a station does not carry its own (99 % of χ²(9)).
-    pub s_threshold: f64,
+    pub(crate) s_threshold: f64,
     /// Stillness limit (scatter over expected) where a station does not carry its own.
-    pub stillness_limit: f64,
+    pub(crate) stillness_limit: f64,
     /// Bias against the run's median, in sigmas of the station's bias.
-    pub bias_run_sigma: Limits,
+    pub(crate) bias_run_sigma: Limits,
     /// Bias against the calibration, in combined sigmas.
-    pub bias_calibration_sigma: Limits,
+    pub(crate) bias_calibration_sigma: Limits,
     /// What the calibration expects.
     pub calibration: CalibrationExpectation,
     /// Degrees °C beyond the calibrated range that only warn.
-    pub temperature_margin_c: f64,
+    pub(crate) temperature_margin_c: f64,
     /// Depth step between consecutive stations of a run, m (gaps).
-    pub station_spacing_m: Limits,
+    pub(crate) station_spacing_m: Limits,
     /// Two depths closer than this are the same depth (duplicates, repeats), m.
-    pub same_depth_m: f64,
+    pub(crate) same_depth_m: f64,
     /// Dogleg severity, °/30 m.
     pub dls_deg_per_30m: Limits,
     /// A difference between two surveys of one depth over their combined sigma.
-    pub compare_sigma: Limits,
+    pub(crate) compare_sigma: Limits,
     /// Industry tolerance on an inclination difference, degrees (second opinion).
-    pub inclination_tolerance_deg: f64,
+    pub(crate) inclination_tolerance_deg: f64,
     /// Industry tolerance on an azimuth difference at inclination ≥ `steep_below_deg` from
     /// vertical, degrees.
-    pub azimuth_tolerance_deg: f64,
+    pub(crate) azimuth_tolerance_deg: f64,
     /// The same nearer vertical than `steep_below_deg`.
-    pub azimuth_tolerance_near_vertical_deg: f64,
+    pub(crate) azimuth_tolerance_near_vertical_deg: f64,
     /// Inclination from vertical below which the near-vertical azimuth tolerance applies.
-    pub steep_below_deg: f64,
+    pub(crate) steep_below_deg: f64,
 }
 
 impl Default for QcThresholds {
@@ -149,7 +149,7 @@ impl Default for QcThresholds {
 }
 
 /// S and stillness of one station.
-pub fn survey_checks(s: &Station, t: &QcThresholds) -> Vec<QcCheck> {
+pub(crate) fn survey_checks(s: &Station, t: &QcThresholds) -> Vec<QcCheck> {
     let mut out = Vec::new();
     if let Some(value) = s.qc.s {
         let limit = s.qc.s_threshold.unwrap_or(t.s_threshold);
@@ -164,7 +164,7 @@ pub fn survey_checks(s: &Station, t: &QcThresholds) -> Vec<QcCheck> {
 
 /// Board temperature against the calibration's range: inside passes, within the margin
 /// outside warns, beyond fails. The threshold reported is the bound crossed (or the nearer).
-pub fn temperature_check(s: &Station, t: &QcThresholds) -> Option<QcCheck> {
+pub(crate) fn temperature_check(s: &Station, t: &QcThresholds) -> Option<QcCheck> {
     let temperature = s.qc.board_temperature_c?;
     let (min, max) = t.calibration.temperature_range_c?;
     let (bound, outside) = if (temperature - min).abs() <= (temperature - max).abs() {
@@ -198,7 +198,7 @@ fn median(values: &mut [f64]) -> f64 {
 /// Bias consistency of every station of a run (time order), one list per station: against
 /// the run's median (runs of 3 or more stations with biases) in sigmas of the station's
 /// bias, and against the calibration's expected value in combined sigmas.
-pub fn bias_checks(stations: &[Station], t: &QcThresholds) -> Vec<Vec<QcCheck>> {
+pub(crate) fn bias_checks(stations: &[Station], t: &QcThresholds) -> Vec<Vec<QcCheck>> {
     let with: Vec<&BiasEstimate> = stations.iter().filter_map(|s| s.qc.biases.as_ref()).collect();
     let medians = (with.len() >= 3).then(|| {
         [0, 1, 2].map(|k| median(&mut with.iter().map(|b| b.channels()[k].1).collect::<Vec<_>>()))
@@ -229,7 +229,7 @@ pub fn bias_checks(stations: &[Station], t: &QcThresholds) -> Vec<Vec<QcCheck>> 
 /// Depth sequence of a run (time order), one list per station: the step from the previous
 /// station in the run's direction (backwards fails; the same depth warns unless the
 /// station is an explicit repeat) and its size (gaps).
-pub fn depth_checks(
+pub(crate) fn depth_checks(
     stations: &[Station],
     direction: RunDirection,
     t: &QcThresholds,
@@ -260,19 +260,23 @@ pub fn depth_checks(
 }
 
 /// Dogleg severity of the interval ending at a station (none for a zero-length interval).
-pub fn dls_check(dls_deg_per_30m: f64, interval_m: f64, t: &QcThresholds) -> Option<QcCheck> {
+pub(crate) fn dls_check(
+    dls_deg_per_30m: f64,
+    interval_m: f64,
+    t: &QcThresholds,
+) -> Option<QcCheck> {
     (interval_m > 0.0).then(|| t.dls_deg_per_30m.judge("dls_deg_per_30m", dls_deg_per_30m))
 }
 
 /// Angles of a survey to compare: hole inclination, azimuth (if defined) and covariance.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Survey {
+pub(crate) struct Survey {
     /// Hole inclination, degrees.
-    pub inclination_deg: f64,
+    pub(crate) inclination_deg: f64,
     /// Hole azimuth, degrees, `None` where undefined.
-    pub azimuth_deg: Option<f64>,
+    pub(crate) azimuth_deg: Option<f64>,
     /// Covariance of (inclination, azimuth), deg².
-    pub covariance_deg2: [[f64; 2]; 2],
+    pub(crate) covariance_deg2: [[f64; 2]; 2],
 }
 
 impl From<&Station> for Survey {
@@ -289,7 +293,7 @@ impl From<&Station> for Survey {
 /// over its combined sigma (where that sigma is known), and its absolute size against the
 /// industry tolerance (inclination 0.23°; azimuth 1.0° at ≥ 10° from vertical, 5.0° nearer
 /// vertical), which only warns.
-pub fn compare(prefix: &str, a: &Survey, b: &Survey, t: &QcThresholds) -> Vec<QcCheck> {
+pub(crate) fn compare(prefix: &str, a: &Survey, b: &Survey, t: &QcThresholds) -> Vec<QcCheck> {
     let mut out = Vec::new();
     let d_incl = (a.inclination_deg - b.inclination_deg).abs();
     let var_incl = a.covariance_deg2[0][0] + b.covariance_deg2[0][0];
@@ -323,7 +327,7 @@ pub fn compare(prefix: &str, a: &Survey, b: &Survey, t: &QcThresholds) -> Vec<Qc
 }
 
 /// The worst verdict of a list (pass when empty).
-pub fn worst(checks: &[QcCheck]) -> QcResult {
+pub(crate) fn worst(checks: &[QcCheck]) -> QcResult {
     checks.iter().map(|c| c.result).max().unwrap_or(QcResult::Pass)
 }
 

@@ -6,11 +6,11 @@
 use super::model::{Run, RunDirection, Station};
 
 /// Longest line accepted, bytes.
-pub const MAX_LINE_BYTES: usize = 4096;
+pub(crate) const MAX_LINE_BYTES: usize = 4096;
 /// Most stations accepted in one file.
-pub const MAX_STATIONS: usize = 1_000_000;
+pub(crate) const MAX_STATIONS: usize = 1_000_000;
 /// The run id of stations in a file without a `run_id` column.
-pub const DEFAULT_RUN_ID: &str = "1";
+pub(crate) const DEFAULT_RUN_ID: &str = "1";
 
 /// What is wrong with a stations CSV.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]

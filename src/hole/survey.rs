@@ -45,26 +45,26 @@ pub struct SurveyStation {
     /// The station as taken.
     pub station: Station,
     /// Its position in the run's time order (0 = first taken).
-    pub sequence: usize,
+    pub(crate) sequence: usize,
     /// The computed trajectory row.
     pub trajectory: TrajectoryStation,
     /// Its position uncertainty.
     pub uncertainty: PositionUncertainty,
     /// Every check made on it.
-    pub qc: Vec<QcCheck>,
+    pub(crate) qc: Vec<QcCheck>,
 }
 
 /// One run surveyed, its stations in measured-depth order.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunSurvey {
     /// The run's id.
-    pub id: String,
+    pub(crate) id: String,
     /// In or out.
-    pub direction: RunDirection,
+    pub(crate) direction: RunDirection,
     /// The tie-on its trajectory starts from.
-    pub tie_on: TieOn,
+    pub(crate) tie_on: TieOn,
     /// The tie-on as a trajectory row.
-    pub tie_on_row: TrajectoryStation,
+    pub(crate) tie_on_row: TrajectoryStation,
     /// The stations by depth.
     pub stations: Vec<SurveyStation>,
 }
@@ -72,15 +72,14 @@ pub struct RunSurvey {
 /// A hole surveyed.
 #[derive(Debug, Clone, PartialEq)]
 pub struct HoleSurvey {
-    /// The hole.
-    pub hole: Hole,
+    pub(crate) hole: Hole,
     /// Its runs, in the order given.
     pub runs: Vec<RunSurvey>,
     /// Index in `runs` of the definitive run (the first in-run, else the first run): the one
     /// single-path exports (collar + survey, LAS, WITSML) write.
-    pub definitive: usize,
+    pub(crate) definitive: usize,
     /// The vertical-section azimuth in force, degrees.
-    pub vertical_section_azimuth_deg: f64,
+    pub(crate) vertical_section_azimuth_deg: f64,
     /// Hole-level checks (in-run against out-run, the worst of each comparison).
     pub qc: Vec<QcCheck>,
 }
@@ -92,7 +91,7 @@ impl HoleSurvey {
     }
 
     /// Every station of every run, run by run.
-    pub fn all_stations(&self) -> impl Iterator<Item = (&RunSurvey, &SurveyStation)> {
+    pub(crate) fn all_stations(&self) -> impl Iterator<Item = (&RunSurvey, &SurveyStation)> {
         self.runs.iter().flat_map(|r| r.stations.iter().map(move |s| (r, s)))
     }
 }

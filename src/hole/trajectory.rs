@@ -5,10 +5,10 @@
 use serde::Serialize;
 
 use super::angles::{ned_direction, wrap_360};
-use super::model::{Position, Station, TieOn};
+use super::model::{Station, TieOn};
 
 /// Metres in 100 ft: the length °/100 ft dogleg severities are quoted over.
-pub const HUNDRED_FEET_M: f64 = 30.48;
+pub(crate) const HUNDRED_FEET_M: f64 = 30.48;
 
 /// Below this dogleg (radians) the ratio factor uses its series: 2/β·tan(β/2) loses all its
 /// digits to cancellation as β → 0, while 1 + β²/12 + β⁴/120 is exact to 1e-19 here.
@@ -68,9 +68,9 @@ pub struct TrajectoryStation {
     /// False where the station had no azimuth of its own (vertical).
     pub azimuth_defined: bool,
     /// Hole azimuth from grid North, degrees (when a grid convergence is given).
-    pub grid_azimuth_deg: Option<f64>,
+    pub(crate) grid_azimuth_deg: Option<f64>,
     /// Hole toolface, degrees, if known.
-    pub toolface_deg: Option<f64>,
+    pub(crate) toolface_deg: Option<f64>,
     /// North of the origin, m.
     pub north_m: f64,
     /// East of the origin, m.
@@ -82,22 +82,17 @@ pub struct TrajectoryStation {
     /// Horizontal distance from the origin, m.
     pub closure_distance_m: f64,
     /// Direction of the closure, clockwise from true North, degrees (0 at the origin).
-    pub closure_direction_deg: f64,
+    pub(crate) closure_direction_deg: f64,
     /// Dogleg of the interval ending here, degrees.
-    pub dogleg_deg: f64,
+    pub(crate) dogleg_deg: f64,
     /// Dogleg severity of the interval ending here, °/30 m (0 for a zero-length interval).
     pub dls_deg_per_30m: f64,
 }
 
 impl TrajectoryStation {
     /// Dogleg severity in °/100 ft.
-    pub fn dls_deg_per_100ft(&self) -> f64 {
+    pub(crate) fn dls_deg_per_100ft(&self) -> f64 {
         self.dls_deg_per_30m * HUNDRED_FEET_M / 30.0
-    }
-
-    /// The position.
-    pub fn position(&self) -> Position {
-        Position { north_m: self.north_m, east_m: self.east_m, tvd_m: self.tvd_m }
     }
 }
 
@@ -105,9 +100,9 @@ impl TrajectoryStation {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Interval {
     /// North, east, TVD increments, m.
-    pub displacement_m: [f64; 3],
+    pub(crate) displacement_m: [f64; 3],
     /// The angle between the two directions, radians.
-    pub dogleg_rad: f64,
+    pub(crate) dogleg_rad: f64,
 }
 
 /// The arc of length `md_step_m` from direction (i1, a1) to (i2, a2), radians. `None` when
@@ -194,7 +189,7 @@ fn tie_on_row(tie_on: &TieOn) -> TrajectoryStation {
 #[derive(Debug, Clone, PartialEq)]
 pub struct Trajectory {
     /// The tie-on point.
-    pub tie_on: TrajectoryStation,
+    pub(crate) tie_on: TrajectoryStation,
     /// The stations, in measured-depth order.
     pub stations: Vec<TrajectoryStation>,
 }
@@ -266,7 +261,7 @@ fn closure_direction_deg(north_m: f64, east_m: f64) -> f64 {
 
 impl Trajectory {
     /// Fills closure, vertical section (plane azimuth `section_deg`) and grid azimuths.
-    pub fn set_reference(&mut self, grid_convergence_deg: Option<f64>, section_deg: f64) {
+    pub(crate) fn set_reference(&mut self, grid_convergence_deg: Option<f64>, section_deg: f64) {
         let (sin_vs, cos_vs) = section_deg.to_radians().sin_cos();
         for row in std::iter::once(&mut self.tie_on).chain(self.stations.iter_mut()) {
             row.closure_distance_m = row.north_m.hypot(row.east_m);
@@ -280,6 +275,7 @@ impl Trajectory {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::hole::model::Position;
 
     fn station(md_m: f64, inclination_deg: f64, azimuth_deg: f64) -> Station {
         Station { md_m, inclination_deg, azimuth_deg: Some(azimuth_deg), ..Station::default() }

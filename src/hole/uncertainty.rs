@@ -29,16 +29,16 @@ pub struct HorizontalEllipse {
     /// Semi-major axis (1-sigma), m.
     pub semi_major_m: f64,
     /// Semi-minor axis (1-sigma), m.
-    pub semi_minor_m: f64,
+    pub(crate) semi_minor_m: f64,
     /// Direction of the major axis, clockwise from true North, 0..180 degrees.
-    pub major_azimuth_deg: f64,
+    pub(crate) major_azimuth_deg: f64,
 }
 
 /// A station's position uncertainty.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct PositionUncertainty {
     /// Covariance of (north, east, TVD), m².
-    pub covariance_m2: [[f64; 3]; 3],
+    pub(crate) covariance_m2: [[f64; 3]; 3],
     /// 1-sigma north, m.
     pub sigma_north_m: f64,
     /// 1-sigma east, m.

@@ -8,7 +8,7 @@ use crate::hole::qc::worst;
 use crate::hole::survey::HoleSurvey;
 
 /// The header of the listing.
-pub const HEADER: &str = "hole_id,run_id,direction,md_m,inclination_deg,azimuth_deg,azimuth_defined,grid_azimuth_deg,dip_deg,toolface_deg,north_m,east_m,tvd_m,vertical_section_m,closure_distance_m,closure_direction_deg,dogleg_deg,dls_deg_per_30m,sigma_inclination_deg,sigma_azimuth_deg,sigma_north_m,sigma_east_m,sigma_tvd_m,ellipse_semi_major_m,ellipse_semi_minor_m,ellipse_major_azimuth_deg,qc";
+pub(crate) const HEADER: &str = "hole_id,run_id,direction,md_m,inclination_deg,azimuth_deg,azimuth_defined,grid_azimuth_deg,dip_deg,toolface_deg,north_m,east_m,tvd_m,vertical_section_m,closure_distance_m,closure_direction_deg,dogleg_deg,dls_deg_per_30m,sigma_inclination_deg,sigma_azimuth_deg,sigma_north_m,sigma_east_m,sigma_tvd_m,ellipse_semi_major_m,ellipse_semi_minor_m,ellipse_major_azimuth_deg,qc";
 
 /// Quotes a text field when it needs it (RFC 4180).
 pub(crate) fn field(text: &str) -> String {

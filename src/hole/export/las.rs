@@ -9,10 +9,10 @@ use super::ExportOptions;
 use crate::hole::survey::HoleSurvey;
 
 /// The null value of the file.
-pub const NULL: f64 = -999.25;
+pub(crate) const NULL: f64 = -999.25;
 
 /// The curves, in column order: mnemonic, unit, description.
-pub const CURVES: [(&str, &str, &str); 12] = [
+pub(crate) const CURVES: [(&str, &str, &str); 12] = [
     ("DEPT", "M", "Measured depth"),
     ("INCL", "DEG", "Hole inclination (0 = vertically down)"),
     ("AZIM", "DEG", "Hole azimuth from true north"),

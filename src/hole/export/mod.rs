@@ -21,24 +21,24 @@ pub struct ReportMeta {
     /// When the report was made, ISO 8601 UTC.
     pub generated_utc: Option<String>,
     /// Where the stations came from (a file, a journal).
-    pub source: Option<String>,
+    pub(crate) source: Option<String>,
     /// The sonde's serial number.
-    pub sonde_serial: Option<String>,
+    pub(crate) sonde_serial: Option<String>,
     /// Its firmware version.
-    pub firmware: Option<String>,
+    pub(crate) firmware: Option<String>,
     /// Digest of the calibration in force.
-    pub calibration_digest: Option<String>,
+    pub(crate) calibration_digest: Option<String>,
     /// Digest of the configuration in force.
-    pub config_digest: Option<String>,
+    pub(crate) config_digest: Option<String>,
     /// Dates of the surveys (first and last), ISO 8601 UTC.
-    pub survey_dates: Option<(String, String)>,
+    pub(crate) survey_dates: Option<(String, String)>,
 }
 
 /// Output options shared by the exports.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ExportOptions {
     /// Also report dogleg severity in °/100 ft.
-    pub dls_per_100ft: bool,
+    pub(crate) dls_per_100ft: bool,
     /// Provenance for headers.
     pub meta: ReportMeta,
 }
