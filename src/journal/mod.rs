@@ -26,9 +26,9 @@ pub use record::{
 pub use run::{RunEvent, RunRecord};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).
-pub const JOURNAL_FILE_MODE: u32 = 0o640;
+pub(crate) const JOURNAL_FILE_MODE: u32 = 0o640;
 /// Permission bits of directories the daemon creates for it.
-pub const JOURNAL_DIR_MODE: u32 = 0o750;
+pub(crate) const JOURNAL_DIR_MODE: u32 = 0o750;
 
 /// Why the journal could not be opened, written or read.
 #[derive(Debug, thiserror::Error)]
@@ -98,11 +98,6 @@ impl Journal {
             path: path.to_owned(),
             state: Mutex::new(Writer { file: Some(file), check_tail: true }),
         })
-    }
-
-    /// The journal file's path.
-    pub fn path(&self) -> &Path {
-        &self.path
     }
 
     /// Appends `record` as one line and syncs it to disk; `Ok` means it is durable.

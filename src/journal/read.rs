@@ -11,7 +11,7 @@ use std::path::Path;
 use super::{JournalError, Record, RunRecord};
 
 /// Longest line read as a record; a longer one is corrupt (real records are a few kB).
-pub const MAX_RECORD_LINE_BYTES: usize = 1 << 20;
+pub(crate) const MAX_RECORD_LINE_BYTES: usize = 1 << 20;
 
 /// What [`read_journal`] found.
 #[derive(Debug, Clone, PartialEq)]

@@ -90,7 +90,7 @@ pub struct Record {
     /// Identifies the survey; shared by all its attempts.
     pub survey_id: String,
     /// When the attempt ended, UTC, RFC 3339 (e.g. `2026-12-14T01:15:30.123Z`).
-    pub time_utc: String,
+    pub(crate) time_utc: String,
     /// Attempt number within the survey, from 1.
     pub attempt: u32,
     /// Attempts the survey was allowed (`survey.max_attempts`).
@@ -106,9 +106,9 @@ pub struct Record {
     /// The sonde that measured, as it identified itself (`null` if never identified).
     pub device: Option<Identity>,
     /// The serial port the sonde was on.
-    pub device_path: String,
+    pub(crate) device_path: String,
     /// `Config::digest()` of the configuration in force.
-    pub config_digest: String,
+    pub(crate) config_digest: String,
     /// The positions measured, in order (fewer than planned if the attempt ended early).
     pub positions: Vec<PositionRecord>,
     /// Quality flags, in a fixed order.
@@ -241,13 +241,13 @@ impl Record {
 
     /// The record as the JSON object the journal holds (what `last` and `survey --wait`
     /// reply with); `null` in the impossible case that it does not serialise.
-    pub fn to_json(&self) -> serde_json::Value {
+    pub(crate) fn to_json(&self) -> serde_json::Value {
         serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
     }
 }
 
 /// A time as the journal writes it: UTC, RFC 3339, e.g. `2026-12-14T01:15:30.123456789Z`.
-pub fn format_utc(time: OffsetDateTime) -> String {
+pub(crate) fn format_utc(time: OffsetDateTime) -> String {
     let utc = time.to_offset(time::UtcOffset::UTC);
     // RFC 3339 formatting fails only for years outside 0..=9999.
     utc.format(&Rfc3339).unwrap_or_else(|_| utc.to_string())
@@ -261,9 +261,9 @@ pub fn format_utc(time: OffsetDateTime) -> String {
 pub struct PositionRecord {
     /// Slot in the sequence, from 0.
     #[serde(default)]
-    pub slot: usize,
+    pub(crate) slot: usize,
     /// Index position.
-    pub index: u8,
+    pub(crate) index: u8,
     /// Board angle the motor reported at lock, degrees.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub board_angle_deg: f64,
@@ -275,22 +275,22 @@ pub struct PositionRecord {
     pub device_span_s: f64,
     /// Mean gyro rate, rad/s.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub gyro_mean_rad_s: f64,
+    pub(crate) gyro_mean_rad_s: f64,
     /// Sample standard deviation of the gyro, rad/s.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub gyro_std_rad_s: f64,
     /// Mean accelerometer x, m/s².
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub accel_x_mean_m_s2: f64,
+    pub(crate) accel_x_mean_m_s2: f64,
     /// Sample standard deviation of accelerometer x, m/s².
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
     pub accel_x_std_m_s2: f64,
     /// Mean accelerometer y, m/s².
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub accel_y_mean_m_s2: f64,
+    pub(crate) accel_y_mean_m_s2: f64,
     /// Sample standard deviation of accelerometer y, m/s².
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub accel_y_std_m_s2: f64,
+    pub(crate) accel_y_std_m_s2: f64,
     /// Expected sample standard deviation of the gyro of a still sonde, rad/s, if recorded.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub expected_gyro_std_rad_s: Option<f64>,
@@ -299,7 +299,7 @@ pub struct PositionRecord {
     pub expected_accel_std_m_s2: Option<f64>,
     /// Mean board temperature over the dwell, °C.
     #[serde(default = "nan", deserialize_with = "f64_or_nan")]
-    pub temperature_mean_c: f64,
+    pub(crate) temperature_mean_c: f64,
     /// Samples missing inside the averaged dwell (sequence gaps).
     #[serde(default)]
     pub dwell_seq_gaps: u64,
@@ -308,7 +308,7 @@ pub struct PositionRecord {
     pub seq_gaps: u64,
     /// Samples dropped as duplicated or out of order.
     #[serde(default)]
-    pub out_of_order: u64,
+    pub(crate) out_of_order: u64,
     /// Lines the codec rejected while at this position.
     #[serde(default)]
     pub rejected_frames: u64,
@@ -332,7 +332,7 @@ pub struct PositionRecord {
 impl PositionRecord {
     /// The record of one position from the sequencer's statistics and the stillness limits in
     /// force (for the expected scatter).
-    pub fn from_stats(stats: &PositionStats, limits: &StillnessLimits) -> PositionRecord {
+    pub(crate) fn from_stats(stats: &PositionStats, limits: &StillnessLimits) -> PositionRecord {
         let dwell = &stats.dwell;
         PositionRecord {
             slot: stats.slot,
