@@ -14,7 +14,7 @@ use super::sentences::{put_command_body, put_message_body};
 pub const MAX_FRAME_LEN: usize = 160;
 
 /// Protocol version described by `docs/PROTOCOL.md` and spoken by this codec.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub(crate) const PROTOCOL_VERSION: u16 = 1;
 
 /// Longest identity string (model, serial, firmware) on the wire, in bytes after escaping.
 pub const IDENT_TEXT_MAX_LEN: usize = fields::IDENT_TEXT_MAX;
@@ -79,7 +79,7 @@ pub struct DecodeStats {
     /// Lines cut short by a `$` before their terminator.
     pub truncated: u64,
     /// Lines with a good checksum and an unknown sentence id.
-    pub unknown_sentence: u64,
+    pub(crate) unknown_sentence: u64,
 }
 
 impl DecodeStats {

@@ -6,13 +6,13 @@ use super::codec::DecodeError;
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Fixed {
     /// Field name as it appears in error messages and `docs/PROTOCOL.md`.
-    pub name: &'static str,
+    pub(crate) name: &'static str,
     /// Wire units per SI unit (e.g. 1e9 for nrad/s against rad/s).
-    pub per_si: f64,
+    pub(crate) per_si: f64,
     /// Smallest accepted wire integer.
-    pub min: i64,
+    pub(crate) min: i64,
     /// Largest accepted wire integer.
-    pub max: i64,
+    pub(crate) max: i64,
 }
 
 /// Gyro rate, nrad/s, |rate| <= 10 rad/s.
@@ -43,7 +43,7 @@ pub(crate) struct Fields<'a> {
 
 impl<'a> Fields<'a> {
     /// Splits `body` into its sentence id and the fields after it.
-    pub fn new(body: &'a [u8]) -> Self {
+    pub(crate) fn new(body: &'a [u8]) -> Self {
         match body.iter().position(|&b| b == b',') {
             Some(i) => Self { sentence: &body[..i], rest: Some(&body[i + 1..]) },
             None => Self { sentence: body, rest: None },
@@ -51,12 +51,12 @@ impl<'a> Fields<'a> {
     }
 
     /// The sentence id (the characters before the first comma).
-    pub fn sentence(&self) -> &'a [u8] {
+    pub(crate) fn sentence(&self) -> &'a [u8] {
         self.sentence
     }
 
     /// The next raw field; `name` is used in the error when there is none.
-    pub fn next(&mut self, name: &str) -> Result<&'a [u8], DecodeError> {
+    pub(crate) fn next(&mut self, name: &str) -> Result<&'a [u8], DecodeError> {
         let Some(rest) = self.rest else {
             return Err(self.malformed(name, "missing field"));
         };
@@ -73,7 +73,7 @@ impl<'a> Fields<'a> {
     }
 
     /// Fails if any field is left over.
-    pub fn finish(self) -> Result<(), DecodeError> {
+    pub(crate) fn finish(self) -> Result<(), DecodeError> {
         match self.rest {
             None => Ok(()),
             Some(_) => Err(self.malformed("end", "too many fields")),
@@ -81,7 +81,7 @@ impl<'a> Fields<'a> {
     }
 
     /// The next field as an unsigned integer no larger than `max`.
-    pub fn unsigned(&mut self, name: &str, max: u64) -> Result<u64, DecodeError> {
+    pub(crate) fn unsigned(&mut self, name: &str, max: u64) -> Result<u64, DecodeError> {
         let raw = self.next(name)?;
         match parse_unsigned(raw) {
             Some(v) if v <= max => Ok(v),
@@ -91,7 +91,7 @@ impl<'a> Fields<'a> {
     }
 
     /// The next field as a fixed-point quantity, returned in SI units.
-    pub fn fixed(&mut self, spec: Fixed) -> Result<f64, DecodeError> {
+    pub(crate) fn fixed(&mut self, spec: Fixed) -> Result<f64, DecodeError> {
         let raw = self.next(spec.name)?;
         match parse_signed(raw) {
             Some(v) if (spec.min..=spec.max).contains(&v) => Ok(v as f64 / spec.per_si),
@@ -103,13 +103,13 @@ impl<'a> Fields<'a> {
     }
 
     /// The next field as escaped text.
-    pub fn text(&mut self, name: &str) -> Result<String, DecodeError> {
+    pub(crate) fn text(&mut self, name: &str) -> Result<String, DecodeError> {
         let raw = self.next(name)?;
         unescape(raw).map_err(|why| self.malformed(name, why))
     }
 
     /// A `Malformed` error naming this sentence and `field`.
-    pub fn malformed(&self, field: &str, why: &str) -> DecodeError {
+    pub(crate) fn malformed(&self, field: &str, why: &str) -> DecodeError {
         DecodeError::Malformed {
             what: format!("{} {field}: {why}", String::from_utf8_lossy(self.sentence)),
         }
@@ -212,7 +212,7 @@ pub(crate) fn put_text(out: &mut Vec<u8>, text: &str, max_len: usize) {
 }
 
 /// What `put_text` makes of `text`: the longest prefix whose escaped form fits `max_len`.
-pub fn truncated_text(text: &str, max_len: usize) -> &str {
+pub(crate) fn truncated_text(text: &str, max_len: usize) -> &str {
     let mut written = 0;
     for (i, c) in text.char_indices() {
         let mut utf8 = [0u8; 4];

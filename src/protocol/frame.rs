@@ -34,17 +34,7 @@ pub enum CommandKind {
     Status,
 }
 
-impl Command {
-    /// The kind of this command, as echoed in acknowledgements.
-    pub fn kind(&self) -> CommandKind {
-        match self {
-            Command::Identify => CommandKind::Identify,
-            Command::Index { .. } => CommandKind::Index,
-            Command::Stream { .. } => CommandKind::Stream,
-            Command::Status => CommandKind::Status,
-        }
-    }
-}
+impl Command {}
 
 /// Who the sonde is.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]

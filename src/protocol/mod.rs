@@ -5,7 +5,7 @@
 mod checksum;
 pub mod codec;
 mod fields;
-pub mod frame;
+pub(crate) mod frame;
 mod sentences;
 
 pub use frame::{Command, CommandKind, DeviceStatus, Identity, Message, MotorState, Sample};
