@@ -7,7 +7,7 @@ use serde::Serialize;
 /// Welford rather than sums of squares because accelerometer channels sit near ±g with a scatter
 /// of ~1e-3 m/s²: Σx² − (Σx)²/n would lose most of the variance's digits to cancellation.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct Welford {
+pub(crate) struct Welford {
     count: u64,
     mean: f64,
     m2: f64,
@@ -15,7 +15,7 @@ pub struct Welford {
 
 impl Welford {
     /// Adds one value.
-    pub fn push(&mut self, value: f64) {
+    pub(crate) fn push(&mut self, value: f64) {
         self.count += 1;
         let delta = value - self.mean;
         self.mean += delta / self.count as f64;
@@ -23,29 +23,29 @@ impl Welford {
     }
 
     /// Number of values pushed.
-    pub fn count(&self) -> u64 {
+    pub(crate) fn count(&self) -> u64 {
         self.count
     }
 
     /// Mean of the values (0 when empty).
-    pub fn mean(&self) -> f64 {
+    pub(crate) fn mean(&self) -> f64 {
         self.mean
     }
 
     /// Unbiased sample variance (0 with fewer than two values).
-    pub fn variance(&self) -> f64 {
+    pub(crate) fn variance(&self) -> f64 {
         if self.count < 2 { 0.0 } else { self.m2 / (self.count - 1) as f64 }
     }
 
     /// Sample standard deviation (0 with fewer than two values).
-    pub fn std_dev(&self) -> f64 {
+    pub(crate) fn std_dev(&self) -> f64 {
         self.variance().sqrt()
     }
 }
 
 /// Running statistics of every channel of one dwell, plus its device-time span and seq gaps.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]
-pub struct DwellAccumulator {
+pub(crate) struct DwellAccumulator {
     gyro: Welford,
     accel_x: Welford,
     accel_y: Welford,
@@ -58,7 +58,7 @@ pub struct DwellAccumulator {
 impl DwellAccumulator {
     /// Adds one sample; `missing_before` is the number of samples lost (by seq number) since
     /// the previous one.
-    pub fn push(&mut self, sample: &crate::protocol::Sample, missing_before: u64) {
+    pub(crate) fn push(&mut self, sample: &crate::protocol::Sample, missing_before: u64) {
         if self.first_device_time_us.is_none() {
             self.first_device_time_us = Some(sample.device_time_us);
         } else {
@@ -73,12 +73,12 @@ impl DwellAccumulator {
     }
 
     /// Number of samples so far.
-    pub fn count(&self) -> u64 {
+    pub(crate) fn count(&self) -> u64 {
         self.gyro.count()
     }
 
     /// The summary of the dwell so far.
-    pub fn stats(&self) -> DwellStats {
+    pub(crate) fn stats(&self) -> DwellStats {
         let first = self.first_device_time_us.unwrap_or(0);
         DwellStats {
             samples: self.count(),

@@ -80,15 +80,15 @@ pub enum Phase {
 /// How far the position in progress is: its phase and, while settling or dwelling, the device
 /// time spent of the period's length.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct StepProgress {
+pub(crate) struct StepProgress {
     /// The phase (never `Idle`).
-    pub phase: Phase,
+    pub(crate) phase: Phase,
     /// Positions in the pass.
-    pub positions: usize,
+    pub(crate) positions: usize,
     /// Device time spent in this phase, µs (0 while moving).
-    pub device_elapsed_us: u64,
+    pub(crate) device_elapsed_us: u64,
     /// Length of this phase, µs (0 while moving).
-    pub device_total_us: u64,
+    pub(crate) device_total_us: u64,
 }
 
 /// Everything recorded about one finished position.
@@ -124,11 +124,11 @@ pub struct PositionStats {
 #[derive(Debug, Clone, PartialEq)]
 pub struct CaptureResult {
     /// The dwell averages, ready for the solver.
-    pub capture: Capture,
+    pub(crate) capture: Capture,
     /// Per-position statistics, in the order measured.
-    pub positions: Vec<PositionStats>,
+    pub(crate) positions: Vec<PositionStats>,
     /// Host time of the whole pass, s.
-    pub wall_s: f64,
+    pub(crate) wall_s: f64,
 }
 
 /// Why a capture pass ended without a capture.
@@ -433,18 +433,9 @@ impl Sequencer {
         Self { plan, pass: None, actions: VecDeque::new() }
     }
 
-    /// The plan in force.
-    pub fn plan(&self) -> &SurveyPlan {
-        &self.plan
-    }
-
-    /// Replaces the plan; takes effect at the next [`Event::Start`].
-    pub fn set_plan(&mut self, plan: ValidPlan) {
-        self.plan = plan;
-    }
-
+    #[cfg(test)]
     /// Whether no pass is running.
-    pub fn is_idle(&self) -> bool {
+    pub(crate) fn is_idle(&self) -> bool {
         self.pass.is_none()
     }
 
@@ -461,7 +452,7 @@ impl Sequencer {
     }
 
     /// How far the position in progress is, in device time (for progress displays).
-    pub fn progress(&self) -> Option<StepProgress> {
+    pub(crate) fn progress(&self) -> Option<StepProgress> {
         let pass = self.pass.as_ref()?;
         let slot = pass.slot;
         let index = self.plan.positions[slot];
@@ -494,7 +485,7 @@ impl Sequencer {
 
     /// The host time at which the machine wants an [`Event::Tick`], if any.
     #[must_use]
-    pub fn poll_timeout(&self) -> Option<Duration> {
+    pub(crate) fn poll_timeout(&self) -> Option<Duration> {
         let pass = self.pass.as_ref()?;
         let silence = self.plan.silence_timeout();
         Some(match pass.step {

@@ -7,11 +7,11 @@
 //! stalls (samples arriving, device time not advancing) is caught by a host-time bound on the
 //! settle and the dwell ([`CLOCK_STALL_RATE`]).
 
-pub mod accumulate;
-pub mod machine;
-pub mod plan;
-pub mod static_pass;
-pub mod stillness;
+pub(crate) mod accumulate;
+pub(crate) mod machine;
+pub(crate) mod plan;
+pub(crate) mod static_pass;
+pub(crate) mod stillness;
 
 #[cfg(test)]
 mod tests;

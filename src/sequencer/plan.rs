@@ -87,7 +87,7 @@ impl Default for SurveyPlan {
 
 impl SurveyPlan {
     /// Checks the plan is usable (the config layer reports its own key-level errors first).
-    pub fn validate(&self) -> Result<(), PlanError> {
+    pub(crate) fn validate(&self) -> Result<(), PlanError> {
         if self.positions.is_empty() {
             return Err(PlanError::NoPositions);
         }
@@ -127,7 +127,7 @@ impl SurveyPlan {
     }
 
     /// Silence timeout as a host duration.
-    pub fn silence_timeout(&self) -> Duration {
+    pub(crate) fn silence_timeout(&self) -> Duration {
         Duration::from_secs_f64(self.silence_timeout_s.max(0.0))
     }
 

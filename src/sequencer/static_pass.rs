@@ -11,14 +11,14 @@ use super::plan::{PlanError, SurveyPlan, ValidPlan};
 
 /// Longest static recording accepted, s (7 days: a week-long record still resolves rate random
 /// walk better than a 12 h one, while a typo of hours for seconds is caught).
-pub const MAX_STATIC_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
+pub(crate) const MAX_STATIC_DURATION_S: f64 = 7.0 * 24.0 * 3600.0;
 
 /// The plan of a static recording at `position` for `duration_s` of device time, from the
 /// survey's `plan` (its sample rate, settling, timeouts and stillness limits).
 ///
 /// A shaken recording is not re-captured (hours would be lost again): the stillness check at
 /// its end fails the pass (`NotStill`), and the file written so far is kept for inspection.
-pub fn static_plan(
+pub(crate) fn static_plan(
     plan: &SurveyPlan,
     position: u8,
     duration_s: f64,
@@ -38,7 +38,8 @@ pub fn static_plan(
 mod tests {
     use super::*;
     use crate::protocol::{Command, Message, MotorState, Sample};
-    use crate::sequencer::{Action, Event, Failure, Phase, Sequencer};
+    use crate::sequencer::machine::Failure;
+    use crate::sequencer::{Action, Event, Phase, Sequencer};
     use std::time::Duration;
 
     fn sample(seq: u32, device_time_us: u64, gyro_rad_s: f64) -> Message {

@@ -60,7 +60,7 @@ pub enum DwellRejection {
 }
 
 /// Judges one dwell: `Ok` if it may be averaged in, else the reason (the worst channel).
-pub fn check(
+pub(crate) fn check(
     stats: &DwellStats,
     limits: &StillnessLimits,
     min_samples: u64,
