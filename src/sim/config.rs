@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::solver::MotorDirection;
+pub(crate) use crate::solver::MotorDirection;
 
 /// Why a simulator configuration was refused.
 #[derive(Debug, thiserror::Error)]
@@ -141,7 +141,7 @@ pub struct SiteConfig {
     pub latitude_deg: f64,
     /// Local gravity, m/s²; absent means WGS-84 normal gravity at the latitude.
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub gravity_m_s2: Option<f64>,
+    pub(crate) gravity_m_s2: Option<f64>,
 }
 
 /// Identification strings reported to `Identify`.
@@ -149,9 +149,9 @@ pub struct SiteConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct IdentityConfig {
     /// Model name.
-    pub model: String,
+    pub(crate) model: String,
     /// Serial number.
-    pub serial: String,
+    pub(crate) serial: String,
     /// Firmware version.
     pub firmware: String,
     /// Protocol version reported (`docs/PROTOCOL.md` is version 1; another lets a host's
@@ -164,7 +164,7 @@ pub struct IdentityConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct StreamConfig {
     /// Highest sample rate a `Stream` command may ask for, Hz; above it the sonde answers Nak.
-    pub max_rate_hz: u32,
+    pub(crate) max_rate_hz: u32,
 }
 
 /// Gyro datasheet parameters (board y axis).
@@ -176,7 +176,7 @@ pub struct GyroConfig {
     /// Turn-on bias, °/h, fixed in the board frame.
     pub bias_dph: f64,
     /// 1-sigma of a random turn-on part added to `bias_dph` at power-up (drawn from the seed), °/h.
-    pub bias_repeatability_dph: f64,
+    pub(crate) bias_repeatability_dph: f64,
     /// Rate random walk (bias random walk), °/h/√h.
     pub bias_random_walk_dph_rt_h: f64,
     /// Bias instability, modelled as a first-order Gauss-Markov process of this 1-sigma, °/h.
@@ -190,7 +190,7 @@ pub struct GyroConfig {
     /// Output quantisation step, °/h (0 = none).
     pub lsb_dph: f64,
     /// Scale-factor and misalignment matrix M_ω (rows), board frame: reading = (M_ω·ω_board)_y.
-    pub matrix: [[f64; 3]; 3],
+    pub(crate) matrix: [[f64; 3]; 3],
 }
 
 /// Accelerometer datasheet parameters (board x and y axes).
@@ -204,7 +204,7 @@ pub struct AccelConfig {
     /// Turn-on bias of the y axis, µg, fixed in the board frame.
     pub bias_y_ug: f64,
     /// 1-sigma of a random turn-on part added to each axis bias at power-up, µg.
-    pub bias_repeatability_ug: f64,
+    pub(crate) bias_repeatability_ug: f64,
     /// Bias random walk of each axis, µg/√h.
     pub bias_random_walk_ug_rt_h: f64,
     /// Bias instability (first-order Gauss-Markov 1-sigma) of each axis, µg.
@@ -218,7 +218,7 @@ pub struct AccelConfig {
     /// Output quantisation step, µg (0 = none).
     pub lsb_ug: f64,
     /// Scale-factor and misalignment matrix M_a (rows), board frame: readings = (M_a·f_board)_x,y.
-    pub matrix: [[f64; 3]; 3],
+    pub(crate) matrix: [[f64; 3]; 3],
 }
 
 /// Board temperature: a first-order approach from `start_c` to `ambient_c` after power-up.
@@ -230,13 +230,13 @@ pub struct TemperatureConfig {
     /// Temperature the board settles to, °C.
     pub ambient_c: f64,
     /// Time constant of the approach, s.
-    pub time_constant_s: f64,
+    pub(crate) time_constant_s: f64,
     /// Temperature at which the bias temperature coefficients give zero, °C.
-    pub reference_c: f64,
+    pub(crate) reference_c: f64,
     /// 1-sigma white noise of the reported temperature, °C.
-    pub noise_c: f64,
+    pub(crate) noise_c: f64,
     /// Quantisation step of the reported temperature, °C (0 = none).
-    pub lsb_c: f64,
+    pub(crate) lsb_c: f64,
 }
 
 /// The indexing motor.
@@ -244,10 +244,10 @@ pub struct TemperatureConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct MotorConfig {
     /// Which way the board turns for increasing index numbers.
-    pub direction: MotorDirection,
+    pub(crate) direction: MotorDirection,
     /// Mean true stop angle of each index position before `direction`, degrees; its length is the
     /// number of index positions.
-    pub index_angles_deg: Vec<f64>,
+    pub(crate) index_angles_deg: Vec<f64>,
     /// Travel time for 90° of board rotation, s (proportional to the angle travelled).
     pub travel_time_per_90_deg_s: f64,
     /// 1-sigma random error of each stop about its mean angle, degrees.
@@ -255,13 +255,13 @@ pub struct MotorConfig {
     /// 1-sigma error of the encoder angle reported in the lock report, degrees.
     pub encoder_noise_sigma_deg: f64,
     /// Amplitude of the vibration on each accelerometer axis while moving and at the stop, µg.
-    pub settle_accel_amplitude_ug: f64,
+    pub(crate) settle_accel_amplitude_ug: f64,
     /// Amplitude of the vibration on the gyro while moving and at the stop, °/h.
-    pub settle_gyro_amplitude_dph: f64,
+    pub(crate) settle_gyro_amplitude_dph: f64,
     /// Frequency of the vibration, Hz.
-    pub settle_frequency_hz: f64,
+    pub(crate) settle_frequency_hz: f64,
     /// Time constant of the decay of the vibration after the stop, s.
-    pub settle_decay_time_s: f64,
+    pub(crate) settle_decay_time_s: f64,
 }
 
 /// The injectable faults.
@@ -295,13 +295,13 @@ pub struct VibrationFault {
     /// Device times at which a burst starts, s.
     pub start_times_s: Vec<f64>,
     /// Rate of further bursts at random (Poisson) times, per hour of device time (0 = none).
-    pub random_rate_per_h: f64,
+    pub(crate) random_rate_per_h: f64,
     /// Length of each burst, s.
     pub duration_s: f64,
     /// 1-sigma of the white shaking added to each accelerometer sample, µg.
     pub accel_sigma_ug: f64,
     /// 1-sigma of the white shaking added to each gyro sample, °/h.
-    pub gyro_sigma_dph: f64,
+    pub(crate) gyro_sigma_dph: f64,
 }
 
 /// Corrupted bytes: each byte written to the pty has one random bit flipped with this chance.
@@ -637,7 +637,7 @@ fn wire_text(key: &str, text: &str) -> Check {
 
 impl SimConfig {
     /// Reads, parses and validates a TOML file; errors name the file and the key.
-    pub fn load(path: &Path) -> Result<Self, SimConfigError> {
+    pub(crate) fn load(path: &Path) -> Result<Self, SimConfigError> {
         let text = std::fs::read_to_string(path)
             .map_err(|source| SimConfigError::Read { path: path.to_path_buf(), source })?;
         let config: SimConfig = toml::from_str(&text).map_err(|e| SimConfigError::Parse {
@@ -661,7 +661,7 @@ impl SimConfig {
     }
 
     /// Checks every value's range; the error names the dotted key.
-    pub fn validate(&self) -> Result<(), SimConfigError> {
+    pub(crate) fn validate(&self) -> Result<(), SimConfigError> {
         self.check().map_err(|(key, reason)| SimConfigError::Invalid { path: None, key, reason })
     }
 

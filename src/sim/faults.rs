@@ -19,7 +19,7 @@ fn seconds_to_us(s: f64) -> u64 {
 
 /// Vibration bursts at configured and at random (Poisson) times.
 #[derive(Debug, Clone)]
-pub struct VibrationBursts {
+pub(crate) struct VibrationBursts {
     enabled: bool,
     duration_us: u64,
     accel_sigma_m_s2: f64,
@@ -37,7 +37,7 @@ pub struct VibrationBursts {
 
 impl VibrationBursts {
     /// Schedule from the config; random starts are drawn from `rng`.
-    pub fn new(config: &FaultsConfig, mut rng: ChaCha8Rng) -> Self {
+    pub(crate) fn new(config: &FaultsConfig, mut rng: ChaCha8Rng) -> Self {
         let v = &config.vibration;
         let mut fixed_starts_us: Vec<u64> =
             v.start_times_s.iter().map(|s| seconds_to_us(*s)).collect();
@@ -62,7 +62,7 @@ impl VibrationBursts {
     }
 
     /// The shaking added to a sample at `t_us` (zero outside bursts). Times must not decrease.
-    pub fn disturbance(&mut self, t_us: u64) -> Reading {
+    pub(crate) fn disturbance(&mut self, t_us: u64) -> Reading {
         if !self.enabled {
             return Reading::default();
         }
@@ -93,8 +93,9 @@ impl VibrationBursts {
         }
     }
 
+    #[cfg(test)]
     /// Bursts started so far, (start, end) in µs of device time.
-    pub fn started(&self) -> &[(u64, u64)] {
+    pub(crate) fn started(&self) -> &[(u64, u64)] {
         &self.started
     }
 }
@@ -107,34 +108,34 @@ fn exponential(rng: &mut ChaCha8Rng, mean: f64) -> f64 {
 
 /// Drops sample frames at random with the configured rate.
 #[derive(Debug, Clone)]
-pub struct FrameDropper {
+pub(crate) struct FrameDropper {
     rate: f64,
     rng: ChaCha8Rng,
 }
 
 impl FrameDropper {
     /// From the config (rate 0 when switched off).
-    pub fn new(config: &FaultsConfig, rng: ChaCha8Rng) -> Self {
+    pub(crate) fn new(config: &FaultsConfig, rng: ChaCha8Rng) -> Self {
         let rate = if config.drop.enabled { config.drop.frame_rate } else { 0.0 };
         Self { rate, rng }
     }
 
     /// Whether the next sample frame is lost.
-    pub fn drop_next(&mut self) -> bool {
+    pub(crate) fn drop_next(&mut self) -> bool {
         self.rate > 0.0 && self.rng.random::<f64>() < self.rate
     }
 }
 
 /// Decides which index commands stall (the never-lock fault).
 #[derive(Debug, Clone)]
-pub struct MotorStaller {
+pub(crate) struct MotorStaller {
     stall: Option<(u32, Stall)>,
     index_commands: u32,
 }
 
 impl MotorStaller {
     /// From the config.
-    pub fn new(config: &FaultsConfig) -> Self {
+    pub(crate) fn new(config: &FaultsConfig) -> Self {
         let m = &config.motor;
         let stall = m.enabled.then_some((
             m.after_index_commands,
@@ -144,7 +145,7 @@ impl MotorStaller {
     }
 
     /// Called once per accepted index command: whether this one stalls.
-    pub fn next_index(&mut self) -> Option<Stall> {
+    pub(crate) fn next_index(&mut self) -> Option<Stall> {
         let n = self.index_commands;
         self.index_commands = self.index_commands.saturating_add(1);
         self.stall.filter(|(after, _)| n >= *after).map(|(_, stall)| stall)
@@ -153,16 +154,16 @@ impl MotorStaller {
 
 /// A window of device time, µs: `start <= t < end`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Window {
+pub(crate) struct Window {
     /// First µs inside.
-    pub start_us: u64,
+    pub(crate) start_us: u64,
     /// First µs after.
-    pub end_us: u64,
+    pub(crate) end_us: u64,
 }
 
 impl Window {
     /// Whether `t_us` is inside.
-    pub fn contains(&self, t_us: u64) -> bool {
+    pub(crate) fn contains(&self, t_us: u64) -> bool {
         (self.start_us..self.end_us).contains(&t_us)
     }
 }
@@ -205,7 +206,7 @@ impl StalledClock {
 }
 
 /// The silence window, if switched on.
-pub fn silence_window(config: &SimConfig) -> Option<Window> {
+pub(crate) fn silence_window(config: &SimConfig) -> Option<Window> {
     let s = &config.faults.silence;
     s.enabled.then(|| {
         let start_us = seconds_to_us(s.start_s);
@@ -214,7 +215,7 @@ pub fn silence_window(config: &SimConfig) -> Option<Window> {
 }
 
 /// The unplug window, if switched on.
-pub fn unplug_window(config: &SimConfig) -> Option<Window> {
+pub(crate) fn unplug_window(config: &SimConfig) -> Option<Window> {
     let u = &config.faults.unplug;
     u.enabled.then(|| {
         let start_us = seconds_to_us(u.start_s);
@@ -225,7 +226,7 @@ pub fn unplug_window(config: &SimConfig) -> Option<Window> {
 /// Flips one random bit in bytes chosen at random with the configured rate. The choice depends
 /// only on the seed and the byte count, so the same byte stream is corrupted the same way.
 #[derive(Debug, Clone)]
-pub struct ByteCorruptor {
+pub(crate) struct ByteCorruptor {
     rate: f64,
     /// Bytes to pass before the next corrupted one.
     skip: u64,
@@ -235,7 +236,7 @@ pub struct ByteCorruptor {
 
 impl ByteCorruptor {
     /// From the config (rate 0 when switched off).
-    pub fn new(config: &FaultsConfig, rng: ChaCha8Rng) -> Self {
+    pub(crate) fn new(config: &FaultsConfig, rng: ChaCha8Rng) -> Self {
         let rate = if config.corruption.enabled { config.corruption.byte_rate } else { 0.0 };
         let mut c = Self { rate, skip: 0, corrupted: 0, rng };
         c.skip = c.draw_skip();
@@ -256,7 +257,7 @@ impl ByteCorruptor {
     }
 
     /// Corrupts `bytes` in place (a continuation of all bytes passed before).
-    pub fn apply(&mut self, bytes: &mut [u8]) {
+    pub(crate) fn apply(&mut self, bytes: &mut [u8]) {
         let mut i = 0usize;
         while i < bytes.len() {
             let remaining = (bytes.len() - i) as u64;
@@ -274,7 +275,7 @@ impl ByteCorruptor {
     }
 
     /// Bytes corrupted so far.
-    pub fn corrupted(&self) -> u64 {
+    pub(crate) fn corrupted(&self) -> u64 {
         self.corrupted
     }
 }

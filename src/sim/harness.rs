@@ -22,7 +22,7 @@ pub struct SimulatedSurvey {
     /// The truth the simulator played.
     pub truth: Truth,
     /// The journal file.
-    pub journal: PathBuf,
+    pub(crate) journal: PathBuf,
 }
 
 /// Why a simulated survey could not be run or read back.
@@ -80,13 +80,13 @@ pub async fn survey_against_simulator(
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Comparison {
     /// (truth, measured, error, sigma) of the inclination, degrees.
-    pub inclination: [f64; 4],
+    pub(crate) inclination: [f64; 4],
     /// Same for the azimuth (clockwise from true North).
-    pub azimuth: [f64; 4],
+    pub(crate) azimuth: [f64; 4],
     /// Same for the gravity toolface.
-    pub toolface: [f64; 4],
+    pub(crate) toolface: [f64; 4],
     /// Same for the heading of body x (defined at any inclination).
-    pub heading: [f64; 4],
+    pub(crate) heading: [f64; 4],
 }
 
 /// Inclinations (from vertical, either way) under which azimuth and toolface are not judged:

@@ -28,12 +28,12 @@
 //! ```
 
 pub mod config;
-pub mod faults;
+pub(crate) mod faults;
 pub mod harness;
 mod host_watch;
-pub mod motor;
+pub(crate) mod motor;
 pub mod physics;
-pub mod pty;
+pub(crate) mod pty;
 pub mod sonde;
 pub mod truth;
 

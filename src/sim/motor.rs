@@ -15,11 +15,11 @@ use crate::units;
 
 /// How an index command that stalls behaves (the never-lock fault).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Stall {
+pub(crate) struct Stall {
     /// What the stalled motor reports.
-    pub mode: NeverLockMode,
+    pub(crate) mode: NeverLockMode,
     /// In fault mode: time from the command to the fault report, µs.
-    pub fault_after_us: u64,
+    pub(crate) fault_after_us: u64,
 }
 
 #[derive(Debug, Clone, PartialEq)]
@@ -32,7 +32,7 @@ enum Phase {
 
 /// The motor and its board angle over device time.
 #[derive(Debug, Clone)]
-pub struct Motor {
+pub(crate) struct Motor {
     nominal_rad: Vec<f64>,
     travel_s_per_rad: f64,
     stop_sigma_rad: f64,
@@ -51,7 +51,7 @@ fn normal(rng: &mut ChaCha8Rng) -> f64 {
 
 impl Motor {
     /// A motor homed and locked at index 0 at power-up (no settling vibration).
-    pub fn new(config: &SimConfig, rng: ChaCha8Rng) -> Self {
+    pub(crate) fn new(config: &SimConfig, rng: ChaCha8Rng) -> Self {
         let m = &config.motor;
         let sign = match m.direction {
             MotorDirection::Positive => 1.0,
@@ -80,12 +80,12 @@ impl Motor {
     }
 
     /// Number of index positions.
-    pub fn positions(&self) -> usize {
+    pub(crate) fn positions(&self) -> usize {
         self.nominal_rad.len()
     }
 
     /// The state as the sonde reports it.
-    pub fn state(&self) -> MotorState {
+    pub(crate) fn state(&self) -> MotorState {
         match &self.phase {
             Phase::Locked { position, reported_rad, .. } => MotorState::Locked {
                 position: *position,
@@ -101,7 +101,7 @@ impl Motor {
 
     /// True board angle at `t_us`, rad (continuous, not wrapped: the shaft turns back rather
     /// than through a full turn).
-    pub fn angle_at(&self, t_us: u64) -> f64 {
+    pub(crate) fn angle_at(&self, t_us: u64) -> f64 {
         match &self.phase {
             Phase::Locked { angle_rad, .. }
             | Phase::Stalled { angle_rad, .. }
@@ -121,7 +121,7 @@ impl Motor {
 
     /// Vibration the motor adds to the sensors at `t_us`: a steady oscillation while it runs,
     /// decaying exponentially after a stop.
-    pub fn vibration_at(&self, t_us: u64) -> Reading {
+    pub(crate) fn vibration_at(&self, t_us: u64) -> Reading {
         let (since_us, envelope) = match &self.phase {
             Phase::Moving { start_us, .. } | Phase::Stalled { start_us, .. } => (*start_us, 1.0),
             Phase::Locked { settle_from_us: Some(from), .. } => {
@@ -144,7 +144,12 @@ impl Motor {
     /// Starts a move to `position` at `now_us` (the caller has checked the position exists and
     /// that the motor is not moving). Returns the state to report now, `Moving`; a command to
     /// the position it is locked at re-locks (a short move with a fresh stop error).
-    pub fn command_index(&mut self, position: u8, now_us: u64, stall: Option<Stall>) -> MotorState {
+    pub(crate) fn command_index(
+        &mut self,
+        position: u8,
+        now_us: u64,
+        stall: Option<Stall>,
+    ) -> MotorState {
         let from_rad = self.angle_at(now_us);
         self.phase = match stall {
             Some(stall) => Phase::Stalled {
@@ -174,7 +179,7 @@ impl Motor {
 
     /// Device time of the next state change, if one is pending.
     #[must_use]
-    pub fn next_event_us(&self) -> Option<u64> {
+    pub(crate) fn next_event_us(&self) -> Option<u64> {
         match &self.phase {
             Phase::Moving { end_us, .. } => Some(*end_us),
             Phase::Stalled { fault_at_us, .. } => *fault_at_us,
@@ -185,7 +190,7 @@ impl Motor {
     /// Applies the pending state change if it is due by `until_us`; returns its time and the
     /// new state to report.
     #[must_use]
-    pub fn poll(&mut self, until_us: u64) -> Option<(u64, MotorState)> {
+    pub(crate) fn poll(&mut self, until_us: u64) -> Option<(u64, MotorState)> {
         let due = self.next_event_us().filter(|t| *t <= until_us)?;
         self.phase = match &self.phase {
             Phase::Moving { target, to_rad, .. } => Phase::Locked {

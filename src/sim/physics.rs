@@ -12,19 +12,19 @@ use super::config::SimConfig;
 use crate::units;
 
 /// Passive rotation about x by `a` rad (the reference's Rx).
-pub fn rx(a: f64) -> Matrix3<f64> {
+pub(crate) fn rx(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
 }
 
 /// Passive rotation about y by `a` rad (the reference's Ry).
-pub fn ry(a: f64) -> Matrix3<f64> {
+pub(crate) fn ry(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 }
 
 /// Passive rotation about z by `a` rad (the reference's Rz).
-pub fn rz(a: f64) -> Matrix3<f64> {
+pub(crate) fn rz(a: f64) -> Matrix3<f64> {
     let (s, c) = a.sin_cos();
     Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
 }
@@ -50,7 +50,7 @@ pub fn body_to_board(board_angle_rad: f64) -> Matrix3<f64> {
 }
 
 /// Rounds `value` to a multiple of `lsb` (no rounding for `lsb == 0`).
-pub fn quantise(value: f64, lsb: f64) -> f64 {
+pub(crate) fn quantise(value: f64, lsb: f64) -> f64 {
     if lsb > 0.0 { (value / lsb).round() * lsb } else { value }
 }
 
@@ -76,8 +76,9 @@ impl std::ops::Add for Reading {
     }
 }
 
+#[cfg(test)]
 /// Error-free readings at board angle θ for body-frame Earth rate and specific force.
-pub fn ideal_reading(
+pub(crate) fn ideal_reading(
     earth_rate_body_rad_s: &Vector3<f64>,
     specific_force_body_m_s2: &Vector3<f64>,
     board_angle_rad: f64,
@@ -223,7 +224,7 @@ impl SensorModel {
     }
 
     /// Turn-on biases (gyro, accel x, accel y) in the board frame at the reference temperature.
-    pub fn turn_on_bias(&self) -> Reading {
+    pub(crate) fn turn_on_bias(&self) -> Reading {
         Reading {
             gyro_rad_s: self.gyro_turn_on,
             accel_x_m_s2: self.accel_turn_on[0],
@@ -232,7 +233,7 @@ impl SensorModel {
     }
 
     /// The total bias at time `t_s` and board temperature `temperature_c` (no noise).
-    pub fn bias(&self, t_s: f64, temperature_c: f64) -> Reading {
+    pub(crate) fn bias(&self, t_s: f64, temperature_c: f64) -> Reading {
         let dt_c = temperature_c - self.reference_c;
         Reading {
             gyro_rad_s: self.gyro_turn_on

@@ -47,17 +47,17 @@ pub struct SimReport {
     /// The sonde's counters.
     pub sonde: SondeStats,
     /// Bytes written to the pty.
-    pub bytes_written: u64,
+    pub(crate) bytes_written: u64,
     /// Bytes discarded because nobody read them (paced modes only).
     pub bytes_discarded: u64,
     /// Bytes corrupted by the corruption fault.
     pub bytes_corrupted: u64,
     /// Command lines the sonde could not decode.
-    pub bad_commands: u64,
+    pub(crate) bad_commands: u64,
     /// Times the tty was unplugged.
     pub unplugs: u64,
     /// Device time reached, µs.
-    pub device_time_us: u64,
+    pub(crate) device_time_us: u64,
 }
 
 /// One open pseudo-terminal: the master we serve and the slave's path. We do not hold the
@@ -539,14 +539,4 @@ impl Simulator {
             }
         }
     }
-}
-
-/// Runs a simulated sonde with `config` on a pty published at `link` until `shutdown`
-/// completes. The link exists once the pty is open and is removed before this returns.
-pub async fn run(
-    config: SimConfig,
-    link: &Path,
-    shutdown: impl Future<Output = ()>,
-) -> Result<SimReport, SimError> {
-    Simulator::start(config, link)?.run(shutdown).await
 }

@@ -19,7 +19,7 @@ use crate::protocol::codec::DecodeError;
 use crate::protocol::{Command, CommandKind, DeviceStatus, Identity, Message, MotorState, Sample};
 
 /// `NFERR` code for a command line the sonde could not decode (`docs/PROTOCOL.md` §7).
-pub fn error_code(error: &DecodeError) -> u16 {
+pub(crate) fn error_code(error: &DecodeError) -> u16 {
     match error {
         DecodeError::BadChecksum { .. } => 1,
         DecodeError::Overlong => 2,
@@ -63,9 +63,9 @@ pub struct SondeStats {
     /// Samples and reports muted by the silence fault.
     pub muted: u64,
     /// Commands handled.
-    pub commands: u64,
+    pub(crate) commands: u64,
     /// Commands ignored during silence.
-    pub commands_ignored: u64,
+    pub(crate) commands_ignored: u64,
 }
 
 #[derive(Debug, Clone, Copy)]
@@ -144,7 +144,7 @@ impl Sonde {
     }
 
     /// The truth this sonde plays.
-    pub fn truth(&self) -> &Truth {
+    pub(crate) fn truth(&self) -> &Truth {
         &self.truth
     }
 
@@ -167,29 +167,24 @@ impl Sonde {
     }
 
     /// Device time reached so far, µs.
-    pub fn now_us(&self) -> u64 {
+    pub(crate) fn now_us(&self) -> u64 {
         self.now_us
     }
 
     /// Counters so far.
-    pub fn stats(&self) -> SondeStats {
+    pub(crate) fn stats(&self) -> SondeStats {
         self.stats
     }
 
     /// Current stream rate, Hz (0 when not streaming).
-    pub fn stream_rate_hz(&self) -> u32 {
+    pub(crate) fn stream_rate_hz(&self) -> u32 {
         self.stream.map_or(0, |s| s.rate_hz)
-    }
-
-    /// The vibration bursts started so far, (start, end) µs of device time.
-    pub fn bursts(&self) -> &[(u64, u64)] {
-        self.bursts.started()
     }
 
     /// Device time of the next thing the sonde will do on its own (a sample, a motor report),
     /// or `None` when it is idle until a command arrives.
     #[must_use]
-    pub fn next_event_us(&self) -> Option<u64> {
+    pub(crate) fn next_event_us(&self) -> Option<u64> {
         if self.power_up_pending {
             return Some(self.now_us);
         }
@@ -201,7 +196,7 @@ impl Sonde {
     }
 
     /// If the sonde is silent at the current device time, the end of the silence, µs.
-    pub fn silent_until_us(&self) -> Option<u64> {
+    pub(crate) fn silent_until_us(&self) -> Option<u64> {
         self.silence.filter(|w| w.contains(self.now_us)).map(|w| w.end_us)
     }
 
@@ -220,7 +215,7 @@ impl Sonde {
     }
 
     /// Like [`Self::handle`] at the current device time, appending to `out`.
-    pub fn handle_into(&mut self, command: &Command, out: &mut Vec<Message>) {
+    pub(crate) fn handle_into(&mut self, command: &Command, out: &mut Vec<Message>) {
         let now = self.now_us;
         if self.is_silent(now) {
             self.stats.commands_ignored += 1;
@@ -299,7 +294,7 @@ impl Sonde {
     /// The `NFERR` report of a command line the sonde could not decode, at the current device
     /// time; nothing during a silence.
     #[must_use]
-    pub fn bad_command(&mut self, error: &DecodeError) -> Option<Message> {
+    pub(crate) fn bad_command(&mut self, error: &DecodeError) -> Option<Message> {
         if self.is_silent(self.now_us) {
             self.stats.commands_ignored += 1;
             return None;
@@ -309,7 +304,7 @@ impl Sonde {
 
     /// Runs device time forward to `until_us` and returns what the sonde sends meanwhile.
     #[must_use]
-    pub fn advance(&mut self, until_us: u64) -> Vec<Message> {
+    pub(crate) fn advance(&mut self, until_us: u64) -> Vec<Message> {
         let mut out = Vec::new();
         self.advance_into(until_us, &mut out);
         out
@@ -322,7 +317,7 @@ impl Sonde {
 
     /// Like [`Self::advance_into`] but processes at most `max_events` events; returns whether
     /// `until_us` was reached (if not, device time stands at the last event processed).
-    pub fn advance_bounded_into(
+    pub(crate) fn advance_bounded_into(
         &mut self,
         until_us: u64,
         max_events: usize,
@@ -426,11 +421,6 @@ impl Sonde {
             accel_y_m_s2: r.accel_y_m_s2,
             temperature_c: self.reported_temperature_c(t_us),
         }
-    }
-
-    /// The motor's state now, as reported.
-    pub fn motor_state(&self) -> MotorState {
-        self.motor.state()
     }
 }
 

@@ -19,13 +19,13 @@ pub struct Truth {
     pub site: SiteTruth,
     /// Turn-on biases in the board frame at the reference temperature (device time 0). With
     /// drift, random walk or a temperature coefficient configured the bias moves from these.
-    pub biases: BiasTruth,
+    pub(crate) biases: BiasTruth,
     /// Index geometry.
-    pub motor: MotorTruth,
+    pub(crate) motor: MotorTruth,
     /// Earth rate in the body frame, rad/s (C_LB·w_L).
-    pub earth_rate_body_rad_s: [f64; 3],
+    pub(crate) earth_rate_body_rad_s: [f64; 3],
     /// Specific force in the body frame, m/s² (C_LB·f_L).
-    pub specific_force_body_m_s2: [f64; 3],
+    pub(crate) specific_force_body_m_s2: [f64; 3],
 }
 
 /// The true attitude in the paper's convention and in survey angles.
@@ -52,38 +52,38 @@ pub struct SiteTruth {
     /// Latitude, degrees.
     pub latitude_deg: f64,
     /// Gravity used, m/s².
-    pub gravity_m_s2: f64,
+    pub(crate) gravity_m_s2: f64,
     /// Earth rate used, rad/s.
-    pub earth_rate_rad_s: f64,
+    pub(crate) earth_rate_rad_s: f64,
 }
 
 /// Turn-on biases, board frame.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct BiasTruth {
+pub(crate) struct BiasTruth {
     /// Gyro (board y), rad/s.
-    pub gyro_rad_s: f64,
+    pub(crate) gyro_rad_s: f64,
     /// Gyro, °/h.
-    pub gyro_dph: f64,
+    pub(crate) gyro_dph: f64,
     /// Accelerometer x, m/s².
-    pub accel_x_m_s2: f64,
+    pub(crate) accel_x_m_s2: f64,
     /// Accelerometer x, µg.
-    pub accel_x_ug: f64,
+    pub(crate) accel_x_ug: f64,
     /// Accelerometer y, m/s².
-    pub accel_y_m_s2: f64,
+    pub(crate) accel_y_m_s2: f64,
     /// Accelerometer y, µg.
-    pub accel_y_ug: f64,
+    pub(crate) accel_y_ug: f64,
 }
 
 /// Index geometry.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct MotorTruth {
+pub(crate) struct MotorTruth {
     /// Turning direction.
-    pub direction: MotorDirection,
+    pub(crate) direction: MotorDirection,
     /// Mean true board angle θ of each index (direction applied), degrees. Each stop adds a
     /// random error of `stop_angle_sigma_deg`.
-    pub board_angles_deg: Vec<f64>,
+    pub(crate) board_angles_deg: Vec<f64>,
     /// 1-sigma stop-angle error, degrees.
-    pub stop_angle_sigma_deg: f64,
+    pub(crate) stop_angle_sigma_deg: f64,
 }
 
 impl AttitudeTruth {
@@ -123,7 +123,7 @@ impl AttitudeTruth {
 
 impl Truth {
     /// The truth of `config`, with the turn-on biases the sensor model drew.
-    pub fn new(config: &SimConfig, turn_on_bias: physics::Reading) -> Self {
+    pub(crate) fn new(config: &SimConfig, turn_on_bias: physics::Reading) -> Self {
         let a = &config.attitude;
         let attitude = AttitudeTruth::from_euler_deg(a.roll_deg, a.pitch_deg, a.yaw_deg);
         let c = nalgebra::Matrix3::from_fn(|r, k| attitude.dcm_local_to_body[r][k]);
