@@ -7,7 +7,7 @@ use super::model::exp_so3;
 use crate::angles::{ToolAngleSigmas, ToolAngles};
 
 /// Sigmas above this are reported as this: a 1-sigma of 180° means "undefined here".
-pub const SIGMA_CAP_DEG: f64 = 180.0;
+pub(crate) const SIGMA_CAP_DEG: f64 = 180.0;
 
 /// 1-sigma of the reported angles and of the biases.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -15,11 +15,11 @@ pub struct Accuracy {
     /// The angles' 1-sigma, degrees.
     pub sigma: ToolAngleSigmas,
     /// Gyro (rad/s), accel x, accel y (m/s²) biases.
-    pub sigma_biases: [f64; 3],
+    pub(crate) sigma_biases: [f64; 3],
     /// Covariance of (inclination, azimuth) of the tool axis, deg², rows [inclination,
     /// azimuth]; an undefined azimuth (vertical tool axis) has variance 180² and no
     /// correlation.
-    pub inclination_azimuth_covariance_deg2: [[f64; 2]; 2],
+    pub(crate) inclination_azimuth_covariance_deg2: [[f64; 2]; 2],
 }
 
 fn wrap_360(deg: f64) -> f64 {
@@ -30,7 +30,7 @@ fn wrap_360(deg: f64) -> f64 {
 
 /// Euler angles (roll, pitch, yaw) in radians of C = Rx(φ)·Ry(θ)·Rz(ψ). At gimbal lock
 /// (|pitch| = 90°) roll is set to 0 and yaw carries the remaining rotation.
-pub fn euler_rad(c: &Matrix3<f64>) -> (f64, f64, f64) {
+pub(crate) fn euler_rad(c: &Matrix3<f64>) -> (f64, f64, f64) {
     let cos_pitch = c[(1, 2)].hypot(c[(2, 2)]);
     let pitch = (-c[(0, 2)]).atan2(cos_pitch);
     if cos_pitch < 1e-12 {
@@ -64,7 +64,11 @@ pub fn tool_angles(c: &Matrix3<f64>) -> ToolAngles {
 ///
 /// At zero inclination the high side is the limit from that azimuth (pointing to azimuth + 180°),
 /// so toolface and azimuth together still fix the heading of body x.
-pub fn dcm_from_survey(inclination_rad: f64, azimuth_rad: f64, toolface_rad: f64) -> Matrix3<f64> {
+pub(crate) fn dcm_from_survey(
+    inclination_rad: f64,
+    azimuth_rad: f64,
+    toolface_rad: f64,
+) -> Matrix3<f64> {
     let (si, ci) = inclination_rad.sin_cos();
     let (sa, ca) = azimuth_rad.sin_cos();
     let (st, ct) = toolface_rad.sin_cos();
@@ -119,7 +123,7 @@ fn capped_deg(variance_rad2: f64) -> f64 {
 /// the inclination, ΔI = ε·a with a the unit horizontal axis perpendicular to the tool axis's
 /// vertical plane; for an exactly vertical tool axis (where the inclination is not differentiable)
 /// it is the per-axis value √((σ_N² + σ_W²)/2).
-pub fn propagate<const N: usize>(
+pub(crate) fn propagate<const N: usize>(
     base: &Matrix3<f64>,
     perturb: impl Fn(usize, f64) -> Matrix3<f64>,
     steps: &[f64; N],
@@ -176,7 +180,7 @@ pub fn propagate<const N: usize>(
 }
 
 /// Propagates the covariance of the left rotation error δ (C_true = Exp(δ)·C) to every angle.
-pub fn rotation_accuracy(c: &Matrix3<f64>, cov_rot: &SMatrix<f64, 3, 3>) -> Accuracy {
+pub(crate) fn rotation_accuracy(c: &Matrix3<f64>, cov_rot: &SMatrix<f64, 3, 3>) -> Accuracy {
     // 1e-6 rad: linearisation error ~1e-12, rounding error of the difference ~1e-10 relative.
     const STEP_RAD: f64 = 1e-6;
     propagate(

@@ -15,7 +15,7 @@ use super::mirror::mirror_dcm;
 use super::model::{Fit, Problem, dcm_from_euler};
 
 /// The classic attitude from the plane components (z axis up).
-pub fn dcm_from_plane(g: f64, f_xy: [f64; 2], w_xy: [f64; 2]) -> Matrix3<f64> {
+pub(crate) fn dcm_from_plane(g: f64, f_xy: [f64; 2], w_xy: [f64; 2]) -> Matrix3<f64> {
     let [fx, fy] = f_xy;
     let [wx, wy] = w_xy;
     let fz = (g * g - fx * fx - fy * fy).max(0.0).sqrt();
@@ -40,7 +40,7 @@ fn fit_at(problem: &Problem, dcm: Matrix3<f64>) -> Fit {
 }
 
 /// The classic attitude (z up) and its mirror image.
-pub fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
+pub(crate) fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
     let plane = plane_components(problem)?;
     let c = dcm_from_plane(problem.gravity_local.norm(), plane.f_xy, plane.w_xy);
     Ok((fit_at(problem, c), fit_at(problem, mirror_dcm(&c))))
@@ -48,7 +48,7 @@ pub fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
 
 /// Noise-propagated 1-sigma of the classic formulas (the noise part of its error only; its
 /// model error at tilt is not in here, which is exactly why it is a baseline).
-pub fn accuracy(problem: &Problem, fit: &Fit) -> Result<Accuracy, SolveError> {
+pub(crate) fn accuracy(problem: &Problem, fit: &Fit) -> Result<Accuracy, SolveError> {
     let plane: PlaneComponents = plane_components(problem)?;
     let g = problem.gravity_local.norm();
     let omega = problem.earth_rate_local.norm();

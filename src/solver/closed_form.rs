@@ -14,20 +14,20 @@ use super::model::Problem;
 
 /// Bias-free horizontal (board-plane) components and the biases, from linear least squares.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct PlaneComponents {
+pub(crate) struct PlaneComponents {
     /// Body-frame specific force x, y, m/s².
-    pub f_xy: [f64; 2],
+    pub(crate) f_xy: [f64; 2],
     /// Body-frame Earth rate x, y, rad/s.
-    pub w_xy: [f64; 2],
+    pub(crate) w_xy: [f64; 2],
     /// Gyro, accel x, accel y biases.
-    pub biases: Vector3<f64>,
+    pub(crate) biases: Vector3<f64>,
     /// Variances of f_x, f_y (m²/s⁴) and ω_x, ω_y (rad²/s²) from the least squares.
-    pub variances: [f64; 4],
+    pub(crate) variances: [f64; 4],
 }
 
 /// Solves for f_x, f_y, ω_x, ω_y and the biases, ignoring any z coupling of the sensing rows
 /// (zero with the default calibration; Gauss-Newton accounts for it afterwards).
-pub fn plane_components(problem: &Problem) -> Result<PlaneComponents, SolveError> {
+pub(crate) fn plane_components(problem: &Problem) -> Result<PlaneComponents, SolveError> {
     // Gyro: g_k = u_x ω_x + u_y ω_y + b.
     let mut ng = Matrix3::zeros();
     let mut rg = Vector3::zeros();
@@ -77,7 +77,7 @@ pub fn plane_components(problem: &Problem) -> Result<PlaneComponents, SolveError
 ///
 /// f_z = √(g² − f_x² − f_y²); ω_z from f·ω = gΩ sin λ where f_z is well away from zero, else from
 /// |ω| = Ω with the sign that best satisfies the dot product.
-pub fn complete_vectors(
+pub(crate) fn complete_vectors(
     problem: &Problem,
     plane: &PlaneComponents,
 ) -> (Vector3<f64>, Vector3<f64>) {
@@ -101,7 +101,7 @@ pub fn complete_vectors(
 }
 
 /// TRIAD: the rotation C with C·f_L ∥ f_B exactly and C·ω_L in the plane of (f_B, ω_B).
-pub fn triad(
+pub(crate) fn triad(
     f_body: &Vector3<f64>,
     w_body: &Vector3<f64>,
     f_local: &Vector3<f64>,
@@ -121,7 +121,7 @@ pub fn triad(
 }
 
 /// The closed-form start: the f_z ≥ 0 candidate attitude and the biases.
-pub fn start(problem: &Problem) -> Result<(Matrix3<f64>, Vector3<f64>), SolveError> {
+pub(crate) fn start(problem: &Problem) -> Result<(Matrix3<f64>, Vector3<f64>), SolveError> {
     let plane = plane_components(problem)?;
     let (f_b, w_b) = complete_vectors(problem, &plane);
     let c = triad(&f_b, &w_b, &problem.gravity_local, &problem.earth_rate_local)?;
@@ -130,7 +130,7 @@ pub fn start(problem: &Problem) -> Result<(Matrix3<f64>, Vector3<f64>), SolveErr
 
 /// A start with f_z = `fraction`·g (f_x, f_y rescaled onto the sphere |f| = g) and ω_z from the
 /// dot product f·ω = gΩ sin λ: the extra starts used near a horizontal tool axis.
-pub fn start_with_fz(
+pub(crate) fn start_with_fz(
     problem: &Problem,
     plane: &PlaneComponents,
     fraction: f64,

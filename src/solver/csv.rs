@@ -19,7 +19,7 @@ use serde::Serialize;
 use super::{Capture, IndexAverage};
 
 /// Longest accepted input line, bytes (a valid row is well under 200).
-pub const MAX_LINE_BYTES: usize = 4096;
+pub(crate) const MAX_LINE_BYTES: usize = 4096;
 
 /// Most rows one capture may have: a survey dwells at a handful of positions (the daemon's
 /// plans at 3 or 4, a file without a capture column at most 256 distinct indexes), so a longer
@@ -156,7 +156,7 @@ pub enum CsvError {
 
 /// Column positions of a parsed header.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Header {
+pub(crate) struct Header {
     capture: Option<usize>,
     index: usize,
     gyro: usize,
@@ -169,7 +169,7 @@ pub struct Header {
 /// How a capture is named in the output: the CSV's id (a number if it is one) or its ordinal.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize)]
 #[serde(untagged)]
-pub enum CaptureId {
+pub(crate) enum CaptureId {
     /// A numeric id.
     Number(u64),
     /// Any other id.
@@ -197,15 +197,15 @@ impl std::fmt::Display for CaptureId {
 
 /// One parsed data row.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Row {
+pub(crate) struct Row {
     /// Capture id text, if the file has a capture column.
-    pub capture: Option<String>,
+    pub(crate) capture: Option<String>,
     /// The dwell average.
-    pub average: IndexAverage,
+    pub(crate) average: IndexAverage,
 }
 
 /// Whether a line carries nothing (blank or `#` comment).
-pub fn is_skippable(line: &str) -> bool {
+pub(crate) fn is_skippable(line: &str) -> bool {
     let t = line.trim();
     t.is_empty() || t.starts_with('#')
 }
@@ -219,7 +219,7 @@ fn truncated(text: &str) -> String {
 }
 
 /// Parses the header line.
-pub fn parse_header(line: &str, line_no: usize) -> Result<Header, CsvError> {
+pub(crate) fn parse_header(line: &str, line_no: usize) -> Result<Header, CsvError> {
     let mut cols: [Option<usize>; 6] = [None; 6];
     const NAMES: [&str; 6] =
         ["capture", "index", "gyro_rad_s", "accel_x_m_s2", "accel_y_m_s2", "board_angle_deg"];
@@ -250,8 +250,9 @@ pub fn parse_header(line: &str, line_no: usize) -> Result<Header, CsvError> {
 }
 
 impl Header {
+    #[cfg(test)]
     /// Whether the file names its captures.
-    pub fn has_capture_column(&self) -> bool {
+    pub(crate) fn has_capture_column(&self) -> bool {
         self.capture.is_some()
     }
 }
@@ -268,7 +269,7 @@ fn number(text: &str, column: &'static str, line: usize) -> Result<f64, CsvError
 
 /// Parses a data row; `index_count` is the number of calibrated index positions (an index at or
 /// beyond it is accepted only with a measured `board_angle_deg`).
-pub fn parse_row(
+pub(crate) fn parse_row(
     header: &Header,
     line: &str,
     line_no: usize,
@@ -323,18 +324,17 @@ pub fn parse_row(
 
 /// A complete capture read from the file.
 #[derive(Debug, Clone, PartialEq)]
-pub struct ParsedCapture {
-    /// Its id.
-    pub id: CaptureId,
+pub(crate) struct ParsedCapture {
+    pub(crate) id: CaptureId,
     /// Line number of its first row.
-    pub first_line: usize,
+    pub(crate) first_line: usize,
     /// The dwells.
-    pub capture: Capture,
+    pub(crate) capture: Capture,
 }
 
 /// Groups rows into captures (rows of one capture contiguous), in bounded memory.
 #[derive(Debug, Default)]
-pub struct Assembler {
+pub(crate) struct Assembler {
     current: Option<(String, ParsedCapture)>,
     recent: RecentIds,
     ordinal: u64,
@@ -369,7 +369,11 @@ impl RecentIds {
 
 impl Assembler {
     /// Adds a row; returns the previous capture when this row starts a new one.
-    pub fn push(&mut self, row: Row, line_no: usize) -> Result<Option<ParsedCapture>, CsvError> {
+    pub(crate) fn push(
+        &mut self,
+        row: Row,
+        line_no: usize,
+    ) -> Result<Option<ParsedCapture>, CsvError> {
         let starts_new = match (&self.current, &row.capture) {
             (None, _) => true,
             (Some((key, _)), Some(id)) => key != id,
@@ -415,13 +419,13 @@ impl Assembler {
     }
 
     /// The last capture, at end of input.
-    pub fn finish(&mut self) -> Option<ParsedCapture> {
+    pub(crate) fn finish(&mut self) -> Option<ParsedCapture> {
         self.current.take().map(|(_, pc)| pc)
     }
 }
 
 /// Calibrated index positions (0..`index_count`) a capture has no dwell at.
-pub fn missing_indexes(capture: &Capture, index_count: usize) -> Vec<usize> {
+pub(crate) fn missing_indexes(capture: &Capture, index_count: usize) -> Vec<usize> {
     (0..index_count)
         .filter(|&n| !capture.positions.iter().any(|p| usize::from(p.index) == n))
         .collect()

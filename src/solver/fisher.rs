@@ -29,7 +29,11 @@ pub struct SurveyTiming {
 impl SurveyTiming {
     /// Dwell mid-times of `positions` from the first dwell's start, s, and the total survey
     /// time (first dwell start to last dwell end).
-    pub fn mid_times_s(&self, positions: &[u8], board_angles_rad: &[f64]) -> (Vec<f64>, f64) {
+    pub(crate) fn mid_times_s(
+        &self,
+        positions: &[u8],
+        board_angles_rad: &[f64],
+    ) -> (Vec<f64>, f64) {
         let mut t = 0.0;
         let mut mids = Vec::with_capacity(positions.len());
         for (i, _) in positions.iter().enumerate() {
@@ -51,13 +55,13 @@ pub struct Prediction {
     /// 1-sigma of every reported angle (the Cramér-Rao bound).
     pub accuracy: Accuracy,
     /// The Fisher information of (δ, biases[, drift]) in SI.
-    pub information: DMatrix<f64>,
+    pub(crate) information: DMatrix<f64>,
     /// Degrees of freedom of S.
     pub dof: u32,
     /// Total survey time, first dwell start to last dwell end (motor and settling included), s.
     pub survey_s: f64,
     /// The attitude is only weakly observable here (see `Solution::weakly_observable`).
-    pub weakly_observable: bool,
+    pub(crate) weakly_observable: bool,
 }
 
 /// The noise-free capture of a sonde at `dcm` with zero biases dwelling at `positions` with

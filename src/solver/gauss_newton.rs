@@ -23,17 +23,17 @@ use super::model::{Fit, Problem, exp_so3};
 /// unobservable: the worst direction keeps less than 10⁻⁵ of the gyro's full sensitivity (in
 /// amplitude), so its 1-sigma would exceed 10⁵ times the gyro's best (some 10⁴ rad with the
 /// paper's sensors): a number, but not an answer.
-pub const MIN_RCOND: f64 = 1e-10;
+pub(crate) const MIN_RCOND: f64 = 1e-10;
 
 /// Iteration cap; from the closed-form start 2-5 iterations are typical, tens near a horizontal
 /// tool axis (a weakly determined, strongly curved minimum).
-pub const MAX_ITERATIONS: u32 = 100;
+pub(crate) const MAX_ITERATIONS: u32 = 100;
 
 /// Convergence by stall: S fell by less than 1e-6 over this many iterations.
-pub const STALL_ITERATIONS: usize = 5;
+pub(crate) const STALL_ITERATIONS: usize = 5;
 
 /// Convergence: the rotation step is below this, rad (far below any sensor's resolution).
-pub const STEP_TOLERANCE_RAD: f64 = 1e-10;
+pub(crate) const STEP_TOLERANCE_RAD: f64 = 1e-10;
 
 /// The inverse of the normal matrix N (unscaled), i.e. the covariance of the unknowns; an error
 /// if N, scaled by its columns, has a reciprocal condition number below [`MIN_RCOND`].
@@ -60,7 +60,7 @@ fn inverse(problem: &Problem, n: &Matrix6<f64>) -> Result<Matrix6<f64>, SolveErr
 /// step (H + μN)·dx = JᵀW·r with growing μ. Plain Gauss-Newton converges only linearly, at rates near 1 where the
 /// heading is weakly determined and the model strongly curved (tilts of 70° and more, a
 /// horizontal tool axis). The reported covariance stays (JᵀWJ)⁻¹.
-pub fn refine(
+pub(crate) fn refine(
     problem: &Problem,
     dcm: Matrix3<f64>,
     biases: Vector3<f64>,
@@ -148,7 +148,7 @@ fn orthonormalize(c: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// Both mirror candidates, each refined by Gauss-Newton: first the closed-form f_z ≥ 0 one, then
 /// the mirror image of its solution.
-pub fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
+pub(crate) fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
     let (c0, b0) = closed_form::start(problem)?;
     let mut best = refine(problem, c0, b0);
     // Near a horizontal tool axis f_z is only second-order observable, so the closed form's f_z
@@ -175,13 +175,13 @@ pub fn fit_both(problem: &Problem) -> Result<(Fit, Fit), SolveError> {
 }
 
 /// Covariance (JᵀWJ)⁻¹ of (δ, biases) at a fit.
-pub fn covariance(problem: &Problem, fit: &Fit) -> Result<Matrix6<f64>, SolveError> {
+pub(crate) fn covariance(problem: &Problem, fit: &Fit) -> Result<Matrix6<f64>, SolveError> {
     let n = problem.normal_equations(&fit.dcm, &fit.biases).n;
     inverse(problem, &n)
 }
 
 /// 1-sigma of every reported angle and bias at a fit, from (JᵀWJ)⁻¹.
-pub fn accuracy(problem: &Problem, fit: &Fit) -> Result<Accuracy, SolveError> {
+pub(crate) fn accuracy(problem: &Problem, fit: &Fit) -> Result<Accuracy, SolveError> {
     let p = covariance(problem, fit)?;
     let p_rot = p.fixed_view::<3, 3>(0, 0).into_owned();
     let mut acc = angles::rotation_accuracy(&fit.dcm, &p_rot);

@@ -62,32 +62,32 @@ impl SurveyModel {
 
     /// The white model of the paper's per-average sigmas (dwell length 1 s, densities equal to
     /// the sigmas): what [`super::solve`] falls back on.
-    pub fn per_average(noise: Noise) -> Self {
+    pub(crate) fn per_average(noise: Noise) -> Self {
         Self::white(noise.gyro_sigma_rad_s, noise.accel_sigma_m_s2, 1.0)
     }
 
     /// True when the model needs each dwell's device time (correlated noise or drift).
-    pub fn needs_times(&self) -> bool {
+    pub(crate) fn needs_times(&self) -> bool {
         self.estimate_drift || !self.noise.is_white()
     }
 }
 
 /// Rcond below which a solution is flagged `weakly_observable`: the worst direction keeps less
 /// than 10⁻⁵ of the gyro's full sensitivity (the former error threshold).
-pub const WEAK_RCOND: f64 = gauss_newton::MIN_RCOND;
+pub(crate) const WEAK_RCOND: f64 = gauss_newton::MIN_RCOND;
 
 /// Below this the scaled normal matrix is singular to rounding: no answer exists.
-pub const SINGULAR_RCOND: f64 = 1e-15;
+pub(crate) const SINGULAR_RCOND: f64 = 1e-15;
 
 /// A capture prepared for generalised least squares.
 #[derive(Debug, Clone, PartialEq)]
-pub struct GlsProblem {
+pub(crate) struct GlsProblem {
     /// Dwells and reference vectors (its white weights serve only the closed-form start).
-    pub base: Problem,
+    pub(crate) base: Problem,
     /// Dwell mid-times minus their mean, s.
-    pub centred_mid_s: Vec<f64>,
+    pub(crate) centred_mid_s: Vec<f64>,
     /// Whether drift rates are unknowns.
-    pub estimate_drift: bool,
+    pub(crate) estimate_drift: bool,
     intervals: Vec<Interval>,
     /// Covariance blocks of the gyro and of each accelerometer axis (n × n).
     noise_blocks: [DMatrix<f64>; 2],
@@ -108,20 +108,20 @@ pub struct GlsProblem {
 
 /// A fitted state: attitude, biases (at the mean mid-time) and drift rates.
 #[derive(Debug, Clone, PartialEq)]
-pub struct GlsFit {
+pub(crate) struct GlsFit {
     /// Local (NWU) to body DCM.
-    pub dcm: Matrix3<f64>,
+    pub(crate) dcm: Matrix3<f64>,
     /// Biases (3) then drift rates (3, if estimated), SI.
-    pub params: DVector<f64>,
+    pub(crate) params: DVector<f64>,
     /// S = rᵀΣ⁻¹r.
-    pub s: f64,
+    pub(crate) s: f64,
     /// Iterations used.
-    pub iterations: u32,
+    pub(crate) iterations: u32,
 }
 
 impl GlsFit {
     /// The attitude part as the white solver's fit (for the prior and the report).
-    pub fn as_fit(&self) -> Fit {
+    pub(crate) fn as_fit(&self) -> Fit {
         Fit {
             dcm: self.dcm,
             biases: Vector3::new(self.params[0], self.params[1], self.params[2]),
@@ -141,7 +141,7 @@ fn not_positive() -> SolveError {
 
 impl GlsProblem {
     /// Prepares a capture under `model`; the noise sigmas of `config` are not used.
-    pub fn new(
+    pub(crate) fn new(
         capture: &Capture,
         config: &SolverConfig,
         model: &SurveyModel,
@@ -284,28 +284,23 @@ impl GlsProblem {
     }
 
     /// Number of unknowns: 3 angles, 3 biases, and 3 drift rates if estimated.
-    pub fn n_params(&self) -> usize {
+    pub(crate) fn n_params(&self) -> usize {
         if self.estimate_drift { 9 } else { 6 }
     }
 
     /// Number of scalar observations.
-    pub fn n_obs(&self) -> usize {
+    pub(crate) fn n_obs(&self) -> usize {
         self.base.n_obs()
     }
 
     /// Degrees of freedom of S.
-    pub fn dof(&self) -> u32 {
+    pub(crate) fn dof(&self) -> u32 {
         u32::try_from(self.n_obs().saturating_sub(self.n_params())).unwrap_or(u32::MAX)
-    }
-
-    /// The dwell intervals used.
-    pub fn intervals(&self) -> &[Interval] {
-        &self.intervals
     }
 
     /// Adds the consider covariance of the calibration uncertainties at attitude `dcm` to the
     /// noise covariance and refactors (a no-op without systematics).
-    pub fn set_systematics_at(&mut self, dcm: &Matrix3<f64>) -> Result<(), SolveError> {
+    pub(crate) fn set_systematics_at(&mut self, dcm: &Matrix3<f64>) -> Result<(), SolveError> {
         if self.systematics.is_zero() {
             return Ok(());
         }
@@ -340,7 +335,7 @@ impl GlsProblem {
     }
 
     /// Raw residuals measured − predicted (3n), dwell by dwell.
-    pub fn residuals(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> DVector<f64> {
+    pub(crate) fn residuals(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> DVector<f64> {
         let w_b = dcm * self.base.earth_rate_local;
         let f_b = dcm * self.base.gravity_local;
         let mut r = DVector::zeros(self.n_obs());
@@ -553,15 +548,14 @@ impl<const P: usize> FixedNormal<P> {
 
 /// Whitened normal equations.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Normal {
+pub(crate) struct Normal {
     /// J̃ᵀJ̃.
-    pub n: DMatrix<f64>,
+    pub(crate) n: DMatrix<f64>,
     /// J̃ᵀr̃.
-    pub g: DVector<f64>,
-    /// S.
-    pub s: f64,
+    pub(crate) g: DVector<f64>,
+    pub(crate) s: f64,
     /// Curvature of the rotation block.
-    pub curvature: Matrix3<f64>,
+    pub(crate) curvature: Matrix3<f64>,
 }
 
 /// The dwell intervals: from each dwell's timing, or for a white model without drift (where
@@ -630,7 +624,7 @@ fn factor<const P: usize>(
 /// else the Gauss-Newton step, else adaptive Levenberg-Marquardt (on whitened residuals; the
 /// white solver's [`gauss_newton::refine`] halves Gauss-Newton steps instead). A near-singular N does not stop the
 /// iteration: the Newton Hessian carries the second-order information that remains.
-pub fn refine(
+pub(crate) fn refine(
     problem: &GlsProblem,
     dcm: Matrix3<f64>,
     params: DVector<f64>,
@@ -746,7 +740,7 @@ fn start_params(problem: &GlsProblem, biases: &Vector3<f64>) -> DVector<f64> {
 
 /// Both mirror candidates: the closed-form start (plus extra starts near a horizontal tool
 /// axis) refined, then the mirror image of the best refined.
-pub fn fit_both(problem: &GlsProblem) -> Result<(GlsFit, GlsFit), SolveError> {
+pub(crate) fn fit_both(problem: &GlsProblem) -> Result<(GlsFit, GlsFit), SolveError> {
     let base = &problem.base;
     let (c0, b0) = closed_form::start(base)?;
     let mut best = refine(problem, c0, start_params(problem, &b0));
@@ -772,18 +766,18 @@ pub fn fit_both(problem: &GlsProblem) -> Result<(GlsFit, GlsFit), SolveError> {
 
 /// The covariance of a fit and what it rests on.
 #[derive(Debug, Clone, PartialEq)]
-pub struct FitCovariance {
+pub(crate) struct FitCovariance {
     /// 1-sigma of every reported angle and bias.
-    pub accuracy: Accuracy,
+    pub(crate) accuracy: Accuracy,
     /// Covariance of (δ, biases[, drift]).
-    pub covariance: DMatrix<f64>,
+    pub(crate) covariance: DMatrix<f64>,
     /// Estimated reciprocal condition number of the scaled normal matrix N.
-    pub rcond: f64,
+    pub(crate) rcond: f64,
     /// N is weak (rcond below [`WEAK_RCOND`]): the covariance is the inverse of the observed
     /// information (the Newton Hessian N − Σ(Σ⁻¹r)·∇²h, whose curvature term carries the
     /// second-order information left when the first-order one vanishes) where that is
     /// positive definite, else N⁻¹.
-    pub weak: bool,
+    pub(crate) weak: bool,
 }
 
 /// Covariance and sigmas at a fit: N⁻¹ (the Cramér-Rao bound) where the attitude is
@@ -828,7 +822,7 @@ fn accuracy_fixed<const P: usize>(
 }
 
 /// Solves a capture under `model` (see [`super::solve_with`]).
-pub fn solve(
+pub(crate) fn solve(
     capture: &Capture,
     config: &SolverConfig,
     model: &SurveyModel,

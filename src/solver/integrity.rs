@@ -12,23 +12,23 @@ use statrs::distribution::{ChiSquared, ContinuousCDF};
 use super::{SolveError, Threshold};
 
 /// Default false-alarm probability of the threshold (against χ²(9)): 1 %.
-pub const DEFAULT_FALSE_ALARM: f64 = 0.01;
+pub(crate) const DEFAULT_FALSE_ALARM: f64 = 0.01;
 
 /// The 99 % quantile of χ²(9), the product's default threshold on S.
 pub const CHI2_9_QUANTILE_99: f64 = 21.665_994_333_461_924;
 
 /// Degrees of freedom of the reference distribution the false-alarm form of the threshold uses.
-pub const REFERENCE_DOF: f64 = 9.0;
+pub(crate) const REFERENCE_DOF: f64 = 9.0;
 
 /// Unknowns estimated per capture: three angles and three biases.
-pub const UNKNOWNS: usize = 6;
+pub(crate) const UNKNOWNS: usize = 6;
 
 /// The smallest false-alarm probability accepted: below about 1.1e-16, `1 - p` rounds to 1 in
 /// f64 and the χ² quantile is infinite (integrity off); 1e-12 keeps well clear of that.
-pub const MIN_FALSE_ALARM: f64 = 1e-12;
+pub(crate) const MIN_FALSE_ALARM: f64 = 1e-12;
 
 /// The threshold value in force.
-pub fn threshold_value(threshold: Threshold) -> Result<f64, SolveError> {
+pub(crate) fn threshold_value(threshold: Threshold) -> Result<f64, SolveError> {
     match threshold {
         Threshold::Value(v) if v.is_finite() && v > 0.0 => Ok(v),
         Threshold::Value(v) => Err(SolveError::InvalidInput {
@@ -84,7 +84,7 @@ pub fn exceedance(dof: f64, s: f64) -> f64 {
 }
 
 /// Degrees of freedom of S for `n_obs` observations.
-pub fn dof(n_obs: usize) -> u32 {
+pub(crate) fn dof(n_obs: usize) -> u32 {
     u32::try_from(n_obs.saturating_sub(UNKNOWNS)).unwrap_or(u32::MAX)
 }
 

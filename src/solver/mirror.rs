@@ -15,10 +15,10 @@ use super::{Prior, ZAxis};
 /// A prior decides only if the two candidates differ by more than this in the quantity it
 /// judges (inclination from horizontal for the z-axis prior, azimuth distance, rotation angle),
 /// and by more than 3 sigma of that quantity.
-pub const DECISIVE_MARGIN_DEG: f64 = 5.0;
+pub(crate) const DECISIVE_MARGIN_DEG: f64 = 5.0;
 
 /// The mirror image of an attitude.
-pub fn mirror_dcm(c: &Matrix3<f64>) -> Matrix3<f64> {
+pub(crate) fn mirror_dcm(c: &Matrix3<f64>) -> Matrix3<f64> {
     let mut m = *c;
     // diag(1,1,−1)·C negates row 2; ·diag(1,−1,1) negates column 1.
     for j in 0..3 {
@@ -32,15 +32,21 @@ pub fn mirror_dcm(c: &Matrix3<f64>) -> Matrix3<f64> {
 
 /// Outcome of applying the prior.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Choice {
+pub(crate) struct Choice {
     /// The first candidate was chosen.
-    pub first: bool,
+    pub(crate) first: bool,
     /// The prior clearly separates the candidates.
-    pub decisive: bool,
+    pub(crate) decisive: bool,
 }
 
 /// Chooses between candidates `a` and `b` by `prior`.
-pub fn choose(prior: &Prior, a: &Fit, acc_a: &Accuracy, b: &Fit, acc_b: &Accuracy) -> Choice {
+pub(crate) fn choose(
+    prior: &Prior,
+    a: &Fit,
+    acc_a: &Accuracy,
+    b: &Fit,
+    acc_b: &Accuracy,
+) -> Choice {
     match *prior {
         Prior::ZAxis(dir) => {
             // Body z's Up component is C[2][2] (third row: body z in local coordinates).

@@ -15,21 +15,22 @@ use serde::{Deserialize, Serialize};
 use crate::angles::{ToolAngleSigmas, ToolAngles};
 
 pub mod angles;
-pub mod classic;
-pub mod closed_form;
-pub mod csv;
+pub(crate) mod classic;
+pub(crate) mod closed_form;
+pub(crate) mod csv;
 pub mod fisher;
-pub mod gauss_newton;
+pub(crate) mod gauss_newton;
 pub mod gls;
 pub mod integrity;
-pub mod mirror;
+pub(crate) mod mirror;
 pub mod model;
 pub mod noise_model;
 pub mod plan;
-pub mod systematics;
-pub mod whiten;
+pub(crate) mod systematics;
+pub(crate) mod whiten;
 
-pub use integrity::{CHI2_9_QUANTILE_99, DEFAULT_FALSE_ALARM};
+pub use integrity::CHI2_9_QUANTILE_99;
+pub(crate) use integrity::DEFAULT_FALSE_ALARM;
 
 /// Dwell averages at one board index position.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -228,44 +229,44 @@ pub struct Biases {
     /// Accelerometer x bias, m/s².
     pub accel_x_m_s2: f64,
     /// Accelerometer y bias, m/s².
-    pub accel_y_m_s2: f64,
+    pub(crate) accel_y_m_s2: f64,
     /// 1-sigma of the gyro bias, rad/s.
-    pub sigma_gyro_rad_s: f64,
+    pub(crate) sigma_gyro_rad_s: f64,
     /// 1-sigma of the accelerometer x bias, m/s².
-    pub sigma_accel_x_m_s2: f64,
+    pub(crate) sigma_accel_x_m_s2: f64,
     /// 1-sigma of the accelerometer y bias, m/s².
-    pub sigma_accel_y_m_s2: f64,
+    pub(crate) sigma_accel_y_m_s2: f64,
 }
 
 /// Estimated linear bias rates (with [`gls::SurveyModel::estimate_drift`]) and their 1-sigma;
 /// the biases of the solution are then those at the mean dwell mid-time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub struct Drift {
+pub(crate) struct Drift {
     /// Gyro bias rate, rad/s per s.
-    pub gyro_rad_s_per_s: f64,
+    pub(crate) gyro_rad_s_per_s: f64,
     /// Accelerometer x bias rate, m/s² per s.
-    pub accel_x_m_s2_per_s: f64,
+    pub(crate) accel_x_m_s2_per_s: f64,
     /// Accelerometer y bias rate, m/s² per s.
-    pub accel_y_m_s2_per_s: f64,
+    pub(crate) accel_y_m_s2_per_s: f64,
     /// 1-sigma of the gyro bias rate.
-    pub sigma_gyro_rad_s_per_s: f64,
+    pub(crate) sigma_gyro_rad_s_per_s: f64,
     /// 1-sigma of the accelerometer x bias rate.
-    pub sigma_accel_x_m_s2_per_s: f64,
+    pub(crate) sigma_accel_x_m_s2_per_s: f64,
     /// 1-sigma of the accelerometer y bias rate.
-    pub sigma_accel_y_m_s2_per_s: f64,
+    pub(crate) sigma_accel_y_m_s2_per_s: f64,
 }
 
 /// Residual of one dwell at the solution: measured minus predicted (biases included).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct Residual {
     /// Index position of the dwell.
-    pub index: u8,
+    pub(crate) index: u8,
     /// Gyro residual, rad/s.
-    pub gyro_rad_s: f64,
+    pub(crate) gyro_rad_s: f64,
     /// Accelerometer x residual, m/s².
-    pub accel_x_m_s2: f64,
+    pub(crate) accel_x_m_s2: f64,
     /// Accelerometer y residual, m/s².
-    pub accel_y_m_s2: f64,
+    pub(crate) accel_y_m_s2: f64,
 }
 
 /// The other mirror candidate: it fits the same data (exactly so with the default calibration);
@@ -280,7 +281,7 @@ pub struct Candidate {
     /// S of this candidate.
     pub s: f64,
     /// `s <= s_threshold`.
-    pub accepted: bool,
+    pub(crate) accepted: bool,
 }
 
 /// A solved capture. Serialises to the fields of `northfinder solve`'s output (but `capture`);
@@ -304,13 +305,13 @@ pub struct Solution {
     /// `sigma_azimuth_deg`); the hole angles' covariance comes from it (`hole::angles`).
     /// `None` only in records written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub tool_angle_covariance_deg2: Option<[[f64; 2]; 2]>,
+    pub(crate) tool_angle_covariance_deg2: Option<[[f64; 2]; 2]>,
     /// Weighted residual square sum S = v'Wv.
     pub s: f64,
     /// Degrees of freedom of S (observations − 6 unknowns).
     pub dof: u32,
     /// Threshold in force.
-    pub s_threshold: f64,
+    pub(crate) s_threshold: f64,
     /// `s <= s_threshold`.
     pub accepted: bool,
     /// Method that produced this solution.
@@ -334,7 +335,7 @@ pub struct Solution {
     pub weakly_observable: bool,
     /// Estimated drift rates, when the survey model estimates them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub drift: Option<Drift>,
+    pub(crate) drift: Option<Drift>,
 }
 
 /// Why a capture could not be solved.
@@ -376,7 +377,7 @@ pub enum SolveError {
 }
 
 /// Checks a configuration without solving anything (the CLI and daemon validate up front).
-pub fn validate(config: &SolverConfig) -> Result<(), SolveError> {
+pub(crate) fn validate(config: &SolverConfig) -> Result<(), SolveError> {
     model::validate_config(config)?;
     integrity::threshold_value(config.threshold).map(|_| ())
 }
@@ -484,7 +485,7 @@ fn assemble(
 }
 
 /// A DCM as an array of rows (the JSON layout).
-pub fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
+pub(crate) fn rows(m: &Matrix3<f64>) -> [[f64; 3]; 3] {
     [
         [m[(0, 0)], m[(0, 1)], m[(0, 2)]],
         [m[(1, 0)], m[(1, 1)], m[(1, 2)]],

@@ -16,63 +16,63 @@ use crate::units::EARTH_RATE_RAD_S;
 
 /// Largest |latitude| accepted: at the poles Earth rate is parallel to gravity and heading is
 /// unobservable.
-pub const MAX_LATITUDE_DEG: f64 = 89.0;
+pub(crate) const MAX_LATITUDE_DEG: f64 = 89.0;
 
 /// One dwell prepared for the model: body-frame sensing rows and the measured averages.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Dwell {
+pub(crate) struct Dwell {
     /// Index position number.
-    pub index: u8,
+    pub(crate) index: u8,
     /// Board angle used, rad.
-    pub board_angle_rad: f64,
+    pub(crate) board_angle_rad: f64,
     /// Body-frame sensing rows of gyro, accel x, accel y.
-    pub rows: [Vector3<f64>; 3],
+    pub(crate) rows: [Vector3<f64>; 3],
     /// Measured gyro (rad/s), accel x, accel y (m/s²).
-    pub measured: Vector3<f64>,
+    pub(crate) measured: Vector3<f64>,
 }
 
 /// A capture prepared for fitting: dwells, reference vectors and weights.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Problem {
+pub(crate) struct Problem {
     /// The dwells, in input order.
-    pub dwells: Vec<Dwell>,
+    pub(crate) dwells: Vec<Dwell>,
     /// Earth rate in local NWU, rad/s.
-    pub earth_rate_local: Vector3<f64>,
+    pub(crate) earth_rate_local: Vector3<f64>,
     /// Specific force at rest in local NWU, m/s².
-    pub gravity_local: Vector3<f64>,
+    pub(crate) gravity_local: Vector3<f64>,
     /// Weights (1/σ²) of gyro, accel x, accel y.
-    pub weights: Vector3<f64>,
+    pub(crate) weights: Vector3<f64>,
     /// Noise sigmas of gyro, accel x, accel y (one dwell average).
-    pub sigmas: Vector3<f64>,
+    pub(crate) sigmas: Vector3<f64>,
 }
 
 /// A fitted attitude with its biases and S.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Fit {
+pub(crate) struct Fit {
     /// Local (NWU) to body DCM.
-    pub dcm: Matrix3<f64>,
+    pub(crate) dcm: Matrix3<f64>,
     /// Gyro (rad/s), accel x, accel y (m/s²) biases.
-    pub biases: Vector3<f64>,
+    pub(crate) biases: Vector3<f64>,
     /// S = v'Wv at the fit.
-    pub s: f64,
+    pub(crate) s: f64,
     /// Gauss-Newton iterations used.
-    pub iterations: u32,
+    pub(crate) iterations: u32,
 }
 
 /// Passive rotation about z by `angle_rad`: Rz(a) = [[c, s, 0], [−s, c, 0], [0, 0, 1]].
-pub fn rz(angle_rad: f64) -> Matrix3<f64> {
+pub(crate) fn rz(angle_rad: f64) -> Matrix3<f64> {
     let (s, c) = angle_rad.sin_cos();
     Matrix3::new(c, s, 0.0, -s, c, 0.0, 0.0, 0.0, 1.0)
 }
 
 /// Passive rotation about y: Ry(a) = [[c, 0, −s], [0, 1, 0], [s, 0, c]].
-pub fn ry(angle_rad: f64) -> Matrix3<f64> {
+pub(crate) fn ry(angle_rad: f64) -> Matrix3<f64> {
     let (s, c) = angle_rad.sin_cos();
     Matrix3::new(c, 0.0, -s, 0.0, 1.0, 0.0, s, 0.0, c)
 }
 
 /// Passive rotation about x: Rx(a) = [[1, 0, 0], [0, c, s], [0, −s, c]].
-pub fn rx(angle_rad: f64) -> Matrix3<f64> {
+pub(crate) fn rx(angle_rad: f64) -> Matrix3<f64> {
     let (s, c) = angle_rad.sin_cos();
     Matrix3::new(1.0, 0.0, 0.0, 0.0, c, s, 0.0, -s, c)
 }
@@ -83,7 +83,7 @@ pub fn dcm_from_euler(roll_rad: f64, pitch_rad: f64, yaw_rad: f64) -> Matrix3<f6
 }
 
 /// Exp(δ) = I + sin|δ|/|δ|·[δ×] + (1 − cos|δ|)/|δ|²·[δ×]² (Rodrigues), exact on SO(3).
-pub fn exp_so3(delta: &Vector3<f64>) -> Matrix3<f64> {
+pub(crate) fn exp_so3(delta: &Vector3<f64>) -> Matrix3<f64> {
     let angle = delta.norm();
     let k = delta.cross_matrix();
     if angle < 1e-8 {
@@ -103,7 +103,10 @@ pub fn earth_rate_local(latitude_rad: f64) -> Vector3<f64> {
 }
 
 /// The board angle of a dwell of index `index`: the calibrated one, signed by the direction.
-pub fn calibrated_board_angle_rad(calibration: &Calibration, index: u8) -> Result<f64, SolveError> {
+pub(crate) fn calibrated_board_angle_rad(
+    calibration: &Calibration,
+    index: u8,
+) -> Result<f64, SolveError> {
     let angle = calibration.index_angles_rad.get(usize::from(index)).copied().ok_or(
         SolveError::MissingPosition { index, calibrated: calibration.index_angles_rad.len() },
     )?;
@@ -114,7 +117,7 @@ pub fn calibrated_board_angle_rad(calibration: &Calibration, index: u8) -> Resul
 }
 
 /// Body-frame sensing rows (gyro, accel x, accel y) at board angle `board_angle_rad`.
-pub fn sensing_rows(calibration: &Calibration, board_angle_rad: f64) -> [Vector3<f64>; 3] {
+pub(crate) fn sensing_rows(calibration: &Calibration, board_angle_rad: f64) -> [Vector3<f64>; 3] {
     // Row vector e_iᵀ·M·Rz(−θ) as a column: Rz(−θ)ᵀ·(row i of M)ᵀ.
     let r_t = rz(-board_angle_rad).transpose();
     let gyro = r_t * calibration.gyro_matrix.row(1).transpose();
@@ -124,7 +127,7 @@ pub fn sensing_rows(calibration: &Calibration, board_angle_rad: f64) -> [Vector3
 }
 
 /// Predicted (gyro, accel x, accel y) of one dwell with sensing `rows`.
-pub fn predict_rows(
+pub(crate) fn predict_rows(
     rows: &[Vector3<f64>; 3],
     earth_rate_body: &Vector3<f64>,
     gravity_body: &Vector3<f64>,
@@ -151,7 +154,7 @@ fn check_finite(name: &str, value: f64, positive: bool) -> Result<(), SolveError
 
 /// Checks a configuration: finite latitude within ±[`MAX_LATITUDE_DEG`], positive gravity and
 /// sigmas, finite calibration.
-pub fn validate_config(config: &SolverConfig) -> Result<(), SolveError> {
+pub(crate) fn validate_config(config: &SolverConfig) -> Result<(), SolveError> {
     let site = &config.site;
     check_finite("latitude", site.latitude_rad, false)?;
     if site.latitude_rad.abs() > MAX_LATITUDE_DEG.to_radians() {
@@ -182,7 +185,7 @@ pub fn validate_config(config: &SolverConfig) -> Result<(), SolveError> {
 
 impl Problem {
     /// Prepares a capture: validates it and the configuration, resolves board angles.
-    pub fn new(capture: &Capture, config: &SolverConfig) -> Result<Self, SolveError> {
+    pub(crate) fn new(capture: &Capture, config: &SolverConfig) -> Result<Self, SolveError> {
         validate_config(config)?;
         let cal = &config.calibration;
         let site = &config.site;
@@ -235,7 +238,7 @@ impl Problem {
     /// Column scales of the unknowns (δ, b_ω, b_x, b_y) for the singularity test: the reciprocal
     /// square root of the information one unit would carry if its sensor saw it with full
     /// sensitivity at every dwell (σ_ω/(Ω√n) for a rotation, σ/√n for a bias).
-    pub fn column_scales(&self) -> Vector6<f64> {
+    pub(crate) fn column_scales(&self) -> Vector6<f64> {
         let root_n = (self.dwells.len() as f64).sqrt();
         let rot = self.sigmas[0] / (self.earth_rate_local.norm() * root_n);
         Vector6::new(
@@ -249,12 +252,12 @@ impl Problem {
     }
 
     /// Number of scalar observations (3 per dwell).
-    pub fn n_obs(&self) -> usize {
+    pub(crate) fn n_obs(&self) -> usize {
         3 * self.dwells.len()
     }
 
     /// Residuals (measured − predicted) of each dwell, with its index.
-    pub fn residuals<'a>(
+    pub(crate) fn residuals<'a>(
         &'a self,
         dcm: &Matrix3<f64>,
         biases: &Vector3<f64>,
@@ -268,7 +271,7 @@ impl Problem {
     }
 
     /// S = Σ w·r² at (dcm, biases).
-    pub fn s(&self, dcm: &Matrix3<f64>, biases: &Vector3<f64>) -> f64 {
+    pub(crate) fn s(&self, dcm: &Matrix3<f64>, biases: &Vector3<f64>) -> f64 {
         self.residuals(dcm, biases).map(|(_, r)| r.component_mul(&r).dot(&self.weights)).sum()
     }
 
@@ -276,7 +279,11 @@ impl Problem {
     /// for the unknowns x = (δ, b_ω, b_x, b_y) with C(δ) = Exp(δ)·C, plus the second-order term
     /// Σ w·r·∇²h of the rotation block (the biases enter linearly). For a reading u·Exp(δ)·v_B,
     /// ∇²h = ½(u·v_Bᵀ + v_B·uᵀ) − (u·v_B)·I from Exp(δ) = I + [δ×] + ½[δ×]² + O(δ³).
-    pub fn normal_equations(&self, dcm: &Matrix3<f64>, biases: &Vector3<f64>) -> NormalEquations {
+    pub(crate) fn normal_equations(
+        &self,
+        dcm: &Matrix3<f64>,
+        biases: &Vector3<f64>,
+    ) -> NormalEquations {
         let w_b = dcm * self.earth_rate_local;
         let f_b = dcm * self.gravity_local;
         let mut n = Matrix6::zeros();
@@ -308,15 +315,15 @@ impl Problem {
 
 /// The normal equations of one Gauss-Newton / Newton step (see [`Problem::normal_equations`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct NormalEquations {
+pub(crate) struct NormalEquations {
     /// JᵀWJ.
-    pub n: Matrix6<f64>,
+    pub(crate) n: Matrix6<f64>,
     /// JᵀW·r.
-    pub g: Vector6<f64>,
+    pub(crate) g: Vector6<f64>,
     /// S at the expansion point.
-    pub s: f64,
+    pub(crate) s: f64,
     /// Σ w·r·∇²h over the rotation block: the Newton Hessian is N − this (rotation block).
-    pub curvature: Matrix3<f64>,
+    pub(crate) curvature: Matrix3<f64>,
 }
 
 #[cfg(test)]

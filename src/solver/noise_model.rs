@@ -36,31 +36,31 @@ use crate::units;
 
 /// The error figures of one sensor axis, SI (rad/s for the gyro, m/s² for an accelerometer).
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct SensorNoise {
+pub(crate) struct SensorNoise {
     /// White noise density: the 1-sigma of a one-second mean (rad/√s, m/s²/√Hz).
-    pub white_density: f64,
+    pub(crate) white_density: f64,
     /// Output quantisation step (0 = none).
-    pub lsb: f64,
+    pub(crate) lsb: f64,
     /// Bias instability: 1-sigma of the first-order Gauss-Markov bias process.
-    pub bias_instability: f64,
+    pub(crate) bias_instability: f64,
     /// Correlation time of the bias instability, s (> 0 when `bias_instability` > 0).
-    pub bias_instability_correlation_time_s: f64,
+    pub(crate) bias_instability_correlation_time_s: f64,
     /// Rate random walk (bias random walk) q: the bias variance grows as q²·t (unit/√s).
-    pub bias_random_walk_per_rt_s: f64,
+    pub(crate) bias_random_walk_per_rt_s: f64,
     /// 1-sigma of an unknown linear bias rate, unit per second.
-    pub bias_drift_per_s: f64,
+    pub(crate) bias_drift_per_s: f64,
     /// 1-sigma of the bias temperature coefficient, unit per °C.
-    pub bias_temp_coeff_per_c: f64,
+    pub(crate) bias_temp_coeff_per_c: f64,
 }
 
 impl SensorNoise {
     /// Pure white noise of `density` (the paper's model).
-    pub fn white(density: f64) -> Self {
+    pub(crate) fn white(density: f64) -> Self {
         Self { white_density: density, ..Self::default() }
     }
 
     /// True when only the white density (and quantisation) is set: no time-correlated term.
-    pub fn is_white(&self) -> bool {
+    pub(crate) fn is_white(&self) -> bool {
         self.bias_instability == 0.0
             && self.bias_random_walk_per_rt_s == 0.0
             && self.bias_drift_per_s == 0.0
@@ -72,11 +72,11 @@ impl SensorNoise {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct NoiseModel {
     /// The gyro (board y).
-    pub gyro: SensorNoise,
+    pub(crate) gyro: SensorNoise,
     /// Each accelerometer axis (x and y have independent processes with these figures).
-    pub accel: SensorNoise,
+    pub(crate) accel: SensorNoise,
     /// Sample rate, Hz (only quantisation depends on it).
-    pub sample_rate_hz: f64,
+    pub(crate) sample_rate_hz: f64,
 }
 
 /// The sensor datasheet in the units and names of the daemon's `[sensors]` section (the
@@ -169,28 +169,27 @@ impl Datasheet {
 
 /// The device-time interval a dwell averaged over, s, and its mean board temperature.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Interval {
-    /// Start, s.
-    pub start_s: f64,
+pub(crate) struct Interval {
+    pub(crate) start_s: f64,
     /// End, s (> start).
-    pub end_s: f64,
+    pub(crate) end_s: f64,
     /// Mean board temperature, °C, if measured.
-    pub temperature_c: Option<f64>,
+    pub(crate) temperature_c: Option<f64>,
 }
 
 impl Interval {
     /// The interval of a dwell of `duration_s` centred on `mid_s`.
-    pub fn centred(mid_s: f64, duration_s: f64, temperature_c: Option<f64>) -> Self {
+    pub(crate) fn centred(mid_s: f64, duration_s: f64, temperature_c: Option<f64>) -> Self {
         Self { start_s: mid_s - 0.5 * duration_s, end_s: mid_s + 0.5 * duration_s, temperature_c }
     }
 
     /// Length, s.
-    pub fn duration_s(&self) -> f64 {
+    pub(crate) fn duration_s(&self) -> f64 {
         self.end_s - self.start_s
     }
 
     /// Mid-time, s.
-    pub fn mid_s(&self) -> f64 {
+    pub(crate) fn mid_s(&self) -> f64 {
         0.5 * (self.start_s + self.end_s)
     }
 }
@@ -218,12 +217,12 @@ fn bracket(phi: impl Fn(f64) -> f64, i: &Interval, j: &Interval) -> f64 {
 }
 
 /// ∫_{I}∫_{J} e^{−|s−t|/τ} ds dt.
-pub fn gauss_markov_double_integral(i: &Interval, j: &Interval, tau_s: f64) -> f64 {
+pub(crate) fn gauss_markov_double_integral(i: &Interval, j: &Interval, tau_s: f64) -> f64 {
     bracket(|x| tau_s * tau_s * gm_phi(x.abs() / tau_s), i, j)
 }
 
 /// ∫_{I}∫_{J} min(s − t0, t − t0) ds dt, both intervals after `t0`.
-pub fn random_walk_double_integral(i: &Interval, j: &Interval, t0: f64) -> f64 {
+pub(crate) fn random_walk_double_integral(i: &Interval, j: &Interval, t0: f64) -> f64 {
     let (a, b) = (i.start_s - t0, i.end_s - t0);
     let (c, d) = (j.start_s - t0, j.end_s - t0);
     // min(s, t) = (s + t − |s − t|)/2.
@@ -233,12 +232,12 @@ pub fn random_walk_double_integral(i: &Interval, j: &Interval, t0: f64) -> f64 {
 }
 
 /// Overlap length of two intervals, s.
-pub fn overlap_s(i: &Interval, j: &Interval) -> f64 {
+pub(crate) fn overlap_s(i: &Interval, j: &Interval) -> f64 {
     (i.end_s.min(j.end_s) - i.start_s.max(j.start_s)).max(0.0)
 }
 
 /// Covariance matrix (n × n) of the n dwell averages of one sensor axis.
-pub fn sensor_covariance(
+pub(crate) fn sensor_covariance(
     noise: &SensorNoise,
     intervals: &[Interval],
     sample_rate_hz: f64,
@@ -300,7 +299,7 @@ pub fn sensor_covariance(
 
 impl NoiseModel {
     /// The paper's model: white noise only.
-    pub fn white(gyro_density: f64, accel_density: f64) -> Self {
+    pub(crate) fn white(gyro_density: f64, accel_density: f64) -> Self {
         Self {
             gyro: SensorNoise::white(gyro_density),
             accel: SensorNoise::white(accel_density),
@@ -309,25 +308,8 @@ impl NoiseModel {
     }
 
     /// True when no sensor has a time-correlated term.
-    pub fn is_white(&self) -> bool {
+    pub(crate) fn is_white(&self) -> bool {
         self.gyro.is_white() && self.accel.is_white()
-    }
-
-    /// Covariance (3n × 3n) of the survey's averages, ordered dwell by dwell as (gyro,
-    /// accel x, accel y); the sensors' errors are independent of each other.
-    pub fn covariance(&self, intervals: &[Interval]) -> DMatrix<f64> {
-        let n = intervals.len();
-        let g = sensor_covariance(&self.gyro, intervals, self.sample_rate_hz);
-        let a = sensor_covariance(&self.accel, intervals, self.sample_rate_hz);
-        let mut full = DMatrix::zeros(3 * n, 3 * n);
-        for i in 0..n {
-            for j in 0..n {
-                full[(3 * i, 3 * j)] = g[(i, j)];
-                full[(3 * i + 1, 3 * j + 1)] = a[(i, j)];
-                full[(3 * i + 2, 3 * j + 2)] = a[(i, j)];
-            }
-        }
-        full
     }
 }
 

@@ -18,32 +18,32 @@ use super::model::{Dwell, rz};
 pub struct Systematics {
     /// Each index number's calibrated stop angle, rad: one error shared by every dwell at that
     /// index that has no measured board angle.
-    pub index_angle_sigma_rad: f64,
+    pub(crate) index_angle_sigma_rad: f64,
     /// Each stop's repeatability about its calibrated angle, rad (independent per dwell; dwells
     /// without a measured board angle).
-    pub stop_angle_sigma_rad: f64,
+    pub(crate) stop_angle_sigma_rad: f64,
     /// Each measured (encoder) board angle, rad (independent per dwell).
-    pub encoder_angle_sigma_rad: f64,
+    pub(crate) encoder_angle_sigma_rad: f64,
     /// Gyro scale factor, relative (1e-4 = 100 ppm).
-    pub gyro_scale_factor_sigma: f64,
+    pub(crate) gyro_scale_factor_sigma: f64,
     /// Gyro axis misalignment (each of the two cross-axis terms), rad.
-    pub gyro_misalignment_sigma_rad: f64,
+    pub(crate) gyro_misalignment_sigma_rad: f64,
     /// Accelerometer scale factor of each axis, relative.
-    pub accel_scale_factor_sigma: f64,
+    pub(crate) accel_scale_factor_sigma: f64,
     /// Accelerometer misalignment (each cross-axis term of each axis), rad.
-    pub accel_misalignment_sigma_rad: f64,
+    pub(crate) accel_misalignment_sigma_rad: f64,
 }
 
 impl Systematics {
     /// True when every uncertainty is zero.
-    pub fn is_zero(&self) -> bool {
+    pub(crate) fn is_zero(&self) -> bool {
         *self == Self::default()
     }
 
     /// J_c·Σ_c·J_cᵀ (3n × 3n, dwell by dwell as gyro, accel x, accel y) at body-frame Earth rate
     /// `w_b` and specific force `f_b`. `measured_angle[i]` says whether dwell i's board angle
     /// was measured (encoder) or taken from the calibration.
-    pub fn covariance(
+    pub(crate) fn covariance(
         &self,
         dwells: &[Dwell],
         measured_angle: &[bool],

@@ -16,7 +16,7 @@ struct Group {
 
 /// L⁻¹ of a block-diagonal (after a row permutation) covariance.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Whitener {
+pub(crate) struct Whitener {
     groups: Vec<Group>,
 }
 
@@ -47,7 +47,7 @@ fn lower_of(cov: &DMatrix<f64>) -> Option<Vec<f64>> {
 
 impl Whitener {
     /// One dense covariance over all rows.
-    pub fn dense(cov: &DMatrix<f64>) -> Option<Self> {
+    pub(crate) fn dense(cov: &DMatrix<f64>) -> Option<Self> {
         let lower = lower_of(cov)?;
         Some(Self { groups: vec![Group { rows: (0..cov.nrows()).collect(), lower }] })
     }
@@ -69,7 +69,7 @@ impl Whitener {
     }
 
     /// x ← L⁻¹·x for `data` holding rows of `width` values (row-major).
-    pub fn forward(&self, data: &mut [f64], width: usize) {
+    pub(crate) fn forward(&self, data: &mut [f64], width: usize) {
         for g in &self.groups {
             let m = g.rows.len();
             for a in 0..m {
@@ -92,7 +92,7 @@ impl Whitener {
     }
 
     /// v ← L⁻ᵀ·v for a vector.
-    pub fn backward_transposed(&self, v: &mut [f64]) {
+    pub(crate) fn backward_transposed(&self, v: &mut [f64]) {
         for g in &self.groups {
             let m = g.rows.len();
             for a in (0..m).rev() {
