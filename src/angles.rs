@@ -45,17 +45,17 @@ pub struct ToolAngleSigmas {
     pub tilt_deg: f64,
     /// Of the roll.
     #[serde(rename = "sigma_roll_deg")]
-    pub roll_deg: f64,
+    pub(crate) roll_deg: f64,
     /// Of the pitch.
     #[serde(rename = "sigma_pitch_deg")]
-    pub pitch_deg: f64,
+    pub(crate) pitch_deg: f64,
     /// Of the yaw.
     #[serde(rename = "sigma_yaw_deg")]
-    pub yaw_deg: f64,
+    pub(crate) yaw_deg: f64,
     /// Of the azimuth.
     #[serde(rename = "sigma_azimuth_deg")]
-    pub azimuth_deg: f64,
+    pub(crate) azimuth_deg: f64,
     /// Of the gravity toolface.
     #[serde(rename = "sigma_toolface_deg")]
-    pub toolface_deg: f64,
+    pub(crate) toolface_deg: f64,
 }

@@ -4,16 +4,16 @@
 //! async shell around them is thin; see `ARCHITECTURE.md` for the code map and invariants.
 #![warn(missing_docs)]
 
-pub mod angles;
+pub(crate) mod angles;
 pub mod characterize;
 pub mod cli;
 pub mod config;
 pub mod control;
 pub mod daemon;
-pub mod device;
+pub(crate) mod device;
 pub mod hole;
 pub mod journal;
-pub mod logging;
+pub(crate) mod logging;
 pub mod protocol;
 pub mod sequencer;
 pub mod sim;

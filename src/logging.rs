@@ -3,7 +3,6 @@
 //! `RUST_LOG` when that is set.
 
 use std::io::{IsTerminal, Write};
-use std::sync::atomic::{AtomicU64, Ordering};
 
 use tracing::Subscriber;
 use tracing_subscriber::EnvFilter;
@@ -12,11 +11,11 @@ use tracing_subscriber::fmt::MakeWriter;
 use crate::config::{LogConfig, LogFormat};
 
 /// The environment variable whose filter, when set and not empty, replaces the configured one.
-pub const LOG_ENV_VAR: &str = "RUST_LOG";
+pub(crate) const LOG_ENV_VAR: &str = "RUST_LOG";
 
 /// Why logging could not be set up.
 #[derive(Debug, thiserror::Error)]
-pub enum LoggingError {
+pub(crate) enum LoggingError {
     /// The filter text does not parse.
     #[error("{origin}: {directive:?} is not a log filter: {reason}")]
     BadFilter {
@@ -34,11 +33,11 @@ pub enum LoggingError {
 
 /// The filter logging was set up with, for a start-up log line.
 #[derive(Debug, Clone, PartialEq, Eq)]
-pub struct ActiveFilter {
+pub(crate) struct ActiveFilter {
     /// Where it came from: [`LOG_ENV_VAR`] or `log.level`.
-    pub origin: &'static str,
+    pub(crate) origin: &'static str,
     /// The filter text.
-    pub directive: String,
+    pub(crate) directive: String,
 }
 
 /// Installs the global subscriber (events go synchronously to stderr, so there is nothing to
@@ -47,7 +46,7 @@ pub struct ActiveFilter {
 ///
 /// A bad `RUST_LOG` is an error (naming `RUST_LOG`), not silently ignored; a caller that wants
 /// to carry on can then [`install`] the configured level.
-pub fn init(format: LogFormat, level: &str) -> Result<ActiveFilter, LoggingError> {
+pub(crate) fn init(format: LogFormat, level: &str) -> Result<ActiveFilter, LoggingError> {
     match std::env::var(LOG_ENV_VAR).ok().filter(|value| !value.trim().is_empty()) {
         Some(value) => install(format, LOG_ENV_VAR, &value),
         None => install(format, "log.level", level),
@@ -55,13 +54,13 @@ pub fn init(format: LogFormat, level: &str) -> Result<ActiveFilter, LoggingError
 }
 
 /// [`init`] with the `[log]` section of the config.
-pub fn init_from_config(log: &LogConfig) -> Result<ActiveFilter, LoggingError> {
+pub(crate) fn init_from_config(log: &LogConfig) -> Result<ActiveFilter, LoggingError> {
     init(log.format, &log.level)
 }
 
 /// Installs the global subscriber with exactly `directive` (no `RUST_LOG`); `origin` names it
 /// in an error and in the returned [`ActiveFilter`]. Colour only when stderr is a terminal.
-pub fn install(
+pub(crate) fn install(
     format: LogFormat,
     origin: &'static str,
     directive: &str,
@@ -76,7 +75,7 @@ pub fn install(
 /// Builds (without installing) a subscriber writing to `writer`; `origin` names where
 /// `directive` came from in an error. Exposed for tests and for scoped use with
 /// `tracing::subscriber::with_default`.
-pub fn build<W>(
+pub(crate) fn build<W>(
     format: LogFormat,
     origin: &str,
     directive: &str,
@@ -118,7 +117,7 @@ const LEVELS: [&str; 6] = ["trace", "debug", "info", "warn", "error", "off"];
 /// Parses an `EnvFilter` directive list, refusing what `EnvFilter` takes silently but nobody
 /// means: a bare word that is not a level (`infoo` is a *target* filter, which turns off every
 /// other log line) unless it names this crate or a module path. The error is the reason.
-pub fn parse_filter(directive: &str) -> Result<EnvFilter, String> {
+pub(crate) fn parse_filter(directive: &str) -> Result<EnvFilter, String> {
     for part in directive.split(',').map(str::trim).filter(|part| !part.is_empty()) {
         let bare = !part.contains(['=', '[', ':']);
         if bare
@@ -142,24 +141,14 @@ pub fn parse_filter(directive: &str) -> Result<EnvFilter, String> {
     EnvFilter::builder().parse(directive).map_err(|error| error.to_string())
 }
 
-/// Log writes to stderr that failed (a full disk, a closed pipe) since the process started.
-static LOST_WRITES: AtomicU64 = AtomicU64::new(0);
-
-/// How many log lines could not be written to stderr since the process started.
-pub fn lost_writes() -> u64 {
-    LOST_WRITES.load(Ordering::Relaxed)
-}
-
-/// Stderr for the log: a write that fails is counted in [`lost_writes`] and reported as done,
+/// Stderr for the log: a write that fails is dropped and reported as done,
 /// so nothing above it (tracing-subscriber, `eprintln!`) turns it into a panic. An instrument
 /// daemon whose log disk is full must go on surveying.
 struct LossyStderr;
 
 impl Write for LossyStderr {
     fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
-        if std::io::stderr().write_all(bytes).is_err() {
-            LOST_WRITES.fetch_add(1, Ordering::Relaxed);
-        }
+        let _ = std::io::stderr().write_all(bytes);
         Ok(bytes.len())
     }
 

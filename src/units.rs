@@ -4,7 +4,7 @@
 pub const EARTH_RATE_RAD_S: f64 = 7.292_115e-5;
 
 /// Standard gravity, m/s², used to convert micro-g figures from datasheets.
-pub const STANDARD_GRAVITY_M_S2: f64 = 9.806_65;
+pub(crate) const STANDARD_GRAVITY_M_S2: f64 = 9.806_65;
 
 /// One degree per hour in rad/s (gyro datasheets quote °/h).
 pub const DEG_PER_HOUR_RAD_S: f64 = std::f64::consts::PI / 180.0 / 3600.0;
@@ -34,7 +34,7 @@ pub fn white_noise_sample_sigma(density_per_rt_hz: f64, rate_hz: f64) -> f64 {
 
 /// 1-sigma of the mean of white noise of density `density_per_rt_hz` over `duration_s` seconds
 /// (see [`white_noise_sample_sigma`] for the convention).
-pub fn white_noise_mean_sigma(density_per_rt_hz: f64, duration_s: f64) -> f64 {
+pub(crate) fn white_noise_mean_sigma(density_per_rt_hz: f64, duration_s: f64) -> f64 {
     density_per_rt_hz / duration_s.sqrt()
 }
 
