@@ -1,9 +1,11 @@
 //! The journal record of one attempt, built from what the attempt measured and the survey it
 //! belongs to: the one place a [`Record`] is made (its fields: `docs/JOURNAL.md`).
 
-use super::attempts::{AttemptReport, AttemptStatus};
+use super::attempts::AttemptReport;
 use crate::hole::ToolAxis;
-use crate::journal::{HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun};
+use crate::journal::{
+    HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun, Status,
+};
 use crate::protocol::Identity;
 use crate::sequencer::{PositionStats, StillnessLimits};
 

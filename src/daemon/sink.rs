@@ -3,6 +3,7 @@
 
 use std::path::Path;
 
+use serde_json::Value;
 use tracing::{error, info, warn};
 
 use super::DaemonError;
@@ -78,7 +79,7 @@ impl JournalSink {
                         "run left open in the journal: still open"
                     );
                 }
-                let last = read.records.pop().and_then(|record| serde_json::to_value(record).ok());
+                let last = read.records.pop();
                 (last, holes)
             }
             Err(err) => {
@@ -229,11 +230,12 @@ impl Service {
         let mut record = record::build(&meta, &report, &time_utc, raw_refs);
         record.static_recording = running.static_recording.as_ref().map(|r| r.progress.clone());
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
-        running.last_record = Some(self.sink.append(&id, &record));
         if let (journal::Status::Accepted, Some(station), Some(depth_m)) =
             (record.status, &record.station, record.depth_m)
         {
             self.holes.station_accepted(station, depth_m);
         }
+        running.last_record = Some(record.clone());
+        self.sink.append(&id, record);
     }
 }
