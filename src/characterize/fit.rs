@@ -70,7 +70,7 @@ impl Estimate {
 
 /// The noise model, in the series' unit u (rad/s or m/s²).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub(crate) struct NoiseModel {
+pub struct NoiseModel {
     /// White noise density N, u·√s (= u/√Hz in the one-second-average convention of
     /// `units::white_noise_sample_sigma`).
     pub(crate) white_density: f64,

@@ -107,7 +107,7 @@ pub(crate) enum CtlCommand {
 
 /// `ctl run ...`.
 #[derive(Debug, Clone, PartialEq, Subcommand)]
-pub enum RunCommand {
+pub(crate) enum RunCommand {
     /// Open a run in hole ID (known from an earlier run in the journal, or defined by
     /// `--hole-file`).
     Start {
@@ -136,7 +136,7 @@ fn parse_direction(text: &str) -> Result<crate::hole::RunDirection, String> {
 
 /// Why `ctl` refused its arguments before sending anything.
 #[derive(Debug, thiserror::Error)]
-pub enum CtlArgError {
+pub(crate) enum CtlArgError {
     /// A value the daemon would refuse.
     #[error(transparent)]
     Request(#[from] request::RequestError),
@@ -193,7 +193,7 @@ fn read_hole_file(
 impl CtlCommand {
     /// The protocol request for this command, with the same validation the daemon applies (so
     /// a bad label or depth is refused before anything is sent).
-    pub fn to_request(&self) -> Result<Request, CtlArgError> {
+    pub(crate) fn to_request(&self) -> Result<Request, CtlArgError> {
         Ok(match self {
             CtlCommand::Survey { wait, label, depth_m, repeat, target_sigma_heading_deg } => {
                 Request::Survey(SurveyRequest {

@@ -47,19 +47,19 @@ pub(crate) struct Args {
     pub(crate) keep: Option<PathBuf>,
     /// Print the daemon's progress log.
     #[arg(long, short)]
-    pub verbose: bool,
+    pub(crate) verbose: bool,
     /// Hole mode: lower the sonde through a known synthetic hole, survey every station inside
     /// a run, write the HTML report (to `--report`) and print the trajectory beside the truth
     /// (the attitude flags are not used).
     #[arg(long)]
-    pub hole: bool,
+    pub(crate) hole: bool,
     /// Hole mode: which way +body z points in the hole (`calibration.tool_axis`).
     #[arg(long, value_name = "up-hole|down-hole", default_value = "up-hole", value_parser = parse_tool_axis)]
-    pub tool_axis: crate::hole::ToolAxis,
+    pub(crate) tool_axis: crate::hole::ToolAxis,
     /// Hole mode: where the HTML report goes [default: DEMO-1.html in `--keep`, else in the
     /// current directory].
     #[arg(long, value_name = "FILE.html")]
-    pub report: Option<PathBuf>,
+    pub(crate) report: Option<PathBuf>,
 }
 
 fn parse_tool_axis(text: &str) -> Result<crate::hole::ToolAxis, String> {

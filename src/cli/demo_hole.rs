@@ -31,12 +31,12 @@ use crate::sim::{SimConfig, Simulator};
 use crate::solver::ZAxis;
 
 /// The hole id the demo surveys.
-pub const DEMO_HOLE_ID: &str = "DEMO-1";
+pub(crate) const DEMO_HOLE_ID: &str = "DEMO-1";
 
 /// The synthetic hole: (measured depth m, hole inclination °, hole azimuth °) of each station,
 /// a build and turn across North (azimuth 340° → 20°) away from vertical, where every angle
 /// is well observed and the z-axis prior decisive.
-pub const DEMO_STATIONS: [(f64, f64, f64); 8] = [
+pub(crate) const DEMO_STATIONS: [(f64, f64, f64); 8] = [
     (30.0, 12.0, 340.0),
     (60.0, 15.0, 345.0),
     (90.0, 18.0, 352.0),
@@ -50,7 +50,11 @@ pub const DEMO_STATIONS: [(f64, f64, f64); 8] = [
 /// The simulator's attitude (roll 0) whose +body z points along the hole's mounting: with
 /// roll 0 the tool axis has inclination = pitch and azimuth = −yaw (`docs/CONVENTIONS.md`);
 /// up-hole mounting points it opposite the down-hole direction.
-pub fn attitude_for(inclination_deg: f64, azimuth_deg: f64, axis: ToolAxis) -> AttitudeConfig {
+pub(crate) fn attitude_for(
+    inclination_deg: f64,
+    azimuth_deg: f64,
+    axis: ToolAxis,
+) -> AttitudeConfig {
     let (pitch_deg, tool_azimuth_deg) = match axis {
         ToolAxis::UpHole => (inclination_deg, azimuth_deg + 180.0),
         ToolAxis::DownHole => (180.0 - inclination_deg, azimuth_deg),

@@ -31,10 +31,10 @@ pub(crate) struct Args {
         required_unless_present = "journal",
         conflicts_with = "journal"
     )]
-    pub stations: Option<PathBuf>,
+    pub(crate) stations: Option<PathBuf>,
     /// The daemon's journal: the hole's runs (`ctl run start`) and their accepted stations.
     #[arg(long, value_name = "PATH")]
-    pub journal: Option<PathBuf>,
+    pub(crate) journal: Option<PathBuf>,
     /// Only this run (default: every run; the first in-run is the definitive one).
     #[arg(long, value_name = "RUN")]
     pub(crate) run: Option<String>,

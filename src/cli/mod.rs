@@ -4,18 +4,18 @@ use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
 
-pub mod characterize;
-pub mod ctl;
-pub mod demo;
-pub mod demo_hole;
-pub mod generate;
-pub mod hole;
-pub mod journal;
-pub mod live;
-pub mod output;
-pub mod plan;
-pub mod run;
-pub mod simulate;
+pub(crate) mod characterize;
+pub(crate) mod ctl;
+pub(crate) mod demo;
+pub(crate) mod demo_hole;
+pub(crate) mod generate;
+pub(crate) mod hole;
+pub(crate) mod journal;
+pub(crate) mod live;
+pub(crate) mod output;
+pub(crate) mod plan;
+pub(crate) mod run;
+pub(crate) mod simulate;
 pub mod solve;
 
 /// North finding for an indexed FOG + accelerometer borehole sonde.

@@ -16,16 +16,7 @@ pub use reply::{
     ConfigRefusal, Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody,
     ResultSummary, StatusReport,
 };
-pub use request::{
-    HoleFileText, Request, RequestError, RunStartRequest, StaticRequest, SurveyRequest,
-    parse_request,
-};
-pub use server::{
-    ControlSocket, DEFAULT_SOCKET_MODE, DEFAULT_SOCKET_PATH, Envelope, ServerError, ServerSettings,
-    serve,
-};
-pub(crate) use request::StaticRequest;
+pub(crate) use request::{HoleFileText, RunStartRequest, StaticRequest};
 pub use request::{Request, SurveyRequest};
-pub use request::{RequestError, parse_request};
 pub(crate) use server::ServerError;
 pub use server::{ControlSocket, Envelope, ServerSettings, serve};

@@ -53,28 +53,28 @@ pub enum Request {
 
 /// Largest hole file text a `run_start` carries, bytes (a hole file is a few lines; this keeps
 /// the request under [`MAX_REQUEST_LINE_BYTES`] with its JSON escapes).
-pub const MAX_HOLE_FILE_BYTES: usize = 2048;
+pub(crate) const MAX_HOLE_FILE_BYTES: usize = 2048;
 
 /// Parameters of a `run_start` request.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunStartRequest {
     /// The hole (validated like a hole file's `id`).
-    pub hole_id: String,
+    pub(crate) hole_id: String,
     /// In-run (default) or out-run.
-    pub direction: crate::hole::RunDirection,
+    pub(crate) direction: crate::hole::RunDirection,
     /// A hole file defining (or redefining) the hole: its name (for errors) and its text,
     /// parsed by the daemon (`hole::hole_file`); `None`: the hole's newest definition in the
     /// journal.
-    pub hole_file: Option<HoleFileText>,
+    pub(crate) hole_file: Option<HoleFileText>,
 }
 
 /// A hole file sent over the socket.
 #[derive(Debug, Clone, PartialEq)]
-pub struct HoleFileText {
+pub(crate) struct HoleFileText {
     /// Where it came from (names it in errors).
-    pub name: String,
+    pub(crate) name: String,
     /// Its TOML text.
-    pub text: String,
+    pub(crate) text: String,
 }
 
 /// Parameters of a `record_static` request.
@@ -185,7 +185,7 @@ impl Request {
 
 /// Why a request line was refused. The `Display` text is what goes into the error reply.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum RequestError {
+pub(crate) enum RequestError {
     /// The line is longer than [`MAX_REQUEST_LINE_BYTES`].
     #[error("request line too long: more than {max_bytes} bytes")]
     TooLong {
@@ -263,7 +263,7 @@ const NO_FIELDS: &str = "cmd";
 ///
 /// Pure and total: any byte string gives a [`Request`] or a [`RequestError`], never a panic,
 /// and lines over [`MAX_REQUEST_LINE_BYTES`] are refused before any parsing.
-pub fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
+pub(crate) fn parse_request(line: &[u8]) -> Result<Request, RequestError> {
     let line = line.strip_suffix(b"\n").unwrap_or(line);
     let line = line.strip_suffix(b"\r").unwrap_or(line);
     if line.len() > MAX_REQUEST_LINE_BYTES {
@@ -466,14 +466,14 @@ fn parse_run_start(
 }
 
 /// Checks a hole id as a hole file's `id` is checked.
-pub fn validate_hole_id(hole_id: String) -> Result<String, RequestError> {
+pub(crate) fn validate_hole_id(hole_id: String) -> Result<String, RequestError> {
     crate::hole::hole_file::validate_hole_id(&hole_id)
         .map(|()| hole_id)
         .map_err(|reason| RequestError::OutOfRange { field: "hole_id", reason })
 }
 
 /// Checks the size of a hole file's text (at most [`MAX_HOLE_FILE_BYTES`]).
-pub fn validate_hole_file_text(text: String) -> Result<String, RequestError> {
+pub(crate) fn validate_hole_file_text(text: String) -> Result<String, RequestError> {
     if text.len() > MAX_HOLE_FILE_BYTES {
         return Err(RequestError::OutOfRange {
             field: "hole_file_text",

@@ -55,12 +55,12 @@ pub(crate) struct Settings {
     /// Survey on SIGUSR1.
     pub(crate) trigger_on_sigusr1: bool,
     /// Digest of the config in force (journaled with every record).
-    pub config_digest: String,
+    pub(crate) config_digest: String,
     /// Digest of its `[calibration]` section (journaled with hole angles and runs).
-    pub calibration_digest: String,
+    pub(crate) calibration_digest: String,
     /// Which way +body z points in the hole (`calibration.tool_axis`): the hole angles of
     /// every solved record.
-    pub tool_axis: crate::hole::ToolAxis,
+    pub(crate) tool_axis: crate::hole::ToolAxis,
     /// Depths this close are the same station (`qc.same_depth_m`): a repeat, or a refusal.
     pub same_depth_m: f64,
     /// The `[qc]` thresholds, journaled with every run start and end.

@@ -24,32 +24,32 @@ pub enum ToolAxis {
 
 /// The solver's angles of +body z (tool angles), degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct ToolAngles {
+pub(crate) struct ToolAngles {
     /// Angle of +body z from the upward vertical, 0..180.
-    pub inclination_deg: f64,
+    pub(crate) inclination_deg: f64,
     /// Azimuth of the horizontal projection of +body z, clockwise from true North, 0..360.
-    pub azimuth_deg: f64,
+    pub(crate) azimuth_deg: f64,
     /// Gravity toolface about +body z, 0..360, when defined.
-    pub toolface_deg: Option<f64>,
+    pub(crate) toolface_deg: Option<f64>,
     /// Covariance of (inclination, azimuth) of +body z, deg², rows [inclination, azimuth].
-    pub covariance_deg2: [[f64; 2]; 2],
+    pub(crate) covariance_deg2: [[f64; 2]; 2],
 }
 
 /// Angles of the down-hole direction (hole angles), degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct HoleAngles {
+pub(crate) struct HoleAngles {
     /// Hole inclination: 0 = vertically down, 90 = horizontal, 180 = vertically up.
-    pub inclination_deg: f64,
+    pub(crate) inclination_deg: f64,
     /// Hole azimuth: the down-hole direction's horizontal projection, clockwise from true
     /// North, 0..360.
-    pub azimuth_deg: f64,
+    pub(crate) azimuth_deg: f64,
     /// Mining dip: inclination − 90 (−90 vertically down, 0 horizontal, +90 vertically up).
-    pub dip_deg: f64,
+    pub(crate) dip_deg: f64,
     /// Gravity toolface measured clockwise looking down-hole (right-handed about the
     /// down-hole direction) from the high side to body x, 0..360, when defined.
-    pub toolface_deg: Option<f64>,
+    pub(crate) toolface_deg: Option<f64>,
     /// Covariance of (hole inclination, hole azimuth), deg², rows [inclination, azimuth].
-    pub covariance_deg2: [[f64; 2]; 2],
+    pub(crate) covariance_deg2: [[f64; 2]; 2],
 }
 
 /// Wraps an angle in degrees to 0..360 (never returns 360 or −0).
@@ -65,7 +65,7 @@ pub(crate) fn wrap_180(deg: f64) -> f64 {
 }
 
 /// Mining dip of a hole inclination, degrees.
-pub fn dip_deg(hole_inclination_deg: f64) -> f64 {
+pub(crate) fn dip_deg(hole_inclination_deg: f64) -> f64 {
     hole_inclination_deg - 90.0
 }
 
@@ -80,7 +80,7 @@ pub fn dip_deg(hole_inclination_deg: f64) -> f64 {
 /// Down-hole (d = +z): hole inclination = 180° − tool inclination, hole azimuth = tool
 /// azimuth, toolface unchanged; the Jacobian is diag(−1, 1), which flips the sign of the
 /// inclination-azimuth covariance.
-pub fn hole_angles(tool: &ToolAngles, axis: ToolAxis) -> HoleAngles {
+pub(crate) fn hole_angles(tool: &ToolAngles, axis: ToolAxis) -> HoleAngles {
     let c = tool.covariance_deg2;
     let (inclination_deg, azimuth_deg, toolface_deg, covariance_deg2) = match axis {
         ToolAxis::UpHole => (

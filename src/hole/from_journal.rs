@@ -12,7 +12,7 @@ use crate::journal::{JournalRead, Record, RunEvent, Status};
 
 /// Why a hole cannot be rebuilt from a journal.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum FromJournalError {
+pub(crate) enum FromJournalError {
     /// No run of the hole was ever started.
     #[error("no run of hole {hole} in the journal (holes there: {known})")]
     UnknownHole {
@@ -35,11 +35,11 @@ pub enum FromJournalError {
 
 /// A hole as the journal has it.
 #[derive(Debug, Clone, PartialEq)]
-pub struct JournalHole {
+pub(crate) struct JournalHole {
     /// The hole's newest definition.
-    pub hole: Hole,
+    pub(crate) hole: Hole,
     /// Its runs (those with at least one accepted station), in the order started.
-    pub runs: Vec<Run>,
+    pub(crate) runs: Vec<Run>,
     /// Provenance for the report's header.
     pub meta: ReportMeta,
     /// The QC thresholds the newest run start of the hole journaled (`None`: none did).
@@ -106,7 +106,7 @@ fn one_or_several(values: BTreeSet<String>) -> Option<String> {
 }
 
 /// Rebuilds hole `hole_id` (only run `run`, if given) from `read`.
-pub fn hole_from_journal(
+pub(crate) fn hole_from_journal(
     read: &JournalRead,
     hole_id: &str,
     run: Option<&str>,

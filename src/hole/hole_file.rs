@@ -20,13 +20,13 @@ use serde::Deserialize;
 use super::model::{Hole, Position, TieOn};
 
 /// Longest hole id accepted (ids go into file names and CSV cells).
-pub const MAX_HOLE_ID_CHARS: usize = 64;
+pub(crate) const MAX_HOLE_ID_CHARS: usize = 64;
 /// Largest |measured depth| or |coordinate| accepted, m.
 const MAX_LENGTH_M: f64 = 1e7;
 
 /// Why a hole file was refused.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
-pub enum HoleFileError {
+pub(crate) enum HoleFileError {
     /// Not TOML, a wrong type or an unknown key.
     #[error("{origin}:{line}:{column}: {message}")]
     Syntax {
@@ -80,7 +80,7 @@ struct FileTieOn {
 }
 
 /// Checks a hole id: 1..=64 characters, no control characters, no surrounding blanks.
-pub fn validate_hole_id(id: &str) -> Result<(), String> {
+pub(crate) fn validate_hole_id(id: &str) -> Result<(), String> {
     if id.is_empty() {
         return Err("must not be empty".to_owned());
     }
@@ -97,7 +97,7 @@ pub fn validate_hole_id(id: &str) -> Result<(), String> {
 ///
 /// Easting/northing/elevation place the tie-on at north = northing, east = easting,
 /// TVD = −elevation: the trajectory's displacements are then added in that frame.
-pub fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFileError> {
+pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFileError> {
     let file: FileHole = toml::from_str(text).map_err(|error| {
         let offset = error.span().map_or(0, |span| span.start).min(text.len());
         let before = text.get(..offset).unwrap_or("");

@@ -3,10 +3,10 @@
 //! (table, CSV, collar + survey, LAS 2.0, WITSML 1.4.1.1, JSON, HTML report). Pure: no IO,
 //! no clock. Conventions: `docs/HOLE.md`.
 
-pub mod angles;
+pub(crate) mod angles;
 pub mod export;
-pub mod from_journal;
-pub mod hole_file;
+pub(crate) mod from_journal;
+pub(crate) mod hole_file;
 pub(crate) mod interpolate;
 pub(crate) mod model;
 pub(crate) mod qc;
@@ -16,7 +16,7 @@ pub(crate) mod trajectory;
 pub(crate) mod uncertainty;
 
 pub use angles::ToolAxis;
-pub use angles::{HoleAngles, ToolAngles, hole_angles};
+pub(crate) use angles::{ToolAngles, hole_angles};
 pub use model::{BiasEstimate, Hole, Position, Run, RunDirection, Station, StationQcInputs, TieOn};
 pub use qc::{QcResult, QcThresholds};
 pub(crate) use survey::SurveyError;

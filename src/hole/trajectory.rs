@@ -5,7 +5,7 @@
 use serde::Serialize;
 
 use super::angles::{ned_direction, wrap_360};
-use super::model::{Station, TieOn};
+use super::model::{Position, Station, TieOn};
 
 /// Metres in 100 ft: the length °/100 ft dogleg severities are quoted over.
 pub(crate) const HUNDRED_FEET_M: f64 = 30.48;
@@ -93,6 +93,10 @@ impl TrajectoryStation {
     /// Dogleg severity in °/100 ft.
     pub(crate) fn dls_deg_per_100ft(&self) -> f64 {
         self.dls_deg_per_30m * HUNDRED_FEET_M / 30.0
+    }
+
+    pub(crate) fn position(&self) -> Position {
+        Position { north_m: self.north_m, east_m: self.east_m, tvd_m: self.tvd_m }
     }
 }
 
@@ -275,7 +279,6 @@ impl Trajectory {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::hole::model::Position;
 
     fn station(md_m: f64, inclination_deg: f64, azimuth_deg: f64) -> Station {
         Station { md_m, inclination_deg, azimuth_deg: Some(azimuth_deg), ..Station::default() }

@@ -15,9 +15,9 @@ use std::os::unix::fs::{DirBuilderExt, FileExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
-pub mod read;
-pub mod record;
-pub mod run;
+pub(crate) mod read;
+pub(crate) mod record;
+pub(crate) mod run;
 
 pub use read::{JournalRead, TailRead, read_journal, read_last_record};
 pub use record::{
@@ -110,7 +110,7 @@ impl Journal {
     }
 
     /// Appends a run's start or end record, as [`Journal::append`] does a survey record.
-    pub fn append_run(&self, record: &RunRecord) -> Result<(), JournalError> {
+    pub(crate) fn append_run(&self, record: &RunRecord) -> Result<(), JournalError> {
         self.append_line(&record.to_line()?)
     }
 

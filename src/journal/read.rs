@@ -19,7 +19,7 @@ pub struct JournalRead {
     /// Every line that is a valid record, in file order.
     pub records: Vec<Record>,
     /// Every line that is a run's start or end record, in file order.
-    pub runs: Vec<RunRecord>,
+    pub(crate) runs: Vec<RunRecord>,
     /// Lines that are not (1-based line number, reason). Blank lines are not reported.
     pub skipped: Vec<(usize, String)>,
 }

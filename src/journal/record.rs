@@ -176,30 +176,30 @@ pub struct StationRun {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HoleAngleFields {
     /// Which way +body z pointed in the hole (`calibration.tool_axis`).
-    pub tool_axis: ToolAxis,
+    pub(crate) tool_axis: ToolAxis,
     /// SHA-256 (hex) of the `[calibration]` section in force (`Config::calibration_digest`).
-    pub calibration_digest: String,
+    pub(crate) calibration_digest: String,
     /// Hole inclination: 0 = vertically down, 90 = horizontal, up to 180 for an up-hole.
-    pub hole_inclination_deg: f64,
+    pub(crate) hole_inclination_deg: f64,
     /// Hole azimuth: the down-hole direction, clockwise from true North, 0..360.
-    pub hole_azimuth_deg: f64,
+    pub(crate) hole_azimuth_deg: f64,
     /// Mining dip: hole inclination − 90 (−90 vertically down).
-    pub dip_deg: f64,
+    pub(crate) dip_deg: f64,
     /// Hole toolface: clockwise looking down-hole from the high side to body x, 0..360.
-    pub hole_toolface_deg: f64,
+    pub(crate) hole_toolface_deg: f64,
     /// 1-sigma of the hole inclination, degrees.
-    pub sigma_hole_inclination_deg: f64,
+    pub(crate) sigma_hole_inclination_deg: f64,
     /// 1-sigma of the hole azimuth, degrees (capped at 180 like the tool's).
-    pub sigma_hole_azimuth_deg: f64,
+    pub(crate) sigma_hole_azimuth_deg: f64,
     /// Covariance of (hole inclination, hole azimuth), deg², rows [inclination, azimuth].
-    pub hole_angle_covariance_deg2: [[f64; 2]; 2],
+    pub(crate) hole_angle_covariance_deg2: [[f64; 2]; 2],
 }
 
 impl HoleAngleFields {
     /// The hole angles of `solution` for the mounting `tool_axis`. The covariance is the
     /// solver's tool-angle covariance (for a solution without one, from before it existed:
     /// the squared sigmas, uncorrelated), turned as `hole::hole_angles` turns it.
-    pub fn of(solution: &Solution, tool_axis: ToolAxis, calibration_digest: &str) -> Self {
+    pub(crate) fn of(solution: &Solution, tool_axis: ToolAxis, calibration_digest: &str) -> Self {
         let sigma = &solution.sigma;
         let covariance = solution
             .tool_angle_covariance_deg2

@@ -37,8 +37,9 @@ pub(crate) mod pty;
 pub mod sonde;
 pub mod truth;
 
-pub use config::{SimConfig, SimConfigError, TimeScale};
-pub use pty::{PoseHandle, SimReport, Simulator, run};
+pub(crate) use config::SimConfigError;
+pub use config::{SimConfig, TimeScale};
+pub use pty::{SimReport, Simulator};
 pub use sonde::Sonde;
 pub use truth::Truth;
 

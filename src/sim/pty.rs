@@ -192,11 +192,13 @@ pub struct Simulator {
 /// demo's stations): the attitude set here is taken before the next command the sonde
 /// handles, so a survey started after [`PoseHandle::set`] runs wholly at it.
 #[derive(Debug, Clone, Default)]
-pub struct PoseHandle(std::sync::Arc<std::sync::Mutex<Option<super::config::AttitudeConfig>>>);
+pub(crate) struct PoseHandle(
+    std::sync::Arc<std::sync::Mutex<Option<super::config::AttitudeConfig>>>,
+);
 
 impl PoseHandle {
     /// Asks for `attitude` (replaces one not taken yet).
-    pub fn set(&self, attitude: super::config::AttitudeConfig) {
+    pub(crate) fn set(&self, attitude: super::config::AttitudeConfig) {
         *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(attitude);
     }
 
@@ -240,7 +242,7 @@ impl Simulator {
     }
 
     /// A handle that moves the sonde to a new attitude while it runs.
-    pub fn pose_handle(&self) -> PoseHandle {
+    pub(crate) fn pose_handle(&self) -> PoseHandle {
         self.pose.clone()
     }
 

@@ -151,7 +151,7 @@ impl Sonde {
     /// Turns the sonde to a new true attitude (a sonde moved to the next station of a hole):
     /// the Earth rate and specific force in the body frame follow, and [`Self::truth`] tells
     /// the new attitude. The sensors' biases and noise go on as they were (the same turn-on).
-    pub fn set_attitude(&mut self, attitude: super::config::AttitudeConfig) {
+    pub(crate) fn set_attitude(&mut self, attitude: super::config::AttitudeConfig) {
         self.config.attitude = attitude;
         let truth = Truth::new(&self.config, self.sensors.turn_on_bias());
         let c = Matrix3::from_fn(|r, k| truth.attitude.dcm_local_to_body[r][k]);
@@ -159,11 +159,6 @@ impl Sonde {
         self.earth_rate_body = c * physics::earth_rate_local_rad_s(latitude_rad);
         self.force_body = c * physics::specific_force_local_m_s2(self.config.gravity_m_s2());
         self.truth = truth;
-    }
-
-    /// The configuration.
-    pub fn config(&self) -> &SimConfig {
-        &self.config
     }
 
     /// Device time reached so far, µs.
