@@ -13,8 +13,7 @@ pub(crate) mod server;
 pub(crate) use events::{Event, EventHub};
 pub(crate) use reply::ConfigRefusal;
 pub use reply::{
-    ConfigRefusal, Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody,
-    ResultSummary, StatusReport,
+    Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody, ResultSummary, StatusReport,
 };
 pub(crate) use request::{HoleFileText, RunStartRequest, StaticRequest};
 pub use request::{Request, SurveyRequest};

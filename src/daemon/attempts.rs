@@ -109,7 +109,7 @@ pub(crate) enum Output {
 /// Attempts of one survey aborted by a link loss (silence, EOF or I/O error, a sonde reset)
 /// that are tried again once the link is back (`docs/DAEMON.md`); they do not count against
 /// `max_attempts`, and a third loss ends the survey `aborted`.
-pub const LINK_LOSS_RETRIES: u32 = 2;
+pub(crate) const LINK_LOSS_RETRIES: u32 = 2;
 
 /// A solver: the capture in, a solution or an error out.
 pub(crate) type SolveFn = Box<dyn FnMut(&Capture) -> Result<Solution, SolveError> + Send>;
@@ -197,7 +197,7 @@ impl Survey {
 
     /// No attempt is tried again after a link loss (`run --once` gives up at the first).
     #[must_use]
-    pub fn without_link_retries(self) -> Self {
+    pub(crate) fn without_link_retries(self) -> Self {
         Self { link_retries_left: 0, ..self }
     }
 
@@ -210,22 +210,22 @@ impl Survey {
     }
 
     /// Whether an attempt is in progress.
-    pub fn is_running(&self) -> bool {
+    pub(crate) fn is_running(&self) -> bool {
         self.running
     }
 
     /// Whether the survey waits for the link to try again an attempt it lost.
-    pub fn awaiting_link(&self) -> bool {
+    pub(crate) fn awaiting_link(&self) -> bool {
         self.awaiting_link
     }
 
     /// Attempts the survey is allowed as of now: `max_attempts` plus those lost to the link.
-    pub fn max_attempts(&self) -> u32 {
+    pub(crate) fn max_attempts(&self) -> u32 {
         self.max_attempts + self.link_losses
     }
 
     /// The link is back: the attempt lost to it is tried again (a new attempt).
-    pub fn resume(&mut self, at: Duration) {
+    pub(crate) fn resume(&mut self, at: Duration) {
         if self.awaiting_link {
             self.awaiting_link = false;
             self.running = true;
@@ -236,7 +236,7 @@ impl Survey {
     /// The link was lost (or the sonde reset) while this survey runs: the attempt in progress
     /// is reported `aborted` with `reason` and, while retries are left, tried again at
     /// [`resume`](Self::resume). Nothing happens while already waiting for the link.
-    pub fn link_lost(&mut self, reason: &str, at: Duration) {
+    pub(crate) fn link_lost(&mut self, reason: &str, at: Duration) {
         if !self.running {
             return;
         }
@@ -287,10 +287,10 @@ impl Survey {
     /// reported `aborted` with `reason` (after a `Send` stopping the stream, for a live link).
     /// While waiting for the link no attempt is in progress: the survey just ends, its last
     /// attempt (the one the link lost) its result.
-    pub fn abort(&mut self, reason: &str, at: Duration) {
+    pub(crate) fn abort(&mut self, reason: &str, at: Duration) {
         if self.awaiting_link {
             self.awaiting_link = false;
-            self.outputs.push_back(Output::Finished(AttemptStatus::Aborted));
+            self.outputs.push_back(Output::Finished(Status::Aborted));
             return;
         }
         if !self.running {
@@ -341,7 +341,7 @@ impl Survey {
         let cycles = self.outcome(None);
         self.outputs.push_back(Output::Attempt(Box::new(AttemptReport {
             attempt: self.attempt,
-            status: AttemptStatus::Aborted,
+            status: Status::Aborted,
             error: Some(error),
             positions: all,
             capture: None,
@@ -358,7 +358,7 @@ impl Survey {
             self.link_losses += 1;
             self.awaiting_link = true;
         } else {
-            self.outputs.push_back(Output::Finished(AttemptStatus::Aborted));
+            self.outputs.push_back(Output::Finished(Status::Aborted));
         }
     }
 
@@ -880,7 +880,7 @@ mod tests {
             let outputs = silence(&mut survey);
             let reports = reports(&outputs);
             assert_eq!(reports.len(), 1, "{outputs:?}");
-            assert_eq!((reports[0].attempt, reports[0].status), (lost, AttemptStatus::Aborted));
+            assert_eq!((reports[0].attempt, reports[0].status), (lost, Status::Aborted));
             let error = reports[0].error.as_deref().unwrap();
             assert!(error.starts_with("link lost: no frame from the sonde for 1.0 s"), "{error}");
             // The daemon is told to drop the port, after the report (whose record still names
@@ -889,7 +889,7 @@ mod tests {
             let report_at = at(|o| matches!(o, Output::Attempt(_))).unwrap();
             let lost_at = at(|o| matches!(o, Output::LinkLost(r) if r.contains("no frame")));
             assert!(lost_at.is_some_and(|i| i > report_at), "{outputs:?}");
-            let finished = outputs.contains(&Output::Finished(AttemptStatus::Aborted));
+            let finished = outputs.contains(&Output::Finished(Status::Aborted));
             // Lost attempts do not count against max_attempts.
             assert_eq!(survey.max_attempts(), 3 + lost.min(LINK_LOSS_RETRIES));
             if lost <= LINK_LOSS_RETRIES {
@@ -918,14 +918,14 @@ mod tests {
         assert!(!outputs.iter().any(|o| matches!(o, Output::LinkLost(_))), "{outputs:?}");
         survey.abort("cancelled by the operator", Duration::from_secs(2));
         let outputs: Vec<_> = std::iter::from_fn(|| survey.poll()).collect();
-        assert_eq!(outputs, [Output::Finished(AttemptStatus::Aborted)]);
+        assert_eq!(outputs, [Output::Finished(Status::Aborted)]);
         assert!(!survey.awaiting_link() && !survey.is_running());
         // A static recording is never tried again.
         let mut recording = Survey::recording(Sequencer::new(ValidPlan::new(plan()).unwrap()));
         recording.start(Duration::ZERO);
         recording.link_lost("link lost: end of file", Duration::from_secs(1));
         let outputs: Vec<_> = std::iter::from_fn(|| recording.poll()).collect();
-        assert_eq!(outputs.last(), Some(&Output::Finished(AttemptStatus::Aborted)));
+        assert_eq!(outputs.last(), Some(&Output::Finished(Status::Aborted)));
     }
 
     #[test]

@@ -8,10 +8,10 @@ use tokio::time::Instant;
 use tracing::{debug, error, info, warn};
 
 use super::DaemonError;
-use super::attempts::AttemptStatus;
 use super::link_monitor::{LinkAction, LinkMonitor, LinkPhase};
 use super::service::Service;
 use crate::device::{self, Inbound, Link};
+use crate::journal::Status;
 use crate::protocol::{Command, Identity, Message};
 
 type SerialLink = Link<tokio_serial::SerialStream>;
@@ -163,7 +163,7 @@ impl Service {
         let device_path = self.settings.port.path.display().to_string();
         self.events.publish(&super::events::link_down(&device_path, reason));
         if self.once && self.once_result.is_none() && self.running.is_none() {
-            self.once_result = Some(AttemptStatus::Aborted);
+            self.once_result = Some(Status::Aborted);
         }
     }
 

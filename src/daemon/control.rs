@@ -14,6 +14,7 @@ use crate::control::events::LinkState;
 use crate::control::{
     DaemonState, LinkStatus, Reply, ReplyBody, Request, ResultSummary, StatusReport,
 };
+use crate::journal::Record;
 use crate::sequencer::Phase;
 
 impl Service {

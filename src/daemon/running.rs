@@ -30,7 +30,7 @@ pub(super) struct Running {
     pub(super) started: Instant,
     pub(super) attempt_started: Instant,
     /// The record of the survey's latest attempt (the `survey --wait` answer).
-    pub(super) last_record: Option<serde_json::Value>,
+    pub(super) last_record: Option<Record>,
     /// The sonde the attempt in progress runs on (its record names it even when the link
     /// is gone by the time it is journaled).
     pub(super) identity: Option<crate::protocol::Identity>,
