@@ -77,15 +77,15 @@ pub struct SerialConfig {
     pub(crate) data_bits: u8,
     pub(crate) parity: Parity,
     /// Stop bits (1 or 2).
-    pub stop_bits: u8,
+    pub(crate) stop_bits: u8,
     /// Flow control.
-    pub flow_control: FlowControl,
+    pub(crate) flow_control: FlowControl,
     /// How long to wait for the sonde's answer to identify or to a status poll, s (lock and
     /// silence timeouts are `survey.lock_timeout_s` and `survey.silence_timeout_s`).
-    pub reply_timeout_s: f64,
+    pub(crate) reply_timeout_s: f64,
     /// Between surveys, how often the link is probed with a status poll, s; a sonde that does
     /// not answer within `reply_timeout_s` counts as lost.
-    pub idle_probe_interval_s: f64,
+    pub(crate) idle_probe_interval_s: f64,
     /// First delay before reopening a port that failed, s; doubled after each failure.
     pub(crate) reconnect_min_s: f64,
     /// Upper bound of the reopen delay, s.

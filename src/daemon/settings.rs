@@ -14,11 +14,11 @@ use crate::solver::gls::SurveyModel;
 #[derive(Debug, Clone, PartialEq)]
 pub(crate) struct Settings {
     /// The serial port.
-    pub port: PortSettings,
+    pub(crate) port: PortSettings,
     /// Longest wait for the sonde's answer to `Identify` or `Status`.
-    pub identify_timeout: Duration,
+    pub(crate) identify_timeout: Duration,
     /// Pause between status polls of an idle link.
-    pub idle_probe_interval: Duration,
+    pub(crate) idle_probe_interval: Duration,
     /// First pause before reopening a lost port; doubles up to `reconnect_max`.
     pub(crate) reconnect_min: Duration,
     /// Longest pause between reopening attempts.

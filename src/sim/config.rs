@@ -153,10 +153,10 @@ pub struct IdentityConfig {
     /// Serial number.
     pub(crate) serial: String,
     /// Firmware version.
-    pub firmware: String,
+    pub(crate) firmware: String,
     /// Protocol version reported (`docs/PROTOCOL.md` is version 1; another lets a host's
     /// refusal be tested).
-    pub protocol_version: u16,
+    pub(crate) protocol_version: u16,
 }
 
 /// Sample stream limits.
@@ -379,14 +379,14 @@ pub struct UnplugFault {
 /// on (the other faults' windows are in device time).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
-pub struct ResetFault {
+pub(crate) struct ResetFault {
     /// Switch.
-    pub enabled: bool,
+    pub(crate) enabled: bool,
     /// Index commands carried out before the reset: the next one resets the sonde instead (so
     /// a reset falls mid-survey whatever the time scale).
-    pub after_index_commands: u32,
+    pub(crate) after_index_commands: u32,
     /// Firmware version reported after the reset (empty: unchanged).
-    pub firmware: String,
+    pub(crate) firmware: String,
 }
 
 /// What a stalled sonde clock reports.
