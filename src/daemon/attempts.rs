@@ -51,29 +51,30 @@ pub struct CycleOutcome {
 
 /// Survey to a target heading sigma: cycles until met or the time cap.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Target {
+pub(crate) struct Target {
     /// The 1-sigma heading to reach, degrees.
-    pub sigma_heading_deg: f64,
+    pub(crate) sigma_heading_deg: f64,
     /// No cycle is begun that is expected to end later than this after the first dwell's
     /// start (device time), s.
-    pub max_survey_s: f64,
+    pub(crate) max_survey_s: f64,
 }
 
 /// The predicted remainder of a survey to a target, from its first cycle's solution.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct CyclePrediction {
+pub(crate) struct CyclePrediction {
     /// Cycles in all that reach the target (at most the cap allows).
-    pub cycles: u32,
+    pub(crate) cycles: u32,
     /// Their predicted heading sigma, degrees.
-    pub sigma_heading_deg: f64,
+    pub(crate) sigma_heading_deg: f64,
     /// Predicted survey time of those cycles, s.
-    pub survey_s: f64,
+    pub(crate) survey_s: f64,
     /// Whether the target is reached within the cap.
-    pub reaches_target: bool,
+    pub(crate) reaches_target: bool,
 }
 
 /// Predicts the cycles a survey to `target` needs, from the first cycle's solution and capture.
-pub type PredictFn = Box<dyn FnMut(&Solution, &Capture, &Target) -> Option<CyclePrediction> + Send>;
+pub(crate) type PredictFn =
+    Box<dyn FnMut(&Solution, &Capture, &Target) -> Option<CyclePrediction> + Send>;
 
 /// What the survey wants done or reported.
 #[derive(Debug, Clone, PartialEq)]
@@ -178,7 +179,7 @@ impl Survey {
 
     /// Surveys to `target`: cycles of the sequence until the solved heading sigma meets it or
     /// the time cap stops them; `predict` foretells the cycles needed after the first.
-    pub fn with_target(mut self, target: Target, predict: PredictFn) -> Self {
+    pub(crate) fn with_target(mut self, target: Target, predict: PredictFn) -> Self {
         self.target = Some((target, predict));
         self
     }
@@ -298,7 +299,7 @@ impl Survey {
         }
         self.sequencer.handle(Event::Cancel { at });
         let positions = self.drain_cancel();
-        self.end_unfinished(AttemptStatus::Aborted, reason.to_owned(), positions);
+        self.end_unfinished(Status::Aborted, reason.to_owned(), positions);
     }
 
     /// The cancelled pass's outputs; the positions it had finished.
@@ -328,7 +329,7 @@ impl Survey {
             if let Some(reason) = found_here {
                 self.outputs.push_back(Output::LinkLost(reason));
             }
-            self.end_unfinished(AttemptStatus::Aborted, error, positions);
+            self.end_unfinished(Status::Aborted, error, positions);
             return;
         }
         let retrying = self.link_retries_left > 0;
@@ -384,12 +385,7 @@ impl Survey {
     /// A pass that did not complete. In a survey to a target whose earlier cycles were solved
     /// and accepted, those stand: the attempt is theirs (accepted, target not met), and `error`
     /// says why the next cycle did not finish. Otherwise the attempt ends `status`.
-    fn end_unfinished(
-        &mut self,
-        status: AttemptStatus,
-        error: String,
-        mut positions: Vec<PositionStats>,
-    ) {
+    fn end_unfinished(&mut self, status: Status, error: String, mut positions: Vec<PositionStats>) {
         let offset = self.cycles.positions.len();
         positions.iter_mut().for_each(|p| p.slot += offset);
         let mut all = std::mem::take(&mut self.cycles.positions);
@@ -397,7 +393,7 @@ impl Survey {
         let report = match self.cycles.solution.take() {
             Some(solution) => AttemptReport {
                 attempt: self.attempt,
-                status: AttemptStatus::Accepted,
+                status: Status::Accepted,
                 error: Some(format!(
                     "cycle {} did not finish ({status}: {error}); the result is that of the {} \
                      completed cycle(s)",
@@ -486,7 +482,7 @@ impl Survey {
             Some(solved) => Self::judge(solved),
         };
         let met = match (&mut self.target, &solution) {
-            (Some((target, predict)), Some(sol)) if status == AttemptStatus::Accepted => {
+            (Some((target, predict)), Some(sol)) if status == Status::Accepted => {
                 let sigma = sol.sigma.heading_deg;
                 let met = sigma <= target.sigma_heading_deg;
                 let cycles = &self.cycles;
@@ -517,7 +513,7 @@ impl Survey {
         if let Some(stop) = stop {
             self.outputs.push_back(Output::Send(stop));
         }
-        let retrying = status == AttemptStatus::Rejected && self.attempt < self.max_attempts();
+        let retrying = status == Status::Rejected && self.attempt < self.max_attempts();
         let cycles = self.outcome(met);
         self.cycles.solution = None;
         let positions = std::mem::take(&mut self.cycles.positions);
@@ -564,7 +560,7 @@ impl Survey {
 }
 
 /// Device time from the first dwell's start to the last one's end, s (dwells with timing).
-pub fn survey_span_s(capture: &Capture) -> Option<f64> {
+pub(crate) fn survey_span_s(capture: &Capture) -> Option<f64> {
     let bounds = |p: &crate::solver::IndexAverage| {
         p.timing.map(|t| {
             let half = 0.5 * t.duration_s.unwrap_or(0.0);
@@ -781,7 +777,7 @@ mod tests {
         let reports = reports(&outputs);
         assert_eq!(reports.len(), 1, "one attempt of three cycles");
         let r = &reports[0];
-        assert_eq!(r.status, AttemptStatus::Accepted);
+        assert_eq!(r.status, Status::Accepted);
         assert_eq!(r.cycles.cycles, 3);
         assert_eq!(
             (r.cycles.target_sigma_heading_deg, r.cycles.target_met),
@@ -814,7 +810,7 @@ mod tests {
         let outputs = play(&mut survey);
         assert_eq!(*calls.lock().unwrap(), [4]);
         let capped = reports(&outputs);
-        assert_eq!(capped[0].status, AttemptStatus::Accepted);
+        assert_eq!(capped[0].status, Status::Accepted);
         assert_eq!((capped[0].cycles.cycles, capped[0].cycles.target_met), (1, Some(false)));
         // Without a target: one cycle, nothing said about a target.
         let (solve, _) = cycling_solver();

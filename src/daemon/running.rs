@@ -5,7 +5,7 @@
 use tokio::time::Instant;
 use tracing::{info, warn};
 
-use super::attempts::{AttemptStatus, Output, SolveFn, Survey, Target};
+use super::attempts::{Output, SolveFn, Survey, Target};
 use super::events;
 use super::jobs::Job;
 use super::progress;

@@ -394,7 +394,7 @@ mod journal {
     use std::os::unix::fs::PermissionsExt;
     use std::sync::{Arc, OnceLock};
 
-    use northfinder::daemon::attempts::{AttemptReport, AttemptStatus, CycleOutcome};
+    use northfinder::daemon::attempts::{AttemptReport, CycleOutcome};
     use northfinder::daemon::record::{RawFiles, SurveyMeta, build};
     use northfinder::journal::{
         Journal, JournalError, QcFlag, RECORD_VERSION, Record, Status, read_journal,
