@@ -110,11 +110,11 @@ pub(crate) struct Args {
     pub(crate) accel_bias_random_walk_ug_rt_h: f64,
     /// Accelerometer linear bias drift (1-sigma of the rate), µg per hour.
     #[arg(long, value_name = "UG_PER_H", default_value_t = 0.0)]
-    pub accel_bias_drift_ug_per_h: f64,
+    pub(crate) accel_bias_drift_ug_per_h: f64,
     /// Cap on the survey time when surveying to --target-heading-deg in cycles, s (as the
     /// daemon's `survey.max_survey_s`).
     #[arg(long, value_name = "S", default_value_t = 1800.0)]
-    pub max_survey_s: f64,
+    pub(crate) max_survey_s: f64,
     /// Print one JSON object instead of text.
     #[arg(long)]
     pub(crate) json: bool,
@@ -149,13 +149,13 @@ pub(crate) struct PlanReport {
     pub(crate) dof: u32,
     /// Survey time from the first dwell's start to the last one's end (moves and settling
     /// included), s, when the dwell is given.
-    pub survey_s: Option<f64>,
+    pub(crate) survey_s: Option<f64>,
     /// Surveying to `--target-heading-deg` in cycles of the sequence at this dwell (the
     /// daemon's `survey.target_sigma_heading_deg`): the fewest cycles that reach it within
     /// `--max-survey-s` (`None`: none do).
-    pub required_cycles: Option<u32>,
+    pub(crate) required_cycles: Option<u32>,
     /// The survey time of those cycles, s: the minimum a survey to the target takes.
-    pub survey_to_target_s: Option<f64>,
+    pub(crate) survey_to_target_s: Option<f64>,
 }
 
 fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, String> {

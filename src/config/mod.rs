@@ -125,11 +125,11 @@ pub struct SiteConfig {
 #[serde(deny_unknown_fields, default)]
 pub struct SensorsConfig {
     /// Sample stream rate requested from the sonde, Hz.
-    pub(crate) sample_rate_hz: u32,
+    pub sample_rate_hz: u32,
     /// Gyro angle random walk, °/√h (see `crate::units` for the density convention).
-    pub(crate) gyro_arw_deg_rt_h: f64,
+    pub gyro_arw_deg_rt_h: f64,
     /// Accelerometer noise density, µg/√Hz, each axis.
-    pub(crate) accel_noise_ug_rt_hz: f64,
+    pub accel_noise_ug_rt_hz: f64,
     /// 1-sigma of one dwell's gyro mean, rad/s; overrides the figure from `gyro_arw_deg_rt_h`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub gyro_average_sigma_rad_s: Option<f64>,
@@ -138,7 +138,7 @@ pub struct SensorsConfig {
     pub(crate) accel_average_sigma_m_s2: Option<f64>,
     /// A dwell whose sample standard deviation exceeds the expected one by more than this
     /// factor (on any sensor) was not still, and is captured again.
-    pub stillness_factor: f64,
+    pub(crate) stillness_factor: f64,
     /// Gyro bias instability (first-order Gauss-Markov 1-sigma), °/h.
     pub gyro_bias_instability_dph: f64,
     /// Correlation time of the gyro bias instability, s (> 0 when the instability is set).
@@ -217,19 +217,19 @@ pub struct CalibrationConfig {
     pub tool_axis: ToolAxis,
     /// 1-sigma of each index number's calibrated stop angle, degrees (one error shared by every
     /// dwell at that index whose board angle is not measured).
-    pub index_angle_sigma_deg: f64,
+    pub(crate) index_angle_sigma_deg: f64,
     /// 1-sigma repeatability of a stop about its calibrated angle, degrees (per dwell).
-    pub stop_angle_sigma_deg: f64,
+    pub(crate) stop_angle_sigma_deg: f64,
     /// 1-sigma of each measured (encoder) board angle, degrees (per dwell).
-    pub encoder_angle_sigma_deg: f64,
+    pub(crate) encoder_angle_sigma_deg: f64,
     /// 1-sigma of the gyro scale factor, ppm.
-    pub gyro_scale_factor_sigma_ppm: f64,
+    pub(crate) gyro_scale_factor_sigma_ppm: f64,
     /// 1-sigma of each gyro cross-axis misalignment term, degrees.
-    pub gyro_misalignment_sigma_deg: f64,
+    pub(crate) gyro_misalignment_sigma_deg: f64,
     /// 1-sigma of each accelerometer axis's scale factor, ppm.
-    pub accel_scale_factor_sigma_ppm: f64,
+    pub(crate) accel_scale_factor_sigma_ppm: f64,
     /// 1-sigma of each accelerometer cross-axis misalignment term, degrees.
-    pub accel_misalignment_sigma_deg: f64,
+    pub(crate) accel_misalignment_sigma_deg: f64,
 }
 
 const IDENTITY_3: [[f64; 3]; 3] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
@@ -270,9 +270,9 @@ pub struct SurveyConfig {
     /// Wall time without any frame from the sonde after which the link counts as dead, s.
     pub(crate) silence_timeout_s: f64,
     /// Captures of the whole position set per survey while S exceeds the threshold (>= 1).
-    pub(crate) max_attempts: u32,
+    pub max_attempts: u32,
     /// Re-captures of one position's dwell rejected as not still, per attempt.
-    pub max_dwell_retries: u32,
+    pub(crate) max_dwell_retries: u32,
     /// Survey to this 1-sigma heading: cycles of `positions` are run, solved after each, until
     /// the solved heading sigma meets it or `max_survey_s` is reached. Unset: one cycle.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -316,11 +316,11 @@ pub struct SolverSection {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub false_alarm_probability: Option<f64>,
     /// Estimation method.
-    pub method: Method,
+    pub(crate) method: Method,
     /// Estimate a linear bias rate per sensor (three more unknowns). Unset: on when
     /// `survey.positions` revisits a position (the mirrored sequence makes linear drift free).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub estimate_drift: Option<bool>,
+    pub(crate) estimate_drift: Option<bool>,
 }
 
 /// False-alarm probability of the default threshold: 1 % gives S > 21.67 with χ²(9).
@@ -620,7 +620,7 @@ impl Config {
     }
 
     /// Checks every range and consistency rule; `origin` names the config in the error.
-    pub(crate) fn validate(&self, origin: &str) -> Result<(), ConfigError> {
+    pub fn validate(&self, origin: &str) -> Result<(), ConfigError> {
         match validate::check(self).into_iter().next() {
             None => Ok(()),
             Some(issue) => Err(ConfigError::Invalid {

@@ -93,14 +93,14 @@ impl Config {
 
     /// Whether drift rates are estimated: `solver.estimate_drift`, by default on when
     /// `survey.positions` revisits a position.
-    pub fn estimate_drift(&self) -> bool {
+    pub(crate) fn estimate_drift(&self) -> bool {
         let positions = &self.survey.positions;
         let revisits = positions.iter().enumerate().any(|(i, p)| positions[..i].contains(p));
         self.solver.estimate_drift.unwrap_or(revisits)
     }
 
     /// The `[sensors]` datasheet (the simulator's names), white densities as configured.
-    pub fn datasheet(&self) -> Datasheet {
+    pub(crate) fn datasheet(&self) -> Datasheet {
         let s = &self.sensors;
         Datasheet {
             gyro_arw_deg_rt_h: s.gyro_arw_deg_rt_h,
@@ -121,7 +121,7 @@ impl Config {
     }
 
     /// The calibration uncertainties of `[calibration]` in SI.
-    pub fn systematics(&self) -> Systematics {
+    pub(crate) fn systematics(&self) -> Systematics {
         let c = &self.calibration;
         Systematics {
             index_angle_sigma_rad: c.index_angle_sigma_deg.to_radians(),
@@ -154,7 +154,7 @@ impl Config {
     /// position once, one cycle. Such surveys keep the paper's solver (`solver::solve`, S against
     /// χ²(9) as the product specifies); any other goes through `solver::solve_with`, S against
     /// χ²(3n − p) of the model in force.
-    pub fn is_papers_survey(&self) -> bool {
+    pub(crate) fn is_papers_survey(&self) -> bool {
         let model = self.survey_model();
         let positions = &self.survey.positions;
         let distinct = positions.iter().enumerate().all(|(i, p)| !positions[..i].contains(p));

@@ -12,9 +12,8 @@ pub(crate) mod server;
 
 pub(crate) use events::{Event, EventHub};
 pub(crate) use reply::ConfigRefusal;
-pub use reply::{
-    Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody, ResultSummary, StatusReport,
-};
+pub(crate) use reply::ResultSummary;
+pub use reply::{Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody, StatusReport};
 pub(crate) use request::{HoleFileText, RunStartRequest, StaticRequest};
 pub use request::{Request, SurveyRequest};
 pub(crate) use server::ServerError;

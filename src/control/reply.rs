@@ -201,7 +201,7 @@ pub struct ResultSummary {
     /// Error text, if any.
     pub(crate) error: Option<String>,
     /// Azimuth, degrees.
-    pub azimuth_deg: Option<f64>,
+    pub(crate) azimuth_deg: Option<f64>,
     /// Inclination, degrees.
     pub(crate) inclination_deg: Option<f64>,
     /// Toolface, degrees.
@@ -215,7 +215,7 @@ pub struct ResultSummary {
 impl ResultSummary {
     /// The headline fields of a journal record; the angles and S are `None` for an attempt
     /// that was not solved.
-    pub fn from_record(record: &Record) -> Self {
+    pub(crate) fn from_record(record: &Record) -> Self {
         let solution = record.solution.as_ref();
         ResultSummary {
             survey_id: Some(record.survey_id.clone()),

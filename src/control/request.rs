@@ -554,7 +554,7 @@ pub(crate) fn validate_depth_m(depth_m: f64) -> Result<f64, RequestError> {
 }
 
 /// Checks a target heading sigma: finite, 0 < target ≤ 180 degrees.
-pub fn validate_target_sigma_heading_deg(target: f64) -> Result<f64, RequestError> {
+pub(crate) fn validate_target_sigma_heading_deg(target: f64) -> Result<f64, RequestError> {
     if !(target.is_finite() && target > 0.0 && target <= 180.0) {
         return Err(RequestError::OutOfRange {
             field: "target_sigma_heading_deg",

@@ -30,18 +30,18 @@ pub(crate) struct Settings {
     /// Samples a full dwell holds at the nominal rate (for the short-dwell QC flag).
     pub(crate) expected_samples_per_dwell: u64,
     /// Capture passes per survey while S exceeds the threshold.
-    pub max_attempts: u32,
+    pub(crate) max_attempts: u32,
     /// The solver.
-    pub solver: SolverConfig,
+    pub(crate) solver: SolverConfig,
     /// The survey model of the generalised least squares (`solver::solve_with`).
-    pub survey_model: SurveyModel,
+    pub(crate) survey_model: SurveyModel,
     /// The paper's survey ([`Config::is_papers_survey`]): solved by `solver::solve` unless a
     /// station is surveyed to a target (several cycles need the general solver).
-    pub papers_survey: bool,
+    pub(crate) papers_survey: bool,
     /// Survey to this heading sigma by default (`survey.target_sigma_heading_deg`), degrees.
-    pub target_sigma_heading_deg: Option<f64>,
+    pub(crate) target_sigma_heading_deg: Option<f64>,
     /// Cap on one attempt's survey time when surveying to a target, s.
-    pub max_survey_s: f64,
+    pub(crate) max_survey_s: f64,
     /// Journal file.
     pub(crate) journal_path: PathBuf,
     /// Raw recording directory, if raw recording is on.

@@ -137,24 +137,24 @@ pub fn predict(
 
 /// The fewest cycles of a sequence that reach a target heading sigma.
 #[derive(Debug, Clone, PartialEq)]
-pub struct CyclesToTarget {
+pub(crate) struct CyclesToTarget {
     /// Cycles: the first count whose bound meets the target, else the most that fit the cap.
-    pub cycles: u32,
+    pub(crate) cycles: u32,
     /// The prediction for that many cycles back to back.
-    pub prediction: Prediction,
+    pub(crate) prediction: Prediction,
     /// Whether the target is met within the cap.
-    pub reaches_target: bool,
+    pub(crate) reaches_target: bool,
 }
 
 /// Most cycles [`cycles_to_target`] considers.
-pub const MAX_CYCLES: u32 = 256;
+pub(crate) const MAX_CYCLES: u32 = 256;
 
 /// The fewest back-to-back cycles of `positions` (each cycle the whole sequence, the next one
 /// starting where the last ended) whose Cramér-Rao heading sigma at `dcm` meets `target_deg`,
 /// among those whose survey time is within `max_survey_s` (at least one cycle is always
 /// considered). With correlated noise or drift the sigma need not fall as 1/√cycles, so every
 /// count is evaluated in turn rather than extrapolated.
-pub fn cycles_to_target(
+pub(crate) fn cycles_to_target(
     dcm: &Matrix3<f64>,
     config: &SolverConfig,
     model: &SurveyModel,

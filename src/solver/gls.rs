@@ -348,8 +348,9 @@ impl GlsProblem {
         r
     }
 
+    #[cfg(test)]
     /// S = rᵀΣ⁻¹r.
-    pub fn s(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> f64 {
+    pub(crate) fn s(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> f64 {
         self.s_at(dcm, &params6(params))
     }
 
@@ -362,7 +363,7 @@ impl GlsProblem {
 
     /// Whitened normal equations at (dcm, params): N = J̃ᵀJ̃, g = J̃ᵀr̃, S, and the Newton
     /// curvature Σ_m (Σ⁻¹r)_m·∇²h_m of the rotation block (see `model::normal_equations`).
-    pub fn normal_equations(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> Normal {
+    pub(crate) fn normal_equations(&self, dcm: &Matrix3<f64>, params: &DVector<f64>) -> Normal {
         let x = params6(params);
         if self.estimate_drift {
             self.normal_fixed::<9>(dcm, &x).into_dynamic()
@@ -492,7 +493,7 @@ impl GlsProblem {
 /// rotation row is ω_B × ũ_ω + f_B × ũ_f, where ũ_ω (ũ_f) combines the sensing rows of the
 /// gyro (accelerometer) observations. Without calibration uncertainties one of the two is zero.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct WhiteRow {
+pub(crate) struct WhiteRow {
     uw: Vector3<f64>,
     uf: Vector3<f64>,
     measured: f64,
@@ -783,7 +784,7 @@ pub(crate) struct FitCovariance {
 /// Covariance and sigmas at a fit: N⁻¹ (the Cramér-Rao bound) where the attitude is
 /// first-order observable; near the unobservable set the observed information; `Singular` only
 /// where neither is invertible (the data cannot decide).
-pub fn accuracy(problem: &GlsProblem, fit: &GlsFit) -> Result<FitCovariance, SolveError> {
+pub(crate) fn accuracy(problem: &GlsProblem, fit: &GlsFit) -> Result<FitCovariance, SolveError> {
     if problem.estimate_drift {
         accuracy_fixed::<9>(problem, fit)
     } else {

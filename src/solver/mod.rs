@@ -241,19 +241,19 @@ pub struct Biases {
 /// Estimated linear bias rates (with [`gls::SurveyModel::estimate_drift`]) and their 1-sigma;
 /// the biases of the solution are then those at the mean dwell mid-time.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-pub(crate) struct Drift {
+pub struct Drift {
     /// Gyro bias rate, rad/s per s.
-    pub(crate) gyro_rad_s_per_s: f64,
+    pub gyro_rad_s_per_s: f64,
     /// Accelerometer x bias rate, m/s² per s.
-    pub(crate) accel_x_m_s2_per_s: f64,
+    pub accel_x_m_s2_per_s: f64,
     /// Accelerometer y bias rate, m/s² per s.
-    pub(crate) accel_y_m_s2_per_s: f64,
+    pub accel_y_m_s2_per_s: f64,
     /// 1-sigma of the gyro bias rate.
-    pub(crate) sigma_gyro_rad_s_per_s: f64,
+    pub sigma_gyro_rad_s_per_s: f64,
     /// 1-sigma of the accelerometer x bias rate.
-    pub(crate) sigma_accel_x_m_s2_per_s: f64,
+    pub sigma_accel_x_m_s2_per_s: f64,
     /// 1-sigma of the accelerometer y bias rate.
-    pub(crate) sigma_accel_y_m_s2_per_s: f64,
+    pub sigma_accel_y_m_s2_per_s: f64,
 }
 
 /// Residual of one dwell at the solution: measured minus predicted (biases included).
@@ -305,13 +305,13 @@ pub struct Solution {
     /// `sigma_azimuth_deg`); the hole angles' covariance comes from it (`hole::angles`).
     /// `None` only in records written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub(crate) tool_angle_covariance_deg2: Option<[[f64; 2]; 2]>,
+    pub tool_angle_covariance_deg2: Option<[[f64; 2]; 2]>,
     /// Weighted residual square sum S = v'Wv.
     pub s: f64,
     /// Degrees of freedom of S (observations − 6 unknowns).
     pub dof: u32,
     /// Threshold in force.
-    pub(crate) s_threshold: f64,
+    pub s_threshold: f64,
     /// `s <= s_threshold`.
     pub accepted: bool,
     /// Method that produced this solution.
@@ -335,7 +335,7 @@ pub struct Solution {
     pub weakly_observable: bool,
     /// Estimated drift rates, when the survey model estimates them.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub(crate) drift: Option<Drift>,
+    pub drift: Option<Drift>,
 }
 
 /// Why a capture could not be solved.

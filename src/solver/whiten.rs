@@ -55,7 +55,7 @@ impl Whitener {
     /// Independent sensors: `blocks[k]` (n × n) is the covariance of rows 3i + k. A block
     /// that is the same matrix as the previous one (the two accelerometer axes) is factored
     /// once.
-    pub fn per_sensor(blocks: [&DMatrix<f64>; 3]) -> Option<Self> {
+    pub(crate) fn per_sensor(blocks: [&DMatrix<f64>; 3]) -> Option<Self> {
         let mut groups: Vec<Group> = Vec::with_capacity(3);
         for (k, block) in blocks.into_iter().enumerate() {
             let n = block.nrows();
@@ -91,6 +91,7 @@ impl Whitener {
         }
     }
 
+    #[cfg(test)]
     /// v ← L⁻ᵀ·v for a vector.
     pub(crate) fn backward_transposed(&self, v: &mut [f64]) {
         for g in &self.groups {
