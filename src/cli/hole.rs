@@ -69,11 +69,11 @@ pub(crate) struct Args {
     pub(crate) dls_per_100ft: bool,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
-    pub format: Format,
+    pub(crate) format: Format,
     /// QC thresholds from this config's `[qc]` [default: those journaled with the hole's
     /// newest run start (`--journal`), else the built-in defaults].
     #[arg(long, value_name = "FILE.toml")]
-    pub config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// Write to this file instead of standard output (collar-survey: PATH is a prefix, the
     /// files are PATH-collar.csv and PATH-survey.csv).
     #[arg(long, value_name = "PATH")]
@@ -283,7 +283,7 @@ fn write_to(path: Option<&Path>, text: &str) -> Result<(), HoleError> {
 }
 
 /// Computes the survey and writes the chosen format.
-pub fn execute(args: &Args) -> Result<(), HoleError> {
+pub(crate) fn execute(args: &Args) -> Result<(), HoleError> {
     let (hole, runs, meta, journaled_qc) = match (&args.journal, &args.stations) {
         (Some(journal), _) => from_journal(args, journal)?,
         (None, Some(stations)) => from_stations(args, stations)?,

@@ -62,9 +62,9 @@ pub(crate) struct Settings {
     /// every solved record.
     pub(crate) tool_axis: crate::hole::ToolAxis,
     /// Depths this close are the same station (`qc.same_depth_m`): a repeat, or a refusal.
-    pub same_depth_m: f64,
+    pub(crate) same_depth_m: f64,
     /// The `[qc]` thresholds, journaled with every run start and end.
-    pub qc: crate::config::QcConfig,
+    pub(crate) qc: crate::config::QcConfig,
 }
 
 impl Settings {

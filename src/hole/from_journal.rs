@@ -41,9 +41,9 @@ pub(crate) struct JournalHole {
     /// Its runs (those with at least one accepted station), in the order started.
     pub(crate) runs: Vec<Run>,
     /// Provenance for the report's header.
-    pub meta: ReportMeta,
+    pub(crate) meta: ReportMeta,
     /// The QC thresholds the newest run start of the hole journaled (`None`: none did).
-    pub qc: Option<super::QcThresholds>,
+    pub(crate) qc: Option<super::QcThresholds>,
 }
 
 /// A station of a solved, accepted record with a depth and hole angles.

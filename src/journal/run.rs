@@ -12,7 +12,7 @@ use crate::protocol::Identity;
 /// Which end of a run a [`RunRecord`] marks.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
-pub(crate) enum RunEvent {
+pub enum RunEvent {
     /// `ctl run start`: the run is open; stations taken until its end belong to it.
     Start,
     /// `ctl run end`.
@@ -21,25 +21,26 @@ pub(crate) enum RunEvent {
 
 /// One run line of the journal.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub(crate) struct RunRecord {
+pub struct RunRecord {
     /// [`super::RECORD_VERSION`] of the writer.
-    pub(crate) record_version: u32,
+    pub record_version: u32,
     /// Start or end.
-    pub(crate) run_event: RunEvent,
+    pub run_event: RunEvent,
     /// When, UTC, RFC 3339.
-    pub(crate) time_utc: String,
-    pub(crate) hole_id: String,
+    pub time_utc: String,
+    /// The hole.
+    pub hole_id: String,
     /// The run: `1`, `2`, ... in the order the hole's runs were started.
-    pub(crate) run_id: String,
+    pub run_id: String,
     /// In-run (depths increasing) or out-run (decreasing).
-    pub(crate) direction: RunDirection,
+    pub direction: RunDirection,
     /// The hole as defined at the start (id, tie-on, grid convergence, vertical-section
     /// azimuth): from `--hole-file`, else the hole's newest definition in the journal.
-    pub(crate) hole: Hole,
+    pub hole: Hole,
     /// `Config::digest()` of the configuration in force.
-    pub(crate) config_digest: String,
+    pub config_digest: String,
     /// `Config::calibration_digest()` of the calibration in force.
-    pub(crate) calibration_digest: String,
+    pub calibration_digest: String,
     /// The sonde connected at the time (`null` if none was identified).
     pub device: Option<Identity>,
     /// The config's `[qc]` thresholds in force at the start, so the journal alone rebuilds the
@@ -48,12 +49,12 @@ pub(crate) struct RunRecord {
     pub qc: Option<crate::config::QcConfig>,
     /// The end record: accepted stations the run holds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub(crate) stations: Option<u64>,
+    pub stations: Option<u64>,
 }
 
 impl RunRecord {
     /// The record as one JSON line, newline included.
-    pub(crate) fn to_line(&self) -> Result<String, serde_json::Error> {
+    pub fn to_line(&self) -> Result<String, serde_json::Error> {
         let mut line = serde_json::to_string(self)?;
         line.push('\n');
         Ok(line)
