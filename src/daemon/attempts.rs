@@ -444,11 +444,7 @@ impl Survey {
                     self.lose_attempt(format!("link lost: {reason}"), positions, Some(reason));
                 }
                 Action::Failed { failure, positions } => {
-                    let status = if failure.is_abort() {
-                        AttemptStatus::Aborted
-                    } else {
-                        AttemptStatus::Failed
-                    };
+                    let status = if failure.is_abort() { Status::Aborted } else { Status::Failed };
                     self.end_unfinished(status, failure.to_string(), positions);
                 }
                 // Only `abort` cancels the sequencer, and it drains the cancel itself.

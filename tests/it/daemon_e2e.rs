@@ -156,7 +156,7 @@ fn a_stalled_sonde_clock_ends_the_survey_aborted_naming_the_clock() {
             })
             .unwrap_or_else(|_| panic!("{mode:?}: the survey did not end"))
             .unwrap();
-        assert_eq!(survey.outcome, Outcome::Surveyed(AttemptStatus::Aborted), "{mode:?}");
+        assert_eq!(survey.outcome, Outcome::Surveyed(Status::Aborted), "{mode:?}");
         assert_eq!(survey.records.len(), 1, "{mode:?}: not retried: {:?}", survey.records);
         let record = &survey.records[0];
         assert_eq!(record.status, Status::Aborted);
