@@ -268,7 +268,7 @@ pub struct SurveyConfig {
     /// Wall time allowed for the motor to report a lock after an index command, s.
     pub lock_timeout_s: f64,
     /// Wall time without any frame from the sonde after which the link counts as dead, s.
-    pub(crate) silence_timeout_s: f64,
+    pub silence_timeout_s: f64,
     /// Captures of the whole position set per survey while S exceeds the threshold (>= 1).
     pub max_attempts: u32,
     /// Re-captures of one position's dwell rejected as not still, per attempt.

@@ -19,10 +19,10 @@ pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;
 
-pub use read::{JournalRead, TailRead, read_journal, read_last_record};
-pub use record::{
-    HoleAngleFields, PositionRecord, QcFlag, RECORD_VERSION, Record, StationRun, Status, format_utc,
-};
+pub(crate) use read::JournalRead;
+pub use read::{TailRead, read_journal, read_last_record};
+pub(crate) use record::{HoleAngleFields, PositionRecord, format_utc};
+pub use record::{QcFlag, RECORD_VERSION, Record, StationRun, Status};
 pub use run::{RunEvent, RunRecord};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).

@@ -90,7 +90,7 @@ pub struct Record {
     /// Identifies the survey; shared by all its attempts.
     pub survey_id: String,
     /// When the attempt ended, UTC, RFC 3339 (e.g. `2026-12-14T01:15:30.123Z`).
-    pub(crate) time_utc: String,
+    pub time_utc: String,
     /// Attempt number within the survey, from 1.
     pub attempt: u32,
     /// Attempts the survey was allowed (`survey.max_attempts`).
@@ -106,9 +106,9 @@ pub struct Record {
     /// The sonde that measured, as it identified itself (`null` if never identified).
     pub device: Option<Identity>,
     /// The serial port the sonde was on.
-    pub(crate) device_path: String,
+    pub device_path: String,
     /// `Config::digest()` of the configuration in force.
-    pub(crate) config_digest: String,
+    pub config_digest: String,
     /// The positions measured, in order (fewer than planned if the attempt ended early).
     pub positions: Vec<PositionRecord>,
     /// Quality flags, in a fixed order.

@@ -278,16 +278,16 @@ impl std::fmt::Display for Period {
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
 pub struct Unusable {
     /// The same sequence number as the last sample used.
-    pub duplicate_seq: u64,
+    pub(crate) duplicate_seq: u64,
     /// A sequence number before the last one used.
-    pub older_seq: u64,
+    pub(crate) older_seq: u64,
     /// A device time before the last one used.
-    pub device_time_backwards: u64,
+    pub(crate) device_time_backwards: u64,
 }
 
 impl Unusable {
     /// All of them.
-    pub fn total(&self) -> u64 {
+    pub(crate) fn total(&self) -> u64 {
         self.duplicate_seq + self.older_seq + self.device_time_backwards
     }
 }
@@ -305,7 +305,7 @@ impl std::fmt::Display for Unusable {
 impl Failure {
     /// Whether this failure means the link is gone (journaled `aborted`, then reconnect)
     /// rather than a fault of the measurement (journaled `failed`).
-    pub fn is_link_loss(&self) -> bool {
+    pub(crate) fn is_link_loss(&self) -> bool {
         // Only unusable samples for the silence timeout is a silence too: a sonde that restarted
         // its stream (seq and time from 0) or repeats itself is re-identified on a new link.
         matches!(self, Failure::Silent { .. } | Failure::NoUsableSample { .. })
@@ -313,7 +313,7 @@ impl Failure {
 
     /// Whether the attempt is journaled `aborted` (the sonde's link or clock failed, nothing
     /// was wrong with the measurement) rather than `failed`.
-    pub fn is_abort(&self) -> bool {
+    pub(crate) fn is_abort(&self) -> bool {
         self.is_link_loss()
             || matches!(
                 self,
@@ -431,6 +431,12 @@ impl Sequencer {
     /// An idle sequencer following `plan`.
     pub fn new(plan: ValidPlan) -> Self {
         Self { plan, pass: None, actions: VecDeque::new() }
+    }
+
+    /// The plan in force.
+    #[cfg(test)]
+    pub(crate) fn plan(&self) -> &SurveyPlan {
+        &self.plan
     }
 
     #[cfg(test)]

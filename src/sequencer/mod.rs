@@ -16,13 +16,10 @@ pub(crate) mod stillness;
 #[cfg(test)]
 mod tests;
 
-pub use accumulate::{DwellStats, Welford};
-pub use machine::{
-    Action, CaptureResult, Event, Failure, Period, Phase, PositionStats, Sequencer, Silence,
-    StepProgress, Unusable,
-};
-pub use plan::{
-    CLOCK_STALL_RATE, PlanError, StillnessLimits, SurveyPlan, ValidPlan, host_bound_of,
-};
-pub use static_pass::{MAX_STATIC_DURATION_S, static_plan};
+pub use accumulate::DwellStats;
+pub(crate) use machine::{Action, Phase, StepProgress};
+pub use machine::{Event, PositionStats, Sequencer};
+pub(crate) use plan::PlanError;
+pub use plan::{StillnessLimits, SurveyPlan, ValidPlan};
+pub(crate) use static_pass::{MAX_STATIC_DURATION_S, static_plan};
 pub use stillness::DwellRejection;

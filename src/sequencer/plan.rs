@@ -133,13 +133,13 @@ impl SurveyPlan {
 
     /// Host time the settling period may take before the sonde's clock counts as stalled
     /// ([`host_bound_of`]).
-    pub fn settle_host_bound(&self) -> Duration {
+    pub(crate) fn settle_host_bound(&self) -> Duration {
         host_bound_of(self.settle_s, self.silence_timeout_s)
     }
 
     /// Host time a dwell may take before the sonde's clock counts as stalled
     /// ([`host_bound_of`]).
-    pub fn dwell_host_bound(&self) -> Duration {
+    pub(crate) fn dwell_host_bound(&self) -> Duration {
         host_bound_of(self.dwell_s, self.silence_timeout_s)
     }
 }
@@ -150,10 +150,10 @@ impl SurveyPlan {
 /// differ by parts per million), the silence timeout covers the wait for the first sample and
 /// the link's delivery delay, and a frozen clock, or one creeping by a microsecond per sample,
 /// ends the attempt instead of holding it for ever.
-pub const CLOCK_STALL_RATE: f64 = 0.5;
+pub(crate) const CLOCK_STALL_RATE: f64 = 0.5;
 
 /// The host-time bound of a device-time period ([`CLOCK_STALL_RATE`]).
-pub fn host_bound_of(period_s: f64, silence_timeout_s: f64) -> Duration {
+pub(crate) fn host_bound_of(period_s: f64, silence_timeout_s: f64) -> Duration {
     // Saturating: a plan of absurd length gets no bound rather than a panic.
     Duration::try_from_secs_f64((period_s / CLOCK_STALL_RATE + silence_timeout_s).max(0.0))
         .unwrap_or(Duration::MAX)

@@ -6,7 +6,7 @@ use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Normal};
 
-use super::machine::{CaptureResult, Failure};
+use super::machine::{CaptureResult, Failure, Period, Unusable};
 use super::*;
 use crate::protocol::{Command, CommandKind, DeviceStatus, Message, MotorState, Sample};
 

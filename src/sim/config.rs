@@ -281,7 +281,7 @@ pub struct FaultsConfig {
     /// The tty goes away and comes back.
     pub unplug: UnplugFault,
     /// The sonde resets itself once.
-    pub reset: ResetFault,
+    pub(crate) reset: ResetFault,
     /// The sonde's clock stalls: timestamps stop advancing (or creep).
     pub clock: ClockFault,
 }

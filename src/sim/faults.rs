@@ -170,7 +170,7 @@ impl Window {
 
 /// The timestamps a sonde with a stalling clock reports.
 #[derive(Debug, Clone)]
-pub struct StalledClock {
+pub(crate) struct StalledClock {
     /// When it stalls and how, if switched on.
     stall: Option<(u64, ClockStallMode)>,
     /// Samples stamped since the stall (the creep's microseconds).
@@ -179,13 +179,13 @@ pub struct StalledClock {
 
 impl StalledClock {
     /// From the config.
-    pub fn new(config: &FaultsConfig) -> Self {
+    pub(crate) fn new(config: &FaultsConfig) -> Self {
         let c = &config.clock;
         Self { stall: c.enabled.then_some((seconds_to_us(c.start_s), c.mode)), stamped: 0 }
     }
 
     /// The timestamp of a sample taken at the true device time `t_us`.
-    pub fn stamp_sample(&mut self, t_us: u64) -> u64 {
+    pub(crate) fn stamp_sample(&mut self, t_us: u64) -> u64 {
         let stamp = self.stamp(t_us);
         if self.stall.is_some_and(|(start, _)| t_us >= start) {
             self.stamped += 1;
@@ -194,7 +194,7 @@ impl StalledClock {
     }
 
     /// The timestamp of a report (status) at `t_us`; it does not move the creep.
-    pub fn stamp(&self, t_us: u64) -> u64 {
+    pub(crate) fn stamp(&self, t_us: u64) -> u64 {
         match self.stall {
             Some((start, mode)) if t_us >= start => match mode {
                 ClockStallMode::Frozen => start,

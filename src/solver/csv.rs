@@ -27,10 +27,10 @@ pub(crate) const MAX_LINE_BYTES: usize = 4096;
 pub const MAX_ROWS_PER_CAPTURE: usize = 1024;
 
 /// How many of the latest capture ids are remembered to catch one that reappears.
-pub const MAX_REMEMBERED_CAPTURES: usize = 16_384;
+pub(crate) const MAX_REMEMBERED_CAPTURES: usize = 16_384;
 
 /// Most bytes of id text remembered (long ids shorten the memory to fewer captures).
-pub const MAX_REMEMBERED_ID_BYTES: usize = 1 << 20;
+pub(crate) const MAX_REMEMBERED_ID_BYTES: usize = 1 << 20;
 
 /// A bad input line: always says which line and what is wrong.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]

@@ -17,7 +17,7 @@ use crate::angles::{ToolAngleSigmas, ToolAngles};
 pub mod angles;
 pub(crate) mod classic;
 pub(crate) mod closed_form;
-pub(crate) mod csv;
+pub mod csv;
 pub mod fisher;
 pub(crate) mod gauss_newton;
 pub mod gls;
