@@ -137,19 +137,7 @@ async fn demo(args: &Args) -> Result<bool, Stop> {
     if let Some(z_axis) = args.z_axis {
         config.solver.z_axis = z_axis;
     }
-    let mut temp = None;
-    let dir = match &args.keep {
-        Some(dir) => {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-            dir.clone()
-        }
-        None => {
-            let dir = TempDir::create()?;
-            let path = dir.0.clone();
-            temp = Some(dir);
-            path
-        }
-    };
+    let (dir, temp) = work_dir(args.keep.as_deref())?;
     say!(
         "northfinder demo: simulated sonde at roll {:.1}°, pitch {:.1}°, yaw {:.1}°, latitude {:.1}°, \
          time scale {}, {} s dwells",
@@ -240,19 +228,7 @@ async fn hole(args: &Args) -> Result<bool, Stop> {
     let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(|e| e.to_string())?;
     config.survey.dwell_s = args.dwell_s;
     config.calibration.use_measured_board_angles = true;
-    let mut temp = None;
-    let dir = match &args.keep {
-        Some(dir) => {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-            dir.clone()
-        }
-        None => {
-            let dir = TempDir::create()?;
-            let path = dir.0.clone();
-            temp = Some(dir);
-            path
-        }
-    };
+    let (dir, temp) = work_dir(args.keep.as_deref())?;
     let report = match (&args.report, &args.keep) {
         (Some(report), _) => report.clone(),
         (None, Some(dir)) => dir.join(format!("{}.html", super::demo_hole::DEMO_HOLE_ID)),
@@ -292,6 +268,21 @@ fn init_logging(verbose: bool) {
     {
         complain!("northfinder demo: {err}; using {level:?}");
         let _ = crate::logging::install(LogFormat::Human, "demo", level);
+    }
+}
+
+/// The demo's working directory: `--keep DIR` (created if missing, left in place), else a
+/// private temporary directory whose guard removes it when dropped.
+fn work_dir(keep: Option<&std::path::Path>) -> Result<(PathBuf, Option<TempDir>), String> {
+    match keep {
+        Some(dir) => {
+            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            Ok((dir.to_path_buf(), None))
+        }
+        None => {
+            let temp = TempDir::create()?;
+            Ok((temp.0.clone(), Some(temp)))
+        }
     }
 }
 
