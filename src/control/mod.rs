@@ -13,7 +13,9 @@ pub(crate) mod server;
 pub(crate) use events::{Event, EventHub};
 pub(crate) use reply::ConfigRefusal;
 pub(crate) use reply::ResultSummary;
-pub use reply::{Counters, DaemonState, JournalHealth, LinkStatus, Reply, ReplyBody, StatusReport};
+pub use reply::{
+    Counters, DaemonState, JournalHealth, LinkStatus, OpenRunStatus, Reply, ReplyBody, StatusReport,
+};
 pub(crate) use request::{HoleFileText, RunStartRequest, StaticRequest};
 pub use request::{Request, SurveyRequest};
 pub(crate) use server::ServerError;

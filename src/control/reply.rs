@@ -140,6 +140,24 @@ pub struct StatusReport {
     /// The static recording in progress (`record_static`), absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
+    /// The run open now (`ctl run start` .. `ctl run end`), `null` if none.
+    #[serde(default)]
+    pub open_run: Option<OpenRunStatus>,
+}
+
+/// The open run, as `status` reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OpenRunStatus {
+    /// The hole.
+    pub hole_id: String,
+    /// The run (`1`, `2`, ... per hole).
+    pub run_id: String,
+    /// In-run (depths increasing) or out-run (decreasing).
+    pub direction: crate::hole::RunDirection,
+    /// Accepted stations of the run so far (repeats included).
+    pub stations: usize,
+    /// Depth of the newest accepted station, metres along hole (`null` before the first).
+    pub last_depth_m: Option<f64>,
 }
 
 /// The link to the sonde, as `status` reports it.
@@ -363,6 +381,13 @@ mod tests {
             }),
             uptime_s: 12.0,
             static_recording: None,
+            open_run: Some(OpenRunStatus {
+                hole_id: "BH-7".into(),
+                run_id: "2".into(),
+                direction: crate::hole::RunDirection::Out,
+                stations: 3,
+                last_depth_m: Some(120.0),
+            }),
         }
     }
 

@@ -12,7 +12,7 @@ use super::reload::Reloaded;
 use super::service::Service;
 use crate::control::events::LinkState;
 use crate::control::{
-    DaemonState, LinkStatus, Reply, ReplyBody, Request, ResultSummary, StatusReport,
+    DaemonState, LinkStatus, OpenRunStatus, Reply, ReplyBody, Request, ResultSummary, StatusReport,
 };
 use crate::journal::Record;
 use crate::sequencer::Phase;
@@ -35,7 +35,7 @@ impl Service {
             }
             Request::Survey(survey) => {
                 let pending = self.pending_station_depths();
-                let station = match self.holes.check_station(
+                let station = match self.sink.holes().check_station(
                     survey.depth_m,
                     survey.repeat,
                     &pending,
@@ -126,7 +126,7 @@ impl Service {
             }
             Request::RunStart(start) => {
                 let time_utc = crate::journal::format_utc(time::OffsetDateTime::now_utc());
-                let answer = match self.holes.start(&start, &self.run_stamp(&time_utc)) {
+                let answer = match self.sink.holes().start(&start, &self.run_stamp(&time_utc)) {
                     Err(refusal) => Reply::Error(refusal.to_string()),
                     Ok(record) => self.journal_run(&record),
                 };
@@ -135,7 +135,7 @@ impl Service {
             Request::RunEnd => {
                 let pending = self.pending_station_depths().len();
                 let time_utc = crate::journal::format_utc(time::OffsetDateTime::now_utc());
-                let answer = match self.holes.end(pending, &self.run_stamp(&time_utc)) {
+                let answer = match self.sink.holes().end(pending, &self.run_stamp(&time_utc)) {
                     Err(refusal) => Reply::Error(refusal.to_string()),
                     Ok(record) => self.journal_run(&record),
                 };
@@ -150,7 +150,7 @@ impl Service {
 
     /// Depths of the open run's stations queued or running (they count as taken).
     fn pending_station_depths(&self) -> Vec<f64> {
-        let Some(open) = self.holes.open() else { return Vec::new() };
+        let Some(open) = self.sink.holes().open() else { return Vec::new() };
         let ours = |job: &&super::jobs::Job| {
             job.station
                 .as_ref()
@@ -170,11 +170,10 @@ impl Service {
         }
     }
 
-    /// Journals a run record and, once it is durable, takes it into the book.
+    /// Journals a run record (once durable, the sink takes it into the book).
     fn journal_run(&mut self, record: &crate::journal::RunRecord) -> Reply {
         match self.sink.append_run(record) {
             Ok(json) => {
-                self.holes.apply(record);
                 info!(
                     hole_id = %record.hole_id,
                     run_id = %record.run_id,
@@ -244,6 +243,13 @@ impl Service {
                 .as_ref()
                 .and_then(|r| r.static_recording.as_ref())
                 .map(|recording| recording.progress.clone()),
+            open_run: self.sink.holes().open().map(|open| OpenRunStatus {
+                hole_id: open.hole.id.clone(),
+                run_id: open.run_id.clone(),
+                direction: open.direction,
+                stations: open.depths_m.len(),
+                last_depth_m: open.depths_m.last().copied(),
+            }),
         }
     }
 }

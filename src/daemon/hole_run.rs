@@ -8,6 +8,8 @@
 
 use std::collections::BTreeMap;
 
+use serde::{Deserialize, Serialize};
+
 use crate::control::RunStartRequest;
 use crate::hole::hole_file::parse_hole_file;
 use crate::hole::{Hole, RunDirection};
@@ -118,7 +120,7 @@ pub(crate) enum RunRefusal {
 }
 
 /// The run open now.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub(crate) struct OpenRun {
     /// The hole as defined at the run's start.
     pub(crate) hole: Hole,
@@ -144,11 +146,20 @@ impl OpenRun {
 }
 
 /// Every hole the journal defines (its newest definition), how many runs each has had, and the
-/// open run.
-#[derive(Debug, Clone, PartialEq, Default)]
+/// open run. Serialised as such into the journal's hole index (`super::hole_index`).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub(crate) struct HoleBook {
-    holes: BTreeMap<String, (Hole, u32)>,
+    holes: BTreeMap<String, KnownHole>,
     open: Option<OpenRun>,
+}
+
+/// A hole of the book.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct KnownHole {
+    /// Its newest definition.
+    hole: Hole,
+    /// Runs started in it so far (the next is run `runs + 1`).
+    runs: u32,
 }
 
 /// What a run record is stamped with besides the run.
@@ -173,36 +184,45 @@ fn direction_name(direction: RunDirection) -> &'static str {
 }
 
 impl HoleBook {
-    /// The holes and the open run of a journal read back: run records in file order, and the
-    /// accepted stations of the run left open.
+    /// The holes and the open run of a journal read back whole.
     pub(crate) fn from_journal(read: &JournalRead) -> Self {
         let mut book = HoleBook::default();
-        for run in &read.runs {
-            book.apply(run);
-        }
-        if let Some(open) = &mut book.open {
-            open.depths_m = read
-                .records
-                .iter()
-                .filter(|r| r.status == Status::Accepted)
-                .filter(|r| {
-                    r.station
-                        .as_ref()
-                        .is_some_and(|s| s.hole_id == open.hole.id && s.run_id == open.run_id)
-                })
-                .filter_map(|r| r.depth_m)
-                .collect();
-        }
+        book.extend(read);
         book
+    }
+
+    /// Takes in the lines of a journal that follow those the book already holds: their run
+    /// records in file order, then the accepted stations of the run open after them (a station
+    /// of a run comes after its start, so the order between the two kinds does not matter).
+    pub(crate) fn extend(&mut self, read: &JournalRead) {
+        for run in &read.runs {
+            self.apply(run);
+        }
+        if let Some(open) = &mut self.open {
+            open.depths_m.extend(
+                read.records
+                    .iter()
+                    .filter(|r| r.status == Status::Accepted)
+                    .filter(|r| {
+                        r.station
+                            .as_ref()
+                            .is_some_and(|s| s.hole_id == open.hole.id && s.run_id == open.run_id)
+                    })
+                    .filter_map(|r| r.depth_m),
+            );
+        }
     }
 
     /// Takes a journaled run record into the book.
     pub(crate) fn apply(&mut self, run: &RunRecord) {
         match run.run_event {
             RunEvent::Start => {
-                let entry = self.holes.entry(run.hole_id.clone()).or_insert((run.hole.clone(), 0));
-                entry.0 = run.hole.clone();
-                entry.1 += 1;
+                let entry = self
+                    .holes
+                    .entry(run.hole_id.clone())
+                    .or_insert(KnownHole { hole: run.hole.clone(), runs: 0 });
+                entry.hole = run.hole.clone();
+                entry.runs += 1;
                 self.open = Some(OpenRun {
                     hole: run.hole.clone(),
                     run_id: run.run_id.clone(),
@@ -255,7 +275,7 @@ impl HoleBook {
                 hole
             }
             None => match known {
-                Some((hole, _)) => hole.clone(),
+                Some(known) => known.hole.clone(),
                 None => {
                     let names: Vec<&str> = self.holes.keys().map(String::as_str).collect();
                     return Err(RunRefusal::UnknownHole {
@@ -265,7 +285,7 @@ impl HoleBook {
                 }
             },
         };
-        let runs = known.map_or(0, |(_, n)| *n);
+        let runs = known.map_or(0, |k| k.runs);
         Ok(RunRecord {
             record_version: RECORD_VERSION,
             run_event: RunEvent::Start,

@@ -45,8 +45,6 @@ pub(super) struct Service {
     /// A reloaded configuration waiting for the survey in progress to end.
     pub(super) pending_settings: Option<Settings>,
     pub(super) sink: JournalSink,
-    /// The holes the journal defines and the open run.
-    pub(super) holes: super::hole_run::HoleBook,
     /// Host time zero of the pure cores' `at` parameters.
     pub(super) origin: Instant,
     pub(super) connection: Connection,
@@ -73,18 +71,18 @@ pub(crate) async fn run(
     // The journal is opened and read back on a thread of its own while this task still
     // answers SIGTERM/SIGINT: a journal on a stalled filesystem (a hung NFS server, a file
     // under another process's lease) must not make the daemon unstoppable.
-    let (sink, holes) = tokio::select! {
+    let sink = tokio::select! {
         opened = open_journal(&settings.journal_path) => opened?,
         () = &mut shutdown => {
             info!(journal = %settings.journal_path.display(), "stopped while opening the journal");
             return Ok(if options.once { Outcome::Interrupted } else { Outcome::Stopped });
         }
     };
+    sink.save_index();
     let now = Instant::now();
     let jobs = JobQueue::new(settings.trigger_interval, now, sink.last_survey_serial());
     let mut service = Service {
         sink,
-        holes,
         pending_settings: None,
         origin: now,
         connection: Connection::new(LinkMonitor::new(settings.link_times(), Duration::ZERO)),
@@ -167,9 +165,7 @@ pub(crate) async fn run(
 /// [`JournalSink::open`] on a thread of its own. A plain thread rather than tokio's blocking
 /// pool: the runtime waits for its blocking tasks when it shuts down, and a thread stuck in
 /// `open` must not hold up the exit once the daemon is told to stop.
-async fn open_journal(
-    path: &std::path::Path,
-) -> Result<(JournalSink, super::hole_run::HoleBook), DaemonError> {
+async fn open_journal(path: &std::path::Path) -> Result<JournalSink, DaemonError> {
     let (tx, rx) = tokio::sync::oneshot::channel();
     let owned = path.to_owned();
     let spawned = std::thread::Builder::new().name("journal-open".into()).spawn(move || {

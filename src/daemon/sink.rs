@@ -1,13 +1,14 @@
 //! The journal sink: each attempt's raw files and journal record, written in that order, and
 //! the journal's health (`ok` describes the last write) and newest record for `status`/`last`.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde_json::Value;
 use tracing::{error, info, warn};
 
 use super::DaemonError;
 use super::attempts::AttemptReport;
+use super::hole_index::{self, BookSource};
 use super::hole_run::HoleBook;
 use super::progress;
 use super::raw;
@@ -16,12 +17,19 @@ use super::service::Service;
 use crate::control::JournalHealth;
 use crate::journal::{self, Journal, Record, RunRecord};
 
-/// The open journal, its health and its newest record.
+/// The open journal, its health, its newest record and its holes.
 pub(super) struct JournalSink {
     journal: Journal,
+    /// Where it is (its hole index lies beside it).
+    path: PathBuf,
     health: JournalHealth,
     /// The newest record, read back at start and replaced by each append.
     last_record: Option<Record>,
+    /// The holes and the open run, as the journal's records make them.
+    holes: HoleBook,
+    /// The book was read from the journal (not defaulted after a read error): only then may
+    /// the index claim to describe the journal.
+    holes_read: bool,
 }
 
 fn fresh_health(path: &Path) -> JournalHealth {
@@ -59,44 +67,99 @@ fn refuse_non_regular(path: &Path) -> Result<(), DaemonError> {
 }
 
 impl JournalSink {
-    /// Opens (or creates) the journal at `path` and reads its newest record back; a journal
-    /// that cannot be read back still opens (with a warning), one that cannot be opened not.
-    /// Also returns the holes and the open run the journal holds.
-    pub(super) fn open(path: &Path) -> Result<(Self, HoleBook), DaemonError> {
+    /// Opens (or creates) the journal at `path`, reads its newest record back from its end and
+    /// its holes and open run from its hole index (`super::hole_index`) and the lines after it,
+    /// so a start reads a bounded tail of a journal of any size; only without a usable index is
+    /// the whole journal read, once. A journal that cannot be read back still opens (with a
+    /// warning), one that cannot be opened not.
+    pub(super) fn open(path: &Path) -> Result<Self, DaemonError> {
         refuse_non_regular(path)?;
         let journal = Journal::open(path)?;
-        let (last_record, holes) = match journal::read_journal(path) {
-            Ok(mut read) => {
-                for (line, reason) in &read.skipped {
-                    warn!(journal = %path.display(), line, "journal line skipped: {reason}");
+        let last_record = match journal::read_last_record(path) {
+            Ok(tail) => {
+                for (offset, reason) in &tail.skipped {
+                    warn!(journal = %path.display(), offset, "journal line skipped: {reason}");
                 }
-                let holes = HoleBook::from_journal(&read);
-                if let Some(open) = holes.open() {
-                    info!(
-                        hole_id = %open.hole.id,
-                        run_id = %open.run_id,
-                        stations = open.depths_m.len(),
-                        "run left open in the journal: still open"
+                if tail.gave_up {
+                    warn!(
+                        journal = %path.display(),
+                        bytes = tail.bytes_read,
+                        "no survey record in the journal's last bytes: `last` starts empty"
                     );
                 }
-                let last = read.records.pop();
-                (last, holes)
+                tail.last
             }
             Err(err) => {
                 warn!("{err}");
-                (None, HoleBook::default())
+                None
             }
         };
-        Ok((Self { journal, health: fresh_health(path), last_record }, holes))
+        let mut holes_read = true;
+        let holes = match hole_index::load(path) {
+            Ok(loaded) => {
+                for (line, reason) in &loaded.skipped {
+                    warn!(journal = %path.display(), line, "journal line skipped: {reason}");
+                }
+                match &loaded.source {
+                    BookSource::Index { later_lines } => info!(
+                        journal = %path.display(),
+                        bytes_read = loaded.journal_bytes_read,
+                        later_lines,
+                        "holes and open run read from the journal's hole index"
+                    ),
+                    BookSource::Rebuilt(why) => info!(
+                        journal = %path.display(),
+                        bytes_read = loaded.journal_bytes_read,
+                        "holes and open run rebuilt from the whole journal: {why}"
+                    ),
+                }
+                loaded.book
+            }
+            Err(err) => {
+                warn!("{err}: the holes and any open run are unknown until a restart reads it");
+                holes_read = false;
+                HoleBook::default()
+            }
+        };
+        if let Some(open) = holes.open() {
+            info!(
+                hole_id = %open.hole.id,
+                run_id = %open.run_id,
+                stations = open.depths_m.len(),
+                "run left open in the journal: still open"
+            );
+        }
+        let path = path.to_owned();
+        Ok(Self { journal, health: fresh_health(&path), path, last_record, holes, holes_read })
     }
 
-    /// Appends and fsyncs a run record; unlike a survey's, a run that is not durable does not
-    /// happen (the caller changes nothing on `Err`). Returns it as JSON, as journaled.
+    /// The holes the journal defines and the open run.
+    pub(super) fn holes(&self) -> &HoleBook {
+        &self.holes
+    }
+
+    /// Rewrites the hole index so it describes the journal as it now ends: after each durable
+    /// record, and once after the start (by the loop, not the journal-open thread, which a
+    /// stop abandons mid-write). A failure costs the next start a longer read, nothing else.
+    pub(super) fn save_index(&self) {
+        if !self.holes_read {
+            return;
+        }
+        if let Err(err) = hole_index::save(&self.path, &self.holes) {
+            warn!("{err}; the next start reads the journal from the index's end or whole");
+        }
+    }
+
+    /// Appends and fsyncs a run record and takes it into the holes; unlike a survey's, a run
+    /// that is not durable does not happen (nothing changes on `Err`). Returns it as JSON, as
+    /// journaled.
     pub(super) fn append_run(&mut self, record: &RunRecord) -> Result<Value, String> {
         match self.journal.append_run(record) {
             Ok(()) => {
                 self.health.ok = true;
                 self.health.records_written += 1;
+                self.holes.apply(record);
+                self.save_index();
                 Ok(serde_json::to_value(record).unwrap_or(Value::Null))
             }
             Err(err) => {
@@ -119,6 +182,7 @@ impl JournalSink {
         match Journal::open(path) {
             Ok(journal) => {
                 self.journal = journal;
+                self.path = path.to_owned();
                 self.health = fresh_health(path);
             }
             Err(err) => error!("cannot open the new journal, keeping the old one: {err}"),
@@ -143,10 +207,18 @@ impl JournalSink {
     }
 
     /// Appends and fsyncs `record`; a failed write is logged and counted, and the record is
-    /// still the newest one in memory.
+    /// still the newest one in memory (an accepted station of the open run counts in memory
+    /// too, as the operator was told it was taken).
     fn append(&mut self, survey_id: &str, record: Record) {
+        if let (journal::Status::Accepted, Some(station), Some(depth_m)) =
+            (record.status, &record.station, record.depth_m)
+        {
+            self.holes.station_accepted(station, depth_m);
+        }
         match self.journal.append(&record) {
             Ok(()) => {
+                // Only a durable record moves the index: it must describe the journal.
+                self.save_index();
                 // `ok` describes the last write (the `status` contract): a disk that recovers
                 // shows healthy again, with the old error still in `last_error`.
                 if !self.health.ok {
@@ -230,11 +302,6 @@ impl Service {
         let mut record = record::build(&meta, &report, &time_utc, raw_refs);
         record.static_recording = running.static_recording.as_ref().map(|r| r.progress.clone());
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
-        if let (journal::Status::Accepted, Some(station), Some(depth_m)) =
-            (record.status, &record.station, record.depth_m)
-        {
-            self.holes.station_accepted(station, depth_m);
-        }
         running.last_record = Some(record.clone());
         self.sink.append(&id, record);
     }

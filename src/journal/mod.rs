@@ -19,7 +19,7 @@ pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;
 
-pub(crate) use read::JournalRead;
+pub(crate) use read::{JournalRead, read_journal_from};
 pub use read::{TailRead, read_journal, read_last_record};
 pub(crate) use record::{HoleAngleFields, PositionRecord, format_utc};
 pub use record::{QcFlag, RECORD_VERSION, Record, StationRun, Status};

@@ -36,7 +36,32 @@ impl JournalRead {
 /// [`JournalRead::skipped`].
 pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
     let read_error = |source| JournalError::Read { path: path.to_owned(), source };
-    let mut reader = BufReader::new(File::open(path).map_err(read_error)?);
+    read_lines(BufReader::new(File::open(path).map_err(read_error)?), path)
+}
+
+/// Reads the records of the journal at `path` from byte `from` (the start of a line) to its
+/// end, if that is at most `max_bytes`: `Ok(None)` if there is more (nothing is read then).
+/// Line numbers in [`JournalRead::skipped`] count from `from`.
+pub(crate) fn read_journal_from(
+    path: &Path,
+    from: u64,
+    max_bytes: u64,
+) -> Result<Option<JournalRead>, JournalError> {
+    use std::io::{Seek, SeekFrom};
+    let read_error = |source| JournalError::Read { path: path.to_owned(), source };
+    let mut file = File::open(path).map_err(read_error)?;
+    let length = file.metadata().map_err(read_error)?.len();
+    let rest = length.saturating_sub(from);
+    if rest > max_bytes {
+        return Ok(None);
+    }
+    file.seek(SeekFrom::Start(from)).map_err(read_error)?;
+    read_lines(BufReader::new(file.take(rest)), path).map(Some)
+}
+
+/// Every record of `reader`'s lines (`path` names it in errors).
+fn read_lines(mut reader: impl BufRead, path: &Path) -> Result<JournalRead, JournalError> {
+    let read_error = |source| JournalError::Read { path: path.to_owned(), source };
     let mut result = JournalRead { records: Vec::new(), runs: Vec::new(), skipped: Vec::new() };
     let mut line = Vec::new();
     let mut line_no = 0;
@@ -236,32 +261,9 @@ mod tests {
 
     /// A small record whose survey id carries `n`; `label_bytes` pads it to a chosen length.
     fn record(n: usize, label_bytes: usize) -> Record {
-        Record {
-            record_version: crate::journal::RECORD_VERSION,
-            survey_id: format!("20261214T011530Z-{n:04}"),
-            time_utc: "2026-12-14T01:15:30Z".into(),
-            attempt: 1,
-            max_attempts: 1,
-            status: Status::Failed,
-            error: Some("motor fault".into()),
-            label: Some("x".repeat(label_bytes)),
-            depth_m: None,
-            device: None,
-            device_path: "/dev/ttyUSB0".into(),
-            config_digest: "d".into(),
-            positions: Vec::new(),
-            qc: Vec::new(),
-            raw_samples_path: None,
-            raw_capture_path: None,
-            static_recording: None,
-            station: None,
-            hole_angles: None,
-            cycles: None,
-            survey_s: None,
-            target_sigma_heading_deg: None,
-            target_met: None,
-            solution: None,
-        }
+        let mut record = Record::for_test(&format!("20261214T011530Z-{n:04}"), Status::Failed);
+        record.label = Some("x".repeat(label_bytes));
+        record
     }
 
     fn line(record: &Record) -> Vec<u8> {

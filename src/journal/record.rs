@@ -372,6 +372,39 @@ fn f64_or_nan<'de, D: Deserializer<'de>>(deserializer: D) -> Result<f64, D::Erro
 }
 
 #[cfg(test)]
+impl Record {
+    /// A record of no survey in particular (no positions, no solution), for tests.
+    pub(crate) fn for_test(survey_id: &str, status: Status) -> Record {
+        Record {
+            record_version: RECORD_VERSION,
+            survey_id: survey_id.into(),
+            time_utc: "2026-12-14T01:15:30Z".into(),
+            attempt: 1,
+            max_attempts: 1,
+            status,
+            error: (status != Status::Accepted).then(|| "motor fault".into()),
+            label: None,
+            depth_m: None,
+            device: None,
+            device_path: "/dev/ttyUSB0".into(),
+            config_digest: "d".into(),
+            positions: Vec::new(),
+            qc: Vec::new(),
+            raw_samples_path: None,
+            raw_capture_path: None,
+            static_recording: None,
+            station: None,
+            hole_angles: None,
+            cycles: None,
+            survey_s: None,
+            target_sigma_heading_deg: None,
+            target_met: None,
+            solution: None,
+        }
+    }
+}
+
+#[cfg(test)]
 mod tests {
     use super::*;
 

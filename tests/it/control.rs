@@ -52,6 +52,7 @@ fn status_report(survey_count: u64) -> StatusReport {
         last_result: None,
         uptime_s: 1.0,
         static_recording: None,
+        open_run: None,
     }
 }
 
