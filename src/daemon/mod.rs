@@ -132,15 +132,6 @@ pub enum DaemonError {
     /// The journal could not be opened.
     #[error(transparent)]
     Journal(#[from] crate::journal::JournalError),
-    /// Something other than a regular file is at the journal path (a FIFO would block the
-    /// start for ever, a device like /dev/full never ends a read).
-    #[error("journal {path}: is {kind}, not a regular file")]
-    JournalNotAFile {
-        /// The journal path.
-        path: std::path::PathBuf,
-        /// What is there: "a FIFO", "a directory", ...
-        kind: &'static str,
-    },
     /// The thread opening the journal died without an answer.
     #[error("journal {}: opening it failed unexpectedly (the thread opening it panicked)", path.display())]
     JournalOpenPanicked {

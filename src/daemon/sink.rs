@@ -45,25 +45,10 @@ fn fresh_health(path: &Path) -> JournalHealth {
 /// Refuses a journal path that exists and is not a regular file (symlinks followed), before
 /// anything opens it.
 fn refuse_non_regular(path: &Path) -> Result<(), DaemonError> {
-    use std::os::unix::fs::FileTypeExt;
-    let Ok(metadata) = std::fs::metadata(path) else { return Ok(()) };
-    let kind = metadata.file_type();
-    let kind = if kind.is_file() {
-        return Ok(());
-    } else if kind.is_dir() {
-        "a directory"
-    } else if kind.is_fifo() {
-        "a FIFO"
-    } else if kind.is_char_device() {
-        "a character device"
-    } else if kind.is_block_device() {
-        "a block device"
-    } else if kind.is_socket() {
-        "a socket"
-    } else {
-        "something else"
-    };
-    Err(DaemonError::JournalNotAFile { path: path.to_owned(), kind })
+    match journal::not_a_regular_file(path) {
+        Some(kind) => Err(journal::JournalError::NotAFile { path: path.to_owned(), kind }.into()),
+        None => Ok(()),
+    }
 }
 
 impl JournalSink {

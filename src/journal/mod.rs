@@ -19,7 +19,7 @@ pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;
 
-pub(crate) use read::{JournalRead, read_journal_from};
+pub(crate) use read::{JournalRead, not_a_regular_file, read_journal_from};
 pub use read::{TailRead, read_journal, read_last_record};
 pub(crate) use record::{HoleAngleFields, PositionRecord, format_utc};
 pub use record::{QcFlag, RECORD_VERSION, Record, StationRun, Status};
@@ -63,6 +63,14 @@ pub enum JournalError {
     /// A record could not be turned into JSON.
     #[error("journal: cannot serialise record: {0}")]
     Serialize(#[from] serde_json::Error),
+    /// The journal path is a FIFO, a device, a directory...: never read.
+    #[error("journal {}: is {kind}, not a regular file", path.display())]
+    NotAFile {
+        /// The journal path.
+        path: PathBuf,
+        /// What is there: "a FIFO", "a directory", ...
+        kind: &'static str,
+    },
     /// The journal could not be read.
     #[error("journal {}: cannot read: {source}", path.display())]
     Read {

@@ -35,8 +35,7 @@ impl JournalRead {
 /// open or read the file is an error; bad lines are skipped and listed in
 /// [`JournalRead::skipped`].
 pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
-    let read_error = |source| JournalError::Read { path: path.to_owned(), source };
-    read_lines(BufReader::new(File::open(path).map_err(read_error)?), path)
+    read_lines(BufReader::new(open_regular(path)?), path)
 }
 
 /// Reads the records of the journal at `path` from byte `from` (the start of a line) to its
@@ -49,7 +48,7 @@ pub(crate) fn read_journal_from(
 ) -> Result<Option<JournalRead>, JournalError> {
     use std::io::{Seek, SeekFrom};
     let read_error = |source| JournalError::Read { path: path.to_owned(), source };
-    let mut file = File::open(path).map_err(read_error)?;
+    let mut file = open_regular(path)?;
     let length = file.metadata().map_err(read_error)?.len();
     let rest = length.saturating_sub(from);
     if rest > max_bytes {
@@ -57,6 +56,47 @@ pub(crate) fn read_journal_from(
     }
     file.seek(SeekFrom::Start(from)).map_err(read_error)?;
     read_lines(BufReader::new(file.take(rest)), path).map(Some)
+}
+
+/// What `path` is if it exists and is no regular file ("a FIFO", "a directory", ...),
+/// symlinks followed: a FIFO blocks an open for ever, a device like /dev/full never ends a read.
+pub(crate) fn not_a_regular_file(path: &Path) -> Option<&'static str> {
+    use std::os::unix::fs::FileTypeExt;
+    let kind = std::fs::metadata(path).ok()?.file_type();
+    Some(if kind.is_file() {
+        return None;
+    } else if kind.is_dir() {
+        "a directory"
+    } else if kind.is_fifo() {
+        "a FIFO"
+    } else if kind.is_char_device() {
+        "a character device"
+    } else if kind.is_block_device() {
+        "a block device"
+    } else if kind.is_socket() {
+        "a socket"
+    } else {
+        "something else"
+    })
+}
+
+/// Opens the journal at `path` for reading, refusing what is no regular file; non-blocking, so
+/// a FIFO put there after the check fails instead of hanging the open.
+fn open_regular(path: &Path) -> Result<File, JournalError> {
+    use std::os::unix::fs::OpenOptionsExt;
+    let not_a_file = |kind| JournalError::NotAFile { path: path.to_owned(), kind };
+    if let Some(kind) = not_a_regular_file(path) {
+        return Err(not_a_file(kind));
+    }
+    let file = std::fs::OpenOptions::new()
+        .read(true)
+        .custom_flags(nix::libc::O_NONBLOCK)
+        .open(path)
+        .map_err(|source| JournalError::Read { path: path.to_owned(), source })?;
+    match file.metadata() {
+        Ok(metadata) if !metadata.is_file() => Err(not_a_file("something else")),
+        _ => Ok(file),
+    }
 }
 
 /// Every record of `reader`'s lines (`path` names it in errors).
@@ -117,7 +157,7 @@ pub struct TailRead {
 /// open or read the file is an error.
 pub fn read_last_record(path: &Path) -> Result<TailRead, JournalError> {
     let read_error = |source| JournalError::Read { path: path.to_owned(), source };
-    let file = File::open(path).map_err(read_error)?;
+    let file = open_regular(path)?;
     let length = file.metadata().map_err(read_error)?.len();
     let mut tail = TailRead { last: None, skipped: Vec::new(), bytes_read: 0, gave_up: false };
     // Bytes [cursor, ..) are examined, except `carry`: the start of the line that begins

@@ -1178,3 +1178,45 @@ fn tool_axis_and_qc_thresholds_are_read_and_a_bad_mounting_is_located() {
     assert!(message.starts_with("site.toml:4:"), "no line in {message:?}");
     assert!(message.contains("up-hole") && message.contains("down-hole"), "{message}");
 }
+
+/// The offline journal readers (`journal`, `hole --journal`) refuse a path that is no regular
+/// file, naming it, with exit 2: before, a FIFO blocked the open for ever and /dev/full was
+/// read at 100 % CPU for ever (fault 4, for the readers the daemon's start check did not cover).
+#[test]
+fn journal_readers_refuse_what_is_not_a_regular_file() {
+    use std::process::{Command, Stdio};
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("fifo");
+    nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::from_bits_truncate(0o600)).unwrap();
+    for (journal, kind) in [
+        (fifo.as_path(), "a FIFO"),
+        (Path::new("/dev/full"), "a character device"),
+        (dir.path(), "a directory"),
+    ] {
+        for args in [&["journal", "--journal"][..], &["hole", "--hole", "H", "--journal"][..]] {
+            let mut child = Command::new(crate::common::BIN)
+                .args(args)
+                .arg(journal)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let exited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                crate::common::wait_for("the reader to refuse", || child.try_wait().unwrap())
+            }));
+            if exited.is_err() {
+                let _ = child.kill();
+                let _ = child.wait();
+                panic!("{args:?} {journal:?}: did not exit");
+            }
+            let output = child.wait_with_output().unwrap();
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert_eq!(output.status.code(), Some(2), "{args:?} {journal:?}: {stderr}");
+            assert!(
+                stderr.contains(kind) && stderr.contains("not a regular file"),
+                "{args:?} {journal:?}: {stderr}"
+            );
+        }
+    }
+}
