@@ -11,6 +11,7 @@ pub mod config;
 pub mod control;
 pub mod daemon;
 pub(crate) mod device;
+pub(crate) mod file_kind;
 pub mod hole;
 pub mod journal;
 pub(crate) mod logging;

@@ -199,23 +199,7 @@ fn read_line(
 
 /// What is at `path` if it is not a socket (`None` for a socket or what cannot be inspected).
 fn what_is_at(path: &Path) -> Option<&'static str> {
-    use std::os::unix::fs::FileTypeExt;
-    let kind = std::fs::metadata(path).ok()?.file_type();
-    Some(if kind.is_socket() {
-        return None;
-    } else if kind.is_file() {
-        "a regular file"
-    } else if kind.is_dir() {
-        "a directory"
-    } else if kind.is_char_device() {
-        "a character device"
-    } else if kind.is_block_device() {
-        "a block device"
-    } else if kind.is_fifo() {
-        "a FIFO"
-    } else {
-        "not a socket"
-    })
+    crate::file_kind::file_kind(path).filter(|kind| *kind != "a socket")
 }
 
 fn classify(path: &Path, source: io::Error, timeout: Option<Duration>) -> ClientError {

@@ -61,23 +61,7 @@ pub(crate) fn read_journal_from(
 /// What `path` is if it exists and is no regular file ("a FIFO", "a directory", ...),
 /// symlinks followed: a FIFO blocks an open for ever, a device like /dev/full never ends a read.
 pub(crate) fn not_a_regular_file(path: &Path) -> Option<&'static str> {
-    use std::os::unix::fs::FileTypeExt;
-    let kind = std::fs::metadata(path).ok()?.file_type();
-    Some(if kind.is_file() {
-        return None;
-    } else if kind.is_dir() {
-        "a directory"
-    } else if kind.is_fifo() {
-        "a FIFO"
-    } else if kind.is_char_device() {
-        "a character device"
-    } else if kind.is_block_device() {
-        "a block device"
-    } else if kind.is_socket() {
-        "a socket"
-    } else {
-        "something else"
-    })
+    crate::file_kind::file_kind(path).filter(|kind| *kind != "a regular file")
 }
 
 /// Opens the journal at `path` for reading, refusing what is no regular file; non-blocking, so

@@ -371,10 +371,12 @@ fn f64_or_nan<'de, D: Deserializer<'de>>(deserializer: D) -> Result<f64, D::Erro
     Ok(Option::<f64>::deserialize(deserializer)?.unwrap_or(f64::NAN))
 }
 
-#[cfg(test)]
 impl Record {
-    /// A record of no survey in particular (no positions, no solution), for tests.
-    pub(crate) fn for_test(survey_id: &str, status: Status) -> Record {
+    /// A record of no survey in particular (no positions, no solution; failed ones say "motor
+    /// fault"): a fixture for the crate's and the integration tests' journals, never journaled
+    /// by the daemon (only `daemon::record::build` makes its records).
+    #[doc(hidden)]
+    pub fn for_test(survey_id: &str, status: Status) -> Record {
         Record {
             record_version: RECORD_VERSION,
             survey_id: survey_id.into(),

@@ -1263,11 +1263,12 @@ fn ctl_names_a_non_socket_path_and_an_out_of_range_timeout() {
 }
 
 /// A journal path that is not a regular file (a FIFO, which blocks an open for ever; a device
-/// like /dev/full, whose read never ends; a directory) is refused at start with a clear error.
+/// like /dev/full, whose read never ends; a directory) is refused with a clear error and exit
+/// 2: at the daemon's start, and by the offline readers `journal` and `hole --journal` (which
+/// before ran until killed: the FIFO blocked, /dev/full spun at 100 % CPU).
 #[test]
-fn a_journal_that_is_not_a_regular_file_is_refused_at_start() {
+fn a_journal_that_is_not_a_regular_file_is_refused_by_the_daemon_and_the_readers() {
     use crate::common::daemon::{FAST_SURVEY, daemon_config};
-    use crate::common::wait_for;
     use std::process::Stdio;
     let dir = tempfile::tempdir().unwrap();
     let fifo = dir.path().join("fifo");
@@ -1275,36 +1276,35 @@ fn a_journal_that_is_not_a_regular_file_is_refused_at_start() {
     let config = dir.path().join("northfinder.toml");
     std::fs::write(&config, daemon_config(dir.path(), &dir.path().join("no-sonde"), FAST_SURVEY))
         .unwrap();
+    let config = config.to_str().unwrap();
+    let commands: [&[&str]; 3] = [
+        &["run", "--once", "--config", config, "--journal"],
+        &["journal", "--journal"],
+        &["hole", "--hole", "H", "--journal"],
+    ];
     for (journal, kind) in [
         (fifo.as_path(), "a FIFO"),
         (Path::new("/dev/full"), "a character device"),
         (dir.path(), "a directory"),
     ] {
-        let mut child = Command::new(BIN)
-            .args(["run", "--once", "--config"])
-            .arg(&config)
-            .arg("--journal")
-            .arg(journal)
-            .stdin(Stdio::null())
-            .stdout(Stdio::null())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
-        let exited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            wait_for("the daemon to refuse the journal", || child.try_wait().unwrap())
-        }));
-        if exited.is_err() {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("{journal:?}: the daemon did not exit");
+        for args in commands {
+            let child = Command::new(BIN)
+                .args(args)
+                .arg(journal)
+                .stdin(Stdio::null())
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let output =
+                crate::common::output_within(child, &format!("{args:?} {journal:?}: did not exit"));
+            let stderr = String::from_utf8_lossy(&output.stderr);
+            assert_eq!(output.status.code(), Some(2), "{args:?} {journal:?}: {stderr}");
+            assert!(
+                stderr.contains(kind) && stderr.contains("not a regular file"),
+                "{args:?} {journal:?}: {stderr}"
+            );
         }
-        let output = child.wait_with_output().unwrap();
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{journal:?}: {stderr}");
-        assert!(
-            stderr.contains(kind) && stderr.contains("not a regular file"),
-            "{journal:?}: {stderr}"
-        );
     }
 }
 
@@ -1315,37 +1315,14 @@ mod journal_start {
     use super::*;
     use crate::common::daemon::{FAST_SURVEY, daemon_config};
     use crate::common::wait_for;
-    use northfinder::journal::{RECORD_VERSION, Record, Status};
+    use northfinder::journal::{Record, Status};
     use std::os::fd::AsRawFd;
     use std::process::Stdio;
 
     fn record(survey_id: &str) -> Record {
-        Record {
-            record_version: RECORD_VERSION,
-            survey_id: survey_id.into(),
-            time_utc: "2026-12-14T01:15:30Z".into(),
-            attempt: 1,
-            max_attempts: 1,
-            status: Status::Failed,
-            error: Some("motor fault".into()),
-            label: Some("the newest".into()),
-            depth_m: None,
-            device: None,
-            device_path: "/dev/ttyUSB0".into(),
-            config_digest: "d".into(),
-            positions: Vec::new(),
-            qc: Vec::new(),
-            raw_samples_path: None,
-            raw_capture_path: None,
-            static_recording: None,
-            station: None,
-            hole_angles: None,
-            cycles: None,
-            survey_s: None,
-            target_sigma_heading_deg: None,
-            target_met: None,
-            solution: None,
-        }
+        let mut record = Record::for_test(survey_id, Status::Failed);
+        record.label = Some("the newest".into());
+        record
     }
 
     #[test]
@@ -1385,7 +1362,7 @@ mod journal_start {
             nix::libc::fcntl(leased.as_raw_fd(), nix::libc::F_SETLEASE, nix::libc::F_RDLCK)
         };
         assert_eq!(set, 0, "F_SETLEASE: {}", std::io::Error::last_os_error());
-        let mut child = Command::new(BIN)
+        let child = Command::new(BIN)
             .args(["run", "--config"])
             .arg(&config_path)
             .stdin(Stdio::null())
@@ -1405,15 +1382,10 @@ mod journal_start {
             nix::sys::signal::Signal::SIGTERM,
         )
         .unwrap();
-        let exited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            wait_for("the daemon to stop on SIGTERM", || child.try_wait().unwrap())
-        }));
-        if exited.is_err() {
-            let _ = child.kill();
-            let _ = child.wait();
-            panic!("SIGTERM did not stop a daemon whose journal open is stalled");
-        }
-        let output = child.wait_with_output().unwrap();
+        let output = crate::common::output_within(
+            child,
+            "SIGTERM did not stop a daemon whose journal open is stalled",
+        );
         let stderr = String::from_utf8_lossy(&output.stderr);
         assert_eq!(output.status.code(), Some(0), "{stderr}");
         assert!(stderr.contains("stopped while opening the journal"), "{stderr}");

@@ -23,3 +23,17 @@ pub fn wait_for<T>(what: &str, mut check: impl FnMut() -> Option<T>) -> T {
         std::thread::sleep(Duration::from_millis(20));
     }
 }
+
+/// Waits for `child` to exit and returns its output, or kills it and fails the test with
+/// `hung` if it has not exited within `HANG_S` (a hang must fail, not stall the suite).
+pub fn output_within(mut child: std::process::Child, hung: &str) -> std::process::Output {
+    let exited = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        wait_for("the process to exit", || child.try_wait().unwrap())
+    }));
+    if exited.is_err() {
+        let _ = child.kill();
+        let _ = child.wait();
+        panic!("{hung}");
+    }
+    child.wait_with_output().unwrap()
+}
