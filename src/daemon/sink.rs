@@ -27,9 +27,10 @@ pub(super) struct JournalSink {
     last_record: Option<Record>,
     /// The holes and the open run, as the journal's records make them.
     holes: HoleBook,
-    /// The book was read from the journal (not defaulted after a read error): only then may
-    /// the index claim to describe the journal.
-    holes_read: bool,
+    /// The book is what this journal's records make: not defaulted after a read error, no
+    /// accepted station lost to a failed write, no switch to another journal by a reload. Only
+    /// then may the index claim to describe the journal; otherwise the next start reads it.
+    book_is_journals: bool,
 }
 
 fn fresh_health(path: &Path) -> JournalHealth {
@@ -79,7 +80,7 @@ impl JournalSink {
                 None
             }
         };
-        let mut holes_read = true;
+        let mut book_is_journals = true;
         let holes = match hole_index::load(path) {
             Ok(loaded) => {
                 for (line, reason) in &loaded.skipped {
@@ -102,7 +103,7 @@ impl JournalSink {
             }
             Err(err) => {
                 warn!("{err}: the holes and any open run are unknown until a restart reads it");
-                holes_read = false;
+                book_is_journals = false;
                 HoleBook::default()
             }
         };
@@ -115,7 +116,14 @@ impl JournalSink {
             );
         }
         let path = path.to_owned();
-        Ok(Self { journal, health: fresh_health(&path), path, last_record, holes, holes_read })
+        Ok(Self {
+            journal,
+            health: fresh_health(&path),
+            path,
+            last_record,
+            holes,
+            book_is_journals,
+        })
     }
 
     /// The holes the journal defines and the open run.
@@ -127,7 +135,7 @@ impl JournalSink {
     /// record, and once after the start (by the loop, not the journal-open thread, which a
     /// stop abandons mid-write). A failure costs the next start a longer read, nothing else.
     pub(super) fn save_index(&self) {
-        if !self.holes_read {
+        if !self.book_is_journals {
             return;
         }
         if let Err(err) = hole_index::save(&self.path, &self.holes) {
@@ -167,6 +175,11 @@ impl JournalSink {
         match Journal::open(path) {
             Ok(journal) => {
                 self.journal = journal;
+                if self.path != path {
+                    // The holes in memory are the old journal's: the new one's index must not
+                    // claim them (its next start reads it).
+                    self.book_is_journals = false;
+                }
                 self.path = path.to_owned();
                 self.health = fresh_health(path);
             }
@@ -195,9 +208,9 @@ impl JournalSink {
     /// still the newest one in memory (an accepted station of the open run counts in memory
     /// too, as the operator was told it was taken).
     fn append(&mut self, survey_id: &str, record: Record) {
-        if let (journal::Status::Accepted, Some(station), Some(depth_m)) =
-            (record.status, &record.station, record.depth_m)
-        {
+        let station =
+            matches!(record.status, journal::Status::Accepted) && record.station.is_some();
+        if let (true, Some(station), Some(depth_m)) = (station, &record.station, record.depth_m) {
             self.holes.station_accepted(station, depth_m);
         }
         match self.journal.append(&record) {
@@ -214,6 +227,11 @@ impl JournalSink {
             }
             Err(err) => {
                 error!(survey_id = %survey_id, "journal write failed, record kept in memory only: {err}");
+                if station && self.book_is_journals {
+                    // The run counts the station, the journal does not have it.
+                    warn!(survey_id = %survey_id, "hole index no longer updated: the next start rebuilds the holes from the journal");
+                    self.book_is_journals = false;
+                }
                 self.health.ok = false;
                 self.health.write_errors += 1;
                 self.health.last_error = Some(err.to_string());
@@ -289,5 +307,45 @@ impl Service {
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
         running.last_record = Some(record.clone());
         self.sink.append(&id, record);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::control::{HoleFileText, RunStartRequest};
+    use crate::daemon::hole_run::RunStamp;
+
+    /// The index follows every durable record of its journal, and is left alone once the book
+    /// in memory is not that journal's (a reload to another journal).
+    #[test]
+    fn the_index_follows_the_journal_and_never_claims_another_journals_holes() {
+        let dir = tempfile::tempdir().unwrap();
+        let first = dir.path().join("a.jsonl");
+        let mut sink = JournalSink::open(&first).unwrap();
+        let request = RunStartRequest {
+            hole_id: "A".into(),
+            direction: crate::hole::RunDirection::In,
+            hole_file: Some(HoleFileText { name: "h.toml".into(), text: "id = \"A\"\n".into() }),
+        };
+        let stamp = RunStamp {
+            time_utc: "2026-12-16T00:00:00Z",
+            config_digest: "c",
+            calibration_digest: "k",
+            device: None,
+            qc: None,
+        };
+        let start = sink.holes().start(&request, &stamp).unwrap();
+        sink.append_run(&start).unwrap();
+        let reread = hole_index::load(&first).unwrap();
+        assert!(matches!(reread.source, BookSource::Index { later_lines: 0 }), "{reread:?}");
+        assert_eq!(&reread.book, sink.holes());
+
+        let second = dir.path().join("b.jsonl");
+        sink.reopen(&second);
+        sink.append("s-1", Record::for_test("s-1", journal::Status::Failed));
+        assert!(!hole_index::index_path(&second).exists(), "an index claiming a's holes for b");
+        let fresh = JournalSink::open(&second).unwrap();
+        assert!(fresh.holes().open().is_none(), "b's own book: no run");
     }
 }
