@@ -308,6 +308,16 @@ grep -q '"status":"aborted"' <<<"$last" && grep -q '"label":"stopped"' <<<"$last
     || fail "stop during a survey not journalled as aborted: $last"
 echo "ok: systemctl stop during a survey: journalled as aborted"
 
+# ------------------------------------------------------------------ hole index
+# The daemon keeps the holes beside the journal (docs/JOURNAL.md, "The hole index"), as its own
+# user, as private as the journal; the watchdog restart above read it instead of the journal.
+index=/var/lib/northfinder/journal.jsonl.holes.json
+[ "$(in_ct stat -c '%U:%G %a' "$index")" = "northfinder:northfinder 640" ] \
+    || fail "hole index: $(in_ct stat -c '%U:%G %a' "$index" 2>&1)"
+in_ct journalctl -u northfinder --no-pager -o cat | grep -q "read from the journal's hole index" \
+    || fail "no restart read the hole index"
+echo "ok: the hole index beside the journal (northfinder, 0640); restarts read it, not the whole journal"
+
 # ------------------------------------------------------------------ device cgroup
 # Enforced: a device node the unit does not list (/dev/fuse's 10:229, which any user may open,
 # here group dialout 0660 like a serial port) is refused to the daemon with EPERM, while user
