@@ -84,7 +84,8 @@ pub(crate) struct Args {
     /// Estimate a linear bias rate per sensor (3 more unknowns).
     #[arg(long)]
     pub(crate) estimate_drift: bool,
-    /// Settling time after each move, s (survey time and dwell mid-times).
+    /// Settling time after each index command (a repeated position's too), s (survey time and
+    /// dwell mid-times).
     #[arg(long, value_name = "S", default_value_t = 2.0)]
     pub(crate) settle_s: f64,
     /// Motor travel time per 90° of board rotation, s.
@@ -331,19 +332,17 @@ impl Args {
                 }
                 _ => None,
             };
-            let moves = sequence.windows(2).filter(|w| w[0] != w[1]).count() as f64;
-            let turned: f64 = sequence
-                .windows(2)
-                .map(|w| {
-                    (self.index_angles_deg[usize::from(w[1])]
-                        - self.index_angles_deg[usize::from(w[0])])
-                    .abs()
-                })
-                .sum();
+            let angles: Vec<f64> = sequence
+                .iter()
+                .map(|&p| self.index_angles_deg[usize::from(p)].to_radians())
+                .collect();
             let survey = dwell_s.map(|t| {
-                sequence.len() as f64 * t
-                    + moves * self.settle_s
-                    + turned / 90.0 * self.travel_time_per_90_deg_s
+                let timing = SurveyTiming {
+                    dwell_s: t,
+                    settle_s: self.settle_s,
+                    travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
+                };
+                timing.mid_times_s(&sequence, &angles).1
             });
             (acc, (3 * sequence.len()).saturating_sub(6) as u32, survey, required, None)
         };
@@ -573,7 +572,8 @@ mod tests {
     #[test]
     fn sequence_and_drift_flags_reach_the_fisher_bound() {
         // Issue 10: 0.152° at pitch 30 for 4 × 20 s, the same for the mirrored 8 × 10 s with
-        // drift rates; the latter takes three more moves (3 × (1.5 s + 2 s)).
+        // drift rates; the latter takes three more moves (3 × (1.5 s + 2 s)) and the settling
+        // after its repeated index (2 s).
         let four = report(&["--dwell-s", "20"]).unwrap();
         let mirrored =
             report(&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"])
@@ -581,7 +581,7 @@ mod tests {
         assert!((four.sigma.heading_deg - 0.152).abs() < 5e-4, "{}", four.sigma.heading_deg);
         assert!((mirrored.sigma.heading_deg / four.sigma.heading_deg - 1.0).abs() < 1e-9);
         assert_eq!((four.dof, mirrored.dof), (6, 15));
-        assert!((mirrored.survey_s.unwrap() - four.survey_s.unwrap() - 10.5).abs() < 1e-9);
+        assert!((mirrored.survey_s.unwrap() - four.survey_s.unwrap() - 12.5).abs() < 1e-9);
         // White noise through the general path: σ ∝ 1/√T, so the required dwell for half the
         // sigma is four times the dwell (independent of the bisection).
         let target = format!("{}", mirrored.sigma.heading_deg / 2.0);
@@ -613,7 +613,8 @@ mod tests {
     fn cycles_to_a_target_follow_the_white_bound() {
         // White noise, mirrored sequence with drift rates: k back-to-back cycles have k times
         // the information, so σ(k) = σ(1)/√k exactly; a target just above σ(3) needs 3 cycles,
-        // and their time is 3 cycles plus two returns from index 0 to 0 (no move).
+        // and their time is 3 cycles plus two returns from index 0 to 0 (no move, but the
+        // settling after the index command: the default 2 s).
         let one =
             report(&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"])
                 .unwrap();
@@ -629,7 +630,9 @@ mod tests {
         ])
         .unwrap();
         assert_eq!(r.required_cycles, Some(3), "{r:?}");
-        assert!((r.survey_to_target_s.unwrap() - 3.0 * one.survey_s.unwrap()).abs() < 1e-9);
+        assert!(
+            (r.survey_to_target_s.unwrap() - 3.0 * one.survey_s.unwrap() - 2.0 * 2.0).abs() < 1e-9
+        );
         // A cap shorter than three cycles: not reachable in cycles (the single longer dwell is).
         let cap = format!("{}", 2.5 * one.survey_s.unwrap());
         let r = report(&[

@@ -14,13 +14,15 @@ use super::gls::{self, GlsFit, GlsProblem, SurveyModel};
 use super::model::{self, earth_rate_local, predict_rows, sensing_rows};
 use super::{Capture, DwellTiming, IndexAverage, SolveError, SolverConfig};
 
-/// How a survey spends its time: the dwell at each position, the settling after each move and
-/// the motor's travel time (proportional to the angle turned, as the simulator's motor).
+/// How a survey spends its time: the dwell at each position, the settling after each index
+/// command and the motor's travel time (proportional to the angle turned, as the simulator's
+/// motor).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SurveyTiming {
     /// Dwell (averaging time) at each position, s.
     pub dwell_s: f64,
-    /// Settling time after each move, s (none when the next position is the same).
+    /// Settling time after each index command, s: the sequencer commands every position of the
+    /// sequence and settles after its lock, a repeat of the same position included (no travel).
     pub settle_s: f64,
     /// Motor travel time per 90° of board rotation, s.
     pub travel_time_per_90_deg_s: f64,
@@ -37,7 +39,7 @@ impl SurveyTiming {
         let mut t = 0.0;
         let mut mids = Vec::with_capacity(positions.len());
         for (i, _) in positions.iter().enumerate() {
-            if i > 0 && positions[i] != positions[i - 1] {
+            if i > 0 {
                 let turned = (board_angles_rad[i] - board_angles_rad[i - 1]).abs();
                 t += turned / std::f64::consts::FRAC_PI_2 * self.travel_time_per_90_deg_s
                     + self.settle_s;
@@ -231,17 +233,17 @@ mod tests {
     }
 
     #[test]
-    fn survey_time_counts_moves_and_settling_but_not_repeats() {
+    fn survey_time_counts_moves_and_the_settling_after_every_index_repeats_included() {
         let timing = SurveyTiming { dwell_s: 10.0, settle_s: 2.0, travel_time_per_90_deg_s: 1.5 };
         let q = std::f64::consts::FRAC_PI_2;
         let angles = [0.0, q, 2.0 * q, 3.0 * q, 3.0 * q, 2.0 * q, q, 0.0];
         let (mids, total) = timing.mid_times_s(&[0, 1, 2, 3, 3, 2, 1, 0], &angles);
-        // 8 dwells of 10 s, 6 moves of 90° (1.5 s) each followed by 2 s of settling.
-        assert!((total - (80.0 + 6.0 * 3.5)).abs() < 1e-12);
+        // 8 dwells of 10 s, 6 moves of 90° (1.5 s), 7 settlings of 2 s (the repeat's too).
+        assert!((total - (80.0 + 6.0 * 1.5 + 7.0 * 2.0)).abs() < 1e-12);
         // Fourth dwell: three dwells and three moves before it, then half its own dwell.
         assert!((mids[3] - (30.0 + 3.0 * 3.5 + 5.0)).abs() < 1e-12);
-        // The repeat at index 3 follows without a move.
-        assert!((mids[4] - mids[3] - 10.0).abs() < 1e-12);
+        // The repeat at index 3 follows without a move, after its settling.
+        assert!((mids[4] - mids[3] - 12.0).abs() < 1e-12);
         // Symmetric about the middle.
         for i in 0..4 {
             assert!((mids[i] + mids[7 - i] - total).abs() < 1e-12);

@@ -351,8 +351,9 @@ fn mirrored_sequence_makes_linear_drift_free_in_the_fisher_bound() {
             assert_eq!((four.dof, mirrored.dof), (6, 15));
             // Without the symmetry, drift terms cost heading information.
             assert!(four_drift.accuracy.sigma.heading_deg > 1.5 * h4);
-            // Only the motor time grows: 3 more moves of 90° (1.5 s) and settling (2 s).
-            assert!((mirrored.survey_s - four.survey_s - 3.0 * 3.5).abs() < 1e-9);
+            // Only the motor time grows: 3 more moves of 90° (1.5 s) and settling (2 s), and
+            // the settling after the repeated index.
+            assert!((mirrored.survey_s - four.survey_s - 3.0 * 3.5 - 2.0).abs() < 1e-9);
         }
     }
 }

@@ -337,10 +337,10 @@ fn plan_to_target(profile: &Profile, target_deg: f64) -> serde_json::Value {
 // target (the paced simulator's turn-rounds stretch the survey a little). 120 surveys per
 // attitude, pooled (360, errors in units of their target): the RMS has a standard error of
 // 1/√720 = 3.7 %, so ±10 % of the target is 2.3+ standard errors on either side of the
-// expected 0.97-0.985. The survey time is nearly deterministic (the cycle count and
-// the motor's travel; the sequencer settles after a repeated index too, which `plan`'s timing
-// does not count: 2 s per repeat, under 5 % of the 2-cycle survey), so ±10 % of `plan`'s
-// minimum is a firm check of the cycle logic.
+// expected 0.97-0.985. The survey time is nearly deterministic (the cycle count, the motor's
+// travel and the settling after every index, a repeated one's too, all in `plan`'s timing; the
+// paced simulator's turn-rounds add about 2 %), and a cycle more or less is ±50 %, so ±10 % of
+// `plan`'s minimum is a firm check of the cycle logic.
 const TARGET_SURVEYS: u64 = 120;
 /// The survey time is judged on a few surveys with the simulator paced at 200×: each host
 /// turn-round (about a millisecond) then costs 0.2 device seconds, not 2.
