@@ -47,6 +47,9 @@ pub fn capture(sim: &SimConfig, survey: &Survey, seed: u64) -> (Capture, Matrix3
     let mut positions = Vec::new();
     for (i, &index) in survey.positions.iter().enumerate() {
         let angle = f64::from(index) * std::f64::consts::FRAC_PI_2;
+        // Settling only after a move: the daemon's sequencer settles at a repeated index too
+        // (and `plan` counts it), but each dwell's own times go to the solver below, so this
+        // shorter timeline is as valid a survey, and the published tables were made with it.
         if i > 0 && index != survey.positions[i - 1] {
             let previous = f64::from(survey.positions[i - 1]) * std::f64::consts::FRAC_PI_2;
             t += (angle - previous).abs() / std::f64::consts::FRAC_PI_2
