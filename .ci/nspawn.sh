@@ -314,8 +314,9 @@ echo "ok: systemctl stop during a survey: journalled as aborted"
 index=/var/lib/northfinder/journal.jsonl.holes.json
 [ "$(in_ct stat -c '%U:%G %a' "$index")" = "northfinder:northfinder 640" ] \
     || fail "hole index: $(in_ct stat -c '%U:%G %a' "$index" 2>&1)"
-in_ct journalctl -u northfinder --no-pager -o cat | grep -q "read from the journal's hole index" \
-    || fail "no restart read the hole index"
+# (Captured first: `grep -q` ending the pipe early would fail it under pipefail.)
+unit_log=$(in_ct journalctl -u northfinder --no-pager -o cat)
+grep -q "read from the journal's hole index" <<<"$unit_log" || fail "no restart read the hole index"
 echo "ok: the hole index beside the journal (northfinder, 0640); restarts read it, not the whole journal"
 
 # ------------------------------------------------------------------ device cgroup
