@@ -569,15 +569,21 @@ mod tests {
         Cli::try_parse_from(argv).map_err(|e| e.to_string())?.args.report()
     }
 
+    /// `plan` of the mirrored 8 × 10 s sequence with drift rates estimated, with `extra`.
+    fn mirrored_plan(extra: &[&str]) -> Result<PlanReport, String> {
+        report(
+            &[&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"], extra]
+                .concat(),
+        )
+    }
+
     #[test]
     fn sequence_and_drift_flags_reach_the_fisher_bound() {
         // Issue 10: 0.152° at pitch 30 for 4 × 20 s, the same for the mirrored 8 × 10 s with
         // drift rates; the latter takes three more moves (3 × (1.5 s + 2 s)) and the settling
         // after its repeated index (2 s).
         let four = report(&["--dwell-s", "20"]).unwrap();
-        let mirrored =
-            report(&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"])
-                .unwrap();
+        let mirrored = mirrored_plan(&[]).unwrap();
         assert!((four.sigma.heading_deg - 0.152).abs() < 5e-4, "{}", four.sigma.heading_deg);
         assert!((mirrored.sigma.heading_deg / four.sigma.heading_deg - 1.0).abs() < 1e-9);
         assert_eq!((four.dof, mirrored.dof), (6, 15));
@@ -585,27 +591,15 @@ mod tests {
         // White noise through the general path: σ ∝ 1/√T, so the required dwell for half the
         // sigma is four times the dwell (independent of the bisection).
         let target = format!("{}", mirrored.sigma.heading_deg / 2.0);
-        let r = report(&[
-            "--dwell-s",
-            "10",
-            "--positions",
-            "0,1,2,3,3,2,1,0",
-            "--estimate-drift",
-            "--target-heading-deg",
-            &target,
-        ])
-        .unwrap();
+        let r = mirrored_plan(&["--target-heading-deg", &target]).unwrap();
         assert!((r.required_dwell_s.unwrap() / 40.0 - 1.0).abs() < 1e-6, "{r:?}");
         // A drift model: the sigma grows, and a random walk puts a floor under it.
         let drifting =
             ["--gyro-bias-instability-dph", "0.05", "--gyro-bias-random-walk-dph-rt-h", "0.01"];
-        let mut args =
-            vec!["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"];
-        args.extend_from_slice(&drifting);
-        let d = report(&args).unwrap();
+        let d = mirrored_plan(&drifting).unwrap();
         assert!(d.sigma.heading_deg > 1.05 * mirrored.sigma.heading_deg);
-        args.extend_from_slice(&["--target-heading-deg", "0.01"]);
-        let e = report(&args).unwrap_err();
+        let e = mirrored_plan(&[&drifting[..], &["--target-heading-deg", "0.01"]].concat())
+            .unwrap_err();
         assert!(e.contains("no single survey") && e.contains("nor do cycles"), "{e}");
     }
 
@@ -615,38 +609,16 @@ mod tests {
         // the information, so σ(k) = σ(1)/√k exactly; a target just above σ(3) needs 3 cycles,
         // and their time is 3 cycles plus two returns from index 0 to 0 (no move, but the
         // settling after the index command: the default 2 s).
-        let one =
-            report(&["--dwell-s", "10", "--positions", "0,1,2,3,3,2,1,0", "--estimate-drift"])
-                .unwrap();
+        let one = mirrored_plan(&[]).unwrap();
         let target = format!("{}", one.sigma.heading_deg / 3f64.sqrt() * 1.001);
-        let r = report(&[
-            "--dwell-s",
-            "10",
-            "--positions",
-            "0,1,2,3,3,2,1,0",
-            "--estimate-drift",
-            "--target-heading-deg",
-            &target,
-        ])
-        .unwrap();
+        let r = mirrored_plan(&["--target-heading-deg", &target]).unwrap();
         assert_eq!(r.required_cycles, Some(3), "{r:?}");
         assert!(
             (r.survey_to_target_s.unwrap() - 3.0 * one.survey_s.unwrap() - 2.0 * 2.0).abs() < 1e-9
         );
         // A cap shorter than three cycles: not reachable in cycles (the single longer dwell is).
         let cap = format!("{}", 2.5 * one.survey_s.unwrap());
-        let r = report(&[
-            "--dwell-s",
-            "10",
-            "--positions",
-            "0,1,2,3,3,2,1,0",
-            "--estimate-drift",
-            "--target-heading-deg",
-            &target,
-            "--max-survey-s",
-            &cap,
-        ])
-        .unwrap();
+        let r = mirrored_plan(&["--target-heading-deg", &target, "--max-survey-s", &cap]).unwrap();
         assert_eq!(r.required_cycles, None);
         assert!(r.required_dwell_s.is_some());
     }
