@@ -12,60 +12,13 @@ mod gls_workload;
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use nalgebra::{Matrix3, Vector3};
 use northfinder::cli::solve::solve_stream;
-use northfinder::solver::model::dcm_from_euler;
-use northfinder::solver::plan::noise_free_capture;
-use northfinder::solver::{
-    Calibration, Capture, Method, Noise, Prior, Site, SolverConfig, Threshold, ZAxis, solve,
-    solve_with,
-};
-use rand::{RngExt, SeedableRng};
-use rand_distr::{Distribution, Normal};
+use northfinder::solver::{Capture, Method, SolverConfig, Threshold, solve, solve_with};
 
 const CAPTURES: usize = 20_000;
 
 fn config(method: Method) -> SolverConfig {
-    SolverConfig {
-        site: Site::at_latitude(60.5f64.to_radians()),
-        noise: Noise { gyro_sigma_rad_s: 2.424e-6, accel_sigma_m_s2: 2.942e-4 },
-        calibration: Calibration::default(),
-        prior: Prior::ZAxis(ZAxis::Up),
-        threshold: Threshold::default(),
-        method,
-    }
-}
-
-/// Noisy captures at random tilts up to 80° and random yaw, with biases.
-fn captures(n: usize) -> Vec<Capture> {
-    let cfg = config(Method::GaussNewton);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-    let ng = Normal::new(0.0, cfg.noise.gyro_sigma_rad_s).unwrap();
-    let na = Normal::new(0.0, cfg.noise.accel_sigma_m_s2).unwrap();
-    (0..n)
-        .map(|_| {
-            let c: Matrix3<f64> = dcm_from_euler(
-                rng.random_range(-0.9..0.9),
-                rng.random_range(-0.9..0.9),
-                rng.random_range(-3.1..3.1),
-            );
-            let mut cap = noise_free_capture(
-                &c,
-                &Vector3::new(1e-5, 0.01, -0.02),
-                cfg.site.latitude_rad,
-                cfg.site.gravity_m_s2,
-                &cfg.calibration,
-                &[0, 1, 2, 3],
-            )
-            .unwrap();
-            for p in &mut cap.positions {
-                p.gyro_rad_s += ng.sample(&mut rng);
-                p.accel_x_m_s2 += na.sample(&mut rng);
-                p.accel_y_m_s2 += na.sample(&mut rng);
-            }
-            cap
-        })
-        .collect()
+    SolverConfig { method, ..gls_workload::config() }
 }
 
 fn csv(caps: &[Capture]) -> Vec<u8> {
@@ -86,7 +39,7 @@ fn csv(caps: &[Capture]) -> Vec<u8> {
 }
 
 fn bench_solver(c: &mut Criterion) {
-    let caps = captures(256);
+    let caps = gls_workload::white_captures(256);
     let mut group = c.benchmark_group("solver");
     group.throughput(Throughput::Elements(caps.len() as u64));
     for (name, method) in
@@ -103,7 +56,7 @@ fn bench_solver(c: &mut Criterion) {
     }
     group.finish();
 
-    let file = csv(&captures(CAPTURES));
+    let file = csv(&gls_workload::white_captures(CAPTURES));
     let mut resolved = config(Method::GaussNewton);
     resolved.threshold = Threshold::Value(northfinder::solver::CHI2_9_QUANTILE_99);
     let mut group = c.benchmark_group("solve_command");

@@ -62,21 +62,14 @@ fn random_dcm(rng: &mut rand_chacha::ChaCha8Rng) -> Matrix3<f64> {
     )
 }
 
-/// The white 4-position solve (reference) and the full-covariance GLS for 4, 8 (mirrored) and
-/// 16 (two mirrored cycles) dwells of the same total dwell, drift rates estimated for the
-/// mirrored ones.
-pub fn cases() -> Vec<Case> {
+/// `n` seeded 4-position captures at random attitudes, with biases and white noise of
+/// [`config`]'s sigmas (the same first captures for any `n`).
+pub fn white_captures(n: usize) -> Vec<Capture> {
     let cfg = config();
-    let sheet = drift_datasheet();
-    let mirrored: Vec<u8> = vec![0, 1, 2, 3, 3, 2, 1, 0];
-    let sixteen: Vec<u8> = mirrored.iter().chain(mirrored.iter()).copied().collect();
-    let mut out = Vec::new();
-
-    // The paper's 4 × 20 s survey under the white solver, noise of the configured sigmas.
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
     let ng = Normal::new(0.0, cfg.noise.gyro_sigma_rad_s).unwrap();
     let na = Normal::new(0.0, cfg.noise.accel_sigma_m_s2).unwrap();
-    let captures = (0..CAPTURES)
+    (0..n)
         .map(|_| {
             let dcm = random_dcm(&mut rng);
             let mut cap = plan::noise_free_capture(
@@ -95,7 +88,21 @@ pub fn cases() -> Vec<Case> {
             }
             cap
         })
-        .collect();
+        .collect()
+}
+
+/// The white 4-position solve (reference) and the full-covariance GLS for 4, 8 (mirrored) and
+/// 16 (two mirrored cycles) dwells of the same total dwell, drift rates estimated for the
+/// mirrored ones.
+pub fn cases() -> Vec<Case> {
+    let cfg = config();
+    let sheet = drift_datasheet();
+    let mirrored: Vec<u8> = vec![0, 1, 2, 3, 3, 2, 1, 0];
+    let sixteen: Vec<u8> = mirrored.iter().chain(mirrored.iter()).copied().collect();
+    let mut out = Vec::new();
+
+    // The paper's 4 × 20 s survey under the white solver, noise of the configured sigmas.
+    let captures = white_captures(CAPTURES);
     out.push(Case { name: "white_4_dwells_per_64", model: None, captures });
 
     for (name, positions, dwell_s, drift) in [
