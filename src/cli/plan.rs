@@ -168,6 +168,15 @@ fn finite_in(name: &str, v: f64, lo: f64, hi: f64) -> Result<f64, String> {
 }
 
 impl Args {
+    /// How a survey of `dwell_s` dwells spends its time, by the motor flags.
+    fn timing(&self, dwell_s: f64) -> SurveyTiming {
+        SurveyTiming {
+            dwell_s,
+            settle_s: self.settle_s,
+            travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
+        }
+    }
+
     /// Computes the prediction.
     pub(crate) fn report(&self) -> Result<PlanReport, String> {
         let latitude_deg = finite_in("--latitude-deg", self.latitude_deg, -89.0, 89.0)?;
@@ -265,19 +274,14 @@ impl Args {
                             --gyro-arw-deg-rt-h, --accel-noise-ug-rt-hz and --dwell-s"
                     .into());
             };
+            let model_at = |dwell: f64| SurveyModel {
+                noise: sheet.sheet.noise_model(0.0),
+                dwell_s: dwell,
+                estimate_drift: self.estimate_drift,
+                systematics: Default::default(),
+            };
             let predict_at = |dwell: f64| {
-                let timing = SurveyTiming {
-                    dwell_s: dwell,
-                    settle_s: self.settle_s,
-                    travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
-                };
-                let model = SurveyModel {
-                    noise: sheet.sheet.noise_model(0.0),
-                    dwell_s: dwell,
-                    estimate_drift: self.estimate_drift,
-                    systematics: Default::default(),
-                };
-                fisher::predict(&dcm, &config, &model, &sequence, &timing)
+                fisher::predict(&dcm, &config, &model_at(dwell), &sequence, &self.timing(dwell))
                     .map_err(|e| format!("at this attitude: {e}"))
             };
             let p = predict_at(t)?;
@@ -286,19 +290,14 @@ impl Args {
                 Some(target) => {
                     let target = finite_in("--target-heading-deg", target, 1e-6, 180.0)?;
                     let cap = finite_in("--max-survey-s", self.max_survey_s, 1.0, 86_400.0)?;
-                    let timing = SurveyTiming {
-                        dwell_s: t,
-                        settle_s: self.settle_s,
-                        travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
-                    };
-                    let model = SurveyModel {
-                        noise: sheet.sheet.noise_model(0.0),
-                        dwell_s: t,
-                        estimate_drift: self.estimate_drift,
-                        systematics: Default::default(),
-                    };
                     let found = fisher::cycles_to_target(
-                        &dcm, &config, &model, &sequence, &timing, target, cap,
+                        &dcm,
+                        &config,
+                        &model_at(t),
+                        &sequence,
+                        &self.timing(t),
+                        target,
+                        cap,
                     )
                     .map_err(|e| format!("at this attitude: {e}"))?;
                     cycles = found.reaches_target.then_some(found);
@@ -336,14 +335,7 @@ impl Args {
                 .iter()
                 .map(|&p| self.index_angles_deg[usize::from(p)].to_radians())
                 .collect();
-            let survey = dwell_s.map(|t| {
-                let timing = SurveyTiming {
-                    dwell_s: t,
-                    settle_s: self.settle_s,
-                    travel_time_per_90_deg_s: self.travel_time_per_90_deg_s,
-                };
-                timing.mid_times_s(&sequence, &angles).1
-            });
+            let survey = dwell_s.map(|t| self.timing(t).mid_times_s(&sequence, &angles).1);
             (acc, (3 * sequence.len()).saturating_sub(6) as u32, survey, required, None)
         };
         Ok(PlanReport {
