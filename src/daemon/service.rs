@@ -78,7 +78,7 @@ pub(crate) async fn run(
             return Ok(if options.once { Outcome::Interrupted } else { Outcome::Stopped });
         }
     };
-    sink.save_index();
+    sink.refresh_index_after_start();
     let now = Instant::now();
     let jobs = JobQueue::new(settings.trigger_interval, now, sink.last_survey_serial());
     let mut service = Service {

@@ -31,6 +31,9 @@ pub(super) struct JournalSink {
     /// accepted station lost to a failed write, no switch to another journal by a reload. Only
     /// then may the index claim to describe the journal; otherwise the next start reads it.
     book_is_journals: bool,
+    /// The index on disk was read and no journal line follows its end: the start need not
+    /// rewrite it.
+    index_current: bool,
 }
 
 fn fresh_health(path: &Path) -> JournalHealth {
@@ -81,18 +84,22 @@ impl JournalSink {
             }
         };
         let mut book_is_journals = true;
+        let mut index_current = false;
         let holes = match hole_index::load(path) {
             Ok(loaded) => {
                 for (line, reason) in &loaded.skipped {
                     warn!(journal = %path.display(), line, "journal line skipped: {reason}");
                 }
                 match &loaded.source {
-                    BookSource::Index { later_lines } => info!(
-                        journal = %path.display(),
-                        bytes_read = loaded.journal_bytes_read,
-                        later_lines,
-                        "holes and open run read from the journal's hole index"
-                    ),
+                    BookSource::Index { later_lines } => {
+                        index_current = *later_lines == 0 && loaded.skipped.is_empty();
+                        info!(
+                            journal = %path.display(),
+                            bytes_read = loaded.journal_bytes_read,
+                            later_lines,
+                            "holes and open run read from the journal's hole index"
+                        );
+                    }
                     BookSource::Rebuilt(why) => info!(
                         journal = %path.display(),
                         bytes_read = loaded.journal_bytes_read,
@@ -123,6 +130,7 @@ impl JournalSink {
             last_record,
             holes,
             book_is_journals,
+            index_current,
         })
     }
 
@@ -131,10 +139,17 @@ impl JournalSink {
         &self.holes
     }
 
-    /// Rewrites the hole index so it describes the journal as it now ends: after each durable
-    /// record, and once after the start (by the loop, not the journal-open thread, which a
-    /// stop abandons mid-write). A failure costs the next start a longer read, nothing else.
-    pub(super) fn save_index(&self) {
+    /// After the start, by the loop (not the journal-open thread, which a stop abandons
+    /// mid-write): rewrites the hole index unless the one read is already current.
+    pub(super) fn refresh_index_after_start(&self) {
+        if !self.index_current {
+            self.save_index();
+        }
+    }
+
+    /// Rewrites the hole index so it describes the journal as it now ends (after each durable
+    /// record). A failure costs the next start a longer read, nothing else.
+    fn save_index(&self) {
         if !self.book_is_journals {
             return;
         }
