@@ -95,14 +95,22 @@ impl RawRecorder {
     }
 }
 
-/// Creates a new raw file at `path` (mode 0640, as the journal), making its directory; if a file
+/// Creates a new raw file at `path` (mode 0640, as the journal), making its directory (0750, as
+/// the journal's, for every directory it makes; one that exists keeps its mode); if a file
 /// is already there it is left alone and `<name>~N.<ext>` (first free N) is created instead, so
 /// a raw file is never overwritten. Returns the file and the path it got.
 pub(crate) fn create_new(path: &Path) -> Result<(File, PathBuf), RawError> {
     use std::os::unix::fs::OpenOptionsExt;
     let err = |source| RawError { path: path.to_owned(), source };
     if let Some(dir) = path.parent().filter(|dir| !dir.as_os_str().is_empty()) {
-        fs::create_dir_all(dir).map_err(err)?;
+        // The journal's directory mode, whatever the umask: a raw directory made world
+        // writable (umask 000 with create_dir_all's 0777) would let anyone plant files in it.
+        use std::os::unix::fs::DirBuilderExt;
+        fs::DirBuilder::new()
+            .recursive(true)
+            .mode(crate::journal::JOURNAL_DIR_MODE)
+            .create(dir)
+            .map_err(err)?;
     }
     let name = path.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
     let (stem, extension) = match name.find('.') {
@@ -164,6 +172,21 @@ pub(crate) fn write_capture(
 mod tests {
     use super::*;
     use crate::solver::IndexAverage;
+
+    #[test]
+    fn raw_directories_are_made_0750_whatever_the_umask() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("raw/nested/s-1.samples.csv");
+        RawRecorder::create(&path).unwrap().finish().unwrap();
+        // Whatever umask the test runs under, no directory the recorder made grants others
+        // anything, and none grants its group write (create_dir_all gave 0755 under umask 022,
+        // 0777 under umask 000).
+        for made in [dir.path().join("raw"), dir.path().join("raw/nested")] {
+            let mode = fs::metadata(&made).unwrap().permissions().mode() & 0o777;
+            assert_eq!(mode & 0o027, 0, "{} is {mode:o}", made.display());
+        }
+    }
 
     #[test]
     fn samples_and_capture_files_round_trip() {
