@@ -284,7 +284,7 @@ pub(crate) fn run(args: Args) -> ExitCode {
         return error.exit("ctl");
     }
     match &exchange.reply {
-        Reply::Error(text) | Reply::Refused { error: text, .. } => {
+        Reply::Error { error: text, .. } | Reply::Refused { error: text, .. } => {
             complain!("northfinder ctl: the daemon refused the request: {text}");
             ExitCode::FAILURE
         }

@@ -1,8 +1,9 @@
 //! Control replies: the reply and status types, and their one-line JSON form.
 //!
 //! One reply is one JSON object on one line and always carries `"ok"`:
-//! `{"ok":true,"reply":KIND,...}` on success, `{"ok":false,"error":TEXT}` otherwise; a refused
-//! `reload` adds the refusal key by key: `{"ok":false,"error":TEXT,"refusal":{...}}`.
+//! `{"ok":true,"reply":KIND,...}` on success, `{"ok":false,"code":CODE,"error":TEXT}` otherwise
+//! (`code` says what went wrong for a program, `error` for a person); a refused `reload` adds
+//! the refusal key by key: `{"ok":false,"code":"config_refused","error":TEXT,"refusal":{...}}`.
 
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
@@ -17,7 +18,12 @@ pub enum Reply {
     /// The request was carried out; the body says what came of it.
     Ok(ReplyBody),
     /// The request was refused or failed; nothing was changed.
-    Error(String),
+    Error {
+        /// What went wrong, for a program to act on.
+        code: ErrorCode,
+        /// What went wrong, for a person: a sentence that may name values and advice.
+        error: String,
+    },
     /// `reload`: the new configuration was refused (the old one stays in force); `error` is
     /// the whole message, `refusal` the same split into file, key, line and reason.
     Refused {
@@ -26,6 +32,58 @@ pub enum Reply {
         /// Where and why.
         refusal: ConfigRefusal,
     },
+}
+
+/// What an error reply is about, for a program to act on without parsing the text (the text
+/// beside it says the same for a person). On the wire a stable snake_case string, `"code"`.
+///
+/// A client reads a code it does not know (from a newer daemon), or a reply without one (from
+/// an older daemon), as [`ErrorCode::Unknown`]; the daemon never sends that one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ErrorCode {
+    /// The request line is not a valid request (malformed JSON, unknown command or field, a
+    /// value out of range, too long, or not completed in time); nothing was done.
+    BadRequest,
+    /// The survey queue is full: wait for the queued surveys or `cancel`.
+    QueueFull,
+    /// The daemon or the socket is at a limit for now (too many connections or watchers, the
+    /// request not taken or not answered in time): try again later.
+    Busy,
+    /// The daemon is shutting down: the request (or the queued survey) will not be carried out.
+    ShuttingDown,
+    /// The queued survey was cancelled (`cancel`) before it started.
+    Cancelled,
+    /// `reload` without a config file: the daemon was started without `--config`.
+    NoConfigFile,
+    /// `reload`: the new configuration was refused, the old one stays (the reply's `refusal`
+    /// says where and why).
+    ConfigRefused,
+    /// `run_start` of a hole the journal has never seen, without a hole file.
+    UnknownHole,
+    /// `run_start`: the hole file does not parse or defines another hole.
+    BadHoleFile,
+    /// `run_start` while a run is open.
+    RunAlreadyOpen,
+    /// `run_end`, or a `repeat` station, with no run open.
+    NoOpenRun,
+    /// `run_end` while stations of the run are queued or running.
+    StationsPending,
+    /// A station of the open run without a depth.
+    DepthNeeded,
+    /// A station depth against the run's direction.
+    DepthBackwards,
+    /// A station at the depth of an earlier one, without `repeat`.
+    RepeatNeeded,
+    /// A `repeat` station at a depth no earlier station of the run has.
+    NothingToRepeat,
+    /// The journal write failed; nothing changed.
+    JournalWrite,
+    /// The daemon could not carry out a valid request (a bug, or a configuration changed
+    /// under it).
+    Internal,
+    /// A code this client does not know, or none (an older daemon).
+    Unknown,
 }
 
 /// Why a reloaded configuration was refused, in parts a script can act on.
@@ -259,16 +317,25 @@ pub(crate) enum ReplyError {
 }
 
 impl Reply {
-    /// An error reply.
-    pub fn error(text: impl Into<String>) -> Self {
-        Reply::Error(text.into())
+    /// An error reply: its code and its text.
+    pub fn error(code: ErrorCode, text: impl Into<String>) -> Self {
+        Reply::Error { code, error: text.into() }
     }
 
     /// The error text of an error reply.
     pub(crate) fn error_text(&self) -> Option<&str> {
         match self {
             Reply::Ok(_) => None,
-            Reply::Error(text) | Reply::Refused { error: text, .. } => Some(text),
+            Reply::Error { error, .. } | Reply::Refused { error, .. } => Some(error),
+        }
+    }
+
+    /// The code of an error reply (`config_refused` for a refused `reload`).
+    pub fn error_code(&self) -> Option<ErrorCode> {
+        match self {
+            Reply::Ok(_) => None,
+            Reply::Error { code, .. } => Some(*code),
+            Reply::Refused { .. } => Some(ErrorCode::ConfigRefused),
         }
     }
 
@@ -286,7 +353,11 @@ impl Reply {
                 let mut object = match serde_json::to_value(body) {
                     Ok(Value::Object(object)) => object,
                     Ok(_) | Err(_) => {
-                        return Reply::error("internal error: reply not serialisable").to_json();
+                        return Reply::error(
+                            ErrorCode::Internal,
+                            "internal error: reply not serialisable",
+                        )
+                        .to_json();
                     }
                 };
                 let mut with_ok = serde_json::Map::new();
@@ -294,10 +365,12 @@ impl Reply {
                 with_ok.append(&mut object);
                 Value::Object(with_ok)
             }
-            Reply::Error(text) => serde_json::json!({ "ok": false, "error": text }),
-            Reply::Refused { error, refusal } => {
-                serde_json::json!({ "ok": false, "error": error, "refusal": refusal })
+            Reply::Error { code, error } => {
+                serde_json::json!({ "ok": false, "code": code, "error": error })
             }
+            Reply::Refused { error, refusal } => serde_json::json!({
+                "ok": false, "code": ErrorCode::ConfigRefused, "error": error, "refusal": refusal
+            }),
         }
     }
 
@@ -318,7 +391,14 @@ impl Reply {
                 .map(Reply::Ok)
                 .map_err(|e| ReplyError::Shape(e.to_string())),
             Some(Value::Bool(false)) => match (object.remove("error"), object.remove("refusal")) {
-                (Some(Value::String(text)), None) => Ok(Reply::Error(text)),
+                (Some(Value::String(error)), None) => {
+                    // Unknown or missing: a newer or an older daemon; the text still says it.
+                    let code = object
+                        .remove("code")
+                        .and_then(|code| serde_json::from_value(code).ok())
+                        .unwrap_or(ErrorCode::Unknown);
+                    Ok(Reply::Error { code, error })
+                }
                 (Some(Value::String(error)), Some(refusal)) => serde_json::from_value(refusal)
                     .map(|refusal| Reply::Refused { error, refusal })
                     .map_err(|e| ReplyError::Shape(format!("refusal: {e}"))),
@@ -331,7 +411,7 @@ impl Reply {
 
 impl From<RequestError> for Reply {
     fn from(error: RequestError) -> Self {
-        Reply::Error(error.to_string())
+        Reply::error(ErrorCode::BadRequest, error.to_string())
     }
 }
 
@@ -404,7 +484,7 @@ mod tests {
             Reply::Ok(ReplyBody::Cancelled { survey_ids: vec!["s-1".into()] }),
             Reply::Ok(ReplyBody::Reloaded { config_digest: "ab12".into(), deferred: true }),
             Reply::Ok(ReplyBody::Watching { buffer_events: 256 }),
-            Reply::error("nope"),
+            Reply::error(ErrorCode::QueueFull, "nope"),
             Reply::Refused {
                 error: "/etc/nf.toml:3:1: site.latitude_deg: required".into(),
                 refusal: ConfigRefusal {
@@ -446,6 +526,78 @@ mod tests {
         assert_eq!((summary.attempt, summary.status), (Some(2), Some(Status::Failed)));
         assert_eq!(summary.error.as_deref(), Some("motor fault"));
         assert_eq!((summary.azimuth_deg, summary.sigma_heading_deg, summary.s), (None, None, None));
+    }
+
+    #[test]
+    fn error_replies_carry_their_code_beside_the_text() {
+        let full = Reply::error(ErrorCode::QueueFull, "survey queue full: 16 surveys");
+        let value = full.to_json();
+        assert_eq!(
+            value,
+            serde_json::json!({
+                "ok": false, "code": "queue_full", "error": "survey queue full: 16 surveys"
+            })
+        );
+        assert_eq!(full.error_code(), Some(ErrorCode::QueueFull));
+        let unknown_hole = Reply::error(ErrorCode::UnknownHole, "unknown hole A");
+        assert_eq!(unknown_hole.to_json()["code"], "unknown_hole");
+        assert_ne!(from_line(&unknown_hole.to_line()).unwrap().error_code(), full.error_code());
+        // Every code has a stable snake_case spelling that reads back as itself.
+        for (code, spelt) in [
+            (ErrorCode::BadRequest, "bad_request"),
+            (ErrorCode::Busy, "busy"),
+            (ErrorCode::ShuttingDown, "shutting_down"),
+            (ErrorCode::Cancelled, "cancelled"),
+            (ErrorCode::NoConfigFile, "no_config_file"),
+            (ErrorCode::ConfigRefused, "config_refused"),
+            (ErrorCode::BadHoleFile, "bad_hole_file"),
+            (ErrorCode::RunAlreadyOpen, "run_already_open"),
+            (ErrorCode::NoOpenRun, "no_open_run"),
+            (ErrorCode::StationsPending, "stations_pending"),
+            (ErrorCode::DepthNeeded, "depth_needed"),
+            (ErrorCode::DepthBackwards, "depth_backwards"),
+            (ErrorCode::RepeatNeeded, "repeat_needed"),
+            (ErrorCode::NothingToRepeat, "nothing_to_repeat"),
+            (ErrorCode::JournalWrite, "journal_write"),
+            (ErrorCode::Internal, "internal"),
+        ] {
+            assert_eq!(serde_json::to_value(code).unwrap(), spelt);
+            assert_eq!(
+                from_line(&Reply::error(code, "x").to_line()).unwrap().error_code(),
+                Some(code)
+            );
+        }
+    }
+
+    #[test]
+    fn a_refused_request_and_a_refused_reload_have_their_codes() {
+        let bad = Reply::from(crate::control::request::parse_request(b"{").unwrap_err());
+        assert_eq!(bad.error_code(), Some(ErrorCode::BadRequest));
+        assert_eq!(bad.to_json()["code"], "bad_request");
+        let refused = Reply::Refused {
+            error: "refused".into(),
+            refusal: ConfigRefusal {
+                file: None,
+                key: None,
+                line: None,
+                column: None,
+                reason: "r".into(),
+            },
+        };
+        assert_eq!(refused.error_code(), Some(ErrorCode::ConfigRefused));
+        assert_eq!(refused.to_json()["code"], "config_refused");
+        assert!(matches!(from_line(&refused.to_line()), Ok(Reply::Refused { .. })));
+    }
+
+    #[test]
+    fn an_error_without_a_code_or_with_a_new_one_reads_as_unknown() {
+        for line in
+            [r#"{"ok":false,"error":"old daemon"}"#, r#"{"ok":false,"code":"later","error":"x"}"#]
+        {
+            let reply = from_line(line).unwrap();
+            assert_eq!(reply.error_code(), Some(ErrorCode::Unknown), "{line}");
+            assert!(!reply.error_text().unwrap().is_empty());
+        }
     }
 
     #[test]

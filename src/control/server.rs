@@ -24,7 +24,7 @@ use tokio::task::JoinSet;
 use tokio::time::timeout;
 
 use super::events::{EVENT_BUFFER, Event, EventHub, MAX_WATCHERS};
-use super::reply::{Reply, ReplyBody};
+use super::reply::{ErrorCode, Reply, ReplyBody};
 use super::request::{MAX_REQUEST_LINE_BYTES, Request, parse_request};
 
 /// Where the daemon listens unless configured otherwise (systemd's `RuntimeDirectory=`).
@@ -359,7 +359,7 @@ pub async fn serve(
                             );
                             tasks.spawn(async move {
                                 let (_, mut writer) = stream.into_split();
-                                let reply = Reply::error(format!(
+                                let reply = Reply::error(ErrorCode::Busy, format!(
                                     "too many control connections (at most {}); try again",
                                     settings.max_connections
                                 ));
@@ -468,10 +468,13 @@ async fn serve_connection(
         };
         let line = match read {
             Err(_elapsed) => {
-                let reply = Reply::error(format!(
-                    "no complete request line within {} s; closing the connection",
-                    settings.read_timeout.as_secs_f64()
-                ));
+                let reply = Reply::error(
+                    ErrorCode::BadRequest,
+                    format!(
+                        "no complete request line within {} s; closing the connection",
+                        settings.read_timeout.as_secs_f64()
+                    ),
+                );
                 let _ = write_reply(&mut writer, &reply, settings.write_timeout).await;
                 return;
             }
@@ -483,9 +486,12 @@ async fn serve_connection(
             Ok(Ok(LineRead::TooLong)) => {
                 // The rest of the line is still unread; skipping it could take unbounded time,
                 // so the connection is closed after the error.
-                let reply = Reply::error(format!(
-                    "request line too long: more than {MAX_REQUEST_LINE_BYTES} bytes; closing the connection"
-                ));
+                let reply = Reply::error(
+                    ErrorCode::BadRequest,
+                    format!(
+                        "request line too long: more than {MAX_REQUEST_LINE_BYTES} bytes; closing the connection"
+                    ),
+                );
                 tracing::warn!(?peer_uid, "control socket: oversized request line refused");
                 let _ = write_reply(&mut writer, &reply, settings.write_timeout).await;
                 return;
@@ -524,9 +530,10 @@ async fn serve_watcher<R: AsyncBufRead + Unpin>(
     mut stop_rx: watch::Receiver<bool>,
 ) {
     let Some((_permit, mut events)) = settings.events.subscribe() else {
-        let reply = Reply::error(format!(
-            "too many watchers (at most {MAX_WATCHERS}); close one and try again"
-        ));
+        let reply = Reply::error(
+            ErrorCode::Busy,
+            format!("too many watchers (at most {MAX_WATCHERS}); close one and try again"),
+        );
         let _ = write_reply(&mut writer, &reply, settings.write_timeout).await;
         return;
     };
@@ -575,23 +582,29 @@ async fn forward(
     let envelope = Envelope { request, reply: reply_tx };
     match timeout(settings.reply_timeout, tx.send(envelope)).await {
         Err(_) => {
-            return Reply::error(format!(
-                "daemon busy: request not taken within {} s",
-                settings.reply_timeout.as_secs_f64()
-            ));
+            return Reply::error(
+                ErrorCode::Busy,
+                format!(
+                    "daemon busy: request not taken within {} s",
+                    settings.reply_timeout.as_secs_f64()
+                ),
+            );
         }
-        Ok(Err(_)) => return Reply::error("daemon is shutting down"),
+        Ok(Err(_)) => return Reply::error(ErrorCode::ShuttingDown, "daemon is shutting down"),
         Ok(Ok(())) => {}
     }
     let answer =
         if waits { Ok(reply_rx.await) } else { timeout(settings.reply_timeout, reply_rx).await };
     match answer {
         Ok(Ok(reply)) => reply,
-        Ok(Err(_)) => Reply::error("daemon dropped the request without answering (shutting down?)"),
-        Err(_) => Reply::error(format!(
-            "daemon did not answer within {} s",
-            settings.reply_timeout.as_secs_f64()
-        )),
+        Ok(Err(_)) => Reply::error(
+            ErrorCode::ShuttingDown,
+            "daemon dropped the request without answering (shutting down?)",
+        ),
+        Err(_) => Reply::error(
+            ErrorCode::Busy,
+            format!("daemon did not answer within {} s", settings.reply_timeout.as_secs_f64()),
+        ),
     }
 }
 
@@ -620,6 +633,31 @@ mod tests {
         // 4 content bytes + CRLF fit; 7 bytes without a newline do not.
         assert_eq!(read_all_lines(b"abcd\r\nabcdefg\n", 4).await, ["abcd\r\n", "<too long>"]);
         assert_eq!(read_all_lines(b"", 4).await, Vec::<String>::new());
+    }
+
+    #[tokio::test]
+    async fn an_unanswered_request_says_why_in_its_code() {
+        let mut settings = ServerSettings::new("/nonexistent/control.sock");
+        settings.reply_timeout = Duration::from_millis(20);
+        let code = |reply: Reply| reply.error_code();
+        // The loop has gone (the daemon stopped): nothing will ever take the request.
+        let (tx, rx) = mpsc::channel(1);
+        drop(rx);
+        let gone = forward(Request::Status, &settings, &tx).await;
+        assert_eq!(code(gone), Some(ErrorCode::ShuttingDown));
+        // The loop takes requests but drops them unanswered (it is stopping).
+        let (tx, mut rx) = mpsc::channel::<Envelope>(1);
+        let dropping = tokio::spawn(async move { while rx.recv().await.is_some() {} });
+        let dropped = forward(Request::Status, &settings, &tx).await;
+        assert_eq!(code(dropped), Some(ErrorCode::ShuttingDown));
+        dropping.abort();
+        // The loop takes the request and answers nothing in time, or takes nothing at all.
+        let (tx, mut rx) = mpsc::channel::<Envelope>(1);
+        let kept = forward(Request::Last, &settings, &tx).await;
+        assert_eq!(code(kept), Some(ErrorCode::Busy));
+        let full = forward(Request::Last, &settings, &tx).await;
+        assert_eq!(code(full), Some(ErrorCode::Busy));
+        assert!(rx.recv().await.is_some());
     }
 
     #[test]

@@ -31,7 +31,7 @@ impl Service {
                     "survey queue full: {} surveys are already queued; wait for them or `cancel`",
                     self.jobs.len()
                 );
-                let _ = reply.send(Reply::Error(text));
+                let _ = reply.send(Reply::error(crate::control::ErrorCode::QueueFull, text));
             }
             Request::Survey(survey) => {
                 let pending = self.pending_station_depths();
@@ -44,7 +44,7 @@ impl Service {
                     Ok(station) => station,
                     Err(refusal) => {
                         warn!("station refused: {refusal}");
-                        let _ = reply.send(Reply::Error(refusal.to_string()));
+                        let _ = reply.send(Reply::error(refusal.code(), refusal.to_string()));
                         return;
                     }
                 };
@@ -65,7 +65,7 @@ impl Service {
             }
             Request::RecordStatic(_) if self.jobs.len() >= MAX_QUEUED_SURVEYS => {
                 let text = format!("queue full: {} surveys are already queued", self.jobs.len());
-                let _ = reply.send(Reply::Error(text));
+                let _ = reply.send(Reply::error(crate::control::ErrorCode::QueueFull, text));
             }
             Request::RecordStatic(recording) => {
                 let wait = recording.wait;
@@ -100,7 +100,8 @@ impl Service {
                     let text = format!("survey {} cancelled before it started", job.id);
                     self.publish_not_started(&job.id, &text);
                     for waiter in job.waiters {
-                        let _ = waiter.send(Reply::Error(text.clone()));
+                        let _ = waiter
+                            .send(Reply::error(crate::control::ErrorCode::Cancelled, text.clone()));
                     }
                     ids.push(job.id);
                 }
@@ -115,6 +116,7 @@ impl Service {
                         Reply::Ok(ReplyBody::Reloaded { config_digest, deferred })
                     }
                     Reloaded::NoConfigFile => Reply::error(
+                        crate::control::ErrorCode::NoConfigFile,
                         "no config file to reload: the daemon was started without --config",
                     ),
                     Reloaded::Refused(err) => Reply::Refused {
@@ -127,7 +129,7 @@ impl Service {
             Request::RunStart(start) => {
                 let time_utc = crate::journal::format_utc(time::OffsetDateTime::now_utc());
                 let answer = match self.sink.holes().start(&start, &self.run_stamp(&time_utc)) {
-                    Err(refusal) => Reply::Error(refusal.to_string()),
+                    Err(refusal) => Reply::error(refusal.code(), refusal.to_string()),
                     Ok(record) => self.journal_run(&record),
                 };
                 let _ = reply.send(answer);
@@ -136,14 +138,15 @@ impl Service {
                 let pending = self.pending_station_depths().len();
                 let time_utc = crate::journal::format_utc(time::OffsetDateTime::now_utc());
                 let answer = match self.sink.holes().end(pending, &self.run_stamp(&time_utc)) {
-                    Err(refusal) => Reply::Error(refusal.to_string()),
+                    Err(refusal) => Reply::error(refusal.code(), refusal.to_string()),
                     Ok(record) => self.journal_run(&record),
                 };
                 let _ = reply.send(answer);
             }
             // The server serves `watch` itself; one reaching the loop is answered, not lost.
             Request::Watch => {
-                let _ = reply.send(Reply::error("watch is served by the control socket itself"));
+                let text = "watch is served by the control socket itself";
+                let _ = reply.send(Reply::error(crate::control::ErrorCode::Internal, text));
             }
         }
     }
@@ -182,7 +185,7 @@ impl Service {
                 );
                 Reply::Ok(ReplyBody::Run { record: json })
             }
-            Err(text) => Reply::Error(text),
+            Err(text) => Reply::error(crate::control::ErrorCode::JournalWrite, text),
         }
     }
 

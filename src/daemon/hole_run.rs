@@ -10,7 +10,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
-use crate::control::RunStartRequest;
+use crate::control::{ErrorCode, RunStartRequest};
 use crate::hole::hole_file::parse_hole_file;
 use crate::hole::{Hole, RunDirection};
 use crate::journal::{JournalRead, RECORD_VERSION, RunEvent, RunRecord, StationRun, Status};
@@ -117,6 +117,23 @@ pub(crate) enum RunRefusal {
         /// That station's depth.
         furthest_m: f64,
     },
+}
+
+impl RunRefusal {
+    /// The error reply's code: what a client acts on without reading the text.
+    pub(crate) fn code(&self) -> ErrorCode {
+        match self {
+            RunRefusal::AlreadyOpen { .. } => ErrorCode::RunAlreadyOpen,
+            RunRefusal::NoneOpen | RunRefusal::RepeatOutsideRun => ErrorCode::NoOpenRun,
+            RunRefusal::UnknownHole { .. } => ErrorCode::UnknownHole,
+            RunRefusal::HoleFile(_) | RunRefusal::HoleMismatch { .. } => ErrorCode::BadHoleFile,
+            RunRefusal::StationsPending { .. } => ErrorCode::StationsPending,
+            RunRefusal::NoDepth { .. } => ErrorCode::DepthNeeded,
+            RunRefusal::NothingToRepeat { .. } => ErrorCode::NothingToRepeat,
+            RunRefusal::Repeats { .. } => ErrorCode::RepeatNeeded,
+            RunRefusal::Backwards { .. } => ErrorCode::DepthBackwards,
+        }
+    }
 }
 
 /// The run open now.
@@ -508,5 +525,31 @@ mod tests {
         };
         let rebuilt = HoleBook::from_journal(&read);
         assert_eq!(rebuilt.open().map(|o| o.run_id.as_str()), Some("1"));
+    }
+
+    #[test]
+    fn every_refusal_has_the_code_a_client_acts_on() {
+        let (same, code) = (0.05, |refusal: RunRefusal| refusal.code());
+        let book = HoleBook::default();
+        let unknown = book.start(&start("A", None, RunDirection::In), &STAMP).unwrap_err();
+        assert_eq!(code(unknown), ErrorCode::UnknownHole);
+        let other = book.start(&start("A", Some("id = \"B\"\n"), RunDirection::In), &STAMP);
+        assert_eq!(code(other.unwrap_err()), ErrorCode::BadHoleFile);
+        let unparsed =
+            book.start(&start("A", Some("id = \"A\"\nx = 1\n"), RunDirection::In), &STAMP);
+        assert_eq!(code(unparsed.unwrap_err()), ErrorCode::BadHoleFile);
+        assert_eq!(code(book.end(0, &STAMP).unwrap_err()), ErrorCode::NoOpenRun);
+        let repeat = book.check_station(None, true, &[], same).unwrap_err();
+        assert_eq!(code(repeat), ErrorCode::NoOpenRun);
+
+        let book = opened(RunDirection::In, &[10.0, 20.0]);
+        let again = book.start(&start("A", None, RunDirection::Out), &STAMP).unwrap_err();
+        assert_eq!(code(again), ErrorCode::RunAlreadyOpen);
+        assert_eq!(code(book.end(1, &STAMP).unwrap_err()), ErrorCode::StationsPending);
+        let station = |depth_m, repeat| book.check_station(depth_m, repeat, &[], same).unwrap_err();
+        assert_eq!(code(station(None, false)), ErrorCode::DepthNeeded);
+        assert_eq!(code(station(Some(15.0), false)), ErrorCode::DepthBackwards);
+        assert_eq!(code(station(Some(20.02), false)), ErrorCode::RepeatNeeded);
+        assert_eq!(code(station(Some(12.0), true)), ErrorCode::NothingToRepeat);
     }
 }

@@ -89,8 +89,9 @@ impl Service {
                         // The request was validated; only a config change could get here.
                         warn!(survey_id = %job.id, "static recording refused: {err}");
                         for waiter in job.waiters {
+                            let text = format!("static recording refused: {err}");
                             let _ = waiter
-                                .send(Reply::Error(format!("static recording refused: {err}")));
+                                .send(Reply::error(crate::control::ErrorCode::Internal, text));
                         }
                         return;
                     }

@@ -339,7 +339,8 @@ impl Service {
             let text = format!("daemon shutting down: survey {} not started", job.id);
             self.publish_not_started(&job.id, &text);
             for waiter in job.waiters {
-                let _ = waiter.send(Reply::Error(text.clone()));
+                let _ = waiter
+                    .send(Reply::error(crate::control::ErrorCode::ShuttingDown, text.clone()));
             }
         }
         info!("northfinder daemon stopped");

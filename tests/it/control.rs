@@ -12,8 +12,8 @@ use std::time::Duration;
 
 use northfinder::control::client;
 use northfinder::control::{
-    ControlSocket, Counters, DaemonState, Envelope, JournalHealth, Reply, ReplyBody, Request,
-    ServerSettings, StatusReport, serve,
+    ControlSocket, Counters, DaemonState, Envelope, ErrorCode, JournalHealth, Reply, ReplyBody,
+    Request, ServerSettings, StatusReport, serve,
 };
 use serde_json::{Value, json};
 use tokio::sync::{mpsc, oneshot};
@@ -74,7 +74,7 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
                 let _ = reply.send(Reply::Ok(ReplyBody::Cancelled { survey_ids: vec![] }));
             }
             Request::Reload | Request::Watch | Request::RunStart(_) | Request::RunEnd => {
-                let _ = reply.send(Reply::error("not in the fake daemon"));
+                let _ = reply.send(Reply::error(ErrorCode::Internal, "not in the fake daemon"));
             }
             Request::Survey(survey) => {
                 next_id += 1;
@@ -99,7 +99,7 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
                 }
             }
             Request::RecordStatic(_) => {
-                let _ = reply.send(Reply::Error("not in this stand-in".into()));
+                let _ = reply.send(Reply::error(ErrorCode::Internal, "not in this stand-in"));
             }
         }
     }
@@ -234,6 +234,7 @@ async fn garbage_gets_error_replies_and_reaches_nothing() {
             tokio::task::spawn_blocking(move || raw_exchange(&path, bytes)).await.unwrap();
         assert_eq!(replies.len(), 1, "{:?}", String::from_utf8_lossy(bytes));
         assert!(!error_text(&replies[0]).is_empty());
+        assert_eq!(replies[0]["code"], "bad_request");
     }
     assert_eq!(
         harness.seen.requests.load(Ordering::SeqCst),
@@ -253,6 +254,7 @@ async fn garbage_gets_error_replies_and_reaches_nothing() {
     assert_eq!(replies.len(), 4);
     assert_eq!(replies[0]["reply"], "status");
     assert!(error_text(&replies[1]).contains("malformed JSON"));
+    assert_eq!(replies[1]["code"], "bad_request");
     assert_eq!(replies[2]["reply"], "last");
     assert_eq!(replies[3]["reply"], "cancelled");
     assert_eq!(harness.seen.requests.load(Ordering::SeqCst), 3);
@@ -279,6 +281,7 @@ async fn an_oversized_line_is_refused_without_being_buffered() {
     .unwrap();
     let reply: Value = serde_json::from_str(replies.lines().next().unwrap()).unwrap();
     assert!(error_text(&reply).contains("too long"), "{reply}");
+    assert_eq!(reply["code"], "bad_request", "{reply}");
 
     // 16 MB without a newline: if the server buffered it, the write would complete; because
     // it stops reading at the 4 KiB cap and closes, the write must fail with a broken pipe
@@ -328,6 +331,7 @@ async fn a_line_one_byte_over_the_cap_closes_the_connection() {
     let replies: Vec<Value> = text.lines().map(|l| serde_json::from_str(l).unwrap()).collect();
     assert_eq!(replies.len(), 1, "{text}");
     assert!(error_text(&replies[0]).contains("too long"), "{text}");
+    assert_eq!(replies[0]["code"], "bad_request");
     harness.stop().await;
 }
 
@@ -381,6 +385,7 @@ async fn stalled_clients_hold_nothing_up() {
     .unwrap();
     let reply: Value = serde_json::from_str(silent.trim()).unwrap();
     assert!(error_text(&reply).contains("no complete request line"), "{reply}");
+    assert_eq!(reply["code"], "bad_request", "{reply}");
     harness.stop().await;
 }
 
@@ -400,6 +405,7 @@ async fn connections_beyond_the_cap_are_told_so() {
     .unwrap();
     let reply: Value = serde_json::from_str(&refused).unwrap();
     assert!(error_text(&reply).contains("too many control connections"), "{reply}");
+    assert_eq!(reply["code"], "busy", "{reply}");
     drop(held);
     harness.stop().await;
 }
@@ -455,11 +461,14 @@ async fn a_daemon_that_drops_or_ignores_requests_gives_errors_not_hangs() {
             client::request(&path, &request, Some(Duration::from_secs(HANG_S))).unwrap().reply
         })
     };
-    let Reply::Error(dropped) = ask(Request::Status).await.unwrap() else {
+    let Reply::Error { code: ErrorCode::ShuttingDown, error: dropped } =
+        ask(Request::Status).await.unwrap()
+    else {
         panic!("a dropped request must be an error reply");
     };
     assert!(dropped.contains("without answering"), "{dropped}");
-    let Reply::Error(ignored) = ask(Request::Last).await.unwrap() else {
+    let Reply::Error { code: ErrorCode::Busy, error: ignored } = ask(Request::Last).await.unwrap()
+    else {
         panic!("an unanswered request must time out into an error reply");
     };
     assert!(ignored.contains("did not answer"), "{ignored}");
@@ -530,7 +539,8 @@ async fn ctl_reports_an_error_reply_with_exit_1() {
     let (tx, mut rx) = mpsc::channel::<Envelope>(4);
     tokio::spawn(async move {
         while let Some(envelope) = rx.recv().await {
-            let _ = envelope.reply.send(Reply::error("survey queue full (8)"));
+            let _ =
+                envelope.reply.send(Reply::error(ErrorCode::QueueFull, "survey queue full (8)"));
         }
     });
     let (stop, stopped) = oneshot::channel::<()>();
@@ -576,6 +586,7 @@ mod e2e {
         for bytes in [&b"hello\n"[..], b"{\"cmd\":\"survey\",\"depth_m\":-1}\n", b"\x00\xff\n"] {
             let replies = raw_exchange(&daemon.socket, bytes);
             assert!(!error_text(&replies[0]).is_empty());
+            assert_eq!(replies[0]["code"], "bad_request");
         }
         let mut big = UnixStream::connect(&daemon.socket).unwrap();
         big.set_read_timeout(Some(Duration::from_secs(HANG_S))).unwrap();
@@ -586,6 +597,7 @@ mod e2e {
         let _ = big.read_to_string(&mut text);
         let reply: Value = serde_json::from_str(text.lines().next().unwrap()).unwrap();
         assert!(error_text(&reply).contains("too long"), "{reply}");
+        assert_eq!(reply["code"], "bad_request", "{reply}");
         assert!(daemon.alive());
         let status = daemon.status();
         assert_eq!((status.queued, status.survey_id.as_deref()), (0, None), "nothing was queued");
@@ -733,14 +745,21 @@ mod e2e {
         };
         let replies: Vec<Reply> =
             (0..MAX_QUEUED_SURVEYS + 4).map(|_| daemon.ask(survey())).collect();
-        let refused: Vec<&String> = replies
+        let refused: Vec<(ErrorCode, &String)> = replies
             .iter()
-            .filter_map(|r| if let Reply::Error(text) = r { Some(text) } else { None })
+            .filter_map(|r| {
+                if let Reply::Error { code, error } = r { Some((*code, error)) } else { None }
+            })
             .collect();
         // One survey runs (it may leave the queue before or after the second request), at most
-        // MAX_QUEUED_SURVEYS wait, the rest are refused with a reason.
+        // MAX_QUEUED_SURVEYS wait, the rest are refused with a reason and its code.
         assert!((3..=4).contains(&refused.len()), "{replies:?}");
-        assert!(refused.iter().all(|text| text.contains("queue full")), "{refused:?}");
+        assert!(
+            refused
+                .iter()
+                .all(|(code, text)| *code == ErrorCode::QueueFull && text.contains("queue full")),
+            "{refused:?}"
+        );
         let status = daemon.status();
         assert_eq!(status.queued, MAX_QUEUED_SURVEYS, "{status:?}");
         assert!(daemon.alive());
@@ -851,7 +870,10 @@ mod e2e {
             Ok(client::Exchange { reply: Reply::Ok(ReplyBody::Survey { record, .. }), .. }) => {
                 assert_eq!(record["status"], "aborted")
             }
-            Ok(client::Exchange { reply: Reply::Error(text), .. }) => assert!(!text.is_empty()),
+            Ok(client::Exchange {
+                reply: Reply::Error { code: ErrorCode::ShuttingDown, error },
+                ..
+            }) => assert!(!error.is_empty()),
             Ok(other) => panic!("{other:?}"),
             Err(client::ClientError::NoReply { .. }) => {
                 panic!("the waiting client got no answer before the daemon exited")
