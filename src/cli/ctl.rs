@@ -22,6 +22,7 @@ use crate::control::client;
 use crate::control::request::{self, Request, StaticRequest, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
 use crate::control::{Event, Reply, ReplyBody};
+use crate::journal::Status;
 
 use super::live;
 
@@ -289,19 +290,20 @@ pub(crate) fn run(args: Args) -> ExitCode {
             ExitCode::FAILURE
         }
         Reply::Ok(ReplyBody::Survey { survey_id, record }) => {
-            let status = record.get("status").and_then(|s| s.as_str());
-            if let Some(path) = record.pointer("/static_recording/path").and_then(|p| p.as_str()) {
+            let status = record.as_ref().map(|r| r.status);
+            if let Some(recording) = record.as_ref().and_then(|r| r.static_recording.as_ref()) {
+                let path = &recording.path;
                 complain!(
                     "static recording: {path}\nnext: northfinder characterize --input {path}"
                 );
             }
-            if status == Some("accepted") {
+            if status == Some(Status::Accepted) {
                 ExitCode::SUCCESS
             } else {
-                let error = record.get("error").and_then(|e| e.as_str()).unwrap_or("");
+                let error = record.as_ref().and_then(|r| r.error.as_deref()).unwrap_or("");
                 complain!(
                     "northfinder ctl: survey {survey_id} ended {}{}{error}",
-                    status.unwrap_or("without a status"),
+                    status.map_or_else(|| "without a status".to_owned(), |s| s.to_string()),
                     if error.is_empty() { "" } else { ": " }
                 );
                 ExitCode::from(4)
@@ -434,7 +436,7 @@ fn ended_meanwhile(
     }
     match ask(Request::Last) {
         Some(Reply::Ok(ReplyBody::Last { record: Some(record) }))
-            if record.get("survey_id").and_then(|v| v.as_str()) == Some(survey_id) =>
+            if record.survey_id == survey_id =>
         {
             Some(live::Summary::from_record(&record))
         }

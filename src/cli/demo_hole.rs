@@ -257,14 +257,16 @@ pub(super) async fn hole_demo(
             let Reply::Ok(ReplyBody::Survey { record, .. }) = &reply else {
                 return Err(refused("survey", &reply));
             };
-            let status = record.get("status").and_then(|s| s.as_str()).unwrap_or("?");
-            accepted += usize::from(status == "accepted");
-            let angle = |key: &str| record.get(key).and_then(|v| v.as_f64()).unwrap_or(f64::NAN);
+            let status = record.as_ref().map(|r| r.status);
+            accepted += usize::from(status == Some(crate::journal::Status::Accepted));
+            let hole = record.as_ref().and_then(|r| r.hole_angles.as_ref());
+            let angle = |of: fn(&crate::journal::HoleAngleFields) -> f64| hole.map_or(f64::NAN, of);
             say!(
-                "station {md_m:>6.1} m: {status}, hole inclination {:.3}° (true {inclination_deg}), \
+                "station {md_m:>6.1} m: {}, hole inclination {:.3}° (true {inclination_deg}), \
                  azimuth {:.3}° (true {azimuth_deg})",
-                angle("hole_inclination_deg"),
-                angle("hole_azimuth_deg"),
+                status.map_or_else(|| "?".to_owned(), |s| s.to_string()),
+                angle(|h| h.hole_inclination_deg),
+                angle(|h| h.hole_azimuth_deg),
             )
             .map_err(|_| "standard output closed".to_owned())?;
         }

@@ -3,7 +3,7 @@
 //! Pure text building (no IO), so the rendering is tested without a terminal.
 
 use crate::control::events::{Event, LinkState, PositionPhase};
-use crate::journal::Status;
+use crate::journal::{Record, Status};
 
 /// Width of the progress bar, characters.
 const BAR_WIDTH: usize = 24;
@@ -201,31 +201,28 @@ impl Summary {
 
     /// The summary of a survey read from its final journal record (when its events were lost
     /// to a lag).
-    pub(crate) fn from_record(record: &serde_json::Value) -> Self {
-        let number = |key: &str| record.get(key).and_then(serde_json::Value::as_f64);
-        let text = |key: &str| record.get(key).and_then(|v| v.as_str()).map(str::to_owned);
-        let survey_id = text("survey_id").unwrap_or_default();
-        let attempt = record.get("attempt").and_then(serde_json::Value::as_u64).unwrap_or(0) as u32;
-        let status = record
-            .get("status")
-            .and_then(|s| serde_json::from_value::<Status>(s.clone()).ok())
-            .unwrap_or(Status::Failed);
-        let solution = number("azimuth_deg").map(|azimuth_deg| Event::Solution {
+    pub(crate) fn from_record(record: &Record) -> Self {
+        let (survey_id, attempt, status) = (&record.survey_id, record.attempt, record.status);
+        let solution = record.solution.as_ref().map(|solution| Event::Solution {
             survey_id: survey_id.clone(),
             attempt,
-            inclination_deg: number("inclination_deg").unwrap_or(f64::NAN),
-            azimuth_deg,
-            toolface_deg: number("toolface_deg").unwrap_or(f64::NAN),
-            sigma_inclination_deg: number("sigma_tilt_deg").unwrap_or(f64::NAN),
-            sigma_azimuth_deg: number("sigma_azimuth_deg").unwrap_or(f64::NAN),
-            sigma_toolface_deg: number("sigma_toolface_deg").unwrap_or(f64::NAN),
-            sigma_heading_deg: number("sigma_heading_deg").unwrap_or(f64::NAN),
-            s: number("s").unwrap_or(f64::NAN),
-            s_threshold: number("s_threshold").unwrap_or(f64::NAN),
+            inclination_deg: solution.angles.inclination_deg,
+            azimuth_deg: solution.angles.azimuth_deg,
+            toolface_deg: solution.angles.toolface_deg,
+            sigma_inclination_deg: solution.sigma.tilt_deg,
+            sigma_azimuth_deg: solution.sigma.azimuth_deg,
+            sigma_toolface_deg: solution.sigma.toolface_deg,
+            sigma_heading_deg: solution.sigma.heading_deg,
+            s: solution.s,
+            s_threshold: solution.s_threshold,
             accepted: status == Status::Accepted,
         });
-        let ended =
-            Event::SurveyEnded { survey_id, status, attempts: attempt, error: text("error") };
+        let ended = Event::SurveyEnded {
+            survey_id: survey_id.clone(),
+            status,
+            attempts: attempt,
+            error: record.error.clone(),
+        };
         Self { solution, ended: Some(ended) }
     }
 
@@ -361,19 +358,23 @@ mod tests {
 
     #[test]
     fn a_summary_from_a_record_matches_the_one_from_events() {
-        let record = serde_json::json!({
-            "survey_id": "s-1", "attempt": 2, "status": "accepted", "azimuth_deg": 123.4567,
-            "inclination_deg": 12.3456, "toolface_deg": 45.6789, "sigma_tilt_deg": 0.0123,
-            "sigma_azimuth_deg": 2.7012, "sigma_toolface_deg": 1.2345, "s": 3.0,
-            "s_threshold": 21.67,
-        });
+        // A solved record of the 0.1.0 journal, with the angles of the events above.
+        let journal = include_str!("../../tests/fixtures/journal-v1.jsonl");
+        let mut record: Record = serde_json::from_str(journal.lines().next().unwrap()).unwrap();
+        let solution = record.solution.as_mut().unwrap();
+        (solution.angles.azimuth_deg, solution.angles.inclination_deg) = (123.4567, 12.3456);
+        solution.angles.toolface_deg = 45.6789;
+        (solution.sigma.tilt_deg, solution.sigma.azimuth_deg) = (0.0123, 2.7012);
+        solution.sigma.toolface_deg = 1.2345;
+        (solution.s, solution.s_threshold) = (3.0, 21.67);
+        (record.survey_id, record.attempt, record.status) = ("s-1".into(), 2, Status::Accepted);
         let summary = Summary::from_record(&record);
         assert!(summary.ended() && summary.accepted());
         let text = summary.render();
         assert!(text.contains("azimuth          123.457°    2.701°  from true North"), "{text}");
         assert!(text.contains("survey s-1: ACCEPTED after 2 attempt(s)"), "{text}");
-        let aborted = serde_json::json!({"survey_id": "s-2", "attempt": 1, "status": "aborted",
-            "error": "link lost"});
+        let mut aborted = Record::for_test("s-2", Status::Aborted);
+        aborted.error = Some("link lost".into());
         let text = Summary::from_record(&aborted).render();
         assert!(!text.contains("tool axis"), "{text}");
         assert!(text.contains("NOT accepted (aborted after 1 attempt(s)): link lost"), "{text}");

@@ -9,7 +9,7 @@ use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
 use super::request::RequestError;
-use crate::journal::{Record, Status};
+use crate::journal::{Record, RunRecord, Status};
 use crate::protocol::frame::Identity;
 
 /// A reply to a control client.
@@ -117,15 +117,16 @@ pub enum ReplyBody {
     Survey {
         /// The survey id.
         survey_id: String,
-        /// The survey's final journal record (its last attempt), as written to the journal.
-        record: Value,
+        /// The survey's final journal record (its last attempt), as written to the journal;
+        /// `null` if the survey ended before an attempt was recorded.
+        record: Option<Box<Record>>,
     },
     /// `status`.
     Status(Box<StatusReport>),
     /// `last`: the newest journal record, if any.
     Last {
         /// The newest record, `null` if the journal is empty.
-        record: Option<Value>,
+        record: Option<Box<Record>>,
     },
     /// `cancel`.
     Cancelled {
@@ -143,7 +144,7 @@ pub enum ReplyBody {
     /// `run_start`, `run_end`: the run's start or end record, as written to the journal.
     Run {
         /// The run record (`docs/JOURNAL.md`, "Runs").
-        record: Value,
+        record: Box<RunRecord>,
     },
     /// `watch`: event lines follow on this connection (see `control::events`).
     Watching {
@@ -477,8 +478,13 @@ mod tests {
             Reply::Ok(ReplyBody::Queued { survey_id: "s-1".into(), ahead: 0 }),
             Reply::Ok(ReplyBody::Survey {
                 survey_id: "s-1".into(),
-                record: serde_json::json!({"status": "accepted", "azimuth_deg": 1.5}),
+                record: Some(Box::new(Record::for_test("s-1", Status::Accepted))),
             }),
+            Reply::Ok(ReplyBody::Survey { survey_id: "s-2".into(), record: None }),
+            Reply::Ok(ReplyBody::Last {
+                record: Some(Box::new(Record::for_test("s-3", Status::Failed))),
+            }),
+            Reply::Ok(ReplyBody::Run { record: Box::new(run_record()) }),
             Reply::Ok(ReplyBody::Status(Box::new(sample_status()))),
             Reply::Ok(ReplyBody::Last { record: None }),
             Reply::Ok(ReplyBody::Cancelled { survey_ids: vec!["s-1".into()] }),
@@ -511,6 +517,51 @@ mod tests {
         assert_eq!(status["last_result"]["azimuth_deg"], 12.5);
         // The status keeps the journal's spelling.
         assert_eq!(status["last_result"]["status"], "accepted");
+    }
+
+    /// The journal's records of 0.1.0, every field a record of that version has.
+    const JOURNAL_V1: &str = include_str!("../../tests/fixtures/journal-v1.jsonl");
+
+    /// A run's start record, as `docs/JOURNAL.md` shows one.
+    fn run_record() -> RunRecord {
+        serde_json::from_value(serde_json::json!({
+            "record_version": 2, "run_event": "start", "time_utc": "2026-12-14T01:15:30Z",
+            "hole_id": "BH-7", "run_id": "2", "direction": "out",
+            "hole": {"id": "BH-7", "tie_on": {"md_m": 0.0, "inclination_deg": 0.0,
+                     "azimuth_deg": 0.0, "north_m": 0.0, "east_m": 0.0, "tvd_m": 0.0}},
+            "config_digest": "c", "calibration_digest": "k", "device": null
+        }))
+        .unwrap()
+    }
+
+    #[test]
+    fn records_in_replies_are_the_journal_s_json_exactly() {
+        for line in JOURNAL_V1.lines() {
+            let record: Record = serde_json::from_str(line).unwrap();
+            // What the journal holds of this record (what the daemon writes for it).
+            let journaled: Value = serde_json::from_str(&record.to_line().unwrap()).unwrap();
+            let id = record.survey_id.clone();
+            let boxed = Some(Box::new(record));
+            for reply in [
+                Reply::Ok(ReplyBody::Survey { survey_id: id.clone(), record: boxed.clone() }),
+                Reply::Ok(ReplyBody::Last { record: boxed.clone() }),
+            ] {
+                let sent: Value = serde_json::from_str(&reply.to_line()).unwrap();
+                assert_eq!(sent["record"], journaled, "{line}");
+                // The client's typed reply carries the same record, field for field.
+                let read = from_line(&reply.to_line()).unwrap();
+                assert_eq!(read.to_json(), sent, "{line}");
+            }
+        }
+        let run = run_record();
+        let sent = Reply::Ok(ReplyBody::Run { record: Box::new(run.clone()) }).to_json();
+        let journaled: Value = serde_json::from_str(&run.to_line().unwrap()).unwrap();
+        assert_eq!(sent["record"], journaled);
+        let last_of_nothing = Reply::Ok(ReplyBody::Last { record: None }).to_json();
+        assert_eq!(
+            last_of_nothing,
+            serde_json::json!({"ok": true, "reply": "last", "record": null})
+        );
     }
 
     #[test]

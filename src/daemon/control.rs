@@ -14,7 +14,6 @@ use crate::control::events::LinkState;
 use crate::control::{
     DaemonState, LinkStatus, OpenRunStatus, Reply, ReplyBody, Request, ResultSummary, StatusReport,
 };
-use crate::journal::Record;
 use crate::sequencer::Phase;
 
 impl Service {
@@ -85,7 +84,7 @@ impl Service {
                 let _ = reply.send(Reply::Ok(ReplyBody::Status(Box::new(self.status()))));
             }
             Request::Last => {
-                let record = self.sink.last_record().map(Record::to_json);
+                let record = self.sink.last_record().cloned().map(Box::new);
                 let _ = reply.send(Reply::Ok(ReplyBody::Last { record }));
             }
             Request::Cancel => {
@@ -176,14 +175,14 @@ impl Service {
     /// Journals a run record (once durable, the sink takes it into the book).
     fn journal_run(&mut self, record: &crate::journal::RunRecord) -> Reply {
         match self.sink.append_run(record) {
-            Ok(json) => {
+            Ok(_) => {
                 info!(
                     hole_id = %record.hole_id,
                     run_id = %record.run_id,
                     event = ?record.run_event,
                     "run journaled"
                 );
-                Reply::Ok(ReplyBody::Run { record: json })
+                Reply::Ok(ReplyBody::Run { record: Box::new(record.clone()) })
             }
             Err(text) => Reply::error(crate::control::ErrorCode::JournalWrite, text),
         }

@@ -320,7 +320,7 @@ impl Service {
             attempts,
             error,
         });
-        let record = running.last_record.map_or(serde_json::Value::Null, |r| r.to_json());
+        let record = running.last_record.map(Box::new);
         for waiter in running.job.waiters {
             let _ = waiter.send(Reply::Ok(ReplyBody::Survey {
                 survey_id: running.job.id.clone(),

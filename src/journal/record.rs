@@ -238,12 +238,6 @@ impl Record {
         line.push('\n');
         Ok(line)
     }
-
-    /// The record as the JSON object the journal holds (what `last` and `survey --wait`
-    /// reply with); `null` in the impossible case that it does not serialise.
-    pub(crate) fn to_json(&self) -> serde_json::Value {
-        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
-    }
 }
 
 /// A time as the journal writes it: UTC, RFC 3339, e.g. `2026-12-14T01:15:30.123456789Z`.

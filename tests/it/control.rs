@@ -15,7 +15,8 @@ use northfinder::control::{
     ControlSocket, Counters, DaemonState, Envelope, ErrorCode, JournalHealth, Reply, ReplyBody,
     Request, ServerSettings, StatusReport, serve,
 };
-use serde_json::{Value, json};
+use northfinder::journal::{Record, Status};
+use serde_json::Value;
 use tokio::sync::{mpsc, oneshot};
 
 use crate::common::{BIN, HANG_S};
@@ -83,15 +84,13 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
                     tokio::spawn(async move {
                         tokio::time::sleep(survey_time).await;
                         let status = if survey.label.as_deref() == Some("reject me") {
-                            "rejected"
+                            Status::Rejected
                         } else {
-                            "accepted"
+                            Status::Accepted
                         };
-                        let record = json!({
-                            "survey_id": survey_id, "status": status, "attempt": 1,
-                            "label": survey.label, "depth_m": survey.depth_m,
-                            "azimuth_deg": 42.0,
-                        });
+                        let record =
+                            stand_in_record(&survey_id, status, survey.label, survey.depth_m);
+                        let record = Some(Box::new(record));
                         let _ = reply.send(Reply::Ok(ReplyBody::Survey { survey_id, record }));
                     });
                 } else {
@@ -103,6 +102,22 @@ async fn fake_daemon(mut rx: mpsc::Receiver<Envelope>, seen: Arc<Seen>, survey_t
             }
         }
     }
+}
+
+/// The stand-in's final record of a survey: a solved record of the 0.1.0 journal, renamed,
+/// labelled and placed as asked, its azimuth 42°.
+fn stand_in_record(
+    survey_id: &str,
+    status: Status,
+    label: Option<String>,
+    depth_m: Option<f64>,
+) -> Record {
+    let journal = include_str!("../fixtures/journal-v1.jsonl");
+    let mut record: Record = serde_json::from_str(journal.lines().next().unwrap()).unwrap();
+    (record.survey_id, record.status, record.attempt) = (survey_id.into(), status, 1);
+    (record.label, record.depth_m) = (label, depth_m);
+    record.solution.as_mut().unwrap().angles.azimuth_deg = 42.0;
+    record
 }
 
 struct Harness {
@@ -425,10 +440,11 @@ async fn survey_wait_round_trip_carries_the_final_record() {
     let Reply::Ok(ReplyBody::Survey { survey_id, record }) = reply else {
         panic!("{reply:?}");
     };
+    // The record as the socket carried it: the journal's JSON of the stand-in's record.
+    let record = serde_json::to_value(record).unwrap();
     assert_eq!(record["survey_id"], survey_id.as_str());
     assert_eq!(record["label"], "stn 7");
     assert_eq!(record["depth_m"], 1234.5);
-    // The stand-in's record is not a whole journal Record: the socket carries it as it is.
     assert_eq!(record["status"], "accepted");
     assert_eq!(record["azimuth_deg"], 42.0);
     harness.stop().await;
@@ -868,7 +884,7 @@ mod e2e {
         // The waiting client is answered (its record, or the shutdown), never left hanging.
         match waiter.join().unwrap() {
             Ok(client::Exchange { reply: Reply::Ok(ReplyBody::Survey { record, .. }), .. }) => {
-                assert_eq!(record["status"], "aborted")
+                assert_eq!(record.map(|r| r.status), Some(Status::Aborted))
             }
             Ok(client::Exchange {
                 reply: Reply::Error { code: ErrorCode::ShuttingDown, error },

@@ -188,7 +188,9 @@ impl Daemon {
         });
         match client::request(&self.socket, &request, Some(Duration::from_secs(120))).unwrap().reply
         {
-            Reply::Ok(ReplyBody::Survey { survey_id, record }) => (survey_id, record),
+            Reply::Ok(ReplyBody::Survey { survey_id, record }) => {
+                (survey_id, serde_json::to_value(record).unwrap())
+            }
             other => panic!("survey: {other:?}\n{}", self.log_text()),
         }
     }
