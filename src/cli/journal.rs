@@ -2,9 +2,8 @@
 //! per attempt, filtered by time, status, label, hole and count; `show ID` prints one survey's
 //! attempts in full. `--json` prints the matching records as stored (JSON lines).
 //!
-//! Records are read with the typed journal reader ([`crate::journal::read_journal`]); fields
-//! are taken from each record's JSON form so that a record written by a newer version (more
-//! keys) still lists. `--hole` matches the record's `hole_id` key (the stations of a run,
+//! Records are read with the typed journal reader ([`crate::journal::read_journal`]); the
+//! filters and the status read the typed record, the other columns its JSON form. `--hole` matches the record's `hole_id` key (the stations of a run,
 //! `ctl run start`); the journal's run lines are not attempts and are not listed.
 //!
 //! Exit status: 0 shown (also when nothing matches: "no records match" on stderr); 1 `show`
@@ -20,7 +19,7 @@ use time::format_description::well_known::Rfc3339;
 
 use super::output::{self, complain};
 
-use crate::journal::Status;
+use crate::journal::{Record, Status};
 
 /// Arguments of `northfinder journal`.
 #[derive(Debug, clap::Args)]
@@ -88,24 +87,20 @@ struct Filter {
 }
 
 impl Filter {
-    fn matches(&self, record: &Value) -> bool {
-        let time = text(record, "time_utc").and_then(|t| OffsetDateTime::parse(&t, &Rfc3339).ok());
+    fn matches(&self, record: &Record) -> bool {
+        let time = OffsetDateTime::parse(&record.time_utc, &Rfc3339).ok();
         let in_time = match (self.since, self.until, time) {
             (None, None, _) => true,
             (_, _, None) => false,
             (since, until, Some(t)) => since.is_none_or(|s| t >= s) && until.is_none_or(|u| t < u),
         };
-        let status_ok = self.status.is_none_or(|wanted| {
-            record.get("status").and_then(|s| serde_json::from_value::<Status>(s.clone()).ok())
-                == Some(wanted)
-        });
+        let status_ok = self.status.is_none_or(|wanted| record.status == wanted);
         let label_ok = self.label.as_ref().is_none_or(|wanted| {
-            text(record, "label").is_some_and(|l| l.to_lowercase().contains(&wanted.to_lowercase()))
+            record.label.as_ref().is_some_and(|l| l.to_lowercase().contains(&wanted.to_lowercase()))
         });
-        let hole_ok = self
-            .hole
-            .as_ref()
-            .is_none_or(|wanted| text(record, "hole_id").as_ref() == Some(wanted));
+        let hole_ok = self.hole.as_ref().is_none_or(|wanted| {
+            record.station.as_ref().map(|station| &station.hole_id) == Some(wanted)
+        });
         in_time && status_ok && label_ok && hole_ok
     }
 }
@@ -134,8 +129,12 @@ pub(crate) fn run(args: Args) -> ExitCode {
     for (line, reason) in &read.skipped {
         complain!("northfinder journal: {} line {line} skipped: {reason}", args.journal.display());
     }
-    let records: Vec<Value> =
-        read.records.iter().filter_map(|record| serde_json::to_value(record).ok()).collect();
+    // Each record typed (for the filters and its status) and as its JSON (for the columns).
+    let records: Vec<(&Record, Value)> = read
+        .records
+        .iter()
+        .filter_map(|record| Some((record, serde_json::to_value(record).ok()?)))
+        .collect();
     let filter = Filter {
         since: args.since,
         until: args.until,
@@ -143,9 +142,10 @@ pub(crate) fn run(args: Args) -> ExitCode {
         label: args.label.clone(),
         hole: args.hole.clone(),
     };
-    let mut selected: Vec<&Value> = records.iter().filter(|r| filter.matches(r)).collect();
+    let mut selected: Vec<&(&Record, Value)> =
+        records.iter().filter(|(record, _)| filter.matches(record)).collect();
     if let Some(View::Show { survey_id }) = &args.view {
-        selected.retain(|r| text(r, "survey_id").as_deref() == Some(survey_id.as_str()));
+        selected.retain(|(record, _)| record.survey_id == *survey_id);
         if selected.is_empty() {
             complain!(
                 "northfinder journal: no survey {survey_id} in {} (with these filters); \
@@ -161,14 +161,18 @@ pub(crate) fn run(args: Args) -> ExitCode {
         selected.drain(..skip);
     }
     let out = if args.json {
-        selected.iter().map(|r| format!("{r}\n")).collect()
+        selected.iter().map(|(_, json)| format!("{json}\n")).collect()
     } else if matches!(args.view, Some(View::Show { .. })) {
-        selected.iter().map(|r| show(r)).collect::<Vec<_>>().join("\n")
+        selected
+            .iter()
+            .map(|(record, json)| show(record.status, json))
+            .collect::<Vec<_>>()
+            .join("\n")
     } else if selected.is_empty() {
         complain!("northfinder journal: no records match");
         String::new()
     } else {
-        table(&selected)
+        table(&selected.iter().map(|(record, json)| (record.status, json)).collect::<Vec<_>>())
     };
     let written = std::io::Write::write_all(&mut std::io::stdout(), out.as_bytes())
         .map_err(output::StdoutError)
@@ -194,7 +198,7 @@ const HEADERS: [&str; 11] = [
     "S / thr",
 ];
 
-fn cells(record: &Value) -> [String; 11] {
+fn cells(status: Status, record: &Value) -> [String; 11] {
     let fixed = |key: &str, digits: usize| {
         number(record, key).map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"))
     };
@@ -206,7 +210,7 @@ fn cells(record: &Value) -> [String; 11] {
         text(record, "time_utc").unwrap_or_default().chars().take(19).collect(),
         text(record, "survey_id").unwrap_or_default(),
         text(record, "attempt").unwrap_or_default(),
-        text(record, "status").unwrap_or_default(),
+        status.to_string(),
         text(record, "label").unwrap_or_else(|| "-".into()),
         fixed("depth_m", 1),
         fixed("inclination_deg", 3),
@@ -218,8 +222,8 @@ fn cells(record: &Value) -> [String; 11] {
 }
 
 /// The `list` table: columns as wide as their widest cell, numbers right-aligned.
-fn table(records: &[&Value]) -> String {
-    let rows: Vec<[String; 11]> = records.iter().map(|r| cells(r)).collect();
+fn table(records: &[(Status, &Value)]) -> String {
+    let rows: Vec<[String; 11]> = records.iter().map(|&(status, r)| cells(status, r)).collect();
     let mut widths = HEADERS.map(|h| h.chars().count());
     for row in &rows {
         for (width, cell) in widths.iter_mut().zip(row) {
@@ -252,7 +256,7 @@ fn table(records: &[&Value]) -> String {
 }
 
 /// One attempt in full.
-fn show(record: &Value) -> String {
+fn show(status: Status, record: &Value) -> String {
     let mut out = String::new();
     let get = |key: &str| text(record, key).unwrap_or_else(|| "-".into());
     out.push_str(&format!(
@@ -260,7 +264,7 @@ fn show(record: &Value) -> String {
         get("survey_id"),
         get("attempt"),
         get("max_attempts"),
-        get("status").to_uppercase(),
+        status.to_string().to_uppercase(),
         get("time_utc")
     ));
     if let Some(error) = text(record, "error") {
@@ -347,25 +351,37 @@ fn show(record: &Value) -> String {
 mod tests {
     use super::*;
 
-    fn record(time: &str, status: &str, label: Option<&str>, hole: Option<&str>) -> Value {
-        let mut r = serde_json::json!({
-            "survey_id": "20261216T080000Z-0001", "time_utc": time, "attempt": 1,
-            "status": status, "config_digest": "ab", "azimuth_deg": 123.4567, "s": 3.0,
-            "s_threshold": 21.67,
+    /// A record typed (what the filters read) and as the JSON the columns read (with the
+    /// solution's azimuth and S, which the typed record has no solution for).
+    fn record(
+        time: &str,
+        status: &str,
+        label: Option<&str>,
+        hole: Option<&str>,
+    ) -> (Record, Value) {
+        let status: Status = serde_json::from_value(status.into()).unwrap();
+        let mut typed = Record::for_test("20261216T080000Z-0001", status);
+        typed.time_utc = time.into();
+        typed.label = label.map(str::to_owned);
+        typed.station = hole.map(|hole_id| crate::journal::StationRun {
+            hole_id: hole_id.into(),
+            run_id: "1".into(),
+            direction: crate::hole::RunDirection::In,
+            repeat: false,
+            stillness_limit: None,
         });
-        if let Some(label) = label {
-            r["label"] = label.into();
+        let mut r = serde_json::to_value(&typed).unwrap();
+        for (key, value) in [("azimuth_deg", 123.4567), ("s", 3.0), ("s_threshold", 21.67)] {
+            r[key] = value.into();
         }
-        if let Some(hole) = hole {
-            r["hole_id"] = hole.into();
-        }
-        r
+        (typed, r)
     }
 
     #[test]
     fn filters_select_by_time_status_label_and_hole() {
-        let early = record("2026-12-16T08:00:00.000Z", "accepted", Some("Stand 12"), Some("H-7"));
-        let late = record("2026-12-16T09:30:00.000Z", "rejected", None, None);
+        let (early, _) =
+            record("2026-12-16T08:00:00.000Z", "accepted", Some("Stand 12"), Some("H-7"));
+        let (late, _) = record("2026-12-16T09:30:00.000Z", "rejected", None, None);
         let at = |t: &str| OffsetDateTime::parse(t, &Rfc3339).unwrap();
         let filter = Filter { since: Some(at("2026-12-16T09:00:00Z")), ..Default::default() };
         assert!(!filter.matches(&early) && filter.matches(&late));
@@ -382,9 +398,9 @@ mod tests {
 
     #[test]
     fn the_table_aligns_columns_and_marks_missing_values() {
-        let a = record("2026-12-16T08:00:00.000Z", "accepted", Some("stand 12"), None);
-        let b = record("2026-12-16T09:30:00.000Z", "aborted", None, None);
-        let text = table(&[&a, &b]);
+        let (a, a_json) = record("2026-12-16T08:00:00.000Z", "accepted", Some("stand 12"), None);
+        let (b, b_json) = record("2026-12-16T09:30:00.000Z", "aborted", None, None);
+        let text = table(&[(a.status, &a_json), (b.status, &b_json)]);
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
         assert!(lines[0].starts_with("time (UTC)") && lines[0].contains("S / thr"));
