@@ -196,6 +196,28 @@ pub enum Failure {
         /// The host-time bound that ran out, s.
         bound_s: f64,
     },
+    /// The dwell held more samples than its device time allows at the requested rate: the
+    /// timestamps are not the sonde's clock keeping time (one that creeps, or a sample stream
+    /// far faster than asked), so the average would not be over the dwell the solver assumes.
+    #[error(
+        "the sonde's clock runs slow against its samples: {samples} samples in {device_elapsed_s:.6} s of device time during the dwell at index {index}, where a {dwell_s:.1} s dwell at {rate_hz} Hz holds {expected} (at most {max} allowed)"
+    )]
+    DeviceClockSlow {
+        /// Index position.
+        index: u8,
+        /// Samples the dwell held when it was stopped.
+        samples: u64,
+        /// Device time those samples spanned, s.
+        device_elapsed_s: f64,
+        /// The dwell, device s.
+        dwell_s: f64,
+        /// The requested sample rate, Hz.
+        rate_hz: u32,
+        /// Samples the dwell holds at that rate.
+        expected: u64,
+        /// The cap ([`super::plan::SurveyPlan::max_dwell_samples`]).
+        max: u64,
+    },
     /// A sample's device time is so near the end of the u64 range that the end of the dwell
     /// cannot be represented (a corrupt or wrapping sonde clock).
     #[error(
@@ -317,7 +339,9 @@ impl Failure {
         self.is_link_loss()
             || matches!(
                 self,
-                Failure::DeviceClockStalled { .. } | Failure::DeviceTimeOverflow { .. }
+                Failure::DeviceClockStalled { .. }
+                    | Failure::DeviceClockSlow { .. }
+                    | Failure::DeviceTimeOverflow { .. }
             )
     }
 }
@@ -720,7 +744,23 @@ impl Sequencer {
         let t = sample.device_time_us;
         match &mut pass.step {
             Step::Moving { .. } => {}
-            Step::Dwelling { end_us, acc, .. } if t < *end_us => acc.push(sample, missing),
+            Step::Dwelling { end_us, start_us, acc, .. } if t < *end_us => {
+                acc.push(sample, missing);
+                if acc.count() > self.plan.max_dwell_samples() {
+                    let failure = Failure::DeviceClockSlow {
+                        index: self.plan.positions[pass.slot],
+                        samples: acc.count(),
+                        device_elapsed_s: t.saturating_sub(*start_us) as f64 * 1e-6,
+                        dwell_s: self.plan.dwell_s,
+                        rate_hz: self.plan.sample_rate_hz,
+                        expected: (self.plan.dwell_s * f64::from(self.plan.sample_rate_hz)).round()
+                            as u64,
+                        max: self.plan.max_dwell_samples(),
+                    };
+                    self.fail(failure);
+                    return;
+                }
+            }
             Step::Dwelling { .. } => {
                 self.finish_dwell(at);
                 // The closing sample lies after the dwell: it may open the next settling period.

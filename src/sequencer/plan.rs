@@ -142,7 +142,22 @@ impl SurveyPlan {
     pub(crate) fn dwell_host_bound(&self) -> Duration {
         host_bound_of(self.dwell_s, self.silence_timeout_s)
     }
+
+    /// Most samples a dwell may hold before the sonde's clock counts as running slow against
+    /// its own sample stream ([`CLOCK_STALL_RATE`]): twice what the dwell holds at the
+    /// requested rate, plus a few for the samples at its two ends. A clock that creeps (a
+    /// microsecond a sample) fits millions of samples into a dwell, and their average would be
+    /// taken over a fraction of the time the solver's noise model assumes.
+    pub(crate) fn max_dwell_samples(&self) -> u64 {
+        let expected = self.dwell_s * f64::from(self.sample_rate_hz);
+        // Saturating float-to-int: an absurdly long dwell gets no cap rather than a wrap.
+        (expected / CLOCK_STALL_RATE).ceil() as u64 + MAX_DWELL_SAMPLES_SLACK
+    }
 }
+
+/// Samples beyond twice the nominal count a dwell may hold ([`SurveyPlan::max_dwell_samples`]):
+/// the first and the closing sample, and a sonde whose rate runs a little fast.
+const MAX_DWELL_SAMPLES_SLACK: u64 = 4;
 
 /// A settling period or dwell of `period_s` device seconds must end within
 /// `period_s / CLOCK_STALL_RATE + silence_timeout_s` host seconds, or the sonde's clock counts

@@ -517,8 +517,10 @@ fn a_frozen_device_clock_ends_the_settling_period_by_its_host_bound() {
 #[test]
 fn a_creeping_device_clock_ends_the_dwell_on_a_tick() {
     // 1 µs per sample (100 µs of device time per host second): the 2 s dwell would take
-    // 5.6 hours; its bound is 2/0.5 + 3 = 7 s of host time from its first sample.
-    let mut sonde = Sonde::new(plan());
+    // 5.6 hours; its bound is 2/0.5 + 3 = 7 s of host time from its first sample. The plan
+    // asks for 1 kHz, so the 700 samples of those 7 s stay under the dwell's sample cap
+    // (2 × 2000 + 4) and the host-time bound is what ends it.
+    let mut sonde = Sonde::new(SurveyPlan { sample_rate_hz: 1000, ..plan() });
     sonde.start();
     sonde.lock(0);
     sonde.samples(0, 101, 1.0, 10_000);
@@ -543,6 +545,52 @@ fn a_creeping_device_clock_ends_the_dwell_on_a_tick() {
         }
         other => panic!("{other:?}"),
     }
+}
+
+#[test]
+fn a_creeping_device_clock_at_full_speed_ends_the_dwell_by_its_sample_count() {
+    // The sonde streams as fast as the host reads (time-scale max) and its clock creeps 1 µs a
+    // sample: the 2 s dwell at 100 Hz (200 samples) would hold 2 million, all within the
+    // host-time bound. The cap, 2 × 200 + 4 = 404, stops it at sample 405.
+    let mut sonde = Sonde::new(plan());
+    assert_eq!(sonde.seq.plan().max_dwell_samples(), 404);
+    sonde.start();
+    sonde.lock(0);
+    sonde.samples(0, 101, 1.0, 10_000);
+    assert!(matches!(sonde.seq.phase(), Phase::Dwelling { .. }));
+    for _ in 0..403 {
+        sonde.samples(0, 1, 1.0, 1);
+        sonde.host -= Duration::from_micros(9_990); // 10 µs of host time a sample
+    }
+    assert!(sonde.failure().is_none(), "404 samples are allowed: {:?}", sonde.failure());
+    sonde.samples(0, 1, 1.0, 1);
+    let failure = sonde.failure().expect("the 405th sample ends the dwell").clone();
+    match &failure {
+        Failure::DeviceClockSlow { index, samples, expected, max, rate_hz, .. } => {
+            assert_eq!((*index, *samples, *expected, *max, *rate_hz), (0, 405, 200, 404, 100));
+        }
+        other => panic!("{other:?}"),
+    }
+    assert!(failure.is_abort() && !failure.is_link_loss());
+    let text = failure.to_string();
+    assert!(text.contains("405 samples") && text.contains("holds 200"), "{text}");
+    assert!(sonde.seq.is_idle());
+    assert_eq!(sonde.sent().last(), Some(&Command::Stream { rate_hz: 0 }));
+    assert!(sonde.capture().is_none());
+}
+
+#[test]
+fn a_sonde_streaming_a_little_fast_still_surveys() {
+    // 5 % more samples than asked (a 105 Hz oscillator against a 100 Hz request): under the
+    // cap at every position.
+    let mut sonde = Sonde::new(plan());
+    sonde.start();
+    for index in 0..4 {
+        sonde.lock(index);
+        sonde.samples(index, 105 + 210 + 1, 1.0, 9_524);
+    }
+    assert!(sonde.failure().is_none(), "{:?}", sonde.failure());
+    assert!(sonde.capture().is_some());
 }
 
 #[test]

@@ -167,6 +167,30 @@ fn a_stalled_sonde_clock_ends_the_survey_aborted_naming_the_clock() {
     }
 }
 
+/// The same creeping clock at full speed: the sonde streams as fast as the host reads, so the
+/// stall bound never runs out while a 1 s dwell would hold a million samples (100 are due at
+/// 100 Hz). The dwell's sample cap ends it `aborted`, naming the clock; before the cap such a
+/// survey was accepted with S ≈ 0.
+#[test]
+fn a_creeping_sonde_clock_at_full_speed_ends_the_survey_aborted_by_the_sample_count() {
+    use northfinder::sim::config::ClockStallMode;
+    let mut sim = sim(0.0, 20.0, 0.0, 45.0, 9);
+    sim.faults.clock.enabled = true;
+    sim.faults.clock.start_s = 0.0;
+    sim.faults.clock.mode = ClockStallMode::Creep;
+    let mut config = config(45.0, ZAxis::Up);
+    config.survey.settle_s = 0.0;
+    config.survey.dwell_s = 1.0;
+    let (survey, _dir) = survey(sim, config);
+    assert_eq!(survey.outcome, Outcome::Surveyed(Status::Aborted));
+    assert_eq!(survey.records.len(), 1, "not retried: {:?}", survey.records);
+    let record = &survey.records[0];
+    let error = record.error.as_deref().unwrap_or_default();
+    assert!(error.starts_with("the sonde's clock runs slow against its samples"), "{error}");
+    assert!(error.contains("during the dwell at index 0"), "{error}");
+    assert!(record.solution.is_none());
+}
+
 #[test]
 fn corrupted_bytes_and_dropped_frames_are_survived_with_a_correct_result() {
     let mut sim = sim(10.0, 35.0, 140.0, 52.0, 11);
