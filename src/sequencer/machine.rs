@@ -200,7 +200,7 @@ pub enum Failure {
     /// timestamps are not the sonde's clock keeping time (one that creeps, or a sample stream
     /// far faster than asked), so the average would not be over the dwell the solver assumes.
     #[error(
-        "the sonde's clock runs slow against its samples: {samples} samples in {device_elapsed_s:.6} s of device time during the dwell at index {index}, where a {dwell_s:.1} s dwell at {rate_hz} Hz holds {expected} (at most {max} allowed)"
+        "the sonde's clock stalled against its samples: {samples} samples in {device_elapsed_s:.6} s of device time during the dwell at index {index}, where a {dwell_s:.1} s dwell at {rate_hz} Hz holds {expected} (at most {max} allowed)"
     )]
     DeviceClockSlow {
         /// Index position.

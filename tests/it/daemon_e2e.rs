@@ -186,7 +186,7 @@ fn a_creeping_sonde_clock_at_full_speed_ends_the_survey_aborted_by_the_sample_co
     assert_eq!(survey.records.len(), 1, "not retried: {:?}", survey.records);
     let record = &survey.records[0];
     let error = record.error.as_deref().unwrap_or_default();
-    assert!(error.starts_with("the sonde's clock runs slow against its samples"), "{error}");
+    assert!(error.starts_with("the sonde's clock stalled against its samples"), "{error}");
     assert!(error.contains("during the dwell at index 0"), "{error}");
     assert!(record.solution.is_none());
 }
