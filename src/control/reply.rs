@@ -198,7 +198,7 @@ pub struct StatusReport {
     pub uptime_s: f64,
     /// The static recording in progress (`record_static`), absent otherwise.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
+    pub static_recording: Option<crate::journal::StaticProgress>,
     /// The run open now (`ctl run start` .. `ctl run end`), `null` if none.
     #[serde(default)]
     pub open_run: Option<OpenRunStatus>,

@@ -7,11 +7,11 @@
 //! series: `northfinder characterize --input` reads it as it is, also when a cancel or a
 //! fault truncated it (each row is written whole; the last fsync bounds what a crash loses).
 
-use serde::Serialize;
 use tracing::info;
 
 use super::raw::{RawError, RawRecorder};
 use crate::control::StaticRequest;
+use crate::journal::StaticProgress;
 use crate::protocol::Sample;
 use crate::sequencer::Phase;
 
@@ -21,24 +21,6 @@ pub(crate) const SYNC_EVERY_S: f64 = 60.0;
 
 /// Progress reports (log lines) over one recording.
 const PROGRESS_STEPS: u32 = 20;
-
-/// A static recording's progress, as `status` shows it and the journal records it.
-#[derive(Debug, Clone, PartialEq, Serialize, serde::Deserialize)]
-pub struct StaticProgress {
-    /// The samples file being written.
-    pub path: String,
-    /// Index position held.
-    pub position: u8,
-    /// Device time asked for, s.
-    pub duration_s: f64,
-    /// Device time recorded so far (first to last sample written), s.
-    pub recorded_s: f64,
-    /// Samples written.
-    pub samples: u64,
-    /// Samples missing inside the recording by sequence number (each one is a gap that
-    /// `characterize` refuses; 0 on a healthy link).
-    pub seq_gaps: u64,
-}
 
 /// The recording's daemon-side state.
 #[derive(Debug)]

@@ -22,7 +22,7 @@ pub(crate) mod run;
 pub(crate) use read::{JournalRead, not_a_regular_file, read_journal_from};
 pub use read::{TailRead, read_journal, read_last_record};
 pub(crate) use record::{HoleAngleFields, PositionRecord, format_utc};
-pub use record::{QcFlag, RECORD_VERSION, Record, StationRun, Status};
+pub use record::{QcFlag, RECORD_VERSION, Record, StaticProgress, StationRun, Status};
 pub use run::{RunEvent, RunRecord};
 
 /// Permission bits of a journal file the daemon creates (owner rw, group r).

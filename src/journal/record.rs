@@ -122,7 +122,7 @@ pub struct Record {
     pub raw_capture_path: Option<String>,
     /// A static recording's summary (`ctl record-static`); absent for surveys.
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub static_recording: Option<crate::daemon::static_recording::StaticProgress>,
+    pub static_recording: Option<StaticProgress>,
     /// Where the station is in a hole: set for a survey taken inside a run (`ctl run start`),
     /// its fields flattened into the record; `None` (no fields) outside a run.
     #[serde(flatten)]
@@ -169,6 +169,25 @@ pub struct StationRun {
     /// value a dwell may show (`sensors.stillness_factor`); absent in older records.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stillness_limit: Option<f64>,
+}
+
+/// A static recording's progress (`ctl record-static`), as `status` shows it and the journal
+/// records it: the daemon updates it sample by sample (`daemon::static_recording`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StaticProgress {
+    /// The samples file being written.
+    pub path: String,
+    /// Index position held.
+    pub position: u8,
+    /// Device time asked for, s.
+    pub duration_s: f64,
+    /// Device time recorded so far (first to last sample written), s.
+    pub recorded_s: f64,
+    /// Samples written.
+    pub samples: u64,
+    /// Samples missing inside the recording by sequence number (each one is a gap that
+    /// `characterize` refuses; 0 on a healthy link).
+    pub seq_gaps: u64,
 }
 
 /// The hole angles of a solved attempt (`docs/HOLE.md`): the solution's tool angles turned by

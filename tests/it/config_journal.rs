@@ -849,7 +849,7 @@ mod journal {
         // A record with everything: nothing undocumented, nothing documented never written.
         // A survey record plus a static recording's summary (`ctl record-static`).
         let mut full = record(1);
-        full.static_recording = Some(northfinder::daemon::static_recording::StaticProgress {
+        full.static_recording = Some(northfinder::journal::StaticProgress {
             path: "/raw/s-static0.samples.csv".into(),
             position: 0,
             duration_s: 60.0,
