@@ -288,7 +288,7 @@ pub(super) async fn hole_demo(
 
     // The journal alone, as `northfinder hole --journal` reads it.
     let read = crate::journal::read_journal(&journal).map_err(|e| e.to_string())?;
-    let found = crate::hole::from_journal::hole_from_journal(&read, DEMO_HOLE_ID, None)
+    let found = crate::journal::hole::hole_from_journal(&read, DEMO_HOLE_ID, None)
         .map_err(|e| e.to_string())?;
     let measured = survey_hole(&found.hole, &found.runs, &found.qc.unwrap_or_default())
         .map_err(|e| e.to_string())?;

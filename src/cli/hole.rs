@@ -158,7 +158,7 @@ pub(crate) enum HoleError {
         /// The journal.
         path: PathBuf,
         /// What is missing.
-        source: crate::hole::from_journal::FromJournalError,
+        source: crate::journal::hole::FromJournalError,
     },
     /// The journal's hole has no accepted station.
     #[error("{path}: hole {hole} has no accepted station{run}")]
@@ -349,7 +349,7 @@ fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
 }
 
 fn from_journal(args: &Args, path: &Path) -> Result<Source, HoleError> {
-    use crate::hole::from_journal::hole_from_journal;
+    use crate::journal::hole::hole_from_journal;
     let read = crate::journal::read_journal(path)?;
     for (line, reason) in &read.skipped {
         complain!("northfinder hole: {}:{line}: skipped: {reason}", path.display());

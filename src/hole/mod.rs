@@ -5,7 +5,6 @@
 
 pub(crate) mod angles;
 pub mod export;
-pub(crate) mod from_journal;
 pub(crate) mod hole_file;
 pub(crate) mod interpolate;
 pub(crate) mod model;

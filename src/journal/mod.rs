@@ -7,7 +7,7 @@
 //! so it stays isolated. The full argument is in `docs/JOURNAL.md`.
 //!
 //! Files: `mod.rs` (here) writes, [`record`] defines the record, [`run`] the run records of
-//! a hole, [`read`] reads.
+//! a hole, [`read`] reads, [`hole`] projects the records onto holes and runs.
 
 use std::fs::{DirBuilder, File, OpenOptions};
 use std::io::Write;
@@ -15,6 +15,7 @@ use std::os::unix::fs::{DirBuilderExt, FileExt, OpenOptionsExt};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
+pub(crate) mod hole;
 pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;

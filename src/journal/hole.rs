@@ -1,14 +1,15 @@
-//! A hole rebuilt from the journal alone (`northfinder hole --journal`): its definition from
-//! the newest run start record, its runs in the order started, each run's stations from the
-//! accepted survey records that name it (hole angles, covariance and QC inputs as journaled),
-//! and the report's provenance (sonde, digests, dates) from those records. Pure: the caller
-//! reads the journal.
+//! The journal's projection onto holes: [`stations_of`], the accepted stations of one run of
+//! a hole (the one filter `hole --journal` and the daemon's hole book both use), and a hole
+//! rebuilt from the journal alone (`northfinder hole --journal`): its definition from the
+//! newest run start record, its runs in the order started, each run's stations (hole angles,
+//! covariance and QC inputs as journaled), and the report's provenance (sonde, digests, dates)
+//! from those records. Pure: the caller reads the journal; the hole maths never sees it.
 
 use std::collections::BTreeSet;
 
-use super::export::ReportMeta;
-use super::model::{BiasEstimate, Hole, Run, Station, StationQcInputs};
-use crate::journal::{JournalRead, Record, RunEvent, Status};
+use super::{JournalRead, Record, RunEvent, Status};
+use crate::hole::export::ReportMeta;
+use crate::hole::{BiasEstimate, Hole, QcThresholds, Run, Station, StationQcInputs};
 
 /// Why a hole cannot be rebuilt from a journal.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -43,7 +44,20 @@ pub(crate) struct JournalHole {
     /// Provenance for the report's header.
     pub(crate) meta: ReportMeta,
     /// The QC thresholds the newest run start of the hole journaled (`None`: none did).
-    pub(crate) qc: Option<super::QcThresholds>,
+    pub(crate) qc: Option<QcThresholds>,
+}
+
+/// The accepted survey records of run `run_id` of hole `hole_id`, in journal order: the
+/// stations the journal holds for that run (records of other runs, and rejected, aborted or
+/// failed attempts, are not stations).
+pub(crate) fn stations_of<'a>(
+    records: &'a [Record],
+    hole_id: &'a str,
+    run_id: &'a str,
+) -> impl Iterator<Item = &'a Record> + 'a {
+    records.iter().filter(|r| r.status == Status::Accepted).filter(move |r| {
+        r.station.as_ref().is_some_and(|s| s.hole_id == hole_id && s.run_id == run_id)
+    })
 }
 
 /// A station of a solved, accepted record with a depth and hole angles.
@@ -140,14 +154,7 @@ pub(crate) fn hole_from_journal(
         (BTreeSet::new(), BTreeSet::new(), BTreeSet::new(), BTreeSet::new());
     let mut dates: Vec<&str> = Vec::new();
     for start in starts.iter().filter(|s| run.is_none_or(|r| r == s.run_id)) {
-        let records: Vec<&Record> = read
-            .records
-            .iter()
-            .filter(|r| r.status == Status::Accepted)
-            .filter(|r| {
-                r.station.as_ref().is_some_and(|s| s.hole_id == hole_id && s.run_id == start.run_id)
-            })
-            .collect();
+        let records: Vec<&Record> = stations_of(&read.records, hole_id, &start.run_id).collect();
         let stations: Vec<Station> = records.iter().filter_map(|r| station_of(r)).collect();
         for r in &records {
             if let Some(device) = &r.device {
