@@ -1,19 +1,17 @@
-//! The holes the daemon knows and the run open in one of them (`ctl run start` .. `ctl run
-//! end`), rebuilt from the journal at start, so a run left open by a crash or a restart stays
-//! open with its stations. Pure: it decides and builds records; the loop journals them.
+//! The daemon's run commands (`ctl run start` .. `ctl run end`) and station checks against the
+//! journal's hole book ([`HoleBook`]: the holes and the run open in one of them, rebuilt from
+//! the journal at start, so a run left open by a crash or a restart stays open with its
+//! stations). Pure: it decides and builds records; the loop journals them.
 //!
 //! A station request inside a run is checked here before it is queued: it needs a depth, the
 //! depth must go the run's way and must not repeat an earlier station's unless it is an
 //! explicit repeat. Refused requests change nothing.
 
-use std::collections::BTreeMap;
-
-use serde::{Deserialize, Serialize};
-
 use crate::control::{ErrorCode, RunStartRequest};
+use crate::hole::RunDirection;
 use crate::hole::hole_file::parse_hole_file;
-use crate::hole::{Hole, RunDirection};
-use crate::journal::{JournalRead, RECORD_VERSION, RunEvent, RunRecord, StationRun, Status};
+pub(crate) use crate::journal::hole_book::HoleBook;
+use crate::journal::{RECORD_VERSION, RunEvent, RunRecord, StationRun};
 use crate::protocol::Identity;
 
 /// Why a run command or a station was refused (the error reply's text).
@@ -136,49 +134,6 @@ impl RunRefusal {
     }
 }
 
-/// The run open now.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub(crate) struct OpenRun {
-    /// The hole as defined at the run's start.
-    pub(crate) hole: Hole,
-    /// The run's id.
-    pub(crate) run_id: String,
-    /// In or out.
-    pub(crate) direction: RunDirection,
-    /// Depths of its accepted stations, in the order taken.
-    pub(crate) depths_m: Vec<f64>,
-}
-
-impl OpenRun {
-    /// The station block of a survey of this run.
-    pub(crate) fn station(&self, repeat: bool) -> StationRun {
-        StationRun {
-            hole_id: self.hole.id.clone(),
-            run_id: self.run_id.clone(),
-            direction: self.direction,
-            repeat,
-            stillness_limit: None,
-        }
-    }
-}
-
-/// Every hole the journal defines (its newest definition), how many runs each has had, and the
-/// open run. Serialised as such into the journal's hole index (`super::hole_index`).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-pub(crate) struct HoleBook {
-    holes: BTreeMap<String, KnownHole>,
-    open: Option<OpenRun>,
-}
-
-/// A hole of the book.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-struct KnownHole {
-    /// Its newest definition.
-    hole: Hole,
-    /// Runs started in it so far (the next is run `runs + 1`).
-    runs: u32,
-}
-
 /// What a run record is stamped with besides the run.
 pub(crate) struct RunStamp<'a> {
     /// When, RFC 3339 UTC.
@@ -200,70 +155,10 @@ fn direction_name(direction: RunDirection) -> &'static str {
     }
 }
 
+// The daemon's decisions on the journal's book live here, beside their refusals, as an
+// `impl` of the book's type: the book is a projection of the journal, the run checks are
+// the daemon's.
 impl HoleBook {
-    /// The holes and the open run of a journal read back whole.
-    pub(crate) fn from_journal(read: &JournalRead) -> Self {
-        let mut book = HoleBook::default();
-        book.extend(read);
-        book
-    }
-
-    /// Takes in the lines of a journal that follow those the book already holds: their run
-    /// records in file order, then the accepted stations of the run open after them (a station
-    /// of a run comes after its start, so the order between the two kinds does not matter).
-    pub(crate) fn extend(&mut self, read: &JournalRead) {
-        for run in &read.runs {
-            self.apply(run);
-        }
-        if let Some(open) = &mut self.open {
-            open.depths_m.extend(
-                read.records
-                    .iter()
-                    .filter(|r| r.status == Status::Accepted)
-                    .filter(|r| {
-                        r.station
-                            .as_ref()
-                            .is_some_and(|s| s.hole_id == open.hole.id && s.run_id == open.run_id)
-                    })
-                    .filter_map(|r| r.depth_m),
-            );
-        }
-    }
-
-    /// Takes a journaled run record into the book.
-    pub(crate) fn apply(&mut self, run: &RunRecord) {
-        match run.run_event {
-            RunEvent::Start => {
-                let entry = self
-                    .holes
-                    .entry(run.hole_id.clone())
-                    .or_insert(KnownHole { hole: run.hole.clone(), runs: 0 });
-                entry.hole = run.hole.clone();
-                entry.runs += 1;
-                self.open = Some(OpenRun {
-                    hole: run.hole.clone(),
-                    run_id: run.run_id.clone(),
-                    direction: run.direction,
-                    depths_m: Vec::new(),
-                });
-            }
-            RunEvent::End => {
-                if self
-                    .open
-                    .as_ref()
-                    .is_some_and(|o| o.run_id == run.run_id && o.hole.id == run.hole_id)
-                {
-                    self.open = None;
-                }
-            }
-        }
-    }
-
-    /// The open run, if any.
-    pub(crate) fn open(&self) -> Option<&OpenRun> {
-        self.open.as_ref()
-    }
-
     /// The start record of the run `request` asks for, or why not; nothing changes until the
     /// record is journaled and [`HoleBook::apply`]d.
     pub(crate) fn start(
@@ -271,13 +166,13 @@ impl HoleBook {
         request: &RunStartRequest,
         stamp: &RunStamp<'_>,
     ) -> Result<RunRecord, RunRefusal> {
-        if let Some(open) = &self.open {
+        if let Some(open) = self.open() {
             return Err(RunRefusal::AlreadyOpen {
                 hole_id: open.hole.id.clone(),
                 run_id: open.run_id.clone(),
             });
         }
-        let known = self.holes.get(&request.hole_id);
+        let known = self.known(&request.hole_id);
         let hole = match &request.hole_file {
             Some(file) => {
                 let hole = parse_hole_file(&file.text, &file.name)
@@ -294,7 +189,7 @@ impl HoleBook {
             None => match known {
                 Some(known) => known.hole.clone(),
                 None => {
-                    let names: Vec<&str> = self.holes.keys().map(String::as_str).collect();
+                    let names: Vec<&str> = self.hole_ids().collect();
                     return Err(RunRefusal::UnknownHole {
                         hole_id: request.hole_id.clone(),
                         known: if names.is_empty() { "none".into() } else { names.join(", ") },
@@ -325,7 +220,7 @@ impl HoleBook {
         pending: usize,
         stamp: &RunStamp<'_>,
     ) -> Result<RunRecord, RunRefusal> {
-        let open = self.open.as_ref().ok_or(RunRefusal::NoneOpen)?;
+        let open = self.open().ok_or(RunRefusal::NoneOpen)?;
         if pending > 0 {
             return Err(RunRefusal::StationsPending { run_id: open.run_id.clone(), pending });
         }
@@ -355,7 +250,7 @@ impl HoleBook {
         pending_m: &[f64],
         same_m: f64,
     ) -> Result<Option<StationRun>, RunRefusal> {
-        let Some(open) = &self.open else {
+        let Some(open) = self.open() else {
             return if repeat { Err(RunRefusal::RepeatOutsideRun) } else { Ok(None) };
         };
         let Some(depth_m) = depth_m else {
@@ -400,22 +295,13 @@ impl HoleBook {
         }
         Ok(Some(open.station(false)))
     }
-
-    /// Notes an accepted station of the open run (its final record journaled).
-    pub(crate) fn station_accepted(&mut self, station: &StationRun, depth_m: f64) {
-        if let Some(open) = &mut self.open
-            && open.hole.id == station.hole_id
-            && open.run_id == station.run_id
-        {
-            open.depths_m.push(depth_m);
-        }
-    }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::control::HoleFileText;
+    use crate::journal::JournalRead;
 
     const STAMP: RunStamp<'static> = RunStamp {
         time_utc: "2026-01-01T00:00:00Z",

@@ -7,7 +7,8 @@
 //! so it stays isolated. The full argument is in `docs/JOURNAL.md`.
 //!
 //! Files: `mod.rs` (here) writes, [`record`] defines the record, [`run`] the run records of
-//! a hole, [`read`] reads, [`hole`] projects the records onto holes and runs.
+//! a hole, [`read`] reads, [`hole`] projects the records onto holes and runs, [`hole_book`]
+//! keeps the holes and the open run.
 
 use std::fs::{DirBuilder, File, OpenOptions};
 use std::io::Write;
@@ -16,6 +17,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 
 pub(crate) mod hole;
+pub(crate) mod hole_book;
 pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;
