@@ -10,7 +10,7 @@
 use crate::control::{ErrorCode, RunStartRequest};
 use crate::hole::RunDirection;
 use crate::hole::hole_file::parse_hole_file;
-pub(crate) use crate::journal::hole_book::HoleBook;
+use crate::journal::hole_book::HoleBook;
 use crate::journal::{RECORD_VERSION, RunEvent, RunRecord, StationRun};
 use crate::protocol::Identity;
 

@@ -6,8 +6,8 @@
 //! stops cleanly when `shutdown` completes.
 //!
 //! Layout, one job per file: the pure cores [`attempts`] (one survey's attempts) and [`record`]
-//! (the journal record) and `hole_run` (the holes and the open run, from the journal) with
-//! `hole_index` (their cache beside the journal, so a start reads only its tail);
+//! (the journal record) and `hole_run` (the run commands and station checks against the
+//! journal's hole book, which `journal::hole_index` caches so a start reads only its tail);
 //! around them the tokio loop [`service`] (wakes and dispatch) with its
 //! parts `connection` (the port around the pure `link_monitor`: open, identify, probe an idle
 //! link, backoff), `jobs` (the queue and its triggers), `running`
@@ -21,7 +21,6 @@ pub mod attempts;
 mod connection;
 mod control;
 mod events;
-mod hole_index;
 pub(crate) mod hole_run;
 mod jobs;
 mod link_monitor;

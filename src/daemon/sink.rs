@@ -8,13 +8,13 @@ use tracing::{error, info, warn};
 
 use super::DaemonError;
 use super::attempts::AttemptReport;
-use super::hole_index::{self, BookSource};
-use super::hole_run::HoleBook;
 use super::progress;
 use super::raw;
 use super::record::{self, SurveyMeta};
 use super::service::Service;
 use crate::control::JournalHealth;
+use crate::journal::hole_book::HoleBook;
+use crate::journal::hole_index::{self, BookSource};
 use crate::journal::{self, Journal, Record, RunRecord};
 
 /// The open journal, its health, its newest record and its holes.

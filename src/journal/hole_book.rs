@@ -39,7 +39,7 @@ impl OpenRun {
 }
 
 /// Every hole the journal defines (its newest definition), how many runs each has had, and the
-/// open run. Serialised as such into the journal's hole index (`daemon::hole_index`).
+/// open run. Serialised as such into the journal's hole index ([`super::hole_index`]).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub(crate) struct HoleBook {
     holes: BTreeMap<String, KnownHole>,

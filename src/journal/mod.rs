@@ -8,7 +8,7 @@
 //!
 //! Files: `mod.rs` (here) writes, [`record`] defines the record, [`run`] the run records of
 //! a hole, [`read`] reads, [`hole`] projects the records onto holes and runs, [`hole_book`]
-//! keeps the holes and the open run.
+//! keeps the holes and the open run, [`hole_index`] caches that book beside the journal.
 
 use std::fs::{DirBuilder, File, OpenOptions};
 use std::io::Write;
@@ -18,6 +18,7 @@ use std::sync::Mutex;
 
 pub(crate) mod hole;
 pub(crate) mod hole_book;
+pub(crate) mod hole_index;
 pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;

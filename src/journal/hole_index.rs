@@ -16,8 +16,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
-use super::hole_run::HoleBook;
-use crate::journal::{self, JOURNAL_FILE_MODE, JournalError};
+use super::hole_book::HoleBook;
+use super::{JOURNAL_FILE_MODE, JournalError};
 
 /// Version of the index file's layout; another version is rebuilt, not read.
 const INDEX_VERSION: u32 = 1;
@@ -29,7 +29,7 @@ const WINDOW_BYTES: u64 = 4096;
 /// Most journal bytes written after the index's end that a start reads forward (a crash between
 /// a record and its index update leaves one line; a failing index write leaves more). Beyond
 /// this the book is rebuilt from the whole journal.
-pub(crate) const MAX_UNINDEXED_BYTES: u64 = journal::read::TAIL_SEARCH_BYTES;
+pub(crate) const MAX_UNINDEXED_BYTES: u64 = super::read::TAIL_SEARCH_BYTES;
 
 /// Largest index file read (a book of tens of thousands of holes); a larger one is not ours.
 const MAX_INDEX_BYTES: u64 = 64 << 20;
@@ -161,7 +161,7 @@ pub(crate) fn load(journal: &Path) -> Result<LoadedBook, JournalError> {
         Ok(loaded) => Ok(loaded),
         Err(IndexUnusable::Journal(err)) => Err(err),
         Err(why) => {
-            let read = journal::read_journal(journal)?;
+            let read = super::read_journal(journal)?;
             let journal_bytes_read = std::fs::metadata(journal).map_or(0, |m| m.len());
             Ok(LoadedBook {
                 book: HoleBook::from_journal(&read),
@@ -190,7 +190,7 @@ fn from_index(journal: &Path) -> Result<LoadedBook, IndexUnusable> {
         return Err(IndexUnusable::OtherJournal { indexed: index.journal_bytes });
     }
     let later = journal_bytes - index.journal_bytes;
-    let read = journal::read_journal_from(journal, index.journal_bytes, MAX_UNINDEXED_BYTES)?
+    let read = super::read_journal_from(journal, index.journal_bytes, MAX_UNINDEXED_BYTES)?
         .ok_or(IndexUnusable::FarBehind { bytes: later })?;
     bytes_read += later;
     let mut book = index.book;
@@ -282,30 +282,32 @@ pub(crate) fn save(journal: &Path, book: &HoleBook) -> Result<(), IndexWriteErro
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::control::{HoleFileText, RunStartRequest};
-    use crate::daemon::hole_run::RunStamp;
     use crate::hole::RunDirection;
-    use crate::journal::{Journal, Record, RunRecord, Status};
+    use crate::hole::hole_file::parse_hole_file;
+    use crate::journal::{Journal, RECORD_VERSION, Record, RunEvent, RunRecord, Status};
 
-    const STAMP: RunStamp<'static> = RunStamp {
-        time_utc: "2026-12-16T00:00:00Z",
-        config_digest: "c",
-        calibration_digest: "k",
-        device: None,
-        qc: None,
-    };
+    /// A run record of run `run_id` of hole `id` (defined by a hole file), stamped as the
+    /// daemon stamps it (`ctl run start`, `ctl run end`).
+    fn run_record(event: RunEvent, id: &str, run_id: &str, direction: RunDirection) -> RunRecord {
+        RunRecord {
+            record_version: RECORD_VERSION,
+            run_event: event,
+            time_utc: "2026-12-16T00:00:00Z".into(),
+            hole_id: id.into(),
+            run_id: run_id.into(),
+            direction,
+            hole: parse_hole_file(&format!("id = \"{id}\"\n"), "h.toml").unwrap(),
+            config_digest: "c".into(),
+            calibration_digest: "k".into(),
+            device: None,
+            qc: None,
+            stations: None,
+        }
+    }
 
     /// The start record of a first run of hole `id` (defined by a hole file).
     fn run_start(id: &str, direction: RunDirection) -> RunRecord {
-        let request = RunStartRequest {
-            hole_id: id.into(),
-            direction,
-            hole_file: Some(HoleFileText {
-                name: "h.toml".into(),
-                text: format!("id = \"{id}\"\n"),
-            }),
-        };
-        HoleBook::default().start(&request, &STAMP).unwrap()
+        run_record(RunEvent::Start, id, "1", direction)
     }
 
     /// An accepted station of `run` at `depth_m`.
@@ -341,7 +343,7 @@ mod tests {
     }
 
     fn whole(path: &Path) -> HoleBook {
-        HoleBook::from_journal(&journal::read_journal(path).unwrap())
+        HoleBook::from_journal(&crate::journal::read_journal(path).unwrap())
     }
 
     #[test]
@@ -457,14 +459,15 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (path, _) = journal_with_run(dir.path(), 0, &[10.0]);
         save(&path, &whole(&path)).unwrap();
-        let mut book = load(&path).unwrap().book;
+        let book = load(&path).unwrap().book;
         let journal = Journal::open(&path).unwrap();
-        let end = book.end(0, &STAMP).unwrap();
+        let open = book.open().unwrap();
+        let mut end = run_record(RunEvent::End, "A", &open.run_id, open.direction);
+        end.stations = Some(open.depths_m.len() as u64);
         journal.append_run(&end).unwrap();
-        book.apply(&end);
-        let request =
-            RunStartRequest { hole_id: "A".into(), direction: RunDirection::Out, hole_file: None };
-        let second = book.start(&request, &STAMP).unwrap();
+        // The hole's next run, numbered as `ctl run start` numbers it.
+        let next = (book.known("A").unwrap().runs + 1).to_string();
+        let second = run_record(RunEvent::Start, "A", &next, RunDirection::Out);
         journal.append_run(&second).unwrap();
         let loaded = load(&path).unwrap();
         assert!(matches!(loaded.source, BookSource::Index { later_lines: 2 }), "{loaded:?}");
