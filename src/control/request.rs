@@ -469,7 +469,7 @@ fn parse_run_start(
 pub(crate) fn validate_hole_id(hole_id: String) -> Result<String, RequestError> {
     crate::hole::hole_file::validate_hole_id(&hole_id)
         .map(|()| hole_id)
-        .map_err(|reason| RequestError::OutOfRange { field: "hole_id", reason })
+        .map_err(|reason| RequestError::OutOfRange { field: "hole_id", reason: reason.to_string() })
 }
 
 /// Checks the size of a hole file's text (at most [`MAX_HOLE_FILE_BYTES`]).

@@ -79,16 +79,31 @@ struct FileTieOn {
     elevation_m: Option<f64>,
 }
 
+/// Why a hole id was refused (a hole file's `id`, `ctl run start --hole`): the reason after
+/// the key or field it is reported under.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub(crate) enum HoleIdError {
+    /// The id is empty.
+    #[error("must not be empty")]
+    Empty,
+    /// More than [`MAX_HOLE_ID_CHARS`] characters.
+    #[error("longer than {MAX_HOLE_ID_CHARS} characters")]
+    TooLong,
+    /// A control character, or a blank at either end.
+    #[error("{0:?} has control characters or surrounding blanks")]
+    Unprintable(String),
+}
+
 /// Checks a hole id: 1..=64 characters, no control characters, no surrounding blanks.
-pub(crate) fn validate_hole_id(id: &str) -> Result<(), String> {
+pub(crate) fn validate_hole_id(id: &str) -> Result<(), HoleIdError> {
     if id.is_empty() {
-        return Err("must not be empty".to_owned());
+        return Err(HoleIdError::Empty);
     }
     if id.chars().count() > MAX_HOLE_ID_CHARS {
-        return Err(format!("longer than {MAX_HOLE_ID_CHARS} characters"));
+        return Err(HoleIdError::TooLong);
     }
     if id.chars().any(char::is_control) || id.trim() != id {
-        return Err(format!("{id:?} has control characters or surrounding blanks"));
+        return Err(HoleIdError::Unprintable(id.to_owned()));
     }
     Ok(())
 }
@@ -115,7 +130,7 @@ pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFile
         key: key.to_owned(),
         reason,
     };
-    validate_hole_id(&file.id).map_err(|reason| invalid("id", reason))?;
+    validate_hole_id(&file.id).map_err(|reason| invalid("id", reason.to_string()))?;
     let angle = |key: &str, value: f64, range: std::ops::RangeInclusive<f64>| {
         if value.is_finite() && range.contains(&value) {
             Ok(value)
