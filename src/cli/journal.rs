@@ -2,9 +2,10 @@
 //! per attempt, filtered by time, status, label, hole and count; `show ID` prints one survey's
 //! attempts in full. `--json` prints the matching records as stored (JSON lines).
 //!
-//! Records are read with the typed journal reader ([`crate::journal::read_journal`]); the
-//! filters and the status read the typed record, the other columns its JSON form. `--hole` matches the record's `hole_id` key (the stations of a run,
-//! `ctl run start`); the journal's run lines are not attempts and are not listed.
+//! Records are read with the typed journal reader ([`crate::journal::read_journal`]), which
+//! ignores the keys a newer version added, so such a record still lists; every column is a
+//! field of [`Record`]. `--hole` matches the record's `hole_id` (the stations of a run, `ctl
+//! run start`); the journal's run lines are not attempts and are not listed.
 //!
 //! Exit status: 0 shown (also when nothing matches: "no records match" on stderr); 1 `show`
 //! found no such survey; 2 bad arguments or an unreadable journal.
@@ -98,23 +99,14 @@ impl Filter {
         let label_ok = self.label.as_ref().is_none_or(|wanted| {
             record.label.as_ref().is_some_and(|l| l.to_lowercase().contains(&wanted.to_lowercase()))
         });
-        let hole_ok = self.hole.as_ref().is_none_or(|wanted| {
-            record.station.as_ref().map(|station| &station.hole_id) == Some(wanted)
-        });
+        let hole_ok = self.hole.as_ref().is_none_or(|wanted| hole_id(record) == Some(wanted));
         in_time && status_ok && label_ok && hole_ok
     }
 }
 
-fn text(record: &Value, key: &str) -> Option<String> {
-    match record.get(key)? {
-        Value::String(s) => Some(s.clone()),
-        Value::Number(n) => Some(n.to_string()),
-        _ => None,
-    }
-}
-
-fn number(record: &Value, key: &str) -> Option<f64> {
-    record.get(key).and_then(Value::as_f64)
+/// The hole of a station taken inside a run.
+fn hole_id(record: &Record) -> Option<&str> {
+    record.station.as_ref().map(|s| s.hole_id.as_str())
 }
 
 /// Runs `northfinder journal`.
@@ -129,12 +121,6 @@ pub(crate) fn run(args: Args) -> ExitCode {
     for (line, reason) in &read.skipped {
         complain!("northfinder journal: {} line {line} skipped: {reason}", args.journal.display());
     }
-    // Each record typed (for the filters and its status) and as its JSON (for the columns).
-    let records: Vec<(&Record, Value)> = read
-        .records
-        .iter()
-        .filter_map(|record| Some((record, serde_json::to_value(record).ok()?)))
-        .collect();
     let filter = Filter {
         since: args.since,
         until: args.until,
@@ -142,10 +128,9 @@ pub(crate) fn run(args: Args) -> ExitCode {
         label: args.label.clone(),
         hole: args.hole.clone(),
     };
-    let mut selected: Vec<&(&Record, Value)> =
-        records.iter().filter(|(record, _)| filter.matches(record)).collect();
+    let mut selected: Vec<&Record> = read.records.iter().filter(|r| filter.matches(r)).collect();
     if let Some(View::Show { survey_id }) = &args.view {
-        selected.retain(|(record, _)| record.survey_id == *survey_id);
+        selected.retain(|r| r.survey_id == *survey_id);
         if selected.is_empty() {
             complain!(
                 "northfinder journal: no survey {survey_id} in {} (with these filters); \
@@ -161,18 +146,19 @@ pub(crate) fn run(args: Args) -> ExitCode {
         selected.drain(..skip);
     }
     let out = if args.json {
-        selected.iter().map(|(_, json)| format!("{json}\n")).collect()
-    } else if matches!(args.view, Some(View::Show { .. })) {
+        // Through a JSON value, whose object sorts its keys: the form `--json` has always had.
         selected
             .iter()
-            .map(|(record, json)| show(record.status, json))
-            .collect::<Vec<_>>()
-            .join("\n")
+            .filter_map(|r| serde_json::to_value(r).ok())
+            .map(|r| format!("{r}\n"))
+            .collect()
+    } else if matches!(args.view, Some(View::Show { .. })) {
+        selected.iter().map(|r| show(r)).collect::<Vec<_>>().join("\n")
     } else if selected.is_empty() {
         complain!("northfinder journal: no records match");
         String::new()
     } else {
-        table(&selected.iter().map(|(record, json)| (record.status, json)).collect::<Vec<_>>())
+        table(&selected)
     };
     let written = std::io::Write::write_all(&mut std::io::stdout(), out.as_bytes())
         .map_err(output::StdoutError)
@@ -198,32 +184,31 @@ const HEADERS: [&str; 11] = [
     "S / thr",
 ];
 
-fn cells(status: Status, record: &Value) -> [String; 11] {
-    let fixed = |key: &str, digits: usize| {
-        number(record, key).map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"))
+fn cells(record: &Record) -> [String; 11] {
+    let fixed = |value: Option<f64>, digits: usize| {
+        value.map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"))
     };
-    let s = match (number(record, "s"), number(record, "s_threshold")) {
-        (Some(s), Some(t)) => format!("{s:.2} / {t:.2}"),
-        _ => "-".into(),
-    };
+    let solution = record.solution.as_ref();
+    let angle = |angle: fn(&crate::solver::Solution) -> f64| fixed(solution.map(angle), 3);
+    let s = solution.map_or_else(|| "-".into(), |s| format!("{:.2} / {:.2}", s.s, s.s_threshold));
     [
-        text(record, "time_utc").unwrap_or_default().chars().take(19).collect(),
-        text(record, "survey_id").unwrap_or_default(),
-        text(record, "attempt").unwrap_or_default(),
-        status.to_string(),
-        text(record, "label").unwrap_or_else(|| "-".into()),
-        fixed("depth_m", 1),
-        fixed("inclination_deg", 3),
-        fixed("azimuth_deg", 3),
-        fixed("toolface_deg", 3),
-        fixed("sigma_azimuth_deg", 3),
+        record.time_utc.chars().take(19).collect(),
+        record.survey_id.clone(),
+        record.attempt.to_string(),
+        record.status.to_string(),
+        record.label.clone().unwrap_or_else(|| "-".into()),
+        fixed(record.depth_m, 1),
+        angle(|s| s.angles.inclination_deg),
+        angle(|s| s.angles.azimuth_deg),
+        angle(|s| s.angles.toolface_deg),
+        angle(|s| s.sigma.azimuth_deg),
         s,
     ]
 }
 
 /// The `list` table: columns as wide as their widest cell, numbers right-aligned.
-fn table(records: &[(Status, &Value)]) -> String {
-    let rows: Vec<[String; 11]> = records.iter().map(|&(status, r)| cells(status, r)).collect();
+fn table(records: &[&Record]) -> String {
+    let rows: Vec<[String; 11]> = records.iter().map(|r| cells(r)).collect();
     let mut widths = HEADERS.map(|h| h.chars().count());
     for row in &rows {
         for (width, cell) in widths.iter_mut().zip(row) {
@@ -256,94 +241,81 @@ fn table(records: &[(Status, &Value)]) -> String {
 }
 
 /// One attempt in full.
-fn show(status: Status, record: &Value) -> String {
+fn show(record: &Record) -> String {
     let mut out = String::new();
-    let get = |key: &str| text(record, key).unwrap_or_else(|| "-".into());
     out.push_str(&format!(
         "survey {} attempt {} of {}: {}  ({})\n",
-        get("survey_id"),
-        get("attempt"),
-        get("max_attempts"),
-        status.to_string().to_uppercase(),
-        get("time_utc")
+        record.survey_id,
+        record.attempt,
+        record.max_attempts,
+        record.status.to_string().to_uppercase(),
+        record.time_utc
     ));
-    if let Some(error) = text(record, "error") {
+    if let Some(error) = &record.error {
         out.push_str(&format!("  why: {error}\n"));
     }
-    for (name, key) in [("label", "label"), ("hole", "hole_id")] {
-        if let Some(value) = text(record, key) {
+    for (name, value) in [("label", record.label.as_deref()), ("hole", hole_id(record))] {
+        if let Some(value) = value {
             out.push_str(&format!("  {name}: {value}\n"));
         }
     }
-    if let Some(depth) = number(record, "depth_m") {
+    if let Some(depth) = record.depth_m {
         out.push_str(&format!("  depth: {depth} m\n"));
     }
-    let device = record.get("device").filter(|d| !d.is_null());
     out.push_str(&format!(
         "  device: {} on {}\n",
-        device.map_or_else(
+        record.device.as_ref().map_or_else(
             || "never identified".to_owned(),
-            |d| format!(
-                "{} serial {} firmware {}",
-                text(d, "model").unwrap_or_default(),
-                text(d, "serial").unwrap_or_default(),
-                text(d, "firmware").unwrap_or_default()
-            )
+            |d| format!("{} serial {} firmware {}", d.model, d.serial, d.firmware)
         ),
-        get("device_path")
+        record.device_path
     ));
-    if let Some(positions) = record.get("positions").and_then(Value::as_array) {
-        out.push_str("  position  index  board °  samples  gyro rad/s    accel x m/s²  accel y m/s²  retries\n");
-        for (n, p) in positions.iter().enumerate() {
-            let f = |key: &str| number(p, key).unwrap_or(f64::NAN);
-            out.push_str(&format!(
-                "  {:>8}  {:>5}  {:>7.2}  {:>7}  {:>12.4e}  {:>12.5}  {:>12.5}  {:>7}\n",
-                n + 1,
-                text(p, "index").unwrap_or_default(),
-                f("board_angle_deg"),
-                text(p, "samples").unwrap_or_default(),
-                f("gyro_mean_rad_s"),
-                f("accel_x_mean_m_s2"),
-                f("accel_y_mean_m_s2"),
-                text(p, "dwell_retries").unwrap_or_default(),
-            ));
-        }
+    out.push_str(
+        "  position  index  board °  samples  gyro rad/s    accel x m/s²  accel y m/s²  retries\n",
+    );
+    for (n, p) in record.positions.iter().enumerate() {
+        out.push_str(&format!(
+            "  {:>8}  {:>5}  {:>7.2}  {:>7}  {:>12.4e}  {:>12.5}  {:>12.5}  {:>7}\n",
+            n + 1,
+            p.index,
+            p.board_angle_deg,
+            p.samples,
+            p.gyro_mean_rad_s,
+            p.accel_x_mean_m_s2,
+            p.accel_y_mean_m_s2,
+            p.dwell_retries,
+        ));
     }
-    if number(record, "azimuth_deg").is_some() {
+    if let Some(solution) = &record.solution {
+        let (angles, sigma) = (&solution.angles, &solution.sigma);
         out.push_str("  tool axis      value    1-sigma\n");
-        for (name, key, sigma) in [
-            ("inclination", "inclination_deg", "sigma_tilt_deg"),
-            ("azimuth", "azimuth_deg", "sigma_azimuth_deg"),
-            ("toolface", "toolface_deg", "sigma_toolface_deg"),
-            ("heading", "heading_deg", "sigma_heading_deg"),
+        for (name, value, sigma) in [
+            ("inclination", angles.inclination_deg, sigma.tilt_deg),
+            ("azimuth", angles.azimuth_deg, sigma.azimuth_deg),
+            ("toolface", angles.toolface_deg, sigma.toolface_deg),
+            ("heading", angles.heading_deg, sigma.heading_deg),
         ] {
-            out.push_str(&format!(
-                "  {name:<12}{:>9.3}°{:>9.3}°\n",
-                number(record, key).unwrap_or(f64::NAN),
-                number(record, sigma).unwrap_or(f64::NAN)
-            ));
+            out.push_str(&format!("  {name:<12}{value:>9.3}°{sigma:>9.3}°\n"));
         }
         out.push_str(&format!(
             "  S = {:.2} against the threshold {:.2}: {}\n",
-            number(record, "s").unwrap_or(f64::NAN),
-            number(record, "s_threshold").unwrap_or(f64::NAN),
-            if record.get("accepted").and_then(Value::as_bool) == Some(true) {
-                "within"
-            } else {
-                "exceeds"
-            }
+            solution.s,
+            solution.s_threshold,
+            if solution.accepted { "within" } else { "exceeds" }
         ));
     }
-    if let Some(qc) = record.get("qc").and_then(Value::as_array).filter(|q| !q.is_empty()) {
-        let flags: Vec<String> = qc.iter().filter_map(|f| f.as_str().map(str::to_owned)).collect();
+    if !record.qc.is_empty() {
+        let flags: Vec<String> = record.qc.iter().map(ToString::to_string).collect();
         out.push_str(&format!("  quality flags: {}\n", flags.join(", ")));
     }
-    for (name, key) in [("raw samples", "raw_samples_path"), ("raw capture", "raw_capture_path")] {
-        if let Some(path) = text(record, key) {
+    for (name, path) in
+        [("raw samples", &record.raw_samples_path), ("raw capture", &record.raw_capture_path)]
+    {
+        if let Some(path) = path {
             out.push_str(&format!("  {name}: {path}\n"));
         }
     }
-    out.push_str(&format!("  config digest: {}\n", get("config_digest")));
+    out.push_str(&format!("  config digest: {}\n", record.config_digest));
     out
 }
 
@@ -351,37 +323,37 @@ fn show(status: Status, record: &Value) -> String {
 mod tests {
     use super::*;
 
-    /// A record typed (what the filters read) and as the JSON the columns read (with the
-    /// solution's azimuth and S, which the typed record has no solution for).
-    fn record(
-        time: &str,
-        status: &str,
-        label: Option<&str>,
-        hole: Option<&str>,
-    ) -> (Record, Value) {
-        let status: Status = serde_json::from_value(status.into()).unwrap();
-        let mut typed = Record::for_test("20261216T080000Z-0001", status);
-        typed.time_utc = time.into();
-        typed.label = label.map(str::to_owned);
-        typed.station = hole.map(|hole_id| crate::journal::StationRun {
-            hole_id: hole_id.into(),
+    use crate::hole::RunDirection;
+    use crate::journal::StationRun;
+
+    /// An attempt at `time` with an azimuth of 123.4567° and S = 3.00 against 21.67 (the
+    /// solution of the 0.1.0 fixture's first record, so a real one, with those values set).
+    fn record(time: &str, status: Status, label: Option<&str>, hole: Option<&str>) -> Record {
+        let fixture = include_str!("../../tests/fixtures/journal-v1.jsonl");
+        let first: Record = serde_json::from_str(fixture.lines().next().unwrap()).unwrap();
+        let mut solution = first.solution.unwrap();
+        solution.angles.azimuth_deg = 123.4567;
+        (solution.s, solution.s_threshold) = (3.0, 21.67);
+        let mut r = Record::for_test("20261216T080000Z-0001", status);
+        r.time_utc = time.into();
+        r.config_digest = "ab".into();
+        r.solution = Some(solution);
+        r.label = label.map(Into::into);
+        r.station = hole.map(|hole| StationRun {
+            hole_id: hole.into(),
             run_id: "1".into(),
-            direction: crate::hole::RunDirection::In,
+            direction: RunDirection::In,
             repeat: false,
             stillness_limit: None,
         });
-        let mut r = serde_json::to_value(&typed).unwrap();
-        for (key, value) in [("azimuth_deg", 123.4567), ("s", 3.0), ("s_threshold", 21.67)] {
-            r[key] = value.into();
-        }
-        (typed, r)
+        r
     }
 
     #[test]
     fn filters_select_by_time_status_label_and_hole() {
-        let (early, _) =
-            record("2026-12-16T08:00:00.000Z", "accepted", Some("Stand 12"), Some("H-7"));
-        let (late, _) = record("2026-12-16T09:30:00.000Z", "rejected", None, None);
+        let early =
+            record("2026-12-16T08:00:00.000Z", Status::Accepted, Some("Stand 12"), Some("H-7"));
+        let late = record("2026-12-16T09:30:00.000Z", Status::Rejected, None, None);
         let at = |t: &str| OffsetDateTime::parse(t, &Rfc3339).unwrap();
         let filter = Filter { since: Some(at("2026-12-16T09:00:00Z")), ..Default::default() };
         assert!(!filter.matches(&early) && filter.matches(&late));
@@ -398,9 +370,9 @@ mod tests {
 
     #[test]
     fn the_table_aligns_columns_and_marks_missing_values() {
-        let (a, a_json) = record("2026-12-16T08:00:00.000Z", "accepted", Some("stand 12"), None);
-        let (b, b_json) = record("2026-12-16T09:30:00.000Z", "aborted", None, None);
-        let text = table(&[(a.status, &a_json), (b.status, &b_json)]);
+        let a = record("2026-12-16T08:00:00.000Z", Status::Accepted, Some("stand 12"), None);
+        let b = record("2026-12-16T09:30:00.000Z", Status::Aborted, None, None);
+        let text = table(&[&a, &b]);
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
         assert!(lines[0].starts_with("time (UTC)") && lines[0].contains("S / thr"));
