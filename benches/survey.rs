@@ -82,7 +82,7 @@ fn ingest(c: &mut Criterion) {
 /// merit is a ratio of two wall times measured within the same run.
 fn survey_overhead() {
     use northfinder::config::Config;
-    use northfinder::sim::harness::survey_against_simulator;
+    use northfinder::harness::survey_against_simulator;
     use northfinder::sim::{SimConfig, TimeScale};
 
     let sim = SimConfig { time_scale: TimeScale::Factor(1.0), ..SimConfig::default() };

@@ -8,7 +8,7 @@ use super::output::{StdoutError, complain, say};
 use crate::config::Config;
 use crate::daemon::Outcome;
 use crate::journal::Status;
-use crate::sim::harness::{Comparison, survey_against_simulator};
+use crate::harness::{Comparison, survey_against_simulator};
 use crate::sim::{SimConfig, TimeScale};
 use crate::solver::ZAxis;
 

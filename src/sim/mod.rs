@@ -6,9 +6,10 @@
 //! - [`sonde`]: the sans-IO device ([`Sonde`]: commands and device time in, messages out);
 //! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front, serving a
 //!   fresh pty once the last host closes the slave (`host_watch`: a killed host's exclusive
-//!   open must not lock the port);
-//! - [`harness`]: one daemon survey against it in-process, judged against the truth (the demo,
-//!   end-to-end tests and benchmarks; built on the daemon, used by nothing in the model).
+//!   open must not lock the port).
+//!
+//! Nothing here imports the daemon: the in-process daemon survey against this
+//! simulator (the demo, end-to-end tests, benchmarks) is `crate::harness`, a floor above.
 //!
 //! In-process use (the demo, end-to-end tests):
 //!
@@ -29,7 +30,6 @@
 
 pub mod config;
 pub(crate) mod faults;
-pub mod harness;
 mod host_watch;
 pub(crate) mod motor;
 pub mod physics;

@@ -10,7 +10,7 @@
 
 use northfinder::config::Config;
 use northfinder::journal::{Record, Status};
-use northfinder::sim::harness::survey_against_simulator;
+use northfinder::harness::survey_against_simulator;
 use northfinder::sim::{SimConfig, TimeScale, Truth};
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::model::dcm_from_euler;

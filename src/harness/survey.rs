@@ -2,12 +2,11 @@
 //! `--once` survey on it through tokio-serial, its journal read back and judged against the truth.
 //!
 //! This is the harness of `northfinder demo`, the end-to-end tests and the survey benchmark (a
-//! bench cannot see `tests/`). It sits on top of the simulator and the daemon; nothing in the
-//! sonde model uses it, so the simulator stays independent of the solver.
+//! bench cannot see `tests/`).
 
 use std::path::{Path, PathBuf};
 
-use super::{SimConfig, SimError, Simulator, Truth};
+use crate::sim::{SimConfig, SimError, Simulator, Truth};
 use crate::config::{Config, ConfigError};
 use crate::daemon::{self, DaemonError, Options, Outcome, Settings};
 use crate::journal::{JournalError, Record, read_journal};
