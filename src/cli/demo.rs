@@ -4,12 +4,13 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use super::output::{StdoutError, complain, say};
-use crate::config::Config;
+use super::output::{Stop, complain, say};
+use crate::config::{Config, ConfigError};
 use crate::daemon::Outcome;
+use crate::harness::hole::{DEMO_HOLE_ID, DEMO_STATIONS, HoleDemoError};
+use crate::harness::{Comparison, HarnessError, survey_against_simulator};
 use crate::journal::Status;
-use crate::harness::{Comparison, survey_against_simulator};
-use crate::sim::{SimConfig, TimeScale};
+use crate::sim::{SimConfig, SimConfigError, TimeScale};
 use crate::solver::ZAxis;
 
 /// Largest error, in sigmas, of an accepted demo survey that still counts as a success.
@@ -91,27 +92,46 @@ pub(crate) fn run(args: Args) -> ExitCode {
     }
 }
 
-/// Why the demo stopped early.
-pub(super) enum Stop {
-    /// The survey could not be run.
-    Failed(String),
-    /// Its report could not be printed.
-    Output(StdoutError),
+/// Why the demo could not run to its verdict.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum DemoError {
+    /// The simulator settings were refused.
+    #[error(transparent)]
+    Sim(#[from] SimConfigError),
+    /// The daemon config was refused.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// The `--keep` directory could not be created.
+    #[error("{}: {source}", path.display())]
+    Keep {
+        /// The directory.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The temporary working directory could not be created.
+    #[error("temporary directory {}: {source}", path.display())]
+    TempDir {
+        /// The directory.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The survey against the simulator could not be run or read back.
+    #[error(transparent)]
+    Survey(#[from] HarnessError),
+    /// The hole demo could not run to its verdict.
+    #[error(transparent)]
+    Hole(#[from] HoleDemoError),
 }
 
-impl From<String> for Stop {
-    fn from(message: String) -> Stop {
-        Stop::Failed(message)
+impl From<DemoError> for Stop<DemoError> {
+    fn from(error: DemoError) -> Self {
+        Stop::Failed(error)
     }
 }
 
-impl From<StdoutError> for Stop {
-    fn from(error: StdoutError) -> Stop {
-        Stop::Output(error)
-    }
-}
-
-async fn demo(args: &Args) -> Result<bool, Stop> {
+async fn demo(args: &Args) -> Result<bool, Stop<DemoError>> {
     if args.hole {
         return hole(args).await;
     }
@@ -125,9 +145,9 @@ async fn demo(args: &Args) -> Result<bool, Stop> {
     // motor's angle encoder whose readings the daemon uses (below). At the simulator's default
     // 0.0001° that noise moves an accelerometer reading by at most g·1.7e-6 rad = 1.7 µg, a
     // twentieth of the 30 µg sigma of a 20 s average: the demo's sonde runs with that encoder.
-    sim.validate().map_err(|e| e.to_string())?;
+    sim.validate().map_err(DemoError::from)?;
 
-    let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(|e| e.to_string())?;
+    let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(DemoError::from)?;
     config.survey.dwell_s = args.dwell_s;
     config.calibration.use_measured_board_angles = true;
     if let Some(dir) = &args.keep {
@@ -152,7 +172,7 @@ async fn demo(args: &Args) -> Result<bool, Stop> {
         args.dwell_s
     )?;
     let started = std::time::Instant::now();
-    let survey = survey_against_simulator(sim, config, &dir).await.map_err(|e| e.to_string())?;
+    let survey = survey_against_simulator(sim, config, &dir).await.map_err(DemoError::from)?;
     drop(temp);
     let wall_s = started.elapsed().as_secs_f64();
     for record in &survey.records {
@@ -220,24 +240,24 @@ async fn demo(args: &Args) -> Result<bool, Stop> {
     Ok(accepted && within)
 }
 
-/// `demo --hole` (`demo_hole.rs`), in `--keep` or a temporary directory.
-async fn hole(args: &Args) -> Result<bool, Stop> {
+/// `demo --hole` (`demo_hole.rs`, `harness::hole`), in `--keep` or a temporary directory.
+async fn hole(args: &Args) -> Result<bool, Stop<DemoError>> {
     let mut sim =
         SimConfig { seed: args.seed, time_scale: args.time_scale, ..SimConfig::default() };
     sim.site.latitude_deg = args.latitude_deg;
-    let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(|e| e.to_string())?;
+    let mut config = Config::for_latitude_deg(args.latitude_deg).map_err(DemoError::from)?;
     config.survey.dwell_s = args.dwell_s;
     config.calibration.use_measured_board_angles = true;
     let (dir, temp) = work_dir(args.keep.as_deref())?;
     let report = match (&args.report, &args.keep) {
         (Some(report), _) => report.clone(),
-        (None, Some(dir)) => dir.join(format!("{}.html", super::demo_hole::DEMO_HOLE_ID)),
-        (None, None) => PathBuf::from(format!("{}.html", super::demo_hole::DEMO_HOLE_ID)),
+        (None, Some(dir)) => dir.join(format!("{}.html", DEMO_HOLE_ID)),
+        (None, None) => PathBuf::from(format!("{}.html", DEMO_HOLE_ID)),
     };
     say!(
         "northfinder demo --hole: {} stations of hole {} ({} tool axis), latitude {:.1}°, {} s dwells",
-        super::demo_hole::DEMO_STATIONS.len(),
-        super::demo_hole::DEMO_HOLE_ID,
+        DEMO_STATIONS.len(),
+        DEMO_HOLE_ID,
         match args.tool_axis {
             crate::hole::ToolAxis::UpHole => "up-hole",
             crate::hole::ToolAxis::DownHole => "down-hole",
@@ -246,7 +266,7 @@ async fn hole(args: &Args) -> Result<bool, Stop> {
         args.dwell_s
     )?;
     let kept = args.keep.is_some();
-    let ok = super::demo_hole::hole_demo(
+    let ok = super::demo_hole::run(
         sim,
         config,
         args.tool_axis,
@@ -257,7 +277,7 @@ async fn hole(args: &Args) -> Result<bool, Stop> {
     )
     .await;
     drop(temp);
-    ok
+    ok.map_err(|stop| stop.map_failed(DemoError::Hole))
 }
 
 fn init_logging(verbose: bool) {
@@ -273,10 +293,11 @@ fn init_logging(verbose: bool) {
 
 /// The demo's working directory: `--keep DIR` (created if missing, left in place), else a
 /// private temporary directory whose guard removes it when dropped.
-fn work_dir(keep: Option<&std::path::Path>) -> Result<(PathBuf, Option<TempDir>), String> {
+fn work_dir(keep: Option<&std::path::Path>) -> Result<(PathBuf, Option<TempDir>), DemoError> {
     match keep {
         Some(dir) => {
-            std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+            std::fs::create_dir_all(dir)
+                .map_err(|source| DemoError::Keep { path: dir.to_owned(), source })?;
             Ok((dir.to_path_buf(), None))
         }
         None => {
@@ -290,7 +311,7 @@ fn work_dir(keep: Option<&std::path::Path>) -> Result<(PathBuf, Option<TempDir>)
 struct TempDir(PathBuf);
 
 impl TempDir {
-    fn create() -> Result<Self, String> {
+    fn create() -> Result<Self, DemoError> {
         use std::os::unix::fs::DirBuilderExt;
         let nanos = std::time::SystemTime::now()
             .duration_since(std::time::UNIX_EPOCH)
@@ -300,7 +321,7 @@ impl TempDir {
         std::fs::DirBuilder::new()
             .mode(0o700)
             .create(&path)
-            .map_err(|e| format!("temporary directory {}: {e}", path.display()))?;
+            .map_err(|source| DemoError::TempDir { path: path.clone(), source })?;
         Ok(Self(path))
     }
 }

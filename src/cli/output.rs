@@ -58,3 +58,29 @@ impl StdoutError {
 pub(crate) fn flush() -> Result<(), StdoutError> {
     io::stdout().flush().map_err(StdoutError)
 }
+
+/// Why a command that prints as it goes stopped before its verdict: its own failure `E`, or
+/// stdout (which ends the command with [`StdoutError::exit`], not with `E`'s message).
+#[derive(Debug)]
+pub(crate) enum Stop<E> {
+    /// The command's work failed.
+    Failed(E),
+    /// Its report could not be printed.
+    Output(StdoutError),
+}
+
+impl<E> From<StdoutError> for Stop<E> {
+    fn from(error: StdoutError) -> Self {
+        Stop::Output(error)
+    }
+}
+
+impl<E> Stop<E> {
+    /// The same stop with the failure turned into `F` (a caller's wider error).
+    pub(crate) fn map_failed<F>(self, into: impl FnOnce(E) -> F) -> Stop<F> {
+        match self {
+            Stop::Failed(error) => Stop::Failed(into(error)),
+            Stop::Output(error) => Stop::Output(error),
+        }
+    }
+}
