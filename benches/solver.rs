@@ -12,7 +12,7 @@ mod gls_workload;
 use std::hint::black_box;
 
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
-use northfinder::cli::solve::solve_stream;
+use northfinder::solver::stream::solve_stream;
 use northfinder::solver::{Capture, Method, SolverConfig, Threshold, solve, solve_with};
 
 const CAPTURES: usize = 20_000;

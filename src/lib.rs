@@ -15,6 +15,7 @@ pub(crate) mod file_kind;
 pub mod harness;
 pub mod hole;
 pub mod journal;
+pub(crate) mod line_reader;
 pub(crate) mod logging;
 pub mod protocol;
 pub mod sequencer;

@@ -1,10 +1,10 @@
 //! The raw samples CSV of `docs/JOURNAL.md` as the input of `characterize`, one line at a
 //! time: only `device_time_us`, `gyro_rad_s`, `accel_x_m_s2` and `accel_y_m_s2` are required,
 //! in any order; other columns are ignored except `index`, which must not change (a
-//! characterisation needs one static position). Pure: the caller reads the lines.
+//! characterisation needs one static position). Pure: the caller reads the lines (bounded,
+//! `crate::line_reader`).
 
-/// Longest accepted input line, bytes (a raw sample row is well under 200).
-pub(crate) const MAX_LINE_BYTES: usize = 4096;
+pub use crate::line_reader::LineError;
 
 /// The required columns.
 const REQUIRED: [&str; 4] = ["device_time_us", "gyro_rad_s", "accel_x_m_s2", "accel_y_m_s2"];
@@ -15,20 +15,9 @@ pub enum SamplesError {
     /// No header line.
     #[error("input is empty: expected a header line naming {}", REQUIRED.join(", "))]
     Empty,
-    /// A line is longer than [`MAX_LINE_BYTES`].
-    #[error("line {line}: longer than {max} bytes")]
-    LineTooLong {
-        /// Line number (1-based).
-        line: usize,
-        /// The cap.
-        max: usize,
-    },
-    /// A line is not UTF-8.
-    #[error("line {line}: not valid UTF-8 text")]
-    NotUtf8 {
-        /// Line number.
-        line: usize,
-    },
+    /// A line is too long or not text.
+    #[error(transparent)]
+    Line(#[from] LineError),
     /// The header lacks a required column.
     #[error("line {line}: header lacks the required column `{name}`")]
     MissingColumn {

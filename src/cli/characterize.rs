@@ -10,8 +10,7 @@ use std::process::ExitCode;
 
 use serde_json::{Value, json};
 
-use super::solve::read_capped_line;
-use crate::characterize::samples::MAX_LINE_BYTES;
+use crate::line_reader::{LineReader, ReadLineError};
 use crate::characterize::{
     Characterisation, CharacterizeError, Characterizer, Estimate, SamplesError, Sensor,
     SensorReport, plot, significant,
@@ -82,25 +81,20 @@ enum ReadError {
 }
 
 /// Streams the file through the characterizer (memory bounded, whatever the length).
-fn read(mut input: impl io::BufRead) -> Result<Characterisation, ReadError> {
+fn read(input: impl io::BufRead) -> Result<Characterisation, ReadError> {
     let mut characterizer = Characterizer::default();
-    let mut line = Vec::with_capacity(256);
-    let mut line_no = 0usize;
+    let mut lines = LineReader::new(input);
     loop {
-        line_no += 1;
-        match read_capped_line(&mut input, &mut line, MAX_LINE_BYTES) {
-            Ok(true) => {}
-            Ok(false) => break,
-            Err(None) => {
-                let e = SamplesError::LineTooLong { line: line_no, max: MAX_LINE_BYTES };
-                return Err(ReadError::Input(e.into()));
+        match lines.next_line() {
+            Ok(Some((line_no, text))) => {
+                characterizer.line(line_no, text).map_err(ReadError::Input)?
             }
-            Err(Some(e)) => return Err(ReadError::Io(e)),
+            Ok(None) => break,
+            Err(ReadLineError::Line(e)) => {
+                return Err(ReadError::Input(SamplesError::from(e).into()));
+            }
+            Err(ReadLineError::Io(e)) => return Err(ReadError::Io(e)),
         }
-        let Ok(text) = std::str::from_utf8(&line) else {
-            return Err(ReadError::Input(SamplesError::NotUtf8 { line: line_no }.into()));
-        };
-        characterizer.line(line_no, text).map_err(ReadError::Input)?;
     }
     if !characterizer.has_header() {
         return Err(ReadError::Input(SamplesError::Empty.into()));
@@ -255,11 +249,13 @@ mod tests {
     fn empty_and_long_lines_are_input_errors() {
         let err = read(io::Cursor::new(b"")).unwrap_err();
         assert!(matches!(err, ReadError::Input(CharacterizeError::Samples(SamplesError::Empty))));
-        let long = vec![b'1'; MAX_LINE_BYTES + 10];
+        let long = vec![b'1'; crate::line_reader::MAX_LINE_BYTES + 10];
         let err = read(io::Cursor::new(long)).unwrap_err();
         assert!(matches!(
             err,
-            ReadError::Input(CharacterizeError::Samples(SamplesError::LineTooLong { line: 1, .. }))
+            ReadError::Input(CharacterizeError::Samples(SamplesError::Line(
+                crate::line_reader::LineError::TooLong { line: 1, .. }
+            )))
         ));
     }
 }

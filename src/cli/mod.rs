@@ -16,7 +16,7 @@ pub(crate) mod output;
 pub(crate) mod plan;
 pub(crate) mod run;
 pub(crate) mod simulate;
-pub mod solve;
+pub(crate) mod solve;
 
 /// North finding for an indexed FOG + accelerometer borehole sonde.
 #[derive(Debug, Parser)]

@@ -4,9 +4,9 @@
 //! error naming the line and column; nothing panics.
 
 use super::model::{Run, RunDirection, Station};
-
-/// Longest line accepted, bytes.
-pub(crate) const MAX_LINE_BYTES: usize = 4096;
+use crate::line_reader::{LineError, LineReader};
+#[cfg(test)]
+use crate::line_reader::MAX_LINE_BYTES;
 /// Most stations accepted in one file.
 pub(crate) const MAX_STATIONS: usize = 1_000_000;
 /// The run id of stations in a file without a `run_id` column.
@@ -93,6 +93,15 @@ pub enum StationsCsvError {
     },
 }
 
+impl From<LineError> for StationsCsvError {
+    fn from(error: LineError) -> Self {
+        match error {
+            LineError::TooLong { line, max } => StationsCsvError::LineTooLong { line, max },
+            LineError::NotUtf8 { line } => StationsCsvError::NotUtf8 { line },
+        }
+    }
+}
+
 const COLUMNS: [&str; 8] = [
     "md_m",
     "inclination_deg",
@@ -119,13 +128,8 @@ pub fn parse_stations(input: &[u8]) -> Result<Vec<Run>, StationsCsvError> {
     let mut header: Option<Vec<usize>> = None;
     let mut runs: Vec<Run> = Vec::new();
     let mut count = 0usize;
-    for (index, raw) in input.split(|&b| b == b'\n').enumerate() {
-        let line = index + 1;
-        if raw.len() > MAX_LINE_BYTES {
-            return Err(StationsCsvError::LineTooLong { line, max: MAX_LINE_BYTES });
-        }
-        let text = std::str::from_utf8(raw).map_err(|_| StationsCsvError::NotUtf8 { line })?;
-        let text = if line == 1 { text.trim_start_matches('\u{feff}') } else { text };
+    let mut lines = LineReader::new(input);
+    while let Some((line, text)) = lines.next_line_in_memory()? {
         let text = text.trim_end_matches('\r');
         if text.trim().is_empty() || text.trim_start().starts_with('#') {
             continue;

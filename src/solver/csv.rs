@@ -4,7 +4,8 @@
 //! `capture` and `board_angle_deg` optional. Rows of one capture are contiguous. Without a
 //! `capture` column a new capture starts whenever an index already present in the current one
 //! appears again, and captures are numbered 1, 2, … Blank lines and lines starting with `#` are
-//! skipped. Pure: the caller reads the lines (and caps their length, [`MAX_LINE_BYTES`]).
+//! skipped. Pure: the caller reads the lines (bounded, `crate::line_reader`); the whole `solve`
+//! pipeline on a stream is [`super::stream`].
 //!
 //! Memory is bounded whatever the input's length: a capture holds at most
 //! [`MAX_ROWS_PER_CAPTURE`] rows (more is an error naming the line), and a capture id that
@@ -17,9 +18,7 @@ use std::collections::{HashMap, VecDeque};
 use serde::Serialize;
 
 use super::{Capture, IndexAverage};
-
-/// Longest accepted input line, bytes (a valid row is well under 200).
-pub(crate) const MAX_LINE_BYTES: usize = 4096;
+pub use crate::line_reader::LineError;
 
 /// Most rows one capture may have: a survey dwells at a handful of positions (the daemon's
 /// plans at 3 or 4, a file without a capture column at most 256 distinct indexes), so a longer
@@ -40,20 +39,9 @@ pub enum CsvError {
         "input is empty: expected a header line `capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2`"
     )]
     Empty,
-    /// A line is longer than [`MAX_LINE_BYTES`].
-    #[error("line {line}: longer than {max} bytes")]
-    LineTooLong {
-        /// Line number (1-based).
-        line: usize,
-        /// The cap.
-        max: usize,
-    },
-    /// A line is not UTF-8.
-    #[error("line {line}: not valid UTF-8 text")]
-    NotUtf8 {
-        /// Line number.
-        line: usize,
-    },
+    /// A line is too long or not text.
+    #[error(transparent)]
+    Line(#[from] LineError),
     /// The header names a column this format does not have.
     #[error(
         "line {line}: unknown column `{name}` (known: capture, index, gyro_rad_s, accel_x_m_s2, accel_y_m_s2, board_angle_deg)"

@@ -26,6 +26,7 @@ pub(crate) mod mirror;
 pub mod model;
 pub mod noise_model;
 pub mod plan;
+pub mod stream;
 pub(crate) mod systematics;
 pub(crate) mod whiten;
 

@@ -535,7 +535,7 @@ fn solution_serialises_with_the_contract_field_names() {
 
 mod solve_pipeline {
     use super::*;
-    use northfinder::cli::solve::{StreamError, Summary, solve_stream};
+    use northfinder::solver::stream::{StreamError, Summary, solve_stream};
     use proptest::prelude::*;
 
     fn run(input: &[u8]) -> (Result<Summary, StreamError>, String, String) {
