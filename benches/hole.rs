@@ -5,7 +5,7 @@
 use std::hint::black_box;
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use northfinder::hole::export::{self, ExportOptions};
+use northfinder::hole::export::{self, ExportOptions, Format, Rendered};
 use northfinder::hole::stations_csv::parse_stations;
 use northfinder::hole::{
     BiasEstimate, Hole, QcThresholds, Run, RunDirection, Station, StationQcInputs, survey_hole,
@@ -81,19 +81,15 @@ fn thresholds() -> QcThresholds {
 
 fn every_export(runs: &[Run], options: &ExportOptions) -> usize {
     let survey = survey_hole(&hole(), runs, &thresholds()).expect("survey");
-    let (collar, stations) = export::collar_survey::collar_survey(&survey);
-    [
-        export::table::table(&survey, options),
-        export::csv::station_listing(&survey, options),
-        export::las::las(&survey, options),
-        export::witsml::witsml(&survey, options),
-        export::json::json(&survey, options),
-        collar,
-        stations,
-    ]
-    .iter()
-    .map(String::len)
-    .sum()
+    // Every format but the HTML report, which has a bench of its own below.
+    Format::ALL
+        .into_iter()
+        .filter(|&format| format != Format::Html)
+        .map(|format| match export::render(format, &survey, options) {
+            Rendered::One(text) => text.len(),
+            Rendered::CollarSurvey { collar, survey } => collar.len() + survey.len(),
+        })
+        .sum()
 }
 
 fn bench(c: &mut Criterion) {

@@ -16,12 +16,10 @@ fuzz_target!(|data: &[u8]| {
     let hole = Hole { id: "F".into(), tie_on: None, grid_convergence_deg: None, vertical_section_azimuth_deg: None };
     let Ok(survey) = survey_hole(&hole, &runs, &QcThresholds::default()) else { return };
     let options = ExportOptions::default();
-    let _ = export::json::json(&survey, &options);
-    let _ = export::las::las(&survey, &options);
-    let _ = export::witsml::witsml(&survey, &options);
-    let _ = export::csv::station_listing(&survey, &options);
-    let _ = export::collar_survey::collar_survey(&survey);
-    if survey.runs.iter().map(|r| r.stations.len()).sum::<usize>() < 64 {
-        let _ = export::html::html(&survey, &options);
+    let small = survey.runs.iter().map(|r| r.stations.len()).sum::<usize>() < 64;
+    for format in export::Format::ALL {
+        if format != export::Format::Html || small {
+            let _ = export::render(format, &survey, &options);
+        }
     }
 });

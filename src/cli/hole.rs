@@ -10,7 +10,7 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
-use crate::hole::export::{self, ExportOptions, ReportMeta};
+use crate::hole::export::{self, ExportOptions, Format, Rendered, ReportMeta};
 use crate::hole::stations_csv::{StationsCsvError, parse_stations};
 use crate::hole::{Hole, Position, QcThresholds, SurveyError, TieOn, survey_hole};
 
@@ -78,25 +78,6 @@ pub(crate) struct Args {
     /// files are PATH-collar.csv and PATH-survey.csv).
     #[arg(long, value_name = "PATH")]
     pub(crate) output: Option<PathBuf>,
-}
-
-/// `--format` values.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub(crate) enum Format {
-    /// Station table for the terminal.
-    Table,
-    /// CSV station listing.
-    Csv,
-    /// Collar and survey CSV pair (hole id, depth, azimuth, dip).
-    CollarSurvey,
-    /// LAS 2.0, depth-indexed.
-    Las,
-    /// WITSML 1.4.1.1 trajectory.
-    Witsml,
-    /// JSON for programs.
-    Json,
-    /// Self-contained HTML report.
-    Html,
 }
 
 /// Why `northfinder hole` failed.
@@ -301,28 +282,20 @@ pub(crate) fn execute(args: &Args) -> Result<(), HoleError> {
         meta: ReportMeta { generated_utc: generated, ..meta },
     };
     let output = args.output.as_deref();
-    match args.format {
-        Format::Table => write_to(output, &export::table::table(&survey, &options)),
-        Format::Csv => write_to(output, &export::csv::station_listing(&survey, &options)),
-        Format::Las => write_to(output, &export::las::las(&survey, &options)),
-        Format::Witsml => write_to(output, &export::witsml::witsml(&survey, &options)),
-        Format::Json => write_to(output, &(export::json::json(&survey, &options) + "\n")),
-        Format::Html => write_to(output, &export::html::html(&survey, &options)),
-        Format::CollarSurvey => {
-            let (collar, stations) = export::collar_survey::collar_survey(&survey);
-            match output {
-                Some(prefix) => {
-                    let with = |suffix: &str| {
-                        let mut p = prefix.as_os_str().to_owned();
-                        p.push(suffix);
-                        PathBuf::from(p)
-                    };
-                    write_to(Some(&with("-collar.csv")), &collar)?;
-                    write_to(Some(&with("-survey.csv")), &stations)
-                }
-                None => write_to(None, &format!("{collar}\n{stations}")),
+    match export::render(args.format, &survey, &options) {
+        Rendered::One(text) => write_to(output, &text),
+        Rendered::CollarSurvey { collar, survey: stations } => match output {
+            Some(prefix) => {
+                let with = |suffix: &str| {
+                    let mut p = prefix.as_os_str().to_owned();
+                    p.push(suffix);
+                    PathBuf::from(p)
+                };
+                write_to(Some(&with("-collar.csv")), &collar)?;
+                write_to(Some(&with("-survey.csv")), &stations)
             }
-        }
+            None => write_to(None, &format!("{collar}\n{stations}")),
+        },
     }
 }
 

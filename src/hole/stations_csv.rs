@@ -381,12 +381,9 @@ mod tests {
             let hole = crate::hole::Hole { id: "P".into(), tie_on: None, grid_convergence_deg: None, vertical_section_azimuth_deg: None };
             let Ok(survey) = crate::hole::survey_hole(&hole, &runs, &crate::hole::QcThresholds::default()) else { return Ok(()) };
             let options = ExportOptions::default();
-            let _ = export::json::json(&survey, &options);
-            let _ = export::las::las(&survey, &options);
-            let _ = export::witsml::witsml(&survey, &options);
-            let _ = export::csv::station_listing(&survey, &options);
-            let _ = export::collar_survey::collar_survey(&survey);
-            let _ = export::html::html(&survey, &options);
+            for format in export::Format::ALL {
+                let _ = export::render(format, &survey, &options);
+            }
         }
 
         /// Written stations read back exactly (Rust's shortest round-trip float format).

@@ -2,6 +2,7 @@
 //! to text: terminal table, CSV station listing, collar + survey CSV pair, LAS 2.0,
 //! WITSML 1.4.1.1 trajectory, JSON, and the self-contained HTML report. Angles are hole
 //! angles (down-hole direction), azimuths from true North unless a column says grid.
+//! [`render`] is the one entry that drives any of them by [`Format`].
 
 pub mod collar_survey;
 pub mod csv;
@@ -46,4 +47,67 @@ pub struct ExportOptions {
 /// Number of stations of a survey over all runs.
 pub(crate) fn station_count(s: &HoleSurvey) -> usize {
     s.runs.iter().map(|r| r.stations.len()).sum()
+}
+
+/// An export format (`northfinder hole --format`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Format {
+    /// Station table for the terminal.
+    Table,
+    /// CSV station listing.
+    Csv,
+    /// Collar and survey CSV pair (hole id, depth, azimuth, dip).
+    CollarSurvey,
+    /// LAS 2.0, depth-indexed.
+    Las,
+    /// WITSML 1.4.1.1 trajectory.
+    Witsml,
+    /// JSON for programs.
+    Json,
+    /// Self-contained HTML report.
+    Html,
+}
+
+impl Format {
+    /// Every format.
+    pub const ALL: [Format; 7] = [
+        Format::Table,
+        Format::Csv,
+        Format::CollarSurvey,
+        Format::Las,
+        Format::Witsml,
+        Format::Json,
+        Format::Html,
+    ];
+}
+
+/// A survey written out in one format: the text of one file, or the collar and survey pair.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Rendered {
+    /// One file's text.
+    One(String),
+    /// The collar + survey CSV pair.
+    CollarSurvey {
+        /// The collar file.
+        collar: String,
+        /// The survey file.
+        survey: String,
+    },
+}
+
+/// `survey` written out as `format`, each text as it goes to its file (JSON with its final
+/// newline, as a text file ends).
+pub fn render(format: Format, survey: &HoleSurvey, options: &ExportOptions) -> Rendered {
+    Rendered::One(match format {
+        Format::Table => table::table(survey, options),
+        Format::Csv => csv::station_listing(survey, options),
+        Format::Las => las::las(survey, options),
+        Format::Witsml => witsml::witsml(survey, options),
+        Format::Json => json::json(survey, options) + "\n",
+        Format::Html => html::html(survey, options),
+        Format::CollarSurvey => {
+            let (collar, survey) = collar_survey::collar_survey(survey);
+            return Rendered::CollarSurvey { collar, survey };
+        }
+    })
 }
