@@ -10,11 +10,11 @@ use std::process::ExitCode;
 
 use serde_json::{Value, json};
 
-use crate::line_reader::{LineReader, ReadLineError};
 use crate::characterize::{
     Characterisation, CharacterizeError, Characterizer, Estimate, SamplesError, Sensor,
     SensorReport, plot, significant,
 };
+use crate::line_reader::{LineReader, ReadLineError};
 
 /// Arguments of `northfinder characterize`.
 #[derive(Debug, Clone, clap::Args)]

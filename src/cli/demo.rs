@@ -266,16 +266,9 @@ async fn hole(args: &Args) -> Result<bool, Stop<DemoError>> {
         args.dwell_s
     )?;
     let kept = args.keep.is_some();
-    let ok = super::demo_hole::run(
-        sim,
-        config,
-        args.tool_axis,
-        &dir,
-        &report,
-        MAX_ERROR_SIGMAS,
-        kept,
-    )
-    .await;
+    let ok =
+        super::demo_hole::run(sim, config, args.tool_axis, &dir, &report, MAX_ERROR_SIGMAS, kept)
+            .await;
     drop(temp);
     ok.map_err(|stop| stop.map_failed(DemoError::Hole))
 }

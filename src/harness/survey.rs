@@ -6,10 +6,10 @@
 
 use std::path::{Path, PathBuf};
 
-use crate::sim::{SimConfig, SimError, Simulator, Truth};
 use crate::config::{Config, ConfigError};
 use crate::daemon::{self, DaemonError, Options, Outcome, Settings};
 use crate::journal::{JournalError, Record, read_journal};
+use crate::sim::{SimConfig, SimError, Simulator, Truth};
 
 /// What one simulated survey produced.
 #[derive(Debug)]

@@ -4,9 +4,9 @@
 //! error naming the line and column; nothing panics.
 
 use super::model::{Run, RunDirection, Station};
-use crate::line_reader::{LineError, LineReader};
 #[cfg(test)]
 use crate::line_reader::MAX_LINE_BYTES;
+use crate::line_reader::{LineError, LineReader};
 /// Most stations accepted in one file.
 pub(crate) const MAX_STATIONS: usize = 1_000_000;
 /// The run id of stations in a file without a `run_id` column.

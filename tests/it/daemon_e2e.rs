@@ -10,8 +10,8 @@ use std::process::Command;
 
 use northfinder::config::Config;
 use northfinder::daemon::Outcome;
-use northfinder::journal::{QcFlag, Status};
 use northfinder::harness::{Comparison, SimulatedSurvey, survey_against_simulator};
+use northfinder::journal::{QcFlag, Status};
 use northfinder::sim::{SimConfig, TimeScale};
 use northfinder::solver::ZAxis;
 

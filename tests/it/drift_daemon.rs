@@ -9,8 +9,8 @@
 //! (`sim::harness::survey_against_simulator`): tens of milliseconds of wall time at 10 Hz.
 
 use northfinder::config::Config;
-use northfinder::journal::{Record, Status};
 use northfinder::harness::survey_against_simulator;
+use northfinder::journal::{Record, Status};
 use northfinder::sim::{SimConfig, TimeScale, Truth};
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::model::dcm_from_euler;
