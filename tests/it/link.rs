@@ -98,8 +98,10 @@ fn a_sonde_reset_mid_survey_aborts_the_attempt_and_the_next_carries_the_new_iden
     let faults = "[faults.reset]\nenabled = true\nafter_index_commands = 2\nfirmware = \"9.9.9\"\n";
     let sim = Sim::start(dir.path(), faults, 8);
     let mut daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
-    let before = daemon.status().device.map(|d| d.firmware);
-    assert_eq!(before.as_deref(), Some(env!("CARGO_PKG_VERSION")));
+    // `start` returns once the socket answers; the identification may still be on the line
+    // (a loaded machine), so wait for it rather than race it.
+    let before = wait_for("the sonde identified", || daemon.status().device.map(|d| d.firmware));
+    assert_eq!(before, env!("CARGO_PKG_VERSION"));
     let (survey_id, last) = daemon.survey_wait("through a reset");
     let journal = daemon.journal_records();
     let records = records_of(&journal, &survey_id);
