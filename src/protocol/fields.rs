@@ -1,6 +1,6 @@
 //! Field-level wire forms: integers, fixed-point SI quantities and escaped text, both directions.
 
-use super::codec::DecodeError;
+use super::error::DecodeError;
 
 /// A fixed-point wire quantity: the SI value times `per_si` is sent as a decimal integer.
 #[derive(Debug, Clone, Copy)]

@@ -4,6 +4,7 @@
 
 mod checksum;
 pub mod codec;
+mod error;
 mod fields;
 pub(crate) mod frame;
 mod sentences;

@@ -1,6 +1,6 @@
 //! The sentence catalogue: which typed frame maps to which sentence id and field list.
 
-use super::codec::{Decode, DecodeError};
+use super::error::{Decode, DecodeError};
 use super::fields::{
     ACCEL_X_NM_S2, ACCEL_Y_NM_S2, ANGLE_NRAD, FREE_TEXT_MAX, Fields, GYRO_NRAD_S, IDENT_TEXT_MAX,
     TEMPERATURE_MC, put_fixed, put_text, put_unsigned,
