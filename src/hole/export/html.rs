@@ -4,25 +4,10 @@
 
 use std::fmt::Write;
 
+use super::markup::html as escape;
 use super::{ExportOptions, plots};
 use crate::hole::qc::{QcResult, worst};
 use crate::hole::survey::HoleSurvey;
-
-/// Escapes text for HTML/XML content and attribute values.
-pub(crate) fn escape(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&#39;"),
-            c => out.push(c),
-        }
-    }
-    out
-}
 
 const STYLE: &str = "body{font-family:sans-serif;margin:1.5em;color:#222}h1{font-size:1.5em}\
 table{border-collapse:collapse;font-size:12px;margin-bottom:1em}td,th{border:1px solid #bbb;padding:2px 5px;text-align:right}\

@@ -9,6 +9,7 @@ pub mod csv;
 pub mod html;
 pub mod json;
 pub mod las;
+mod markup;
 mod plots;
 pub mod table;
 pub mod witsml;

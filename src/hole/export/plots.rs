@@ -64,7 +64,7 @@ fn svg(draw: impl FnOnce(&Area) -> Result<(), Failure>) -> String {
         Ok(()) => out,
         Err(e) => format!(
             "<p class=\"plot-error\">plot not drawn: {}</p>",
-            super::html::escape(&e.to_string())
+            super::markup::html(&e.to_string())
         ),
     }
 }

@@ -6,25 +6,9 @@
 use std::fmt::Write;
 
 use super::ExportOptions;
+use super::markup::xml;
 use crate::hole::survey::HoleSurvey;
 use crate::hole::trajectory::TrajectoryStation;
-
-/// Escapes text for XML content and attribute values.
-fn xml(text: &str) -> String {
-    let mut out = String::with_capacity(text.len());
-    for c in text.chars() {
-        match c {
-            '&' => out.push_str("&amp;"),
-            '<' => out.push_str("&lt;"),
-            '>' => out.push_str("&gt;"),
-            '"' => out.push_str("&quot;"),
-            '\'' => out.push_str("&apos;"),
-            c if c.is_control() => out.push(' '),
-            c => out.push(c),
-        }
-    }
-    out
-}
 
 /// A uid (the schema's `uidString`: at most 64 characters, no leading or trailing space).
 fn uid(text: &str) -> String {
