@@ -1,14 +1,43 @@
 //! Logging setup: a `tracing` subscriber writing to stderr (journald takes it under systemd),
 //! human-readable by default or one JSON object per line, filtered by the config's level or by
-//! `RUST_LOG` when that is set.
+//! `RUST_LOG` when that is set. The config's `[log]` section ([`LogConfig`]) and the check of
+//! its filter ([`parse_filter`]) live here, so the config imports them and logging imports
+//! nothing of the config.
 
 use std::io::{IsTerminal, Write};
 
+use serde::{Deserialize, Serialize};
 use tracing::Subscriber;
 use tracing_subscriber::EnvFilter;
 use tracing_subscriber::fmt::MakeWriter;
 
-use crate::config::{LogConfig, LogFormat};
+/// `[log]`: logging to stderr (journald under systemd).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LogConfig {
+    /// Output format.
+    pub(crate) format: LogFormat,
+    /// Filter directive (`tracing_subscriber::EnvFilter` syntax, e.g. `info` or
+    /// `info,northfinder::sequencer=debug`); `RUST_LOG`, when set, takes precedence.
+    pub level: String,
+}
+
+impl Default for LogConfig {
+    fn default() -> Self {
+        Self { format: LogFormat::Human, level: "info".to_owned() }
+    }
+}
+
+/// Log output format.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub(crate) enum LogFormat {
+    /// One readable line per event.
+    #[default]
+    Human,
+    /// One JSON object per event and line.
+    Json,
+}
 
 /// The environment variable whose filter, when set and not empty, replaces the configured one.
 pub(crate) const LOG_ENV_VAR: &str = "RUST_LOG";
@@ -24,7 +53,7 @@ pub(crate) enum LoggingError {
         /// The filter text.
         directive: String,
         /// The parser's complaint.
-        reason: String,
+        reason: FilterError,
     },
     /// A global subscriber was already installed (logging initialised twice).
     #[error("logging is already initialised")]
@@ -114,31 +143,47 @@ where
 /// The levels a bare directive may name.
 const LEVELS: [&str; 6] = ["trace", "debug", "info", "warn", "error", "off"];
 
+/// Why a filter directive list was refused.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum FilterError {
+    /// A bare word that is neither a level nor this crate's or a module's path (`infoo`).
+    #[error("`{part}` is not a level (one of {}) nor `target=level`", LEVELS.join(", "))]
+    NotALevel {
+        /// The directive at fault.
+        part: String,
+    },
+    /// `target=level` with a level that is not one.
+    #[error("`{level}` in `{part}` is not a level (one of {})", LEVELS.join(", "))]
+    BadLevel {
+        /// The level as written.
+        level: String,
+        /// The directive it ends.
+        part: String,
+    },
+    /// `EnvFilter`'s own parser refused it.
+    #[error(transparent)]
+    Syntax(#[from] tracing_subscriber::filter::ParseError),
+}
+
 /// Parses an `EnvFilter` directive list, refusing what `EnvFilter` takes silently but nobody
 /// means: a bare word that is not a level (`infoo` is a *target* filter, which turns off every
-/// other log line) unless it names this crate or a module path. The error is the reason.
-pub(crate) fn parse_filter(directive: &str) -> Result<EnvFilter, String> {
+/// other log line) unless it names this crate or a module path.
+pub(crate) fn parse_filter(directive: &str) -> Result<EnvFilter, FilterError> {
     for part in directive.split(',').map(str::trim).filter(|part| !part.is_empty()) {
         let bare = !part.contains(['=', '[', ':']);
         if bare
             && !part.starts_with("northfinder")
             && !LEVELS.contains(&part.to_ascii_lowercase().as_str())
         {
-            return Err(format!(
-                "`{part}` is not a level (one of {}) nor `target=level`",
-                LEVELS.join(", ")
-            ));
+            return Err(FilterError::NotALevel { part: part.to_owned() });
         }
         if let Some((_, level)) = part.rsplit_once('=')
             && !LEVELS.contains(&level.trim().to_ascii_lowercase().as_str())
         {
-            return Err(format!(
-                "`{level}` in `{part}` is not a level (one of {})",
-                LEVELS.join(", ")
-            ));
+            return Err(FilterError::BadLevel { level: level.to_owned(), part: part.to_owned() });
         }
     }
-    EnvFilter::builder().parse(directive).map_err(|error| error.to_string())
+    Ok(EnvFilter::builder().parse(directive)?)
 }
 
 /// Stderr for the log: a write that fails is dropped and reported as done,

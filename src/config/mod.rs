@@ -29,6 +29,8 @@ mod parse;
 pub(crate) mod settings;
 mod validate;
 
+pub use crate::logging::LogConfig;
+pub(crate) use crate::logging::LogFormat;
 pub use error::ConfigError;
 pub(crate) use error::ConfigWarning;
 pub use overrides::Overrides;
@@ -372,34 +374,6 @@ impl Default for RawConfig {
     fn default() -> Self {
         Self { enabled: false, directory: PathBuf::from("/var/lib/northfinder/raw") }
     }
-}
-
-/// `[log]`: logging to stderr (journald under systemd).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct LogConfig {
-    /// Output format.
-    pub(crate) format: LogFormat,
-    /// Filter directive (`tracing_subscriber::EnvFilter` syntax, e.g. `info` or
-    /// `info,northfinder::sequencer=debug`); `RUST_LOG`, when set, takes precedence.
-    pub level: String,
-}
-
-impl Default for LogConfig {
-    fn default() -> Self {
-        Self { format: LogFormat::Human, level: "info".to_owned() }
-    }
-}
-
-/// Log output format.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub(crate) enum LogFormat {
-    /// One readable line per event.
-    #[default]
-    Human,
-    /// One JSON object per event and line.
-    Json,
 }
 
 /// `[trigger]`: surveys started by the daemon itself.
