@@ -49,6 +49,19 @@ pub struct Identity {
     pub protocol_version: u16,
 }
 
+/// Which way the indexing motor turns the board for increasing index numbers: what ties an
+/// index position to its nominal board angle in a LOCKED report (`docs/PROTOCOL.md`), a
+/// property of the sonde that the host's calibration states and the simulator models.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MotorDirection {
+    /// Index n is the board turned by +n·90° about body z (the paper's C_n).
+    #[default]
+    Positive,
+    /// Index n is the board turned by −n·90°.
+    Negative,
+}
+
 /// State of the indexing motor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub enum MotorState {

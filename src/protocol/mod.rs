@@ -9,4 +9,6 @@ mod fields;
 pub(crate) mod frame;
 mod sentences;
 
-pub use frame::{Command, CommandKind, DeviceStatus, Identity, Message, MotorState, Sample};
+pub use frame::{
+    Command, CommandKind, DeviceStatus, Identity, Message, MotorDirection, MotorState, Sample,
+};

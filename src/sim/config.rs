@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-pub(crate) use crate::solver::MotorDirection;
+pub(crate) use crate::protocol::MotorDirection;
 
 /// Why a simulator configuration was refused.
 #[derive(Debug, thiserror::Error)]

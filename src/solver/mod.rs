@@ -30,6 +30,9 @@ pub mod stream;
 pub(crate) mod systematics;
 pub(crate) mod whiten;
 
+// The motor's turning direction is the sonde's (the protocol's LOCKED angle is defined by it):
+// the solver takes it from there, so the simulator needs no solver import for it.
+pub use crate::protocol::MotorDirection;
 pub use integrity::CHI2_9_QUANTILE_99;
 pub(crate) use integrity::DEFAULT_FALSE_ALARM;
 
@@ -113,17 +116,6 @@ impl Noise {
             ),
         }
     }
-}
-
-/// Which way the indexing motor turns the board for increasing index numbers.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MotorDirection {
-    /// Index n is the board turned by +n·90° about body z (the paper's C_n).
-    #[default]
-    Positive,
-    /// Index n is the board turned by −n·90°.
-    Negative,
 }
 
 /// Sensor and indexing calibration.
