@@ -120,19 +120,11 @@ pub(crate) enum RunCommand {
         #[arg(long, value_name = "FILE")]
         hole_file: Option<PathBuf>,
         /// `in` (going down, depths increasing) or `out` (coming up).
-        #[arg(long, value_name = "in|out", default_value = "in", value_parser = parse_direction)]
+        #[arg(long, value_name = "in|out", default_value = "in")]
         direction: crate::hole::RunDirection,
     },
     /// Close the open run.
     End,
-}
-
-fn parse_direction(text: &str) -> Result<crate::hole::RunDirection, String> {
-    match text {
-        "in" => Ok(crate::hole::RunDirection::In),
-        "out" => Ok(crate::hole::RunDirection::Out),
-        other => Err(format!("{other:?}: `in` or `out`")),
-    }
 }
 
 /// Why `ctl` refused its arguments before sending anything.

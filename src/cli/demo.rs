@@ -55,20 +55,12 @@ pub(crate) struct Args {
     #[arg(long)]
     pub(crate) hole: bool,
     /// Hole mode: which way +body z points in the hole (`calibration.tool_axis`).
-    #[arg(long, value_name = "up-hole|down-hole", default_value = "up-hole", value_parser = parse_tool_axis)]
+    #[arg(long, value_name = "up-hole|down-hole", default_value = "up-hole")]
     pub(crate) tool_axis: crate::hole::ToolAxis,
     /// Hole mode: where the HTML report goes [default: DEMO-1.html in `--keep`, else in the
     /// current directory].
     #[arg(long, value_name = "FILE.html")]
     pub(crate) report: Option<PathBuf>,
-}
-
-fn parse_tool_axis(text: &str) -> Result<crate::hole::ToolAxis, String> {
-    match text {
-        "up-hole" => Ok(crate::hole::ToolAxis::UpHole),
-        "down-hole" => Ok(crate::hole::ToolAxis::DownHole),
-        other => Err(format!("{other:?}: `up-hole` or `down-hole`")),
-    }
 }
 
 /// Runs `northfinder demo`.
@@ -258,10 +250,7 @@ async fn hole(args: &Args) -> Result<bool, Stop<DemoError>> {
         "northfinder demo --hole: {} stations of hole {} ({} tool axis), latitude {:.1}°, {} s dwells",
         DEMO_STATIONS.len(),
         DEMO_HOLE_ID,
-        match args.tool_axis {
-            crate::hole::ToolAxis::UpHole => "up-hole",
-            crate::hole::ToolAxis::DownHole => "down-hole",
-        },
+        args.tool_axis,
         args.latitude_deg,
         args.dwell_s
     )?;

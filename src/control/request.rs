@@ -155,11 +155,7 @@ impl Request {
         }
         if let Request::RunStart(run) = self {
             object.insert("hole_id".into(), Value::from(run.hole_id.as_str()));
-            let direction = match run.direction {
-                crate::hole::RunDirection::In => "in",
-                crate::hole::RunDirection::Out => "out",
-            };
-            object.insert("direction".into(), Value::from(direction));
+            object.insert("direction".into(), Value::from(run.direction.as_str()));
             if let Some(file) = &run.hole_file {
                 object.insert("hole_file_name".into(), Value::from(file.name.as_str()));
                 object.insert("hole_file_text".into(), Value::from(file.text.as_str()));
@@ -420,19 +416,13 @@ fn parse_run_start(
         match field.as_str() {
             "hole_id" => hole_id = Some(validate_hole_id(string("hole_id", value)?)?),
             "direction" => {
-                direction = Some(match string("direction", value)?.as_str() {
-                    "in" => crate::hole::RunDirection::In,
-                    "out" => crate::hole::RunDirection::Out,
-                    other => {
-                        return Err(RequestError::OutOfRange {
-                            field: "direction",
-                            reason: format!(
-                                "{:?} is not `in` or `out`",
-                                truncate_for_message(other)
-                            ),
-                        });
+                let text = string("direction", value)?;
+                direction = Some(text.parse::<crate::hole::RunDirection>().map_err(|_| {
+                    RequestError::OutOfRange {
+                        field: "direction",
+                        reason: format!("{:?} is not `in` or `out`", truncate_for_message(&text)),
                     }
-                })
+                })?)
             }
             "hole_file_name" => name = Some(string("hole_file_name", value)?),
             "hole_file_text" => {

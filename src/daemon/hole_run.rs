@@ -148,13 +148,6 @@ pub(crate) struct RunStamp<'a> {
     pub(crate) qc: Option<&'a crate::config::QcConfig>,
 }
 
-fn direction_name(direction: RunDirection) -> &'static str {
-    match direction {
-        RunDirection::In => "in",
-        RunDirection::Out => "out",
-    }
-}
-
 // The daemon's decisions on the journal's book live here, beside their refusals, as an
 // `impl` of the book's type: the book is a projection of the journal, the run checks are
 // the daemon's.
@@ -287,7 +280,7 @@ impl HoleBook {
         if backwards {
             return Err(RunRefusal::Backwards {
                 depth_m,
-                direction: direction_name(open.direction),
+                direction: open.direction.as_str(),
                 run_id: open.run_id.clone(),
                 which,
                 furthest_m: furthest,

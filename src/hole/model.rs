@@ -1,6 +1,9 @@
 //! The hole's data: a hole with its tie-on, runs of the sonde in it, and the stations taken
 //! during a run (hole angles, their covariance and the QC inputs of each survey).
 
+use std::fmt;
+use std::str::FromStr;
+
 use serde::{Deserialize, Serialize};
 
 /// A position in the local frame of the hole: north and east of the origin, and true
@@ -54,6 +57,45 @@ pub enum RunDirection {
     In,
     /// Coming up: depths decrease from station to station.
     Out,
+}
+
+impl RunDirection {
+    /// `in` or `out`: its one spelling in the journal, the control socket, the stations CSV,
+    /// the exports and on the command line (serde's names, which a test holds equal).
+    pub fn as_str(self) -> &'static str {
+        match self {
+            RunDirection::In => "in",
+            RunDirection::Out => "out",
+        }
+    }
+}
+
+impl fmt::Display for RunDirection {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.pad(self.as_str())
+    }
+}
+
+impl FromStr for RunDirection {
+    type Err = NameError;
+
+    fn from_str(text: &str) -> Result<Self, NameError> {
+        [RunDirection::In, RunDirection::Out]
+            .into_iter()
+            .find(|d| d.as_str() == text)
+            .ok_or_else(|| NameError { given: text.to_owned(), allowed: ["in", "out"] })
+    }
+}
+
+/// Text that names none of a two-valued setting's values ([`RunDirection`],
+/// [`super::ToolAxis`]); it says which are allowed.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{given:?}: `{}` or `{}`", allowed[0], allowed[1])]
+pub struct NameError {
+    /// The text given.
+    pub(crate) given: String,
+    /// The names allowed.
+    pub(crate) allowed: [&'static str; 2],
 }
 
 /// One trip of the sonde in the hole, its stations in the order they were taken.
@@ -146,5 +188,30 @@ impl BiasEstimate {
             ("accel_x_bias", self.accel_x_m_s2, self.sigma_accel_x_m_s2),
             ("accel_y_bias", self.accel_y_m_s2, self.sigma_accel_y_m_s2),
         ]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::hole::ToolAxis;
+
+    #[test]
+    fn run_direction_and_tool_axis_names_are_serdes_and_parse_back() {
+        for d in [RunDirection::In, RunDirection::Out] {
+            assert_eq!(serde_json::to_value(d).unwrap(), d.as_str());
+            assert_eq!(d.as_str().parse::<RunDirection>(), Ok(d));
+            assert_eq!(format!("{d:>4}"), format!("{:>4}", d.as_str()));
+        }
+        for a in [ToolAxis::UpHole, ToolAxis::DownHole] {
+            assert_eq!(serde_json::to_value(a).unwrap(), a.as_str());
+            assert_eq!(a.as_str().parse::<ToolAxis>(), Ok(a));
+            assert_eq!(a.to_string(), a.as_str());
+        }
+        // The refusal names what was given and what is allowed (the CLI's message).
+        let error = "sideways".parse::<ToolAxis>().unwrap_err();
+        assert_eq!(error.to_string(), "\"sideways\": `up-hole` or `down-hole`");
+        let error = "In".parse::<RunDirection>().unwrap_err();
+        assert_eq!(error.to_string(), "\"In\": `in` or `out`");
     }
 }

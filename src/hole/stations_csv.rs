@@ -114,13 +114,6 @@ const COLUMNS: [&str; 8] = [
 ];
 const REPEAT: &str = "repeat";
 
-fn direction_name(d: RunDirection) -> &'static str {
-    match d {
-        RunDirection::In => "in",
-        RunDirection::Out => "out",
-    }
-}
-
 /// Reads a stations CSV into runs (in order of first appearance), stations in file order.
 /// Blank lines and lines starting with `#` are skipped; an empty azimuth field means
 /// "undefined" (a vertical station).
@@ -149,8 +142,8 @@ pub fn parse_stations(input: &[u8]) -> Result<Vec<Run>, StationsCsvError> {
                     return Err(StationsCsvError::MixedDirection {
                         line,
                         run: run_id,
-                        first: direction_name(run.direction),
-                        now: direction_name(d),
+                        first: run.direction.as_str(),
+                        now: d.as_str(),
                     });
                 }
                 run.stations.push(station);
@@ -253,11 +246,11 @@ fn parse_row(
                 run_id = field.to_string();
             }
             "direction" => {
-                direction = Some(match field {
-                    "in" => RunDirection::In,
-                    "out" => RunDirection::Out,
-                    _ => return Err(bad(name, field, "is neither in nor out")),
-                })
+                direction = Some(
+                    field
+                        .parse::<RunDirection>()
+                        .map_err(|_| bad(name, field, "is neither in nor out"))?,
+                )
             }
             _ => {
                 station.repeat = match field {

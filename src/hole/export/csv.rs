@@ -36,10 +36,7 @@ pub fn station_listing(s: &HoleSurvey, options: &ExportOptions) -> String {
             out,
             "{hole},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
             field(&run.id),
-            match run.direction {
-                crate::hole::RunDirection::In => "in",
-                crate::hole::RunDirection::Out => "out",
-            },
+            run.direction,
             r.md_m,
             r.inclination_deg,
             r.azimuth_deg,

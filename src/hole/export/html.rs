@@ -51,17 +51,7 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
     let runs: Vec<String> = s
         .runs
         .iter()
-        .map(|r| {
-            format!(
-                "{} ({}, {} stations)",
-                r.id,
-                match r.direction {
-                    crate::hole::RunDirection::In => "in",
-                    crate::hole::RunDirection::Out => "out",
-                },
-                r.stations.len()
-            )
-        })
+        .map(|r| format!("{} ({}, {} stations)", r.id, r.direction, r.stations.len()))
         .collect();
     row(&mut out, "runs", &runs.join(", "));
     row(&mut out, "definitive run", &s.definitive_run().id);

@@ -26,14 +26,7 @@ fn colour(k: usize) -> RGBColor {
 }
 
 fn label(run: &RunSurvey) -> String {
-    format!(
-        "run {} ({})",
-        run.id,
-        match run.direction {
-            crate::hole::RunDirection::In => "in",
-            crate::hole::RunDirection::Out => "out",
-        }
-    )
+    format!("run {} ({})", run.id, run.direction)
 }
 
 /// Bounds of values with a margin; a flat range is widened to ±1.

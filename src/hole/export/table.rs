@@ -60,10 +60,7 @@ pub fn table(s: &HoleSurvey, options: &ExportOptions) -> String {
             out,
             "{:>6} {:>3} {:9.2} {:7.2} {} {:7.2} {:10.3} {:10.3} {:9.3} {:9.3} {:7.2} {:7.3} {:7.3} {:7.3} {:7.2}  {}{}",
             truncate(&run.id, 6),
-            match run.direction {
-                crate::hole::RunDirection::In => "in",
-                crate::hole::RunDirection::Out => "out",
-            },
+            run.direction.as_str(),
             r.md_m,
             r.inclination_deg,
             azimuth,
