@@ -12,6 +12,7 @@ pub mod control;
 pub mod daemon;
 pub(crate) mod device;
 pub(crate) mod file_kind;
+pub(crate) mod flat_serde;
 pub mod harness;
 pub mod hole;
 pub mod journal;

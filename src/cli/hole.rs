@@ -271,7 +271,7 @@ pub(crate) fn execute(args: &Args) -> Result<(), HoleError> {
         (None, None) => return Err(HoleError::NoSource),
     };
     let thresholds = match &args.config {
-        Some(path) => crate::config::Config::load(path)?.qc.thresholds(),
+        Some(path) => crate::config::Config::load(path)?.qc,
         None => journaled_qc.unwrap_or_default(),
     };
     let survey = survey_hole(&hole, &runs, &thresholds)?;

@@ -20,7 +20,7 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::device::{FlowControl, Parity};
-use crate::hole::ToolAxis;
+use crate::hole::{QcThresholds, ToolAxis};
 use crate::solver::{Method, MotorDirection, ZAxis};
 
 pub(crate) mod error;
@@ -63,8 +63,8 @@ pub struct Config {
     pub trigger: TriggerConfig,
     /// The control socket.
     pub control: ControlConfig,
-    /// Thresholds of the hole quality-control checks (`northfinder hole`).
-    pub qc: QcConfig,
+    /// Thresholds of the hole quality-control checks (`northfinder hole`), the hole's own type.
+    pub qc: QcThresholds,
 }
 
 /// `[serial]`: the port the sonde is on.
@@ -428,102 +428,6 @@ impl ControlConfig {
     }
 }
 
-/// `[qc]`: thresholds of the hole quality-control checks (`docs/HOLE.md`, "Quality
-/// control"). Each pair is warn then fail; the defaults are [`crate::hole::QcThresholds`]'s.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct QcConfig {
-    /// Estimated bias against the run's median, in sigmas of the station's bias: warn.
-    pub(crate) bias_run_warn_sigma: f64,
-    /// The same: fail.
-    pub(crate) bias_run_fail_sigma: f64,
-    /// Estimated bias against the calibration's expected value, in combined sigmas: warn.
-    pub(crate) bias_calibration_warn_sigma: f64,
-    /// The same: fail.
-    pub(crate) bias_calibration_fail_sigma: f64,
-    /// Board temperature beyond the calibrated range that only warns, °C.
-    pub(crate) temperature_margin_c: f64,
-    /// Depth step between consecutive stations of a run above which a gap warns, m.
-    pub(crate) station_spacing_warn_m: f64,
-    /// The same: fail.
-    pub(crate) station_spacing_fail_m: f64,
-    /// Two depths closer than this are the same depth (duplicates, repeats), m.
-    pub(crate) same_depth_m: f64,
-    /// Dogleg severity between stations: warn, °/30 m.
-    pub(crate) dls_warn_deg_per_30m: f64,
-    /// The same: fail.
-    pub(crate) dls_fail_deg_per_30m: f64,
-    /// In-run/out-run and repeat differences over their combined sigma: warn.
-    pub(crate) compare_warn_sigma: f64,
-    /// The same: fail.
-    pub(crate) compare_fail_sigma: f64,
-    /// Industry tolerance on an inclination difference, degrees (second opinion).
-    pub(crate) inclination_tolerance_deg: f64,
-    /// Industry tolerance on an azimuth difference at inclination >= `near_vertical_below_deg`.
-    pub(crate) azimuth_tolerance_deg: f64,
-    /// The same nearer vertical than `near_vertical_below_deg`.
-    pub(crate) azimuth_tolerance_near_vertical_deg: f64,
-    /// Hole inclination below which the near-vertical azimuth tolerance applies, degrees.
-    pub(crate) near_vertical_below_deg: f64,
-}
-
-impl Default for QcConfig {
-    fn default() -> Self {
-        let t = crate::hole::QcThresholds::default();
-        Self {
-            bias_run_warn_sigma: t.bias_run_sigma.warn,
-            bias_run_fail_sigma: t.bias_run_sigma.fail,
-            bias_calibration_warn_sigma: t.bias_calibration_sigma.warn,
-            bias_calibration_fail_sigma: t.bias_calibration_sigma.fail,
-            temperature_margin_c: t.temperature_margin_c,
-            station_spacing_warn_m: t.station_spacing_m.warn,
-            station_spacing_fail_m: t.station_spacing_m.fail,
-            same_depth_m: t.same_depth_m,
-            dls_warn_deg_per_30m: t.dls_deg_per_30m.warn,
-            dls_fail_deg_per_30m: t.dls_deg_per_30m.fail,
-            compare_warn_sigma: t.compare_sigma.warn,
-            compare_fail_sigma: t.compare_sigma.fail,
-            inclination_tolerance_deg: t.inclination_tolerance_deg,
-            azimuth_tolerance_deg: t.azimuth_tolerance_deg,
-            azimuth_tolerance_near_vertical_deg: t.azimuth_tolerance_near_vertical_deg,
-            near_vertical_below_deg: t.steep_below_deg,
-        }
-    }
-}
-
-impl QcConfig {
-    /// The thresholds the QC checks take (S and stillness come from each station's record).
-    pub fn thresholds(&self) -> crate::hole::QcThresholds {
-        use crate::hole::qc::Limits;
-        crate::hole::QcThresholds {
-            bias_run_sigma: Limits {
-                warn: self.bias_run_warn_sigma,
-                fail: self.bias_run_fail_sigma,
-            },
-            bias_calibration_sigma: Limits {
-                warn: self.bias_calibration_warn_sigma,
-                fail: self.bias_calibration_fail_sigma,
-            },
-            temperature_margin_c: self.temperature_margin_c,
-            station_spacing_m: Limits {
-                warn: self.station_spacing_warn_m,
-                fail: self.station_spacing_fail_m,
-            },
-            same_depth_m: self.same_depth_m,
-            dls_deg_per_30m: Limits {
-                warn: self.dls_warn_deg_per_30m,
-                fail: self.dls_fail_deg_per_30m,
-            },
-            compare_sigma: Limits { warn: self.compare_warn_sigma, fail: self.compare_fail_sigma },
-            inclination_tolerance_deg: self.inclination_tolerance_deg,
-            azimuth_tolerance_deg: self.azimuth_tolerance_deg,
-            azimuth_tolerance_near_vertical_deg: self.azimuth_tolerance_near_vertical_deg,
-            steep_below_deg: self.near_vertical_below_deg,
-            ..crate::hole::QcThresholds::default()
-        }
-    }
-}
-
 /// Parses an octal permission text such as `"0660"` or `"660"`; `None` if not octal or > 0o777.
 pub(crate) fn parse_octal_mode(text: &str) -> Option<u32> {
     let digits = text.strip_prefix("0o").unwrap_or(text);
@@ -548,7 +452,7 @@ impl Config {
             log: LogConfig::default(),
             trigger: TriggerConfig::default(),
             control: ControlConfig::default(),
-            qc: QcConfig::default(),
+            qc: QcThresholds::default(),
         };
         config.validate("built-in defaults")?;
         Ok(config)

@@ -7,9 +7,10 @@ use toml::de::{DeTable, DeValue};
 use super::error::Location;
 use super::{
     CalibrationConfig, Config, ConfigError, ControlConfig, JournalConfig, LogConfig, Overrides,
-    QcConfig, RawConfig, SensorsConfig, SerialConfig, SiteConfig, SolverSection, SurveyConfig,
-    TriggerConfig, validate,
+    RawConfig, SensorsConfig, SerialConfig, SiteConfig, SolverSection, SurveyConfig, TriggerConfig,
+    validate,
 };
+use crate::hole::QcThresholds;
 
 /// The file as written: like [`Config`] but the latitude may be missing (a flag may give it).
 #[derive(Debug, Default, Deserialize)]
@@ -26,7 +27,7 @@ struct FileConfig {
     log: LogConfig,
     trigger: TriggerConfig,
     control: ControlConfig,
-    qc: QcConfig,
+    qc: QcThresholds,
 }
 
 #[derive(Debug, Default, Deserialize)]

@@ -3,6 +3,7 @@
 use std::path::Path;
 
 use super::{Config, ConfigWarning, parse_octal_mode};
+use crate::hole::qc::Limits;
 
 /// One problem found in a config.
 #[derive(Debug, Clone, PartialEq)]
@@ -333,18 +334,13 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
 
     let qc = &config.qc;
     let pairs = [
-        ("bias_run", qc.bias_run_warn_sigma, qc.bias_run_fail_sigma, "_sigma"),
-        (
-            "bias_calibration",
-            qc.bias_calibration_warn_sigma,
-            qc.bias_calibration_fail_sigma,
-            "_sigma",
-        ),
-        ("station_spacing", qc.station_spacing_warn_m, qc.station_spacing_fail_m, "_m"),
-        ("dls", qc.dls_warn_deg_per_30m, qc.dls_fail_deg_per_30m, "_deg_per_30m"),
-        ("compare", qc.compare_warn_sigma, qc.compare_fail_sigma, "_sigma"),
+        ("bias_run", qc.bias_run_sigma, "_sigma"),
+        ("bias_calibration", qc.bias_calibration_sigma, "_sigma"),
+        ("station_spacing", qc.station_spacing_m, "_m"),
+        ("dls", qc.dls_deg_per_30m, "_deg_per_30m"),
+        ("compare", qc.compare_sigma, "_sigma"),
     ];
-    for (name, warn, fail, unit) in pairs {
+    for (name, Limits { warn, fail }, unit) in pairs {
         let warn_key = format!("qc.{name}_warn{unit}");
         let fail_key = format!("qc.{name}_fail{unit}");
         if c.positive(&warn_key, warn) && c.positive(&fail_key, fail) {
@@ -370,11 +366,11 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     c.positive("qc.inclination_tolerance_deg", qc.inclination_tolerance_deg);
     c.positive("qc.azimuth_tolerance_deg", qc.azimuth_tolerance_deg);
     c.positive("qc.azimuth_tolerance_near_vertical_deg", qc.azimuth_tolerance_near_vertical_deg);
-    if c.finite("qc.near_vertical_below_deg", qc.near_vertical_below_deg) {
+    if c.finite("qc.near_vertical_below_deg", qc.steep_below_deg) {
         c.require(
             "qc.near_vertical_below_deg",
-            (0.0..=90.0).contains(&qc.near_vertical_below_deg),
-            &format!("{}° is outside 0..=90°", number(qc.near_vertical_below_deg)),
+            (0.0..=90.0).contains(&qc.steep_below_deg),
+            &format!("{}° is outside 0..=90°", number(qc.steep_below_deg)),
         );
     }
 

@@ -145,7 +145,7 @@ pub(crate) struct RunStamp<'a> {
     /// The sonde connected, if any.
     pub(crate) device: Option<&'a Identity>,
     /// The config's `[qc]` in force (journaled with the run, so `hole --journal` uses it).
-    pub(crate) qc: Option<&'a crate::config::QcConfig>,
+    pub(crate) qc: Option<&'a crate::hole::QcThresholds>,
 }
 
 // The daemon's decisions on the journal's book live here, beside their refusals, as an

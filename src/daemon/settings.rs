@@ -64,7 +64,7 @@ pub(crate) struct Settings {
     /// Depths this close are the same station (`qc.same_depth_m`): a repeat, or a refusal.
     pub(crate) same_depth_m: f64,
     /// The `[qc]` thresholds, journaled with every run start and end.
-    pub(crate) qc: crate::config::QcConfig,
+    pub(crate) qc: crate::hole::QcThresholds,
 }
 
 impl Settings {
@@ -106,7 +106,7 @@ impl Settings {
             calibration_digest: config.calibration_digest(),
             tool_axis: config.calibration.tool_axis,
             same_depth_m: config.qc.same_depth_m,
-            qc: config.qc.clone(),
+            qc: config.qc,
         })
     }
 

@@ -9,6 +9,7 @@ use serde::Serialize;
 
 use super::angles::wrap_180;
 use super::model::{BiasEstimate, RunDirection, Station};
+use crate::flat_serde::flat_serde;
 
 /// Pass, warn or fail.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
@@ -93,7 +94,10 @@ pub struct CalibrationExpectation {
     pub temperature_range_c: Option<(f64, f64)>,
 }
 
-/// Every QC threshold (config-like; defaults documented in `docs/HOLE.md`).
+/// Every QC threshold (defaults documented in `docs/HOLE.md`). Also the daemon config's
+/// `[qc]` section and the `qc` object journaled with each run: the keys below, flat (each
+/// warn/fail pair as two keys); the S and stillness fallbacks and the calibration's
+/// expectation are no keys (each station and `hole --calibration` bring their own).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct QcThresholds {
     /// S threshold where a station does not carry its own (99 % of χ²(9)).
@@ -145,6 +149,29 @@ impl Default for QcThresholds {
             azimuth_tolerance_near_vertical_deg: 5.0,
             steep_below_deg: 10.0,
         }
+    }
+}
+
+// The `[qc]` keys in their order of old (the journal's `qc` objects and the config digest keep
+// it); "QcConfig" is the name serde's messages gave the section when it was a type of its own.
+flat_serde! {
+    QcThresholds as "QcConfig" {
+        bias_run_warn_sigma: f64 => bias_run_sigma.warn;
+        bias_run_fail_sigma: f64 => bias_run_sigma.fail;
+        bias_calibration_warn_sigma: f64 => bias_calibration_sigma.warn;
+        bias_calibration_fail_sigma: f64 => bias_calibration_sigma.fail;
+        temperature_margin_c: f64 => temperature_margin_c;
+        station_spacing_warn_m: f64 => station_spacing_m.warn;
+        station_spacing_fail_m: f64 => station_spacing_m.fail;
+        same_depth_m: f64 => same_depth_m;
+        dls_warn_deg_per_30m: f64 => dls_deg_per_30m.warn;
+        dls_fail_deg_per_30m: f64 => dls_deg_per_30m.fail;
+        compare_warn_sigma: f64 => compare_sigma.warn;
+        compare_fail_sigma: f64 => compare_sigma.fail;
+        inclination_tolerance_deg: f64 => inclination_tolerance_deg;
+        azimuth_tolerance_deg: f64 => azimuth_tolerance_deg;
+        azimuth_tolerance_near_vertical_deg: f64 => azimuth_tolerance_near_vertical_deg;
+        near_vertical_below_deg: f64 => steep_below_deg;
     }
 }
 

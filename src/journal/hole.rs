@@ -185,6 +185,6 @@ pub(crate) fn hole_from_journal(
         (Some(first), Some(last)) => Some(((*first).to_owned(), (*last).to_owned())),
         _ => None,
     };
-    let qc = starts.iter().rev().find_map(|s| s.qc.as_ref()).map(|q| q.thresholds());
+    let qc = starts.iter().rev().find_map(|s| s.qc);
     Ok(JournalHole { hole: newest.hole.clone(), runs, meta, qc })
 }

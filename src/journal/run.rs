@@ -46,7 +46,7 @@ pub struct RunRecord {
     /// The config's `[qc]` thresholds in force at the start, so the journal alone rebuilds the
     /// QC of every output (`hole --journal`; absent in records written before it was added).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub qc: Option<crate::config::QcConfig>,
+    pub qc: Option<crate::hole::QcThresholds>,
     /// The end record: accepted stations the run holds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub stations: Option<u64>,

@@ -881,7 +881,7 @@ mod journal {
     /// The run records' table (and its `hole` object's) in `docs/JOURNAL.md` against what the
     /// writer writes: a start line with everything, an end line with as little as possible.
     /// `device` is a survey record's (documented there) and `qc` the config's `[qc]` section
-    /// (its keys are `QcConfig`'s, `docs/HOLE.md`); their insides are not listed again.
+    /// (its keys are `QcThresholds`'s, `docs/HOLE.md`); their insides are not listed again.
     #[test]
     fn the_documented_run_fields_are_exactly_the_written_ones() {
         use northfinder::hole::{Hole, Position, RunDirection, TieOn};
@@ -911,7 +911,7 @@ mod journal {
             config_digest: "c".into(),
             calibration_digest: "k".into(),
             device: Some(identity()),
-            qc: Some(northfinder::config::QcConfig::default()),
+            qc: Some(northfinder::hole::QcThresholds::default()),
             stations: Some(3),
         };
         let written: BTreeSet<String> =
@@ -1162,13 +1162,13 @@ fn tool_axis_and_qc_thresholds_are_read_and_a_bad_mounting_is_located() {
     let defaults = Config::for_latitude_deg(30.0).unwrap();
     assert_eq!(defaults.calibration.tool_axis, ToolAxis::UpHole);
     // The [qc] defaults are the hole module's own thresholds.
-    assert_eq!(defaults.qc.thresholds(), northfinder::hole::QcThresholds::default());
+    assert_eq!(defaults.qc, northfinder::hole::QcThresholds::default());
 
     let text = "[site]\nlatitude_deg = 30.0\n[calibration]\ntool_axis = \"down-hole\"\n\
                 [qc]\ndls_warn_deg_per_30m = 2.0\ndls_fail_deg_per_30m = 4.5\n";
     let config = Config::from_toml_str(text, "site.toml").unwrap();
     assert_eq!(config.calibration.tool_axis, ToolAxis::DownHole);
-    let t = config.qc.thresholds();
+    let t = config.qc;
     assert_eq!((t.dls_deg_per_30m.warn, t.dls_deg_per_30m.fail), (2.0, 4.5));
     assert_ne!(config.digest(), defaults.digest());
 
