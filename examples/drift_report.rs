@@ -13,13 +13,9 @@ use northfinder::sim::SimConfig;
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::gls::SurveyModel;
 use northfinder::solver::model::dcm_from_euler;
-use northfinder::solver::noise_model::Datasheet;
-use northfinder::solver::{
-    Calibration, Capture, Method, Noise, Prior, Site, Solution, SolveError, SolverConfig,
-    Threshold, ZAxis, solve, solve_with,
-};
+use northfinder::solver::{Capture, Solution, SolveError, solve, solve_with};
 use northfinder::units;
-use synth::{Survey, capture, heading_error_deg};
+use synth::{Survey, capture, datasheet_of, heading_error_deg, solver_config};
 
 /// Trials per row: the RMS of N trials has a relative standard error of 1/√(2N) = 1.6 %.
 const TRIALS: u64 = 2000;
@@ -39,36 +35,6 @@ fn profile(arw: f64, drift: bool, attitude: (f64, f64, f64), latitude: f64) -> S
         sim.temperature.ambient_c = 45.0;
     }
     sim
-}
-
-fn sheet(sim: &SimConfig) -> Datasheet {
-    Datasheet {
-        gyro_arw_deg_rt_h: sim.gyro.arw_deg_rt_h,
-        gyro_bias_instability_dph: sim.gyro.bias_instability_dph,
-        gyro_bias_instability_correlation_time_s: sim.gyro.bias_instability_correlation_time_s,
-        gyro_bias_random_walk_dph_rt_h: sim.gyro.bias_random_walk_dph_rt_h,
-        gyro_bias_drift_dph_per_h: sim.gyro.bias_drift_dph_per_h,
-        gyro_bias_temp_coeff_dph_per_c: sim.gyro.bias_temp_coeff_dph_per_c,
-        gyro_lsb_dph: sim.gyro.lsb_dph,
-        accel_noise_ug_rt_hz: sim.accel.noise_ug_rt_hz,
-        accel_lsb_ug: sim.accel.lsb_ug,
-        ..Datasheet::default()
-    }
-}
-
-fn config(sim: &SimConfig, dwell_s: f64) -> SolverConfig {
-    SolverConfig {
-        site: Site::at_latitude(sim.site.latitude_deg.to_radians()),
-        noise: Noise::from_densities(
-            units::arw_deg_rt_h_to_rad_rt_s(sim.gyro.arw_deg_rt_h),
-            units::ug_rt_hz_to_m_s2_rt_hz(sim.accel.noise_ug_rt_hz),
-            dwell_s,
-        ),
-        calibration: Calibration::default(),
-        prior: Prior::ZAxis(ZAxis::Up),
-        threshold: Threshold::default(),
-        method: Method::GaussNewton,
-    }
 }
 
 fn survey(positions: &[u8], dwell_s: f64) -> Survey {
@@ -135,21 +101,21 @@ fn main() {
                 attitude.1.to_radians(),
                 attitude.2.to_radians(),
             );
-            let s = sheet(&sim);
+            let s = datasheet_of(&sim);
             let white = SurveyModel::white(
                 units::arw_deg_rt_h_to_rad_rt_s(s.gyro_arw_deg_rt_h),
                 units::ug_rt_hz_to_m_s2_rt_hz(s.accel_noise_ug_rt_hz),
                 20.0,
             );
             let t4 = SurveyTiming { dwell_s: 20.0, settle_s: 2.0, travel_time_per_90_deg_s: 1.5 };
-            let bound = fisher::predict(&c, &config(&sim, 20.0), &white, &[0, 1, 2, 3], &t4)
+            let bound = fisher::predict(&c, &solver_config(&sim, 20.0), &white, &[0, 1, 2, 3], &t4)
                 .unwrap()
                 .accuracy
                 .sigma
                 .heading_deg;
-            let cfg4 = config(&sim, 20.0);
+            let cfg4 = solver_config(&sim, 20.0);
             let before = run(&sim, &survey(&[0, 1, 2, 3], 20.0), seed0, &|cap| solve(cap, &cfg4));
-            let cfg8 = config(&sim, 10.0);
+            let cfg8 = solver_config(&sim, 10.0);
             let model = SurveyModel {
                 noise: s.noise_model(RATE_HZ),
                 dwell_s: 10.0,

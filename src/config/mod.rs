@@ -20,7 +20,9 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use crate::device::{FlowControl, Parity};
+use crate::flat_serde::flat_serde;
 use crate::hole::{QcThresholds, ToolAxis};
+use crate::solver::noise_model::Datasheet;
 use crate::solver::{Method, MotorDirection, ZAxis};
 
 pub(crate) mod error;
@@ -122,77 +124,72 @@ pub struct SiteConfig {
     pub gravity_m_s2: Option<f64>,
 }
 
-/// `[sensors]`: sampling and white-noise figures of the sonde's sensors.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields, default)]
+/// `[sensors]`: sampling, the sensors' datasheet and the stillness check.
+///
+/// The section is flat: the datasheet's keys (the solver's [`Datasheet`], the simulator's
+/// `[gyro]`/`[accel]` names with the sensor as prefix) sit beside the others.
+#[derive(Debug, Clone, PartialEq)]
 pub struct SensorsConfig {
     /// Sample stream rate requested from the sonde, Hz.
     pub sample_rate_hz: u32,
-    /// Gyro angle random walk, °/√h (see `crate::units` for the density convention).
-    pub gyro_arw_deg_rt_h: f64,
-    /// Accelerometer noise density, µg/√Hz, each axis.
-    pub accel_noise_ug_rt_hz: f64,
+    /// The sensors' noise and bias figures (white densities, quantisation, bias instability,
+    /// random walk, drift, temperature coefficient): what the survey model is built from.
+    pub datasheet: Datasheet,
     /// 1-sigma of one dwell's gyro mean, rad/s; overrides the figure from `gyro_arw_deg_rt_h`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub gyro_average_sigma_rad_s: Option<f64>,
     /// 1-sigma of one dwell's accelerometer mean, m/s²; overrides `accel_noise_ug_rt_hz`.
-    #[serde(skip_serializing_if = "Option::is_none")]
     pub(crate) accel_average_sigma_m_s2: Option<f64>,
     /// A dwell whose sample standard deviation exceeds the expected one by more than this
     /// factor (on any sensor) was not still, and is captured again.
     pub(crate) stillness_factor: f64,
-    /// Gyro bias instability (first-order Gauss-Markov 1-sigma), °/h.
-    pub gyro_bias_instability_dph: f64,
-    /// Correlation time of the gyro bias instability, s (> 0 when the instability is set).
-    pub gyro_bias_instability_correlation_time_s: f64,
-    /// Gyro rate random walk, °/h/√h.
-    pub gyro_bias_random_walk_dph_rt_h: f64,
-    /// 1-sigma of an unknown linear gyro bias drift, °/h per hour.
-    pub gyro_bias_drift_dph_per_h: f64,
-    /// 1-sigma of the gyro bias temperature coefficient, °/h per °C.
-    pub gyro_bias_temp_coeff_dph_per_c: f64,
-    /// Gyro output quantisation step, °/h.
-    pub gyro_lsb_dph: f64,
-    /// Accelerometer bias instability (Gauss-Markov 1-sigma), µg, each axis.
-    pub accel_bias_instability_ug: f64,
-    /// Correlation time of the accelerometer bias instability, s.
-    pub accel_bias_instability_correlation_time_s: f64,
-    /// Accelerometer bias random walk, µg/√h.
-    pub accel_bias_random_walk_ug_rt_h: f64,
-    /// 1-sigma of an unknown linear accelerometer bias drift, µg per hour.
-    pub accel_bias_drift_ug_per_h: f64,
-    /// 1-sigma of the accelerometer bias temperature coefficient, µg per °C.
-    pub accel_bias_temp_coeff_ug_per_c: f64,
-    /// Accelerometer output quantisation step, µg.
-    pub accel_lsb_ug: f64,
+}
+
+// The keys in their order of old: the config digest (compact JSON in this order) of a file is
+// unchanged, and the unknown-key error lists them so.
+flat_serde! {
+    SensorsConfig as "SensorsConfig" {
+        sample_rate_hz: u32 => sample_rate_hz;
+        gyro_arw_deg_rt_h: f64 => datasheet.gyro_arw_deg_rt_h;
+        accel_noise_ug_rt_hz: f64 => datasheet.accel_noise_ug_rt_hz;
+        gyro_average_sigma_rad_s: Option<f64> => gyro_average_sigma_rad_s, skip_if Option::is_none;
+        accel_average_sigma_m_s2: Option<f64> => accel_average_sigma_m_s2, skip_if Option::is_none;
+        stillness_factor: f64 => stillness_factor;
+        gyro_bias_instability_dph: f64 => datasheet.gyro_bias_instability_dph;
+        gyro_bias_instability_correlation_time_s: f64 =>
+            datasheet.gyro_bias_instability_correlation_time_s;
+        gyro_bias_random_walk_dph_rt_h: f64 => datasheet.gyro_bias_random_walk_dph_rt_h;
+        gyro_bias_drift_dph_per_h: f64 => datasheet.gyro_bias_drift_dph_per_h;
+        gyro_bias_temp_coeff_dph_per_c: f64 => datasheet.gyro_bias_temp_coeff_dph_per_c;
+        gyro_lsb_dph: f64 => datasheet.gyro_lsb_dph;
+        accel_bias_instability_ug: f64 => datasheet.accel_bias_instability_ug;
+        accel_bias_instability_correlation_time_s: f64 =>
+            datasheet.accel_bias_instability_correlation_time_s;
+        accel_bias_random_walk_ug_rt_h: f64 => datasheet.accel_bias_random_walk_ug_rt_h;
+        accel_bias_drift_ug_per_h: f64 => datasheet.accel_bias_drift_ug_per_h;
+        accel_bias_temp_coeff_ug_per_c: f64 => datasheet.accel_bias_temp_coeff_ug_per_c;
+        accel_lsb_ug: f64 => datasheet.accel_lsb_ug;
+    }
 }
 
 /// The paper's FOG: 0.5 °/h 1-sigma per 20 s average, as an angle random walk in °/√h.
 const PAPER_GYRO_ARW_DEG_RT_H: f64 = 0.037_267_799_624_996_5;
-/// The paper's accelerometer: 30 µg 1-sigma per 20 s average, as a density in µg/√Hz.
-const PAPER_ACCEL_NOISE_UG_RT_HZ: f64 = 134.164_078_649_987_4;
 
 impl Default for SensorsConfig {
     fn default() -> Self {
         Self {
             sample_rate_hz: 100,
-            gyro_arw_deg_rt_h: PAPER_GYRO_ARW_DEG_RT_H,
-            accel_noise_ug_rt_hz: PAPER_ACCEL_NOISE_UG_RT_HZ,
+            datasheet: Datasheet {
+                // The shipped example's figure (one ulp from `Datasheet::default()`'s).
+                gyro_arw_deg_rt_h: PAPER_GYRO_ARW_DEG_RT_H,
+                // Unset instabilities need no correlation time; validation asks for one once
+                // an instability is set.
+                gyro_bias_instability_correlation_time_s: 0.0,
+                accel_bias_instability_correlation_time_s: 0.0,
+                ..Datasheet::default()
+            },
             gyro_average_sigma_rad_s: None,
             accel_average_sigma_m_s2: None,
             stillness_factor: 3.0,
-            gyro_bias_instability_dph: 0.0,
-            gyro_bias_instability_correlation_time_s: 0.0,
-            gyro_bias_random_walk_dph_rt_h: 0.0,
-            gyro_bias_drift_dph_per_h: 0.0,
-            gyro_bias_temp_coeff_dph_per_c: 0.0,
-            gyro_lsb_dph: 0.0,
-            accel_bias_instability_ug: 0.0,
-            accel_bias_instability_correlation_time_s: 0.0,
-            accel_bias_random_walk_ug_rt_h: 0.0,
-            accel_bias_drift_ug_per_h: 0.0,
-            accel_bias_temp_coeff_ug_per_c: 0.0,
-            accel_lsb_ug: 0.0,
         }
     }
 }

@@ -6,7 +6,6 @@ use nalgebra::Matrix3;
 use super::{Config, DEFAULT_FALSE_ALARM_PROBABILITY};
 use crate::sequencer::{PlanError, StillnessLimits, SurveyPlan, ValidPlan};
 use crate::solver::gls::SurveyModel;
-use crate::solver::noise_model::Datasheet;
 use crate::solver::systematics::Systematics;
 use crate::solver::{Calibration, Noise, Prior, Site, SolverConfig, Threshold};
 use crate::units;
@@ -41,11 +40,11 @@ impl Config {
         let dwell_rt_s = self.survey.dwell_s.sqrt();
         SensorSigmas {
             gyro_rad_s: sensors.gyro_average_sigma_rad_s.map_or_else(
-                || units::arw_deg_rt_h_to_rad_rt_s(sensors.gyro_arw_deg_rt_h),
+                || units::arw_deg_rt_h_to_rad_rt_s(sensors.datasheet.gyro_arw_deg_rt_h),
                 |sigma| sigma * dwell_rt_s,
             ),
             accel_m_s2: sensors.accel_average_sigma_m_s2.map_or_else(
-                || units::ug_rt_hz_to_m_s2_rt_hz(sensors.accel_noise_ug_rt_hz),
+                || units::ug_rt_hz_to_m_s2_rt_hz(sensors.datasheet.accel_noise_ug_rt_hz),
                 |sigma| sigma * dwell_rt_s,
             ),
         }
@@ -99,27 +98,6 @@ impl Config {
         self.solver.estimate_drift.unwrap_or(revisits)
     }
 
-    /// The `[sensors]` datasheet (the simulator's names), white densities as configured.
-    pub(crate) fn datasheet(&self) -> Datasheet {
-        let s = &self.sensors;
-        Datasheet {
-            gyro_arw_deg_rt_h: s.gyro_arw_deg_rt_h,
-            gyro_bias_instability_dph: s.gyro_bias_instability_dph,
-            gyro_bias_instability_correlation_time_s: s.gyro_bias_instability_correlation_time_s,
-            gyro_bias_random_walk_dph_rt_h: s.gyro_bias_random_walk_dph_rt_h,
-            gyro_bias_drift_dph_per_h: s.gyro_bias_drift_dph_per_h,
-            gyro_bias_temp_coeff_dph_per_c: s.gyro_bias_temp_coeff_dph_per_c,
-            gyro_lsb_dph: s.gyro_lsb_dph,
-            accel_noise_ug_rt_hz: s.accel_noise_ug_rt_hz,
-            accel_bias_instability_ug: s.accel_bias_instability_ug,
-            accel_bias_instability_correlation_time_s: s.accel_bias_instability_correlation_time_s,
-            accel_bias_random_walk_ug_rt_h: s.accel_bias_random_walk_ug_rt_h,
-            accel_bias_drift_ug_per_h: s.accel_bias_drift_ug_per_h,
-            accel_bias_temp_coeff_ug_per_c: s.accel_bias_temp_coeff_ug_per_c,
-            accel_lsb_ug: s.accel_lsb_ug,
-        }
-    }
-
     /// The calibration uncertainties of `[calibration]` in SI.
     pub(crate) fn systematics(&self) -> Systematics {
         let c = &self.calibration;
@@ -138,7 +116,8 @@ impl Config {
     /// noise (white densities as [`Config::average_noise`] takes them, so the per-average
     /// overrides hold here too), the drift flag and the calibration uncertainties.
     pub fn survey_model(&self) -> SurveyModel {
-        let mut noise = self.datasheet().noise_model(f64::from(self.sensors.sample_rate_hz));
+        let sensors = &self.sensors;
+        let mut noise = sensors.datasheet.noise_model(f64::from(sensors.sample_rate_hz));
         let density = self.noise_densities();
         noise.gyro.white_density = density.gyro_rad_s;
         noise.accel.white_density = density.accel_m_s2;

@@ -86,6 +86,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     }
 
     let sensors = &config.sensors;
+    let sheet = &sensors.datasheet;
     c.require(
         "sensors.sample_rate_hz",
         (1..=100_000).contains(&sensors.sample_rate_hz),
@@ -94,8 +95,8 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     // Plausible ranges, far wider than any real sensor (a navigation FOG is ~0.001 °/√h, a
     // MEMS gyro ~1 °/√h; accelerometers 1..1000 µg/√Hz): a value outside is a typo or a unit
     // mix-up, which would otherwise surface as every survey failing for another reason.
-    c.within("sensors.gyro_arw_deg_rt_h", sensors.gyro_arw_deg_rt_h, 1e-6, 1e3, "°/√h");
-    c.within("sensors.accel_noise_ug_rt_hz", sensors.accel_noise_ug_rt_hz, 1e-3, 1e6, "µg/√Hz");
+    c.within("sensors.gyro_arw_deg_rt_h", sheet.gyro_arw_deg_rt_h, 1e-6, 1e3, "°/√h");
+    c.within("sensors.accel_noise_ug_rt_hz", sheet.accel_noise_ug_rt_hz, 1e-3, 1e6, "µg/√Hz");
     if let Some(sigma) = sensors.gyro_average_sigma_rad_s {
         c.within("sensors.gyro_average_sigma_rad_s", sigma, 1e-15, 1.0, "rad/s");
     }
@@ -105,30 +106,30 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     // The correlated-noise datasheet: every figure >= 0 (0 = absent, the paper's white model),
     // bounded far beyond any real sensor so a unit mix-up is caught.
     let figures = [
-        ("sensors.gyro_bias_instability_dph", sensors.gyro_bias_instability_dph, 1e3),
-        ("sensors.gyro_bias_random_walk_dph_rt_h", sensors.gyro_bias_random_walk_dph_rt_h, 1e3),
-        ("sensors.gyro_bias_drift_dph_per_h", sensors.gyro_bias_drift_dph_per_h, 1e3),
-        ("sensors.gyro_bias_temp_coeff_dph_per_c", sensors.gyro_bias_temp_coeff_dph_per_c, 1e3),
-        ("sensors.gyro_lsb_dph", sensors.gyro_lsb_dph, 1e3),
-        ("sensors.accel_bias_instability_ug", sensors.accel_bias_instability_ug, 1e6),
-        ("sensors.accel_bias_random_walk_ug_rt_h", sensors.accel_bias_random_walk_ug_rt_h, 1e6),
-        ("sensors.accel_bias_drift_ug_per_h", sensors.accel_bias_drift_ug_per_h, 1e6),
-        ("sensors.accel_bias_temp_coeff_ug_per_c", sensors.accel_bias_temp_coeff_ug_per_c, 1e6),
-        ("sensors.accel_lsb_ug", sensors.accel_lsb_ug, 1e6),
+        ("sensors.gyro_bias_instability_dph", sheet.gyro_bias_instability_dph, 1e3),
+        ("sensors.gyro_bias_random_walk_dph_rt_h", sheet.gyro_bias_random_walk_dph_rt_h, 1e3),
+        ("sensors.gyro_bias_drift_dph_per_h", sheet.gyro_bias_drift_dph_per_h, 1e3),
+        ("sensors.gyro_bias_temp_coeff_dph_per_c", sheet.gyro_bias_temp_coeff_dph_per_c, 1e3),
+        ("sensors.gyro_lsb_dph", sheet.gyro_lsb_dph, 1e3),
+        ("sensors.accel_bias_instability_ug", sheet.accel_bias_instability_ug, 1e6),
+        ("sensors.accel_bias_random_walk_ug_rt_h", sheet.accel_bias_random_walk_ug_rt_h, 1e6),
+        ("sensors.accel_bias_drift_ug_per_h", sheet.accel_bias_drift_ug_per_h, 1e6),
+        ("sensors.accel_bias_temp_coeff_ug_per_c", sheet.accel_bias_temp_coeff_ug_per_c, 1e6),
+        ("sensors.accel_lsb_ug", sheet.accel_lsb_ug, 1e6),
     ];
     for (key, value, max) in figures {
         c.non_negative(key, value, max);
     }
     for (instability, key, tau) in [
         (
-            sensors.gyro_bias_instability_dph,
+            sheet.gyro_bias_instability_dph,
             "sensors.gyro_bias_instability_correlation_time_s",
-            sensors.gyro_bias_instability_correlation_time_s,
+            sheet.gyro_bias_instability_correlation_time_s,
         ),
         (
-            sensors.accel_bias_instability_ug,
+            sheet.accel_bias_instability_ug,
             "sensors.accel_bias_instability_correlation_time_s",
-            sensors.accel_bias_instability_correlation_time_s,
+            sheet.accel_bias_instability_correlation_time_s,
         ),
     ] {
         if c.non_negative(key, tau, YEAR_S) && instability > 0.0 {

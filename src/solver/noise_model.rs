@@ -30,7 +30,6 @@
 //! Pure: no IO, no clock.
 
 use nalgebra::DMatrix;
-use serde::{Deserialize, Serialize};
 
 use crate::units;
 
@@ -80,10 +79,10 @@ pub struct NoiseModel {
 }
 
 /// The sensor datasheet in the units and names of the daemon's `[sensors]` section (the
-/// simulator's `[gyro]`/`[accel]` keys with the sensor as prefix). All default to 0 but the two
-/// white densities, which default to the paper's sensors.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
+/// simulator's `[gyro]`/`[accel]` keys with the sensor as prefix): the one type of it, which
+/// the config's `[sensors]` holds and `plan` fills from its flags. All default to 0 but the
+/// two white densities, which default to the paper's sensors, and the correlation times.
+#[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Datasheet {
     /// Gyro angle random walk, °/√h.
     pub gyro_arw_deg_rt_h: f64,

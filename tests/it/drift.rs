@@ -10,13 +10,13 @@ use northfinder::sim::SimConfig;
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::gls::SurveyModel;
 use northfinder::solver::model::dcm_from_euler;
-use northfinder::solver::noise_model::Datasheet;
 use northfinder::solver::{
     Calibration, Capture, Method, Noise, Prior, Site, Solution, SolveError, SolverConfig,
-    Threshold, ZAxis, solve, solve_with,
+    Threshold, solve, solve_with,
 };
 use northfinder::units;
 use synth::{Survey, capture, heading_error_deg};
+pub use synth::{datasheet_of, solver_config};
 
 const NAV_ARW_DEG_RT_H: f64 = 0.002;
 const PAPER_ARW_DEG_RT_H: f64 = 0.037_267_799_624_996_5; // 0.5·√(20/3600)
@@ -47,41 +47,6 @@ pub fn drift_profile(
     sim.temperature.start_c = 25.0;
     sim.temperature.ambient_c = 45.0;
     sim
-}
-
-/// The same figures as the daemon's `[sensors]` datasheet (one datasheet fills both).
-pub fn datasheet_of(sim: &SimConfig) -> Datasheet {
-    Datasheet {
-        gyro_arw_deg_rt_h: sim.gyro.arw_deg_rt_h,
-        gyro_bias_instability_dph: sim.gyro.bias_instability_dph,
-        gyro_bias_instability_correlation_time_s: sim.gyro.bias_instability_correlation_time_s,
-        gyro_bias_random_walk_dph_rt_h: sim.gyro.bias_random_walk_dph_rt_h,
-        gyro_bias_drift_dph_per_h: sim.gyro.bias_drift_dph_per_h,
-        gyro_bias_temp_coeff_dph_per_c: sim.gyro.bias_temp_coeff_dph_per_c,
-        gyro_lsb_dph: sim.gyro.lsb_dph,
-        accel_noise_ug_rt_hz: sim.accel.noise_ug_rt_hz,
-        accel_bias_instability_ug: sim.accel.bias_instability_ug,
-        accel_bias_instability_correlation_time_s: sim.accel.bias_instability_correlation_time_s,
-        accel_bias_random_walk_ug_rt_h: sim.accel.bias_random_walk_ug_rt_h,
-        accel_bias_drift_ug_per_h: sim.accel.bias_drift_ug_per_h,
-        accel_bias_temp_coeff_ug_per_c: sim.accel.bias_temp_coeff_ug_per_c,
-        accel_lsb_ug: sim.accel.lsb_ug,
-    }
-}
-
-pub fn solver_config(sim: &SimConfig, dwell_s: f64) -> SolverConfig {
-    SolverConfig {
-        site: Site::at_latitude(sim.site.latitude_deg.to_radians()),
-        noise: Noise::from_densities(
-            units::arw_deg_rt_h_to_rad_rt_s(sim.gyro.arw_deg_rt_h),
-            units::ug_rt_hz_to_m_s2_rt_hz(sim.accel.noise_ug_rt_hz),
-            dwell_s,
-        ),
-        calibration: Calibration::default(),
-        prior: Prior::ZAxis(ZAxis::Up),
-        threshold: Threshold::default(),
-        method: Method::GaussNewton,
-    }
 }
 
 pub fn survey(positions: &[u8], dwell_s: f64) -> Survey {

@@ -98,22 +98,11 @@ pub fn daemon_config(sim: &SimConfig, scheme: Scheme) -> Config {
     let mut config = Config::for_latitude_deg(sim.site.latitude_deg).unwrap();
     let s = &mut config.sensors;
     s.sample_rate_hz = RATE_HZ;
-    s.gyro_arw_deg_rt_h = sim.gyro.arw_deg_rt_h;
-    s.accel_noise_ug_rt_hz = sim.accel.noise_ug_rt_hz;
-    if scheme != Scheme::Before {
-        let d = datasheet_of(sim);
-        s.gyro_bias_instability_dph = d.gyro_bias_instability_dph;
-        s.gyro_bias_instability_correlation_time_s = d.gyro_bias_instability_correlation_time_s;
-        s.gyro_bias_random_walk_dph_rt_h = d.gyro_bias_random_walk_dph_rt_h;
-        s.gyro_bias_drift_dph_per_h = d.gyro_bias_drift_dph_per_h;
-        s.gyro_bias_temp_coeff_dph_per_c = d.gyro_bias_temp_coeff_dph_per_c;
-        s.gyro_lsb_dph = d.gyro_lsb_dph;
-        s.accel_bias_instability_ug = d.accel_bias_instability_ug;
-        s.accel_bias_instability_correlation_time_s = d.accel_bias_instability_correlation_time_s;
-        s.accel_bias_random_walk_ug_rt_h = d.accel_bias_random_walk_ug_rt_h;
-        s.accel_bias_drift_ug_per_h = d.accel_bias_drift_ug_per_h;
-        s.accel_bias_temp_coeff_ug_per_c = d.accel_bias_temp_coeff_ug_per_c;
-        s.accel_lsb_ug = d.accel_lsb_ug;
+    if scheme == Scheme::Before {
+        s.datasheet.gyro_arw_deg_rt_h = sim.gyro.arw_deg_rt_h;
+        s.datasheet.accel_noise_ug_rt_hz = sim.accel.noise_ug_rt_hz;
+    } else {
+        s.datasheet = datasheet_of(sim);
     }
     let survey = &mut config.survey;
     survey.settle_s = SETTLE_S;

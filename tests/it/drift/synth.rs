@@ -9,7 +9,12 @@ use northfinder::sim::physics::{
     earth_rate_local_rad_s, specific_force_local_m_s2,
 };
 use northfinder::sim::sonde::{RngStream, rng_for};
-use northfinder::solver::{Capture, DwellTiming, IndexAverage};
+use northfinder::solver::noise_model::Datasheet;
+use northfinder::solver::{
+    Calibration, Capture, DwellTiming, IndexAverage, Method, Noise, Prior, Site, SolverConfig,
+    Threshold, ZAxis,
+};
+use northfinder::units;
 
 /// How the survey is run: positions in order, dwell, settling after a move, motor travel.
 #[derive(Debug, Clone)]
@@ -92,4 +97,44 @@ pub fn heading_error_deg(truth: &Matrix3<f64>, rows: &[[f64; 3]; 3]) -> f64 {
     let s = 0.5 * (r[(1, 0)] - r[(0, 1)]);
     let c = 0.5 * (r[(0, 0)] + r[(1, 1)]);
     s.atan2(c).to_degrees()
+}
+
+/// What the solver is told about `sim`'s sensors: its `[gyro]`/`[accel]` figures as the
+/// solver's datasheet (the daemon's `[sensors]` keys are the same names with the sensor as
+/// prefix). The one conversion from the simulator's settings; the simulator itself never
+/// imports the solver.
+pub fn datasheet_of(sim: &SimConfig) -> Datasheet {
+    Datasheet {
+        gyro_arw_deg_rt_h: sim.gyro.arw_deg_rt_h,
+        gyro_bias_instability_dph: sim.gyro.bias_instability_dph,
+        gyro_bias_instability_correlation_time_s: sim.gyro.bias_instability_correlation_time_s,
+        gyro_bias_random_walk_dph_rt_h: sim.gyro.bias_random_walk_dph_rt_h,
+        gyro_bias_drift_dph_per_h: sim.gyro.bias_drift_dph_per_h,
+        gyro_bias_temp_coeff_dph_per_c: sim.gyro.bias_temp_coeff_dph_per_c,
+        gyro_lsb_dph: sim.gyro.lsb_dph,
+        accel_noise_ug_rt_hz: sim.accel.noise_ug_rt_hz,
+        accel_bias_instability_ug: sim.accel.bias_instability_ug,
+        accel_bias_instability_correlation_time_s: sim.accel.bias_instability_correlation_time_s,
+        accel_bias_random_walk_ug_rt_h: sim.accel.bias_random_walk_ug_rt_h,
+        accel_bias_drift_ug_per_h: sim.accel.bias_drift_ug_per_h,
+        accel_bias_temp_coeff_ug_per_c: sim.accel.bias_temp_coeff_ug_per_c,
+        accel_lsb_ug: sim.accel.lsb_ug,
+    }
+}
+
+/// The paper's solver configuration for `sim`: its site, the white noise of its sensors over
+/// a `dwell_s` average, exact calibration, the z-axis-up prior.
+pub fn solver_config(sim: &SimConfig, dwell_s: f64) -> SolverConfig {
+    SolverConfig {
+        site: Site::at_latitude(sim.site.latitude_deg.to_radians()),
+        noise: Noise::from_densities(
+            units::arw_deg_rt_h_to_rad_rt_s(sim.gyro.arw_deg_rt_h),
+            units::ug_rt_hz_to_m_s2_rt_hz(sim.accel.noise_ug_rt_hz),
+            dwell_s,
+        ),
+        calibration: Calibration::default(),
+        prior: Prior::ZAxis(ZAxis::Up),
+        threshold: Threshold::default(),
+        method: Method::GaussNewton,
+    }
 }
