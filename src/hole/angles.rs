@@ -8,12 +8,9 @@
 //! vertically down, 90 = horizontal, up to 180 for an up-hole), azimuth of the down-hole
 //! direction clockwise from true North, dip = inclination − 90 (−90 for a vertical down-hole).
 
-use std::fmt;
-use std::str::FromStr;
-
 use serde::{Deserialize, Serialize};
 
-use super::model::NameError;
+use super::model::spelt;
 
 /// Which way the sonde's +body z axis points in the hole (`calibration.tool_axis`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -27,33 +24,13 @@ pub enum ToolAxis {
     DownHole,
 }
 
-impl ToolAxis {
-    /// `up-hole` or `down-hole`: its one spelling in the config, the journal and on the
-    /// command line (serde's names, which a test holds equal).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            ToolAxis::UpHole => "up-hole",
-            ToolAxis::DownHole => "down-hole",
-        }
-    }
-}
-
-impl fmt::Display for ToolAxis {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.pad(self.as_str())
-    }
-}
-
-impl FromStr for ToolAxis {
-    type Err = NameError;
-
-    fn from_str(text: &str) -> Result<Self, NameError> {
-        [ToolAxis::UpHole, ToolAxis::DownHole]
-            .into_iter()
-            .find(|a| a.as_str() == text)
-            .ok_or_else(|| NameError { given: text.to_owned(), allowed: ["up-hole", "down-hole"] })
-    }
-}
+spelt!(
+    ToolAxis,
+    "`up-hole` or `down-hole`: its one spelling in the config, the journal and on the command \
+     line (serde's names, which a test holds equal).",
+    UpHole => "up-hole",
+    DownHole => "down-hole"
+);
 
 /// The solver's angles of +body z (tool angles), degrees.
 #[derive(Debug, Clone, Copy, PartialEq)]

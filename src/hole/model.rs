@@ -1,9 +1,6 @@
 //! The hole's data: a hole with its tie-on, runs of the sonde in it, and the stations taken
 //! during a run (hole angles, their covariance and the QC inputs of each survey).
 
-use std::fmt;
-use std::str::FromStr;
-
 use serde::{Deserialize, Serialize};
 
 /// A position in the local frame of the hole: north and east of the origin, and true
@@ -59,33 +56,52 @@ pub enum RunDirection {
     Out,
 }
 
-impl RunDirection {
-    /// `in` or `out`: its one spelling in the journal, the control socket, the stations CSV,
-    /// the exports and on the command line (serde's names, which a test holds equal).
-    pub fn as_str(self) -> &'static str {
-        match self {
-            RunDirection::In => "in",
-            RunDirection::Out => "out",
+spelt!(
+    RunDirection,
+    "`in` or `out`: its one spelling in the journal, the control socket, the stations CSV, the \
+     exports and on the command line (serde's names, which a test holds equal).",
+    In => "in",
+    Out => "out"
+);
+
+/// `as_str`, `Display` (padded, so widths apply) and `FromStr` (refusing with a [`NameError`])
+/// of a two-valued setting, from its two spellings.
+macro_rules! spelt {
+    ($ty:ident, $doc:literal, $a:ident => $a_name:literal, $b:ident => $b_name:literal) => {
+        impl $ty {
+            #[doc = $doc]
+            pub fn as_str(self) -> &'static str {
+                match self {
+                    $ty::$a => $a_name,
+                    $ty::$b => $b_name,
+                }
+            }
         }
-    }
+
+        impl ::std::fmt::Display for $ty {
+            fn fmt(&self, f: &mut ::std::fmt::Formatter<'_>) -> ::std::fmt::Result {
+                f.pad(self.as_str())
+            }
+        }
+
+        impl ::std::str::FromStr for $ty {
+            type Err = $crate::hole::model::NameError;
+
+            fn from_str(text: &str) -> Result<Self, Self::Err> {
+                match text {
+                    $a_name => Ok($ty::$a),
+                    $b_name => Ok($ty::$b),
+                    _ => Err($crate::hole::model::NameError {
+                        given: text.to_owned(),
+                        allowed: [$a_name, $b_name],
+                    }),
+                }
+            }
+        }
+    };
 }
 
-impl fmt::Display for RunDirection {
-    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.pad(self.as_str())
-    }
-}
-
-impl FromStr for RunDirection {
-    type Err = NameError;
-
-    fn from_str(text: &str) -> Result<Self, NameError> {
-        [RunDirection::In, RunDirection::Out]
-            .into_iter()
-            .find(|d| d.as_str() == text)
-            .ok_or_else(|| NameError { given: text.to_owned(), allowed: ["in", "out"] })
-    }
-}
+pub(crate) use spelt;
 
 /// Text that names none of a two-valued setting's values ([`RunDirection`],
 /// [`super::ToolAxis`]); it says which are allowed.
