@@ -357,7 +357,7 @@ impl Default for JournalConfig {
 /// Per survey attempt the daemon writes, in `directory`, `<survey_id>-<attempt>.samples.csv`
 /// (every sample with its board position) and `<survey_id>-<attempt>.capture.csv` (the dwell
 /// averages in `northfinder solve --input` format); see
-/// [`crate::daemon::Settings::raw_samples_path`].
+/// [`crate::daemon::settings::JournalSettings::raw_samples_path`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RawConfig {

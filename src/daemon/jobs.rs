@@ -1,18 +1,14 @@
 //! The survey queue and what fills it: `--once`, the start and interval triggers, SIGUSR1 and
-//! control requests, each job with its survey id and the clients waiting for its end.
+//! control requests, each job with its survey id and the clients waiting for its end. Pure: no
+//! IO, no clock (the core gives the time its ids are stamped with).
 
 use std::collections::VecDeque;
 use std::fmt;
-use std::time::Duration;
 
 use serde::Serialize;
-use tokio::sync::oneshot;
-use tokio::time::Instant;
+use time::OffsetDateTime;
 
-use crate::control::{Reply, StaticRequest, SurveyRequest};
-
-/// Surveys that may wait in the queue behind the running one; more are refused.
-pub const MAX_QUEUED_SURVEYS: usize = 16;
+use crate::control::{StaticRequest, SurveyRequest};
 
 /// What asked for a survey (logged with `survey started`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -50,6 +46,7 @@ impl fmt::Display for Trigger {
 }
 
 /// One requested survey.
+#[derive(Debug, Clone)]
 pub(super) struct Job {
     pub(super) id: String,
     pub(super) trigger: Trigger,
@@ -58,70 +55,80 @@ pub(super) struct Job {
     /// This station's target heading sigma (`ctl survey --target-sigma-heading-deg`), over the
     /// config's.
     pub(super) target_sigma_heading_deg: Option<f64>,
-    /// `survey --wait` clients, answered with the final record.
-    pub(super) waiters: Vec<oneshot::Sender<Reply>>,
     /// A static recording (`record_static`) instead of a survey.
     pub(super) static_recording: Option<StaticRequest>,
     /// The station's place in the open run, checked when it was queued.
     pub(super) station: Option<crate::journal::StationRun>,
 }
 
-/// Surveys waiting to start, the survey id counter and the interval trigger's next time.
-pub(super) struct JobQueue {
-    jobs: VecDeque<Job>,
-    serial: u64,
-    next_interval: Option<Instant>,
+/// A job and the clients (`survey --wait`) waiting for its end, of any waiter type `W` (the
+/// loop's reply channel; the core's tests use plain values).
+pub(super) struct Queued<W> {
+    pub(super) job: Job,
+    pub(super) waiters: Vec<W>,
 }
 
-impl JobQueue {
-    /// Empty, with the first interval trigger one `interval` after `now`; survey ids count on
-    /// from `last_serial` (the journal's newest), so they stay unique across restarts.
-    pub(super) fn new(interval: Option<Duration>, now: Instant, last_serial: u64) -> Self {
-        Self {
-            jobs: VecDeque::new(),
-            serial: last_serial,
-            next_interval: interval.map(|every| now + every),
-        }
+/// Surveys waiting to start and the survey id counter. Pure: the id's time stamp is given.
+pub(super) struct JobQueue<W> {
+    jobs: VecDeque<Queued<W>>,
+    serial: u64,
+}
+
+impl<W> JobQueue<W> {
+    /// Empty; survey ids count on from `last_serial` (the journal's newest), so they stay
+    /// unique across restarts.
+    pub(super) fn new(last_serial: u64) -> Self {
+        Self { jobs: VecDeque::new(), serial: last_serial }
     }
 
-    /// Queues a survey; returns its id.
-    pub(super) fn push(&mut self, request: SurveyRequest, trigger: Trigger) -> String {
-        let id = self.new_survey_id();
-        self.jobs.push_back(Job {
-            id: id.clone(),
-            trigger,
-            label: request.label,
-            depth_m: request.depth_m,
-            target_sigma_heading_deg: request.target_sigma_heading_deg,
+    /// Queues a survey requested at `utc`, at its place in the open run if a station; returns
+    /// its id.
+    pub(super) fn push(
+        &mut self,
+        request: SurveyRequest,
+        trigger: Trigger,
+        station: Option<crate::journal::StationRun>,
+        utc: OffsetDateTime,
+    ) -> String {
+        let id = self.new_survey_id(utc);
+        self.jobs.push_back(Queued {
+            job: Job {
+                id: id.clone(),
+                trigger,
+                label: request.label,
+                depth_m: request.depth_m,
+                target_sigma_heading_deg: request.target_sigma_heading_deg,
+                static_recording: None,
+                station,
+            },
             waiters: Vec::new(),
-            static_recording: None,
-            station: None,
         });
         id
     }
 
     /// Queues a static recording (it takes a survey id and waits in line like a survey).
-    pub(super) fn push_static(&mut self, request: StaticRequest) -> String {
-        let id = self.new_survey_id();
-        self.jobs.push_back(Job {
-            id: id.clone(),
-            trigger: Trigger::Control,
-            label: None,
-            depth_m: None,
-            target_sigma_heading_deg: None,
+    pub(super) fn push_static(&mut self, request: StaticRequest, utc: OffsetDateTime) -> String {
+        let id = self.new_survey_id(utc);
+        self.jobs.push_back(Queued {
+            job: Job {
+                id: id.clone(),
+                trigger: Trigger::Control,
+                label: None,
+                depth_m: None,
+                target_sigma_heading_deg: None,
+                static_recording: Some(request),
+                station: None,
+            },
             waiters: Vec::new(),
-            static_recording: Some(request),
-            station: None,
         });
         id
     }
 
-    fn new_survey_id(&mut self) -> String {
+    fn new_survey_id(&mut self, utc: OffsetDateTime) -> String {
         self.serial += 1;
-        let stamp = time::OffsetDateTime::now_utc();
         let format =
             time::macros::format_description!("[year][month][day]T[hour][minute][second]Z");
-        let stamp = stamp.format(&format).unwrap_or_else(|_| "unknown".into());
+        let stamp = utc.format(&format).unwrap_or_else(|_| "unknown".into());
         format!("{stamp}-{:04}", self.serial)
     }
 
@@ -133,44 +140,23 @@ impl JobQueue {
         self.jobs.is_empty()
     }
 
-    pub(super) fn pop_front(&mut self) -> Option<Job> {
+    pub(super) fn pop_front(&mut self) -> Option<Queued<W>> {
         self.jobs.pop_front()
     }
 
-    /// The job queued last (a `survey --wait` client waits on it).
-    pub(super) fn back_mut(&mut self) -> Option<&mut Job> {
-        self.jobs.back_mut()
+    /// The clients waiting for the job queued last.
+    pub(super) fn back_waiters(&mut self) -> Option<&mut Vec<W>> {
+        self.jobs.back_mut().map(|queued| &mut queued.waiters)
     }
 
     /// The queued jobs, first to last.
     pub(super) fn iter(&self) -> impl Iterator<Item = &Job> {
-        self.jobs.iter()
+        self.jobs.iter().map(|queued| &queued.job)
     }
 
     /// Takes every queued job out.
-    pub(super) fn drain(&mut self) -> std::collections::vec_deque::Drain<'_, Job> {
+    pub(super) fn drain(&mut self) -> std::collections::vec_deque::Drain<'_, Queued<W>> {
         self.jobs.drain(..)
-    }
-
-    /// When the interval trigger fires next, if it is on.
-    pub(super) fn next_interval(&self) -> Option<Instant> {
-        self.next_interval
-    }
-
-    /// Whether the interval trigger is due at `now`; if so the next one is set `every` later.
-    pub(super) fn interval_due(&mut self, now: Instant, every: Duration) -> bool {
-        match self.next_interval {
-            Some(t) if now >= t => {
-                self.next_interval = Some(now + every);
-                true
-            }
-            _ => false,
-        }
-    }
-
-    /// A new interval (reload): the next trigger one `interval` from now.
-    pub(super) fn set_interval(&mut self, interval: Option<Duration>) {
-        self.next_interval = interval.map(|every| Instant::now() + every);
     }
 }
 

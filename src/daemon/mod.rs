@@ -20,6 +20,7 @@
 pub mod attempts;
 mod connection;
 mod control;
+mod core;
 mod events;
 pub(crate) mod hole_run;
 mod jobs;

@@ -1,14 +1,13 @@
-//! Keeping the service manager informed and obeyed: SIGHUP re-reads the configuration (applied
-//! between surveys), and the systemd watchdog is notified at half its period.
+//! Keeping the service manager informed and obeyed: SIGHUP re-reads the configuration (the core
+//! decides when it takes effect), and the systemd watchdog is notified at half its period.
 
 use std::time::Duration;
 
 use tokio::time::Instant;
 use tracing::{error, info};
 
-use super::ReloadError;
-use super::service::Service;
 use super::settings::Settings;
+use super::{ReloadError, ReloadFn};
 
 /// What came of a reload.
 pub(super) enum Reloaded {
@@ -51,50 +50,21 @@ impl Watchdog {
     }
 }
 
-impl Service {
-    /// Loads the configuration again (SIGHUP, or a control `reload` — `why` says which); a
-    /// refused one leaves the old in force.
-    pub(super) fn reload(&mut self, why: &str) -> Reloaded {
-        let Some(reload) = self.reload_fn.as_mut() else {
-            tracing::warn!("{why}: no config file to reload (started without --config)");
-            return Reloaded::NoConfigFile;
-        };
-        match reload() {
-            Ok(settings) => {
-                let config_digest = settings.config_digest.clone();
-                info!(config_digest = %config_digest, "{why}: configuration reloaded");
-                let deferred = self.running.is_some();
-                if deferred {
-                    info!("the new configuration takes effect after the survey in progress");
-                    self.pending_settings = Some(settings);
-                } else {
-                    self.apply_settings(settings);
-                }
-                Reloaded::Taken { config_digest, deferred }
-            }
-            Err(err) => {
-                error!("{why}: new configuration refused, keeping the old one: {err}");
-                Reloaded::Refused(err)
-            }
+/// Loads the configuration again with `reload` (SIGHUP, or a control `reload`: `why` says
+/// which). `Err`: nothing to put in force, and why (the old configuration stays).
+pub(super) fn load(reload: Option<&mut ReloadFn>, why: &str) -> Result<Settings, Reloaded> {
+    let Some(reload) = reload else {
+        tracing::warn!("{why}: no config file to reload (started without --config)");
+        return Err(Reloaded::NoConfigFile);
+    };
+    match reload() {
+        Ok(settings) => {
+            info!(config_digest = %settings.journal.config_digest, "{why}: configuration reloaded");
+            Ok(settings)
         }
-    }
-
-    /// Puts reloaded settings in force: a new journal path reopens the journal, new serial
-    /// settings reconnect, a new interval restarts the interval trigger.
-    pub(super) fn apply_settings(&mut self, settings: Settings) {
-        if settings.journal_path != self.settings.journal_path {
-            self.sink.reopen(&settings.journal_path);
-        }
-        let port_changed = settings.port != self.settings.port;
-        if settings.trigger_interval != self.settings.trigger_interval {
-            self.jobs.set_interval(settings.trigger_interval);
-        }
-        self.settings = settings;
-        self.connection.monitor.set_times(self.settings.link_times());
-        if port_changed {
-            info!(device = %self.settings.port.path.display(), "serial settings changed: reconnecting");
-            let at = self.at();
-            self.connection.restart(at);
+        Err(err) => {
+            error!("{why}: new configuration refused, keeping the old one: {err}");
+            Err(Reloaded::Refused(err))
         }
     }
 }

@@ -1,21 +1,23 @@
-//! The survey in progress: start the next queued job when the link is up, carry the survey's
-//! outputs to the port, the logs, the raw files and the journal, and answer its waiters at the
-//! end.
+//! The survey in progress: the survey built for a job from the settings, the sonde's frames fed
+//! to it with its samples recorded raw, and its outputs turned into log lines and events; its
+//! end gives the answer for its clients.
+
+use std::time::Duration;
 
 use tokio::time::Instant;
 use tracing::{info, warn};
 
-use super::attempts::{Output, SolveFn, Survey, Target};
+use super::attempts::{CyclePrediction, SolveFn, Survey, Target};
 use super::events;
 use super::jobs::Job;
 use super::progress;
 use super::raw::RawRecorder;
-use super::service::Service;
+use super::settings::{JournalSettings, SurveySettings};
 use super::static_recording::StaticRecording;
-use crate::control::{Reply, ReplyBody};
+use crate::control::{Counters, Event as Published};
 use crate::journal::{Record, Status};
-use crate::protocol::Command;
-use crate::sequencer::{Action, Sequencer, static_plan};
+use crate::protocol::{Identity, Message};
+use crate::sequencer::{Action, Event, Sequencer, StepProgress, ValidPlan, static_plan};
 use crate::solver::Capture;
 
 /// A job being surveyed.
@@ -36,37 +38,47 @@ pub(super) struct Running {
     pub(super) identity: Option<crate::protocol::Identity>,
 }
 
-impl Service {
-    /// Starts the next queued survey if none is running and the sonde is up (applying a
-    /// reloaded configuration first).
-    pub(super) async fn start_next_survey(&mut self) {
-        if self.stopping {
-            return;
+impl Running {
+    /// Starts surveying `job` at host time `at` (a survey, or a static recording): its survey
+    /// built from the settings, and the `survey_started` event to publish (a survey's). `Err`:
+    /// why the static recording cannot run under the settings in force.
+    pub(super) fn start(
+        job: Job,
+        settings: &SurveySettings,
+        journal: &JournalSettings,
+        once: bool,
+        at: Duration,
+    ) -> Result<(Self, Option<Published>), String> {
+        if let Some(request) = &job.static_recording {
+            let mut survey = match static_plan(&settings.plan, request.position, request.duration_s)
+            {
+                Ok(plan) => Survey::recording(Sequencer::new(plan)),
+                Err(err) => {
+                    // The request was validated; only a config change could get here.
+                    warn!(survey_id = %job.id, "static recording refused: {err}");
+                    return Err(format!("static recording refused: {err}"));
+                }
+            };
+            let path = journal.static_samples_path(&job.id, request.position);
+            info!(
+                survey_id = %job.id,
+                position = request.position,
+                duration_s = request.duration_s,
+                sample_rate_hz = settings.plan.sample_rate_hz,
+                path = %path.display(),
+                "static recording started"
+            );
+            let recording = StaticRecording::new(request, &path);
+            survey.start(at);
+            return Ok((Self::new(job, survey, Some(recording)), None));
         }
-        if let Some(running) = &mut self.running {
-            // A survey whose attempt the link lost tries again once the link is back.
-            if running.survey.awaiting_link() && self.connection.monitor.ready_for_survey() {
-                info!(survey_id = %running.job.id, "link back: trying the survey again");
-                running.survey.resume(self.origin.elapsed());
-                let commands = self.drain_survey();
-                self.send_all(commands).await;
-            }
-            return;
-        }
-        if let Some(settings) = self.pending_settings.take() {
-            self.apply_settings(settings);
-        }
-        if !self.link_ready() {
-            return;
-        }
-        let Some(job) = self.jobs.pop_front() else { return };
-        let solver_config = self.settings.solver.clone();
-        let use_angles = self.settings.use_measured_board_angles;
-        let target_sigma = job.target_sigma_heading_deg.or(self.settings.target_sigma_heading_deg);
+        let solver_config = settings.solver.clone();
+        let use_angles = settings.use_measured_board_angles;
+        let target_sigma = job.target_sigma_heading_deg.or(settings.target_sigma_heading_deg);
         // The paper's survey keeps the paper's solver (S against χ²(9)); anything else, and
         // any survey to a target (its captures span several cycles), the general one.
-        let model = (!self.settings.papers_survey || target_sigma.is_some())
-            .then_some(self.settings.survey_model);
+        let model =
+            (!settings.papers_survey || target_sigma.is_some()).then_some(settings.survey_model);
         let solve: SolveFn = Box::new(move |capture: &Capture| {
             let mut capture = capture.clone();
             if !use_angles {
@@ -79,60 +91,20 @@ impl Service {
         });
         let target = target_sigma.map(|sigma_heading_deg| Target {
             sigma_heading_deg,
-            max_survey_s: self.settings.max_survey_s,
+            max_survey_s: settings.max_survey_s,
         });
-        if let Some(request) = &job.static_recording {
-            let mut survey =
-                match static_plan(&self.settings.plan, request.position, request.duration_s) {
-                    Ok(plan) => Survey::recording(Sequencer::new(plan)),
-                    Err(err) => {
-                        // The request was validated; only a config change could get here.
-                        warn!(survey_id = %job.id, "static recording refused: {err}");
-                        for waiter in job.waiters {
-                            let text = format!("static recording refused: {err}");
-                            let _ = waiter
-                                .send(Reply::error(crate::control::ErrorCode::Internal, text));
-                        }
-                        return;
-                    }
-                };
-            let path = self.settings.static_samples_path(&job.id, request.position);
-            info!(
-                survey_id = %job.id,
-                position = request.position,
-                duration_s = request.duration_s,
-                sample_rate_hz = self.settings.plan.sample_rate_hz,
-                path = %path.display(),
-                "static recording started"
-            );
-            let recording = StaticRecording::new(request, &path);
-            survey.start(self.at());
-            self.running = Some(Running {
-                job,
-                survey,
-                raw: None,
-                static_recording: Some(recording),
-                started: Instant::now(),
-                attempt_started: Instant::now(),
-                last_record: None,
-                identity: None,
-            });
-            let commands = self.drain_survey();
-            self.send_all(commands).await;
-            return;
-        }
-        let sequencer = Sequencer::new(self.settings.plan.clone());
-        let mut survey = Survey::new(sequencer, solve, self.settings.max_attempts);
-        if self.once {
+        let sequencer = Sequencer::new(settings.plan.clone());
+        let mut survey = Survey::new(sequencer, solve, settings.max_attempts);
+        if once {
             // `--once` is for scripts: it ends at the first link loss rather than wait.
             survey = survey.without_link_retries();
         }
         if let Some(target) = target {
             let predict = super::target::predictor(
-                self.settings.solver.clone(),
-                self.settings.survey_model,
-                self.settings.plan.positions.clone(),
-                self.settings.plan.settle_s,
+                settings.solver.clone(),
+                settings.survey_model,
+                settings.plan.positions.clone(),
+                settings.plan.settle_s,
             );
             survey = survey.with_target(target, predict);
         }
@@ -140,160 +112,173 @@ impl Service {
             survey_id = %job.id,
             trigger = job.trigger.as_str(),
             label = job.label.as_deref().unwrap_or(""),
-            positions = ?self.settings.plan.positions,
-            dwell_s = self.settings.plan.dwell_s,
-            settle_s = self.settings.plan.settle_s,
-            max_attempts = self.settings.max_attempts,
+            positions = ?settings.plan.positions,
+            dwell_s = settings.plan.dwell_s,
+            settle_s = settings.plan.settle_s,
+            max_attempts = settings.max_attempts,
             estimate_drift = model.is_some_and(|m| m.estimate_drift),
             target_sigma_heading_deg = target_sigma,
             "survey started"
         );
-        self.events.publish(&crate::control::Event::SurveyStarted {
+        let started = Published::SurveyStarted {
             survey_id: job.id.clone(),
             trigger: job.trigger.as_str().to_owned(),
             label: job.label.clone(),
             depth_m: job.depth_m,
-            positions: self.settings.plan.positions.len(),
-            max_attempts: self.settings.max_attempts,
-            settle_s: self.settings.plan.settle_s,
-            dwell_s: self.settings.plan.dwell_s,
-        });
-        survey.start(self.at());
-        self.running = Some(Running {
+            positions: settings.plan.positions.len(),
+            max_attempts: settings.max_attempts,
+            settle_s: settings.plan.settle_s,
+            dwell_s: settings.plan.dwell_s,
+        };
+        survey.start(at);
+        Ok((Self::new(job, survey, None), Some(started)))
+    }
+
+    fn new(job: Job, survey: Survey, static_recording: Option<StaticRecording>) -> Self {
+        Self {
             job,
             survey,
             raw: None,
-            static_recording: None,
+            static_recording,
             started: Instant::now(),
             attempt_started: Instant::now(),
             last_record: None,
             identity: None,
-        });
-        let commands = self.drain_survey();
-        self.send_all(commands).await;
+        }
     }
 
-    /// Carries the survey's outputs out; returns the commands to send.
-    pub(super) fn drain_survey(&mut self) -> Vec<Command> {
-        let mut commands = Vec::new();
-        while let Some(output) = self.running.as_mut().and_then(|r| r.survey.poll()) {
-            let Some(running) = &mut self.running else { break };
-            match output {
-                Output::Send(command) => commands.push(command),
-                Output::Progress(action) => {
-                    progress::log_action(&running.job.id, &action);
-                    let plan = &self.settings.plan;
-                    let attempt = running.survey.attempt();
-                    let (positions, limits) = (plan.positions.len(), &plan.stillness);
-                    if let Some(event) =
-                        events::of_action(&running.job.id, attempt, positions, limits, &action)
-                    {
-                        self.events.publish(&event);
-                    }
-                    if let Action::DwellRejected { .. } = action {
-                        self.counters.retries += 1;
-                    }
-                    if let Action::PositionDone(p) = &action {
-                        self.counters.sequence_gaps += p.seq_gaps;
-                    }
-                }
-                Output::AttemptStarted(attempt) => {
-                    running.attempt_started = Instant::now();
-                    running.identity = self.connection.identity().cloned();
-                    let id = running.job.id.clone();
-                    let max_attempts = running.survey.max_attempts();
-                    self.events.publish(&crate::control::Event::AttemptStarted {
-                        survey_id: id.clone(),
-                        attempt,
-                        max_attempts,
-                    });
-                    info!(survey_id = %id, attempt, max_attempts, "attempt started");
-                    if let Some(recording) = &mut running.static_recording {
-                        // The file is the recording: without it there is nothing to do.
-                        match RawRecorder::create(recording.progress.path.as_ref()) {
-                            Ok(recorder) => {
-                                // A name clash gives `<name>~N`: status and the record name
-                                // the file actually written.
-                                recording.progress.path = recorder.path().display().to_string();
-                                running.raw = Some(recorder);
-                            }
-                            Err(err) => {
-                                warn!(survey_id = %id, "{err}; static recording abandoned");
-                                running.survey.abort(&err.to_string(), self.origin.elapsed());
-                            }
-                        }
-                    } else if let Some(path) = self.settings.raw_samples_path(&id, attempt) {
-                        match RawRecorder::create(&path) {
-                            Ok(recorder) => running.raw = Some(recorder),
-                            Err(err) => warn!("{err}; this attempt is not recorded raw"),
-                        }
-                    }
-                }
-                Output::CycleDone { attempt, cycles, sigma_heading_deg, survey_s, prediction } => {
-                    let id = running.job.id.clone();
-                    match prediction {
-                        Some(p) => info!(
-                            survey_id = %id,
-                            attempt,
-                            cycles,
-                            sigma_heading_deg,
-                            survey_s,
-                            predicted_cycles = p.cycles,
-                            predicted_sigma_heading_deg = p.sigma_heading_deg,
-                            predicted_remaining_s = (p.survey_s - survey_s).max(0.0),
-                            reaches_target = p.reaches_target,
-                            "cycle done, target not yet met: remaining time predicted from the attitude"
-                        ),
-                        None => info!(
-                            survey_id = %id,
-                            attempt,
-                            cycles,
-                            sigma_heading_deg,
-                            survey_s,
-                            "cycle done, target not yet met"
-                        ),
-                    }
-                    self.events.publish(&crate::control::Event::CycleDone {
-                        survey_id: id,
-                        attempt,
-                        cycles,
-                        sigma_heading_deg,
-                        survey_s,
-                        predicted_cycles: prediction.map(|p| p.cycles),
-                        predicted_remaining_s: prediction.map(|p| (p.survey_s - survey_s).max(0.0)),
-                    });
-                }
-                Output::Attempt(report) => {
-                    let ended = events::of_attempt(&running.job.id, &report);
-                    self.journal_attempt(*report);
-                    ended.iter().for_each(|event| self.events.publish(event));
-                }
-                Output::LinkLost(reason) => {
-                    // Closed and reopened by the link's shell on its next turn.
-                    let at = self.origin.elapsed();
-                    self.connection.monitor.lost(at, &reason);
-                }
-                Output::Finished(status) => self.finish_survey(status),
+    /// A frame from the sonde at host time `at`: to the survey, and a sample to the raw file
+    /// (a static recording's samples to its own).
+    pub(super) fn on_message(&mut self, message: Message, at: Duration) {
+        let sample = if let Message::Sample(sample) = &message { Some(*sample) } else { None };
+        self.survey.handle(Event::Message { message, at });
+        let (Some(sample), Some(raw)) = (sample, &mut self.raw) else { return };
+        let phase = self.survey.sequencer().phase();
+        let written = match &mut self.static_recording {
+            Some(recording) => recording.on_sample(&self.job.id, &sample, phase, raw),
+            None => raw.record(&sample, phase),
+        };
+        if let Err(err) = written {
+            warn!("{err}; raw recording of this attempt stopped");
+            self.raw = None;
+            if self.static_recording.is_some() {
+                // The file is the recording: stop rather than hold the sonde for hours
+                // recording nothing.
+                self.survey.abort(&err.to_string(), at);
             }
         }
-        if let Some(running) = &self.running
-            && let Some(progress) = running.survey.sequencer().progress()
-        {
-            self.events.progress(&running.job.id, running.survey.attempt(), &progress);
-        }
-        commands
     }
 
-    fn finish_survey(&mut self, status: Status) {
-        let Some(running) = self.running.take() else { return };
-        self.counters.surveys += 1;
-        let elapsed = running.started.elapsed().as_secs_f64();
-        let attempts = running.survey.attempt();
-        match (&running.static_recording, status) {
+    /// A sequencer report: logged and counted; its event, if it has one.
+    pub(super) fn on_progress(
+        &self,
+        action: &Action,
+        plan: &ValidPlan,
+        counters: &mut Counters,
+    ) -> Option<Published> {
+        progress::log_action(&self.job.id, action);
+        let attempt = self.survey.attempt();
+        let (positions, limits) = (plan.positions.len(), &plan.stillness);
+        let event = events::of_action(&self.job.id, attempt, positions, limits, action);
+        if let Action::DwellRejected { .. } = action {
+            counters.retries += 1;
+        }
+        if let Action::PositionDone(p) = action {
+            counters.sequence_gaps += p.seq_gaps;
+        }
+        event
+    }
+
+    /// An attempt started at host time `at` on the sonde `identity`: its raw file opened (a
+    /// static recording's, without which it is abandoned); its event.
+    pub(super) fn attempt_started(
+        &mut self,
+        attempt: u32,
+        identity: Option<&Identity>,
+        journal: &JournalSettings,
+        at: Duration,
+    ) -> Published {
+        self.attempt_started = Instant::now();
+        self.identity = identity.cloned();
+        let id = self.job.id.clone();
+        let max_attempts = self.survey.max_attempts();
+        let event = Published::AttemptStarted { survey_id: id.clone(), attempt, max_attempts };
+        info!(survey_id = %id, attempt, max_attempts, "attempt started");
+        if let Some(recording) = &mut self.static_recording {
+            // The file is the recording: without it there is nothing to do.
+            match RawRecorder::create(recording.progress.path.as_ref()) {
+                Ok(recorder) => {
+                    // A name clash gives `<name>~N`: status and the record name the file
+                    // actually written.
+                    recording.progress.path = recorder.path().display().to_string();
+                    self.raw = Some(recorder);
+                }
+                Err(err) => {
+                    warn!(survey_id = %id, "{err}; static recording abandoned");
+                    self.survey.abort(&err.to_string(), at);
+                }
+            }
+        } else if let Some(path) = journal.raw_samples_path(&id, attempt) {
+            match RawRecorder::create(&path) {
+                Ok(recorder) => self.raw = Some(recorder),
+                Err(err) => warn!("{err}; this attempt is not recorded raw"),
+            }
+        }
+        event
+    }
+
+    /// A cycle of a survey to a target ended short of it: logged; its event.
+    pub(super) fn cycle_done(&self, cycle: CycleDone) -> Published {
+        let CycleDone { attempt, cycles, sigma_heading_deg, survey_s, prediction } = cycle;
+        let id = self.job.id.clone();
+        match prediction {
+            Some(p) => info!(
+                survey_id = %id,
+                attempt,
+                cycles,
+                sigma_heading_deg,
+                survey_s,
+                predicted_cycles = p.cycles,
+                predicted_sigma_heading_deg = p.sigma_heading_deg,
+                predicted_remaining_s = (p.survey_s - survey_s).max(0.0),
+                reaches_target = p.reaches_target,
+                "cycle done, target not yet met: remaining time predicted from the attitude"
+            ),
+            None => info!(
+                survey_id = %id,
+                attempt,
+                cycles,
+                sigma_heading_deg,
+                survey_s,
+                "cycle done, target not yet met"
+            ),
+        }
+        Published::CycleDone {
+            survey_id: id,
+            attempt,
+            cycles,
+            sigma_heading_deg,
+            survey_s,
+            predicted_cycles: prediction.map(|p| p.cycles),
+            predicted_remaining_s: prediction.map(|p| (p.survey_s - survey_s).max(0.0)),
+        }
+    }
+
+    /// The `position` progress of the attempt in progress, if it is in one.
+    pub(super) fn progress(&self) -> Option<StepProgress> {
+        self.survey.sequencer().progress()
+    }
+
+    /// The survey ended with `status`: logged; its `survey_ended` event and its latest
+    /// record (the answer of its `--wait` clients).
+    pub(super) fn finish(self, status: Status) -> (Published, Option<Box<Record>>) {
+        let elapsed = self.started.elapsed().as_secs_f64();
+        let attempts = self.survey.attempt();
+        match (&self.static_recording, status) {
             (Some(recording), _) => {
                 let p = &recording.progress;
                 info!(
-                    survey_id = %running.job.id,
+                    survey_id = %self.job.id,
                     status = %status,
                     samples = p.samples,
                     recorded_s = p.recorded_s,
@@ -303,32 +288,27 @@ impl Service {
                 )
             }
             (None, Status::Accepted) => {
-                info!(survey_id = %running.job.id, attempts, wall_s = elapsed, "survey accepted")
+                info!(survey_id = %self.job.id, attempts, wall_s = elapsed, "survey accepted")
             }
             (None, _) => warn!(
-                survey_id = %running.job.id,
+                survey_id = %self.job.id,
                 attempts,
                 wall_s = elapsed,
                 %status,
                 "survey ended without an accepted result"
             ),
         }
-        let error = running.last_record.as_ref().and_then(|r| r.error.clone());
-        self.events.publish(&crate::control::Event::SurveyEnded {
-            survey_id: running.job.id.clone(),
-            status,
-            attempts,
-            error,
-        });
-        let record = running.last_record.map(Box::new);
-        for waiter in running.job.waiters {
-            let _ = waiter.send(Reply::Ok(ReplyBody::Survey {
-                survey_id: running.job.id.clone(),
-                record: record.clone(),
-            }));
-        }
-        if self.once && self.once_result.is_none() {
-            self.once_result = Some(status);
-        }
+        let error = self.last_record.as_ref().and_then(|r| r.error.clone());
+        let event = Published::SurveyEnded { survey_id: self.job.id, status, attempts, error };
+        (event, self.last_record.map(Box::new))
     }
+}
+
+/// A [`super::attempts::Output::CycleDone`]'s fields.
+pub(super) struct CycleDone {
+    pub(super) attempt: u32,
+    pub(super) cycles: u32,
+    pub(super) sigma_heading_deg: f64,
+    pub(super) survey_s: f64,
+    pub(super) prediction: Option<CyclePrediction>,
 }

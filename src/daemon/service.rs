@@ -1,33 +1,35 @@
 //! The daemon's main loop: one task that owns the link, the survey, the queue and the journal,
 //! and wakes on bytes from the sonde, timers, control requests and signals.
 //!
-//! Everything that decides lives in the pure cores ([`crate::sequencer`],
-//! [`super::attempts`]); this loop moves bytes and time into them and carries their outputs to
-//! the port, the journal, the raw files, the logs and the control clients. Each part of the
-//! state has its own file: `connection`, `jobs`, `running`, `sink`, `control`, `reload`.
+//! Everything that decides lives in the pure cores: [`super::core`] (the queue, the triggers,
+//! reloads, `--once`), [`crate::sequencer`] and [`super::attempts`] (the survey),
+//! `link_monitor` (the link). This loop moves bytes and time into them and carries their
+//! outputs to the port, the journal, the raw files, the logs and the control clients, through
+//! the parts that do IO, each with its own state and file: `connection`, `running`, `sink`,
+//! `control`, `reload`, `events`. Only this file knows all of them.
 
 use std::future::Future;
 use std::time::Duration;
 
-use tokio::sync::mpsc;
+use tokio::sync::{mpsc, oneshot};
 use tokio::time::Instant;
 use tracing::{debug, info, warn};
 
-use super::connection::Connection;
-use super::jobs::{JobQueue, Trigger};
-use super::link_monitor::LinkMonitor;
-use super::reload::Watchdog;
-use super::running::Running;
+use super::attempts::Output;
+use super::connection::{Connection, LinkEffect};
+use super::control::{self, StatusView};
+use super::core::{self, Core, Effect, Now};
+use super::reload::{self, Reloaded, Watchdog};
+use super::running::{CycleDone, Running};
 use super::settings::Settings;
 use super::sink::JournalSink;
 use super::{ControlEnvelope, DaemonError, Options, Outcome};
-use crate::control::{Counters, Reply, SurveyRequest};
+use crate::control::{Counters, ErrorCode, Reply, ReplyBody, Request};
 use crate::device::{self, Inbound};
-use crate::journal::Status;
-use crate::protocol::{Message, MotorState};
+use crate::protocol::{Command, Message, MotorState};
 use crate::sequencer::Event;
 
-pub use super::jobs::MAX_QUEUED_SURVEYS;
+pub use super::core::MAX_QUEUED_SURVEYS;
 
 enum Wake {
     Shutdown,
@@ -40,25 +42,21 @@ enum Wake {
 }
 
 /// The daemon's state, one field per part (each part's file says what it does with it).
-pub(super) struct Service {
-    pub(super) settings: Settings,
-    /// A reloaded configuration waiting for the survey in progress to end.
-    pub(super) pending_settings: Option<Settings>,
-    pub(super) sink: JournalSink,
+struct Service {
+    settings: Settings,
+    sink: JournalSink,
     /// Host time zero of the pure cores' `at` parameters.
-    pub(super) origin: Instant,
-    pub(super) connection: Connection,
-    pub(super) jobs: JobQueue,
-    pub(super) running: Option<Running>,
-    pub(super) counters: Counters,
-    pub(super) watchdog: Option<Watchdog>,
-    pub(super) once: bool,
+    origin: Instant,
+    connection: Connection,
+    /// The daemon's own decisions; its clients are answered on their reply channels.
+    core: Core<oneshot::Sender<Reply>>,
+    running: Option<Running>,
+    counters: Counters,
+    watchdog: Option<Watchdog>,
     /// Loads the configuration again (SIGHUP, control `reload`).
-    pub(super) reload_fn: Option<super::ReloadFn>,
+    reload_fn: Option<super::ReloadFn>,
     /// Progress events for watchers.
-    pub(super) events: super::events::Publisher,
-    pub(super) once_result: Option<Status>,
-    pub(super) stopping: bool,
+    events: super::events::Publisher,
 }
 
 /// Runs the loop until `shutdown` completes (or, with `once`, the survey ends).
@@ -72,40 +70,32 @@ pub(crate) async fn run(
     // answers SIGTERM/SIGINT: a journal on a stalled filesystem (a hung NFS server, a file
     // under another process's lease) must not make the daemon unstoppable.
     let sink = tokio::select! {
-        opened = open_journal(&settings.journal_path) => opened?,
+        opened = open_journal(&settings.journal.journal_path) => opened?,
         () = &mut shutdown => {
-            info!(journal = %settings.journal_path.display(), "stopped while opening the journal");
+            info!(journal = %settings.journal.journal_path.display(), "stopped while opening the journal");
             return Ok(if options.once { Outcome::Interrupted } else { Outcome::Stopped });
         }
     };
     sink.refresh_index_after_start();
-    let now = Instant::now();
-    let jobs = JobQueue::new(settings.trigger_interval, now, sink.last_survey_serial());
+    let origin = Instant::now();
+    let now = Now { at: Duration::ZERO, utc: time::OffsetDateTime::now_utc() };
+    let core = Core::new(now, options.once, settings.triggers, sink.last_survey_serial());
     let mut service = Service {
         sink,
-        pending_settings: None,
-        origin: now,
-        connection: Connection::new(LinkMonitor::new(settings.link_times(), Duration::ZERO)),
-        jobs,
+        origin,
+        connection: Connection::new(&settings.link, origin, options.once),
+        core,
         running: None,
         counters: Counters::default(),
-        watchdog: Watchdog::from_systemd(now),
-        once: options.once,
+        watchdog: Watchdog::from_systemd(origin),
         reload_fn: options.reload.take(),
         events: super::events::Publisher::new(options.events.take()),
-        once_result: None,
-        stopping: false,
         settings,
     };
-    if service.once {
-        service.jobs.push(SurveyRequest::default(), Trigger::Once);
-    } else if service.settings.trigger_at_start {
-        service.jobs.push(SurveyRequest::default(), Trigger::Start);
-    }
     info!(
-        device = %service.settings.port.path.display(),
-        journal = %service.settings.journal_path.display(),
-        config_digest = %service.settings.config_digest,
+        device = %service.settings.link.port.path.display(),
+        journal = %service.settings.journal.journal_path.display(),
+        config_digest = %service.settings.journal.config_digest,
         "northfinder daemon ready"
     );
     let _ = sd_notify::notify(&[sd_notify::NotifyState::Ready]);
@@ -121,9 +111,9 @@ pub(crate) async fn run(
 
     loop {
         service.drive_link().await?;
-        service.start_next_survey().await;
+        service.turn().await;
         service.sync_probe();
-        if service.once && service.once_result.is_some() {
+        if service.core.once_over().is_some() {
             break;
         }
         let wake_at = service.next_wake();
@@ -144,18 +134,15 @@ pub(crate) async fn run(
             Wake::Timer => service.on_timer().await,
             Wake::Control(envelope) => service.on_control(envelope).await,
             Wake::ControlClosed => control = None,
-            Wake::SurveySignal if service.settings.trigger_on_sigusr1 => {
-                info!("SIGUSR1: survey requested");
-                service.jobs.push(SurveyRequest::default(), Trigger::Sigusr1);
-            }
-            Wake::SurveySignal => info!("SIGUSR1 ignored (trigger.on_sigusr1 = false)"),
+            Wake::SurveySignal => service.core.handle(service.now(), core::Event::SurveySignal),
             Wake::ReloadSignal => {
                 let _ = service.reload("SIGHUP");
+                service.carry_out().await;
             }
         }
     }
     service.stop().await;
-    match (service.once, service.once_result) {
+    match (service.core.is_once(), service.core.once_over()) {
         (true, Some(status)) => Ok(Outcome::Surveyed(status)),
         (true, None) => Ok(Outcome::Interrupted),
         (false, _) => Ok(Outcome::Stopped),
@@ -200,15 +187,147 @@ async fn recv_signal(signal: &mut Option<tokio::signal::unix::Signal>) -> Option
 
 impl Service {
     /// Host time since the daemon started, the `at` of the pure cores.
-    pub(super) fn at(&self) -> Duration {
+    fn at(&self) -> Duration {
         Instant::now().duration_since(self.origin)
+    }
+
+    /// The time for the core: host time and the wall clock.
+    fn now(&self) -> Now {
+        Now { at: self.at(), utc: time::OffsetDateTime::now_utc() }
+    }
+
+    /// Carries out the core's effects; returns whether reloaded settings were put in force.
+    async fn carry_out(&mut self) -> bool {
+        let mut applied = false;
+        while let Some(effect) = self.core.poll() {
+            match effect {
+                Effect::Start(job) => self.start(job).await,
+                Effect::Resume => {
+                    if let Some(running) = &mut self.running {
+                        running.survey.resume(self.origin.elapsed());
+                    }
+                    self.flush().await;
+                }
+                Effect::Apply(settings) => {
+                    self.apply_settings(*settings);
+                    applied = true;
+                }
+                Effect::Abort(reason) => {
+                    let at = self.at();
+                    if let Some(running) = &mut self.running {
+                        running.survey.abort(&reason, at);
+                    }
+                }
+                Effect::Flush if self.core.is_stopping() => {
+                    let commands = self.drain_survey();
+                    // Best effort: stop the stream so the sonde is quiet, but never hang on a
+                    // dead port.
+                    let send = self.send_all(commands);
+                    let _ = tokio::time::timeout(Duration::from_millis(500), send).await;
+                }
+                Effect::Flush => self.flush().await,
+                Effect::Publish(event) => self.events.publish(&event),
+                Effect::Reply { to, reply } => {
+                    let _ = to.send(reply);
+                }
+            }
+        }
+        applied
+    }
+
+    /// The loop's turn between wakes: the core starts the next job, resumes a survey the link
+    /// lost, or applies a deferred reload (then decides again with the link as it is now).
+    async fn turn(&mut self) {
+        loop {
+            let link_ready = self.connection.ready_for_survey();
+            let awaiting_link = self.running.as_ref().is_some_and(|r| r.survey.awaiting_link());
+            let now = self.now();
+            self.core.handle(now, core::Event::Turn { link_ready, awaiting_link });
+            if !self.carry_out().await {
+                break;
+            }
+        }
+    }
+
+    /// Starts surveying `job`.
+    async fn start(&mut self, job: super::jobs::Job) {
+        let (survey, journal) = (&self.settings.survey, &self.settings.journal);
+        match Running::start(job, survey, journal, self.core.is_once(), self.at()) {
+            Ok((running, started)) => {
+                if let Some(event) = started {
+                    self.events.publish(&event);
+                }
+                self.running = Some(running);
+                self.flush().await;
+            }
+            Err(why) => self.core.handle(self.now(), core::Event::StartRefused { why }),
+        }
+    }
+
+    /// Carries the survey's outputs out and writes its commands.
+    async fn flush(&mut self) {
+        let commands = self.drain_survey();
+        self.send_all(commands).await;
+    }
+
+    /// Writes `commands` to the sonde; a failed write loses the link.
+    async fn send_all(&mut self, commands: Vec<Command>) {
+        let stopping = self.core.is_stopping();
+        let effects = self.connection.send_all(commands, &self.settings.link, stopping).await;
+        self.on_link(effects);
+    }
+
+    /// Runs the link's state machine and acts on its verdicts.
+    async fn drive_link(&mut self) -> Result<(), DaemonError> {
+        let stopping = self.core.is_stopping();
+        let effects = self.connection.drive(&self.settings.link, stopping).await?;
+        self.on_link(effects);
+        Ok(())
+    }
+
+    /// The link's verdicts: a down or reset link voids the survey's attempt, watchers are told.
+    fn on_link(&mut self, effects: Vec<LinkEffect>) {
+        for effect in effects {
+            let device_path = self.settings.link.device_path();
+            match effect {
+                LinkEffect::Down { reason } => {
+                    self.abort_for_link(&format!("link lost: {reason}"));
+                    self.events.publish(&super::events::link_down(&device_path, &reason));
+                    self.core.handle(self.now(), core::Event::LinkDown);
+                }
+                LinkEffect::Reset { reason } => {
+                    self.abort_for_link(&reason);
+                    self.events.publish(&super::events::link_down(&device_path, &reason));
+                }
+                LinkEffect::Up { identity, reconnect } => {
+                    if reconnect {
+                        self.counters.reconnects += 1;
+                    }
+                    self.events.publish(&crate::control::Event::Link {
+                        state: crate::control::events::LinkState::Up,
+                        device_path,
+                        device: Some(identity),
+                        reason: None,
+                    });
+                }
+            }
+        }
+    }
+
+    /// The attempt in progress is void (link lost, sonde reset): journaled `aborted`, tried
+    /// again once the link is back if the survey has retries left.
+    fn abort_for_link(&mut self, reason: &str) {
+        if let Some(running) = &mut self.running {
+            running.survey.link_lost(reason, self.origin.elapsed());
+        }
+        // Its `Send`s go nowhere that matters: the port is closed or being re-identified.
+        let _ = self.drain_survey();
     }
 
     /// The idle-link probe pauses while a survey attempt runs.
     fn sync_probe(&mut self) {
         let surveying = self.running.as_ref().is_some_and(|r| r.survey.is_running());
-        let at = self.at();
-        self.connection.monitor.set_surveying(surveying, at);
+        self.connection.set_surveying(surveying);
     }
 
     fn next_wake(&self) -> Instant {
@@ -219,11 +338,11 @@ impl Service {
         {
             consider(self.origin + timeout);
         }
-        if let Some(t) = self.link_deadline() {
+        if let Some(t) = self.connection.deadline() {
             consider(t);
         }
-        if let Some(t) = self.jobs.next_interval() {
-            consider(t);
+        if let Some(t) = self.core.poll_timeout() {
+            consider(self.origin + t);
         }
         if let Some(watchdog) = &self.watchdog {
             consider(watchdog.due_at());
@@ -232,24 +351,29 @@ impl Service {
     }
 
     async fn on_inbound(&mut self, first: Result<Inbound, device::LinkError>) {
+        let stopping = self.core.is_stopping();
         let mut next = Some(first);
         while let Some(inbound) = next.take() {
             match inbound {
                 Err(err) => {
-                    self.port_failed(&err.to_string()).await;
+                    let link = &self.settings.link;
+                    let effects = self.connection.failed(&err.to_string(), link, stopping).await;
+                    self.on_link(effects);
+                    self.carry_out().await;
                     return;
                 }
                 Ok(inbound) => self.on_frame(inbound),
             }
             // A reset or a refusal acts before the next frame reaches the survey. Only an
             // `Open` can fail, and frames never queue one.
-            let _ = self.link_actions().await;
+            let effects = self.connection.actions(&self.settings.link, stopping).await;
+            self.on_link(effects.unwrap_or_default());
             // Frames already decoded from the same read: handle them without another
             // trip through `select!` (at time-scale max a read holds a hundred frames).
             next = self.connection.try_recv().map(Ok);
         }
-        let commands = self.drain_survey();
-        self.send_all(commands).await;
+        self.flush().await;
+        self.carry_out().await;
     }
 
     fn on_frame(&mut self, inbound: Inbound) {
@@ -264,7 +388,7 @@ impl Service {
             }
             Inbound::Message(message) => {
                 self.counters.frames += 1;
-                self.link_frame(&message);
+                self.connection.on_message(&message);
                 match &message {
                     // The link's business (identification, reset), never the survey's.
                     Message::Identity(_) => return,
@@ -276,27 +400,8 @@ impl Service {
                     }
                     _ => {}
                 }
-                let Some(running) = &mut self.running else { return };
-                let sample =
-                    if let Message::Sample(sample) = &message { Some(*sample) } else { None };
-                running.survey.handle(Event::Message { message, at });
-                if let (Some(sample), Some(raw)) = (sample, &mut running.raw) {
-                    let phase = running.survey.sequencer().phase();
-                    let written = match &mut running.static_recording {
-                        Some(recording) => {
-                            recording.on_sample(&running.job.id, &sample, phase, raw)
-                        }
-                        None => raw.record(&sample, phase),
-                    };
-                    if let Err(err) = written {
-                        warn!("{err}; raw recording of this attempt stopped");
-                        running.raw = None;
-                        if running.static_recording.is_some() {
-                            // The file is the recording: stop rather than hold the sonde for
-                            // hours recording nothing.
-                            running.survey.abort(&err.to_string(), at);
-                        }
-                    }
+                if let Some(running) = &mut self.running {
+                    running.on_message(message, at);
                 }
             }
         }
@@ -307,42 +412,176 @@ impl Service {
         if let Some(watchdog) = &mut self.watchdog {
             watchdog.pet_if_due(now);
         }
-        let every = self.settings.trigger_interval.unwrap_or(Duration::from_secs(3600));
-        if self.jobs.interval_due(now, every) {
-            if self.jobs.is_empty() && self.running.is_none() {
-                info!(interval_s = every.as_secs_f64(), "interval trigger: survey");
-                self.jobs.push(SurveyRequest::default(), Trigger::Interval);
-            } else {
-                debug!("interval trigger skipped: a survey is running or queued");
+        let now = self.now();
+        self.core.handle_timeout(now);
+        if let Some(running) = &mut self.running {
+            running.survey.handle(Event::Tick { at: now.at });
+        }
+        self.flush().await;
+        self.carry_out().await;
+    }
+
+    /// Carries the survey's outputs out; returns the commands to send.
+    fn drain_survey(&mut self) -> Vec<Command> {
+        let mut commands = Vec::new();
+        while let Some(output) = self.running.as_mut().and_then(|r| r.survey.poll()) {
+            let Some(running) = &mut self.running else { break };
+            match output {
+                Output::Send(command) => commands.push(command),
+                Output::Progress(action) => {
+                    let plan = &self.settings.survey.plan;
+                    if let Some(event) = running.on_progress(&action, plan, &mut self.counters) {
+                        self.events.publish(&event);
+                    }
+                }
+                Output::AttemptStarted(attempt) => {
+                    let identity = self.connection.identity();
+                    let at = self.origin.elapsed();
+                    let journal = &self.settings.journal;
+                    let event = running.attempt_started(attempt, identity, journal, at);
+                    self.events.publish(&event);
+                }
+                Output::CycleDone { attempt, cycles, sigma_heading_deg, survey_s, prediction } => {
+                    let cycle =
+                        CycleDone { attempt, cycles, sigma_heading_deg, survey_s, prediction };
+                    self.events.publish(&running.cycle_done(cycle));
+                }
+                Output::Attempt(report) => {
+                    if report.retrying {
+                        self.counters.retries += 1;
+                    }
+                    let ended = super::events::of_attempt(&running.job.id, &report);
+                    let device_path = self.settings.link.device_path();
+                    let (survey, journal) = (&self.settings.survey, &self.settings.journal);
+                    self.sink.append_attempt(running, *report, survey, journal, &device_path);
+                    ended.iter().for_each(|event| self.events.publish(event));
+                }
+                Output::LinkLost(reason) => {
+                    // Closed and reopened by the connection on its next turn.
+                    self.connection.lost(&reason);
+                }
+                Output::Finished(status) => {
+                    let Some(running) = self.running.take() else { break };
+                    self.counters.surveys += 1;
+                    let (ended, record) = running.finish(status);
+                    self.events.publish(&ended);
+                    self.core.handle(self.now(), core::Event::SurveyEnded { status, record });
+                }
             }
         }
-        let at = self.at();
-        if let Some(running) = &mut self.running {
-            running.survey.handle(Event::Tick { at });
+        if let Some(running) = &self.running
+            && let Some(progress) = running.progress()
+        {
+            self.events.progress(&running.job.id, running.survey.attempt(), &progress);
         }
-        let commands = self.drain_survey();
-        self.send_all(commands).await;
+        commands
+    }
+
+    /// Loads the configuration again (SIGHUP, or a control `reload`: `why` says which); the
+    /// core decides when it takes effect.
+    fn reload(&mut self, why: &str) -> Reloaded {
+        match reload::load(self.reload_fn.as_mut(), why) {
+            Ok(settings) => {
+                let config_digest = settings.journal.config_digest.clone();
+                let deferred = self.core.reload(self.now(), settings);
+                Reloaded::Taken { config_digest, deferred }
+            }
+            Err(reloaded) => reloaded,
+        }
+    }
+
+    /// Puts reloaded settings in force: a new journal path reopens the journal, new serial
+    /// settings reconnect (the core has taken the triggers).
+    fn apply_settings(&mut self, settings: Settings) {
+        if settings.journal.journal_path != self.settings.journal.journal_path {
+            self.sink.reopen(&settings.journal.journal_path);
+        }
+        let port_changed = settings.link.port != self.settings.link.port;
+        self.settings = settings;
+        self.connection.apply(&self.settings.link, port_changed);
+    }
+
+    /// Answers one request (a `survey --wait` is answered when the survey ends).
+    async fn on_control(&mut self, envelope: ControlEnvelope) {
+        let ControlEnvelope { request, reply } = envelope;
+        debug!(command = request.command_name(), "control request");
+        let now = self.now();
+        match request {
+            Request::Survey(survey) => {
+                let holes = self.sink.holes();
+                let pending = self.pending_station_depths();
+                let same_depth_m = self.settings.qc.same_depth_m;
+                let station =
+                    holes.check_station(survey.depth_m, survey.repeat, &pending, same_depth_m);
+                self.core.handle(now, core::Event::Survey { request: survey, station, reply });
+            }
+            Request::RecordStatic(request) => {
+                self.core.handle(now, core::Event::RecordStatic { request, reply });
+            }
+            Request::Cancel => self.core.handle(now, core::Event::Cancel { reply }),
+            Request::Status => {
+                let report = control::status(StatusView {
+                    at: now.at,
+                    stopping: self.core.is_stopping(),
+                    running: self.running.as_ref(),
+                    queued: self.core.queued(),
+                    connection: &self.connection,
+                    device_path: self.settings.link.device_path(),
+                    counters: self.counters,
+                    sink: &self.sink,
+                });
+                let _ = reply.send(Reply::Ok(ReplyBody::Status(Box::new(report))));
+            }
+            Request::Last => {
+                let record = self.sink.last_record().cloned().map(Box::new);
+                let _ = reply.send(Reply::Ok(ReplyBody::Last { record }));
+            }
+            Request::Reload => {
+                let reloaded = self.reload("control reload");
+                // In force (unless deferred) before the client hears it is.
+                self.carry_out().await;
+                let _ = reply.send(control::reload_reply(reloaded));
+            }
+            Request::RunStart(start) => {
+                let time_utc = crate::journal::format_utc(now.utc);
+                let (journal, qc) = (&self.settings.journal, &self.settings.qc);
+                let stamp = control::run_stamp(&time_utc, journal, qc, self.connection.identity());
+                let answer = match self.sink.holes().start(&start, &stamp) {
+                    Err(refusal) => Reply::error(refusal.code(), refusal.to_string()),
+                    Ok(record) => control::journal_run(&mut self.sink, &record),
+                };
+                let _ = reply.send(answer);
+            }
+            Request::RunEnd => {
+                let pending = self.pending_station_depths().len();
+                let time_utc = crate::journal::format_utc(now.utc);
+                let (journal, qc) = (&self.settings.journal, &self.settings.qc);
+                let stamp = control::run_stamp(&time_utc, journal, qc, self.connection.identity());
+                let answer = match self.sink.holes().end(pending, &stamp) {
+                    Err(refusal) => Reply::error(refusal.code(), refusal.to_string()),
+                    Ok(record) => control::journal_run(&mut self.sink, &record),
+                };
+                let _ = reply.send(answer);
+            }
+            // The server serves `watch` itself; one reaching the loop is answered, not lost.
+            Request::Watch => {
+                let text = "watch is served by the control socket itself";
+                let _ = reply.send(Reply::error(ErrorCode::Internal, text));
+            }
+        }
+        self.carry_out().await;
+    }
+
+    /// Depths of the open run's stations queued or running (they count as taken).
+    fn pending_station_depths(&self) -> Vec<f64> {
+        let Some(open) = self.sink.holes().open() else { return Vec::new() };
+        self.core.station_depths(&open.hole.id, &open.run_id)
     }
 
     async fn stop(&mut self) {
-        self.stopping = true;
         let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
-        if let Some(running) = &mut self.running {
-            let at = Instant::now().duration_since(self.origin);
-            running.survey.abort("daemon shutting down", at);
-        }
-        let commands = self.drain_survey();
-        // Best effort: stop the stream so the sonde is quiet, but never hang on a dead port.
-        let _ = tokio::time::timeout(Duration::from_millis(500), self.send_all(commands)).await;
-        let dropped: Vec<_> = self.jobs.drain().collect();
-        for job in dropped {
-            let text = format!("daemon shutting down: survey {} not started", job.id);
-            self.publish_not_started(&job.id, &text);
-            for waiter in job.waiters {
-                let _ = waiter
-                    .send(Reply::error(crate::control::ErrorCode::ShuttingDown, text.clone()));
-            }
-        }
+        self.core.handle(self.now(), core::Event::Shutdown);
+        self.carry_out().await;
         info!("northfinder daemon stopped");
     }
 }

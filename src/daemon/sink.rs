@@ -3,7 +3,6 @@
 
 use std::path::{Path, PathBuf};
 
-use serde_json::Value;
 use tracing::{error, info, warn};
 
 use super::DaemonError;
@@ -11,11 +10,17 @@ use super::attempts::AttemptReport;
 use super::progress;
 use super::raw;
 use super::record::{self, SurveyMeta};
-use super::service::Service;
+use super::running::Running;
+use super::settings::{JournalSettings, SurveySettings};
 use crate::control::JournalHealth;
 use crate::journal::hole_book::HoleBook;
 use crate::journal::hole_index::{self, BookSource};
 use crate::journal::{self, Journal, Record, RunRecord};
+
+/// A run record that could not be made durable: the run did not start or end.
+#[derive(Debug, thiserror::Error)]
+#[error("the run record could not be journaled, nothing changed: {0}")]
+pub(super) struct RunNotJournaled(#[source] pub(super) journal::JournalError);
 
 /// The open journal, its health, its newest record and its holes.
 pub(super) struct JournalSink {
@@ -159,23 +164,22 @@ impl JournalSink {
     }
 
     /// Appends and fsyncs a run record and takes it into the holes; unlike a survey's, a run
-    /// that is not durable does not happen (nothing changes on `Err`). Returns it as JSON, as
-    /// journaled.
-    pub(super) fn append_run(&mut self, record: &RunRecord) -> Result<Value, String> {
+    /// that is not durable does not happen (nothing changes on `Err`).
+    pub(super) fn append_run(&mut self, record: &RunRecord) -> Result<(), RunNotJournaled> {
         match self.journal.append_run(record) {
             Ok(()) => {
                 self.health.ok = true;
                 self.health.records_written += 1;
                 self.holes.apply(record);
                 self.save_index();
-                Ok(serde_json::to_value(record).unwrap_or(Value::Null))
+                Ok(())
             }
             Err(err) => {
                 error!(hole_id = %record.hole_id, run_id = %record.run_id, "journal write failed: {err}");
                 self.health.ok = false;
                 self.health.write_errors += 1;
                 self.health.last_error = Some(err.to_string());
-                Err(format!("the run record could not be journaled, nothing changed: {err}"))
+                Err(RunNotJournaled(err))
             }
         }
     }
@@ -256,15 +260,19 @@ impl JournalSink {
     }
 }
 
-impl Service {
-    /// Journals one finished attempt: its raw files first (so the record can point at them),
-    /// then the record.
-    pub(super) fn journal_attempt(&mut self, report: AttemptReport) {
-        let Some(running) = &mut self.running else { return };
+impl JournalSink {
+    /// Journals one finished attempt of `running`: its raw files first (so the record can
+    /// point at them), then the record, built from the survey's and the journal's settings and
+    /// the port's `device_path`. The record is also the survey's latest (`running.last_record`).
+    pub(super) fn append_attempt(
+        &mut self,
+        running: &mut Running,
+        report: AttemptReport,
+        survey: &SurveySettings,
+        settings: &JournalSettings,
+        device_path: &str,
+    ) {
         let id = running.job.id.clone();
-        if report.retrying {
-            self.counters.retries += 1;
-        }
         let mut raw_files = None;
         if let Some(recorder) = running.raw.take() {
             let samples = recorder.samples();
@@ -273,7 +281,7 @@ impl Service {
                     // A static recording's one-position average is no capture to solve.
                     let capture_path = match running.static_recording {
                         Some(_) => None,
-                        None => self.settings.raw_capture_path(&id, report.attempt),
+                        None => settings.raw_capture_path(&id, report.attempt),
                     };
                     let mut capture_written = None;
                     if let (Some(path), Some(capture)) = (capture_path, &report.capture) {
@@ -281,7 +289,7 @@ impl Service {
                             &path,
                             report.attempt,
                             capture,
-                            self.settings.use_measured_board_angles,
+                            survey.use_measured_board_angles,
                         ) {
                             Ok(written) => capture_written = Some(written),
                             Err(err) => warn!("{err}"),
@@ -297,20 +305,19 @@ impl Service {
             }
         }
         let identity = running.identity.clone();
-        let device_path = self.settings.port.path.display().to_string();
         let meta = SurveyMeta {
             survey_id: &id,
             label: running.job.label.as_deref(),
             depth_m: running.job.depth_m,
             device: identity.as_ref(),
-            device_path: &device_path,
-            config_digest: &self.settings.config_digest,
+            device_path,
+            config_digest: &settings.config_digest,
             max_attempts: running.survey.max_attempts(),
-            expected_samples_per_dwell: self.settings.expected_samples_per_dwell,
-            stillness: &self.settings.plan.stillness,
+            expected_samples_per_dwell: survey.expected_samples_per_dwell,
+            stillness: &survey.plan.stillness,
             station: running.job.station.as_ref(),
-            tool_axis: self.settings.tool_axis,
-            calibration_digest: &self.settings.calibration_digest,
+            tool_axis: survey.tool_axis,
+            calibration_digest: &settings.calibration_digest,
         };
         let raw_refs = raw_files.as_ref().map(|(samples, capture)| record::RawFiles {
             samples_path: samples,
@@ -321,7 +328,7 @@ impl Service {
         record.static_recording = running.static_recording.as_ref().map(|r| r.progress.clone());
         progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
         running.last_record = Some(record.clone());
-        self.sink.append(&id, record);
+        self.append(&id, record);
     }
 }
 
