@@ -7,15 +7,17 @@
 //!
 //! Layout, one job per file: the pure cores [`attempts`] (one survey's attempts) and [`record`]
 //! (the journal record) and `hole_run` (the run commands and station checks against the
-//! journal's hole book, which `journal::hole_index` caches so a start reads only its tail);
-//! around them the tokio loop [`service`] (wakes and dispatch) with its
-//! parts `connection` (the port around the pure `link_monitor`: open, identify, probe an idle
-//! link, backoff), `jobs` (the queue and its triggers), `running`
-//! (the survey in progress), `sink` (raw files, journal and its health), `control` (answering
-//! control requests), `events` (progress events for `watch`) and `reload` (SIGHUP and control
-//! reload, the systemd watchdog); and [`settings`],
-//! [`progress`] (what is logged), [`raw`] (raw recording), [`static_recording`] (a static
-//! recording in progress, `ctl record-static`).
+//! journal's hole book, which `journal::hole_index` caches so a start reads only its tail),
+//! `core` (the daemon's own decisions: the queue, the triggers, a deferred reload, cancel,
+//! shutdown, `--once`) over `jobs` (the queue and its ids) and `link_monitor` (the link);
+//! around them the tokio loop [`service`] (wakes, and the cores' effects carried out; the only
+//! file that knows the whole daemon) with its parts, each owning its state and taking explicit
+//! inputs: `connection` (the port around the pure `link_monitor`: open, identify, probe an idle
+//! link, backoff), `running` (the survey in progress), `sink` (raw files, journal and its
+//! health), `control` (the answers built from the parts), `events` (progress events for
+//! `watch`) and `reload` (SIGHUP and control reload, the systemd watchdog); and [`settings`]
+//! (one part per reader), [`progress`] (what is logged), [`raw`] (raw recording),
+//! [`static_recording`] (a static recording in progress, `ctl record-static`).
 
 pub mod attempts;
 mod connection;

@@ -1,7 +1,7 @@
 //! The daemon's main loop: one task that owns the link, the survey, the queue and the journal,
 //! and wakes on bytes from the sonde, timers, control requests and signals.
 //!
-//! Everything that decides lives in the pure cores: [`super::core`] (the queue, the triggers,
+//! Everything that decides lives in the pure cores: `core` (the queue, the triggers,
 //! reloads, `--once`), [`crate::sequencer`] and [`super::attempts`] (the survey),
 //! `link_monitor` (the link). This loop moves bytes and time into them and carries their
 //! outputs to the port, the journal, the raw files, the logs and the control clients, through
