@@ -42,7 +42,7 @@ pub(super) struct Connection {
 impl Connection {
     /// Down, due to open at once, with the link's timing from `link`.
     pub(super) fn new(link: &LinkSettings, origin: Instant, once: bool) -> Self {
-        let monitor = LinkMonitor::new(link.times(), Duration::ZERO);
+        let monitor = LinkMonitor::new(link.times, Duration::ZERO);
         Self { port: None, monitor, origin, once, ever_connected: false }
     }
 
@@ -103,7 +103,7 @@ impl Connection {
     /// New settings (reload): the new timing, and with a new port a reconnect at once with the
     /// backoff reset.
     pub(super) fn apply(&mut self, link: &LinkSettings, port_changed: bool) {
-        self.monitor.set_times(link.times());
+        self.monitor.set_times(link.times);
         if port_changed {
             info!(device = %link.port.path.display(), "serial settings changed: reconnecting");
             let at = self.at();

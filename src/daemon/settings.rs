@@ -4,6 +4,7 @@
 use std::path::PathBuf;
 use std::time::Duration;
 
+use super::link_monitor::LinkTimes;
 use crate::config::Config;
 use crate::device::PortSettings;
 use crate::sequencer::{PlanError, ValidPlan};
@@ -30,14 +31,9 @@ pub(crate) struct Settings {
 pub(crate) struct LinkSettings {
     /// The serial port.
     pub(crate) port: PortSettings,
-    /// Longest wait for the sonde's answer to `Identify` or `Status`.
-    pub(crate) identify_timeout: Duration,
-    /// Pause between status polls of an idle link.
-    pub(crate) idle_probe_interval: Duration,
-    /// First pause before reopening a lost port; doubles up to `reconnect_max`.
-    pub(crate) reconnect_min: Duration,
-    /// Longest pause between reopening attempts.
-    pub(crate) reconnect_max: Duration,
+    /// The reply timeout, the idle probe and the reconnect backoff, as the pure link monitor
+    /// takes them.
+    pub(crate) times: LinkTimes,
 }
 
 /// The capture pass, the solver and what a survey is judged by.
@@ -119,10 +115,12 @@ impl Settings {
         Ok(Self {
             link: LinkSettings {
                 port,
-                identify_timeout: seconds(serial.reply_timeout_s),
-                idle_probe_interval: seconds(serial.idle_probe_interval_s),
-                reconnect_min: seconds(serial.reconnect_min_s),
-                reconnect_max: seconds(serial.reconnect_max_s.max(serial.reconnect_min_s)),
+                times: LinkTimes {
+                    reply_timeout: seconds(serial.reply_timeout_s),
+                    idle_probe_interval: seconds(serial.idle_probe_interval_s),
+                    reconnect_min: seconds(serial.reconnect_min_s),
+                    reconnect_max: seconds(serial.reconnect_max_s.max(serial.reconnect_min_s)),
+                },
             },
             survey: SurveySettings {
                 plan: config.survey_plan()?,
@@ -154,16 +152,6 @@ impl Settings {
 }
 
 impl LinkSettings {
-    /// The link's timing, for the pure link monitor.
-    pub(crate) fn times(&self) -> super::link_monitor::LinkTimes {
-        super::link_monitor::LinkTimes {
-            reply_timeout: self.identify_timeout,
-            idle_probe_interval: self.idle_probe_interval,
-            reconnect_min: self.reconnect_min,
-            reconnect_max: self.reconnect_max,
-        }
-    }
-
     /// The port's path as logged, published and journaled.
     pub(crate) fn device_path(&self) -> String {
         self.port.path.display().to_string()
