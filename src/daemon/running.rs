@@ -20,7 +20,8 @@ use crate::protocol::{Identity, Message};
 use crate::sequencer::{Action, Event, Sequencer, StepProgress, ValidPlan, static_plan};
 use crate::solver::Capture;
 
-/// A job being surveyed.
+/// A job being surveyed. The loop drives `survey`; the sink journals each attempt from the
+/// rest (its raw files, its sonde, its latest record).
 pub(super) struct Running {
     pub(super) job: Job,
     pub(super) survey: Survey,
@@ -29,7 +30,9 @@ pub(super) struct Running {
     pub(super) raw: Option<RawRecorder>,
     /// The static recording's progress, when the job is one (`ctl record-static`).
     pub(super) static_recording: Option<StaticRecording>,
-    pub(super) started: Instant,
+    /// When the survey started (its wall time, logged at its end).
+    started: Instant,
+    /// When the attempt in progress started (its wall time, logged with its record).
     pub(super) attempt_started: Instant,
     /// The record of the survey's latest attempt (the `survey --wait` answer).
     pub(super) last_record: Option<Record>,
