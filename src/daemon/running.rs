@@ -1,44 +1,45 @@
 //! The survey in progress: the survey built for a job from the settings, the sonde's frames fed
-//! to it with its samples recorded raw, and its outputs turned into log lines and events; its
-//! end gives the answer for its clients.
+//! to it with its samples recorded raw, its outputs turned into log lines and events, each
+//! attempt's raw files closed and its journal record built; its end gives the answer for its
+//! clients.
 
 use std::time::Duration;
 
 use tokio::time::Instant;
 use tracing::{info, warn};
 
-use super::attempts::{CyclePrediction, SolveFn, Survey, Target};
+use super::attempts::{AttemptReport, CyclePrediction, SolveFn, Survey, Target};
 use super::events;
 use super::jobs::Job;
 use super::progress;
-use super::raw::RawRecorder;
+use super::raw::{self, RawRecorder};
+use super::record::{self, SurveyMeta};
 use super::settings::{JournalSettings, SurveySettings};
 use super::static_recording::StaticRecording;
 use crate::control::{Counters, Event as Published};
-use crate::journal::{Record, Status};
+use crate::journal::{self, Record, Status};
 use crate::protocol::{Identity, Message};
 use crate::sequencer::{Action, Event, Sequencer, StepProgress, ValidPlan, static_plan};
 use crate::solver::Capture;
 
-/// A job being surveyed. The loop drives `survey`; the sink journals each attempt from the
-/// rest (its raw files, its sonde, its latest record).
+/// A job being surveyed. The loop drives `survey`; the rest is this file's.
 pub(super) struct Running {
     pub(super) job: Job,
     pub(super) survey: Survey,
     /// The raw sample file of the attempt in progress, if raw recording is on (always, for a
     /// static recording).
-    pub(super) raw: Option<RawRecorder>,
+    raw: Option<RawRecorder>,
     /// The static recording's progress, when the job is one (`ctl record-static`).
     pub(super) static_recording: Option<StaticRecording>,
     /// When the survey started (its wall time, logged at its end).
     started: Instant,
     /// When the attempt in progress started (its wall time, logged with its record).
-    pub(super) attempt_started: Instant,
+    attempt_started: Instant,
     /// The record of the survey's latest attempt (the `survey --wait` answer).
-    pub(super) last_record: Option<Record>,
+    last_record: Option<Record>,
     /// The sonde the attempt in progress runs on (its record names it even when the link
     /// is gone by the time it is journaled).
-    pub(super) identity: Option<crate::protocol::Identity>,
+    identity: Option<Identity>,
 }
 
 impl Running {
@@ -228,6 +229,75 @@ impl Running {
             }
         }
         event
+    }
+
+    /// An attempt ended: its raw files closed first (so the record can point at them; the
+    /// capture file beside the samples), then its journal record built from the survey's and
+    /// the journal's settings and the port's `device_path`, logged, and kept as the survey's
+    /// latest. The sink journals it.
+    pub(super) fn attempt_record(
+        &mut self,
+        report: AttemptReport,
+        survey: &SurveySettings,
+        settings: &JournalSettings,
+        device_path: &str,
+    ) -> Record {
+        let id = self.job.id.clone();
+        let mut raw_files = None;
+        if let Some(recorder) = self.raw.take() {
+            let samples = recorder.samples();
+            match recorder.finish() {
+                Ok(samples_path) => {
+                    // A static recording's one-position average is no capture to solve.
+                    let capture_path = match self.static_recording {
+                        Some(_) => None,
+                        None => settings.raw_capture_path(&id, report.attempt),
+                    };
+                    let mut capture_written = None;
+                    if let (Some(path), Some(capture)) = (capture_path, &report.capture) {
+                        match raw::write_capture(
+                            &path,
+                            report.attempt,
+                            capture,
+                            survey.use_measured_board_angles,
+                        ) {
+                            Ok(written) => capture_written = Some(written),
+                            Err(err) => warn!("{err}"),
+                        }
+                    }
+                    info!(survey_id = %id, samples, path = %samples_path.display(), "raw samples recorded");
+                    raw_files = Some((
+                        samples_path.display().to_string(),
+                        capture_written.map(|p| p.display().to_string()),
+                    ));
+                }
+                Err(err) => warn!("{err}"),
+            }
+        }
+        let meta = SurveyMeta {
+            survey_id: &id,
+            label: self.job.label.as_deref(),
+            depth_m: self.job.depth_m,
+            device: self.identity.as_ref(),
+            device_path,
+            config_digest: &settings.config_digest,
+            max_attempts: self.survey.max_attempts(),
+            expected_samples_per_dwell: survey.expected_samples_per_dwell,
+            stillness: &survey.plan.stillness,
+            station: self.job.station.as_ref(),
+            tool_axis: survey.tool_axis,
+            calibration_digest: &settings.calibration_digest,
+        };
+        let raw_refs = raw_files.as_ref().map(|(samples, capture)| record::RawFiles {
+            samples_path: samples,
+            capture_path: capture.as_deref(),
+        });
+        let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
+        let mut record = record::build(&meta, &report, &time_utc, raw_refs);
+        record.static_recording = self.static_recording.as_ref().map(|r| r.progress.clone());
+        progress::log_attempt(&id, &report, self.attempt_started.elapsed().as_secs_f64());
+        self.last_record = Some(record.clone());
+        record
     }
 
     /// A cycle of a survey to a target ended short of it: logged; its event.

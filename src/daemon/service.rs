@@ -453,7 +453,8 @@ impl Service {
                     let ended = super::events::of_attempt(&running.job.id, &report);
                     let device_path = self.settings.link.device_path();
                     let (survey, journal) = (&self.settings.survey, &self.settings.journal);
-                    self.sink.append_attempt(running, *report, survey, journal, &device_path);
+                    let record = running.attempt_record(*report, survey, journal, &device_path);
+                    self.sink.append_attempt(&running.job.id, record);
                     ended.iter().for_each(|event| self.events.publish(event));
                 }
                 Output::LinkLost(reason) => {

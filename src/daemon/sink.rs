@@ -1,17 +1,12 @@
-//! The journal sink: each attempt's raw files and journal record, written in that order, and
-//! the journal's health (`ok` describes the last write) and newest record for `status`/`last`.
+//! The journal sink: each attempt's record and each run record appended and fsynced, the
+//! journal's health (`ok` describes the last write), its newest record for `status`/`last`, and
+//! the holes its records make (with their index beside it).
 
 use std::path::{Path, PathBuf};
 
 use tracing::{error, info, warn};
 
 use super::DaemonError;
-use super::attempts::AttemptReport;
-use super::progress;
-use super::raw;
-use super::record::{self, SurveyMeta};
-use super::running::Running;
-use super::settings::{JournalSettings, SurveySettings};
 use crate::control::JournalHealth;
 use crate::journal::hole_book::HoleBook;
 use crate::journal::hole_index::{self, BookSource};
@@ -223,10 +218,10 @@ impl JournalSink {
             .unwrap_or(0)
     }
 
-    /// Appends and fsyncs `record`; a failed write is logged and counted, and the record is
+    /// Appends and fsyncs the record of an attempt of survey `survey_id`; a failed write is logged and counted, and the record is
     /// still the newest one in memory (an accepted station of the open run counts in memory
     /// too, as the operator was told it was taken).
-    fn append(&mut self, survey_id: &str, record: Record) {
+    pub(super) fn append_attempt(&mut self, survey_id: &str, record: Record) {
         let station =
             matches!(record.status, journal::Status::Accepted) && record.station.is_some();
         if let (true, Some(station), Some(depth_m)) = (station, &record.station, record.depth_m) {
@@ -257,78 +252,6 @@ impl JournalSink {
             }
         }
         self.last_record = Some(record);
-    }
-}
-
-impl JournalSink {
-    /// Journals one finished attempt of `running`: its raw files first (so the record can
-    /// point at them), then the record, built from the survey's and the journal's settings and
-    /// the port's `device_path`. The record is also the survey's latest (`running.last_record`).
-    pub(super) fn append_attempt(
-        &mut self,
-        running: &mut Running,
-        report: AttemptReport,
-        survey: &SurveySettings,
-        settings: &JournalSettings,
-        device_path: &str,
-    ) {
-        let id = running.job.id.clone();
-        let mut raw_files = None;
-        if let Some(recorder) = running.raw.take() {
-            let samples = recorder.samples();
-            match recorder.finish() {
-                Ok(samples_path) => {
-                    // A static recording's one-position average is no capture to solve.
-                    let capture_path = match running.static_recording {
-                        Some(_) => None,
-                        None => settings.raw_capture_path(&id, report.attempt),
-                    };
-                    let mut capture_written = None;
-                    if let (Some(path), Some(capture)) = (capture_path, &report.capture) {
-                        match raw::write_capture(
-                            &path,
-                            report.attempt,
-                            capture,
-                            survey.use_measured_board_angles,
-                        ) {
-                            Ok(written) => capture_written = Some(written),
-                            Err(err) => warn!("{err}"),
-                        }
-                    }
-                    info!(survey_id = %id, samples, path = %samples_path.display(), "raw samples recorded");
-                    raw_files = Some((
-                        samples_path.display().to_string(),
-                        capture_written.map(|p| p.display().to_string()),
-                    ));
-                }
-                Err(err) => warn!("{err}"),
-            }
-        }
-        let identity = running.identity.clone();
-        let meta = SurveyMeta {
-            survey_id: &id,
-            label: running.job.label.as_deref(),
-            depth_m: running.job.depth_m,
-            device: identity.as_ref(),
-            device_path,
-            config_digest: &settings.config_digest,
-            max_attempts: running.survey.max_attempts(),
-            expected_samples_per_dwell: survey.expected_samples_per_dwell,
-            stillness: &survey.plan.stillness,
-            station: running.job.station.as_ref(),
-            tool_axis: survey.tool_axis,
-            calibration_digest: &settings.calibration_digest,
-        };
-        let raw_refs = raw_files.as_ref().map(|(samples, capture)| record::RawFiles {
-            samples_path: samples,
-            capture_path: capture.as_deref(),
-        });
-        let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
-        let mut record = record::build(&meta, &report, &time_utc, raw_refs);
-        record.static_recording = running.static_recording.as_ref().map(|r| r.progress.clone());
-        progress::log_attempt(&id, &report, running.attempt_started.elapsed().as_secs_f64());
-        running.last_record = Some(record.clone());
-        self.append(&id, record);
     }
 }
 
@@ -365,7 +288,7 @@ mod tests {
 
         let second = dir.path().join("b.jsonl");
         sink.reopen(&second);
-        sink.append("s-1", Record::for_test("s-1", journal::Status::Failed));
+        sink.append_attempt("s-1", Record::for_test("s-1", journal::Status::Failed));
         assert!(!hole_index::index_path(&second).exists(), "an index claiming a's holes for b");
         let fresh = JournalSink::open(&second).unwrap();
         assert!(fresh.holes().open().is_none(), "b's own book: no run");
