@@ -127,6 +127,12 @@ pub(crate) enum HoleError {
         /// The allowed range.
         range: &'static str,
     },
+    /// `--hole` is not an id a new hole may have (a journal's holes are looked up as written).
+    #[error("--hole: {reason}")]
+    BadHoleId {
+        /// Why.
+        reason: String,
+    },
     /// Neither `--stations` nor `--journal`.
     #[error("give --stations FILE.csv or --journal PATH")]
     NoSource,
@@ -302,6 +308,8 @@ pub(crate) fn execute(args: &Args) -> Result<(), HoleError> {
 type Source = (Hole, Vec<crate::hole::Run>, ReportMeta, Option<QcThresholds>);
 
 fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
+    crate::hole::hole_file::validate_hole_id(&args.hole)
+        .map_err(|e| HoleError::BadHoleId { reason: e.to_string() })?;
     let hole = args.hole(None)?;
     let bytes = read_capped(path)?;
     let mut runs =

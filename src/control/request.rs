@@ -657,6 +657,20 @@ mod tests {
     }
 
     #[test]
+    fn look_alike_hole_ids_are_refused() {
+        for id in ["DDH\\u202e100", "DDH\\u200b1", "a/b", "..", "<H>", "H\\u2028"] {
+            let text = format!(r#"{{"cmd":"run_start","hole_id":"{id}"}}"#);
+            match parse(&text) {
+                Err(RequestError::OutOfRange { field: "hole_id", reason }) => {
+                    assert!(reason.contains("letters, digits, space and - _ . # only"), "{reason}")
+                }
+                other => panic!("{id}: {other:?}"),
+            }
+        }
+        assert!(parse(r#"{"cmd":"run_start","hole_id":"DDH-001 #2"}"#).is_ok());
+    }
+
+    #[test]
     fn parses_every_command() {
         assert_eq!(parse(r#"{"cmd":"status"}"#), Ok(Request::Status));
         assert_eq!(parse("{\"cmd\":\"last\"}\r\n"), Ok(Request::Last));

@@ -79,8 +79,13 @@ struct FileTieOn {
     elevation_m: Option<f64>,
 }
 
-/// Why a hole id was refused (a hole file's `id`, `ctl run start --hole`): the reason after
-/// the key or field it is reported under.
+/// What a hole id may hold, as the refusals say it.
+const ALLOWED_IN_HOLE_ID: &str = "letters, digits, space and - _ . # only, starting with a \
+                                  letter or digit, no trailing space, no \"..\"";
+
+/// Why a hole id was refused (a hole file's `id`, `ctl run start --hole`, `hole --hole`, a
+/// stations CSV's `run_id`): the reason after the key or field it is reported under. The id
+/// is shown with `{:?}`, which escapes the invisible characters.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub(crate) enum HoleIdError {
     /// The id is empty.
@@ -89,12 +94,30 @@ pub(crate) enum HoleIdError {
     /// More than [`MAX_HOLE_ID_CHARS`] characters.
     #[error("longer than {MAX_HOLE_ID_CHARS} characters")]
     TooLong,
-    /// A control character, or a blank at either end.
-    #[error("{0:?} has control characters or surrounding blanks")]
-    Unprintable(String),
+    /// A character outside the allowed set (a control, format, separator, private-use or
+    /// invisible character, `/`, markup, ...).
+    #[error("{id:?} holds {character:?} (U+{code:04X}): {ALLOWED_IN_HOLE_ID}", code = u32::from(*character))]
+    Disallowed {
+        /// The id.
+        id: String,
+        /// The first character refused.
+        character: char,
+    },
+    /// Allowed characters in a refused place: a leading non-alphanumeric, a trailing space
+    /// or `..`.
+    #[error("{0:?}: {ALLOWED_IN_HOLE_ID}")]
+    Shape(String),
 }
 
-/// Checks a hole id: 1..=64 characters, no control characters, no surrounding blanks.
+/// The punctuation a hole or run id may hold besides letters and digits (and space).
+pub(crate) const HOLE_ID_PUNCTUATION: &str = "-_.#";
+
+/// Checks a hole id (also a user-given run id): 1..=64 characters, each a letter or digit of
+/// any script, a space or one of `-_.#`; it starts with a letter or digit, does not end with a
+/// space and holds no `..`. So no control, format (bidirectional overrides, zero-width),
+/// separator or private-use character can make two ids display alike, and no `/`, `..` or
+/// markup reaches a file name or an export's header raw. Only new input is checked: ids already
+/// in a journal are read as they are.
 pub(crate) fn validate_hole_id(id: &str) -> Result<(), HoleIdError> {
     if id.is_empty() {
         return Err(HoleIdError::Empty);
@@ -102,10 +125,45 @@ pub(crate) fn validate_hole_id(id: &str) -> Result<(), HoleIdError> {
     if id.chars().count() > MAX_HOLE_ID_CHARS {
         return Err(HoleIdError::TooLong);
     }
-    if id.chars().any(char::is_control) || id.trim() != id {
-        return Err(HoleIdError::Unprintable(id.to_owned()));
+    // A letter or digit of any script with its combining marks (a Devanagari virama, a Thai
+    // vowel sign), minus the characters that display as nothing.
+    let allowed = |c: char| {
+        (unicode_ident::is_xid_continue(c) || c == ' ' || HOLE_ID_PUNCTUATION.contains(c))
+            && !default_ignorable(c)
+    };
+    if let Some(character) = id.chars().find(|&c| !allowed(c)) {
+        return Err(HoleIdError::Disallowed { id: id.to_owned(), character });
+    }
+    if !id.starts_with(char::is_alphanumeric) || id.ends_with(' ') || id.contains("..") {
+        return Err(HoleIdError::Shape(id.to_owned()));
     }
     Ok(())
+}
+
+/// Unicode's Default_Ignorable_Code_Point (DerivedCoreProperties.txt): the characters a
+/// renderer shows as nothing (zero-width, joiners, bidirectional controls, variation selectors,
+/// fillers), some of them letters or marks by category.
+fn default_ignorable(c: char) -> bool {
+    matches!(
+        u32::from(c),
+        0x00AD
+            | 0x034F
+            | 0x061C
+            | 0x115F..=0x1160
+            | 0x17B4..=0x17B5
+            | 0x180B..=0x180F
+            | 0x200B..=0x200F
+            | 0x202A..=0x202E
+            | 0x2060..=0x206F
+            | 0x3164
+            | 0xFE00..=0xFE0F
+            | 0xFEFF
+            | 0xFFA0
+            | 0xFFF0..=0xFFF8
+            | 0x1BCA0..=0x1BCA3
+            | 0x1D173..=0x1D17A
+            | 0xE0000..=0xE0FFF
+    )
 }
 
 /// Parses the hole file `text`; `origin` (usually its path) names it in errors.
@@ -272,6 +330,53 @@ mod tests {
         }
         let long = format!("id = \"{}\"\n", "x".repeat(65));
         assert!(parse_hole_file(&long, "h.toml").unwrap_err().to_string().contains("longer"));
+    }
+
+    #[test]
+    fn look_alike_and_path_like_ids_are_refused() {
+        for good in
+            ["DDH-001", "U-7", "BH 4", "DDH_12.5#2", "Скв-12", "孔3", "ड्रिल-1", "Ñandú", "A"]
+        {
+            assert_eq!(validate_hole_id(good), Ok(()), "{good:?}");
+        }
+        let bad = [
+            "DDH\u{202e}100",  // right-to-left override: displays as DDH001
+            "DDH\u{200b}-001", // zero-width space
+            "DDH\u{200d}-001", // zero-width joiner
+            "DDH\u{feff}-001", // byte order mark
+            "DDH\u{2066}-001", // left-to-right isolate
+            "DDH\u{00ad}-001", // soft hyphen (Cf)
+            "DDH\u{2028}-001", // line separator
+            "DDH\u{2029}-001", // paragraph separator
+            "DDH\u{e000}-001", // private use
+            "DDH\u{0085}-001", // next line (Cc)
+            "DDH\u{00a0}-001", // no-break space, a look-alike of space
+            "DDH\u{fe0f}-001", // variation selector (a mark that displays as nothing)
+            "DDH\u{3164}-001", // Hangul filler (a letter that displays as nothing)
+            "DDH\u{034f}-001", // combining grapheme joiner
+            "DDH\u{2062}-001", // invisible times
+            "DDH\t001",
+            "a/b",
+            "../etc",
+            "A..B",
+            "<b>H</b>",
+            "H&1",
+            "H\"1",
+            "H'1",
+            " H",
+            "H ",
+            ".H",
+            "#1",
+            "-H",
+        ];
+        for id in bad {
+            let error = validate_hole_id(id).expect_err(id).to_string();
+            assert!(error.contains("letters, digits, space and - _ . # only"), "{id:?}: {error}");
+            assert!(!error.contains(['\u{202e}', '\u{200b}', '\u{2028}']), "{error}");
+        }
+        let text = "id = \"DDH\u{202e}100\"\n";
+        let error = parse_hole_file(text, "h.toml").unwrap_err().to_string();
+        assert!(error.starts_with("h.toml:1: id: \"DDH\\u{202e}100\" holds"), "{error}");
     }
 
     proptest::proptest! {

@@ -79,6 +79,14 @@ pub enum StationsCsvError {
         /// What is wrong.
         reason: &'static str,
     },
+    /// A `run_id` field is not an id a run may have (the rule of hole ids).
+    #[error("line {line}, column run_id: {reason}")]
+    BadRunId {
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A run's stations name both directions.
     #[error("line {line}: run {run} was {first} and is now {now}")]
     MixedDirection {
@@ -240,9 +248,8 @@ fn parse_row(
                     Some(number(name, field, -360.0, 720.0, "is out of range −360..720")?)
             }
             "run_id" => {
-                if field.is_empty() || field.len() > 64 || field.chars().any(char::is_control) {
-                    return Err(bad(name, field, "is not a run id (1..64 printable characters)"));
-                }
+                super::hole_file::validate_hole_id(field)
+                    .map_err(|e| StationsCsvError::BadRunId { line, reason: e.to_string() })?;
                 run_id = field.to_string();
             }
             "direction" => {
@@ -345,6 +352,22 @@ mod tests {
             parse_stations(long.as_bytes()),
             Err(StationsCsvError::LineTooLong { line: 2, max: MAX_LINE_BYTES })
         );
+    }
+
+    #[test]
+    fn run_ids_follow_the_hole_id_rule() {
+        let h = "run_id,md_m,inclination_deg,azimuth_deg\n";
+        for id in ["r\u{200b}1", "r\u{202e}1", "a/b", "..", "<r>", "r\u{e000}"] {
+            let text = format!("{h}ok,0,0,0\n{id},10,1,1\n");
+            match parse_stations(text.as_bytes()) {
+                Err(StationsCsvError::BadRunId { line: 3, reason }) => {
+                    assert!(reason.contains("letters, digits, space and - _ . # only"), "{reason}")
+                }
+                other => panic!("{id:?}: {other:?}"),
+            }
+        }
+        let runs = parse_stations(format!("{h}Ход 1,0,0,0\n").as_bytes()).unwrap();
+        assert_eq!(runs[0].id, "Ход 1");
     }
 
     proptest::proptest! {

@@ -605,6 +605,24 @@ mod journal {
         keys
     }
 
+    /// A journal written before hole ids were restricted (a right-to-left override, a path)
+    /// still reads back: only new ids are refused.
+    #[test]
+    fn ids_refused_today_still_read_back() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("journal.jsonl");
+        let journal = Journal::open(&path).unwrap();
+        let mut old = record(1);
+        let id = "DDH\u{202e}1/../<b>";
+        old.station.as_mut().unwrap().hole_id = id.into();
+        old.station.as_mut().unwrap().run_id = "r\u{200b}".into();
+        journal.append(&old).unwrap();
+        let read = northfinder::journal::read_journal(&path).unwrap();
+        assert!(read.skipped.is_empty(), "{:?}", read.skipped);
+        let station = read.records[0].station.as_ref().unwrap();
+        assert_eq!((station.hole_id.as_str(), station.run_id.as_str()), (id, "r\u{200b}"));
+    }
+
     #[test]
     fn appended_records_read_back_with_flattened_solution() {
         let dir = tempfile::tempdir().unwrap();

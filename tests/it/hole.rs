@@ -623,6 +623,31 @@ fn hole_command_errors() {
     assert!(String::from_utf8_lossy(&out.stderr).contains("above the tie-on"));
 }
 
+/// A hole id that would display like another (a right-to-left override, a zero-width space),
+/// a path or markup is refused with the allowed set named; a plain one writes LAS.
+#[test]
+fn hole_ids_that_look_alike_are_refused() {
+    for id in ["DDH\u{202e}100", "DDH\u{200b}-001", "../DDH", "a/b", "<H>&\"'"] {
+        let out = northfinder(&["hole", "--hole", id, "--stations", &example_path()]);
+        assert_eq!(out.status.code(), Some(2), "{id:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains("--hole: "), "{id:?}: {err}");
+        assert!(err.contains("letters, digits, space and - _ . # only"), "{id:?}: {err}");
+        assert!(out.stdout.is_empty());
+    }
+    let out = northfinder(&[
+        "hole",
+        "--hole",
+        "Скв 7#2",
+        "--stations",
+        &example_path(),
+        "--format",
+        "las",
+    ]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("Скв 7#2"));
+}
+
 /// One in-run and one out-run built from the same truth with small offsets pass the
 /// in/out comparison; an out-run with a 2° azimuth offset is flagged by both the sigma test
 /// and the absolute tolerance.
