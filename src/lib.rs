@@ -19,6 +19,7 @@ pub mod journal;
 pub(crate) mod line_reader;
 pub(crate) mod logging;
 pub mod protocol;
+pub(crate) mod readable;
 pub mod sequencer;
 pub mod sim;
 pub mod solver;

@@ -118,7 +118,7 @@ pub(crate) enum HoleError {
         available: String,
     },
     /// An option's value is out of range.
-    #[error("{option} {value} is out of range ({range})")]
+    #[error("{option} {} is out of range ({range})", crate::readable::Readable(*value))]
     BadOption {
         /// The option.
         option: &'static str,

@@ -416,14 +416,9 @@ pub(crate) fn warnings(config: &Config) -> Vec<ConfigWarning> {
     warnings
 }
 
-/// A user's number for a message: plain when of ordinary size, else in exponent form (so 1e300
-/// does not print as 301 digits).
+/// A user's number for a message ([`crate::readable::Readable`]).
 fn number(value: f64) -> String {
-    if value == 0.0 || (1e-4..1e7).contains(&value.abs()) || !value.is_finite() {
-        format!("{value}")
-    } else {
-        format!("{value:e}")
-    }
+    crate::readable::Readable(value).to_string()
 }
 
 /// Collects issues; the helpers return whether their own check passed so dependent checks can

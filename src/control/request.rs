@@ -9,6 +9,7 @@
 
 use std::fmt;
 
+use crate::readable::Readable;
 use serde::Deserialize;
 use serde::de::{self, Deserializer, MapAccess, Visitor};
 use serde_json::Value;
@@ -496,7 +497,7 @@ pub(crate) fn validate_duration_s(duration_s: f64) -> Result<f64, RequestError> 
     } else {
         Err(RequestError::OutOfRange {
             field: "duration_s",
-            reason: format!("{duration_s} s is outside (0, {max}] s"),
+            reason: format!("{} s is outside (0, {max}] s", Readable(duration_s)),
         })
     }
 }
@@ -537,10 +538,11 @@ pub(crate) fn validate_depth_m(depth_m: f64) -> Result<f64, RequestError> {
     if !(0.0..=MAX_DEPTH_M).contains(&depth_m) {
         return Err(RequestError::OutOfRange {
             field: "depth_m",
-            reason: format!("{depth_m} m is outside 0..={MAX_DEPTH_M} m"),
+            reason: format!("{} m is outside 0..={MAX_DEPTH_M} m", Readable(depth_m)),
         });
     }
-    Ok(depth_m)
+    // −0 is 0: journaled as `0.0`, not `-0.0`.
+    Ok(depth_m + 0.0)
 }
 
 /// Checks a target heading sigma: finite, 0 < target ≤ 180 degrees.
@@ -654,6 +656,17 @@ mod tests {
 
     fn parse(text: &str) -> Result<Request, RequestError> {
         parse_request(text.as_bytes())
+    }
+
+    #[test]
+    fn minus_zero_depth_is_zero() {
+        let Ok(Request::Survey(survey)) = parse(r#"{"cmd":"survey","depth_m":-0.0}"#) else {
+            panic!("refused")
+        };
+        assert_eq!(survey.depth_m.map(f64::to_bits), Some(0.0f64.to_bits()));
+        assert_eq!(validate_depth_m(-0.0).map(f64::to_bits), Ok(0.0f64.to_bits()));
+        let huge = validate_depth_m(1e300).unwrap_err().to_string();
+        assert!(huge.contains("1e300 m is outside"), "{huge}");
     }
 
     #[test]

@@ -13,6 +13,7 @@ use crate::hole::hole_file::parse_hole_file;
 use crate::journal::hole_book::HoleBook;
 use crate::journal::{RECORD_VERSION, RunEvent, RunRecord, StationRun};
 use crate::protocol::Identity;
+use crate::readable::Readable;
 
 /// Why a run command or a station was refused (the error reply's text).
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -98,6 +99,21 @@ pub(crate) enum RunRefusal {
         /// The run.
         run_id: String,
     },
+    /// A depth less than the depth resolution from an earlier station's, not the same.
+    #[error(
+        "{} m is {} m from the station of run {run_id} at {} m: a station is at the same depth \
+         (a repeat) or at least {} m from every other",
+        Readable(*depth_m), Readable((*depth_m - *earlier_m).abs()), Readable(*earlier_m),
+        crate::hole::trajectory::MIN_DEPTH_STEP_M
+    )]
+    TooClose {
+        /// The depth asked for.
+        depth_m: f64,
+        /// The earlier station's.
+        earlier_m: f64,
+        /// The run.
+        run_id: String,
+    },
     /// A depth against the run's direction.
     #[error(
         "{depth_m} m goes backwards for {direction} run {run_id}: its {which} station is at \
@@ -130,6 +146,7 @@ impl RunRefusal {
             RunRefusal::NothingToRepeat { .. } => ErrorCode::NothingToRepeat,
             RunRefusal::Repeats { .. } => ErrorCode::RepeatNeeded,
             RunRefusal::Backwards { .. } => ErrorCode::DepthBackwards,
+            RunRefusal::TooClose { .. } => ErrorCode::BadRequest,
         }
     }
 }
@@ -253,6 +270,10 @@ impl HoleBook {
             });
         };
         let earlier: Vec<f64> = open.depths_m.iter().chain(pending_m).copied().collect();
+        let too_close = |&d: &f64| crate::hole::trajectory::too_close_m(d, depth_m);
+        if let Some(earlier_m) = earlier.iter().copied().find(too_close) {
+            return Err(RunRefusal::TooClose { depth_m, earlier_m, run_id: open.run_id.clone() });
+        }
         let same = earlier.iter().copied().find(|d| (d - depth_m).abs() <= same_m);
         if repeat {
             return match same {
@@ -387,6 +408,24 @@ mod tests {
             book.check_station(Some(110.0), false, &[], same),
             Err(RunRefusal::Backwards { which: "shallowest", .. })
         ));
+    }
+
+    #[test]
+    fn stations_less_than_a_millimetre_apart_are_refused() {
+        let same = 0.05;
+        let book = opened(RunDirection::In, &[0.0]);
+        for (depth, repeat) in [(1e-300, true), (1e-300, false), (0.0005, true)] {
+            let close = book.check_station(Some(depth), repeat, &[], same).unwrap_err();
+            assert!(matches!(close, RunRefusal::TooClose { .. }), "{depth}: {close}");
+            assert_eq!(close.code(), ErrorCode::BadRequest);
+        }
+        let close = book.check_station(Some(1e-300), true, &[], same).unwrap_err().to_string();
+        assert!(
+            close.starts_with("1e-300 m is 1e-300 m from the station of run 1 at 0 m"),
+            "{close}"
+        );
+        assert!(book.check_station(Some(0.0), true, &[], same).unwrap().is_some());
+        assert!(book.check_station(Some(0.02), true, &[], same).unwrap().is_some());
     }
 
     #[test]

@@ -18,6 +18,7 @@
 use serde::Deserialize;
 
 use super::model::{Hole, Position, TieOn};
+use crate::readable::Readable;
 
 /// Longest hole id accepted (ids go into file names and CSV cells).
 pub(crate) const MAX_HOLE_ID_CHARS: usize = 64;
@@ -193,14 +194,16 @@ pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFile
         if value.is_finite() && range.contains(&value) {
             Ok(value)
         } else {
-            Err(invalid(key, format!("{value}° is outside {}..={}°", range.start(), range.end())))
+            let shown = Readable(value);
+            Err(invalid(key, format!("{shown}° is outside {}..={}°", range.start(), range.end())))
         }
     };
     let length = |key: &str, value: f64| {
         if value.is_finite() && value.abs() <= MAX_LENGTH_M {
             Ok(value)
         } else {
-            Err(invalid(key, format!("{value} m is not a length within ±{MAX_LENGTH_M} m")))
+            let shown = Readable(value);
+            Err(invalid(key, format!("{shown} m is not a length within ±{MAX_LENGTH_M} m")))
         }
     };
     if let Some(g) = file.grid_convergence_deg {

@@ -4,9 +4,11 @@
 //! error naming the line and column; nothing panics.
 
 use super::model::{Run, RunDirection, Station};
+use super::trajectory::MIN_DEPTH_STEP_M;
 #[cfg(test)]
 use crate::line_reader::MAX_LINE_BYTES;
 use crate::line_reader::{LineError, LineReader};
+use crate::readable::Readable;
 /// Most stations accepted in one file.
 pub(crate) const MAX_STATIONS: usize = 1_000_000;
 /// The run id of stations in a file without a `run_id` column.
@@ -87,6 +89,27 @@ pub enum StationsCsvError {
         /// What is wrong.
         reason: String,
     },
+    /// Two stations of a run closer in depth than the depth resolution without being at the
+    /// same depth (`crate::hole::trajectory::MIN_DEPTH_STEP_M`).
+    #[error(
+        "line {line}: md_m {} is {} m from md_m {} on line {previous_line} (run {run}): \
+         stations are at the same depth (a repeat) or at least {min_m} m apart",
+        Readable(*md_m), Readable((*md_m - *previous_md_m).abs()), Readable(*previous_md_m)
+    )]
+    DepthStep {
+        /// 1-based line number.
+        line: usize,
+        /// Its depth.
+        md_m: f64,
+        /// The line of the station next to it in depth.
+        previous_line: usize,
+        /// That station's depth.
+        previous_md_m: f64,
+        /// The run.
+        run: String,
+        /// The resolution, m.
+        min_m: f64,
+    },
     /// A run's stations name both directions.
     #[error("line {line}: run {run} was {first} and is now {now}")]
     MixedDirection {
@@ -128,6 +151,8 @@ const REPEAT: &str = "repeat";
 pub fn parse_stations(input: &[u8]) -> Result<Vec<Run>, StationsCsvError> {
     let mut header: Option<Vec<usize>> = None;
     let mut runs: Vec<Run> = Vec::new();
+    // The line of every station, run by run (for the depth-step check's message).
+    let mut station_lines: Vec<Vec<usize>> = Vec::new();
     let mut count = 0usize;
     let mut lines = LineReader::new(input);
     while let Some((line, text)) = lines.next_line_in_memory()? {
@@ -144,8 +169,8 @@ pub fn parse_stations(input: &[u8]) -> Result<Vec<Run>, StationsCsvError> {
             return Err(StationsCsvError::TooManyStations { line, max: MAX_STATIONS });
         }
         let (run_id, direction, station) = parse_row(columns, text, line)?;
-        match runs.iter_mut().find(|r| r.id == run_id) {
-            Some(run) => {
+        match runs.iter_mut().position(|r| r.id == run_id).map(|k| (k, &mut runs[k])) {
+            Some((k, run)) => {
                 if let Some(d) = direction.filter(|&d| d != run.direction) {
                     return Err(StationsCsvError::MixedDirection {
                         line,
@@ -155,20 +180,51 @@ pub fn parse_stations(input: &[u8]) -> Result<Vec<Run>, StationsCsvError> {
                     });
                 }
                 run.stations.push(station);
+                station_lines[k].push(line);
             }
-            None => runs.push(Run {
-                id: run_id,
-                direction: direction.unwrap_or_default(),
-                stations: vec![station],
-                systematic_covariance_deg2: None,
-            }),
+            None => {
+                station_lines.push(vec![line]);
+                runs.push(Run {
+                    id: run_id,
+                    direction: direction.unwrap_or_default(),
+                    stations: vec![station],
+                    systematic_covariance_deg2: None,
+                })
+            }
         }
     }
     match header {
         None => Err(StationsCsvError::Empty),
         Some(_) if runs.is_empty() => Err(StationsCsvError::NoStations),
-        Some(_) => Ok(runs),
+        Some(_) => {
+            for (run, lines) in runs.iter().zip(&station_lines) {
+                check_depth_steps(run, lines)?;
+            }
+            Ok(runs)
+        }
     }
+}
+
+/// Refuses two stations of `run` (at `lines`) closer in depth than [`MIN_DEPTH_STEP_M`] and
+/// not at the same depth, naming the later line of the pair.
+fn check_depth_steps(run: &Run, lines: &[usize]) -> Result<(), StationsCsvError> {
+    let md = |k: usize| run.stations[k].md_m;
+    let mut order: Vec<usize> = (0..run.stations.len()).collect();
+    order.sort_by(|&a, &b| md(a).total_cmp(&md(b)).then(a.cmp(&b)));
+    for pair in order.windows(2) {
+        if super::trajectory::too_close_m(md(pair[1]), md(pair[0])) {
+            let (earlier, later) = (pair[0].min(pair[1]), pair[0].max(pair[1]));
+            return Err(StationsCsvError::DepthStep {
+                line: lines[later],
+                md_m: md(later),
+                previous_line: lines[earlier],
+                previous_md_m: md(earlier),
+                run: run.id.clone(),
+                min_m: MIN_DEPTH_STEP_M,
+            });
+        }
+    }
+    Ok(())
 }
 
 /// Maps each header field to its column number in `COLUMNS` (`COLUMNS.len()` = repeat).
@@ -352,6 +408,27 @@ mod tests {
             parse_stations(long.as_bytes()),
             Err(StationsCsvError::LineTooLong { line: 2, max: MAX_LINE_BYTES })
         );
+    }
+
+    #[test]
+    fn depth_steps_below_a_millimetre_are_refused() {
+        let h = "md_m,inclination_deg,azimuth_deg\n";
+        let text = format!("{h}0,10,10\n1e-300,20,20\n2e-300,30,30\n");
+        let error = parse_stations(text.as_bytes()).unwrap_err();
+        assert!(matches!(error, StationsCsvError::DepthStep { line: 3, previous_line: 2, .. }));
+        assert_eq!(
+            error.to_string(),
+            "line 3: md_m 1e-300 is 1e-300 m from md_m 0 on line 2 (run 1): stations are at the \
+             same depth (a repeat) or at least 0.001 m apart"
+        );
+        let unsorted = format!("{h}10,1,1\n20,1,1\n10.0004,1,1\n");
+        assert!(matches!(
+            parse_stations(unsorted.as_bytes()),
+            Err(StationsCsvError::DepthStep { line: 4, previous_line: 2, .. })
+        ));
+        // A repeat at the same depth, a millimetre apart, other runs: fine.
+        let fine = format!("{h}10,1,1\n10,1,1\n10.001,1,1\n");
+        assert_eq!(parse_stations(fine.as_bytes()).unwrap()[0].stations.len(), 3);
     }
 
     #[test]

@@ -6,6 +6,7 @@ use serde::Serialize;
 
 use super::angles::{ned_direction, wrap_360};
 use super::model::{Position, Station, TieOn};
+use crate::readable::Readable;
 
 /// Metres in 100 ft: the length °/100 ft dogleg severities are quoted over.
 pub(crate) const HUNDRED_FEET_M: f64 = 30.48;
@@ -13,6 +14,17 @@ pub(crate) const HUNDRED_FEET_M: f64 = 30.48;
 /// Below this dogleg (radians) the ratio factor uses its series: 2/β·tan(β/2) loses all its
 /// digits to cancellation as β → 0, while 1 + β²/12 + β⁴/120 is exact to 1e-19 here.
 const SMALL_DOGLEG_RAD: f64 = 1e-4;
+
+/// The depth resolution, m: two stations less than this apart are at the same depth (written
+/// as the same number) or refused, so a step of 1e-300 m never divides a dogleg.
+pub const MIN_DEPTH_STEP_M: f64 = 0.001;
+
+/// Whether depths `a` and `b` (m) are closer than [`MIN_DEPTH_STEP_M`] without being equal;
+/// a millimetre written in decimal (10.001 − 10 = 0.000999...) is not closer.
+pub(crate) fn too_close_m(a: f64, b: f64) -> bool {
+    let step = (a - b).abs();
+    step > 0.0 && step < MIN_DEPTH_STEP_M * (1.0 - 1e-6)
+}
 
 /// Why a trajectory cannot be computed.
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
@@ -41,8 +53,21 @@ pub enum TrajectoryError {
         /// Lower station.
         to_md_m: f64,
     },
+    /// Two stations (or the tie-on and a station) closer in depth than [`MIN_DEPTH_STEP_M`]
+    /// without being at the same depth: their dogleg severity would be absurd.
+    #[error(
+        "station at MD {} m is {} m below the one at MD {} m: stations are at the same depth \
+         (a repeat) or at least {MIN_DEPTH_STEP_M} m apart",
+        Readable(*md_m), Readable(*md_m - *previous_md_m), Readable(*previous_md_m)
+    )]
+    DepthStep {
+        /// The station's measured depth.
+        md_m: f64,
+        /// The one above it.
+        previous_md_m: f64,
+    },
     /// A value is not finite or out of its range.
-    #[error("station at MD {md_m} m: {what} {value} is out of range ({range})")]
+    #[error("station at MD {md_m} m: {what} {} is out of range ({range})", Readable(*value))]
     BadValue {
         /// The station's measured depth.
         md_m: f64,
@@ -220,6 +245,9 @@ pub fn minimum_curvature(
             return Err(TrajectoryError::NotSorted { md_m: s.md_m, previous_md_m: previous.md_m });
         }
         let step = s.md_m - previous.md_m;
+        if too_close_m(s.md_m, previous.md_m) {
+            return Err(TrajectoryError::DepthStep { md_m: s.md_m, previous_md_m: previous.md_m });
+        }
         let arc = interval(
             step,
             previous.inclination_deg.to_radians(),
@@ -391,6 +419,21 @@ mod tests {
         let s = [station(100.0, 100.0, 0.0)];
         let t = minimum_curvature(&origin(80.0, 0.0), &s, None, None).unwrap();
         assert!(t.stations[0].tvd_m.abs() < 1e-9);
+    }
+
+    #[test]
+    fn steps_below_the_depth_resolution_are_refused() {
+        let tie_on = origin(0.0, 0.0);
+        let stations = [station(1e-300, 10.0, 10.0), station(2e-300, 20.0, 20.0)];
+        let error = minimum_curvature(&tie_on, &stations, None, None).unwrap_err();
+        assert_eq!(error, TrajectoryError::DepthStep { md_m: 1e-300, previous_md_m: 0.0 });
+        assert!(
+            error.to_string().starts_with("station at MD 1e-300 m is 1e-300 m below"),
+            "{error}"
+        );
+        let fine = [station(0.0, 10.0, 10.0), station(0.001, 10.5, 10.0)];
+        let rows = minimum_curvature(&tie_on, &fine, None, None).unwrap().stations;
+        assert!(rows.iter().all(|r| r.dls_deg_per_30m < 1e5), "{rows:?}");
     }
 
     #[test]

@@ -137,7 +137,7 @@ pub(crate) struct PlanInput {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub(crate) enum PlanError {
     /// A value outside its range.
-    #[error("{input} {value} out of range {lo}..{hi}")]
+    #[error("{input} {} out of range {lo}..{hi}", crate::readable::Readable(*value))]
     OutOfRange {
         /// The input (its flag).
         input: &'static str,
