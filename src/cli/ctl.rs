@@ -323,9 +323,13 @@ fn follow(socket: &std::path::Path, timeout: Option<Duration>, terminal: bool) -
                     (Some(event), true) => display.show(event),
                     _ => format!("{}\n", line.raw),
                 };
-                if out.write_all(text.as_bytes()).and_then(|()| out.flush()).is_err() {
-                    // The reader went away (`ctl watch | head`): nothing left to do.
-                    return ExitCode::SUCCESS;
+                if let Err(error) = out.write_all(text.as_bytes()).and_then(|()| out.flush()) {
+                    // The reader went away (`ctl watch | head`): nothing left to do, exit 0 as
+                    // before. Any other failure (a full disk) is the 74 of every command.
+                    if error.kind() == std::io::ErrorKind::BrokenPipe {
+                        return ExitCode::SUCCESS;
+                    }
+                    return super::output::StdoutError(error).exit("ctl");
                 }
             }
             Ok(None) => {

@@ -245,6 +245,14 @@ pub(crate) fn advice_for(
     gid: nix::unistd::Gid,
     group: Option<&nix::unistd::Group>,
 ) -> String {
+    // Group 0 gives root's files: never suggest joining it.
+    if gid.as_raw() == 0 {
+        return format!(
+            "the control socket belongs to group {name} (gid 0): run ctl as root, or ask the \
+             administrator to give the socket the northfinder group the package creates \
+             (control.socket_group = \"northfinder\" in the daemon's config) and to add you to it"
+        );
+    }
     let in_session = nix::unistd::getgroups().is_ok_and(|groups| groups.contains(&gid))
         || nix::unistd::getegid() == gid;
     if in_session {
@@ -265,5 +273,21 @@ pub(crate) fn advice_for(
         )
     } else {
         format!("you are not in group {name}: `sudo usermod -aG {name} $USER` and log in again")
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A socket of group root (gid 0) is never answered with "join group root".
+    #[test]
+    fn a_root_group_socket_is_never_advice_to_join_root() {
+        let advice = advice_for("root", nix::unistd::Gid::from_raw(0), None);
+        assert!(!advice.contains("usermod"), "{advice}");
+        assert!(advice.contains("run ctl as root"), "{advice}");
+        assert!(advice.contains("northfinder group"), "{advice}");
+        let other = advice_for("surveyors", nix::unistd::Gid::from_raw(54_321), None);
+        assert!(other.contains("`sudo usermod -aG surveyors $USER`"), "{other}");
     }
 }

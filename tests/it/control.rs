@@ -1157,6 +1157,37 @@ mod unwritable_output {
             assert_eq!(output.code(), Some(74), "{args:?} > /dev/full 2>&1");
         }
     }
+
+    /// `ctl watch > /dev/full` says so and exits 74 at its first event, as every command does
+    /// (it exited 0 without a word).
+    #[test]
+    fn watch_reports_an_unwritable_stdout() {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start(dir.path(), "", 33);
+        let daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+        let socket = daemon.socket.to_str().unwrap().to_owned();
+        let mut watch = Command::new(BIN)
+            .args(["ctl", "--socket", &socket, "watch"])
+            .stdout(dev_full())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(300));
+        let survey = Command::new(BIN).args(["ctl", "--socket", &socket, "survey"]).output();
+        assert!(survey.unwrap().status.success());
+        let deadline = std::time::Instant::now() + std::time::Duration::from_secs(60);
+        let status = loop {
+            if let Some(status) = watch.try_wait().unwrap() {
+                break status;
+            }
+            assert!(std::time::Instant::now() < deadline, "ctl watch > /dev/full never ended");
+            std::thread::sleep(std::time::Duration::from_millis(50));
+        };
+        let mut stderr = String::new();
+        std::io::Read::read_to_string(&mut watch.stderr.take().unwrap(), &mut stderr).unwrap();
+        assert_eq!(status.code(), Some(74), "{stderr}");
+        assert!(stderr.contains("standard output"), "{stderr}");
+    }
 }
 
 /// The control socket appears at its path already with its configured mode, even under

@@ -351,9 +351,11 @@ fn refusals_say_what_to_do_socket_group_device_and_latitude() {
     let out = as_nobody(&["ctl", "--socket", socket, "status"]);
     assert_eq!(out.status.code(), Some(3));
     let stderr = String::from_utf8_lossy(&out.stderr);
+    // Never "join group root": run as root, or give the socket the package's group.
     assert!(
-        stderr
-            .contains("you are not in group root: `sudo usermod -aG root $USER` and log in again"),
+        stderr.contains("the control socket belongs to group root (gid 0): run ctl as root")
+            && stderr.contains("northfinder group")
+            && !stderr.contains("usermod"),
         "{stderr}"
     );
 
