@@ -6,7 +6,7 @@
 //!
 //! Run with `cargo run --release --example drift_report` (a few seconds); it prints Markdown.
 
-#[path = "../tests/it/drift/synth.rs"]
+#[path = "../tests/it/solver/synth.rs"]
 mod synth;
 
 use northfinder::sim::SimConfig;

@@ -1,16 +1,18 @@
-//! The link to the sonde end to end (issue 11, faults 5 and 7, and the idle-link probe): the
-//! daemon and the simulator as child processes, the simulator's faults making the link fail.
+//! The link to the sonde end to end: the daemon and the simulator as child processes, the
+//! simulator's faults making the link fail. A silence abort drops the link and the survey is
+//! tried again, an unsupported protocol version is refused, a sonde reset mid-survey aborts the
+//! attempt, an idle sonde that stops answering is found by the probe, and a simulator killed
+//! mid-survey and restarted gives an aborted then an accepted survey.
 
 use nix::sys::signal::Signal;
 use northfinder::control::DaemonState;
 use northfinder::control::events::LinkState;
 use serde_json::Value;
 
-use crate::common::daemon::{Daemon, FAST_SURVEY, Sim, daemon_config, queue_survey, records_of};
+use crate::common::daemon::{
+    Daemon, FAST_SURVEY, Sim, TEN_X, daemon_config, queue_survey, records_of, wait_mid_survey,
+};
 use crate::common::wait_for;
-
-/// Device time at 10× wall time: the silence below lasts seconds of wall time.
-const TEN_X: &str = "10.0";
 
 /// Fault 5: a survey that hears nothing for the silence timeout has lost the link. Before the
 /// fix the port stayed open, the next commands went into the silence and were lost (the
@@ -155,4 +157,36 @@ fn an_idle_sonde_that_stops_answering_is_found_by_the_probe_and_reconnected() {
     wait_for("the reconnect", || daemon.status().connected.then_some(()));
     let status = daemon.status();
     assert!(status.counters.reconnects >= 1 && status.link.reason.is_none(), "{status:?}");
+}
+
+#[test]
+fn simulator_killed_mid_survey_and_restarted_gives_aborted_then_accepted() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut sim = Sim::start_at(dir.path(), TEN_X, "", 3);
+    let mut daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    let pid = daemon.pid();
+    let survey_id = queue_survey(&daemon, "pulled cable");
+    assert_eq!(wait_mid_survey(&daemon), survey_id);
+    sim.kill();
+    let journal = wait_for("the interrupted survey's record", || {
+        let journal = daemon.journal_records();
+        (!records_of(&journal, &survey_id).is_empty()).then_some(journal)
+    });
+    // Its last attempt (an earlier one may have been rejected on S) is the aborted one.
+    let aborted = *records_of(&journal, &survey_id).last().unwrap();
+    assert_eq!(aborted["status"], "aborted", "{aborted}");
+    assert!(aborted["error"].is_string());
+    let status = daemon.status();
+    assert!(!status.connected, "{status:?}");
+    // While the sonde is away, the daemon waits with backoff instead of spinning.
+    assert!(daemon.alive());
+    sim.restart();
+    wait_for("the daemon to reconnect", || daemon.status().connected.then_some(()));
+    let (_, record) = daemon.survey_wait("after re-plug");
+    assert_eq!(record["status"], "accepted", "{record}\n{}", daemon.log_text());
+    assert_eq!(daemon.pid(), pid, "no restart of the daemon");
+    assert!(daemon.alive());
+    assert!(daemon.status().counters.reconnects >= 1);
+    daemon.signal(Signal::SIGTERM);
+    assert_eq!(daemon.wait_exit(), Some(0));
 }

@@ -9,6 +9,7 @@ use std::time::Duration;
 use nix::sys::signal::{Signal, kill};
 use nix::unistd::Pid;
 use northfinder::control::client;
+use northfinder::control::events::Event;
 use northfinder::control::{DaemonState, Reply, ReplyBody, Request, StatusReport};
 use serde_json::Value;
 
@@ -72,6 +73,10 @@ impl Drop for Sim {
         self.kill();
     }
 }
+
+/// The simulator's time scale for device time at 10× wall time: slow enough that a silence or a
+/// kill mid-survey lasts seconds of wall time.
+pub const TEN_X: &str = "10.0";
 
 /// Survey settings short enough for tests (device time, which the simulator runs at full
 /// speed) and link timeouts short enough that a dead port is noticed quickly.
@@ -251,4 +256,36 @@ pub fn queue_survey(daemon: &Daemon, label: &str) -> String {
 /// The records of `survey_id` in `journal`, in journal order.
 pub fn records_of<'a>(journal: &'a [Value], survey_id: &str) -> Vec<&'a Value> {
     journal.iter().filter(|r| r["survey_id"] == survey_id).collect()
+}
+
+/// `ctl --json --compact ARGS`, which must succeed; its reply.
+pub fn ctl_ok(socket: &Path, args: &[&str]) -> Value {
+    let out = ctl(socket, &[&["--json", "--compact"], args].concat());
+    assert!(out.status.success(), "ctl {args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    serde_json::from_slice(&out.stdout).unwrap()
+}
+
+/// `ctl --json --compact ARGS`, which must exit `code` with `says` in its stderr.
+pub fn ctl_refused(socket: &Path, args: &[&str], code: i32, says: &str) {
+    let out = ctl(socket, &[&["--json", "--compact"], args].concat());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(code), "ctl {args:?}: {stderr}");
+    assert!(stderr.contains(says), "ctl {args:?}: {stderr:?} lacks {says:?}");
+}
+
+/// Events of `survey_id` from `watch` until it ends.
+pub fn events_until_end(watch: &mut client::Watch, survey_id: &str) -> Vec<Event> {
+    let mut events = Vec::new();
+    loop {
+        let line = watch.next_line().unwrap().expect("the daemon closed the stream");
+        let Some(event) = line.event else { panic!("unknown event {}", line.raw) };
+        if event.survey_id() != Some(survey_id) {
+            continue;
+        }
+        let ended = matches!(event, Event::SurveyEnded { .. });
+        events.push(event);
+        if ended {
+            return events;
+        }
+    }
 }

@@ -2,6 +2,7 @@
 //! failure, polling, and the process-level harness of the daemon and the simulator ([`daemon`]).
 
 pub mod daemon;
+pub mod sim_config;
 
 use std::time::{Duration, Instant};
 

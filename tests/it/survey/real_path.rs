@@ -1,11 +1,9 @@
-//! End-to-end tests of the daemon over a real pty against the simulated sonde: attitudes and
-//! latitudes against the truth, vibration, a stalled motor, corrupted and dropped frames, raw
-//! recording re-solved offline, and the exit codes of `northfinder run --once`.
-//!
-//! The simulator runs at time-scale max (device time as fast as the line carries frames), so a
-//! full survey with 20 s dwells takes tens of milliseconds of wall time.
+//! A survey end to end on the real path: the daemon over a real pty against the simulated sonde
+//! at time-scale max (a full survey with 20 s dwells takes tens of milliseconds of wall time).
+//! Attitudes and latitudes against the truth, a vibration burst re-captured, a motor that never
+//! locks, stalled and creeping sonde clocks, corrupted and dropped frames, and a raw capture
+//! re-solved offline to the journaled solution.
 
-use std::path::Path;
 use std::process::Command;
 
 use northfinder::config::Config;
@@ -16,21 +14,7 @@ use northfinder::sim::{SimConfig, TimeScale};
 use northfinder::solver::ZAxis;
 
 use crate::common::BIN;
-
-/// The simulated sonde at an attitude and latitude, time-scale max.
-///
-/// Its angle encoder is the default (0.0001°) and the daemon uses the measured board angles.
-/// The solver's weighting models sensor noise only; the encoder's error moves a tilted
-/// accelerometer reading by at most g·δ = 9.8 × 1.7e-6 = 1.7e-5 m/s², 0.06 of the 2.9e-4 m/s²
-/// sigma of a 20 s average, so the 4-sigma checks below still judge the daemon, not the encoder.
-fn sim(roll_deg: f64, pitch_deg: f64, yaw_deg: f64, latitude_deg: f64, seed: u64) -> SimConfig {
-    let mut sim = SimConfig { seed, time_scale: TimeScale::Max, ..SimConfig::default() };
-    sim.attitude.roll_deg = roll_deg;
-    sim.attitude.pitch_deg = pitch_deg;
-    sim.attitude.yaw_deg = yaw_deg;
-    sim.site.latitude_deg = latitude_deg;
-    sim
-}
+use crate::common::sim_config::sim;
 
 /// The daemon's config for the site, paper sensors (the simulator's defaults), `z_axis` prior.
 fn config(latitude_deg: f64, z_axis: ZAxis) -> Config {
@@ -56,6 +40,15 @@ fn assert_accepted_within_4_sigma(survey: &SimulatedSurvey, case: &str) {
     // tests check that), so a clean survey exceeds it with probability ~6e-5 per angle; the
     // seeds are fixed, so this is a deterministic check that the daemon's averages are right.
     assert!(comparison.worst_sigmas() <= 4.0, "{case}: {comparison:?}");
+}
+
+/// The per-average sigma the daemon solved with (the paper's sensors over a 20 s dwell).
+fn sigma(sensor: &str) -> String {
+    let noise = Config::for_latitude_deg(45.0).unwrap().solver_config().noise;
+    match sensor {
+        "gyro" => format!("{:?}", noise.gyro_sigma_rad_s),
+        _ => format!("{:?}", noise.accel_sigma_m_s2),
+    }
 }
 
 #[test]
@@ -244,95 +237,4 @@ fn a_raw_capture_re_solves_offline_to_the_journaled_solution() {
         let (a, b) = (solved[key].as_f64().unwrap(), journaled[key].as_f64().unwrap());
         assert!((a - b).abs() < 1e-9 * (1.0 + b.abs()), "{key}: {a} vs {b}");
     }
-}
-
-/// The per-average sigma the daemon solved with (the paper's sensors over a 20 s dwell).
-fn sigma(sensor: &str) -> String {
-    let noise = Config::for_latitude_deg(45.0).unwrap().solver_config().noise;
-    match sensor {
-        "gyro" => format!("{:?}", noise.gyro_sigma_rad_s),
-        _ => format!("{:?}", noise.accel_sigma_m_s2),
-    }
-}
-
-/// Writes a daemon config file for `northfinder run` against the sonde at `link`.
-fn config_file(dir: &Path, link: &Path, lock_timeout_s: f64) -> std::path::PathBuf {
-    let path = dir.join("northfinder.toml");
-    let text = format!(
-        "[serial]\ndevice = {link:?}\nreconnect_min_s = 0.1\n\n[site]\nlatitude_deg = 45.0\n\n\
-         [calibration]\nuse_measured_board_angles = true\n\n[survey]\nlock_timeout_s = {lock_timeout_s:?}\n\n\
-         [journal]\npath = {journal:?}\n\n[control]\nenabled = false\n\n[log]\nlevel = \"warn\"\n",
-        journal = dir.join("journal.jsonl"),
-    );
-    std::fs::write(&path, text).unwrap();
-    path
-}
-
-/// Runs `northfinder run --config FILE --once` against a simulator with `sim`; its exit code.
-fn run_once(sim: SimConfig, lock_timeout_s: f64, start_sim: bool) -> Option<i32> {
-    let dir = tempfile::tempdir().unwrap();
-    let link = dir.path().join("sonde");
-    let config = config_file(dir.path(), &link, lock_timeout_s);
-    let runtime =
-        tokio::runtime::Builder::new_multi_thread().worker_threads(1).enable_all().build().unwrap();
-    runtime.block_on(async move {
-        let (stop, stopped) = tokio::sync::oneshot::channel::<()>();
-        let simulator = if start_sim {
-            let simulator = northfinder::sim::Simulator::start(sim, &link).unwrap();
-            Some(tokio::spawn(simulator.run(async move {
-                let _ = stopped.await;
-            })))
-        } else {
-            None
-        };
-        let status = tokio::task::spawn_blocking(move || {
-            Command::new(BIN).args(["run", "--once", "--config"]).arg(&config).status().unwrap()
-        })
-        .await
-        .unwrap();
-        let _ = stop.send(());
-        if let Some(task) = simulator {
-            task.await.unwrap().unwrap();
-        }
-        status.code()
-    })
-}
-
-#[test]
-fn run_once_exits_0_when_accepted_1_when_not_and_2_when_it_cannot_start() {
-    assert_eq!(run_once(sim(0.0, 30.0, 0.0, 45.0, 21), 15.0, true), Some(0));
-    let mut stalled = sim(0.0, 30.0, 0.0, 45.0, 22);
-    stalled.faults.motor.enabled = true;
-    assert_eq!(run_once(stalled, 0.5, true), Some(1));
-    // No sonde at the configured path: `--once` reports it and does not wait for one.
-    assert_eq!(run_once(sim(0.0, 0.0, 0.0, 45.0, 23), 15.0, false), Some(2));
-}
-
-#[test]
-fn bad_configs_are_reported_naming_the_file_and_key_never_a_panic() {
-    let dir = tempfile::tempdir().unwrap();
-    let cases = [
-        ("[site]\nlatitude_deg = 123.0\n", "site.latitude_deg"),
-        ("[site]\nlatitude_deg = 45.0\n[survey]\ndwell_s = -1.0\n", "survey.dwell_s"),
-        ("[site]\nlatitude_deg = 45.0\nbogus = 1\n", "bogus"),
-        ("[site]\nlatitude_deg = \"north\"\n", "latitude_deg"),
-        ("[site\nlatitude_deg = 45.0\n", "TOML syntax error"),
-    ];
-    for (text, expected) in cases {
-        let path = dir.path().join("bad.toml");
-        std::fs::write(&path, text).unwrap();
-        let output =
-            Command::new(BIN).args(["run", "--once", "--config"]).arg(&path).output().unwrap();
-        let stderr = String::from_utf8_lossy(&output.stderr);
-        assert_eq!(output.status.code(), Some(2), "{text}: {stderr}");
-        assert!(stderr.contains("bad.toml") && stderr.contains(expected), "{text}: {stderr}");
-        assert!(!stderr.contains("panicked"), "{stderr}");
-    }
-    let output = Command::new(BIN)
-        .args(["run", "--config"])
-        .arg(dir.path().join("missing.toml"))
-        .output()
-        .unwrap();
-    assert_eq!(output.status.code(), Some(2));
-    assert!(String::from_utf8_lossy(&output.stderr).contains("missing.toml"));
 }

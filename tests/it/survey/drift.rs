@@ -15,8 +15,10 @@ use northfinder::sim::{SimConfig, TimeScale, Truth};
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::model::dcm_from_euler;
 
-use crate::drift::synth::heading_error_deg;
-use crate::drift::{FOUR, MIRRORED, datasheet_of, drift_profile, solver_config, white_bound_deg};
+use crate::solver::drift::{
+    FOUR, MIRRORED, datasheet_of, drift_profile, solver_config, white_bound_deg,
+};
+use crate::solver::synth::heading_error_deg;
 
 /// Sample rate of these surveys: the dwell averages' noise depends on the densities and the
 /// dwell only, so a low rate costs no accuracy and keeps the line short.

@@ -340,7 +340,7 @@ fn solve_output_keeps_its_fields_and_values() {
     let out = run(&args.concat(), None);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
-    let (want, want_keys) = first_line_keys(include_str!("../fixtures/solve-v1.jsonl"));
+    let (want, want_keys) = first_line_keys(include_str!("../../fixtures/solve-v1.jsonl"));
     // Fields added since the fixture are the only change: the tool angles' covariance (issue
     // 9, in its place after the sigmas) and the weak-observability flag (issue 10, last).
     const ADDED: [&str; 2] = ["tool_angle_covariance_deg2", "weakly_observable"];
@@ -365,7 +365,7 @@ fn plan_output_keeps_its_fields_and_values() {
     );
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
-    let (want, want_keys) = first_line_keys(include_str!("../fixtures/plan-v1.json"));
+    let (want, want_keys) = first_line_keys(include_str!("../../fixtures/plan-v1.json"));
     let kept: Vec<&String> = got_keys.iter().filter(|k| want_keys.contains(k)).collect();
     assert_eq!(kept, want_keys.iter().collect::<Vec<_>>(), "earlier fields, in order");
     let added: Vec<&str> =

@@ -1,9 +1,7 @@
-//! The borehole workflow through the daemon (issue 9): hole angles of both mountings against
-//! the simulator's truth, `ctl run start/end` with their refusals and a restart, the hole
-//! rebuilt from the journal (`hole --journal`, `journal --hole`), and `demo --hole` end to end
-//! over the pty.
+//! The borehole workflow through the daemon: hole angles of both mountings against the
+//! simulator's truth, `ctl run start/end` with their refusals and a restart, the hole rebuilt from
+//! the journal (`hole --journal`, `journal --hole`), and `demo --hole` end to end over the pty.
 
-use std::path::Path;
 use std::process::Command;
 
 use northfinder::hole::ToolAxis;
@@ -11,7 +9,7 @@ use northfinder::sim::SimConfig;
 use serde_json::Value;
 
 use crate::common::BIN;
-use crate::common::daemon::{Daemon, FAST_SURVEY, Sim, ctl, daemon_config};
+use crate::common::daemon::{Daemon, FAST_SURVEY, Sim, ctl_ok, ctl_refused, daemon_config};
 
 /// The simulator attitude (roll 0: tool inclination = pitch, tool azimuth = −yaw) whose tool
 /// axis lies along a hole of inclination `i`, azimuth `a` for the mounting.
@@ -37,19 +35,6 @@ fn true_hole_angles(sim: &SimConfig, axis: ToolAxis) -> (f64, f64) {
 
 fn wrap_180(d: f64) -> f64 {
     (d + 180.0).rem_euclid(360.0) - 180.0
-}
-
-fn ctl_ok(socket: &Path, args: &[&str]) -> Value {
-    let out = ctl(socket, &[&["--json", "--compact"], args].concat());
-    assert!(out.status.success(), "ctl {args:?}: {}", String::from_utf8_lossy(&out.stderr));
-    serde_json::from_slice(&out.stdout).unwrap()
-}
-
-fn ctl_refused(socket: &Path, args: &[&str], code: i32, says: &str) {
-    let out = ctl(socket, &[&["--json", "--compact"], args].concat());
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert_eq!(out.status.code(), Some(code), "ctl {args:?}: {stderr}");
-    assert!(stderr.contains(says), "ctl {args:?}: {stderr:?} lacks {says:?}");
 }
 
 /// Both mountings, each through a daemon on the simulator: the station record (`ctl survey
@@ -313,75 +298,4 @@ fn the_hole_demo_surveys_a_known_hole_in_both_mountings_and_writes_its_report() 
         assert_eq!(journal.matches("\"run_event\"").count(), 2);
         assert!(journal.contains(&format!("\"tool_axis\":\"{axis}\"")), "{axis}");
     }
-}
-
-/// Bytes the process `pid` has read so far, by the kernel's count (`rchar` of /proc/PID/io:
-/// every read and pread, files, pty and sockets alike).
-fn bytes_read_by(pid: nix::unistd::Pid) -> u64 {
-    let io = std::fs::read_to_string(format!("/proc/{pid}/io"))
-        .unwrap_or_else(|e| panic!("/proc/{pid}/io: {e}: the read cannot be measured"));
-    io.lines()
-        .find_map(|line| line.strip_prefix("rchar: "))
-        .and_then(|n| n.trim().parse().ok())
-        .unwrap_or_else(|| panic!("no rchar in /proc/{pid}/io: {io}"))
-}
-
-/// Fault 4: a restart costs a bounded read whatever the journal's size. Behind a gibibyte of
-/// history (sparse: one over-long line the reader skips) a run is opened and two stations
-/// taken; after a crash the daemon reads its hole index and the journal's tail, not the
-/// gibibyte (measured by the kernel), and still has the run, its stations and their order.
-/// Without the index (deleted) it reads the whole journal once and has the same run.
-#[test]
-fn a_restart_reads_the_hole_index_and_the_tail_not_the_whole_journal() {
-    const GIB: u64 = 1 << 30;
-    let dir = tempfile::tempdir().unwrap();
-    let journal = dir.path().join("journal.jsonl");
-    let history = std::fs::File::create(&journal).unwrap();
-    history.set_len(GIB).unwrap();
-    std::os::unix::fs::FileExt::write_all_at(&history, b"\n", GIB).unwrap();
-    drop(history);
-    let sim = Sim::start(dir.path(), "[attitude]\npitch_deg = 20.0\nyaw_deg = -200.0\n", 11);
-    let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
-    let hole_file = dir.path().join("bh.toml");
-    std::fs::write(&hole_file, "id = \"BH-4\"\n").unwrap();
-
-    // No index yet: the first start reads the whole journal, once, and writes one.
-    let mut daemon = Daemon::start(dir.path(), &config);
-    let s = daemon.socket.clone();
-    assert!(bytes_read_by(daemon.pid()) > GIB, "the first start reads the whole journal");
-    assert!(daemon.log_text().contains("rebuilt from the whole journal"), "{}", daemon.log_text());
-    ctl_ok(&s, &["run", "start", "--hole", "BH-4", "--hole-file", hole_file.to_str().unwrap()]);
-    for depth in ["100", "150"] {
-        let station = ctl_ok(&s, &["survey", "--wait", "--depth-m", depth]);
-        assert_eq!(station["record"]["status"], "accepted", "{station}");
-    }
-    let open_run = |daemon: &Daemon| daemon.status().open_run.expect("the run is open");
-    let before = open_run(&daemon);
-    assert_eq!((before.hole_id.as_str(), before.run_id.as_str()), ("BH-4", "1"));
-    assert_eq!((before.stations, before.last_depth_m), (2, Some(150.0)));
-
-    // A crash: the restarted daemon reads the index and the tail only.
-    drop(daemon);
-    daemon = Daemon::start(dir.path(), &config);
-    let read = bytes_read_by(daemon.pid());
-    eprintln!("a restart on a {GIB}-byte journal read {read} bytes in all (rchar)");
-    assert!(read < 64 << 20, "a restart read {read} bytes of a {GIB}-byte journal");
-    assert!(
-        daemon.log_text().contains("read from the journal's hole index"),
-        "{}",
-        daemon.log_text()
-    );
-    assert_eq!(open_run(&daemon), before);
-    ctl_refused(&s, &["survey", "--depth-m", "120"], 1, "goes backwards");
-    ctl_refused(&s, &["survey", "--depth-m", "150.01"], 1, "add --repeat");
-    ctl_refused(&s, &["run", "start", "--hole", "BH-4"], 1, "still open");
-
-    // The index lost: rebuilt from the journal alone, the same run.
-    drop(daemon);
-    std::fs::remove_file(dir.path().join("journal.jsonl.holes.json")).unwrap();
-    daemon = Daemon::start(dir.path(), &config);
-    assert!(daemon.log_text().contains("there is no hole index"), "{}", daemon.log_text());
-    assert_eq!(open_run(&daemon), before);
-    ctl_ok(&s, &["run", "end"]);
-    assert_eq!(daemon.status().open_run, None);
 }

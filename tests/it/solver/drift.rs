@@ -4,8 +4,8 @@
 //! drift rates on the mirrored 8-position sequence (after); the Fisher bound figures; the
 //! horizontal tool axis.
 
-pub mod synth;
-
+use super::synth::{Survey, capture, heading_error_deg};
+pub use super::synth::{datasheet_of, solver_config};
 use northfinder::sim::SimConfig;
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::gls::SurveyModel;
@@ -15,8 +15,6 @@ use northfinder::solver::{
     Threshold, solve, solve_with,
 };
 use northfinder::units;
-use synth::{Survey, capture, heading_error_deg};
-pub use synth::{datasheet_of, solver_config};
 
 const NAV_ARW_DEG_RT_H: f64 = 0.002;
 const PAPER_ARW_DEG_RT_H: f64 = 0.037_267_799_624_996_5; // 0.5·√(20/3600)

@@ -12,7 +12,7 @@ use crate::common::daemon::{Daemon, Sim, ctl, daemon_config};
 use crate::common::{BIN, wait_for};
 
 /// The simulator: a navigation-grade sonde with every noise term characterize fits (the
-/// `nav_grade` sonde of tests/it/characterize.rs, on the pty): FOG 0.002 °/√h, bias
+/// `nav_grade` sonde of tests/it/cli/characterize.rs, on the pty): FOG 0.002 °/√h, bias
 /// instability 0.05 °/h (Tc 300 s), rate random walk 0.01 °/h/√h; accelerometers 20 µg/√Hz,
 /// 10 µg (Tc 300 s), 3 µg/√h. Quantisation off (not in the fitted model).
 const NAV_SONDE: &str = "[gyro]\narw_deg_rt_h = 0.002\nbias_instability_dph = 0.05\n\
@@ -64,7 +64,7 @@ fn a_static_recording_characterizes_to_the_simulators_parameters() {
     // instability and random walk: each interval is a 95 % one; all 6 are asserted to cover
     // the truth on this one fixed seed (P(all 6) ≈ 0.95⁶ = 74 % for a fresh seed, so a
     // different seed may miss one: that is the statistics; the coverage itself is tested on
-    // 30 intervals in tests/it/characterize.rs). What this test adds is that the daemon's file
+    // 30 intervals in tests/it/cli/characterize.rs). What this test adds is that the daemon's file
     // is that recording: one index, no gap, every sample, read by the real command.
     let dir = tempfile::tempdir().unwrap();
     let sim = Sim::start(dir.path(), NAV_SONDE, 31);
