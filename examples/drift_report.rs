@@ -1,7 +1,7 @@
-//! Drift report (issue 10): heading error before (the paper's white model, 4 × 20 s) and after
+//! Drift report: heading error before (the paper's white model, 4 × 20 s) and after
 //! (mirrored 0-1-2-3-3-2-1-0 at 8 × 10 s, the datasheet's covariance, three drift rates
 //! estimated) on captures synthesised sample by sample by the simulator's sensor model, with
-//! the issue's drift profile, at several attitudes and latitudes, for a navigation-grade FOG
+//! the navigation-grade drift profile, at several attitudes and latitudes, for a navigation-grade FOG
 //! and the paper's FOG; beside the white-noise Cramér-Rao bound of a 4 × 20 s survey.
 //!
 //! Run with `cargo run --release --example drift_report` (a few seconds); it prints Markdown.

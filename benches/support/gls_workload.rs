@@ -1,7 +1,7 @@
 //! The generalised least squares workload shared by `benches/solver.rs` (criterion, wall time)
 //! and `examples/gls_profile.rs` (a fixed number of solves for callgrind's instruction
 //! counts): 64 seeded captures per case, each at a random attitude (roll and pitch within ±0.9 rad, any yaw), with
-//! biases and white noise of the issue-10 navigation-grade datasheet.
+//! biases and white noise of the navigation-grade drift datasheet.
 
 use nalgebra::Matrix3;
 use northfinder::solver::fisher::{self, SurveyTiming};
@@ -19,7 +19,7 @@ use rand_distr::{Distribution, Normal};
 /// Captures per case.
 pub const CAPTURES: usize = 64;
 
-/// The issue-10 datasheet (nav FOG, drifting bias) as the solver's noise model.
+/// The navigation-grade drift datasheet (nav FOG, drifting bias) as the solver's noise model.
 pub fn drift_datasheet() -> Datasheet {
     Datasheet {
         gyro_arw_deg_rt_h: 0.002,

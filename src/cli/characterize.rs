@@ -106,7 +106,7 @@ fn pair(e: Estimate) -> Value {
     json!([e.low, e.high])
 }
 
-/// The JSON of the issue-10 contract: `gyro`, `accel_x`, `accel_y` with the three parameters
+/// The JSON contract: `gyro`, `accel_x`, `accel_y` with the three parameters
 /// (plus the correlation time the config needs and the 95 % intervals), and `allan`.
 fn to_json(c: &Characterisation) -> Value {
     let gyro = c.sensor(Sensor::Gyro);

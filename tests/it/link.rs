@@ -14,7 +14,7 @@ use crate::common::daemon::{
 };
 use crate::common::wait_for;
 
-/// Fault 5: a survey that hears nothing for the silence timeout has lost the link. Before the
+/// A survey that hears nothing for the silence timeout has lost the link. Before the
 /// fix the port stayed open, the next commands went into the silence and were lost (the
 /// survey after it failed with "motor did not lock", blaming the motor), and nothing was
 /// tried again: `survey --wait` got the aborted attempt.
@@ -53,7 +53,7 @@ fn a_silence_abort_drops_the_link_reconnects_and_the_survey_is_tried_again() {
     assert_eq!(daemon.wait_exit(), Some(0));
 }
 
-/// Fault 7: a sonde speaking a protocol version this daemon does not know is refused, with a
+/// A sonde speaking a protocol version this daemon does not know is refused, with a
 /// log line and the reason in `status`, and never surveyed. Before the fix it was identified
 /// and the survey ran (and was accepted).
 #[test]
@@ -89,7 +89,7 @@ fn a_sonde_with_an_unsupported_protocol_version_is_refused_and_never_surveyed() 
     assert!(!log.contains("sonde identified"), "{log}");
 }
 
-/// Fault 7: an identity nobody asked for mid-survey is a sonde reset. The attempt is void
+/// An identity nobody asked for mid-survey is a sonde reset. The attempt is void
 /// (journaled `aborted`, cause "sonde reset"), the sonde identified again, and the next
 /// record carries its new identity. Before the fix the identity was ignored: the attempt
 /// ended on silence (the reset stopped the stream) and every record kept the old firmware.

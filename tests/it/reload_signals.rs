@@ -143,6 +143,9 @@ fn record(survey_id: &str) -> Record {
     record
 }
 
+/// A journal that stalls the daemon's start (another process's lease holds its `open` for
+/// `lease-break-time`, as a hung network filesystem would) does not keep SIGTERM from stopping
+/// the daemon.
 #[test]
 fn sigterm_stops_a_daemon_whose_journal_open_is_stalled() {
     let lease_break_s: u64 =

@@ -1,5 +1,5 @@
 //! JSON for programs: one object `{"hole_id", "tie_on", "stations": [...], "qc": [...]}`
-//! (the contract), stations of every run in depth order per run, each with its QC.
+//! (the contract), stations of every run in depth order per run, each with its QC.
 
 use serde::Serialize;
 

@@ -341,8 +341,8 @@ fn solve_output_keeps_its_fields_and_values() {
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (got, got_keys) = first_line_keys(std::str::from_utf8(&out.stdout).unwrap());
     let (want, want_keys) = first_line_keys(include_str!("../../fixtures/solve-v1.jsonl"));
-    // Fields added since the fixture are the only change: the tool angles' covariance (issue
-    // 9, in its place after the sigmas) and the weak-observability flag (issue 10, last).
+    // Fields added since the fixture are the only change: the tool angles' covariance (in
+    // its place after the sigmas) and the weak-observability flag (last).
     const ADDED: [&str; 2] = ["tool_angle_covariance_deg2", "weakly_observable"];
     let toolface = got_keys.iter().position(|k| k == "sigma_toolface_deg").unwrap();
     assert_eq!(got_keys[toolface + 1], ADDED[0]);
@@ -370,7 +370,7 @@ fn plan_output_keeps_its_fields_and_values() {
     assert_eq!(kept, want_keys.iter().collect::<Vec<_>>(), "earlier fields, in order");
     let added: Vec<&str> =
         got_keys.iter().filter(|k| !want_keys.contains(k)).map(String::as_str).collect();
-    // Issue 10 added the sequence, the drift choice, S's degrees of freedom, survey time and
+    // Added since: the sequence, the drift choice, S's degrees of freedom, survey time and
     // the cycles (and their time) of a survey to the target.
     assert_eq!(
         added,
@@ -397,7 +397,7 @@ fn peak_rss_kb(pid: u32) -> u64 {
     line["VmHWM:".len()..].trim().trim_end_matches("kB").trim().parse().unwrap()
 }
 
-/// `solve`'s memory does not grow with its input (fault 8): a million distinct capture ids
+/// `solve`'s memory does not grow with its input: a million distinct capture ids
 /// streamed through it. Its peak is read while it waits for more input, after it has taken
 /// in all but the last 128 KiB (the pipe and its read buffer): before, every id was kept in
 /// a set (~110 MB per million); now only the last 16,384 ids are remembered (~2 MB).
@@ -432,7 +432,7 @@ fn a_million_captures_stream_through_solve_in_bounded_memory() {
 }
 
 /// An endless capture (one id on every row) is refused at the bound with the file and line,
-/// instead of being held in memory until it ends (fault 8: 1.27 GB before).
+/// instead of being held in memory until it ends (1.27 GB before the bound).
 #[test]
 fn an_endless_capture_is_refused_naming_file_and_line() {
     let dir = tempfile::tempdir().unwrap();

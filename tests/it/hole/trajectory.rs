@@ -99,7 +99,7 @@ fn position_uncertainty_agrees_with_monte_carlo() {
 
 /// Minimum curvature against wellpathpy over a 2 km hole with a vertical top, azimuths
 /// crossing North, a straight tangent and a drop: every station within 1 mm (the two agree
-/// to rounding; 1 mm is the bar), dogleg severities within 1e-6 °/30 m.
+/// to rounding; 1 mm is the bar), dogleg severities within 1e-6 °/30 m.
 #[test]
 fn minimum_curvature_matches_wellpathpy_over_2_km() {
     let Some(py) = python("wellpathpy") else { return };

@@ -214,7 +214,7 @@ fn bytes_read_by(pid: nix::unistd::Pid) -> u64 {
         .unwrap_or_else(|| panic!("no rchar in /proc/{pid}/io: {io}"))
 }
 
-/// Fault 4: a restart costs a bounded read whatever the journal's size. Behind a gibibyte of
+/// A restart costs a bounded read whatever the journal's size. Behind a gibibyte of
 /// history (sparse: one over-long line the reader skips) a run is opened and two stations
 /// taken; after a crash the daemon reads its hole index and the journal's tail, not the
 /// gibibyte (measured by the kernel), and still has the run, its stations and their order.

@@ -297,7 +297,7 @@ fn no_solution_field_has_the_name_of_a_record_field() {
     for key in optional.into_iter().chain(["target_met"]) {
         own.insert(key.into(), Value::Null);
     }
-    // The station and hole-angle blocks (issue 9) are the record's own fields too.
+    // The station and hole-angle blocks (the borehole workflow's) are the record's own fields too.
     let full = record(1);
     for block in [
         serde_json::to_value(full.station.as_ref().unwrap()).unwrap(),
@@ -399,7 +399,7 @@ fn a_journal_of_the_previous_release_reads_every_field() {
         assert_eq!(record.record_version, 1);
         let mut again = json(record);
         assert_eq!(again.as_object_mut().unwrap().remove("record_version"), Some(1.into()));
-        // Added since (issue 10): the weak-observability flag of a solution, `false` here.
+        // Added since: the weak-observability flag of a solution, `false` here.
         if original.get("s").is_some() {
             let flag = again.as_object_mut().unwrap().remove("weakly_observable");
             assert_eq!(flag, Some(false.into()));

@@ -1,5 +1,5 @@
 //! Drift-robust surveys end to end at solver level: captures synthesised by the simulator's
-//! sensor model with the drift profile of issue 10, solved by the white 4-position solver
+//! sensor model with a navigation-grade drift profile, solved by the white 4-position solver
 //! (before) and by the generalised least squares with the datasheet's covariance and three
 //! drift rates on the mirrored 8-position sequence (after); the Fisher bound figures; the
 //! horizontal tool axis.
@@ -22,7 +22,7 @@ const SAMPLE_RATE_HZ: f64 = 5.0;
 const SETTLE_S: f64 = 2.0;
 const TRAVEL_PER_90_S: f64 = 1.5;
 
-/// The issue's drift profile on a simulator at `attitude_deg` (roll, pitch, yaw) and latitude:
+/// The drift profile (nav FOG, drifting bias) on a simulator at `attitude_deg` (roll, pitch, yaw) and latitude:
 /// bias instability 0.05 °/h (τ 300 s), rate random walk 0.01 °/h/√h, temperature coefficient
 /// 0.02 °/h/°C with the sonde warming from 25 °C towards a 45 °C hole (τ 900 s), linear drift
 /// 0.5 °/h/h; the paper's accelerometer.
@@ -61,7 +61,7 @@ pub fn survey(positions: &[u8], dwell_s: f64) -> Survey {
 pub const FOUR: [u8; 4] = [0, 1, 2, 3];
 pub const MIRRORED: [u8; 8] = [0, 1, 2, 3, 3, 2, 1, 0];
 
-/// The white-noise Cramér-Rao heading sigma of a 4 × 20 s survey (the issue's yardstick), °.
+/// The white-noise Cramér-Rao heading sigma of a 4 × 20 s survey (the yardstick the drift model must meet), °.
 pub fn white_bound_deg(sim: &SimConfig) -> f64 {
     let a = &sim.attitude;
     let c =
@@ -189,7 +189,7 @@ fn mirrored_gls_with_drift_meets_the_white_bound_honestly_under_drift() {
 
 #[test]
 fn the_white_four_position_solver_is_overconfident_and_biased_under_drift() {
-    // The "before" of the issue: same profile, the paper's model. Its sigma is the white bound
+    // The "before" of the drift model: same profile, the paper's model. Its sigma is the white bound
     // while drift adds error it does not model: RMS/σ well above 1 and a mean error of several
     // tenths of σ (the deterministic drift and warming). 1000 trials: RMS to ±2.2 %.
     let sim = drift_profile(NAV_ARW_DEG_RT_H, (0.0, 30.0, 30.0), 60.5);
@@ -215,7 +215,7 @@ fn with_the_papers_gyro_the_drift_model_costs_nothing() {
 #[test]
 fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
     // Exactly horizontal tool axis (roll 90°), random azimuth, the paper's noise at 60.5°, an
-    // expected azimuth 10° off as the prior (a well plan). Before issue 10 about 5.7 % of these
+    // expected azimuth 10° off as the prior (a well plan). Before the generalised solver about 5.7 % of these
     // ended in `NotConverged` / `Singular` (114 of 2000 in the accuracy report's setting); now
     // every one has a least-squares answer. Those flagged `weakly_observable` lie near
     // of East-West (40° at most), and their reported heading sigma (from the observed information, or the
@@ -281,7 +281,7 @@ fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
 
 #[test]
 fn mirrored_sequence_makes_linear_drift_free_in_the_fisher_bound() {
-    // Issue 10's figures: nav FOG (ARW 0.002 °/√h), latitude 60.5°, white noise. The 4 × 20 s
+    // The drift figures: nav FOG (ARW 0.002 °/√h), latitude 60.5°, white noise. The 4 × 20 s
     // survey without drift terms and the mirrored 8 × 10 s survey with three drift rates
     // estimated have the same Cramér-Rao heading sigma: 0.147° level, 0.152° at pitch 30°,
     // 0.288° at roll 20° pitch 60° yaw 100°. These need the gyro only: they hold to the third

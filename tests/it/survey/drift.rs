@@ -1,4 +1,4 @@
-//! Drift-robust surveys on the real path (issue 10's evidence): the simulated sonde on a pty at
+//! Drift-robust surveys on the real path (the drift model's evidence): the simulated sonde on a pty at
 //! time-scale max, the daemon's survey through tokio-serial, its journal read back and judged
 //! against the simulator's truth. Per drift profile (nav-grade and the paper's gyro, several
 //! attitudes and latitudes): the paper's white 4 × 20 s survey (before) against the mirrored
@@ -29,7 +29,7 @@ const NAV_ARW_DEG_RT_H: f64 = 0.002;
 const TIME_SCALE: f64 = 2000.0;
 const PAPER_ARW_DEG_RT_H: f64 = 0.037_267_799_624_996_5;
 
-/// A drift profile of the issue on the simulator (time-scale max).
+/// A drift profile on the simulator (time-scale max).
 #[derive(Debug, Clone, Copy)]
 pub struct Profile {
     pub name: &'static str,
@@ -238,7 +238,7 @@ fn table(n: u64) -> Vec<(Profile, f64, Stats, Stats, f64)> {
 }
 
 // CI-sized: 120 surveys per profile after, 40 before (640 real-path surveys). With n surveys the RMS
-// has a relative standard error of 1/√(2n) = 6.5 %, too coarse to test the issue's 15 % band
+// has a relative standard error of 1/√(2n) = 6.5 %, too coarse to test the 15 % band
 // directly (the mirrored survey's expected RMS is its own bound, 1.00-1.10 × the white bound:
 // the bias instability over the longer survey). So the CI test splits the claim in two parts it
 // can each assert firmly: (1) exact, from the Fisher information: the after survey's own bound is
@@ -246,9 +246,9 @@ fn table(n: u64) -> Vec<(Profile, f64, Stats, Stats, f64)> {
 // four profiles (480 surveys, each error in units of its profile's own bound): RMS / bound within
 // ±10 % (3.1 standard errors of 3.2 %), the reported sigma within ±10 % of the RMS (the reported
 // sigma is nearly constant, so again 3.1 standard errors), |mean| under 0.2 bound (the mean's
-// standard error is 0.046 bound: 4.4 of them). The "before" survey must show the issue's
+// standard error is 0.046 bound: 4.4 of them). The "before" survey must show the
 // failure at the nav-grade profile: RMS / reported sigma above 1.3 (expected ≈ 2). The long
-// version below asserts the issue's criteria per profile.
+// version below asserts the accuracy criteria per profile.
 const CI_SURVEYS: u64 = 120;
 
 #[test]
@@ -273,12 +273,12 @@ fn real_path_mirrored_gls_is_accurate_and_honest_under_drift() {
     assert!(mean.abs() < 0.2, "pooled mean {mean:+.3} bound");
 }
 
-// The issue's criteria per profile: 1000 surveys per profile after, 334 before (5336 real-path
+// The accuracy criteria per profile: 1000 surveys per profile after, 334 before (5336 real-path
 // surveys, several minutes): RMS to ±2.2 %, so the 15 % band around the white bound (expected ratio
 // 1.00-1.10) holds by 2.3+ standard errors and the ±10 % honesty check by 4.5.
 #[test]
 #[ignore = "long: 5336 real-path surveys; run with --ignored for the docs/ACCURACY.md table"]
-fn real_path_drift_table_meets_the_issue_criteria_per_profile() {
+fn real_path_drift_table_meets_the_accuracy_criteria_per_profile() {
     for (profile, white, _, after, _) in table(1000) {
         assert!((after.rms_deg / white - 1.0).abs() < 0.15, "{}: {after:?}", profile.name);
         assert!(after.mean_deg.abs() < 0.2 * white, "{}: {after:?}", profile.name);
@@ -320,7 +320,7 @@ fn plan_to_target(profile: &Profile, target_deg: f64) -> serde_json::Value {
     serde_json::from_slice(&out.stdout).unwrap()
 }
 
-// Survey to a target at three nav-grade attitudes and latitudes, the issue's drift profile on a
+// Survey to a target at three nav-grade attitudes and latitudes, the nav-grade drift profile on a
 // sonde soaked at the hole's temperature (the warming's temperature term is not part of `plan`'s
 // model, so a warming sonde would need more cycles than `plan` says: a different test). The
 // target is 3 % above the Cramér-Rao sigma of two cycles, so `plan` says 2 cycles (one cycle's

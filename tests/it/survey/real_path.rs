@@ -115,7 +115,7 @@ fn a_motor_that_never_locks_gives_a_failed_record_with_a_clear_error() {
     assert!(record.solution.is_none());
 }
 
-/// A sonde whose clock stalls mid-survey (fault 6): frames keep coming, device time stops (or
+/// A sonde whose clock stalls mid-survey: frames keep coming, device time stops (or
 /// creeps by 1 µs a sample), and the attempt ends `aborted` by the host-time bound of the
 /// settle or dwell (period / 0.5 + silence timeout), naming the stalled clock, instead of never.
 #[test]
