@@ -579,9 +579,9 @@ pub(crate) mod tests {
 
     #[test]
     fn sequence_and_drift_flags_reach_the_fisher_bound() {
-        // The drift figures: 0.152° at pitch 30 for 4 × 20 s, the same for the mirrored 8 × 10 s with
-        // drift rates; the latter takes three more moves (3 × (1.5 s + 2 s)) and the settling
-        // after its repeated index (2 s).
+        // The drift figures: 0.152° at pitch 30 for 4 × 20 s, the same for the mirrored 8 × 10 s
+        // with drift rates; the latter takes three more moves (3 × (1.5 s + 2 s)) and the
+        // settling after its repeated index (2 s).
         let four = report(|p| p.dwell_s = Some(20.0)).unwrap();
         let mirrored = mirrored_plan(|_| {}).unwrap();
         assert!((four.sigma.heading_deg - 0.152).abs() < 5e-4, "{}", four.sigma.heading_deg);

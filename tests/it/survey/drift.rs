@@ -6,7 +6,7 @@
 //! target heading sigma against `plan`'s predicted minimum.
 //!
 //! Each survey is one `--once` daemon run against a freshly started simulator with its own seed
-//! (`sim::harness::survey_against_simulator`): tens of milliseconds of wall time at 10 Hz.
+//! (`harness::survey_against_simulator`): tens of milliseconds of wall time at 10 Hz.
 
 use northfinder::config::Config;
 use northfinder::harness::survey_against_simulator;
