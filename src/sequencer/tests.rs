@@ -579,32 +579,31 @@ fn a_creeping_device_clock_at_full_speed_ends_the_dwell_by_its_sample_count() {
     assert!(sonde.capture().is_none());
 }
 
-#[test]
-fn a_sonde_streaming_a_little_fast_still_surveys() {
-    // 5 % more samples than asked (a 105 Hz oscillator against a 100 Hz request): under the
-    // cap at every position.
+/// A survey of every position with `count` samples `period_us` of device time apart after
+/// each lock completes with a capture.
+fn assert_surveys_with(count: usize, period_us: u64) {
     let mut sonde = Sonde::new(plan());
     sonde.start();
     for index in 0..4 {
         sonde.lock(index);
-        sonde.samples(index, 105 + 210 + 1, 1.0, 9_524);
+        sonde.samples(index, count, 1.0, period_us);
     }
     assert!(sonde.failure().is_none(), "{:?}", sonde.failure());
     assert!(sonde.capture().is_some());
 }
 
 #[test]
+fn a_sonde_streaming_a_little_fast_still_surveys() {
+    // 5 % more samples than asked (a 105 Hz oscillator against a 100 Hz request): under the
+    // cap at every position.
+    assert_surveys_with(105 + 210 + 1, 9_524);
+}
+
+#[test]
 fn a_device_clock_at_a_fraction_of_the_host_rate_above_the_bound_still_surveys() {
     // 6 ms of device time per 10 ms of host time (0.6 × the host's rate, above the 0.5 the
     // bound allows): slow, but every position completes.
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
-    for index in 0..4 {
-        sonde.lock(index);
-        sonde.samples(index, 520, 1.0, 6_000);
-    }
-    assert!(sonde.failure().is_none(), "{:?}", sonde.failure());
-    assert!(sonde.capture().is_some());
+    assert_surveys_with(520, 6_000);
 }
 
 #[test]

@@ -56,40 +56,17 @@ fn printing_commands_report_an_unwritable_stdout_instead_of_panicking() {
     std::fs::write(&csv, "capture,index,gyro_rad_s,accel_x_m_s2,accel_y_m_s2\n1,0,0,0,9.8\n")
         .unwrap();
     let csv = csv.to_str().unwrap().to_owned();
-    let solve = [
-        "solve",
-        "--input",
-        &csv,
-        "--latitude-deg",
-        "45",
-        "--gyro-sigma-rad-s",
-        "1e-7",
-        "--accel-sigma-m-s2",
-        "1e-4",
-    ];
+    // The site and sensors every solving command is given.
+    let site = ["--latitude-deg", "45", "--gyro-sigma-rad-s", "1e-7", "--accel-sigma-m-s2", "1e-4"];
+    let solve = [&["solve", "--input", &csv][..], &site].concat();
+    let plan = [&["plan"][..], &site].concat();
+    let plan_json = [&["plan", "--json"][..], &site].concat();
     let commands: [&[&str]; 6] = [
         &solve,
         &["ctl", "--socket", &socket, "status"],
         &["ctl", "--socket", &socket, "last"],
-        &[
-            "plan",
-            "--latitude-deg",
-            "45",
-            "--gyro-sigma-rad-s",
-            "1e-7",
-            "--accel-sigma-m-s2",
-            "1e-4",
-        ],
-        &[
-            "plan",
-            "--json",
-            "--latitude-deg",
-            "45",
-            "--gyro-sigma-rad-s",
-            "1e-7",
-            "--accel-sigma-m-s2",
-            "1e-4",
-        ],
+        &plan,
+        &plan_json,
         &["demo", "--dwell-s", "2"],
     ];
     for args in commands {

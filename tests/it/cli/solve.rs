@@ -185,38 +185,12 @@ fn bad_input_and_flags_exit_non_zero_with_a_message() {
         assert!(stderr.contains(expected), "want `{expected}`, got `{stderr}`");
         assert!(!stderr.contains("panicked"));
     }
-    let out = run(
-        &[
-            "solve",
-            "--input",
-            "/nonexistent/x.csv",
-            "--latitude-deg",
-            "0",
-            "--gyro-sigma-rad-s",
-            "1e-6",
-            "--accel-sigma-m-s2",
-            "1e-4",
-        ],
-        None,
-    );
+    // A site and sensors `solve` accepts, so only the flag under test is wrong.
+    let site = ["--latitude-deg", "0", "--gyro-sigma-rad-s", "1e-6", "--accel-sigma-m-s2", "1e-4"];
+    let out = run(&[&["solve", "--input", "/nonexistent/x.csv"][..], &site].concat(), None);
     assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("cannot open /nonexistent/x.csv"));
-    let out = run(
-        &[
-            "solve",
-            "--input",
-            "-",
-            "--latitude-deg",
-            "0",
-            "--gyro-sigma-rad-s",
-            "1e-6",
-            "--accel-sigma-m-s2",
-            "1e-4",
-            "--method",
-            "magic",
-        ],
-        None,
-    );
+    let out = run(&[&["solve", "--input", "-"][..], &site, &["--method", "magic"]].concat(), None);
     assert_eq!(out.status.code(), Some(2), "clap rejects unknown values");
 }
 

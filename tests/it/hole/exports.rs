@@ -239,6 +239,21 @@ fn example_path() -> String {
 
 /// Every format from the command line; the CSV listing parsed back equals the JSON; the
 /// collar + survey pair lands in two files; tie-on flags move the trajectory.
+/// The numeric columns of a station, in the JSON and the CSV alike.
+const STATION_KEYS: [&str; 11] = [
+    "md_m",
+    "inclination_deg",
+    "azimuth_deg",
+    "north_m",
+    "east_m",
+    "tvd_m",
+    "vertical_section_m",
+    "dls_deg_per_30m",
+    "sigma_north_m",
+    "sigma_east_m",
+    "sigma_tvd_m",
+];
+
 #[test]
 fn hole_command_formats() {
     let example = example_path();
@@ -251,19 +266,7 @@ fn hole_command_formats() {
     let json: Value = serde_json::from_str(&run(&["--format", "json"])).unwrap();
     assert_eq!(json["hole_id"].as_str(), Some("DDH-001"));
     let stations = json["stations"].as_array().unwrap();
-    for key in [
-        "md_m",
-        "inclination_deg",
-        "azimuth_deg",
-        "north_m",
-        "east_m",
-        "tvd_m",
-        "vertical_section_m",
-        "dls_deg_per_30m",
-        "sigma_north_m",
-        "sigma_east_m",
-        "sigma_tvd_m",
-    ] {
+    for key in STATION_KEYS {
         assert!(stations.iter().all(|s| s[key].is_f64()), "{key}");
     }
     assert!(stations.iter().all(|s| s["qc"].as_array().unwrap().iter().all(
@@ -280,19 +283,7 @@ fn hole_command_formats() {
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
     assert_eq!(rows.len(), stations.len());
     for (row, s) in rows.iter().zip(stations) {
-        for key in [
-            "md_m",
-            "inclination_deg",
-            "azimuth_deg",
-            "north_m",
-            "east_m",
-            "tvd_m",
-            "vertical_section_m",
-            "dls_deg_per_30m",
-            "sigma_north_m",
-            "sigma_east_m",
-            "sigma_tvd_m",
-        ] {
+        for key in STATION_KEYS {
             let k = header.iter().position(|h| *h == key).unwrap();
             assert_eq!(row[k].parse::<f64>().ok(), s[key].as_f64(), "{key}");
         }

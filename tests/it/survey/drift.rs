@@ -39,33 +39,28 @@ pub struct Profile {
 }
 
 pub const PROFILES: [Profile; 4] = [
-    Profile {
-        name: "nav FOG, pitch 30 yaw 30, 60.5°",
-        arw_deg_rt_h: NAV_ARW_DEG_RT_H,
-        attitude_deg: (0.0, 30.0, 30.0),
-        latitude_deg: 60.5,
-    },
-    Profile {
-        name: "nav FOG, level, 30°",
-        arw_deg_rt_h: NAV_ARW_DEG_RT_H,
-        attitude_deg: (0.0, 0.0, 0.0),
-        latitude_deg: 30.0,
-    },
-    Profile {
-        name: "nav FOG, roll 20 pitch 60 yaw 100, 60.5°",
-        arw_deg_rt_h: NAV_ARW_DEG_RT_H,
-        attitude_deg: (20.0, 60.0, 100.0),
-        latitude_deg: 60.5,
-    },
-    Profile {
-        name: "paper FOG, pitch 30 yaw 30, 60.5°",
-        arw_deg_rt_h: PAPER_ARW_DEG_RT_H,
-        attitude_deg: (0.0, 30.0, 30.0),
-        latitude_deg: 60.5,
-    },
+    Profile::new("nav FOG, pitch 30 yaw 30, 60.5°", NAV_ARW_DEG_RT_H, (0.0, 30.0, 30.0), 60.5),
+    Profile::new("nav FOG, level, 30°", NAV_ARW_DEG_RT_H, (0.0, 0.0, 0.0), 30.0),
+    Profile::new(
+        "nav FOG, roll 20 pitch 60 yaw 100, 60.5°",
+        NAV_ARW_DEG_RT_H,
+        (20.0, 60.0, 100.0),
+        60.5,
+    ),
+    Profile::new("paper FOG, pitch 30 yaw 30, 60.5°", PAPER_ARW_DEG_RT_H, (0.0, 30.0, 30.0), 60.5),
 ];
 
 impl Profile {
+    /// A profile from its name, gyro angle random walk, attitude and latitude.
+    const fn new(
+        name: &'static str,
+        arw_deg_rt_h: f64,
+        attitude_deg: (f64, f64, f64),
+        latitude_deg: f64,
+    ) -> Profile {
+        Profile { name, arw_deg_rt_h, attitude_deg, latitude_deg }
+    }
+
     pub fn sim(&self, seed: u64) -> SimConfig {
         self.sim_at(seed, TIME_SCALE)
     }

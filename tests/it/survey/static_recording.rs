@@ -164,31 +164,29 @@ fn a_cancelled_recording_leaves_a_file_characterize_reads() {
 fn a_shaken_board_or_a_motor_fault_fails_the_recording_clearly() {
     // Shaken: vibration through the whole recording; the stillness check at its end fails it
     // (no re-capture of hours), the file is kept and named.
-    let dir = tempfile::tempdir().unwrap();
-    let shaken = format!(
-        "{NAV_SONDE}[faults.vibration]\nenabled = true\nstart_times_s = [0.0]\nduration_s = 100000.0\n"
+    // A 600 s recording at `index` on a sonde with `faults`, which must fail; its record, and the
+    // directory it was written in (kept while the record's file is looked at).
+    let failed = |faults: &str, seed: u64, index: &str| {
+        let dir = tempfile::tempdir().unwrap();
+        let sim = Sim::start(dir.path(), &format!("{NAV_SONDE}{faults}"), seed);
+        let daemon = start(dir.path(), &sim);
+        let (code, record) = record_static(&daemon, index, "600");
+        assert_eq!(code, Some(4), "{record}");
+        assert_eq!(record["status"], "failed");
+        (record, dir)
+    };
+    let (record, _dir) = failed(
+        "[faults.vibration]\nenabled = true\nstart_times_s = [0.0]\nduration_s = 100000.0\n",
+        33,
+        "1",
     );
-    let sim = Sim::start(dir.path(), &shaken, 33);
-    let daemon = start(dir.path(), &sim);
-    let (code, record) = record_static(&daemon, "1", "600");
-    assert_eq!(code, Some(4), "{record}");
-    assert_eq!(record["status"], "failed");
     let error = record["error"].as_str().unwrap();
     assert!(error.contains("not still at index 1"), "{error}");
     assert!(Path::new(record["static_recording"]["path"].as_str().unwrap()).exists());
-    drop(daemon);
-    drop(sim);
 
     // Motor fault: the board never gets to the position; nothing is recorded.
-    let dir = tempfile::tempdir().unwrap();
-    let faulty = format!(
-        "{NAV_SONDE}[faults.motor]\nenabled = true\nmode = \"fault\"\nfault_after_s = 1.0\n"
-    );
-    let sim = Sim::start(dir.path(), &faulty, 34);
-    let daemon = start(dir.path(), &sim);
-    let (code, record) = record_static(&daemon, "3", "600");
-    assert_eq!(code, Some(4), "{record}");
-    assert_eq!(record["status"], "failed");
+    let (record, _dir) =
+        failed("[faults.motor]\nenabled = true\nmode = \"fault\"\nfault_after_s = 1.0\n", 34, "3");
     assert!(record["error"].as_str().unwrap().contains("motor fault"), "{record}");
     assert_eq!(record["static_recording"]["samples"], 0);
 }
