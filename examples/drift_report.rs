@@ -1,7 +1,7 @@
 //! Drift report: heading error before (the paper's white model, 4 × 20 s) and after
 //! (mirrored 0-1-2-3-3-2-1-0 at 8 × 10 s, the datasheet's covariance, three drift rates
 //! estimated) on captures synthesised sample by sample by the simulator's sensor model, with
-//! the navigation-grade drift profile, at several attitudes and latitudes, for a navigation-grade FOG
+//! the drift profile, at several attitudes and latitudes, for a navigation-grade FOG
 //! and the paper's FOG; beside the white-noise Cramér-Rao bound of a 4 × 20 s survey.
 //!
 //! Run with `cargo run --release --example drift_report` (a few seconds); it prints Markdown.
@@ -22,18 +22,13 @@ const TRIALS: u64 = 2000;
 const RATE_HZ: f64 = 5.0;
 
 fn profile(arw: f64, drift: bool, attitude: (f64, f64, f64), latitude: f64) -> SimConfig {
+    if drift {
+        return synth::drift_profile(arw, attitude, latitude);
+    }
     let mut sim = SimConfig::default();
     (sim.attitude.roll_deg, sim.attitude.pitch_deg, sim.attitude.yaw_deg) = attitude;
     sim.site.latitude_deg = latitude;
     sim.gyro.arw_deg_rt_h = arw;
-    if drift {
-        sim.gyro.bias_instability_dph = 0.05;
-        sim.gyro.bias_random_walk_dph_rt_h = 0.01;
-        sim.gyro.bias_temp_coeff_dph_per_c = 0.02;
-        sim.gyro.bias_drift_dph_per_h = 0.5;
-        sim.temperature.start_c = 25.0;
-        sim.temperature.ambient_c = 45.0;
-    }
     sim
 }
 

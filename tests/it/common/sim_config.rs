@@ -8,7 +8,7 @@ use northfinder::sim::{SimConfig, TimeScale};
 /// Its angle encoder is the default (0.0001°) and the daemon uses the measured board angles.
 /// The solver's weighting models sensor noise only; the encoder's error moves a tilted
 /// accelerometer reading by at most g·δ = 9.8 × 1.7e-6 = 1.7e-5 m/s², 0.06 of the 2.9e-4 m/s²
-/// sigma of a 20 s average, so the real-path 4-sigma checks still judge the daemon, not the encoder.
+/// sigma of a 20 s average, so the real path's 4-sigma checks judge the daemon, not the encoder.
 pub fn sim(roll_deg: f64, pitch_deg: f64, yaw_deg: f64, latitude_deg: f64, seed: u64) -> SimConfig {
     let mut sim = SimConfig { seed, time_scale: TimeScale::Max, ..SimConfig::default() };
     sim.attitude.roll_deg = roll_deg;

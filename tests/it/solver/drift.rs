@@ -5,7 +5,7 @@
 //! horizontal tool axis.
 
 use super::synth::{Survey, capture, heading_error_deg};
-pub use super::synth::{datasheet_of, solver_config};
+pub use super::synth::{datasheet_of, drift_profile, solver_config};
 use northfinder::sim::SimConfig;
 use northfinder::solver::fisher::{self, SurveyTiming};
 use northfinder::solver::gls::SurveyModel;
@@ -22,31 +22,6 @@ const SAMPLE_RATE_HZ: f64 = 5.0;
 const SETTLE_S: f64 = 2.0;
 const TRAVEL_PER_90_S: f64 = 1.5;
 
-/// The drift profile (nav FOG, drifting bias) on a simulator at `attitude_deg` (roll, pitch, yaw) and latitude:
-/// bias instability 0.05 °/h (τ 300 s), rate random walk 0.01 °/h/√h, temperature coefficient
-/// 0.02 °/h/°C with the sonde warming from 25 °C towards a 45 °C hole (τ 900 s), linear drift
-/// 0.5 °/h/h; the paper's accelerometer.
-pub fn drift_profile(
-    arw_deg_rt_h: f64,
-    attitude_deg: (f64, f64, f64),
-    latitude_deg: f64,
-) -> SimConfig {
-    let mut sim = SimConfig::default();
-    sim.attitude.roll_deg = attitude_deg.0;
-    sim.attitude.pitch_deg = attitude_deg.1;
-    sim.attitude.yaw_deg = attitude_deg.2;
-    sim.site.latitude_deg = latitude_deg;
-    sim.gyro.arw_deg_rt_h = arw_deg_rt_h;
-    sim.gyro.bias_instability_dph = 0.05;
-    sim.gyro.bias_instability_correlation_time_s = 300.0;
-    sim.gyro.bias_random_walk_dph_rt_h = 0.01;
-    sim.gyro.bias_temp_coeff_dph_per_c = 0.02;
-    sim.gyro.bias_drift_dph_per_h = 0.5;
-    sim.temperature.start_c = 25.0;
-    sim.temperature.ambient_c = 45.0;
-    sim
-}
-
 pub fn survey(positions: &[u8], dwell_s: f64) -> Survey {
     Survey {
         positions: positions.to_vec(),
@@ -61,7 +36,7 @@ pub fn survey(positions: &[u8], dwell_s: f64) -> Survey {
 pub const FOUR: [u8; 4] = [0, 1, 2, 3];
 pub const MIRRORED: [u8; 8] = [0, 1, 2, 3, 3, 2, 1, 0];
 
-/// The white-noise Cramér-Rao heading sigma of a 4 × 20 s survey (the yardstick the drift model must meet), °.
+/// The white-noise Cramér-Rao heading sigma of a 4 × 20 s survey (the drift model's yardstick), °.
 pub fn white_bound_deg(sim: &SimConfig) -> f64 {
     let a = &sim.attitude;
     let c =
@@ -189,7 +164,7 @@ fn mirrored_gls_with_drift_meets_the_white_bound_honestly_under_drift() {
 
 #[test]
 fn the_white_four_position_solver_is_overconfident_and_biased_under_drift() {
-    // The "before" of the drift model: same profile, the paper's model. Its sigma is the white bound
+    // The "before": same profile, the paper's model. Its sigma is the white bound
     // while drift adds error it does not model: RMS/σ well above 1 and a mean error of several
     // tenths of σ (the deterministic drift and warming). 1000 trials: RMS to ±2.2 %.
     let sim = drift_profile(NAV_ARW_DEG_RT_H, (0.0, 30.0, 30.0), 60.5);
@@ -215,7 +190,7 @@ fn with_the_papers_gyro_the_drift_model_costs_nothing() {
 #[test]
 fn a_horizontal_tool_axis_is_solved_and_flagged_not_refused() {
     // Exactly horizontal tool axis (roll 90°), random azimuth, the paper's noise at 60.5°, an
-    // expected azimuth 10° off as the prior (a well plan). Before the generalised solver about 5.7 % of these
+    // expected azimuth 10° off as the prior (a well plan). Before the GLS about 5.7 % of these
     // ended in `NotConverged` / `Singular` (114 of 2000 in the accuracy report's setting); now
     // every one has a least-squares answer. Those flagged `weakly_observable` lie near
     // of East-West (40° at most), and their reported heading sigma (from the observed information, or the

@@ -16,6 +16,31 @@ use northfinder::solver::{
 };
 use northfinder::units;
 
+/// The drift profile (nav FOG, drifting bias) on a simulator at `attitude_deg` (roll, pitch,
+/// yaw) and latitude: bias instability 0.05 °/h (τ 300 s), rate random walk 0.01 °/h/√h,
+/// temperature coefficient 0.02 °/h/°C with the sonde warming from 25 °C towards a 45 °C hole
+/// (τ 900 s), linear drift 0.5 °/h/h; the paper's accelerometer.
+pub fn drift_profile(
+    arw_deg_rt_h: f64,
+    attitude_deg: (f64, f64, f64),
+    latitude_deg: f64,
+) -> SimConfig {
+    let mut sim = SimConfig::default();
+    sim.attitude.roll_deg = attitude_deg.0;
+    sim.attitude.pitch_deg = attitude_deg.1;
+    sim.attitude.yaw_deg = attitude_deg.2;
+    sim.site.latitude_deg = latitude_deg;
+    sim.gyro.arw_deg_rt_h = arw_deg_rt_h;
+    sim.gyro.bias_instability_dph = 0.05;
+    sim.gyro.bias_instability_correlation_time_s = 300.0;
+    sim.gyro.bias_random_walk_dph_rt_h = 0.01;
+    sim.gyro.bias_temp_coeff_dph_per_c = 0.02;
+    sim.gyro.bias_drift_dph_per_h = 0.5;
+    sim.temperature.start_c = 25.0;
+    sim.temperature.ambient_c = 45.0;
+    sim
+}
+
 /// How the survey is run: positions in order, dwell, settling after a move, motor travel.
 #[derive(Debug, Clone)]
 pub struct Survey {

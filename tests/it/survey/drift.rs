@@ -1,4 +1,4 @@
-//! Drift-robust surveys on the real path (the drift model's evidence): the simulated sonde on a pty at
+//! Drift-robust surveys on the real path (the model's evidence): the simulated sonde on a pty at
 //! time-scale max, the daemon's survey through tokio-serial, its journal read back and judged
 //! against the simulator's truth. Per drift profile (nav-grade and the paper's gyro, several
 //! attitudes and latitudes): the paper's white 4 × 20 s survey (before) against the mirrored

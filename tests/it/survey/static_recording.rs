@@ -52,7 +52,7 @@ fn record_static(daemon: &Daemon, position: &str, duration_s: &str) -> (Option<i
 
 #[test]
 fn a_static_recording_characterizes_to_the_simulators_parameters() {
-    // Why 12 h at 2 Hz: the characterisation's record length (rate random walk needs the hours), and
+    // Why 12 h at 2 Hz: the record length the fit needs (rate random walk needs the hours), and
     // 86 400 samples cross the pty in about two seconds at time scale max (the wall time is the
     // pty path and characterize: seconds, also in debug). The Allan deviation at τ ≥ 0.5 s
     // does not depend on the rate (the simulator's white noise is a density), and 0.5 s … 3 h
