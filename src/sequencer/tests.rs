@@ -61,6 +61,25 @@ impl Sonde {
         }
     }
 
+    /// A sonde on `plan` whose survey has been started.
+    fn started_with(plan: SurveyPlan) -> Self {
+        let mut sonde = Sonde::new(plan);
+        sonde.start();
+        sonde
+    }
+
+    /// A sonde on the default plan whose survey has been started.
+    fn started() -> Self {
+        Sonde::started_with(plan())
+    }
+
+    /// A sonde on the default plan, started, its motor locked at index 0.
+    fn locked_at_0() -> Self {
+        let mut sonde = Sonde::started();
+        sonde.lock(0);
+        sonde
+    }
+
     fn event(&mut self, event: Event) {
         self.seq.handle(event);
         while let Some(action) = self.seq.poll_action() {
@@ -133,8 +152,7 @@ impl Sonde {
 
 #[test]
 fn a_clean_pass_averages_every_position_in_order() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
+    let mut sonde = Sonde::started();
     assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
     for index in 0..4 {
         // Samples while the motor moves are not averaged (they carry another index's truth).
@@ -178,8 +196,7 @@ fn a_clean_pass_averages_every_position_in_order() {
 fn the_dwell_is_measured_in_device_time_not_host_time() {
     // Samples 0.5 s apart in device time (but 10 ms apart in host time): a 2 s dwell holds
     // 4 of them and the 1 s settle discards 2, whatever the host clock did.
-    let mut sonde = Sonde::new(SurveyPlan { min_dwell_samples: 2, ..plan() });
-    sonde.start();
+    let mut sonde = Sonde::started_with(SurveyPlan { min_dwell_samples: 2, ..plan() });
     sonde.lock(0);
     sonde.samples(0, 2, 1.0, 500_000);
     assert!(matches!(sonde.seq.phase(), Phase::Settling { .. }));
@@ -200,8 +217,7 @@ fn the_dwell_is_measured_in_device_time_not_host_time() {
 
 #[test]
 fn a_motor_that_never_locks_times_out_in_host_time() {
-    let mut sonde = Sonde::new(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
-    sonde.start();
+    let mut sonde = Sonde::started_with(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
     let deadline = sonde.host + Duration::from_secs(10);
     let status_poll = sonde.host + Duration::from_secs(5);
     // The sonde keeps streaming (so it is not silent) but never reports the lock.
@@ -228,8 +244,7 @@ fn a_motor_that_never_locks_times_out_in_host_time() {
 
 #[test]
 fn a_lost_lock_report_is_recovered_by_asking_for_the_status() {
-    let mut sonde = Sonde::new(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
-    sonde.start();
+    let mut sonde = Sonde::started_with(SurveyPlan { silence_timeout_s: 30.0, ..plan() });
     // The Locked report was lost on the line: at half the lock timeout the sequencer asks.
     sonde.host += Duration::from_secs(5);
     let now = sonde.host;
@@ -264,16 +279,14 @@ fn a_lost_lock_report_is_recovered_by_asking_for_the_status() {
 
 #[test]
 fn a_lock_at_another_index_is_not_taken_for_ours() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
+    let mut sonde = Sonde::started();
     sonde.lock(2);
     assert_eq!(sonde.seq.phase(), Phase::Moving { slot: 0, index: 0 });
 }
 
 #[test]
 fn a_shaken_dwell_is_recaptured_not_averaged_in() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
+    let mut sonde = Sonde::started();
     sonde.still_position(0);
     sonde.lock(1);
     sonde.samples(1, 100, 1.0, 10_000); // settle
@@ -314,9 +327,7 @@ fn a_shaken_dwell_is_recaptured_not_averaged_in() {
 
 #[test]
 fn a_sonde_that_never_holds_still_fails_the_pass() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
-    sonde.lock(0);
+    let mut sonde = Sonde::locked_at_0();
     // Settle, then 3 shaken dwells (1 + max_dwell_retries = 2) each with its own settle.
     sonde.samples(0, 100, 1.0, 10_000);
     for _ in 0..3 {
@@ -332,9 +343,7 @@ fn a_sonde_that_never_holds_still_fails_the_pass() {
 
 #[test]
 fn sequence_gaps_and_rejected_frames_are_counted() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
-    sonde.lock(0);
+    let mut sonde = Sonde::locked_at_0();
     sonde.samples(0, 150, 1.0, 10_000); // settle, 50 into the dwell
     sonde.next_seq += 3; // 3 frames lost inside the dwell
     sonde.device_us += 30_000;
@@ -384,9 +393,7 @@ fn duplicated_and_stale_samples_are_dropped_and_seq_wraps_cleanly() {
 
 #[test]
 fn silence_is_a_link_loss() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
-    sonde.lock(0);
+    let mut sonde = Sonde::locked_at_0();
     sonde.samples(0, 10, 1.0, 10_000);
     let deadline = sonde.host + Duration::from_secs(3);
     assert_eq!(sonde.seq.poll_timeout(), Some(deadline));
@@ -427,8 +434,7 @@ fn motor_faults_refusals_and_motion_during_a_dwell_fail_the_pass() {
 
 #[test]
 fn cancel_stops_the_stream_and_reports_finished_positions() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
+    let mut sonde = Sonde::started();
     sonde.still_position(0);
     sonde.lock(1);
     sonde.event(Event::Cancel { at: sonde.host });
@@ -520,8 +526,7 @@ fn a_creeping_device_clock_ends_the_dwell_on_a_tick() {
     // 5.6 hours; its bound is 2/0.5 + 3 = 7 s of host time from its first sample. The plan
     // asks for 1 kHz, so the 700 samples of those 7 s stay under the dwell's sample cap
     // (2 × 2000 + 4) and the host-time bound is what ends it.
-    let mut sonde = Sonde::new(SurveyPlan { sample_rate_hz: 1000, ..plan() });
-    sonde.start();
+    let mut sonde = Sonde::started_with(SurveyPlan { sample_rate_hz: 1000, ..plan() });
     sonde.lock(0);
     sonde.samples(0, 101, 1.0, 10_000);
     assert!(matches!(sonde.seq.phase(), Phase::Dwelling { .. }));
@@ -582,8 +587,7 @@ fn a_creeping_device_clock_at_full_speed_ends_the_dwell_by_its_sample_count() {
 /// A survey of every position with `count` samples `period_us` of device time apart after
 /// each lock completes with a capture.
 fn assert_surveys_with(count: usize, period_us: u64) {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
+    let mut sonde = Sonde::started();
     for index in 0..4 {
         sonde.lock(index);
         sonde.samples(index, count, 1.0, period_us);
@@ -626,9 +630,7 @@ fn a_device_time_near_u64_max_is_an_error_not_a_wrap() {
 
 #[test]
 fn a_stream_of_duplicate_sequence_numbers_is_named_not_called_silence() {
-    let mut sonde = Sonde::new(plan());
-    sonde.start();
-    sonde.lock(0);
+    let mut sonde = Sonde::locked_at_0();
     sonde.samples(0, 10, 1.0, 10_000);
     let last_used = sonde.host;
     let seq = sonde.next_seq.wrapping_sub(1);
