@@ -12,14 +12,17 @@ use northfinder::journal::Status;
 use serde_json::Value;
 
 use crate::common::daemon::{
-    Daemon, FAST_SURVEY, Sim, daemon_config, events_until_end, queue_survey,
+    Daemon, FAST_SURVEY, Sim, TEN_X, daemon_config, events_until_end, queue_survey,
 };
 use crate::common::{BIN, HANG_S, wait_for};
 
 #[test]
 fn watch_streams_every_step_of_a_survey_and_agrees_with_the_journal() {
     let dir = tempfile::tempdir().unwrap();
-    let sim = Sim::start(dir.path(), "", 11);
+    // Paced at 10×: at full speed a survey's ~350 events come within milliseconds, and a test
+    // thread on a loaded machine can fall the hub's 256 events behind and lose some (the
+    // daemon is right to drop them for a slow watcher; this test is about their order).
+    let sim = Sim::start_at(dir.path(), TEN_X, "", 11);
     let daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
     let mut watch = client::watch(&daemon.socket, Some(Duration::from_secs(HANG_S))).unwrap();
     // A second subscriber through the binary, into a pipe: JSON lines.
