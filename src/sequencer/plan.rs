@@ -149,9 +149,13 @@ impl SurveyPlan {
     /// microsecond a sample) fits millions of samples into a dwell, and their average would be
     /// taken over a fraction of the time the solver's noise model assumes.
     pub(crate) fn max_dwell_samples(&self) -> u64 {
-        let expected = self.dwell_s * f64::from(self.sample_rate_hz);
         // Saturating float-to-int: an absurdly long dwell gets no cap rather than a wrap.
-        (expected / CLOCK_STALL_RATE).ceil() as u64 + MAX_DWELL_SAMPLES_SLACK
+        (self.dwell_samples() / CLOCK_STALL_RATE).ceil() as u64 + MAX_DWELL_SAMPLES_SLACK
+    }
+
+    /// Samples a dwell holds at the requested rate.
+    pub(crate) fn dwell_samples(&self) -> f64 {
+        self.dwell_s * f64::from(self.sample_rate_hz)
     }
 }
 
