@@ -260,15 +260,7 @@ pub(crate) fn save(journal: &Path, book: &HoleBook) -> Result<(), IndexWriteErro
     let mut temporary = path.as_os_str().to_owned();
     temporary.push(".tmp");
     let temporary = PathBuf::from(temporary);
-    let mut out = OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(true)
-        .mode(JOURNAL_FILE_MODE)
-        // Never follow a link planted there, never block on a FIFO.
-        .custom_flags(nix::libc::O_NOFOLLOW | nix::libc::O_NONBLOCK)
-        .open(&temporary)
-        .map_err(write_error)?;
+    let mut out = create_temporary(&temporary).map_err(write_error)?;
     out.write_all(&text).and_then(|()| out.sync_all()).map_err(write_error)?;
     std::fs::rename(&temporary, &path).map_err(write_error)?;
     if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -277,6 +269,28 @@ pub(crate) fn save(journal: &Path, book: &HoleBook) -> Result<(), IndexWriteErro
         let _ = File::open(dir).and_then(|d| d.sync_all());
     }
     Ok(())
+}
+
+/// Creates the index's temporary file afresh. Whatever is left there (a crash's torn file, a
+/// FIFO, a link) is unlinked, never opened: opening a FIFO fails or blocks, a link leads
+/// elsewhere. Exclusive creation then makes the file ours; a second loss of the race fails.
+fn create_temporary(temporary: &Path) -> std::io::Result<File> {
+    let create = || {
+        OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .mode(JOURNAL_FILE_MODE)
+            // O_EXCL already refuses anything there, a link included; these say so twice.
+            .custom_flags(nix::libc::O_NOFOLLOW | nix::libc::O_NONBLOCK)
+            .open(temporary)
+    };
+    match create() {
+        Err(err) if err.kind() == std::io::ErrorKind::AlreadyExists => {
+            std::fs::remove_file(temporary)?;
+            create()
+        }
+        created => created,
+    }
 }
 
 #[cfg(test)]
@@ -376,6 +390,34 @@ mod tests {
         let names: Vec<_> =
             std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
         assert_eq!(names.len(), 2, "journal and index only, no temporary left: {names:?}");
+    }
+
+    /// A temporary left where the index is written (a crash, or a FIFO or link put there) is
+    /// replaced, never opened: a FIFO made every rewrite fail, on every record, for good.
+    #[test]
+    fn a_stale_temporary_of_any_kind_does_not_stop_the_index_being_written() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, _) = journal_with_run(dir.path(), 0, &[10.0]);
+        let mut temporary = index_path(&path).into_os_string();
+        temporary.push(".tmp");
+        let temporary = PathBuf::from(temporary);
+        let target = dir.path().join("elsewhere");
+        std::fs::write(&target, "precious").unwrap();
+        let plant: [(&str, &dyn Fn(&Path)); 3] = [
+            ("a FIFO", &|p| nix::unistd::mkfifo(p, nix::sys::stat::Mode::S_IRWXU).unwrap()),
+            ("a torn file", &|p| std::fs::write(p, "{\"index_ver").unwrap()),
+            ("a symlink", &|p| std::os::unix::fs::symlink(&target, p).unwrap()),
+        ];
+        for (kind, plant) in plant {
+            plant(&temporary);
+            save(&path, &whole(&path)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            let indexed = load(&path).unwrap();
+            assert!(matches!(indexed.source, BookSource::Index { later_lines: 0 }), "{kind}");
+            assert_eq!(indexed.book.open().unwrap().depths_m, [10.0], "{kind}");
+            assert!(std::fs::symlink_metadata(&temporary).is_err(), "{kind}: temporary left");
+            std::fs::remove_file(index_path(&path)).unwrap();
+        }
+        assert_eq!(std::fs::read_to_string(&target).unwrap(), "precious", "the link's target");
     }
 
     /// A journal of a gibibyte (sparse) starts as one of a kilobyte: the index and its window.
