@@ -403,13 +403,12 @@ mod tests {
         let temporary = PathBuf::from(temporary);
         let target = dir.path().join("elsewhere");
         std::fs::write(&target, "precious").unwrap();
-        let plant: [(&str, &dyn Fn(&Path)); 3] = [
-            ("a FIFO", &|p| nix::unistd::mkfifo(p, nix::sys::stat::Mode::S_IRWXU).unwrap()),
-            ("a torn file", &|p| std::fs::write(p, "{\"index_ver").unwrap()),
-            ("a symlink", &|p| std::os::unix::fs::symlink(&target, p).unwrap()),
-        ];
-        for (kind, plant) in plant {
-            plant(&temporary);
+        for kind in ["a FIFO", "a torn file", "a symlink"] {
+            match kind {
+                "a FIFO" => nix::unistd::mkfifo(&temporary, nix::sys::stat::Mode::S_IRWXU).unwrap(),
+                "a torn file" => std::fs::write(&temporary, "{\"index_ver").unwrap(),
+                _ => std::os::unix::fs::symlink(&target, &temporary).unwrap(),
+            }
             save(&path, &whole(&path)).unwrap_or_else(|e| panic!("{kind}: {e}"));
             let indexed = load(&path).unwrap();
             assert!(matches!(indexed.source, BookSource::Index { later_lines: 0 }), "{kind}");
