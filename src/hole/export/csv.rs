@@ -1,14 +1,45 @@
 //! The CSV station listing: one row per station of every run, every computed column, values
 //! in Rust's shortest round-trip format (so a reader gets back exactly the computed numbers).
 
-use std::fmt::Write;
-
-use super::ExportOptions;
+use super::{Column, ExportOptions, Row};
+use crate::hole::angles::dip_deg;
 use crate::hole::qc::worst;
 use crate::hole::survey::HoleSurvey;
 
-/// The header of the listing.
-pub(crate) const HEADER: &str = "hole_id,run_id,direction,md_m,inclination_deg,azimuth_deg,azimuth_defined,grid_azimuth_deg,dip_deg,toolface_deg,north_m,east_m,tvd_m,vertical_section_m,closure_distance_m,closure_direction_deg,dogleg_deg,dls_deg_per_30m,sigma_inclination_deg,sigma_azimuth_deg,sigma_north_m,sigma_east_m,sigma_tvd_m,ellipse_semi_major_m,ellipse_semi_minor_m,ellipse_major_azimuth_deg,qc";
+/// The listing's columns, in order.
+const COLUMNS: [Column; 27] = [
+    ("hole_id", |r| field(&r.survey.hole.id)),
+    ("run_id", |r| field(&r.run.id)),
+    ("direction", |r| r.run.direction.to_string()),
+    ("md_m", |r| r.st.trajectory.md_m.to_string()),
+    ("inclination_deg", |r| r.st.trajectory.inclination_deg.to_string()),
+    ("azimuth_deg", |r| r.st.trajectory.azimuth_deg.to_string()),
+    ("azimuth_defined", |r| r.st.trajectory.azimuth_defined.to_string()),
+    ("grid_azimuth_deg", |r| optional(r.st.trajectory.grid_azimuth_deg)),
+    ("dip_deg", |r| dip_deg(r.st.trajectory.inclination_deg).to_string()),
+    ("toolface_deg", |r| optional(r.st.trajectory.toolface_deg)),
+    ("north_m", |r| r.st.trajectory.north_m.to_string()),
+    ("east_m", |r| r.st.trajectory.east_m.to_string()),
+    ("tvd_m", |r| r.st.trajectory.tvd_m.to_string()),
+    ("vertical_section_m", |r| r.st.trajectory.vertical_section_m.to_string()),
+    ("closure_distance_m", |r| r.st.trajectory.closure_distance_m.to_string()),
+    ("closure_direction_deg", |r| r.st.trajectory.closure_direction_deg.to_string()),
+    ("dogleg_deg", |r| r.st.trajectory.dogleg_deg.to_string()),
+    ("dls_deg_per_30m", |r| r.st.trajectory.dls_deg_per_30m.to_string()),
+    ("sigma_inclination_deg", |r| r.st.station.sigma_inclination_deg().to_string()),
+    ("sigma_azimuth_deg", |r| r.st.station.sigma_azimuth_deg().to_string()),
+    ("sigma_north_m", |r| r.st.uncertainty.sigma_north_m.to_string()),
+    ("sigma_east_m", |r| r.st.uncertainty.sigma_east_m.to_string()),
+    ("sigma_tvd_m", |r| r.st.uncertainty.sigma_tvd_m.to_string()),
+    ("ellipse_semi_major_m", |r| r.st.uncertainty.ellipse.semi_major_m.to_string()),
+    ("ellipse_semi_minor_m", |r| r.st.uncertainty.ellipse.semi_minor_m.to_string()),
+    ("ellipse_major_azimuth_deg", |r| r.st.uncertainty.ellipse.major_azimuth_deg.to_string()),
+    ("qc", |r| worst(&r.st.qc).as_str().to_string()),
+];
+
+/// The column appended on request.
+const DLS_PER_100FT: Column =
+    ("dls_deg_per_100ft", |r| r.st.trajectory.dls_deg_per_100ft().to_string());
 
 /// Quotes a text field when it needs it (RFC 4180).
 pub(crate) fn field(text: &str) -> String {
@@ -25,46 +56,15 @@ fn optional(v: Option<f64>) -> String {
 
 /// The listing as CSV text (a `dls_deg_per_100ft` column is appended on request).
 pub fn station_listing(s: &HoleSurvey, options: &ExportOptions) -> String {
+    let columns: Vec<&Column> =
+        COLUMNS.iter().chain(options.dls_per_100ft.then_some(&DLS_PER_100FT)).collect();
     let mut out = String::with_capacity(400 * (super::station_count(s) + 1));
-    out.push_str(HEADER);
-    out.push_str(if options.dls_per_100ft { ",dls_deg_per_100ft\n" } else { "\n" });
-    let hole = field(&s.hole.id);
-    for (run, st) in s.all_stations() {
-        let r = &st.trajectory;
-        let u = &st.uncertainty;
-        let _ = write!(
-            out,
-            "{hole},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},{}",
-            field(&run.id),
-            run.direction,
-            r.md_m,
-            r.inclination_deg,
-            r.azimuth_deg,
-            r.azimuth_defined,
-            optional(r.grid_azimuth_deg),
-            crate::hole::angles::dip_deg(r.inclination_deg),
-            optional(r.toolface_deg),
-            r.north_m,
-            r.east_m,
-            r.tvd_m,
-            r.vertical_section_m,
-            r.closure_distance_m,
-            r.closure_direction_deg,
-            r.dogleg_deg,
-            r.dls_deg_per_30m,
-            st.station.sigma_inclination_deg(),
-            st.station.sigma_azimuth_deg(),
-            u.sigma_north_m,
-            u.sigma_east_m,
-            u.sigma_tvd_m,
-            u.ellipse.semi_major_m,
-            u.ellipse.semi_minor_m,
-            u.ellipse.major_azimuth_deg,
-            worst(&st.qc).as_str()
-        );
-        if options.dls_per_100ft {
-            let _ = write!(out, ",{}", r.dls_deg_per_100ft());
-        }
+    let header: Vec<&str> = columns.iter().map(|c| c.0).collect();
+    out.push_str(&header.join(","));
+    out.push('\n');
+    for row in Row::all(s, options) {
+        let cells: Vec<String> = columns.iter().map(|c| (c.1)(&row)).collect();
+        out.push_str(&cells.join(","));
         out.push('\n');
     }
     out

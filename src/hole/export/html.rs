@@ -5,7 +5,8 @@
 use std::fmt::Write;
 
 use super::markup::html as escape;
-use super::{ExportOptions, plots};
+use super::{Column, ExportOptions, Row, header, plots};
+use crate::hole::angles::dip_deg;
 use crate::hole::qc::{QcResult, worst};
 use crate::hole::survey::HoleSurvey;
 
@@ -23,6 +24,27 @@ d.id='js-error';d.textContent='script error: '+e.message;document.documentElemen
 const SCRIPT: &str = "<script>document.getElementById('flagged').addEventListener('change',function(e){\
 document.body.classList.toggle('flagged-only',e.target.checked);});\
 document.body.setAttribute('data-report-ready','yes');</script>";
+
+/// The station table's numeric columns, between the run and the QC verdict.
+const STATION_COLUMNS: [Column; 14] = [
+    ("MD m", |r| format!("{:.2}", r.st.trajectory.md_m)),
+    ("incl °", |r| format!("{:.3}", r.st.trajectory.inclination_deg)),
+    ("azi °", |r| {
+        let t = &r.st.trajectory;
+        if t.azimuth_defined { format!("{:.3}", t.azimuth_deg) } else { "—".into() }
+    }),
+    ("dip °", |r| format!("{:.3}", dip_deg(r.st.trajectory.inclination_deg))),
+    ("north m", |r| format!("{:.3}", r.st.trajectory.north_m)),
+    ("east m", |r| format!("{:.3}", r.st.trajectory.east_m)),
+    ("TVD m", |r| format!("{:.3}", r.st.trajectory.tvd_m)),
+    ("VS m", |r| format!("{:.3}", r.st.trajectory.vertical_section_m)),
+    ("DLS {dls}", |r| format!("{:.2}", r.dls())),
+    ("σ incl °", |r| format!("{:.3}", r.st.station.sigma_inclination_deg())),
+    ("σ azi °", |r| format!("{:.3}", r.st.station.sigma_azimuth_deg())),
+    ("σN m", |r| format!("{:.3}", r.st.uncertainty.sigma_north_m)),
+    ("σE m", |r| format!("{:.3}", r.st.uncertainty.sigma_east_m)),
+    ("σTVD m", |r| format!("{:.3}", r.st.uncertainty.sigma_tvd_m)),
+];
 
 fn row(out: &mut String, name: &str, value: &str) {
     let _ = writeln!(
@@ -136,14 +158,13 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
     out.push_str("</div>\n");
 
     let dls_unit = if options.dls_per_100ft { "°/100 ft" } else { "°/30 m" };
-    let _ = writeln!(
-        out,
-        "<h2>Stations</h2>\n<table class=\"stations\"><tr><th class=\"l\">run</th><th>MD m</th><th>incl °</th><th>azi °</th><th>dip °</th>\
-<th>north m</th><th>east m</th><th>TVD m</th><th>VS m</th><th>DLS {dls_unit}</th><th>σ incl °</th><th>σ azi °</th><th>σN m</th><th>σE m</th><th>σTVD m</th><th class=\"l\">QC</th></tr>"
-    );
-    for ((run, st), verdict) in s.all_stations().zip(&verdicts) {
-        let r = &st.trajectory;
-        let u = &st.uncertainty;
+    out.push_str("<h2>Stations</h2>\n<table class=\"stations\"><tr><th class=\"l\">run</th>");
+    for column in &STATION_COLUMNS {
+        let _ = write!(out, "<th>{}</th>", header(column, dls_unit));
+    }
+    out.push_str("<th class=\"l\">QC</th></tr>\n");
+    for (row, verdict) in Row::all(s, options).zip(&verdicts) {
+        let st = row.st;
         let flagged: Vec<String> = st
             .qc
             .iter()
@@ -158,33 +179,21 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
                 )
             })
             .collect();
-        let azimuth =
-            if r.azimuth_defined { format!("{:.3}", r.azimuth_deg) } else { "—".into() };
-        let dls = if options.dls_per_100ft { r.dls_deg_per_100ft() } else { r.dls_deg_per_30m };
-        let _ = writeln!(
+        let _ = write!(
             out,
-            "<tr class=\"{}\"><td class=\"l\">{}</td><td>{:.2}</td><td>{:.3}</td><td>{azimuth}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.2}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td>{:.3}</td><td class=\"l qc\">{}</td></tr>",
+            "<tr class=\"{}\"><td class=\"l\">{}</td>",
             verdict.as_str(),
-            escape(&run.id),
-            r.md_m,
-            r.inclination_deg,
-            crate::hole::angles::dip_deg(r.inclination_deg),
-            r.north_m,
-            r.east_m,
-            r.tvd_m,
-            r.vertical_section_m,
-            dls,
-            st.station.sigma_inclination_deg(),
-            st.station.sigma_azimuth_deg(),
-            u.sigma_north_m,
-            u.sigma_east_m,
-            u.sigma_tvd_m,
-            if flagged.is_empty() {
-                format!("pass ({} checks)", st.qc.len())
-            } else {
-                flagged.join("; ")
-            }
+            escape(&row.run.id)
         );
+        for column in &STATION_COLUMNS {
+            let _ = write!(out, "<td>{}</td>", (column.1)(&row));
+        }
+        let qc = if flagged.is_empty() {
+            format!("pass ({} checks)", st.qc.len())
+        } else {
+            flagged.join("; ")
+        };
+        let _ = writeln!(out, "<td class=\"l qc\">{qc}</td></tr>");
     }
     out.push_str("</table>\n");
     out.push_str(SCRIPT);

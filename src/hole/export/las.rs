@@ -6,25 +6,34 @@
 use std::fmt::Write;
 
 use super::ExportOptions;
-use crate::hole::survey::HoleSurvey;
+use crate::hole::angles::dip_deg;
+use crate::hole::survey::{HoleSurvey, SurveyStation};
 
 /// The null value of the file.
-pub(crate) const NULL: f64 = -999.25;
+const NULL: f64 = -999.25;
 
-/// The curves, in column order: mnemonic, unit, description.
-pub(crate) const CURVES: [(&str, &str, &str); 12] = [
-    ("DEPT", "M", "Measured depth"),
-    ("INCL", "DEG", "Hole inclination (0 = vertically down)"),
-    ("AZIM", "DEG", "Hole azimuth from true north"),
-    ("DIP", "DEG", "Mining dip (inclination - 90)"),
-    ("TVD", "M", "True vertical depth"),
-    ("NORTH", "M", "North displacement"),
-    ("EAST", "M", "East displacement"),
-    ("VSEC", "M", "Vertical section"),
-    ("DLS", "DEG/30M", "Dogleg severity"),
-    ("SDINC", "DEG", "1-sigma hole inclination"),
-    ("SDAZI", "DEG", "1-sigma hole azimuth"),
-    ("SDHOR", "M", "1-sigma horizontal ellipse semi-major axis"),
+/// A curve: mnemonic, unit, description, and its value at a station.
+type Curve = (&'static str, &'static str, &'static str, fn(&SurveyStation) -> f64);
+
+/// The curves, in column order.
+const CURVES: [Curve; 12] = [
+    ("DEPT", "M", "Measured depth", |st| st.trajectory.md_m),
+    ("INCL", "DEG", "Hole inclination (0 = vertically down)", |st| st.trajectory.inclination_deg),
+    ("AZIM", "DEG", "Hole azimuth from true north", |st| {
+        let r = &st.trajectory;
+        if r.azimuth_defined { r.azimuth_deg } else { NULL }
+    }),
+    ("DIP", "DEG", "Mining dip (inclination - 90)", |st| dip_deg(st.trajectory.inclination_deg)),
+    ("TVD", "M", "True vertical depth", |st| st.trajectory.tvd_m),
+    ("NORTH", "M", "North displacement", |st| st.trajectory.north_m),
+    ("EAST", "M", "East displacement", |st| st.trajectory.east_m),
+    ("VSEC", "M", "Vertical section", |st| st.trajectory.vertical_section_m),
+    ("DLS", "DEG/30M", "Dogleg severity", |st| st.trajectory.dls_deg_per_30m),
+    ("SDINC", "DEG", "1-sigma hole inclination", |st| st.station.sigma_inclination_deg()),
+    ("SDAZI", "DEG", "1-sigma hole azimuth", |st| st.station.sigma_azimuth_deg()),
+    ("SDHOR", "M", "1-sigma horizontal ellipse semi-major axis", |st| {
+        st.uncertainty.ellipse.semi_major_m
+    }),
 ];
 
 /// LAS header values may not contain the section separators.
@@ -41,20 +50,7 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
         if rows.last().is_some_and(|last: &[f64; 12]| r.md_m <= last[0]) {
             continue;
         }
-        rows.push([
-            r.md_m,
-            r.inclination_deg,
-            if r.azimuth_defined { r.azimuth_deg } else { NULL },
-            crate::hole::angles::dip_deg(r.inclination_deg),
-            r.tvd_m,
-            r.north_m,
-            r.east_m,
-            r.vertical_section_m,
-            r.dls_deg_per_30m,
-            st.station.sigma_inclination_deg(),
-            st.station.sigma_azimuth_deg(),
-            st.uncertainty.ellipse.semi_major_m,
-        ]);
+        rows.push(CURVES.map(|curve| (curve.3)(st)));
     }
     let start = rows.first().map_or(0.0, |r| r[0]);
     let stop = rows.last().map_or(0.0, |r| r[0]);
@@ -85,7 +81,7 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
     let _ = writeln!(out, " DATE.       {date} : DATE");
     out.push_str(" UWI .       : UNIQUE WELL ID\n");
     out.push_str("~CURVE INFORMATION\n");
-    for (mnemonic, unit, description) in CURVES {
+    for (mnemonic, unit, description, _) in CURVES {
         let _ = writeln!(out, " {mnemonic:<5}.{unit:<8} : {description}");
     }
     out.push_str("~PARAMETER INFORMATION\n");

@@ -14,7 +14,7 @@ mod plots;
 pub mod table;
 pub mod witsml;
 
-use super::survey::HoleSurvey;
+use super::survey::{HoleSurvey, RunSurvey, SurveyStation};
 
 /// What the header of a report says about where the numbers came from (any of it may be
 /// unknown; the caller supplies the date, these functions read no clock).
@@ -48,6 +48,40 @@ pub struct ExportOptions {
 /// Number of stations of a survey over all runs.
 pub(crate) fn station_count(s: &HoleSurvey) -> usize {
     s.runs.iter().map(|r| r.stations.len()).sum()
+}
+
+/// One station as a column of a station listing reads it: each listing format names its
+/// columns once, header beside the cell, in a table of `(header, fn(&Row) -> cell)`.
+pub(crate) struct Row<'a> {
+    pub(crate) survey: &'a HoleSurvey,
+    pub(crate) run: &'a RunSurvey,
+    pub(crate) st: &'a SurveyStation,
+    pub(crate) options: &'a ExportOptions,
+}
+
+impl Row<'_> {
+    /// Every station of every run, in listing order.
+    pub(crate) fn all<'a>(
+        survey: &'a HoleSurvey,
+        options: &'a ExportOptions,
+    ) -> impl Iterator<Item = Row<'a>> {
+        survey.all_stations().map(move |(run, st)| Row { survey, run, st, options })
+    }
+
+    /// Dogleg severity in the unit the options ask for (°/30 m, or °/100 ft).
+    pub(crate) fn dls(&self) -> f64 {
+        let r = &self.st.trajectory;
+        if self.options.dls_per_100ft { r.dls_deg_per_100ft() } else { r.dls_deg_per_30m }
+    }
+}
+
+/// A column of a station listing: its header (`{dls}` stands for the unit of dogleg
+/// severity in force) and how a row's cell is written.
+pub(crate) type Column = (&'static str, fn(&Row) -> String);
+
+/// A column's header with the unit of dogleg severity in force.
+pub(crate) fn header(column: &Column, dls_unit: &str) -> String {
+    column.0.replace("{dls}", dls_unit)
 }
 
 /// An export format (`northfinder hole --format`).

@@ -2,7 +2,10 @@
 //! 2-sigma horizontal ellipses, vertical section, inclination and azimuth against depth with
 //! ±2σ bars (runs overlaid), and S per station against its threshold.
 
+use std::ops::Range;
+
 use plotters::coord::Shift;
+use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
 use crate::hole::angles::wrap_180;
@@ -19,6 +22,7 @@ const COLOURS: [RGBColor; 5] = [
 ];
 
 type Area<'a> = DrawingArea<SVGBackend<'a>, Shift>;
+type Chart<'a, 'b> = ChartContext<'a, SVGBackend<'b>, Cartesian2d<RangedCoordf64, RangedCoordf64>>;
 type Failure = Box<dyn std::error::Error>;
 
 fn colour(k: usize) -> RGBColor {
@@ -41,6 +45,34 @@ fn bounds(values: impl Iterator<Item = f64>) -> (f64, f64) {
     }
     let pad = ((hi - lo) * 0.05).max(1e-9);
     if hi - lo < 1e-6 { (lo - 1.0, hi + 1.0) } else { (lo - pad, hi + pad) }
+}
+
+/// A chart in the report's one look: its caption, margins, and the mesh with both axes named.
+fn chart<'a, 'b>(
+    root: &'a Area<'b>,
+    caption: &str,
+    (x, y): (Range<f64>, Range<f64>),
+    (x_desc, y_desc): (&str, &str),
+) -> Result<Chart<'a, 'b>, Failure> {
+    let mut chart = ChartBuilder::on(root)
+        .caption(caption, ("sans-serif", 18))
+        .margin(12)
+        .x_label_area_size(36)
+        .y_label_area_size(60)
+        .build_cartesian_2d(x, y)?;
+    chart.configure_mesh().x_desc(x_desc).y_desc(y_desc).draw()?;
+    Ok(chart)
+}
+
+/// The legend's key for a run drawn as a line.
+fn line_key(c: RGBColor) -> impl Fn((i32, i32)) -> PathElement<(i32, i32)> {
+    move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
+}
+
+/// The legend of the runs, drawn last so that it lies over the series.
+fn legend<'a, 'b: 'a>(chart: &mut Chart<'a, 'b>) -> Result<(), Failure> {
+    chart.configure_series_labels().background_style(WHITE.mix(0.8)).border_style(BLACK).draw()?;
+    Ok(())
 }
 
 /// Draws with `draw` into a fresh SVG string; a failure becomes a visible note.
@@ -78,20 +110,20 @@ pub(super) fn plan_view(s: &HoleSurvey) -> String {
             let grow = (we / aspect - wn) / 2.0;
             (n0, n1) = (n0 - grow, n1 + grow);
         }
-        let mut chart = ChartBuilder::on(root)
-            .caption("Plan view (2σ horizontal ellipses)", ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d(e0..e1, n0..n1)?;
-        chart.configure_mesh().x_desc("east (m)").y_desc("north (m)").draw()?;
+        let mut chart = chart(
+            root,
+            "Plan view (2σ horizontal ellipses)",
+            (e0..e1, n0..n1),
+            ("east (m)", "north (m)"),
+        )?;
         for (k, run) in s.runs.iter().enumerate() {
             let c = colour(k);
             let path = std::iter::once((run.tie_on_row.east_m, run.tie_on_row.north_m))
                 .chain(run.stations.iter().map(|st| (st.trajectory.east_m, st.trajectory.north_m)));
-            chart.draw_series(LineSeries::new(path, c.stroke_width(2)))?.label(label(run)).legend(
-                move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)),
-            );
+            chart
+                .draw_series(LineSeries::new(path, c.stroke_width(2)))?
+                .label(label(run))
+                .legend(line_key(c));
             chart.draw_series(run.stations.iter().map(|st| {
                 let e = st.uncertainty.ellipse;
                 let (sin_t, cos_t) = e.major_azimuth_deg.to_radians().sin_cos();
@@ -108,12 +140,7 @@ pub(super) fn plan_view(s: &HoleSurvey) -> String {
                 PathElement::new(points, c.mix(0.6))
             }))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        legend(&mut chart)
     })
 }
 
@@ -128,28 +155,19 @@ pub(super) fn vertical_section(s: &HoleSurvey) -> String {
         let (x0, x1) = bounds(rows().map(|r| r.vertical_section_m));
         let (t0, t1) = bounds(rows().map(|r| r.tvd_m));
         let caption = format!("Vertical section at {:.1}°", s.vertical_section_azimuth_deg);
-        let mut chart = ChartBuilder::on(root)
-            .caption(caption, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d(x0..x1, t1..t0)?;
-        chart.configure_mesh().x_desc("vertical section (m)").y_desc("TVD (m, down)").draw()?;
+        let mut chart =
+            chart(root, &caption, (x0..x1, t1..t0), ("vertical section (m)", "TVD (m, down)"))?;
         for (k, run) in s.runs.iter().enumerate() {
             let c = colour(k);
             let path = std::iter::once(&run.tie_on_row)
                 .chain(run.stations.iter().map(|st| &st.trajectory))
                 .map(|r| (r.vertical_section_m, r.tvd_m));
-            chart.draw_series(LineSeries::new(path, c.stroke_width(2)))?.label(label(run)).legend(
-                move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2)),
-            );
+            chart
+                .draw_series(LineSeries::new(path, c.stroke_width(2)))?
+                .label(label(run))
+                .legend(line_key(c));
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        legend(&mut chart)
     })
 }
 
@@ -189,21 +207,13 @@ pub(super) fn angle_vs_depth(s: &HoleSurvey, azimuth: bool) -> String {
         } else {
             ("Hole inclination against depth (±2σ)", "inclination (°, 0 = down)")
         };
-        let mut chart = ChartBuilder::on(root)
-            .caption(title, ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d(d0..d1, v0..v1)?;
-        chart.configure_mesh().x_desc("measured depth (m)").y_desc(unit).draw()?;
+        let mut chart = chart(root, title, (d0..d1, v0..v1), ("measured depth (m)", unit))?;
         for (k, (run, points)) in s.runs.iter().zip(&series).enumerate() {
             let c = colour(k);
             chart
                 .draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))?
                 .label(label(run))
-                .legend(move |(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 18, y)], c.stroke_width(2))
-                });
+                .legend(line_key(c));
             chart.draw_series(
                 points
                     .iter()
@@ -212,12 +222,7 @@ pub(super) fn angle_vs_depth(s: &HoleSurvey, azimuth: bool) -> String {
             chart
                 .draw_series(points.iter().map(|&(d, v, _)| Circle::new((d, v), 2, c.filled())))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        legend(&mut chart)
     })
 }
 
@@ -240,13 +245,12 @@ pub(super) fn s_per_station(s: &HoleSurvey) -> Option<String> {
     Some(svg(|root| {
         let (d0, d1) = bounds(points.iter().map(|p| p.1));
         let (_, v1) = bounds(points.iter().flat_map(|p| [p.2, p.3]));
-        let mut chart = ChartBuilder::on(root)
-            .caption("S per station against its threshold", ("sans-serif", 18))
-            .margin(12)
-            .x_label_area_size(36)
-            .y_label_area_size(60)
-            .build_cartesian_2d(d0..d1, 0.0..v1)?;
-        chart.configure_mesh().x_desc("measured depth (m)").y_desc("S (χ²)").draw()?;
+        let mut chart = chart(
+            root,
+            "S per station against its threshold",
+            (d0..d1, 0.0..v1),
+            ("measured depth (m)", "S (χ²)"),
+        )?;
         for (k, run) in s.runs.iter().enumerate() {
             let c = colour(k);
             let mine: Vec<_> = points.iter().filter(|p| p.0 == k).collect();
@@ -259,11 +263,6 @@ pub(super) fn s_per_station(s: &HoleSurvey) -> Option<String> {
                 BLACK.stroke_width(1),
             ))?;
         }
-        chart
-            .configure_series_labels()
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()?;
-        Ok(())
+        legend(&mut chart)
     }))
 }

@@ -2,9 +2,35 @@
 
 use std::fmt::Write;
 
-use super::ExportOptions;
+use super::{Column, ExportOptions, Row, header};
+use crate::hole::angles::dip_deg;
 use crate::hole::qc::{QcResult, worst};
 use crate::hole::survey::HoleSurvey;
+
+/// The table's columns, each right-aligned in its width, before the QC verdict.
+const COLUMNS: [(usize, Column); 15] = [
+    (6, ("run", |r| truncate(&r.run.id, 6))),
+    (3, ("dir", |r| r.run.direction.as_str().to_string())),
+    (9, ("md_m", |r| format!("{:.2}", r.st.trajectory.md_m))),
+    (7, ("incl°", |r| format!("{:.2}", r.st.trajectory.inclination_deg))),
+    (
+        7,
+        ("azi°", |r| {
+            let t = &r.st.trajectory;
+            if t.azimuth_defined { format!("{:.2}", t.azimuth_deg) } else { "—".into() }
+        }),
+    ),
+    (7, ("dip°", |r| format!("{:.2}", dip_deg(r.st.trajectory.inclination_deg)))),
+    (10, ("north_m", |r| format!("{:.3}", r.st.trajectory.north_m))),
+    (10, ("east_m", |r| format!("{:.3}", r.st.trajectory.east_m))),
+    (9, ("tvd_m", |r| format!("{:.3}", r.st.trajectory.tvd_m))),
+    (9, ("vs_m", |r| format!("{:.3}", r.st.trajectory.vertical_section_m))),
+    (7, ("{dls}", |r| format!("{:.2}", r.dls()))),
+    (7, ("σN_m", |r| format!("{:.3}", r.st.uncertainty.sigma_north_m))),
+    (7, ("σE_m", |r| format!("{:.3}", r.st.uncertainty.sigma_east_m))),
+    (7, ("σTVD_m", |r| format!("{:.3}", r.st.uncertainty.sigma_tvd_m))),
+    (7, ("σazi°", |r| format!("{:.2}", r.st.station.sigma_azimuth_deg()))),
+];
 
 /// The table as text (hole angles; azimuth from true North).
 pub fn table(s: &HoleSurvey, options: &ExportOptions) -> String {
@@ -25,55 +51,20 @@ pub fn table(s: &HoleSurvey, options: &ExportOptions) -> String {
         s.vertical_section_azimuth_deg
     );
     let dls_unit = if options.dls_per_100ft { "°/100ft" } else { "°/30m" };
-    let _ = writeln!(
-        out,
-        "{:>6} {:>3} {:>9} {:>7} {:>7} {:>7} {:>10} {:>10} {:>9} {:>9} {:>7} {:>7} {:>7} {:>7} {:>7}  qc",
-        "run",
-        "dir",
-        "md_m",
-        "incl°",
-        "azi°",
-        "dip°",
-        "north_m",
-        "east_m",
-        "tvd_m",
-        "vs_m",
-        dls_unit,
-        "σN_m",
-        "σE_m",
-        "σTVD_m",
-        "σazi°"
-    );
-    for (run, st) in s.all_stations() {
-        let r = &st.trajectory;
-        let u = &st.uncertainty;
-        let dls = if options.dls_per_100ft { r.dls_deg_per_100ft() } else { r.dls_deg_per_30m };
+    let heads: Vec<String> =
+        COLUMNS.iter().map(|(width, c)| format!("{:>width$}", header(c, dls_unit))).collect();
+    let _ = writeln!(out, "{}  qc", heads.join(" "));
+    for row in Row::all(s, options) {
+        let st = row.st;
         let verdict = worst(&st.qc);
         let flagged: Vec<&str> =
             st.qc.iter().filter(|c| c.result != QcResult::Pass).map(|c| c.name.as_str()).collect();
-        let azimuth = if r.azimuth_defined {
-            format!("{:7.2}", r.azimuth_deg)
-        } else {
-            format!("{:>7}", "—")
-        };
+        let cells: Vec<String> =
+            COLUMNS.iter().map(|(width, c)| format!("{:>width$}", (c.1)(&row))).collect();
         let _ = writeln!(
             out,
-            "{:>6} {:>3} {:9.2} {:7.2} {} {:7.2} {:10.3} {:10.3} {:9.3} {:9.3} {:7.2} {:7.3} {:7.3} {:7.3} {:7.2}  {}{}",
-            truncate(&run.id, 6),
-            run.direction.as_str(),
-            r.md_m,
-            r.inclination_deg,
-            azimuth,
-            crate::hole::angles::dip_deg(r.inclination_deg),
-            r.north_m,
-            r.east_m,
-            r.tvd_m,
-            r.vertical_section_m,
-            dls,
-            u.sigma_north_m,
-            u.sigma_east_m,
-            u.sigma_tvd_m,
-            st.station.sigma_azimuth_deg(),
+            "{}  {}{}",
+            cells.join(" "),
             verdict.as_str(),
             if flagged.is_empty() { String::new() } else { format!(" ({})", flagged.join(", ")) }
         );
