@@ -436,11 +436,7 @@ mod tests {
             r.stations = None;
             r
         });
-        let read = JournalRead {
-            records: Vec::new(),
-            runs: vec![start_record.unwrap()],
-            skipped: Vec::new(),
-        };
+        let read = JournalRead { runs: vec![start_record.unwrap()], ..JournalRead::default() };
         let rebuilt = HoleBook::from_journal(&read);
         assert_eq!(rebuilt.open().map(|o| o.run_id.as_str()), Some("1"));
     }

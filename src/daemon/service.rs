@@ -69,7 +69,7 @@ pub(crate) async fn run(
     // The journal is opened and read back on a thread of its own while this task still
     // answers SIGTERM/SIGINT: a journal on a stalled filesystem (a hung NFS server, a file
     // under another process's lease) must not make the daemon unstoppable.
-    let sink = tokio::select! {
+    let mut sink = tokio::select! {
         opened = open_journal(&settings.journal.journal_path) => opened?,
         () = &mut shutdown => {
             info!(journal = %settings.journal.journal_path.display(), "stopped while opening the journal");

@@ -9,7 +9,7 @@ use tracing::{error, info, warn};
 use super::DaemonError;
 use crate::control::JournalHealth;
 use crate::journal::hole_book::HoleBook;
-use crate::journal::hole_index::{self, BookSource};
+use crate::journal::hole_index::{self, BookSource, Sources};
 use crate::journal::{self, Journal, Record, RunRecord};
 
 /// A run record that could not be made durable: the run did not start or end.
@@ -27,6 +27,8 @@ pub(super) struct JournalSink {
     last_record: Option<Record>,
     /// The holes and the open run, as the journal's records make them.
     holes: HoleBook,
+    /// The journal lines `holes` was made from, which its index names.
+    sources: Sources,
     /// The book is what this journal's records make: not defaulted after a read error, no
     /// accepted station lost to a failed write, no switch to another journal by a reload. Only
     /// then may the index claim to describe the journal; otherwise the next start reads it.
@@ -85,17 +87,18 @@ impl JournalSink {
         };
         let mut book_is_journals = true;
         let mut index_current = false;
-        let holes = match hole_index::load(path) {
+        let (holes, sources) = match hole_index::load(path) {
             Ok(loaded) => {
                 for (line, reason) in &loaded.skipped {
                     warn!(journal = %path.display(), line, "journal line skipped: {reason}");
                 }
                 match &loaded.source {
-                    BookSource::Index { later_lines } => {
+                    BookSource::Index { checked_lines, later_lines } => {
                         index_current = *later_lines == 0 && loaded.skipped.is_empty();
                         info!(
                             journal = %path.display(),
                             bytes_read = loaded.journal_bytes_read,
+                            checked_lines,
                             later_lines,
                             "holes and open run read from the journal's hole index"
                         );
@@ -106,12 +109,12 @@ impl JournalSink {
                         "holes and open run rebuilt from the whole journal: {why}"
                     ),
                 }
-                loaded.book
+                (loaded.book, loaded.sources)
             }
             Err(err) => {
                 warn!("{err}: the holes and any open run are unknown until a restart reads it");
                 book_is_journals = false;
-                HoleBook::default()
+                (HoleBook::default(), Sources::default())
             }
         };
         if let Some(open) = holes.open() {
@@ -129,6 +132,7 @@ impl JournalSink {
             path,
             last_record,
             holes,
+            sources,
             book_is_journals,
             index_current,
         })
@@ -141,7 +145,7 @@ impl JournalSink {
 
     /// After the start, by the loop (not the journal-open thread, which a stop abandons
     /// mid-write): rewrites the hole index unless the one read is already current.
-    pub(super) fn refresh_index_after_start(&self) {
+    pub(super) fn refresh_index_after_start(&mut self) {
         if !self.index_current {
             self.save_index();
         }
@@ -149,11 +153,11 @@ impl JournalSink {
 
     /// Rewrites the hole index so it describes the journal as it now ends (after each durable
     /// record). A failure costs the next start a longer read, nothing else.
-    fn save_index(&self) {
+    fn save_index(&mut self) {
         if !self.book_is_journals {
             return;
         }
-        if let Err(err) = hole_index::save(&self.path, &self.holes) {
+        if let Err(err) = hole_index::save(&self.path, &self.holes, &mut self.sources) {
             warn!("{err}; the next start reads the journal from the index's end or whole");
         }
     }
@@ -283,7 +287,10 @@ mod tests {
         let start = sink.holes().start(&request, &stamp).unwrap();
         sink.append_run(&start).unwrap();
         let reread = hole_index::load(&first).unwrap();
-        assert!(matches!(reread.source, BookSource::Index { later_lines: 0 }), "{reread:?}");
+        assert!(
+            matches!(reread.source, BookSource::Index { checked_lines: 1, later_lines: 0 }),
+            "{reread:?}"
+        );
         assert_eq!(&reread.book, sink.holes());
 
         let second = dir.path().join("b.jsonl");

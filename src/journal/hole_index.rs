@@ -3,10 +3,13 @@
 //! it instead of the whole journal: start-up time and memory do not grow with the journal.
 //!
 //! A cache only, never the record: the journal alone still rebuilds every hole. The index names
-//! the journal length it describes and a digest of the journal's bytes just before that end; an
-//! index that is missing, unreadable, of another version, or that does not match the journal
-//! (shorter, other bytes, more than [`MAX_UNINDEXED_BYTES`] written after it) is set aside and
-//! the book rebuilt from the whole journal, once, and the index written again.
+//! the journal length it describes, a digest of the journal's bytes just before that end, and
+//! every journal line the book was made from (each run record, each record of a station of the
+//! open run) by offset, length and digest. A start checks those lines, so its cost grows with
+//! the lines the book summarises, not with the journal. An index that is missing, unreadable,
+//! of another version, or that does not match the journal (shorter, other bytes at its end, a
+//! line it summarises changed, more than [`MAX_UNINDEXED_BYTES`] written after it) is set aside
+//! and the book rebuilt from the whole journal, once, and the index written again.
 
 use std::fs::{File, OpenOptions};
 use std::io::{Read, Write};
@@ -17,10 +20,13 @@ use serde::{Deserialize, Serialize};
 use sha2::{Digest, Sha256};
 
 use super::hole_book::HoleBook;
-use super::{JOURNAL_FILE_MODE, JournalError};
+use super::read::{LineSpan, MAX_RECORD_LINE_BYTES};
+use super::{JOURNAL_FILE_MODE, JournalError, JournalRead};
 
-/// Version of the index file's layout; another version is rebuilt, not read.
-const INDEX_VERSION: u32 = 1;
+/// Version of the index file's layout; another version is rebuilt, not read (2: the lines the
+/// book was made from, `sources`). A field added later without changing what the others mean
+/// takes `#[serde(default)]` and keeps the version: unknown fields are ignored on reading.
+const INDEX_VERSION: u32 = 2;
 
 /// Journal bytes, ending where the index's description ends, whose digest ties the index to
 /// its journal (a few records' worth: a journal replaced or rewritten differs in them).
@@ -34,7 +40,7 @@ pub(crate) const MAX_UNINDEXED_BYTES: u64 = super::read::TAIL_SEARCH_BYTES;
 /// Largest index file read (a book of tens of thousands of holes); a larger one is not ours.
 const MAX_INDEX_BYTES: u64 = 64 << 20;
 
-/// The index file: the book and the journal end it describes.
+/// The index file: the book, the journal end it describes and the lines it was made from.
 #[derive(Debug, Serialize, Deserialize)]
 struct IndexFile {
     index_version: u32,
@@ -43,7 +49,110 @@ struct IndexFile {
     /// SHA-256 (hex) of the journal's last `min(WINDOW_BYTES, journal_bytes)` bytes before
     /// `journal_bytes`.
     window_sha256: String,
+    /// The journal lines the book was made from.
+    sources: SourceLines,
     book: HoleBook,
+}
+
+/// A journal line as it was when the book took it in.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+struct SourceLine {
+    /// Offset of its first byte in the journal.
+    offset: u64,
+    /// Its length, newline included.
+    bytes: u64,
+    /// SHA-256 (hex) of those bytes.
+    sha256: String,
+}
+
+/// The journal lines a book is made of, in file order.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+struct SourceLines {
+    /// Every run record: they define the holes, count their runs, open and close runs.
+    runs: Vec<SourceLine>,
+    /// Every record of a station of the open run, whatever its status (an edited status
+    /// changes the stations as much as an edited depth); none when no run is open.
+    open_run_stations: Vec<SourceLine>,
+}
+
+impl SourceLines {
+    fn all(&self) -> impl Iterator<Item = &SourceLine> {
+        self.runs.iter().chain(&self.open_run_stations)
+    }
+}
+
+/// The journal lines a book in memory was made from and the journal end they were read to:
+/// what the index written with that book names ([`save`] brings it up to the journal's end).
+#[derive(Debug, Clone, PartialEq, Default)]
+pub(crate) struct Sources {
+    lines: SourceLines,
+    /// The open run its stations are of (hole id, run id).
+    open_run: Option<(String, String)>,
+    /// The journal offset read to.
+    end: u64,
+}
+
+impl Sources {
+    /// Takes in the lines of `read` (of `file`, from this end on) for `book`, the book after
+    /// them: digests its run records and the records of the open run's stations. Returns the
+    /// bytes read to digest them.
+    fn take_in(
+        &mut self,
+        file: &File,
+        read: &JournalRead,
+        book: &HoleBook,
+    ) -> std::io::Result<u64> {
+        let mut bytes_read = 0;
+        let mut source = |span: LineSpan| {
+            bytes_read += span.bytes;
+            line_digest(file, span.offset, span.bytes).map(|sha256| SourceLine {
+                offset: span.offset,
+                bytes: span.bytes,
+                sha256,
+            })
+        };
+        for span in &read.run_spans {
+            self.lines.runs.push(source(*span)?);
+        }
+        let open = book.open().map(|o| (o.hole.id.clone(), o.run_id.clone()));
+        if open != self.open_run {
+            self.lines.open_run_stations.clear();
+            self.open_run = open;
+        }
+        if let Some((hole_id, run_id)) = &self.open_run {
+            for (record, span) in read.records.iter().zip(&read.record_spans) {
+                if record
+                    .station
+                    .as_ref()
+                    .is_some_and(|s| &s.hole_id == hole_id && &s.run_id == run_id)
+                {
+                    self.lines.open_run_stations.push(source(*span)?);
+                }
+            }
+        }
+        self.end = read.end;
+        Ok(bytes_read)
+    }
+
+    /// The lines of the journal at `journal` the book `book` (as [`HoleBook::from_journal`]
+    /// made it of `read`) is made of.
+    fn of_journal(
+        journal: &Path,
+        read: &JournalRead,
+        book: &HoleBook,
+    ) -> Result<(Self, u64), JournalError> {
+        let read_error = |source| JournalError::Read { path: journal.to_owned(), source };
+        let file = File::open(journal).map_err(read_error)?;
+        let mut sources = Sources::default();
+        let bytes = sources.take_in(&file, read, book).map_err(read_error)?;
+        Ok((sources, bytes))
+    }
+
+    /// Sources that take in the journal from `end` on (a book of nothing before it).
+    #[cfg(test)]
+    fn after(end: u64) -> Self {
+        Sources { end, ..Sources::default() }
+    }
 }
 
 /// Why the index could not be used (the book is then rebuilt from the whole journal).
@@ -99,6 +208,16 @@ pub(crate) enum IndexUnusable {
         /// The length the index describes.
         indexed: u64,
     },
+    /// A journal line the book was made from is not what it was (edited in place).
+    #[error(
+        "the journal line at byte {offset} ({bytes} bytes), which its hole index summarises, is not the one the index was made from (edited in place?)"
+    )]
+    LineChanged {
+        /// Where the line lies.
+        offset: u64,
+        /// Its length.
+        bytes: u64,
+    },
     /// More than [`MAX_UNINDEXED_BYTES`] were written after the index's end.
     #[error(
         "{bytes} journal bytes follow the end its index describes (at most {MAX_UNINDEXED_BYTES} are read forward)"
@@ -114,10 +233,36 @@ pub(crate) enum IndexUnusable {
 
 /// Why the index could not be written (the journal is unaffected; the next start rebuilds).
 #[derive(Debug, thiserror::Error)]
-#[error("hole index {}: cannot write: {source}", path.display())]
-pub(crate) struct IndexWriteError {
-    path: PathBuf,
-    source: std::io::Error,
+pub(crate) enum IndexWriteError {
+    /// Writing the index failed.
+    #[error("hole index {}: cannot write: {source}", path.display())]
+    Write {
+        /// The index.
+        path: PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
+    /// The journal lines written since the index's last write could not be read.
+    #[error("hole index: cannot read the journal's new lines: {0}")]
+    Journal(#[from] JournalError),
+    /// The journal no longer holds what the book was made from.
+    #[error(
+        "hole index not rewritten: the journal is {journal_bytes} bytes, shorter than the {indexed} already taken in"
+    )]
+    JournalShorter {
+        /// The journal's length now.
+        journal_bytes: u64,
+        /// The end already taken in.
+        indexed: u64,
+    },
+    /// More was written since the last index than is read forward.
+    #[error(
+        "hole index not rewritten: {bytes} journal bytes since its last write (at most {MAX_UNINDEXED_BYTES} are read)"
+    )]
+    FarBehind {
+        /// Bytes since.
+        bytes: u64,
+    },
 }
 
 /// Where a loaded book came from.
@@ -125,6 +270,8 @@ pub(crate) struct IndexWriteError {
 pub(crate) enum BookSource {
     /// The index, and the journal lines after its end.
     Index {
+        /// Journal lines the index summarises, each checked against its digest.
+        checked_lines: usize,
         /// Journal lines read after the index's end (runs and surveys).
         later_lines: usize,
     },
@@ -137,6 +284,8 @@ pub(crate) enum BookSource {
 pub(crate) struct LoadedBook {
     /// The holes and the open run.
     pub(crate) book: HoleBook,
+    /// The journal lines it was made from, for [`save`].
+    pub(crate) sources: Sources,
     /// From the index or rebuilt.
     pub(crate) source: BookSource,
     /// Journal bytes read to load it (the index file's not counted).
@@ -162,11 +311,13 @@ pub(crate) fn load(journal: &Path) -> Result<LoadedBook, JournalError> {
         Err(IndexUnusable::Journal(err)) => Err(err),
         Err(why) => {
             let read = super::read_journal(journal)?;
-            let journal_bytes_read = std::fs::metadata(journal).map_or(0, |m| m.len());
+            let book = HoleBook::from_journal(&read);
+            let (sources, digested) = Sources::of_journal(journal, &read, &book)?;
             Ok(LoadedBook {
-                book: HoleBook::from_journal(&read),
+                book,
+                sources,
                 source: BookSource::Rebuilt(why),
-                journal_bytes_read,
+                journal_bytes_read: read.end + digested,
                 skipped: read.skipped,
             })
         }
@@ -189,18 +340,49 @@ fn from_index(journal: &Path) -> Result<LoadedBook, IndexUnusable> {
     if window != index.window_sha256 {
         return Err(IndexUnusable::OtherJournal { indexed: index.journal_bytes });
     }
-    let later = journal_bytes - index.journal_bytes;
+    bytes_read += check_lines(&file, &index.sources, index.journal_bytes)?;
     let read = super::read_journal_from(journal, index.journal_bytes, MAX_UNINDEXED_BYTES)?
-        .ok_or(IndexUnusable::FarBehind { bytes: later })?;
-    bytes_read += later;
+        .ok_or(IndexUnusable::FarBehind { bytes: journal_bytes - index.journal_bytes })?;
+    bytes_read += read.end - index.journal_bytes;
+    let checked_lines = index.sources.all().count();
+    let mut sources = Sources {
+        open_run: index.book.open().map(|o| (o.hole.id.clone(), o.run_id.clone())),
+        lines: index.sources,
+        end: index.journal_bytes,
+    };
     let mut book = index.book;
     book.extend(&read);
+    bytes_read += sources.take_in(&file, &read, &book).map_err(read_error)?;
     Ok(LoadedBook {
         book,
-        source: BookSource::Index { later_lines: read.records.len() + read.runs.len() },
+        sources,
+        source: BookSource::Index {
+            checked_lines,
+            later_lines: read.records.len() + read.runs.len(),
+        },
         journal_bytes_read: bytes_read,
         skipped: read.skipped,
     })
+}
+
+/// Checks each line `lines` names against the journal `file` (of which the index describes the
+/// first `indexed` bytes); returns the bytes read.
+fn check_lines(file: &File, lines: &SourceLines, indexed: u64) -> Result<u64, IndexUnusable> {
+    let mut bytes_read = 0;
+    for line in lines.all() {
+        let changed = IndexUnusable::LineChanged { offset: line.offset, bytes: line.bytes };
+        // An index claiming a line no record can be, or past its end, is not believed.
+        let inside = line.offset.checked_add(line.bytes).is_some_and(|end| end <= indexed);
+        if !inside || line.bytes > MAX_RECORD_LINE_BYTES as u64 + 1 {
+            return Err(changed);
+        }
+        bytes_read += line.bytes;
+        match line_digest(file, line.offset, line.bytes) {
+            Ok(digest) if digest == line.sha256 => {}
+            _ => return Err(changed),
+        }
+    }
+    Ok(bytes_read)
 }
 
 /// Reads the index at `path` without opening anything but a regular file of a sane size.
@@ -231,28 +413,48 @@ fn read_index(path: &Path) -> Result<IndexFile, IndexUnusable> {
         .map_err(|source| IndexUnusable::Malformed { path: path.to_owned(), source })
 }
 
+/// SHA-256 (hex) of the `bytes` bytes of `journal` from `offset`.
+fn line_digest(journal: &File, offset: u64, bytes: u64) -> std::io::Result<String> {
+    let mut line = vec![0u8; bytes as usize];
+    journal.read_exact_at(&mut line, offset)?;
+    Ok(Sha256::digest(&line).iter().map(|b| format!("{b:02x}")).collect())
+}
+
 /// The digest of the journal's window ending at `end`, and the bytes read for it.
 fn window_digest(journal: &File, end: u64) -> std::io::Result<(String, u64)> {
     let start = end.saturating_sub(WINDOW_BYTES);
-    let mut window = vec![0u8; (end - start) as usize];
-    journal.read_exact_at(&mut window, start)?;
-    let hex = Sha256::digest(&window).iter().map(|b| format!("{b:02x}")).collect();
-    Ok((hex, end - start))
+    Ok((line_digest(journal, start, end - start)?, end - start))
 }
 
 /// Writes the index of the journal at `journal` describing it as it is now, holding `book`:
-/// to a temporary file, synced, then renamed over the old index, so a crash leaves the old
-/// index or the new one, never a torn one. Call only when `book` is what the journal holds.
-pub(crate) fn save(journal: &Path, book: &HoleBook) -> Result<(), IndexWriteError> {
+/// `sources` (what the book was made from) first takes in the journal lines written since it
+/// last did; then the index goes to a temporary file, synced, renamed over the old index, so a
+/// crash leaves the old index or the new one, never a torn one. Call only when `book` is what
+/// the journal holds.
+pub(crate) fn save(
+    journal: &Path,
+    book: &HoleBook,
+    sources: &mut Sources,
+) -> Result<(), IndexWriteError> {
     let path = index_path(journal);
-    let write_error = |source| IndexWriteError { path: path.clone(), source };
-    let file = File::open(journal).map_err(write_error)?;
-    let journal_bytes = file.metadata().map_err(write_error)?.len();
-    let (window_sha256, _) = window_digest(&file, journal_bytes).map_err(write_error)?;
+    let write_error = |source| IndexWriteError::Write { path: path.clone(), source };
+    let read_error = |source| JournalError::Read { path: journal.to_owned(), source };
+    let file = File::open(journal).map_err(read_error)?;
+    let journal_bytes = file.metadata().map_err(read_error)?.len();
+    if journal_bytes < sources.end {
+        return Err(IndexWriteError::JournalShorter { journal_bytes, indexed: sources.end });
+    }
+    if journal_bytes > sources.end {
+        let read = super::read_journal_from(journal, sources.end, MAX_UNINDEXED_BYTES)?
+            .ok_or(IndexWriteError::FarBehind { bytes: journal_bytes - sources.end })?;
+        sources.take_in(&file, &read, book).map_err(read_error)?;
+    }
+    let (window_sha256, _) = window_digest(&file, sources.end).map_err(read_error)?;
     let index = IndexFile {
         index_version: INDEX_VERSION,
-        journal_bytes,
+        journal_bytes: sources.end,
         window_sha256,
+        sources: sources.lines.clone(),
         book: book.clone(),
     };
     let mut text = serde_json::to_vec(&index).map_err(|e| write_error(e.into()))?;
@@ -360,29 +562,55 @@ mod tests {
         HoleBook::from_journal(&crate::journal::read_journal(path).unwrap())
     }
 
+    /// Writes the index of the journal at `path` as a start that rebuilt it would.
+    fn index_whole(path: &Path) {
+        let read = crate::journal::read_journal(path).unwrap();
+        let book = HoleBook::from_journal(&read);
+        let (mut sources, _) = Sources::of_journal(path, &read, &book).unwrap();
+        save(path, &book, &mut sources).unwrap();
+    }
+
+    /// The reason `load` rebuilt the book of the journal at `path` (the index unused).
+    fn rebuilt_because(path: &Path) -> IndexUnusable {
+        let loaded = load(path).unwrap();
+        assert_eq!(loaded.book, whole(path));
+        assert!(loaded.journal_bytes_read >= std::fs::metadata(path).unwrap().len());
+        match loaded.source {
+            BookSource::Rebuilt(reason) => reason,
+            other => panic!("used the index: {other:?}"),
+        }
+    }
+
     #[test]
     fn the_index_holds_the_book_and_only_later_lines_are_read() {
         let dir = tempfile::tempdir().unwrap();
         let (path, run) = journal_with_run(dir.path(), 0, &[10.0, 20.0]);
-        let missing = load(&path).unwrap();
+        let mut missing = load(&path).unwrap();
         assert!(matches!(missing.source, BookSource::Rebuilt(IndexUnusable::Missing(_))));
-        save(&path, &missing.book).unwrap();
+        save(&path, &missing.book, &mut missing.sources).unwrap();
         let indexed = load(&path).unwrap();
-        assert!(matches!(indexed.source, BookSource::Index { later_lines: 0 }), "{indexed:?}");
+        // The run's start and its two stations, each checked.
+        assert!(
+            matches!(indexed.source, BookSource::Index { checked_lines: 3, later_lines: 0 }),
+            "{indexed:?}"
+        );
         assert_eq!(indexed.book, whole(&path));
         assert_eq!(indexed.book.open().unwrap().depths_m, [10.0, 20.0]);
         // A station journaled but not indexed (a crash between the two): read forward.
         Journal::open(&path).unwrap().append(&station(&run, 3, 30.0)).unwrap();
         let later = load(&path).unwrap();
-        assert!(matches!(later.source, BookSource::Index { later_lines: 1 }), "{later:?}");
+        assert!(
+            matches!(later.source, BookSource::Index { checked_lines: 3, later_lines: 1 }),
+            "{later:?}"
+        );
         assert_eq!(later.book, whole(&path));
         assert_eq!(later.book.open().unwrap().depths_m, [10.0, 20.0, 30.0]);
+        // Read: the window, the three lines the index summarises (the whole journal before
+        // the later line), and the later line, read and then digested for the next index.
         let journal_bytes = std::fs::metadata(&path).unwrap().len();
         let last_line = station(&run, 3, 30.0).to_line().unwrap().len() as u64;
-        assert_eq!(
-            later.journal_bytes_read,
-            WINDOW_BYTES.min(journal_bytes - last_line) + last_line
-        );
+        let indexed = journal_bytes - last_line;
+        assert_eq!(later.journal_bytes_read, WINDOW_BYTES.min(indexed) + indexed + 2 * last_line);
         // Written whole or not at all, as private as the journal.
         use std::os::unix::fs::PermissionsExt;
         let mode = std::fs::metadata(index_path(&path)).unwrap().permissions().mode();
@@ -409,9 +637,12 @@ mod tests {
                 "a torn file" => std::fs::write(&temporary, "{\"index_ver").unwrap(),
                 _ => std::os::unix::fs::symlink(&target, &temporary).unwrap(),
             }
-            save(&path, &whole(&path)).unwrap_or_else(|e| panic!("{kind}: {e}"));
+            let read = crate::journal::read_journal(&path).unwrap();
+            let book = HoleBook::from_journal(&read);
+            let (mut sources, _) = Sources::of_journal(&path, &read, &book).unwrap();
+            save(&path, &book, &mut sources).unwrap_or_else(|e| panic!("{kind}: {e}"));
             let indexed = load(&path).unwrap();
-            assert!(matches!(indexed.source, BookSource::Index { later_lines: 0 }), "{kind}");
+            assert!(matches!(indexed.source, BookSource::Index { later_lines: 0, .. }), "{kind}");
             assert_eq!(indexed.book.open().unwrap().depths_m, [10.0], "{kind}");
             assert!(std::fs::symlink_metadata(&temporary).is_err(), "{kind}: temporary left");
             std::fs::remove_file(index_path(&path)).unwrap();
@@ -419,7 +650,8 @@ mod tests {
         assert_eq!(std::fs::read_to_string(&target).unwrap(), "precious", "the link's target");
     }
 
-    /// A journal of a gibibyte (sparse) starts as one of a kilobyte: the index and its window.
+    /// A journal of a gibibyte (sparse) starts as one of a kilobyte: the index, its window and
+    /// the lines it summarises (the run's start and its station).
     #[test]
     fn a_big_journal_costs_the_same_bounded_read() {
         let dir = tempfile::tempdir().unwrap();
@@ -428,12 +660,20 @@ mod tests {
         let mut book = HoleBook::default();
         book.apply(&run);
         book.station_accepted(&station(&run, 1, 5.0).station.unwrap(), 5.0);
-        save(&path, &book).unwrap();
+        // The history before the run holds nothing of the book: taken in from the run on.
+        let mut sources = Sources::after(padding + 1);
+        save(&path, &book, &mut sources).unwrap();
         let loaded = load(&path).unwrap();
-        assert!(matches!(loaded.source, BookSource::Index { later_lines: 0 }), "{loaded:?}");
+        assert!(
+            matches!(loaded.source, BookSource::Index { checked_lines: 2, later_lines: 0 }),
+            "{loaded:?}"
+        );
         assert_eq!(loaded.book, book);
-        assert_eq!(loaded.journal_bytes_read, WINDOW_BYTES);
-        assert!(std::fs::metadata(&path).unwrap().len() > padding);
+        let journal_bytes = std::fs::metadata(&path).unwrap().len();
+        let summarised = journal_bytes - (padding + 1);
+        assert!(summarised < WINDOW_BYTES, "{summarised}");
+        assert_eq!(loaded.journal_bytes_read, WINDOW_BYTES + summarised);
+        assert!(journal_bytes > padding);
     }
 
     /// Every way an index can fail its journal gives the whole journal's book, and says why.
@@ -442,30 +682,24 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let (path, run) = journal_with_run(dir.path(), 0, &[10.0, 20.0]);
         let index = index_path(&path);
-        let good_book = whole(&path);
         let rebuilt = |why: &dyn Fn(&IndexUnusable) -> bool| {
-            let loaded = load(&path).unwrap();
-            match &loaded.source {
-                BookSource::Rebuilt(reason) => assert!(why(reason), "{reason}"),
-                other => panic!("used the index: {other:?}"),
-            }
-            assert_eq!(loaded.book, whole(&path));
-            assert_eq!(loaded.journal_bytes_read, std::fs::metadata(&path).unwrap().len());
+            let reason = rebuilt_because(&path);
+            assert!(why(&reason), "{reason}");
         };
 
-        std::fs::write(&index, "{\"index_version\":1,").unwrap();
+        std::fs::write(&index, "{\"index_version\":2,").unwrap();
         rebuilt(&|r| matches!(r, IndexUnusable::Malformed { .. }));
-        save(&path, &good_book).unwrap();
+        index_whole(&path);
         let text = std::fs::read_to_string(&index).unwrap();
-        std::fs::write(&index, text.replace("\"index_version\":1", "\"index_version\":2")).unwrap();
-        rebuilt(&|r| matches!(r, IndexUnusable::Version { found: 2 }));
+        std::fs::write(&index, text.replace("\"index_version\":2", "\"index_version\":3")).unwrap();
+        rebuilt(&|r| matches!(r, IndexUnusable::Version { found: 3 }));
         std::fs::remove_file(&index).unwrap();
         std::fs::create_dir(&index).unwrap();
         rebuilt(&|r| matches!(r, IndexUnusable::NotAFile(_)));
         std::fs::remove_dir(&index).unwrap();
 
         // The journal truncated after the index was written.
-        save(&path, &good_book).unwrap();
+        index_whole(&path);
         let length = std::fs::metadata(&path).unwrap().len();
         let full = std::fs::read(&path).unwrap();
         File::options().write(true).open(&path).unwrap().set_len(length - 10).unwrap();
@@ -476,12 +710,12 @@ mod tests {
             .replace("\"depth_m\":20.0", "\"depth_m\":21.0");
         assert_eq!(edited.len(), full.len());
         std::fs::write(&path, &full).unwrap();
-        save(&path, &good_book).unwrap();
+        index_whole(&path);
         std::fs::write(&path, edited).unwrap();
         rebuilt(&|r| matches!(r, IndexUnusable::OtherJournal { .. }));
         // More written after the index than a start reads forward.
         std::fs::write(&path, &full).unwrap();
-        save(&path, &good_book).unwrap();
+        index_whole(&path);
         let journal = Journal::open(&path).unwrap();
         let mut n = 10;
         while std::fs::metadata(&path).unwrap().len() - length <= MAX_UNINDEXED_BYTES {
@@ -493,13 +727,62 @@ mod tests {
         rebuilt(&|r| matches!(r, IndexUnusable::FarBehind { .. }));
     }
 
+    /// A station's record edited in place far before the journal's end (outside the window
+    /// digested at the end): its depth changed from 10 to 90 m, then, in another journal, its
+    /// status from accepted to rejected, each at the same length. The index summarises that
+    /// line, so the start sees the edit and rebuilds the book the journal now makes.
+    #[test]
+    fn a_summarised_line_edited_far_before_the_end_sets_the_index_aside() {
+        let dir = tempfile::tempdir().unwrap();
+        let (path, _) = journal_with_run(dir.path(), 0, &[10.0, 20.0]);
+        // Surveys outside any station after them: the stations end up far from the end.
+        let journal = Journal::open(&path).unwrap();
+        for n in 0..4 {
+            let mut record =
+                Record::for_test(&format!("20261216T000000Z-01{n:02}"), Status::Failed);
+            record.label = Some("x".repeat(2000));
+            journal.append(&record).unwrap();
+        }
+        let full = std::fs::read_to_string(&path).unwrap();
+        let first = full.find("\"depth_m\":10.0").unwrap();
+        let line_start = full[..first].rfind('\n').map_or(0, |i| i + 1);
+        let line_end = first + full[first..].find('\n').unwrap() + 1;
+        assert!(full.len() - line_end > WINDOW_BYTES as usize, "the edit is outside the window");
+
+        index_whole(&path);
+        let indexed = load(&path).unwrap();
+        assert!(matches!(indexed.source, BookSource::Index { .. }), "{indexed:?}");
+        assert_eq!(indexed.book.open().unwrap().depths_m, [10.0, 20.0]);
+        let deeper = full.replacen("\"depth_m\":10.0", "\"depth_m\":90.0", 1);
+        assert_eq!(deeper.len(), full.len());
+        std::fs::write(&path, &deeper).unwrap();
+        let reason = rebuilt_because(&path);
+        assert!(
+            matches!(reason, IndexUnusable::LineChanged { offset, bytes }
+                if offset == line_start as u64 && bytes == (line_end - line_start) as u64),
+            "{reason}"
+        );
+        assert_eq!(whole(&path).open().unwrap().depths_m, [90.0, 20.0]);
+
+        std::fs::write(&path, &full).unwrap();
+        index_whole(&path);
+        let line = &full[line_start..line_end];
+        let unaccepted = line.replace("\"status\":\"accepted\"", "\"status\":\"rejected\"");
+        assert_ne!(line, unaccepted);
+        let rejected = full.replacen(line, &unaccepted, 1);
+        assert_eq!(rejected.len(), full.len());
+        std::fs::write(&path, &rejected).unwrap();
+        assert!(matches!(rebuilt_because(&path), IndexUnusable::LineChanged { .. }));
+        assert_eq!(whole(&path).open().unwrap().depths_m, [20.0]);
+    }
+
     /// The book in the index is what the rest of the daemon reads: a run's end closes it, the
     /// next run of the hole counts on.
     #[test]
     fn runs_ended_and_started_after_the_index_are_taken_in() {
         let dir = tempfile::tempdir().unwrap();
         let (path, _) = journal_with_run(dir.path(), 0, &[10.0]);
-        save(&path, &whole(&path)).unwrap();
+        index_whole(&path);
         let book = load(&path).unwrap().book;
         let journal = Journal::open(&path).unwrap();
         let open = book.open().unwrap();
@@ -511,7 +794,7 @@ mod tests {
         let second = run_record(RunEvent::Start, "A", &next, RunDirection::Out);
         journal.append_run(&second).unwrap();
         let loaded = load(&path).unwrap();
-        assert!(matches!(loaded.source, BookSource::Index { later_lines: 2 }), "{loaded:?}");
+        assert!(matches!(loaded.source, BookSource::Index { later_lines: 2, .. }), "{loaded:?}");
         let open = loaded.book.open().unwrap();
         assert_eq!(
             (open.run_id.as_str(), open.direction, open.depths_m.len()),
@@ -530,7 +813,7 @@ mod tests {
             let (path, _) = journal_with_run(dir.path(), 0, &[10.0, 20.0]);
             let mut text = Vec::new();
             if valid_prefix {
-                save(&path, &whole(&path)).unwrap();
+                index_whole(&path);
                 text = std::fs::read(index_path(&path)).unwrap();
                 text.truncate(text.len() / 2);
             }

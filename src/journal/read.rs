@@ -14,7 +14,7 @@ use super::{JournalError, Record, RunRecord};
 pub(crate) const MAX_RECORD_LINE_BYTES: usize = 1 << 20;
 
 /// What [`read_journal`] found.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct JournalRead {
     /// Every line that is a valid record, in file order.
     pub records: Vec<Record>,
@@ -22,6 +22,22 @@ pub struct JournalRead {
     pub(crate) runs: Vec<RunRecord>,
     /// Lines that are not (1-based line number, reason). Blank lines are not reported.
     pub skipped: Vec<(usize, String)>,
+    /// Where each of `records` lies in the file, in the same order.
+    pub(crate) record_spans: Vec<LineSpan>,
+    /// Where each of `runs` lies in the file, in the same order.
+    pub(crate) run_spans: Vec<LineSpan>,
+    /// The file offset just after the last line read: where a read of what follows starts.
+    pub(crate) end: u64,
+}
+
+/// Where a journal line lies in its file: its first byte and its length, newline included
+/// (what the hole index digests to know a line it summarises unchanged).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct LineSpan {
+    /// Offset of its first byte in the file.
+    pub(crate) offset: u64,
+    /// Its length, bytes.
+    pub(crate) bytes: u64,
 }
 
 impl JournalRead {
@@ -35,7 +51,7 @@ impl JournalRead {
 /// open or read the file is an error; bad lines are skipped and listed in
 /// [`JournalRead::skipped`].
 pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
-    read_lines(BufReader::new(open_regular(path)?), path)
+    read_lines(BufReader::new(open_regular(path)?), 0, path)
 }
 
 /// Reads the records of the journal at `path` from byte `from` (the start of a line) to its
@@ -55,7 +71,7 @@ pub(crate) fn read_journal_from(
         return Ok(None);
     }
     file.seek(SeekFrom::Start(from)).map_err(read_error)?;
-    read_lines(BufReader::new(file.take(rest)), path).map(Some)
+    read_lines(BufReader::new(file.take(rest)), from, path).map(Some)
 }
 
 /// What `path` is if it exists and is no regular file ("a FIFO", "a directory", ...),
@@ -83,10 +99,15 @@ fn open_regular(path: &Path) -> Result<File, JournalError> {
     }
 }
 
-/// Every record of `reader`'s lines (`path` names it in errors).
-fn read_lines(mut reader: impl BufRead, path: &Path) -> Result<JournalRead, JournalError> {
+/// Every record of `reader`'s lines, which start at byte `from` of the file (`path` names it in
+/// errors).
+fn read_lines(
+    mut reader: impl BufRead,
+    from: u64,
+    path: &Path,
+) -> Result<JournalRead, JournalError> {
     let read_error = |source| JournalError::Read { path: path.to_owned(), source };
-    let mut result = JournalRead { records: Vec::new(), runs: Vec::new(), skipped: Vec::new() };
+    let mut result = JournalRead { end: from, ..JournalRead::default() };
     let mut line = Vec::new();
     let mut line_no = 0;
     loop {
@@ -98,13 +119,15 @@ fn read_lines(mut reader: impl BufRead, path: &Path) -> Result<JournalRead, Jour
             break;
         }
         line_no += 1;
+        let span = LineSpan { offset: result.end, bytes: n as u64 };
+        result.end += n as u64;
         let complete = line.last() == Some(&b'\n');
         if !complete && line.len() > MAX_RECORD_LINE_BYTES {
             result.skipped.push((line_no, format!("longer than {MAX_RECORD_LINE_BYTES} bytes")));
-            skip_rest_of_line(&mut reader).map_err(read_error)?;
+            result.end += skip_rest_of_line(&mut reader).map_err(read_error)?;
             continue;
         }
-        if let Some(reason) = parse_line(&line, complete, &mut result) {
+        if let Some(reason) = parse_line(&line, complete, span, &mut result) {
             result.skipped.push((line_no, reason));
         }
     }
@@ -215,13 +238,14 @@ pub fn read_last_record(path: &Path) -> Result<TailRead, JournalError> {
 
 /// One line of the tail: the record it holds, or its skip reason noted in `tail`.
 fn examine(line: &[u8], complete: bool, offset: u64, tail: &mut TailRead) -> Option<Record> {
-    let mut read = JournalRead { records: Vec::new(), runs: Vec::new(), skipped: Vec::new() };
+    let mut read = JournalRead::default();
     if line.len() > MAX_RECORD_LINE_BYTES {
         tail.skipped.push((offset, format!("longer than {MAX_RECORD_LINE_BYTES} bytes")));
         return None;
     }
     // A run record is a good line but not a survey record: passed over, not reported.
-    match parse_line(line, complete, &mut read) {
+    let span = LineSpan { offset, bytes: line.len() as u64 };
+    match parse_line(line, complete, span, &mut read) {
         Some(reason) => {
             tail.skipped.push((offset, reason));
             None
@@ -230,8 +254,13 @@ fn examine(line: &[u8], complete: bool, offset: u64, tail: &mut TailRead) -> Opt
     }
 }
 
-/// Parses one line into `read`; returns why it was skipped, if it was.
-fn parse_line(line: &[u8], complete: bool, read: &mut JournalRead) -> Option<String> {
+/// Parses one line, which lies at `span`, into `read`; returns why it was skipped, if it was.
+fn parse_line(
+    line: &[u8],
+    complete: bool,
+    span: LineSpan,
+    read: &mut JournalRead,
+) -> Option<String> {
     let text = match std::str::from_utf8(line) {
         Ok(text) => text.trim(),
         Err(error) => return Some(format!("not UTF-8 text ({error})")),
@@ -244,11 +273,13 @@ fn parse_line(line: &[u8], complete: bool, read: &mut JournalRead) -> Option<Str
         && let Ok(run) = serde_json::from_str::<RunRecord>(text)
     {
         read.runs.push(run);
+        read.run_spans.push(span);
         return None;
     }
     match serde_json::from_str::<Record>(text) {
         Ok(record) => {
             read.records.push(record);
+            read.record_spans.push(span);
             None
         }
         Err(error) if !complete => {
@@ -258,20 +289,22 @@ fn parse_line(line: &[u8], complete: bool, read: &mut JournalRead) -> Option<Str
     }
 }
 
-fn skip_rest_of_line(reader: &mut impl BufRead) -> std::io::Result<()> {
+fn skip_rest_of_line(reader: &mut impl BufRead) -> std::io::Result<u64> {
+    let mut skipped = 0;
     loop {
         let buffer = reader.fill_buf()?;
         if buffer.is_empty() {
-            return Ok(());
+            return Ok(skipped);
         }
         match buffer.iter().position(|b| *b == b'\n') {
             Some(at) => {
                 reader.consume(at + 1);
-                return Ok(());
+                return Ok(skipped + at as u64 + 1);
             }
             None => {
                 let n = buffer.len();
                 reader.consume(n);
+                skipped += n as u64;
             }
         }
     }
@@ -300,6 +333,32 @@ mod tests {
 
     fn write(path: &Path, bytes: &[u8]) {
         std::fs::write(path, bytes).unwrap();
+    }
+
+    /// Each record's span is where its line lies, over-long and torn lines skipped between, and
+    /// a read from a line's start gives the same spans.
+    #[test]
+    fn spans_locate_each_record_line_in_the_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("j.jsonl");
+        let mut bytes = line(&record(1, 10));
+        bytes.extend(vec![b'y'; MAX_RECORD_LINE_BYTES + 5]);
+        bytes.push(b'\n');
+        let second_at = bytes.len();
+        bytes.extend(line(&record(2, 3000)));
+        bytes.extend(b"{\"torn");
+        write(&path, &bytes);
+        let read = read_journal(&path).unwrap();
+        assert_eq!(read.records.len(), 2);
+        assert_eq!(read.skipped.len(), 2);
+        assert_eq!(read.end, bytes.len() as u64);
+        for (record, span) in read.records.iter().zip(&read.record_spans) {
+            let at = &bytes[span.offset as usize..(span.offset + span.bytes) as usize];
+            assert_eq!(at, line(record).as_slice());
+        }
+        let later = read_journal_from(&path, second_at as u64, u64::MAX).unwrap().unwrap();
+        assert_eq!(later.record_spans, read.record_spans[1..]);
+        assert_eq!(later.end, read.end);
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! The daemon's journal in use: a failing journal reported on status while the daemon carries
 //! on, a journal path that is not a regular file refused, survey ids unique across restarts, and
-//! a restart reading the hole index and the tail instead of the whole journal.
+//! a restart reading the hole index and the tail instead of the whole journal, and seeing a
+//! station edited in place far before its end.
 
 use std::os::unix::fs::PermissionsExt;
 use std::path::Path;
@@ -272,4 +273,46 @@ fn a_restart_reads_the_hole_index_and_the_tail_not_the_whole_journal() {
     assert_eq!(open_run(&daemon), before);
     ctl_ok(&s, &["run", "end"]);
     assert_eq!(daemon.status().open_run, None);
+}
+
+/// A station's record edited in place far before the journal's end (its depth from 10 to 90 m,
+/// the same length, more than the 4 KiB the index digests at its end): the restarted daemon
+/// sees the edit, because the index checks every line it summarises, and rebuilds the run from
+/// the journal, saying why; a repeat at 10 m is then refused and one at 90 m taken.
+#[test]
+fn a_station_edited_in_place_far_before_the_end_is_seen_by_the_next_start() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(dir.path(), "[attitude]\npitch_deg = 20.0\nyaw_deg = -200.0\n", 12);
+    let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
+    let hole_file = dir.path().join("bh.toml");
+    std::fs::write(&hole_file, "id = \"BH-5\"\n").unwrap();
+    let mut daemon = Daemon::start(dir.path(), &config);
+    let s = daemon.socket.clone();
+    ctl_ok(&s, &["run", "start", "--hole", "BH-5", "--hole-file", hole_file.to_str().unwrap()]);
+    for depth in ["10", "20", "30"] {
+        let station = ctl_ok(&s, &["survey", "--wait", "--depth-m", depth]);
+        assert_eq!(station["record"]["status"], "accepted", "{station}");
+    }
+    let journal = daemon.journal.clone();
+    drop(daemon);
+
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let at = text.find("\"depth_m\":10.0").expect("the 10 m station");
+    let line_end = at + text[at..].find('\n').unwrap();
+    assert!(text.len() - line_end > 4096, "the 10 m station lies in the journal's last 4 KiB");
+    let line_bytes: Vec<usize> = text.lines().map(str::len).collect();
+    eprintln!("journal of {} bytes, lines of {line_bytes:?} bytes", text.len());
+    let edited = text.replacen("\"depth_m\":10.0", "\"depth_m\":90.0", 1);
+    assert_eq!(edited.len(), text.len());
+    std::fs::write(&journal, edited).unwrap();
+
+    daemon = Daemon::start(dir.path(), &config);
+    ctl_refused(&s, &["survey", "--repeat", "--depth-m", "10"], 1, "no earlier station");
+    let log = daemon.log_text();
+    assert!(log.contains("rebuilt from the whole journal"), "{log}");
+    assert!(log.contains("edited in place"), "{log}");
+    let repeat = ctl_ok(&s, &["survey", "--wait", "--repeat", "--depth-m", "90"]);
+    assert_eq!(repeat["record"]["status"], "accepted", "{repeat}");
+    let open = daemon.status().open_run.expect("the run is open");
+    assert_eq!((open.stations, open.last_depth_m), (4, Some(90.0)));
 }
