@@ -243,6 +243,10 @@ pub struct Counters {
     pub retries: u64,
     /// Samples missing according to sequence-number gaps.
     pub sequence_gaps: u64,
+    /// Samples dropped as duplicated or out of order (a sequence number repeated or older, a
+    /// device time going backwards): the sum of the records' per-position `out_of_order`.
+    #[serde(default)]
+    pub out_of_order: u64,
     /// Times the link was lost and reopened.
     pub reconnects: u64,
     /// Surveys ended (any status).

@@ -35,6 +35,7 @@ pub(crate) fn log_action(survey_id: &str, action: &Action) {
             device_span_s = p.dwell.device_span_s,
             wall_s = p.wall_s,
             seq_gaps = p.seq_gaps,
+            out_of_order = p.out_of_order,
             rejected_frames = p.rejected_frames,
             dwell_retries = p.dwell_retries,
             "position done"

@@ -184,12 +184,7 @@ impl Running {
         let attempt = self.survey.attempt();
         let (positions, limits) = (plan.positions.len(), &plan.stillness);
         let event = events::of_action(&self.job.id, attempt, positions, limits, action);
-        if let Action::DwellRejected { .. } = action {
-            counters.retries += 1;
-        }
-        if let Action::PositionDone(p) = action {
-            counters.sequence_gaps += p.seq_gaps;
-        }
+        count(action, counters);
         event
     }
 
@@ -384,4 +379,104 @@ pub(super) struct CycleDone {
     pub(super) sigma_heading_deg: f64,
     pub(super) survey_s: f64,
     pub(super) prediction: Option<CyclePrediction>,
+}
+
+/// Counts a sequencer report into the daemon's `status` counters: retries, and each finished
+/// position's lost and dropped samples (the record's `seq_gaps` and `out_of_order`).
+fn count(action: &Action, counters: &mut Counters) {
+    match action {
+        Action::DwellRejected { .. } => counters.retries += 1,
+        Action::PositionDone(p) => {
+            counters.sequence_gaps += p.seq_gaps;
+            counters.out_of_order += p.out_of_order;
+        }
+        _ => {}
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::{Arc, Mutex};
+
+    use super::*;
+    use crate::journal::PositionRecord;
+    use crate::sequencer::{DwellStats, PositionStats, StillnessLimits};
+
+    /// What a subscriber writes, kept.
+    #[derive(Clone, Default)]
+    struct Capture(Arc<Mutex<Vec<u8>>>);
+
+    impl std::io::Write for Capture {
+        fn write(&mut self, bytes: &[u8]) -> std::io::Result<usize> {
+            self.0.lock().unwrap().extend_from_slice(bytes);
+            Ok(bytes.len())
+        }
+        fn flush(&mut self) -> std::io::Result<()> {
+            Ok(())
+        }
+    }
+
+    impl<'a> tracing_subscriber::fmt::MakeWriter<'a> for Capture {
+        type Writer = Capture;
+        fn make_writer(&'a self) -> Capture {
+            self.clone()
+        }
+    }
+
+    /// A position whose sonde sent duplicate and stale samples: the record, the "position
+    /// done" line and `status` count the same dropped samples (the line and `status` left
+    /// them out).
+    #[test]
+    fn dropped_samples_are_counted_alike_by_the_record_the_log_line_and_status() {
+        let done = |out_of_order| PositionStats {
+            slot: 0,
+            index: 0,
+            board_angle_rad: 0.0,
+            dwell: DwellStats { samples: 200, ..DwellStats::default() },
+            seq_gaps: 2,
+            out_of_order,
+            rejected_frames: 0,
+            settle_discarded: 0,
+            dwell_retries: 0,
+            rejections: Vec::new(),
+            lock_wait_s: 0.5,
+            wall_s: 3.0,
+        };
+        let positions = [done(294), done(3)];
+        let limits = StillnessLimits {
+            gyro_sample_sigma_rad_s: 1.0,
+            accel_sample_sigma_m_s2: 1.0,
+            factor: 3.0,
+        };
+        let recorded: u64 =
+            positions.iter().map(|p| PositionRecord::from_stats(p, &limits).out_of_order).sum();
+
+        let capture = Capture::default();
+        let subscriber = crate::logging::build(
+            crate::logging::LogFormat::Json,
+            "test",
+            "info",
+            false,
+            capture.clone(),
+        )
+        .unwrap();
+        let mut counters = Counters::default();
+        tracing::subscriber::with_default(subscriber, || {
+            for p in &positions {
+                let action = Action::PositionDone(p.clone());
+                progress::log_action("20261222T000000Z-0001", &action);
+                count(&action, &mut counters);
+            }
+        });
+        let text = String::from_utf8(capture.0.lock().unwrap().clone()).unwrap();
+        let logged: u64 = text
+            .lines()
+            .map(|line| serde_json::from_str::<serde_json::Value>(line).unwrap())
+            .filter(|line| line["message"] == "position done")
+            .map(|line| line["out_of_order"].as_u64().expect("out_of_order in the line"))
+            .sum();
+        assert_eq!(recorded, 297);
+        assert_eq!((logged, counters.out_of_order), (recorded, recorded), "{text}");
+        assert_eq!(counters.sequence_gaps, 4);
+    }
 }
