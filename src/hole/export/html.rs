@@ -4,6 +4,7 @@
 
 use std::fmt::Write;
 
+use super::decimate::{self, PLOT_BUCKETS, TABLE_ROWS};
 use super::markup::html as escape;
 use super::{Column, ExportOptions, Row, header, plots};
 use crate::hole::angles::dip_deg;
@@ -58,7 +59,7 @@ fn row(out: &mut String, name: &str, value: &str) {
 /// The report's text.
 pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
     let n = super::station_count(s);
-    let mut out = String::with_capacity(2_000 * n + 400_000);
+    let mut out = String::with_capacity(2_000 * n.min(TABLE_ROWS) + 400_000);
     let m = &options.meta;
     let title = format!("Borehole survey {}", s.hole.id);
     let _ = write!(
@@ -156,6 +157,20 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
         out.push_str(&svg);
     }
     out.push_str("</div>\n");
+    if n > 4 * PLOT_BUCKETS {
+        let _ = writeln!(
+            out,
+            "<p class=\"note\">The plots draw the shape of these {n} stations: per run, in each of about {PLOT_BUCKETS} spans of consecutive stations, the first, the last and those with the least and greatest of each value plotted (bar ends included), so every extreme is drawn; the 2σ ellipses drawn are those reaching furthest each way in each of about {} spans.</p>",
+            decimate::ELLIPSE_BUCKETS
+        );
+    }
+
+    let flagged: Vec<bool> = verdicts.iter().map(|&v| v != QcResult::Pass).collect();
+    let rows = decimate::table_rows(&flagged, TABLE_ROWS);
+    let mut listed = vec![false; n];
+    for &i in &rows {
+        listed[i] = true;
+    }
 
     let dls_unit = if options.dls_per_100ft { "°/100 ft" } else { "°/30 m" };
     out.push_str("<h2>Stations</h2>\n<table class=\"stations\"><tr><th class=\"l\">run</th>");
@@ -163,7 +178,8 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
         let _ = write!(out, "<th>{}</th>", header(column, dls_unit));
     }
     out.push_str("<th class=\"l\">QC</th></tr>\n");
-    for (row, verdict) in Row::all(s, options).zip(&verdicts) {
+    let stations = Row::all(s, options).zip(&verdicts).zip(&listed);
+    for ((row, verdict), _) in stations.filter(|(_, listed)| **listed) {
         let st = row.st;
         let flagged: Vec<String> = st
             .qc
@@ -196,6 +212,22 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
         let _ = writeln!(out, "<td class=\"l qc\">{qc}</td></tr>");
     }
     out.push_str("</table>\n");
+    if rows.len() < n {
+        let shown_flagged = rows.iter().filter(|&&i| flagged[i]).count();
+        let all_flagged = flagged.iter().filter(|&&f| f).count();
+        let _ = writeln!(
+            out,
+            "<p class=\"note\" id=\"table-limit\">The table lists {} of the {n} stations (at most {TABLE_ROWS}): {} and an even sample of {} others, in station order. Every station is in the CSV, LAS, WITSML and JSON exports (<code>northfinder hole --format csv</code>, <code>las</code>, <code>witsml</code>, <code>json</code>) and in its source, {}.</p>",
+            rows.len(),
+            if shown_flagged == all_flagged {
+                format!("every flagged one ({all_flagged})")
+            } else {
+                format!("the first {shown_flagged} of the {all_flagged} flagged")
+            },
+            rows.len() - shown_flagged,
+            escape(m.source.as_deref().unwrap_or("the stations file or journal"))
+        );
+    }
     out.push_str(SCRIPT);
     out.push_str("\n</body></html>\n");
     out

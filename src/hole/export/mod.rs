@@ -6,6 +6,7 @@
 
 pub mod collar_survey;
 pub mod csv;
+mod decimate;
 pub mod html;
 pub mod json;
 pub mod las;

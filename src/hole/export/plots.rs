@@ -1,6 +1,7 @@
 //! The report's plots as inline SVG, drawn with plotters' SVG backend: plan view with the
 //! 2-sigma horizontal ellipses, vertical section, inclination and azimuth against depth with
-//! ±2σ bars (runs overlaid), and S per station against its threshold.
+//! ±2σ bars (runs overlaid), and S per station against its threshold. A big hole's series are
+//! thinned to their shape and extremes first (`decimate.rs`), so a plot's size is bounded.
 
 use std::ops::Range;
 
@@ -8,8 +9,9 @@ use plotters::coord::Shift;
 use plotters::coord::types::RangedCoordf64;
 use plotters::prelude::*;
 
+use super::decimate::{self, ELLIPSE_BUCKETS, PLOT_BUCKETS};
 use crate::hole::angles::wrap_180;
-use crate::hole::survey::{HoleSurvey, RunSurvey};
+use crate::hole::survey::{HoleSurvey, RunSurvey, SurveyStation};
 
 const WIDTH: u32 = 600;
 const HEIGHT: u32 = 440;
@@ -116,15 +118,33 @@ pub(super) fn plan_view(s: &HoleSurvey) -> String {
             (e0..e1, n0..n1),
             ("east (m)", "north (m)"),
         )?;
+        let total = super::station_count(s);
         for (k, run) in s.runs.iter().enumerate() {
             let c = colour(k);
+            let drawn = decimate::thin(
+                &run.stations,
+                decimate::share(PLOT_BUCKETS, run.stations.len(), total),
+                &[&|st| st.trajectory.east_m, &|st| st.trajectory.north_m],
+            );
             let path = std::iter::once((run.tie_on_row.east_m, run.tie_on_row.north_m))
-                .chain(run.stations.iter().map(|st| (st.trajectory.east_m, st.trajectory.north_m)));
+                .chain(drawn.iter().map(|st| (st.trajectory.east_m, st.trajectory.north_m)));
             chart
                 .draw_series(LineSeries::new(path, c.stroke_width(2)))?
                 .label(label(run))
                 .legend(line_key(c));
-            chart.draw_series(run.stations.iter().map(|st| {
+            // The ellipses reaching furthest each way, per bucket (the semi-major as reach).
+            let reach = |st: &SurveyStation| 2.0 * st.uncertainty.ellipse.semi_major_m;
+            let ellipses = decimate::thin(
+                &run.stations,
+                decimate::share(ELLIPSE_BUCKETS, run.stations.len(), total),
+                &[
+                    &|st| st.trajectory.east_m - reach(st),
+                    &|st| st.trajectory.east_m + reach(st),
+                    &|st| st.trajectory.north_m - reach(st),
+                    &|st| st.trajectory.north_m + reach(st),
+                ],
+            );
+            chart.draw_series(ellipses.into_iter().map(|st| {
                 let e = st.uncertainty.ellipse;
                 let (sin_t, cos_t) = e.major_azimuth_deg.to_radians().sin_cos();
                 let (cn, ce) = (st.trajectory.north_m, st.trajectory.east_m);
@@ -157,10 +177,16 @@ pub(super) fn vertical_section(s: &HoleSurvey) -> String {
         let caption = format!("Vertical section at {:.1}°", s.vertical_section_azimuth_deg);
         let mut chart =
             chart(root, &caption, (x0..x1, t1..t0), ("vertical section (m)", "TVD (m, down)"))?;
+        let total = super::station_count(s);
         for (k, run) in s.runs.iter().enumerate() {
             let c = colour(k);
+            let drawn = decimate::thin(
+                &run.stations,
+                decimate::share(PLOT_BUCKETS, run.stations.len(), total),
+                &[&|st| st.trajectory.vertical_section_m, &|st| st.trajectory.tvd_m],
+            );
             let path = std::iter::once(&run.tie_on_row)
-                .chain(run.stations.iter().map(|st| &st.trajectory))
+                .chain(drawn.into_iter().map(|st| &st.trajectory))
                 .map(|r| (r.vertical_section_m, r.tvd_m));
             chart
                 .draw_series(LineSeries::new(path, c.stroke_width(2)))?
@@ -208,8 +234,15 @@ pub(super) fn angle_vs_depth(s: &HoleSurvey, azimuth: bool) -> String {
             ("Hole inclination against depth (±2σ)", "inclination (°, 0 = down)")
         };
         let mut chart = chart(root, title, (d0..d1, v0..v1), ("measured depth (m)", unit))?;
+        let total = super::station_count(s);
         for (k, (run, points)) in s.runs.iter().zip(&series).enumerate() {
             let c = colour(k);
+            // The value and both ends of its bar (as bounded above) keep their extremes.
+            let points = decimate::thin(
+                points,
+                decimate::share(PLOT_BUCKETS, points.len(), total),
+                &[&|p| p.1, &|p| p.1 - p.2.min(45.0), &|p| p.1 + p.2.min(45.0)],
+            );
             chart
                 .draw_series(LineSeries::new(points.iter().map(|p| (p.0, p.1)), c.stroke_width(1)))?
                 .label(label(run))
@@ -217,10 +250,10 @@ pub(super) fn angle_vs_depth(s: &HoleSurvey, azimuth: bool) -> String {
             chart.draw_series(
                 points
                     .iter()
-                    .map(|&(d, v, e)| PathElement::new(vec![(d, v - e), (d, v + e)], c.mix(0.7))),
+                    .map(|&&(d, v, e)| PathElement::new(vec![(d, v - e), (d, v + e)], c.mix(0.7))),
             )?;
             chart
-                .draw_series(points.iter().map(|&(d, v, _)| Circle::new((d, v), 2, c.filled())))?;
+                .draw_series(points.iter().map(|&&(d, v, _)| Circle::new((d, v), 2, c.filled())))?;
         }
         legend(&mut chart)
     })
@@ -253,7 +286,9 @@ pub(super) fn s_per_station(s: &HoleSurvey) -> Option<String> {
         )?;
         for (k, run) in s.runs.iter().enumerate() {
             let c = colour(k);
-            let mine: Vec<_> = points.iter().filter(|p| p.0 == k).collect();
+            let mine: Vec<_> = points.iter().filter(|p| p.0 == k).copied().collect();
+            let buckets = decimate::share(PLOT_BUCKETS, mine.len(), points.len());
+            let mine = decimate::thin(&mine, buckets, &[&|p| p.2, &|p| p.3]);
             chart
                 .draw_series(mine.iter().map(|p| Circle::new((p.1, p.2), 3, c.filled())))?
                 .label(label(run))

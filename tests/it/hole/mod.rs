@@ -1,10 +1,11 @@
 //! Borehole surveys: the trajectory and its uncertainty ([`trajectory`]), the exports and the
 //! `hole` command ([`exports`]), both against reference software, and the daemon's runs and
-//! stations ([`daemon`]).
+//! stations ([`daemon`]), and a big hole's bounded report ([`big`]).
 //!
 //! The reference software is installed by `.ci/pyref.sh` and `.ci/chromium.sh` (called by
 //! `.ci/run`); a test whose reference is missing prints "skipped: ..." and returns.
 
+mod big;
 mod daemon;
 mod exports;
 mod trajectory;
