@@ -1,6 +1,7 @@
 //! Criterion benchmarks of the hole workflow: trajectory + uncertainty + QC + every export
-//! for a 10,000-station hole (goal < 1 s), the stations CSV reader on the same hole, and the
-//! HTML report for 1,000 stations (goal < 2 s, file < 5 MB; its size is printed).
+//! for a 10,000-station hole (goal < 1 s), the stations CSV reader on the same hole, the
+//! HTML report for 1,000 stations (goal < 2 s, file < 5 MB; its size is printed) and for
+//! 100,000 (plots thinned, table limited: file < 8 MB).
 
 use std::hint::black_box;
 
@@ -129,6 +130,14 @@ fn bench(c: &mut Criterion) {
             let s = survey_hole(&hole(), black_box(&small), &thresholds()).unwrap();
             export::html::html(&s, &options).len()
         })
+    });
+    // A big hole: the report's plots thinned and its table limited, so its size is bounded.
+    let huge = runs(60_000, 40_000);
+    let survey = survey_hole(&hole(), &huge, &thresholds()).unwrap();
+    let size = export::html::html(&survey, &options).len();
+    println!("HTML report for 100,000 stations: {size} bytes ({:.2} MB)", size as f64 / 1e6);
+    group.bench_function("HTML report, 100,000 stations (survey done)", |b| {
+        b.iter(|| export::html::html(black_box(&survey), &options).len())
     });
     group.finish();
 }
