@@ -141,6 +141,14 @@ pub(crate) enum CtlArgError {
         /// Why.
         source: std::io::Error,
     },
+    /// The hole file is a FIFO, a directory, a device...: refused, never read (a FIFO blocks).
+    #[error("hole file {} is {kind}, not a regular file", path.display())]
+    HoleFileNotAFile {
+        /// The file.
+        path: PathBuf,
+        /// What is there: "a FIFO", "a directory", ...
+        kind: &'static str,
+    },
     /// The hole file is refused (as the daemon would refuse it).
     #[error(transparent)]
     HoleFile(#[from] crate::hole::hole_file::HoleFileError),
@@ -164,8 +172,14 @@ fn read_hole_file(
     use std::io::Read;
     let read_error = |source| CtlArgError::HoleFileRead { path: path.to_owned(), source };
     let mut bytes = Vec::new();
-    std::fs::File::open(path)
-        .and_then(|f| f.take(request::MAX_HOLE_FILE_BYTES as u64 + 1).read_to_end(&mut bytes))
+    let file = crate::file_kind::open_regular(path).map_err(|err| match err {
+        crate::file_kind::OpenRegularError::NotAFile(kind) => {
+            CtlArgError::HoleFileNotAFile { path: path.to_owned(), kind }
+        }
+        crate::file_kind::OpenRegularError::Io(source) => read_error(source),
+    })?;
+    file.take(request::MAX_HOLE_FILE_BYTES as u64 + 1)
+        .read_to_end(&mut bytes)
         .map_err(read_error)?;
     let text = String::from_utf8(bytes).map_err(|e| {
         read_error(std::io::Error::new(std::io::ErrorKind::InvalidData, e.utf8_error()))

@@ -45,6 +45,14 @@ pub enum ConfigError {
         /// What the operating system said.
         source: std::io::Error,
     },
+    /// The path is a FIFO, a directory, a device...: refused, never read (a FIFO blocks).
+    #[error("config file {} is {kind}, not a regular file", path.display())]
+    NotAFile {
+        /// The path given.
+        path: PathBuf,
+        /// What is there: "a FIFO", "a directory", ...
+        kind: &'static str,
+    },
     /// The text is not valid TOML.
     #[error("{origin}:{location}: TOML syntax error: {message}")]
     Syntax {
@@ -81,7 +89,9 @@ impl ConfigError {
     pub fn key(&self) -> Option<&str> {
         match self {
             ConfigError::Invalid { key, .. } => Some(key),
-            ConfigError::Read { .. } | ConfigError::Syntax { .. } => None,
+            ConfigError::Read { .. } | ConfigError::NotAFile { .. } | ConfigError::Syntax { .. } => {
+                None
+            }
         }
     }
 }

@@ -463,8 +463,17 @@ impl Config {
     /// Reads the config file at `path`, applies the command-line `overrides` (which may supply
     /// a key the file lacks, such as the latitude) and validates the result.
     pub fn load_with(path: &Path, overrides: &Overrides) -> Result<Config, ConfigError> {
-        let text = std::fs::read_to_string(path)
-            .map_err(|source| ConfigError::Read { path: path.to_owned(), source })?;
+        use std::io::Read;
+        let read_error = |source| ConfigError::Read { path: path.to_owned(), source };
+        // Never blocks: the daemon's one thread reloads it, and a FIFO put in its place froze it.
+        let mut file = crate::file_kind::open_regular(path).map_err(|err| match err {
+            crate::file_kind::OpenRegularError::NotAFile(kind) => {
+                ConfigError::NotAFile { path: path.to_owned(), kind }
+            }
+            crate::file_kind::OpenRegularError::Io(source) => read_error(source),
+        })?;
+        let mut text = String::new();
+        file.read_to_string(&mut text).map_err(read_error)?;
         Config::from_toml_str_with(&text, &path.display().to_string(), overrides)
     }
 

@@ -75,6 +75,10 @@ impl ReloadError {
                 refusal.file = Some(path.display().to_string());
                 refusal.reason = format!("cannot read it: {source}");
             }
+            ReloadError::Config(ConfigError::NotAFile { path, kind }) => {
+                refusal.file = Some(path.display().to_string());
+                refusal.reason = format!("it is {kind}, not a regular file");
+            }
             ReloadError::Config(ConfigError::Syntax { origin, location, message }) => {
                 refusal.file = Some(origin.clone());
                 refusal.line = Some(location.line);

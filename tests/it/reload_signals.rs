@@ -264,3 +264,122 @@ fn sd_notify_ready_watchdog_and_stopping_reach_the_service_manager() {
     let journal = daemon.journal_records();
     assert_eq!(records_of(&journal, &survey_id).last().unwrap()["status"], "aborted");
 }
+
+/// Makes `path` a FIFO (whatever was there goes).
+fn make_fifo(path: &std::path::Path) {
+    let _ = std::fs::remove_file(path);
+    nix::unistd::mkfifo(path, nix::sys::stat::Mode::from_bits_truncate(0o600)).unwrap();
+}
+
+/// `ctl --compact reload`: its exit code and the reply it printed.
+fn ctl_reload(daemon: &Daemon) -> (Option<i32>, Value, String) {
+    let out = ctl(&daemon.socket, &["--compact", "reload"]);
+    let reply = serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)));
+    (out.status.code(), reply, String::from_utf8_lossy(&out.stderr).into_owned())
+}
+
+/// A config path that has become a FIFO is refused by SIGHUP and by `ctl reload` without the
+/// daemon ever waiting on it: `status` answers at once, the old config stays in force, SIGTERM
+/// stops it. (Its one thread blocked in `openat` until something wrote to the FIFO.)
+#[test]
+fn a_config_that_is_a_fifo_is_refused_on_reload_and_never_freezes_the_daemon() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(dir.path(), "", 17);
+    let mut daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    let (_, first) = daemon.survey_wait("before");
+    make_fifo(&daemon.config);
+    daemon.signal(Signal::SIGHUP);
+    wait_for("the refusal to be logged", || {
+        daemon.log_text().contains("new configuration refused").then_some(())
+    });
+    let log = daemon.log_text();
+    assert!(log.contains("a FIFO, not a regular file"), "{log}");
+    let bound = Some(Duration::from_secs(5));
+    let status = client::request(&daemon.socket, &Request::Status, bound);
+    assert!(matches!(status, Ok(client::Exchange { reply: Reply::Ok(_), .. })), "{status:?}");
+
+    // `ctl reload`: an error reply by file and reason, exit 1.
+    let (code, reply, stderr) = ctl_reload(&daemon);
+    assert_eq!(code, Some(1), "{reply} {stderr}");
+    assert_eq!(
+        (reply["ok"].as_bool(), reply["code"].as_str()),
+        (Some(false), Some("config_refused"))
+    );
+    assert_eq!(reply["refusal"]["file"].as_str(), daemon.config.to_str(), "{reply}");
+    assert!(reply["refusal"]["reason"].as_str().unwrap().contains("a FIFO"), "{reply}");
+    assert!(stderr.contains("a FIFO") && stderr.contains("old one stays"), "{stderr}");
+
+    let (_, second) = daemon.survey_wait("after");
+    assert_eq!(second["status"], "accepted", "{second}");
+    assert_eq!(second["config_digest"], first["config_digest"], "the old config stays");
+    daemon.signal(Signal::SIGTERM);
+    assert_eq!(daemon.wait_exit(), Some(0), "{}", daemon.log_text());
+}
+
+/// A reload is all or nothing: to a journal path that cannot be used (a FIFO, a directory that
+/// cannot be made) it is refused with the reason, `ctl reload` exits 1, and nothing changes:
+/// the next record carries the old config's digest and lands in the old journal. The same
+/// while a survey runs (the reload waiting for it): refused at once, never "reloaded". A good
+/// reload deferred so takes effect, with its new journal, once the survey ends.
+#[test]
+fn a_reload_to_an_unusable_journal_is_refused_whole_and_changes_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start_at(dir.path(), TEN_X, "", 19);
+    let config = daemon_config(dir.path(), &sim.link, FAST_SURVEY);
+    let daemon = Daemon::start(dir.path(), &config);
+    let (_, first) = daemon.survey_wait("before");
+    let old_digest = first["config_digest"].as_str().unwrap().to_owned();
+    let old_journal = daemon.journal.to_str().unwrap();
+    // Another dwell, so another digest, and another journal path.
+    let with_journal =
+        |path: &str| config.replace("dwell_s = 2.0", "dwell_s = 2.5").replace(old_journal, path);
+
+    let fifo = dir.path().join("fifo.jsonl");
+    make_fifo(&fifo);
+    let blocker = dir.path().join("a-file");
+    std::fs::write(&blocker, "").unwrap();
+    let under_a_file = blocker.join("sub").join("journal.jsonl");
+    for (path, says) in [(&fifo, "a FIFO"), (&under_a_file, "cannot create")] {
+        std::fs::write(&daemon.config, with_journal(path.to_str().unwrap())).unwrap();
+        let (code, reply, stderr) = ctl_reload(&daemon);
+        assert_eq!(code, Some(1), "{path:?}: {reply} {stderr}");
+        assert_eq!(reply["code"], "config_refused", "{path:?}: {reply}");
+        assert_eq!(reply["refusal"]["key"], "journal.path", "{path:?}: {reply}");
+        assert!(reply["refusal"]["reason"].as_str().unwrap().contains(says), "{path:?}: {reply}");
+        assert!(stderr.contains("old one stays"), "{path:?}: {stderr}");
+        let log = daemon.log_text();
+        assert!(log.contains("new configuration refused, keeping the old one"), "{log}");
+        let (survey_id, record) = daemon.survey_wait("after a refused reload");
+        assert_eq!(record["config_digest"], old_digest.as_str(), "{path:?}: the old config");
+        let journal = daemon.journal_records();
+        assert!(!records_of(&journal, &survey_id).is_empty(), "{path:?}: in the old journal");
+    }
+    assert!(!blocker.join("sub").exists());
+
+    // While a survey runs: the refusal is the same, at once.
+    let running = queue_survey(&daemon, "running");
+    wait_mid_survey(&daemon);
+    std::fs::write(&daemon.config, with_journal(fifo.to_str().unwrap())).unwrap();
+    let (code, reply, _) = ctl_reload(&daemon);
+    assert_eq!((code, reply["code"].as_str()), (Some(1), Some("config_refused")), "{reply}");
+    // A good one is deferred, then in force with its journal once the survey has ended.
+    let new_journal = dir.path().join("new").join("journal.jsonl");
+    std::fs::write(&daemon.config, with_journal(new_journal.to_str().unwrap())).unwrap();
+    let (code, reply, stderr) = ctl_reload(&daemon);
+    assert_eq!(code, Some(0), "{reply} {stderr}");
+    assert_eq!(
+        (reply["reply"].as_str(), reply["deferred"].as_bool()),
+        (Some("reloaded"), Some(true))
+    );
+    let new_digest = reply["config_digest"].as_str().unwrap().to_owned();
+    assert_ne!(new_digest, old_digest);
+    let (survey_id, record) = daemon.survey_wait("after the deferred reload");
+    assert_eq!(record["config_digest"], new_digest.as_str());
+    let journal = daemon.journal_records();
+    let ran = records_of(&journal, &running);
+    assert!(ran.iter().all(|r| r["config_digest"] == old_digest.as_str()), "{ran:?}");
+    assert!(records_of(&journal, &survey_id).is_empty(), "not in the old journal");
+    let new_records = std::fs::read_to_string(&new_journal).unwrap();
+    assert!(new_records.contains(&survey_id), "in the new journal: {new_records}");
+}

@@ -80,3 +80,37 @@ fn refusals_say_what_to_do_socket_group_device_and_latitude() {
     assert!(stderr.contains("usermod -aG root nobody"), "{stderr}");
     assert!(stderr.contains("99-northfinder.rules"), "{stderr}");
 }
+
+/// A config or hole file named on the command line that is a FIFO is refused at once, naming
+/// the file and what it is: `run --config` exits 2, `ctl run start --hole-file` exits 2 before
+/// connecting (both blocked in the open until something wrote to the FIFO).
+#[test]
+fn a_config_or_hole_file_that_is_a_fifo_is_refused_at_once_naming_it() {
+    use std::process::Stdio;
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("fifo");
+    nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::from_bits_truncate(0o600)).unwrap();
+    let fifo = fifo.to_str().unwrap();
+    let socket = dir.path().join("no-daemon.sock");
+    let socket = socket.to_str().unwrap();
+    let commands: [&[&str]; 2] = [
+        &["run", "--once", "--config", fifo],
+        &["ctl", "--socket", socket, "run", "start", "--hole", "A", "--hole-file", fifo],
+    ];
+    for args in commands {
+        let child = Command::new(BIN)
+            .args(args)
+            .stdin(Stdio::null())
+            .stdout(Stdio::null())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let output = crate::common::output_within(child, &format!("{args:?}: did not exit"));
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        assert_eq!(output.status.code(), Some(2), "{args:?}: {stderr}");
+        assert!(
+            stderr.contains(fifo) && stderr.contains("a FIFO, not a regular file"),
+            "{args:?}: {stderr}"
+        );
+    }
+}
