@@ -11,7 +11,8 @@ pub(crate) fn file_kind(path: &Path) -> Option<&'static str> {
     Some(kind_name(std::fs::metadata(path).ok()?.file_type()))
 }
 
-fn kind_name(kind: FileType) -> &'static str {
+/// The words for a file of type `kind`.
+pub(crate) fn kind_name(kind: FileType) -> &'static str {
     use std::os::unix::fs::FileTypeExt;
     if kind.is_file() {
         "a regular file"

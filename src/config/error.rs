@@ -89,9 +89,9 @@ impl ConfigError {
     pub fn key(&self) -> Option<&str> {
         match self {
             ConfigError::Invalid { key, .. } => Some(key),
-            ConfigError::Read { .. } | ConfigError::NotAFile { .. } | ConfigError::Syntax { .. } => {
-                None
-            }
+            ConfigError::Read { .. }
+            | ConfigError::NotAFile { .. }
+            | ConfigError::Syntax { .. } => None,
         }
     }
 }

@@ -57,6 +57,17 @@ pub(crate) enum ReloadError {
     /// The survey plan derived from it is unusable.
     #[error("survey plan: {0}")]
     Plan(#[from] crate::sequencer::PlanError),
+    /// Its journal cannot be used (a FIFO, a directory that cannot be made, no permission).
+    #[error(transparent)]
+    Journal(#[from] crate::journal::JournalError),
+    /// Its raw directory cannot be made.
+    #[error("raw directory {}: cannot create it: {source}", dir.display())]
+    RawDirectory {
+        /// The directory.
+        dir: std::path::PathBuf,
+        /// What the operating system said.
+        source: std::io::Error,
+    },
 }
 
 impl ReloadError {
@@ -93,6 +104,8 @@ impl ReloadError {
                 refusal.reason = reason.clone();
             }
             ReloadError::Plan(_) => refusal.key = Some("survey".into()),
+            ReloadError::Journal(_) => refusal.key = Some("journal.path".into()),
+            ReloadError::RawDirectory { .. } => refusal.key = Some("raw.directory".into()),
         }
         refusal
     }

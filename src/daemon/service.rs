@@ -55,6 +55,9 @@ struct Service {
     watchdog: Option<Watchdog>,
     /// Loads the configuration again (SIGHUP, control `reload`).
     reload_fn: Option<super::ReloadFn>,
+    /// The journal of the reloaded settings the core holds until the survey ends, opened
+    /// when they were taken (`reload::Staged`).
+    staged_journal: Option<crate::journal::Journal>,
     /// Progress events for watchers.
     events: super::events::Publisher,
 }
@@ -89,6 +92,7 @@ pub(crate) async fn run(
         counters: Counters::default(),
         watchdog: Watchdog::from_systemd(origin),
         reload_fn: options.reload.take(),
+        staged_journal: None,
         events: super::events::Publisher::new(options.events.take()),
         settings,
     };
@@ -481,8 +485,10 @@ impl Service {
     /// Loads the configuration again (SIGHUP, or a control `reload`: `why` says which); the
     /// core decides when it takes effect.
     fn reload(&mut self, why: &str) -> Reloaded {
-        match reload::load(self.reload_fn.as_mut(), why) {
-            Ok(settings) => {
+        match reload::load(self.reload_fn.as_mut(), &self.settings, why) {
+            Ok((settings, staged)) => {
+                // Replaces any staged for a deferred reload these settings supersede.
+                self.staged_journal = staged.journal;
                 let config_digest = settings.journal.config_digest.clone();
                 let deferred = self.core.reload(self.now(), settings);
                 Reloaded::Taken { config_digest, deferred }
@@ -491,11 +497,21 @@ impl Service {
         }
     }
 
-    /// Puts reloaded settings in force: a new journal path reopens the journal, new serial
-    /// settings reconnect (the core has taken the triggers).
+    /// Puts reloaded settings in force: a new journal path switches to the journal staged for
+    /// it, new serial settings reconnect (the core has taken the triggers).
     fn apply_settings(&mut self, settings: Settings) {
-        if settings.journal.journal_path != self.settings.journal.journal_path {
-            self.sink.reopen(&settings.journal.journal_path);
+        let path = &settings.journal.journal_path;
+        if *path != self.settings.journal.journal_path {
+            match self.staged_journal.take().filter(|journal| journal.path() == path) {
+                Some(journal) => self.sink.switch_to(journal),
+                // Not reached: the settings the core hands back are those staged last.
+                None => match crate::journal::Journal::open(path) {
+                    Ok(journal) => self.sink.switch_to(journal),
+                    Err(err) => {
+                        tracing::error!("new journal not staged and unusable: {err}")
+                    }
+                },
+            }
         }
         let port_changed = settings.link.port != self.settings.link.port;
         self.settings = settings;

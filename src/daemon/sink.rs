@@ -183,26 +183,16 @@ impl JournalSink {
         }
     }
 
-    /// Switches to the journal at `path` (reload), keeping the newest record; on failure the
-    /// old journal stays.
-    pub(super) fn reopen(&mut self, path: &Path) {
-        if let Err(err) = refuse_non_regular(path) {
-            error!("cannot open the new journal, keeping the old one: {err}");
-            return;
+    /// Switches to `journal` (a reload, which opened it), keeping the newest record.
+    pub(super) fn switch_to(&mut self, journal: Journal) {
+        if self.path != journal.path() {
+            // The holes in memory are the old journal's: the new one's index must not claim
+            // them (its next start reads it).
+            self.book_is_journals = false;
         }
-        match Journal::open(path) {
-            Ok(journal) => {
-                self.journal = journal;
-                if self.path != path {
-                    // The holes in memory are the old journal's: the new one's index must not
-                    // claim them (its next start reads it).
-                    self.book_is_journals = false;
-                }
-                self.path = path.to_owned();
-                self.health = fresh_health(path);
-            }
-            Err(err) => error!("cannot open the new journal, keeping the old one: {err}"),
-        }
+        self.path = journal.path().to_owned();
+        self.health = fresh_health(&self.path);
+        self.journal = journal;
     }
 
     pub(super) fn health(&self) -> &JournalHealth {
@@ -294,7 +284,7 @@ mod tests {
         assert_eq!(&reread.book, sink.holes());
 
         let second = dir.path().join("b.jsonl");
-        sink.reopen(&second);
+        sink.switch_to(Journal::open(&second).unwrap());
         sink.append_attempt("s-1", Record::for_test("s-1", journal::Status::Failed));
         assert!(!hole_index::index_path(&second).exists(), "an index claiming a's holes for b");
         let fresh = JournalSink::open(&second).unwrap();

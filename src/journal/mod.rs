@@ -112,6 +112,11 @@ impl Journal {
         })
     }
 
+    /// Where it is.
+    pub(crate) fn path(&self) -> &Path {
+        &self.path
+    }
+
     /// Appends `record` as one line and syncs it to disk; `Ok` means it is durable.
     ///
     /// On error the record is not durable (part of it may be in the file: readers skip such a
