@@ -26,6 +26,28 @@ const YEAR_S: f64 = 366.0 * 86_400.0;
 /// Upper bound of a survey's time cap.
 const DAY_S: f64 = 86_400.0;
 
+/// What a number of the config must be, besides finite ([`Checks::number`]).
+#[derive(Debug, Clone, Copy)]
+enum Bound {
+    /// Greater than 0.
+    Positive,
+    /// A time greater than 0 and at most this many seconds (so it always fits a `Duration`).
+    Seconds(f64),
+    /// A time of 0 up to this many seconds.
+    SecondsOrZero(f64),
+    /// A datasheet figure, 0 (absent) up to this plausible maximum.
+    Figure(f64),
+    /// Greater than 0 and within the plausible `min..=max` of the unit named.
+    Plausible(f64, f64, &'static str),
+    /// Within `lo..=hi` of the unit given (written after the number); the message names what a
+    /// value outside is not ("a height on Earth"), or just says outside when that is empty.
+    Within(f64, f64, &'static str, &'static str),
+}
+use Bound::*;
+
+/// Any angle in degrees, one turn either way.
+const ANGLE: Bound = Within(-360.0, 360.0, "°", "");
+
 /// Every problem in `config`, in file order (an empty list means valid).
 pub(crate) fn check(config: &Config) -> Vec<Issue> {
     let mut checks = Checks::default();
@@ -44,10 +66,12 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
         matches!(serial.stop_bits, 1 | 2),
         &format!("{} is not a stop-bit count: use 1 or 2", serial.stop_bits),
     );
-    c.seconds("serial.reply_timeout_s", serial.reply_timeout_s, HOUR_S);
-    c.seconds("serial.idle_probe_interval_s", serial.idle_probe_interval_s, HOUR_S);
-    c.seconds("serial.reconnect_min_s", serial.reconnect_min_s, HOUR_S);
-    if c.seconds("serial.reconnect_max_s", serial.reconnect_max_s, HOUR_S) {
+    c.numbers(&[
+        ("serial.reply_timeout_s", serial.reply_timeout_s, Seconds(HOUR_S)),
+        ("serial.idle_probe_interval_s", serial.idle_probe_interval_s, Seconds(HOUR_S)),
+        ("serial.reconnect_min_s", serial.reconnect_min_s, Seconds(HOUR_S)),
+    ]);
+    if c.number("serial.reconnect_max_s", serial.reconnect_max_s, Seconds(HOUR_S)) {
         c.require(
             "serial.reconnect_max_s",
             serial.reconnect_max_s >= serial.reconnect_min_s,
@@ -70,19 +94,13 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
             ),
         );
     }
-    if c.finite("site.height_m", site.height_m) {
-        c.require(
-            "site.height_m",
-            (-12_000.0..=10_000.0).contains(&site.height_m),
-            &format!("{} m is not a height on Earth (-12000..=10000 m)", number(site.height_m)),
-        );
-    }
-    if let Some(gravity) = site.gravity_m_s2.filter(|g| c.finite("site.gravity_m_s2", *g)) {
-        c.require(
-            "site.gravity_m_s2",
-            (9.7..=9.9).contains(&gravity),
-            &format!("{gravity} m/s² is not Earth surface gravity (9.7..=9.9 m/s²)"),
-        );
+    c.number(
+        "site.height_m",
+        site.height_m,
+        Within(-12_000.0, 10_000.0, " m", "a height on Earth"),
+    );
+    if let Some(gravity) = site.gravity_m_s2 {
+        c.number("site.gravity_m_s2", gravity, Within(9.7, 9.9, " m/s²", "Earth surface gravity"));
     }
 
     let sensors = &config.sensors;
@@ -95,31 +113,35 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     // Plausible ranges, far wider than any real sensor (a navigation FOG is ~0.001 °/√h, a
     // MEMS gyro ~1 °/√h; accelerometers 1..1000 µg/√Hz): a value outside is a typo or a unit
     // mix-up, which would otherwise surface as every survey failing for another reason.
-    c.within("sensors.gyro_arw_deg_rt_h", sheet.gyro_arw_deg_rt_h, 1e-6, 1e3, "°/√h");
-    c.within("sensors.accel_noise_ug_rt_hz", sheet.accel_noise_ug_rt_hz, 1e-3, 1e6, "µg/√Hz");
+    c.numbers(&[
+        ("sensors.gyro_arw_deg_rt_h", sheet.gyro_arw_deg_rt_h, Plausible(1e-6, 1e3, "°/√h")),
+        (
+            "sensors.accel_noise_ug_rt_hz",
+            sheet.accel_noise_ug_rt_hz,
+            Plausible(1e-3, 1e6, "µg/√Hz"),
+        ),
+    ]);
     if let Some(sigma) = sensors.gyro_average_sigma_rad_s {
-        c.within("sensors.gyro_average_sigma_rad_s", sigma, 1e-15, 1.0, "rad/s");
+        c.number("sensors.gyro_average_sigma_rad_s", sigma, Plausible(1e-15, 1.0, "rad/s"));
     }
     if let Some(sigma) = sensors.accel_average_sigma_m_s2 {
-        c.within("sensors.accel_average_sigma_m_s2", sigma, 1e-12, 10.0, "m/s²");
+        c.number("sensors.accel_average_sigma_m_s2", sigma, Plausible(1e-12, 10.0, "m/s²"));
     }
     // The correlated-noise datasheet: every figure >= 0 (0 = absent, the paper's white model),
     // bounded far beyond any real sensor so a unit mix-up is caught.
-    let figures = [
-        ("sensors.gyro_bias_instability_dph", sheet.gyro_bias_instability_dph, 1e3),
-        ("sensors.gyro_bias_random_walk_dph_rt_h", sheet.gyro_bias_random_walk_dph_rt_h, 1e3),
-        ("sensors.gyro_bias_drift_dph_per_h", sheet.gyro_bias_drift_dph_per_h, 1e3),
-        ("sensors.gyro_bias_temp_coeff_dph_per_c", sheet.gyro_bias_temp_coeff_dph_per_c, 1e3),
-        ("sensors.gyro_lsb_dph", sheet.gyro_lsb_dph, 1e3),
-        ("sensors.accel_bias_instability_ug", sheet.accel_bias_instability_ug, 1e6),
-        ("sensors.accel_bias_random_walk_ug_rt_h", sheet.accel_bias_random_walk_ug_rt_h, 1e6),
-        ("sensors.accel_bias_drift_ug_per_h", sheet.accel_bias_drift_ug_per_h, 1e6),
-        ("sensors.accel_bias_temp_coeff_ug_per_c", sheet.accel_bias_temp_coeff_ug_per_c, 1e6),
-        ("sensors.accel_lsb_ug", sheet.accel_lsb_ug, 1e6),
-    ];
-    for (key, value, max) in figures {
-        c.non_negative(key, value, max);
-    }
+    let (dph, ug) = (Figure(1e3), Figure(1e6));
+    c.numbers(&[
+        ("sensors.gyro_bias_instability_dph", sheet.gyro_bias_instability_dph, dph),
+        ("sensors.gyro_bias_random_walk_dph_rt_h", sheet.gyro_bias_random_walk_dph_rt_h, dph),
+        ("sensors.gyro_bias_drift_dph_per_h", sheet.gyro_bias_drift_dph_per_h, dph),
+        ("sensors.gyro_bias_temp_coeff_dph_per_c", sheet.gyro_bias_temp_coeff_dph_per_c, dph),
+        ("sensors.gyro_lsb_dph", sheet.gyro_lsb_dph, dph),
+        ("sensors.accel_bias_instability_ug", sheet.accel_bias_instability_ug, ug),
+        ("sensors.accel_bias_random_walk_ug_rt_h", sheet.accel_bias_random_walk_ug_rt_h, ug),
+        ("sensors.accel_bias_drift_ug_per_h", sheet.accel_bias_drift_ug_per_h, ug),
+        ("sensors.accel_bias_temp_coeff_ug_per_c", sheet.accel_bias_temp_coeff_ug_per_c, ug),
+        ("sensors.accel_lsb_ug", sheet.accel_lsb_ug, ug),
+    ]);
     for (instability, key, tau) in [
         (
             sheet.gyro_bias_instability_dph,
@@ -132,7 +154,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
             sheet.accel_bias_instability_correlation_time_s,
         ),
     ] {
-        if c.non_negative(key, tau, YEAR_S) && instability > 0.0 {
+        if c.number(key, tau, Figure(YEAR_S)) && instability > 0.0 {
             c.require(
                 key,
                 tau > 0.0,
@@ -157,27 +179,20 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     let survey = &config.survey;
     for (n, angle) in calibration.index_angles_deg.iter().enumerate() {
         let key = format!("calibration.index_angles_deg[{n}]");
-        if c.finite(&key, *angle) {
-            c.require(&key, angle.abs() <= 360.0, &format!("{angle}° is outside -360..=360°"));
-        }
+        c.number(&key, *angle, ANGLE);
     }
     c.matrix("calibration.gyro_matrix", &calibration.gyro_matrix);
     c.matrix("calibration.accel_matrix", &calibration.accel_matrix);
-    for (key, value, max) in [
-        ("calibration.index_angle_sigma_deg", calibration.index_angle_sigma_deg, 10.0),
-        ("calibration.stop_angle_sigma_deg", calibration.stop_angle_sigma_deg, 10.0),
-        ("calibration.encoder_angle_sigma_deg", calibration.encoder_angle_sigma_deg, 10.0),
-        ("calibration.gyro_scale_factor_sigma_ppm", calibration.gyro_scale_factor_sigma_ppm, 1e5),
-        ("calibration.gyro_misalignment_sigma_deg", calibration.gyro_misalignment_sigma_deg, 10.0),
-        ("calibration.accel_scale_factor_sigma_ppm", calibration.accel_scale_factor_sigma_ppm, 1e5),
-        (
-            "calibration.accel_misalignment_sigma_deg",
-            calibration.accel_misalignment_sigma_deg,
-            10.0,
-        ),
-    ] {
-        c.non_negative(key, value, max);
-    }
+    let (deg, ppm) = (Figure(10.0), Figure(1e5));
+    c.numbers(&[
+        ("calibration.index_angle_sigma_deg", calibration.index_angle_sigma_deg, deg),
+        ("calibration.stop_angle_sigma_deg", calibration.stop_angle_sigma_deg, deg),
+        ("calibration.encoder_angle_sigma_deg", calibration.encoder_angle_sigma_deg, deg),
+        ("calibration.gyro_scale_factor_sigma_ppm", calibration.gyro_scale_factor_sigma_ppm, ppm),
+        ("calibration.gyro_misalignment_sigma_deg", calibration.gyro_misalignment_sigma_deg, deg),
+        ("calibration.accel_scale_factor_sigma_ppm", calibration.accel_scale_factor_sigma_ppm, ppm),
+        ("calibration.accel_misalignment_sigma_deg", calibration.accel_misalignment_sigma_deg, deg),
+    ]);
 
     c.require(
         "survey.positions",
@@ -221,16 +236,8 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
             ),
         );
     }
-    if c.finite("survey.settle_s", survey.settle_s) {
-        let settle = number(survey.settle_s);
-        c.require("survey.settle_s", survey.settle_s >= 0.0, &format!("{settle} s is negative"));
-        c.require(
-            "survey.settle_s",
-            survey.settle_s <= HOUR_S,
-            &format!("{settle} s exceeds the limit of {HOUR_S} s"),
-        );
-    }
-    if c.seconds("survey.dwell_s", survey.dwell_s, HOUR_S) {
+    c.number("survey.settle_s", survey.settle_s, SecondsOrZero(HOUR_S));
+    if c.number("survey.dwell_s", survey.dwell_s, Seconds(HOUR_S)) {
         let samples = survey.dwell_s * f64::from(sensors.sample_rate_hz);
         c.require(
             "survey.dwell_s",
@@ -242,8 +249,8 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
             ),
         );
     }
-    c.seconds("survey.lock_timeout_s", survey.lock_timeout_s, HOUR_S);
-    if c.seconds("survey.silence_timeout_s", survey.silence_timeout_s, HOUR_S) {
+    c.number("survey.lock_timeout_s", survey.lock_timeout_s, Seconds(HOUR_S));
+    if c.number("survey.silence_timeout_s", survey.silence_timeout_s, Seconds(HOUR_S)) {
         let sample_period_s = 1.0 / f64::from(sensors.sample_rate_hz.max(1));
         c.require(
             "survey.silence_timeout_s",
@@ -256,7 +263,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     }
     c.require("survey.max_attempts", survey.max_attempts >= 1, "must be at least 1");
     if let Some(target) = survey.target_sigma_heading_deg {
-        if c.positive("survey.target_sigma_heading_deg", target) {
+        if c.number("survey.target_sigma_heading_deg", target, Positive) {
             c.require(
                 "survey.target_sigma_heading_deg",
                 target <= 180.0,
@@ -264,20 +271,14 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
             );
         }
     }
-    c.seconds("survey.max_survey_s", survey.max_survey_s, DAY_S);
+    c.number("survey.max_survey_s", survey.max_survey_s, Seconds(DAY_S));
 
     let solver = &config.solver;
-    if let Some(azimuth) =
-        solver.expected_azimuth_deg.filter(|a| c.finite("solver.expected_azimuth_deg", *a))
-    {
-        c.require(
-            "solver.expected_azimuth_deg",
-            (-360.0..=360.0).contains(&azimuth),
-            &format!("{azimuth}° is outside -360..=360°"),
-        );
+    if let Some(azimuth) = solver.expected_azimuth_deg {
+        c.number("solver.expected_azimuth_deg", azimuth, ANGLE);
     }
     if let Some(threshold) = solver.s_threshold {
-        c.positive("solver.s_threshold", threshold);
+        c.number("solver.s_threshold", threshold, Positive);
     }
     if let Some(p) = solver.false_alarm_probability {
         c.require(
@@ -316,7 +317,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     }
 
     if let Some(interval) = config.trigger.interval_s {
-        c.seconds("trigger.interval_s", interval, YEAR_S);
+        c.number("trigger.interval_s", interval, Seconds(YEAR_S));
     }
 
     let control = &config.control;
@@ -344,7 +345,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
     for (name, Limits { warn, fail }, unit) in pairs {
         let warn_key = format!("qc.{name}_warn{unit}");
         let fail_key = format!("qc.{name}_fail{unit}");
-        if c.positive(&warn_key, warn) && c.positive(&fail_key, fail) {
+        if c.number(&warn_key, warn, Positive) && c.number(&fail_key, fail, Positive) {
             c.require(
                 &fail_key,
                 fail >= warn,
@@ -363,17 +364,17 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
             &format!("{} °C is negative", number(qc.temperature_margin_c)),
         );
     }
-    c.positive("qc.same_depth_m", qc.same_depth_m);
-    c.positive("qc.inclination_tolerance_deg", qc.inclination_tolerance_deg);
-    c.positive("qc.azimuth_tolerance_deg", qc.azimuth_tolerance_deg);
-    c.positive("qc.azimuth_tolerance_near_vertical_deg", qc.azimuth_tolerance_near_vertical_deg);
-    if c.finite("qc.near_vertical_below_deg", qc.steep_below_deg) {
-        c.require(
-            "qc.near_vertical_below_deg",
-            (0.0..=90.0).contains(&qc.steep_below_deg),
-            &format!("{}° is outside 0..=90°", number(qc.steep_below_deg)),
-        );
-    }
+    c.numbers(&[
+        ("qc.same_depth_m", qc.same_depth_m, Positive),
+        ("qc.inclination_tolerance_deg", qc.inclination_tolerance_deg, Positive),
+        ("qc.azimuth_tolerance_deg", qc.azimuth_tolerance_deg, Positive),
+        (
+            "qc.azimuth_tolerance_near_vertical_deg",
+            qc.azimuth_tolerance_near_vertical_deg,
+            Positive,
+        ),
+        ("qc.near_vertical_below_deg", qc.steep_below_deg, Within(0.0, 90.0, "°", "")),
+    ]);
 
     checks.issues
 }
@@ -444,43 +445,49 @@ impl Checks {
         self.require(key, value.is_finite(), &format!("{} is not a finite number", number(value)))
     }
 
-    fn positive(&mut self, key: &str, value: f64) -> bool {
-        self.finite(key, value)
-            && self.require(key, value > 0.0, &format!("{} must be > 0", number(value)))
-    }
-
-    /// A finite value in `0..=max` (0 meaning absent).
-    fn non_negative(&mut self, key: &str, value: f64, max: f64) -> bool {
-        self.finite(key, value)
-            && self.require(key, value >= 0.0, &format!("{} is negative", number(value)))
-            && self.require(
-                key,
-                value <= max,
-                &format!("{} is outside the plausible 0..={max:e}", number(value)),
-            )
-    }
-
-    /// A finite value in `min..=max` (`unit` for the message).
-    fn within(&mut self, key: &str, value: f64, min: f64, max: f64, unit: &str) -> bool {
-        self.positive(key, value)
-            && self.require(
-                key,
-                (min..=max).contains(&value),
-                &format!(
-                    "{} {unit} is outside the plausible {min:e}..={max:e} {unit}",
-                    number(value)
+    /// Checks `value` against `bound`: finite first, then each of the bound's conditions in
+    /// turn, stopping at the first that fails (no "negative" complaint after a "not a number"
+    /// one).
+    fn number(&mut self, key: &str, value: f64, bound: Bound) -> bool {
+        let v = number(value);
+        let positive = || (value > 0.0, format!("{v} must be > 0"));
+        let at_most_s =
+            |max_s: f64| (value <= max_s, format!("{v} s exceeds the limit of {max_s} s"));
+        let conditions = match bound {
+            Positive => vec![positive()],
+            Seconds(max_s) => vec![positive(), at_most_s(max_s)],
+            SecondsOrZero(max_s) => {
+                vec![(value >= 0.0, format!("{v} s is negative")), at_most_s(max_s)]
+            }
+            Figure(max) => vec![
+                (value >= 0.0, format!("{v} is negative")),
+                (value <= max, format!("{v} is outside the plausible 0..={max:e}")),
+            ],
+            Plausible(min, max, unit) => vec![
+                positive(),
+                (
+                    (min..=max).contains(&value),
+                    format!("{v} {unit} is outside the plausible {min:e}..={max:e} {unit}"),
                 ),
-            )
+            ],
+            Within(lo, hi, unit, what) => {
+                let reason = if what.is_empty() {
+                    format!("{v}{unit} is outside {lo}..={hi}{unit}")
+                } else {
+                    format!("{v}{unit} is not {what} ({lo}..={hi}{unit})")
+                };
+                vec![((lo..=hi).contains(&value), reason)]
+            }
+        };
+        self.finite(key, value)
+            && conditions.into_iter().all(|(ok, reason)| self.require(key, ok, &reason))
     }
 
-    /// A positive, finite time of at most `max_s` (so it always fits a `Duration`).
-    fn seconds(&mut self, key: &str, value: f64, max_s: f64) -> bool {
-        self.positive(key, value)
-            && self.require(
-                key,
-                value <= max_s,
-                &format!("{} s exceeds the limit of {max_s} s", number(value)),
-            )
+    /// [`Checks::number`] over a table of `(key, value, bound)`, in order.
+    fn numbers(&mut self, table: &[(&str, f64, Bound)]) {
+        for &(key, value, bound) in table {
+            self.number(key, value, bound);
+        }
     }
 
     fn path(&mut self, key: &str, path: &Path) -> bool {
