@@ -589,24 +589,11 @@ mod tests {
 
     use super::*;
     use crate::protocol::{Message, MotorState, Sample};
-    use crate::sequencer::{StillnessLimits, SurveyPlan, ValidPlan};
+    use crate::sequencer::{SurveyPlan, ValidPlan};
 
+    /// No settling, 0.1 s dwells (10 samples at 100 Hz), limits fit to [`play`]'s ±σ.
     fn plan() -> SurveyPlan {
-        SurveyPlan {
-            positions: vec![0, 1, 2, 3],
-            sample_rate_hz: 100,
-            settle_s: 0.0,
-            dwell_s: 0.1,
-            lock_timeout_s: 5.0,
-            silence_timeout_s: 2.0,
-            max_dwell_retries: 1,
-            min_dwell_samples: 5,
-            stillness: StillnessLimits {
-                gyro_sample_sigma_rad_s: 1e-4,
-                accel_sample_sigma_m_s2: 1e-3,
-                factor: 3.0,
-            },
-        }
+        SurveyPlan { min_dwell_samples: 5, ..SurveyPlan::scripted(0.0, 0.1, (1e-4, 1e-3)) }
     }
 
     /// A real solution (a level sonde at 45° N, noise-free), then given the scripted S.

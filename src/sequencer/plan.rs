@@ -85,6 +85,27 @@ impl Default for SurveyPlan {
     }
 }
 
+#[cfg(test)]
+impl SurveyPlan {
+    /// A plan for scripted tests: the default four positions at 100 Hz, `settle_s` then
+    /// `dwell_s` of device time, a 10 s lock and 3 s silence timeout, and stillness limits
+    /// (factor 3) for a sonde whose per-sample noise is `(gyro rad/s, accel m/s²)`.
+    pub(crate) fn scripted(settle_s: f64, dwell_s: f64, (gyro, accel): (f64, f64)) -> SurveyPlan {
+        SurveyPlan {
+            settle_s,
+            dwell_s,
+            lock_timeout_s: 10.0,
+            silence_timeout_s: 3.0,
+            stillness: StillnessLimits {
+                gyro_sample_sigma_rad_s: gyro,
+                accel_sample_sigma_m_s2: accel,
+                factor: 3.0,
+            },
+            ..SurveyPlan::default()
+        }
+    }
+}
+
 impl SurveyPlan {
     /// Checks the plan is usable (the config layer reports its own key-level errors first).
     pub(crate) fn validate(&self) -> Result<(), PlanError> {

@@ -15,21 +15,7 @@ const ACCEL_SIGMA: f64 = 3e-3;
 
 /// A short plan: 1 s settle and 2 s dwell at 100 Hz (200 samples per dwell).
 fn plan() -> SurveyPlan {
-    SurveyPlan {
-        positions: vec![0, 1, 2, 3],
-        sample_rate_hz: 100,
-        settle_s: 1.0,
-        dwell_s: 2.0,
-        lock_timeout_s: 10.0,
-        silence_timeout_s: 3.0,
-        max_dwell_retries: 2,
-        min_dwell_samples: 10,
-        stillness: StillnessLimits {
-            gyro_sample_sigma_rad_s: GYRO_SIGMA,
-            accel_sample_sigma_m_s2: ACCEL_SIGMA,
-            factor: 3.0,
-        },
-    }
+    SurveyPlan::scripted(1.0, 2.0, (GYRO_SIGMA, ACCEL_SIGMA))
 }
 
 /// The true means the fake sonde shows at each index (distinct per index and channel).
@@ -143,6 +129,14 @@ impl Sonde {
             .find_map(|a| if let Action::CaptureReady(c) = a { Some(c) } else { None })
     }
 
+    /// Every position finished so far, in order.
+    fn positions_done(&self) -> Vec<PositionStats> {
+        self.actions
+            .iter()
+            .filter_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
+            .collect()
+    }
+
     fn failure(&self) -> Option<&Failure> {
         self.actions
             .iter()
@@ -203,11 +197,7 @@ fn the_dwell_is_measured_in_device_time_not_host_time() {
     sonde.samples(0, 1, 1.0, 500_000);
     assert!(matches!(sonde.seq.phase(), Phase::Dwelling { .. }));
     sonde.samples(0, 4, 1.0, 500_000);
-    let done = sonde
-        .actions
-        .iter()
-        .find_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
-        .expect("position 0 done");
+    let done = sonde.positions_done().into_iter().next().expect("position 0 done");
     assert_eq!(done.settle_discarded, 2);
     assert_eq!(done.dwell.samples, 4);
     assert!((done.dwell.device_span_s - 1.5).abs() < 1e-9);
@@ -310,11 +300,7 @@ fn a_shaken_dwell_is_recaptured_not_averaged_in() {
         DwellRejection::Shaken { ratio, .. } => assert!(*ratio > 5.0, "{ratio}"),
         other => panic!("{other:?}"),
     }
-    let done: Vec<PositionStats> = sonde
-        .actions
-        .iter()
-        .filter_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
-        .collect();
+    let done = sonde.positions_done();
     assert_eq!(done.len(), 2);
     let p1 = &done[1];
     assert_eq!(p1.dwell_retries, 1);
@@ -350,11 +336,7 @@ fn sequence_gaps_and_rejected_frames_are_counted() {
     sonde.event(Event::DecodeError { at: sonde.host });
     sonde.event(Event::DecodeError { at: sonde.host });
     sonde.samples(0, 200, 1.0, 10_000);
-    let done = sonde
-        .actions
-        .iter()
-        .find_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
-        .expect("done");
+    let done = sonde.positions_done().into_iter().next().expect("done");
     assert_eq!(done.seq_gaps, 3);
     assert_eq!(done.dwell.seq_gaps, 3);
     assert_eq!(done.rejected_frames, 2);
@@ -381,11 +363,7 @@ fn duplicated_and_stale_samples_are_dropped_and_seq_wraps_cleanly() {
         }));
     }
     sonde.samples(0, 200, 1.0, 10_000);
-    let done = sonde
-        .actions
-        .iter()
-        .find_map(|a| if let Action::PositionDone(p) = a { Some(p.clone()) } else { None })
-        .expect("done");
+    let done = sonde.positions_done().into_iter().next().expect("done");
     assert_eq!(done.seq_gaps, 0);
     assert_eq!(done.out_of_order, 2);
     assert!(done.dwell.gyro_std_rad_s < 1.3 * GYRO_SIGMA);
