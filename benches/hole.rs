@@ -24,6 +24,8 @@ fn runs(n_in: usize, n_out: usize) -> Vec<Run> {
             covariance_deg2: [[0.05f64.powi(2), 0.0], [0.0, 0.8f64.powi(2)]],
             toolface_deg: Some((k as f64 * 7.0) % 360.0),
             repeat: false,
+            survey_id: Some(format!("s-{k}")),
+            time_utc: Some("2026-12-22T10:00:00Z".into()),
             qc: StationQcInputs {
                 s: Some(6.0 + (k % 7) as f64),
                 s_threshold: Some(21.67),
@@ -63,6 +65,7 @@ fn hole() -> Hole {
         tie_on: None,
         grid_convergence_deg: Some(1.2),
         vertical_section_azimuth_deg: None,
+        ..Hole::default()
     }
 }
 

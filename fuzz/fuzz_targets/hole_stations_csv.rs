@@ -13,7 +13,7 @@ fuzz_target!(|data: &[u8]| {
     for s in runs.iter().flat_map(|r| &r.stations) {
         assert!(s.md_m.is_finite() && (0.0..=180.0).contains(&s.inclination_deg));
     }
-    let hole = Hole { id: "F".into(), tie_on: None, grid_convergence_deg: None, vertical_section_azimuth_deg: None };
+    let hole = Hole { id: "F".into(), ..Hole::default() };
     let Ok(survey) = survey_hole(&hole, &runs, &QcThresholds::default()) else { return };
     let options = ExportOptions::default();
     let small = survey.runs.iter().map(|r| r.stations.len()).sum::<usize>() < 64;

@@ -35,6 +35,11 @@ pub(crate) struct Args {
     /// The daemon's journal: the hole's runs (`ctl run start`) and their accepted stations.
     #[arg(long, value_name = "PATH")]
     pub(crate) journal: Option<PathBuf>,
+    /// The hole's definition (collar, tie-on, grid convergence, vertical-section azimuth,
+    /// operator / company / rig): the TOML file `ctl run start --hole-file` takes. With
+    /// `--journal` it replaces the journal's definition; the options below override it.
+    #[arg(long, value_name = "FILE.toml")]
+    pub(crate) hole_file: Option<PathBuf>,
     /// Only this run (default: every run; the first in-run is the definitive one).
     #[arg(long, value_name = "RUN")]
     pub(crate) run: Option<String>,
@@ -126,6 +131,19 @@ pub(crate) enum HoleError {
         value: f64,
         /// The allowed range.
         range: &'static str,
+    },
+    /// The hole file cannot be read or is malformed.
+    #[error("{0}")]
+    HoleFile(String),
+    /// The hole file defines another hole than `--hole`.
+    #[error("{path} defines hole {defined:?}, not --hole {asked:?}")]
+    HoleMismatch {
+        /// The file.
+        path: PathBuf,
+        /// Its id.
+        defined: String,
+        /// `--hole`.
+        asked: String,
     },
     /// `--hole` is not an id a new hole may have (a journal's holes are looked up as written).
     #[error("--hole: {reason}")]
@@ -231,6 +249,8 @@ impl Args {
         Ok(Hole {
             id: self.hole.clone(),
             tie_on: tie_on.or(base.and_then(|b| b.tie_on)),
+            collar: base.and_then(|b| b.collar),
+            site: base.map(|b| b.site.clone()).unwrap_or_default(),
             grid_convergence_deg: self
                 .grid_convergence_deg
                 .or(base.and_then(|b| b.grid_convergence_deg)),
@@ -239,6 +259,41 @@ impl Args {
                 .or(base.and_then(|b| b.vertical_section_azimuth_deg)),
         })
     }
+}
+
+/// The hole file named by `--hole-file`, read and checked as `ctl run start --hole-file`
+/// does (at most the request's size, the same parser), for hole `id`.
+fn read_hole_file(path: &Path, id: &str) -> Result<Hole, HoleError> {
+    use std::io::Read;
+    let max = crate::control::request::MAX_HOLE_FILE_BYTES;
+    let mut bytes = Vec::new();
+    // Never blocks: a FIFO or device in place of the file is refused, as `ctl run start` does.
+    let file = crate::file_kind::open_regular(path).map_err(|err| match err {
+        crate::file_kind::OpenRegularError::Io(source) => {
+            HoleError::Read { path: path.into(), source }
+        }
+        not_a_file => HoleError::HoleFile(format!("{}: {not_a_file}", path.display())),
+    })?;
+    file.take(max as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|source| HoleError::Read { path: path.into(), source })?;
+    if bytes.len() > max {
+        return Err(HoleError::TooLarge { path: path.into(), max: max as u64 });
+    }
+    let text = String::from_utf8(bytes).map_err(|e| HoleError::Read {
+        path: path.into(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidData, e.utf8_error()),
+    })?;
+    let hole = crate::hole::hole_file::parse_hole_file(&text, &path.display().to_string())
+        .map_err(|e| HoleError::HoleFile(e.to_string()))?;
+    if hole.id != id {
+        return Err(HoleError::HoleMismatch {
+            path: path.into(),
+            defined: hole.id,
+            asked: id.to_owned(),
+        });
+    }
+    Ok(hole)
 }
 
 fn read_capped(path: &Path) -> Result<Vec<u8>, HoleError> {
@@ -310,7 +365,8 @@ type Source = (Hole, Vec<crate::hole::Run>, ReportMeta, Option<QcThresholds>);
 fn from_stations(args: &Args, path: &Path) -> Result<Source, HoleError> {
     crate::hole::hole_file::validate_hole_id(&args.hole)
         .map_err(|e| HoleError::BadHoleId { reason: e.to_string() })?;
-    let hole = args.hole(None)?;
+    let defined = args.hole_file.as_deref().map(|f| read_hole_file(f, &args.hole)).transpose()?;
+    let hole = args.hole(defined.as_ref())?;
     let bytes = read_capped(path)?;
     let mut runs =
         parse_stations(&bytes).map_err(|source| HoleError::Csv { path: path.into(), source })?;
@@ -344,7 +400,8 @@ fn from_journal(args: &Args, path: &Path) -> Result<Source, HoleError> {
             run: args.run.as_ref().map_or_else(String::new, |r| format!(" in run {r}")),
         });
     }
-    let hole = args.hole(Some(&found.hole))?;
+    let defined = args.hole_file.as_deref().map(|f| read_hole_file(f, &args.hole)).transpose()?;
+    let hole = args.hole(Some(defined.as_ref().unwrap_or(&found.hole)))?;
     let meta = ReportMeta { source: Some(path.display().to_string()), ..found.meta };
     Ok((hole, found.runs, meta, found.qc))
 }

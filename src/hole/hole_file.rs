@@ -1,23 +1,31 @@
-//! The hole file of `ctl run start --hole-file FILE`: a small TOML text defining one hole (id,
-//! tie-on, grid convergence, vertical-section azimuth), parsed and checked into a [`Hole`]
-//! with every error naming the origin, line and key. Pure: the caller reads the file.
+//! The hole file of `ctl run start --hole-file FILE` and `hole --hole-file FILE`: a small TOML
+//! text defining one hole (id, collar, tie-on, grid convergence, vertical-section azimuth,
+//! operator / company / rig), parsed and checked into a [`Hole`] with every error naming the
+//! origin, line and key. Pure: the caller reads the file.
 //!
 //! ```toml
 //! id = "DDH-001"
 //! grid_convergence_deg = 1.2            # optional
 //! vertical_section_azimuth_deg = 45.0   # optional
-//! [tie_on]                              # optional: default the first station at the origin
-//! md_m = 0.0
+//! operator = "Northern Gold"            # optional, each: for report headers
+//! company = "Acme Drilling"
+//! rig = "UDR-650 #3"
+//! [collar]                              # optional: the collar on the map
+//! easting_m = 512345.0
+//! northing_m = 6712345.0
+//! elevation_m = 312.0
+//! [tie_on]                              # optional: default at the collar (MD 0), straight
+//! md_m = 0.0                            # to each run's shallowest station
 //! inclination_deg = 12.5                # hole angles
 //! azimuth_deg = 48.0
-//! north_m = 0.0                         # north_m/east_m/tvd_m, or
-//! east_m = 0.0                          # easting_m/northing_m/elevation_m (not both)
-//! tvd_m = 0.0
+//! north_m = 0.0                         # north_m/east_m/tvd_m from the collar, or
+//! east_m = 0.0                          # easting_m/northing_m/elevation_m: the tie-on is
+//! tvd_m = 0.0                           # then the collar (not with [collar])
 //! ```
 
 use serde::Deserialize;
 
-use super::model::{Hole, Position, TieOn};
+use super::model::{Collar, Hole, Position, Site, TieOn};
 use crate::readable::Readable;
 
 /// Longest hole id accepted (ids go into file names and CSV cells).
@@ -63,8 +71,27 @@ struct FileHole {
     #[serde(default)]
     vertical_section_azimuth_deg: Option<f64>,
     #[serde(default)]
+    operator: Option<String>,
+    #[serde(default)]
+    company: Option<String>,
+    #[serde(default)]
+    rig: Option<String>,
+    #[serde(default)]
+    collar: Option<FileCollar>,
+    #[serde(default)]
     tie_on: Option<FileTieOn>,
 }
+
+#[derive(Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct FileCollar {
+    easting_m: f64,
+    northing_m: f64,
+    elevation_m: f64,
+}
+
+/// Longest operator, company or rig name accepted.
+const MAX_NAME_CHARS: usize = 100;
 
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -169,8 +196,8 @@ fn default_ignorable(c: char) -> bool {
 
 /// Parses the hole file `text`; `origin` (usually its path) names it in errors.
 ///
-/// Easting/northing/elevation place the tie-on at north = northing, east = easting,
-/// TVD = −elevation: the trajectory's displacements are then added in that frame.
+/// A tie-on given as easting/northing/elevation is the collar: the origin of the hole's
+/// displacements, on the map at those coordinates (its position is 0, 0, 0).
 pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFileError> {
     let file: FileHole = toml::from_str(text).map_err(|error| {
         let offset = error.span().map_or(0, |span| span.start).min(text.len());
@@ -212,6 +239,14 @@ pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFile
     if let Some(v) = file.vertical_section_azimuth_deg {
         angle("vertical_section_azimuth_deg", v, 0.0..=360.0)?;
     }
+    let mut collar = match &file.collar {
+        None => None,
+        Some(c) => Some(Collar {
+            easting_m: length("collar.easting_m", c.easting_m)?,
+            northing_m: length("collar.northing_m", c.northing_m)?,
+            elevation_m: length("collar.elevation_m", c.elevation_m)?,
+        }),
+    };
     let tie_on = match file.tie_on {
         None => None,
         Some(t) => {
@@ -226,11 +261,22 @@ pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFile
             }
             let checked = |key: &str, value: Option<f64>| value.map_or(Ok(0.0), |v| length(key, v));
             let position = if projected.iter().any(Option::is_some) {
-                Position {
-                    north_m: checked("tie_on.northing_m", t.northing_m)?,
-                    east_m: checked("tie_on.easting_m", t.easting_m)?,
-                    tvd_m: -checked("tie_on.elevation_m", t.elevation_m)?,
+                if collar.is_some() {
+                    return Err(invalid(
+                        "tie_on.easting_m",
+                        "the tie-on in grid coordinates is the collar: give [collar] and the \
+                         tie-on's north_m/east_m/tvd_m from it, or the tie-on's \
+                         easting_m/northing_m/elevation_m alone"
+                            .to_owned(),
+                    ));
                 }
+                // The tie-on given on the map is the origin the displacements start from.
+                collar = Some(Collar {
+                    easting_m: checked("tie_on.easting_m", t.easting_m)?,
+                    northing_m: checked("tie_on.northing_m", t.northing_m)?,
+                    elevation_m: checked("tie_on.elevation_m", t.elevation_m)?,
+                });
+                Position::default()
             } else {
                 Position {
                     north_m: checked("tie_on.north_m", t.north_m)?,
@@ -246,11 +292,28 @@ pub(crate) fn parse_hole_file(text: &str, origin: &str) -> Result<Hole, HoleFile
             })
         }
     };
+    let name = |key: &str, value: Option<String>| match value {
+        Some(v) if v.trim().is_empty() => Err(invalid(key, "must not be empty".to_owned())),
+        Some(v) if v.chars().count() > MAX_NAME_CHARS => {
+            Err(invalid(key, format!("longer than {MAX_NAME_CHARS} characters")))
+        }
+        Some(v) if v.chars().any(char::is_control) => {
+            Err(invalid(key, format!("{v:?} holds a control character")))
+        }
+        other => Ok(other),
+    };
+    let site = Site {
+        operator: name("operator", file.operator)?,
+        company: name("company", file.company)?,
+        rig: name("rig", file.rig)?,
+    };
     Ok(Hole {
         id: file.id,
         tie_on,
         grid_convergence_deg: file.grid_convergence_deg,
         vertical_section_azimuth_deg: file.vertical_section_azimuth_deg,
+        collar,
+        site,
     })
 }
 
@@ -292,15 +355,53 @@ mod tests {
         assert_eq!(t.position, Position { north_m: 10.2, east_m: -3.1, tvd_m: 11.9 });
     }
 
+    /// A tie-on on the map is the collar (the origin, at those coordinates); a `[collar]`
+    /// section places the origin with a tie-on given from it; site names are read.
     #[test]
-    fn projected_coordinates_become_north_east_and_depth_below() {
+    fn projected_coordinates_place_the_collar() {
         let text = "id = \"U-7\"\n[tie_on]\nmd_m = 0\ninclination_deg = 150\nazimuth_deg = 10\n\
                     easting_m = 500100.5\nnorthing_m = 7100200.25\nelevation_m = -350.0\n";
         let hole = parse_hole_file(text, "h.toml").unwrap();
-        let p = hole.tie_on.unwrap().position;
-        assert_eq!((p.north_m, p.east_m, p.tvd_m), (7_100_200.25, 500_100.5, 350.0));
+        assert_eq!(hole.tie_on.unwrap().position, Position::default());
+        let c = hole.collar.unwrap();
+        assert_eq!((c.easting_m, c.northing_m, c.elevation_m), (500_100.5, 7_100_200.25, -350.0));
         let minimal = parse_hole_file("id = \"A\"\n", "h.toml").unwrap();
-        assert_eq!(minimal.tie_on, None);
+        assert_eq!((minimal.tie_on, minimal.collar), (None, None));
+        let text = "id = \"A\"\noperator = \"Northern Gold\"\nrig = \"UDR #3\"\n[collar]\n\
+                    easting_m = 512345\nnorthing_m = 6712345\nelevation_m = 312\n[tie_on]\n\
+                    md_m = 120\ninclination_deg = 12\nazimuth_deg = 48\nnorth_m = 10\n\
+                    east_m = -3\ntvd_m = 119\n";
+        let hole = parse_hole_file(text, "h.toml").unwrap();
+        assert_eq!(
+            hole.collar,
+            Some(Collar { easting_m: 512_345.0, northing_m: 6_712_345.0, elevation_m: 312.0 })
+        );
+        assert_eq!(
+            hole.tie_on.unwrap().position,
+            Position { north_m: 10.0, east_m: -3.0, tvd_m: 119.0 }
+        );
+        assert_eq!(hole.site.operator.as_deref(), Some("Northern Gold"));
+        assert_eq!((hole.site.rig.as_deref(), hole.site.company), (Some("UDR #3"), None));
+    }
+
+    /// The collar's grid coordinates of a displacement: a closed form per quadrant of the
+    /// convergence (grid North γ east of true North, so a true-north offset points γ west
+    /// of grid North).
+    #[test]
+    fn grid_coordinates_turn_by_the_convergence() {
+        let c = Collar { easting_m: 1000.0, northing_m: 2000.0, elevation_m: 300.0 };
+        let north = Position { north_m: 100.0, east_m: 0.0, tvd_m: 50.0 };
+        let p = c.locate(north, Some(30.0));
+        // True north is 30° west of grid north: northing +100 cos 30°, easting −100 sin 30°.
+        assert!((p.northing_m - (2000.0 + 100.0 * 30f64.to_radians().cos())).abs() < 1e-9);
+        assert!((p.easting_m - 950.0).abs() < 1e-9);
+        assert_eq!(p.elevation_m, 250.0);
+        let east = Position { north_m: 0.0, east_m: 100.0, tvd_m: 0.0 };
+        let p = c.locate(east, Some(30.0));
+        assert!((p.northing_m - 2050.0).abs() < 1e-9, "{p:?}");
+        assert!((p.easting_m - (1000.0 + 100.0 * 30f64.to_radians().cos())).abs() < 1e-9);
+        let p = c.locate(east, None);
+        assert_eq!((p.easting_m, p.northing_m), (1100.0, 2000.0));
     }
 
     #[test]
@@ -326,6 +427,21 @@ mod tests {
             ),
             ("id = \"A\"\n[tie_on]\nmd_m = 0\n", "missing field `inclination_deg`"),
             ("id = \"A\nB\"\n", "h.toml:2:3:"),
+            (
+                "id = \"A\"\n[collar]\neasting_m = 1\nnorthing_m = 2\n",
+                "missing field `elevation_m`",
+            ),
+            (
+                "id = \"A\"\n[collar]\neasting_m = 1\nnorthing_m = 2\nelevation_m = inf\n",
+                "h.toml:5: collar.elevation_m:",
+            ),
+            (
+                "id = \"A\"\n[collar]\neasting_m = 1\nnorthing_m = 2\nelevation_m = 3\n\
+                 [tie_on]\nmd_m = 0\ninclination_deg = 1\nazimuth_deg = 0\neasting_m = 2\n",
+                "h.toml:10: tie_on.easting_m: the tie-on in grid coordinates is the collar",
+            ),
+            ("id = \"A\"\nrig = \"\"\n", "h.toml:2: rig: must not be empty"),
+            ("id = \"A\"\noperator = \"a\\u0007b\"\n", "h.toml:2: operator:"),
         ];
         for (text, want) in cases {
             let error = parse_hole_file(text, "h.toml").expect_err(text).to_string();

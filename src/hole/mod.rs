@@ -16,7 +16,10 @@ pub(crate) mod uncertainty;
 
 pub use angles::ToolAxis;
 pub(crate) use angles::{ToolAngles, hole_angles};
-pub use model::{BiasEstimate, Hole, Position, Run, RunDirection, Station, StationQcInputs, TieOn};
+pub use model::{
+    BiasEstimate, Collar, GridPoint, Hole, Position, Run, RunDirection, Site, Station,
+    StationQcInputs, TieOn,
+};
 pub use qc::{QcResult, QcThresholds};
 pub(crate) use survey::SurveyError;
 pub use survey::{HoleSurvey, SurveyStation, survey_hole};

@@ -3,8 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
-/// A position in the local frame of the hole: north and east of the origin, and true
-/// vertical depth (positive down) below it, metres.
+/// A position in the local frame of the hole: north (true) and east of the origin (the
+/// collar), and true vertical depth (positive down) below it, metres.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 pub struct Position {
     /// North of the origin, m.
@@ -29,13 +29,75 @@ pub struct TieOn {
     pub position: Position,
 }
 
+/// Where the hole's origin (north = east = TVD = 0: the collar) is on the map: projected grid
+/// coordinates and elevation, metres (`docs/CONVENTIONS.md`, "Hole coordinates").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Collar {
+    /// Grid easting, m.
+    pub easting_m: f64,
+    /// Grid northing, m.
+    pub northing_m: f64,
+    /// Elevation (height above the vertical datum, positive up), m.
+    pub elevation_m: f64,
+}
+
+/// A point of the hole on the map: the collar's grid coordinates plus the point's
+/// displacement from it, turned from true-north axes into grid axes by the convergence.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct GridPoint {
+    /// Grid easting, m.
+    pub easting_m: f64,
+    /// Grid northing, m.
+    pub northing_m: f64,
+    /// Elevation (collar elevation − TVD), m.
+    pub elevation_m: f64,
+}
+
+impl Collar {
+    /// The grid coordinates of `p`, a displacement from the collar in true-north axes, with
+    /// grid convergence γ (grid North γ east of true North; grid azimuth = true − γ): a
+    /// horizontal offset d at true azimuth A lies at grid azimuth A − γ, so
+    /// Δnorthing = N cos γ + E sin γ and Δeasting = E cos γ − N sin γ.
+    pub(crate) fn locate(&self, p: Position, grid_convergence_deg: Option<f64>) -> GridPoint {
+        let (sin_g, cos_g) = grid_convergence_deg.unwrap_or(0.0).to_radians().sin_cos();
+        GridPoint {
+            easting_m: self.easting_m + p.east_m * cos_g - p.north_m * sin_g,
+            northing_m: self.northing_m + p.north_m * cos_g + p.east_m * sin_g,
+            elevation_m: self.elevation_m - p.tvd_m,
+        }
+    }
+}
+
+/// Who drilled and surveyed the hole, for report headers (each optional).
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Site {
+    /// The operator (the mining or exploration company the hole is for).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub operator: Option<String>,
+    /// The drilling contractor.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub company: Option<String>,
+    /// The rig.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rig: Option<String>,
+}
+
+impl Site {
+    /// Whether nothing is known.
+    pub(crate) fn is_empty(&self) -> bool {
+        self.operator.is_none() && self.company.is_none() && self.rig.is_none()
+    }
+}
+
 /// A hole: its id, where its trajectory starts, and how to report it. Its JSON form is what
-/// a run's start record in the journal carries (`docs/JOURNAL.md`).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// a run's start record in the journal carries (`docs/JOURNAL.md`); `collar` and `site` are
+/// absent from records written before they existed and from holes without them.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Hole {
     /// The hole's id (any text; the journal's `hole_id`).
     pub id: String,
-    /// The tie-on; `None`: the first station of each run, at the origin.
+    /// The tie-on, a position relative to the collar; `None`: at the collar (MD 0), in the
+    /// direction of each run's shallowest station (`survey::default_tie_on`).
     pub tie_on: Option<TieOn>,
     /// Grid convergence γ, degrees: the angle from true North to grid North, positive when
     /// grid North lies east of true North. Grid azimuth = true azimuth − γ.
@@ -43,6 +105,12 @@ pub struct Hole {
     /// Azimuth of the vertical-section plane, degrees; `None`: the closure direction of the
     /// deepest station of the definitive run.
     pub vertical_section_azimuth_deg: Option<f64>,
+    /// The collar's grid coordinates (`None`: unknown; outputs are collar-relative only).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub collar: Option<Collar>,
+    /// Operator, drilling company and rig, where known.
+    #[serde(default, skip_serializing_if = "Site::is_empty")]
+    pub site: Site,
 }
 
 /// Which way the sonde travelled during a run.
@@ -145,6 +213,10 @@ pub struct Station {
     /// Taken on purpose at the depth of an earlier station of the run (a repeat station):
     /// compared with it, and not flagged as a duplicate depth.
     pub repeat: bool,
+    /// The journal's `survey_id` of the record the station came from, if any.
+    pub survey_id: Option<String>,
+    /// When the station was taken (the record's `time_utc`, RFC 3339 UTC), if known.
+    pub time_utc: Option<String>,
     /// What the QC checks look at.
     pub qc: StationQcInputs,
 }

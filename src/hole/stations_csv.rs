@@ -471,7 +471,7 @@ mod tests {
             use crate::hole::export::{self, ExportOptions};
             let text = format!("md_m,inclination_deg,azimuth_deg,sigma_azimuth_deg\n{rows}");
             let Ok(runs) = parse_stations(text.as_bytes()) else { return Ok(()) };
-            let hole = crate::hole::Hole { id: "P".into(), tie_on: None, grid_convergence_deg: None, vertical_section_azimuth_deg: None };
+            let hole = crate::hole::Hole { id: "P".into(), ..crate::hole::Hole::default() };
             let Ok(survey) = crate::hole::survey_hole(&hole, &runs, &crate::hole::QcThresholds::default()) else { return Ok(()) };
             let options = ExportOptions::default();
             for format in export::Format::ALL {

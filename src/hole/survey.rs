@@ -2,10 +2,13 @@
 //! QC, the in-run/out-run comparisons, and which run is the definitive one. What every
 //! export is written from.
 
+use super::angles::{ned_direction, wrap_360};
 use super::interpolate::{Node, at_depth};
-use super::model::{Hole, Position, Run, RunDirection, Station, TieOn};
+use super::model::{GridPoint, Hole, Position, Run, RunDirection, Station, TieOn};
 use super::qc::{self, QcCheck, QcThresholds, Survey};
-use super::trajectory::{TrajectoryError, TrajectoryStation, minimum_curvature};
+use super::trajectory::{
+    MIN_DEPTH_STEP_M, TrajectoryError, TrajectoryStation, interval, minimum_curvature,
+};
 use super::uncertainty::{PositionUncertainty, position_uncertainty};
 
 /// Why a hole cannot be surveyed.
@@ -46,6 +49,9 @@ pub struct SurveyStation {
     pub station: Station,
     /// Its position in the run's time order (0 = first taken).
     pub(crate) sequence: usize,
+    /// Whether the trajectory goes through it: false for a repeat (and a second station at
+    /// the same depth), which is placed on the path at its depth instead of bending it.
+    pub(crate) on_path: bool,
     /// The computed trajectory row.
     pub trajectory: TrajectoryStation,
     /// Its position uncertainty.
@@ -65,6 +71,9 @@ pub struct RunSurvey {
     pub(crate) tie_on: TieOn,
     /// The tie-on as a trajectory row.
     pub(crate) tie_on_row: TrajectoryStation,
+    /// Whether the tie-on was assumed (none given: at the collar, toward the shallowest
+    /// station) rather than given by the hole's definition.
+    pub(crate) tie_on_assumed: bool,
     /// The stations by depth.
     pub stations: Vec<SurveyStation>,
 }
@@ -94,17 +103,118 @@ impl HoleSurvey {
     pub(crate) fn all_stations(&self) -> impl Iterator<Item = (&RunSurvey, &SurveyStation)> {
         self.runs.iter().flat_map(|r| r.stations.iter().map(move |s| (r, s)))
     }
+
+    /// Where a trajectory row is on the map (`None` without the collar's coordinates).
+    pub(crate) fn grid_point(&self, row: &TrajectoryStation) -> Option<GridPoint> {
+        self.hole.collar.map(|c| c.locate(row.position(), self.hole.grid_convergence_deg))
+    }
+
+    /// Where the definitive run's tie-on is, in words: every output says it.
+    pub(crate) fn tie_on_statement(&self) -> String {
+        let run = self.definitive_run();
+        let t = &run.tie_on;
+        let p = t.position;
+        let how = if run.tie_on_assumed {
+            "assumed (none given) at the collar, the hole straight from it to the shallowest station"
+        } else {
+            "given"
+        };
+        format!(
+            "tie-on {how}; MD {} m, inclination {}°, azimuth {}°, north {} m, east {} m, TVD {} m from the collar",
+            t.md_m, t.inclination_deg, t.azimuth_deg, p.north_m, p.east_m, p.tvd_m
+        )
+    }
 }
 
-/// The default tie-on: the run's shallowest station, at the origin.
+/// No position uncertainty: the tie-on's (taken as exact, as in the propagation).
+fn exact() -> PositionUncertainty {
+    PositionUncertainty {
+        covariance_m2: [[0.0; 3]; 3],
+        sigma_north_m: 0.0,
+        sigma_east_m: 0.0,
+        sigma_tvd_m: 0.0,
+        ellipse: super::uncertainty::HorizontalEllipse {
+            semi_major_m: 0.0,
+            semi_minor_m: 0.0,
+            major_azimuth_deg: 0.0,
+        },
+    }
+}
+
+impl RunSurvey {
+    /// The tie-on as a station row of a listing: its angles and position, no uncertainty,
+    /// no checks.
+    pub(crate) fn tie_on_station(&self) -> SurveyStation {
+        let t = &self.tie_on;
+        SurveyStation {
+            station: Station {
+                md_m: t.md_m,
+                inclination_deg: t.inclination_deg,
+                azimuth_deg: Some(t.azimuth_deg),
+                ..Station::default()
+            },
+            sequence: 0,
+            on_path: true,
+            trajectory: self.tie_on_row,
+            uncertainty: exact(),
+            qc: Vec::new(),
+        }
+    }
+}
+
+/// The default tie-on: at the collar (MD 0, the origin), in the direction of the run's
+/// shallowest station: the hole taken as straight from the collar to it, so that station's
+/// TVD is its depth × cos(inclination), not 0. A shallowest station above MD 0 (or within the
+/// depth resolution of it) is the tie-on itself.
 fn default_tie_on(sorted: &[Station]) -> TieOn {
     let first = &sorted[0];
     TieOn {
-        md_m: first.md_m,
+        md_m: if first.md_m >= MIN_DEPTH_STEP_M { 0.0 } else { first.md_m },
         inclination_deg: first.inclination_deg,
         azimuth_deg: sorted.iter().find_map(|s| s.azimuth_deg).unwrap_or(0.0),
         position: Position::default(),
     }
+}
+
+/// The row of a station off the path (a repeat), placed on the path at its depth: the
+/// position where the path's arc is at that depth (beyond the path's end, straight on), the
+/// station's own angles, its dogleg from the path's direction there, a severity of 0.
+fn off_path_row(
+    path: &[TrajectoryStation],
+    nodes: &[Node],
+    station: &Station,
+) -> (TrajectoryStation, usize) {
+    let md = station.md_m;
+    // `path[0]` is the tie-on; the nearest path row at or above the depth.
+    let upper = path.partition_point(|r| r.md_m <= md).max(1) - 1;
+    let a = &path[upper];
+    let direction = at_depth(nodes, md).map_or((a.inclination_deg, a.azimuth_deg), |s| {
+        (s.inclination_deg, s.azimuth_deg.unwrap_or(a.azimuth_deg))
+    });
+    let rad = |(i, z): (f64, f64)| (i.to_radians(), z.to_radians());
+    let ((ia, za), (ip, zp)) = (rad((a.inclination_deg, a.azimuth_deg)), rad(direction));
+    let d = interval(md - a.md_m, ia, za, ip, zp).map_or([0.0; 3], |iv| iv.displacement_m);
+    let azimuth_deg = station.azimuth_deg.map_or(direction.1, wrap_360);
+    let own = ned_direction(station.inclination_deg.to_radians(), azimuth_deg.to_radians());
+    let there = ned_direction(ip, zp);
+    let dot: f64 = (0..3).map(|k| own[k] * there[k]).sum();
+    let row = TrajectoryStation {
+        md_m: md,
+        inclination_deg: station.inclination_deg,
+        azimuth_deg,
+        azimuth_defined: station.azimuth_deg.is_some(),
+        grid_azimuth_deg: None,
+        toolface_deg: station.toolface_deg,
+        north_m: a.north_m + d[0],
+        east_m: a.east_m + d[1],
+        tvd_m: a.tvd_m + d[2],
+        vertical_section_m: 0.0,
+        closure_distance_m: 0.0,
+        closure_direction_deg: 0.0,
+        dogleg_deg: dot.clamp(-1.0, 1.0).acos().to_degrees(),
+        dls_deg_per_30m: 0.0,
+    };
+    (row, upper)
 }
 
 fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, SurveyError> {
@@ -117,12 +227,12 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
     let mut order: Vec<usize> = (0..run.stations.len()).collect();
     order.sort_by(|&a, &b| run.stations[a].md_m.total_cmp(&run.stations[b].md_m));
     let sorted: Vec<Station> = order.iter().map(|&k| run.stations[k].clone()).collect();
-    let tie_on = hole.tie_on.unwrap_or_else(|| default_tie_on(&sorted));
-    let trajectory =
-        minimum_curvature(&tie_on, &sorted, hole.grid_convergence_deg, Some(0.0)).map_err(
-            |source| SurveyError::Trajectory { hole: hole.id.clone(), run: run.id.clone(), source },
-        )?;
-    let uncertainty = position_uncertainty(&tie_on, &sorted, run.systematic_covariance_deg2);
+    let (tie_on, tie_on_assumed) = match hole.tie_on {
+        Some(t) => (t, false),
+        None => (default_tie_on(&sorted), true),
+    };
+    let trajectory_error =
+        |source| SurveyError::Trajectory { hole: hole.id.clone(), run: run.id.clone(), source };
 
     // Checks in time order, then moved to the depth-ordered rows.
     let mut checks: Vec<Vec<QcCheck>> =
@@ -138,12 +248,14 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
     }
     // Repeats: the earliest-taken station within `same_depth_m`, found among the depth-order
     // neighbours (linear, not a scan of every earlier station).
+    let mut repeat_of: Vec<Option<usize>> = vec![None; run.stations.len()];
     for (p, &j) in order.iter().enumerate() {
         let md = run.stations[j].md_m;
         let near = |&&i: &&usize| (run.stations[i].md_m - md).abs() <= t.same_depth_m;
         let above = order[..p].iter().rev().take_while(near);
         let below = order[p + 1..].iter().take_while(near);
         if let Some(&i) = above.chain(below).filter(|&&i| i < j).min() {
+            repeat_of[j] = Some(i);
             let cmp = qc::compare(
                 "repeat",
                 &Survey::from(&run.stations[i]),
@@ -153,16 +265,67 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
             checks[j].extend(cmp);
         }
     }
+    // The path: one direction per depth. A repeat checks an earlier station and does not bend
+    // the hole; of stations at the same depth the first taken is the one (the survey file and
+    // LAS keep it too).
+    let mut on_path = vec![false; sorted.len()];
+    let mut last_on_path: Option<f64> = None;
+    for (p, &j) in order.iter().enumerate() {
+        let s = &run.stations[j];
+        let duplicate = last_on_path == Some(s.md_m);
+        let repeat = s.repeat && repeat_of[j].is_some();
+        on_path[p] = !(duplicate || repeat);
+        if on_path[p] {
+            last_on_path = Some(s.md_m);
+        }
+    }
+    let path: Vec<Station> =
+        sorted.iter().zip(&on_path).filter(|(_, on)| **on).map(|(s, _)| s.clone()).collect();
+    let trajectory = minimum_curvature(&tie_on, &path, hole.grid_convergence_deg, Some(0.0))
+        .map_err(trajectory_error)?;
+    let path_uncertainty = position_uncertainty(&tie_on, &path, run.systematic_covariance_deg2);
+    let path_rows: Vec<TrajectoryStation> =
+        std::iter::once(trajectory.tie_on).chain(trajectory.stations.iter().copied()).collect();
+    let path_nodes: Vec<Node> = path_rows
+        .iter()
+        .zip(std::iter::once([[0.0; 2]; 2]).chain(path.iter().map(|s| s.covariance_deg2)))
+        .map(|(r, c)| Node {
+            md_m: r.md_m,
+            inclination_deg: r.inclination_deg,
+            azimuth_deg: r.azimuth_deg,
+            azimuth_defined: true,
+            covariance_deg2: c,
+        })
+        .collect();
+    // The tie-on is exact (as in the propagation): a repeat above the first path station.
+    let exact = exact();
+
     let mut previous_md = tie_on.md_m;
     let mut stations = Vec::with_capacity(sorted.len());
-    for ((&sequence, row), u) in order.iter().zip(&trajectory.stations).zip(uncertainty) {
+    let mut k = 0; // the next path row
+    for (p, &sequence) in order.iter().enumerate() {
+        let (row, u) = if on_path[p] {
+            k += 1;
+            (trajectory.stations[k - 1], path_uncertainty[k - 1])
+        } else {
+            super::trajectory::validate_station(&sorted[p]).map_err(trajectory_error)?;
+            if sorted[p].md_m < tie_on.md_m {
+                return Err(trajectory_error(TrajectoryError::AboveTieOn {
+                    md_m: sorted[p].md_m,
+                    tie_on_md_m: tie_on.md_m,
+                }));
+            }
+            let (row, upper) = off_path_row(&path_rows, &path_nodes, &sorted[p]);
+            (row, if upper == 0 { exact } else { path_uncertainty[upper - 1] })
+        };
         let mut qc = std::mem::take(&mut checks[sequence]);
         qc.extend(qc::dls_check(row.dls_deg_per_30m, row.md_m - previous_md, t));
         previous_md = row.md_m;
         stations.push(SurveyStation {
             station: run.stations[sequence].clone(),
             sequence,
-            trajectory: *row,
+            on_path: on_path[p],
+            trajectory: row,
             uncertainty: u,
             qc,
         });
@@ -172,6 +335,7 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
         direction: run.direction,
         tie_on,
         tie_on_row: trajectory.tie_on,
+        tie_on_assumed,
         stations,
     })
 }
@@ -281,12 +445,7 @@ mod tests {
     }
 
     fn hole() -> Hole {
-        Hole {
-            id: "H1".into(),
-            tie_on: None,
-            grid_convergence_deg: None,
-            vertical_section_azimuth_deg: None,
-        }
+        Hole { id: "H1".into(), ..Hole::default() }
     }
 
     /// An out-run that repeats the in-run's directions within noise passes; one whose
@@ -337,6 +496,57 @@ mod tests {
             h.qc.iter().find(|c| c.name == "in_out_inclination_deg_max:in/out").unwrap().result,
             QcResult::Warn
         );
+    }
+
+    /// A repeat (here 2° off in inclination) does not bend the hole: the stations below sit
+    /// where they sit without it, the repeat at its original's position with its own angles
+    /// and their dogleg from the path; a default tie-on is at the collar (MD 0).
+    #[test]
+    fn a_repeat_is_off_the_path() {
+        let s =
+            vec![station(30.0, 10.0, 45.0), station(60.0, 14.0, 50.0), station(90.0, 16.0, 52.0)];
+        let mut with = s.clone();
+        with.insert(
+            2,
+            Station { repeat: true, inclination_deg: 12.0, ..station(30.0, 10.0, 45.0) },
+        );
+        with.push(Station { repeat: true, ..station(60.02, 16.0, 50.0) });
+        let t = QcThresholds::default();
+        let plain =
+            survey_hole(&hole(), &[Run { id: "1".into(), stations: s, ..Run::default() }], &t)
+                .unwrap();
+        let h =
+            survey_hole(&hole(), &[Run { id: "1".into(), stations: with, ..Run::default() }], &t)
+                .unwrap();
+        let (a, b) = (&plain.runs[0], &h.runs[0]);
+        assert!(a.tie_on_assumed && a.tie_on.md_m == 0.0);
+        assert_eq!(
+            b.stations.iter().map(|s| s.on_path).collect::<Vec<_>>(),
+            [true, false, true, false, true]
+        );
+        let find = |md: f64, on: bool| {
+            b.stations.iter().find(|s| s.trajectory.md_m == md && s.on_path == on).unwrap()
+        };
+        for (p, md) in [(0, 30.0), (1, 60.0), (2, 90.0)] {
+            assert_eq!(find(md, true).trajectory.position(), a.stations[p].trajectory.position());
+        }
+        let repeat = find(30.0, false);
+        assert_eq!(repeat.trajectory.position(), a.stations[0].trajectory.position());
+        assert!((repeat.trajectory.inclination_deg - 12.0).abs() < 1e-12);
+        assert!(
+            (repeat.trajectory.dogleg_deg - 2.0).abs() < 1e-9,
+            "{}",
+            repeat.trajectory.dogleg_deg
+        );
+        // 2 cm below the 60 m station: on the arc toward 90 m, 0.02 m further along it.
+        let near = find(60.02, false).trajectory;
+        let at60 = a.stations[1].trajectory;
+        let step = ((near.north_m - at60.north_m).powi(2)
+            + (near.east_m - at60.east_m).powi(2)
+            + (near.tvd_m - at60.tvd_m).powi(2))
+        .sqrt();
+        assert!((step - 0.02).abs() < 1e-9, "{step}");
+        assert_eq!(near.dls_deg_per_30m, 0.0);
     }
 
     /// A repeat station is compared with the first survey of its depth; the station list

@@ -92,6 +92,8 @@ fn station_of(record: &Record) -> Option<Station> {
         covariance_deg2: angles.hole_angle_covariance_deg2,
         toolface_deg: Some(angles.hole_toolface_deg),
         repeat: record.station.as_ref().is_some_and(|s| s.repeat),
+        survey_id: Some(record.survey_id.clone()),
+        time_utc: Some(record.time_utc.clone()),
         qc: StationQcInputs {
             s: Some(solution.s),
             s_threshold: Some(solution.s_threshold),

@@ -1,5 +1,7 @@
-//! The CSV station listing: one row per station of every run, every computed column, values
-//! in Rust's shortest round-trip format (so a reader gets back exactly the computed numbers).
+//! The CSV station listing: per run a tie-on row (`kind` says whether it was given or
+//! assumed) then one row per station, every computed column, values in Rust's shortest
+//! round-trip format (so a reader gets back exactly the computed numbers). The grid columns
+//! are empty when the collar is not on the map.
 
 use super::{Column, ExportOptions, Row};
 use crate::hole::angles::dip_deg;
@@ -7,10 +9,21 @@ use crate::hole::qc::worst;
 use crate::hole::survey::HoleSurvey;
 
 /// The listing's columns, in order.
-const COLUMNS: [Column; 27] = [
+const COLUMNS: [Column; 34] = [
     ("hole_id", |r| field(&r.survey.hole.id)),
     ("run_id", |r| field(&r.run.id)),
     ("direction", |r| r.run.direction.to_string()),
+    ("kind", |r| {
+        let kind = match (r.tie_on, r.run.tie_on_assumed) {
+            (false, _) => "station",
+            (true, true) => "tie_on_assumed",
+            (true, false) => "tie_on_given",
+        };
+        kind.to_string()
+    }),
+    ("repeat", |r| u8::from(r.st.station.repeat).to_string()),
+    ("survey_id", |r| field(r.st.station.survey_id.as_deref().unwrap_or(""))),
+    ("time_utc", |r| field(r.st.station.time_utc.as_deref().unwrap_or(""))),
     ("md_m", |r| r.st.trajectory.md_m.to_string()),
     ("inclination_deg", |r| r.st.trajectory.inclination_deg.to_string()),
     ("azimuth_deg", |r| r.st.trajectory.azimuth_deg.to_string()),
@@ -21,6 +34,9 @@ const COLUMNS: [Column; 27] = [
     ("north_m", |r| r.st.trajectory.north_m.to_string()),
     ("east_m", |r| r.st.trajectory.east_m.to_string()),
     ("tvd_m", |r| r.st.trajectory.tvd_m.to_string()),
+    ("easting_m", |r| optional(r.grid().map(|g| g.easting_m))),
+    ("northing_m", |r| optional(r.grid().map(|g| g.northing_m))),
+    ("elevation_m", |r| optional(r.grid().map(|g| g.elevation_m))),
     ("vertical_section_m", |r| r.st.trajectory.vertical_section_m.to_string()),
     ("closure_distance_m", |r| r.st.trajectory.closure_distance_m.to_string()),
     ("closure_direction_deg", |r| r.st.trajectory.closure_direction_deg.to_string()),
@@ -34,7 +50,7 @@ const COLUMNS: [Column; 27] = [
     ("ellipse_semi_major_m", |r| r.st.uncertainty.ellipse.semi_major_m.to_string()),
     ("ellipse_semi_minor_m", |r| r.st.uncertainty.ellipse.semi_minor_m.to_string()),
     ("ellipse_major_azimuth_deg", |r| r.st.uncertainty.ellipse.major_azimuth_deg.to_string()),
-    ("qc", |r| worst(&r.st.qc).as_str().to_string()),
+    ("qc", |r| if r.tie_on { String::new() } else { worst(&r.st.qc).as_str().to_string() }),
 ];
 
 /// The column appended on request.
@@ -62,10 +78,17 @@ pub fn station_listing(s: &HoleSurvey, options: &ExportOptions) -> String {
     let header: Vec<&str> = columns.iter().map(|c| c.0).collect();
     out.push_str(&header.join(","));
     out.push('\n');
-    for row in Row::all(s, options) {
-        let cells: Vec<String> = columns.iter().map(|c| (c.1)(&row)).collect();
+    let mut write = |row: &Row| {
+        let cells: Vec<String> = columns.iter().map(|c| (c.1)(row)).collect();
         out.push_str(&cells.join(","));
         out.push('\n');
+    };
+    for run in &s.runs {
+        let tie_on = run.tie_on_station();
+        write(&Row { survey: s, run, st: &tie_on, options, tie_on: true });
+        for st in &run.stations {
+            write(&Row { survey: s, run, st, options, tie_on: false });
+        }
     }
     out
 }

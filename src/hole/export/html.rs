@@ -78,19 +78,16 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
         .collect();
     row(&mut out, "runs", &runs.join(", "));
     row(&mut out, "definitive run", &s.definitive_run().id);
-    let t = &s.definitive_run().tie_on;
+    row(&mut out, "tie-on", &s.tie_on_statement());
     row(
         &mut out,
-        "tie-on",
-        &format!(
-            "MD {:.2} m, inclination {:.3}°, azimuth {:.3}°, north {:.3} m, east {:.3} m, TVD {:.3} m",
-            t.md_m,
-            t.inclination_deg,
-            t.azimuth_deg,
-            t.position.north_m,
-            t.position.east_m,
-            t.position.tvd_m
-        ),
+        "collar",
+        &s.hole.collar.map_or("not on the map: positions are from the collar".into(), |c| {
+            format!(
+                "easting {:.3} m, northing {:.3} m (grid), elevation {:.3} m; positions north, east, TVD from it",
+                c.easting_m, c.northing_m, c.elevation_m
+            )
+        }),
     );
     row(
         &mut out,
@@ -255,12 +252,7 @@ mod tests {
                 ..Station::default()
             })
             .collect();
-        let hole = Hole {
-            id: "<b>&".into(),
-            tie_on: None,
-            grid_convergence_deg: None,
-            vertical_section_azimuth_deg: None,
-        };
+        let hole = Hole { id: "<b>&".into(), ..Hole::default() };
         let runs = [Run { id: "r\"1".into(), stations, ..Run::default() }];
         let s = survey_hole(&hole, &runs, &QcThresholds::default()).unwrap();
         let page = html(&s, &ExportOptions::default());

@@ -1,10 +1,11 @@
-//! JSON for programs: one object `{"hole_id", "tie_on", "stations": [...], "qc": [...]}`
-//! (the contract), stations of every run in depth order per run, each with its QC.
+//! JSON for programs: one object `{"hole_id", "collar", "tie_on", "stations": [...], "qc":
+//! [...]}` (the contract), stations of every run in depth order per run, each with its QC and,
+//! when the collar is on the map, its grid coordinates.
 
 use serde::Serialize;
 
 use super::ExportOptions;
-use crate::hole::model::{RunDirection, TieOn};
+use crate::hole::model::{Collar, GridPoint, RunDirection, Site, TieOn};
 use crate::hole::qc::QcCheck;
 use crate::hole::survey::HoleSurvey;
 use crate::hole::uncertainty::HorizontalEllipse;
@@ -16,7 +17,12 @@ struct Document<'a> {
     definitive_run_id: &'a str,
     vertical_section_azimuth_deg: f64,
     grid_convergence_deg: Option<f64>,
+    collar: Option<&'a Collar>,
+    #[serde(skip_serializing_if = "Site::is_empty")]
+    site: &'a Site,
     tie_on: &'a TieOn,
+    tie_on_assumed: bool,
+    tie_on_note: String,
     stations: Vec<JsonStation<'a>>,
     qc: &'a [QcCheck],
 }
@@ -25,6 +31,10 @@ struct Document<'a> {
 struct JsonStation<'a> {
     run_id: &'a str,
     direction: RunDirection,
+    repeat: bool,
+    on_path: bool,
+    survey_id: Option<&'a str>,
+    time_utc: Option<&'a str>,
     md_m: f64,
     inclination_deg: f64,
     azimuth_deg: f64,
@@ -36,6 +46,8 @@ struct JsonStation<'a> {
     north_m: f64,
     east_m: f64,
     tvd_m: f64,
+    #[serde(flatten, skip_serializing_if = "Option::is_none")]
+    grid: Option<GridPoint>,
     vertical_section_m: f64,
     closure_distance_m: f64,
     closure_direction_deg: f64,
@@ -62,6 +74,10 @@ pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
             JsonStation {
                 run_id: &run.id,
                 direction: run.direction,
+                repeat: st.station.repeat,
+                on_path: st.on_path,
+                survey_id: st.station.survey_id.as_deref(),
+                time_utc: st.station.time_utc.as_deref(),
                 md_m: r.md_m,
                 inclination_deg: r.inclination_deg,
                 azimuth_deg: r.azimuth_deg,
@@ -72,6 +88,7 @@ pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
                 north_m: r.north_m,
                 east_m: r.east_m,
                 tvd_m: r.tvd_m,
+                grid: s.grid_point(r),
                 vertical_section_m: r.vertical_section_m,
                 closure_distance_m: r.closure_distance_m,
                 closure_direction_deg: r.closure_direction_deg,
@@ -90,11 +107,15 @@ pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
         .collect();
     let doc = Document {
         hole_id: &s.hole.id,
-        angles: "hole: inclination 0 = vertically down, azimuth of the down-hole direction from true north",
+        angles: "hole: inclination 0 = vertically down, azimuth of the down-hole direction from true north; north_m, east_m, tvd_m (down) from the collar; easting_m, northing_m (grid), elevation_m on the map",
         definitive_run_id: &s.definitive_run().id,
         vertical_section_azimuth_deg: s.vertical_section_azimuth_deg,
         grid_convergence_deg: s.hole.grid_convergence_deg,
+        collar: s.hole.collar.as_ref(),
+        site: &s.hole.site,
         tie_on: &s.definitive_run().tie_on,
+        tie_on_assumed: s.definitive_run().tie_on_assumed,
+        tie_on_note: s.tie_on_statement(),
         stations,
         qc: &s.qc,
     };

@@ -1,11 +1,13 @@
 //! LAS 2.0 (Canadian Well Logging Society), depth-indexed like a wireline log: the
 //! definitive run's stations, one data line per depth, unwrapped. Depths must increase, so
-//! a repeat station at an already listed depth is left out of the LAS (it is in the CSV
-//! and JSON).
+//! only the stations the trajectory goes through are written (a repeat is in the CSV and
+//! JSON). Displacements are from the collar; with the collar on the map, EASTING, NORTHING
+//! and ELEV follow them, and the ~Parameter section holds the collar and the tie-on.
 
 use std::fmt::Write;
 
 use super::ExportOptions;
+use crate::hole::GridPoint;
 use crate::hole::angles::dip_deg;
 use crate::hole::survey::{HoleSurvey, SurveyStation};
 
@@ -14,6 +16,20 @@ const NULL: f64 = -999.25;
 
 /// A curve: mnemonic, unit, description, and its value at a station.
 type Curve = (&'static str, &'static str, &'static str, fn(&SurveyStation) -> f64);
+
+/// A curve on the map (written when the collar is): mnemonic, unit, description, and its
+/// value at a station's place on the map.
+type GridCurve = (&'static str, &'static str, &'static str, fn(&GridPoint) -> f64);
+
+/// The curves on the map, after EAST.
+const GRID_CURVES: [GridCurve; 3] = [
+    ("EASTING", "M", "Grid easting", |g| g.easting_m),
+    ("NORTHING", "M", "Grid northing", |g| g.northing_m),
+    ("ELEV", "M", "Elevation (collar elevation - TVD)", |g| g.elevation_m),
+];
+
+/// Index in [`CURVES`] after which the grid curves go.
+const GRID_AFTER: usize = 6;
 
 /// The curves, in column order.
 const CURVES: [Curve; 12] = [
@@ -24,10 +40,10 @@ const CURVES: [Curve; 12] = [
         if r.azimuth_defined { r.azimuth_deg } else { NULL }
     }),
     ("DIP", "DEG", "Mining dip (inclination - 90)", |st| dip_deg(st.trajectory.inclination_deg)),
-    ("TVD", "M", "True vertical depth", |st| st.trajectory.tvd_m),
-    ("NORTH", "M", "North displacement", |st| st.trajectory.north_m),
-    ("EAST", "M", "East displacement", |st| st.trajectory.east_m),
-    ("VSEC", "M", "Vertical section", |st| st.trajectory.vertical_section_m),
+    ("TVD", "M", "True vertical depth below the collar", |st| st.trajectory.tvd_m),
+    ("NORTH", "M", "North displacement from the collar (true north)", |st| st.trajectory.north_m),
+    ("EAST", "M", "East displacement from the collar", |st| st.trajectory.east_m),
+    ("VSEC", "M", "Vertical section from the collar", |st| st.trajectory.vertical_section_m),
     ("DLS", "DEG/30M", "Dogleg severity", |st| st.trajectory.dls_deg_per_30m),
     ("SDINC", "DEG", "1-sigma hole inclination", |st| st.station.sigma_inclination_deg()),
     ("SDAZI", "DEG", "1-sigma hole azimuth", |st| st.station.sigma_azimuth_deg()),
@@ -44,13 +60,16 @@ fn clean(text: &str) -> String {
 /// The file's text. Values are written with 6 decimals.
 pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
     let run = s.definitive_run();
-    let mut rows = Vec::with_capacity(run.stations.len());
-    for st in &run.stations {
-        let r = &st.trajectory;
-        if rows.last().is_some_and(|last: &[f64; 12]| r.md_m <= last[0]) {
-            continue;
+    let collar = s.hole.collar;
+    let grid_curves = if collar.is_some() { &GRID_CURVES[..] } else { &[] };
+    let mut rows: Vec<Vec<f64>> = Vec::with_capacity(run.stations.len());
+    for st in run.stations.iter().filter(|st| st.on_path) {
+        let mut row: Vec<f64> = CURVES.iter().map(|curve| (curve.3)(st)).collect();
+        if let Some(g) = s.grid_point(&st.trajectory) {
+            let grid = grid_curves.iter().map(|curve| (curve.3)(&g));
+            row.splice(GRID_AFTER + 1..GRID_AFTER + 1, grid);
         }
-        rows.push(CURVES.map(|curve| (curve.3)(st)));
+        rows.push(row);
     }
     let start = rows.first().map_or(0.0, |r| r[0]);
     let stop = rows.last().map_or(0.0, |r| r[0]);
@@ -63,10 +82,15 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
     let _ = writeln!(out, " STOP.M      {stop:.6} : STOP DEPTH");
     out.push_str(" STEP.M      0.000000 : STEP (0 = irregular station spacing)\n");
     let _ = writeln!(out, " NULL.       {NULL} : NULL VALUE");
-    out.push_str(" COMP.       : COMPANY\n");
+    let site = &s.hole.site;
+    let _ =
+        writeln!(out, " COMP.       {} : COMPANY", clean(site.operator.as_deref().unwrap_or("")));
     let _ = writeln!(out, " WELL.       {} : WELL", clean(&s.hole.id));
     out.push_str(" FLD .       : FIELD\n");
-    out.push_str(" LOC .       : LOCATION\n");
+    let location = collar.map_or(String::new(), |c| {
+        format!("E {} N {} ELEV {} M", c.easting_m, c.northing_m, c.elevation_m)
+    });
+    let _ = writeln!(out, " LOC .       {location} : LOCATION (COLLAR, GRID)");
     out.push_str(" SRVC.       northfinder : SERVICE COMPANY\n");
     // The date only: a time's colons would read as the value/description delimiter.
     let date: String = options
@@ -81,7 +105,10 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
     let _ = writeln!(out, " DATE.       {date} : DATE");
     out.push_str(" UWI .       : UNIQUE WELL ID\n");
     out.push_str("~CURVE INFORMATION\n");
-    for (mnemonic, unit, description, _) in CURVES {
+    let described = CURVES.iter().map(|c| (c.0, c.1, c.2));
+    let mut described: Vec<_> = described.collect();
+    described.splice(GRID_AFTER + 1..GRID_AFTER + 1, grid_curves.iter().map(|c| (c.0, c.1, c.2)));
+    for (mnemonic, unit, description) in described {
         let _ = writeln!(out, " {mnemonic:<5}.{unit:<8} : {description}");
     }
     out.push_str("~PARAMETER INFORMATION\n");
@@ -91,12 +118,39 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
         " VSAZ.DEG    {:.6} : VERTICAL SECTION AZIMUTH",
         s.vertical_section_azimuth_deg
     );
-    let _ = writeln!(out, " TIMD.M      {:.6} : TIE-ON MEASURED DEPTH", run.tie_on.md_m);
+    let t = &run.tie_on;
+    let _ = writeln!(out, " TIMD.M      {:.6} : TIE-ON MEASURED DEPTH", t.md_m);
+    let _ = writeln!(out, " TINO.M      {:.6} : TIE-ON NORTH FROM THE COLLAR", t.position.north_m);
+    let _ = writeln!(out, " TIEA.M      {:.6} : TIE-ON EAST FROM THE COLLAR", t.position.east_m);
+    let _ = writeln!(out, " TITV.M      {:.6} : TIE-ON TVD BELOW THE COLLAR", t.position.tvd_m);
+    let _ = writeln!(
+        out,
+        " TISR.       {} : TIE-ON SOURCE",
+        if run.tie_on_assumed { "ASSUMED AT THE COLLAR" } else { "GIVEN" }
+    );
+    if let Some(c) = collar {
+        let _ = writeln!(out, " XCOL.M      {:.6} : COLLAR GRID EASTING", c.easting_m);
+        let _ = writeln!(out, " YCOL.M      {:.6} : COLLAR GRID NORTHING", c.northing_m);
+        let _ = writeln!(out, " ZCOL.M      {:.6} : COLLAR ELEVATION", c.elevation_m);
+    }
+    let _ = writeln!(
+        out,
+        " GRCV.DEG    {:.6} : GRID CONVERGENCE (GRID AZIMUTH = TRUE - CONVERGENCE)",
+        s.hole.grid_convergence_deg.unwrap_or(0.0)
+    );
     out.push_str(" AZRF.       TRUE NORTH : AZIMUTH REFERENCE\n");
+    for (mnemonic, value, description) in
+        [("DRLC", &site.company, "DRILLING COMPANY"), ("RIG ", &site.rig, "RIG")]
+    {
+        if let Some(v) = value {
+            let _ = writeln!(out, " {mnemonic}.       {} : {description}", clean(v));
+        }
+    }
     out.push_str("~OTHER\n");
     out.push_str(
         " Hole angles: inclination and azimuth of the down-hole direction. Minimum curvature.\n",
     );
+    let _ = writeln!(out, " {}.", clean(&s.tie_on_statement().replace('°', " deg")));
     out.push_str("~ASCII\n");
     for row in &rows {
         for v in row {

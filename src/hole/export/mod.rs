@@ -58,6 +58,8 @@ pub(crate) struct Row<'a> {
     pub(crate) run: &'a RunSurvey,
     pub(crate) st: &'a SurveyStation,
     pub(crate) options: &'a ExportOptions,
+    /// Whether the row is the run's tie-on (a listing's first row per run), not a station.
+    pub(crate) tie_on: bool,
 }
 
 impl Row<'_> {
@@ -66,7 +68,12 @@ impl Row<'_> {
         survey: &'a HoleSurvey,
         options: &'a ExportOptions,
     ) -> impl Iterator<Item = Row<'a>> {
-        survey.all_stations().map(move |(run, st)| Row { survey, run, st, options })
+        survey.all_stations().map(move |(run, st)| Row { survey, run, st, options, tie_on: false })
+    }
+
+    /// The row's place on the map (`None` without the collar's coordinates).
+    pub(crate) fn grid(&self) -> Option<crate::hole::GridPoint> {
+        self.survey.grid_point(&self.st.trajectory)
     }
 
     /// Dogleg severity in the unit the options ask for (°/30 m, or °/100 ft).

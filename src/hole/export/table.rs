@@ -32,27 +32,48 @@ const COLUMNS: [(usize, Column); 15] = [
     (7, ("σazi°", |r| format!("{:.2}", r.st.station.sigma_azimuth_deg()))),
 ];
 
+/// The columns on the map, after `tvd_m`, when the collar is.
+const GRID_COLUMNS: [(usize, Column); 3] = [
+    (12, ("easting_m", |r| r.grid().map_or(String::new(), |g| format!("{:.3}", g.easting_m)))),
+    (12, ("northing_m", |r| r.grid().map_or(String::new(), |g| format!("{:.3}", g.northing_m)))),
+    (9, ("elev_m", |r| r.grid().map_or(String::new(), |g| format!("{:.3}", g.elevation_m)))),
+];
+
+/// Index in [`COLUMNS`] after which the grid columns go.
+const GRID_AFTER: usize = 8;
+
 /// The table as text (hole angles; azimuth from true North).
 pub fn table(s: &HoleSurvey, options: &ExportOptions) -> String {
     let mut out = String::with_capacity(160 * (super::station_count(s) + 8));
-    let t = &s.definitive_run().tie_on;
     let _ = writeln!(
         out,
-        "hole {}: {} run(s), definitive run {}; tie-on MD {:.2} m, inclination {:.2}°, azimuth {:.2}°, N {:.2} E {:.2} TVD {:.2} m; vertical section {:.2}°",
+        "hole {}: {} run(s), definitive run {}; vertical section {:.2}°",
         s.hole.id,
         s.runs.len(),
         s.definitive_run().id,
-        t.md_m,
-        t.inclination_deg,
-        t.azimuth_deg,
-        t.position.north_m,
-        t.position.east_m,
-        t.position.tvd_m,
         s.vertical_section_azimuth_deg
     );
+    let _ = writeln!(out, "{}", s.tie_on_statement());
+    match s.hole.collar {
+        Some(c) => {
+            let _ = writeln!(
+                out,
+                "collar: easting {:.3} m, northing {:.3} m (grid), elevation {:.3} m; grid convergence {:.3}°",
+                c.easting_m,
+                c.northing_m,
+                c.elevation_m,
+                s.hole.grid_convergence_deg.unwrap_or(0.0)
+            );
+        }
+        None => out.push_str("collar: not on the map (north, east, TVD from the collar)\n"),
+    }
     let dls_unit = if options.dls_per_100ft { "°/100ft" } else { "°/30m" };
+    let mut columns: Vec<&(usize, Column)> = COLUMNS.iter().collect();
+    if s.hole.collar.is_some() {
+        columns.splice(GRID_AFTER + 1..GRID_AFTER + 1, GRID_COLUMNS.iter());
+    }
     let heads: Vec<String> =
-        COLUMNS.iter().map(|(width, c)| format!("{:>width$}", header(c, dls_unit))).collect();
+        columns.iter().map(|(width, c)| format!("{:>width$}", header(c, dls_unit))).collect();
     let _ = writeln!(out, "{}  qc", heads.join(" "));
     for row in Row::all(s, options) {
         let st = row.st;
@@ -60,12 +81,13 @@ pub fn table(s: &HoleSurvey, options: &ExportOptions) -> String {
         let flagged: Vec<&str> =
             st.qc.iter().filter(|c| c.result != QcResult::Pass).map(|c| c.name.as_str()).collect();
         let cells: Vec<String> =
-            COLUMNS.iter().map(|(width, c)| format!("{:>width$}", (c.1)(&row))).collect();
+            columns.iter().map(|(width, c)| format!("{:>width$}", (c.1)(&row))).collect();
         let _ = writeln!(
             out,
-            "{}  {}{}",
+            "{}  {}{}{}",
             cells.join(" "),
             verdict.as_str(),
+            if st.station.repeat { " repeat" } else { "" },
             if flagged.is_empty() { String::new() } else { format!(" ({})", flagged.join(", ")) }
         );
     }

@@ -1,12 +1,16 @@
 //! WITSML 1.4.1.1 trajectory (`obj_trajectory`, namespace
 //! `http://www.witsml.org/schemas/1series`): the definitive run as a `trajectorys` document,
 //! a tie-in point station first, then one `trajectoryStation` of type "gyro north seeking"
-//! per station, elements in the schema's order with their `uom` attributes.
+//! per station the trajectory goes through (a repeat is in the CSV and JSON), elements in the
+//! schema's order with their `uom` attributes. `tvd`, `dispNs`, `dispEw` and `vertSect` are
+//! from the well reference (the collar); with the collar on the map each station also has its
+//! `location` (grid easting and northing, the elevation as a named extension value).
 
 use std::fmt::Write;
 
 use super::ExportOptions;
 use super::markup::xml;
+use crate::hole::model::GridPoint;
 use crate::hole::survey::HoleSurvey;
 use crate::hole::trajectory::TrajectoryStation;
 
@@ -16,8 +20,19 @@ fn uid(text: &str) -> String {
     xml(if t.is_empty() { "unnamed" } else { &t })
 }
 
-fn station(out: &mut String, uid: &str, kind: &str, r: &TrajectoryStation) {
+/// What one station element holds besides its trajectory row.
+struct Extra<'a> {
+    /// Its time (`dTimStn`), RFC 3339.
+    time_utc: Option<&'a str>,
+    /// Its place on the map.
+    grid: Option<GridPoint>,
+}
+
+fn station(out: &mut String, uid: &str, kind: &str, r: &TrajectoryStation, extra: Extra<'_>) {
     let _ = writeln!(out, "    <trajectoryStation uid=\"{uid}\">");
+    if let Some(t) = extra.time_utc {
+        let _ = writeln!(out, "      <dTimStn>{}</dTimStn>", xml(t));
+    }
     let _ = writeln!(out, "      <typeTrajStation>{kind}</typeTrajStation>");
     let _ = writeln!(out, "      <md uom=\"m\">{}</md>", r.md_m);
     let _ = writeln!(out, "      <tvd uom=\"m\">{}</tvd>", r.tvd_m);
@@ -30,6 +45,19 @@ fn station(out: &mut String, uid: &str, kind: &str, r: &TrajectoryStation) {
     let _ = writeln!(out, "      <dispEw uom=\"m\">{}</dispEw>", r.east_m);
     let _ = writeln!(out, "      <vertSect uom=\"m\">{}</vertSect>", r.vertical_section_m);
     let _ = writeln!(out, "      <dls uom=\"dega/30m\">{}</dls>", r.dls_deg_per_30m);
+    if let Some(g) = extra.grid {
+        let _ = writeln!(out, "      <location uid=\"{uid}-grid\">");
+        out.push_str("        <wellCRS uidRef=\"grid\">projected grid</wellCRS>\n");
+        let _ = writeln!(out, "        <easting uom=\"m\">{}</easting>", g.easting_m);
+        let _ = writeln!(out, "        <northing uom=\"m\">{}</northing>", g.northing_m);
+        let _ = writeln!(out, "        <extensionNameValue uid=\"{uid}-elevation\">");
+        out.push_str("          <name>elevation</name>\n");
+        let _ = writeln!(out, "          <value uom=\"m\">{}</value>", g.elevation_m);
+        out.push_str("          <dataType>double</dataType>\n");
+        out.push_str("          <description>collar elevation - TVD</description>\n");
+        out.push_str("        </extensionNameValue>\n");
+        out.push_str("      </location>\n");
+    }
     out.push_str("    </trajectoryStation>\n");
 }
 
@@ -69,15 +97,27 @@ pub fn witsml(s: &HoleSurvey, options: &ExportOptions) -> String {
     out.push_str("    <dispEwVertSectOrig uom=\"m\">0</dispEwVertSectOrig>\n");
     let _ = writeln!(out, "    <definitive>true</definitive>");
     out.push_str("    <aziRef>true north</aziRef>\n");
-    station(&mut out, "tie-on", "tie in point", &run.tie_on_row);
-    for (k, st) in run.stations.iter().enumerate() {
-        station(&mut out, &format!("st-{}", k + 1), "gyro north seeking", &st.trajectory);
+    let tie_on = Extra { time_utc: None, grid: s.grid_point(&run.tie_on_row) };
+    station(&mut out, "tie-on", "tie in point", &run.tie_on_row, tie_on);
+    for (k, st) in run.stations.iter().filter(|st| st.on_path).enumerate() {
+        let extra =
+            Extra { time_utc: st.station.time_utc.as_deref(), grid: s.grid_point(&st.trajectory) };
+        station(&mut out, &format!("st-{}", k + 1), "gyro north seeking", &st.trajectory, extra);
     }
+    out.push_str("    <commonData>\n");
     if let Some(date) = &options.meta.generated_utc {
-        out.push_str("    <commonData>\n");
         let _ = writeln!(out, "      <dTimCreation>{}</dTimCreation>", xml(date));
-        out.push_str("    </commonData>\n");
     }
+    let mut comments = s.tie_on_statement();
+    if let Some(c) = s.hole.collar {
+        let _ = write!(
+            comments,
+            "; collar on the grid at easting {} m, northing {} m, elevation {} m",
+            c.easting_m, c.northing_m, c.elevation_m
+        );
+    }
+    let _ = writeln!(out, "      <comments>{}</comments>", xml(&comments));
+    out.push_str("    </commonData>\n");
     out.push_str("  </trajectory>\n</trajectorys>\n");
     out
 }

@@ -48,12 +48,7 @@ const REPORT_MAX_BYTES: usize = 8_000_000;
 #[test]
 fn a_big_holes_report_is_bounded_and_shows_its_extremes_and_the_exports_keep_every_station() {
     let n = 100_000;
-    let hole = Hole {
-        id: "BIG-1".into(),
-        tie_on: None,
-        grid_convergence_deg: None,
-        vertical_section_azimuth_deg: None,
-    };
+    let hole = Hole { id: "BIG-1".into(), ..Hole::default() };
     let survey = survey_hole(&hole, &[big_run(n)], &QcThresholds::default()).unwrap();
     let options = ExportOptions::default();
     let page = match export::render(Format::Html, &survey, &options) {
@@ -78,7 +73,11 @@ fn a_big_holes_report_is_bounded_and_shows_its_extremes_and_the_exports_keep_eve
         other => panic!("{other:?}"),
     };
     let csv = text(Format::Csv);
-    assert_eq!(csv.lines().filter(|l| !l.starts_with('#')).count(), n + 1, "CSV: header + rows");
+    assert_eq!(
+        csv.lines().filter(|l| !l.starts_with('#')).count(),
+        n + 2,
+        "CSV: header, tie-on, rows"
+    );
     let las = text(Format::Las);
     let data = las.split("~A").nth(1).expect("the LAS data section");
     assert_eq!(data.lines().skip(1).filter(|l| !l.trim().is_empty()).count(), n, "LAS rows");

@@ -22,6 +22,7 @@ fn example_survey() -> northfinder::hole::HoleSurvey {
         tie_on: None,
         grid_convergence_deg: Some(1.5),
         vertical_section_azimuth_deg: None,
+        ..Hole::default()
     };
     survey_hole(&hole, &runs, &QcThresholds::default()).unwrap()
 }
@@ -280,7 +281,12 @@ fn hole_command_formats() {
     let csv = run(&["--format", "csv"]);
     let mut lines = csv.lines();
     let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let kind = header.iter().position(|h| *h == "kind").unwrap();
     let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    // Each run's tie-on row first, then its stations.
+    let runs = rows.iter().filter(|r| r[kind].starts_with("tie_on")).count();
+    let rows: Vec<_> = rows.into_iter().filter(|r| r[kind] == "station").collect();
+    assert_eq!(runs, 2);
     assert_eq!(rows.len(), stations.len());
     for (row, s) in rows.iter().zip(stations) {
         for key in STATION_KEYS {
@@ -409,4 +415,200 @@ fn hole_ids_that_look_alike_are_refused() {
     ]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     assert!(String::from_utf8_lossy(&out.stdout).contains("Скв 7#2"));
+}
+
+/// A straight hole inclined 35° toward true azimuth 60°, from a collar on the grid at
+/// (512345, 6712345), elevation 312 m, with a grid convergence of 2.5°, no tie-on given.
+const GRID_HOLE_FILE: &str = "id = \"G-1\"\ngrid_convergence_deg = 2.5\n\
+                              operator = \"Northern Gold\"\n[collar]\neasting_m = 512345\n\
+                              northing_m = 6712345\nelevation_m = 312\n";
+const GRID_STATIONS: &str = "md_m,inclination_deg,azimuth_deg,sigma_inclination_deg,sigma_azimuth_deg\n\
+                             30,35,60,0.05,0.5\n60,35,60,0.05,0.5\n90,35,60,0.05,0.5\n120,35,60,0.05,0.5\n";
+
+/// Closed form of the straight hole at measured depth `md` (the collar at MD 0): north,
+/// east, TVD from the collar, then easting, northing (the horizontal offset at true azimuth
+/// A lies at grid azimuth A − γ), elevation.
+fn straight_grid_hole(md: f64) -> [f64; 6] {
+    let (i, a, g) = (35f64.to_radians(), 60f64.to_radians(), 2.5f64.to_radians());
+    let h = md * i.sin();
+    [
+        h * a.cos(),
+        h * a.sin(),
+        md * i.cos(),
+        512_345.0 + h * (a - g).sin(),
+        6_712_345.0 + h * (a - g).cos(),
+        312.0 - md * i.cos(),
+    ]
+}
+
+fn write_grid_hole(dir: &Path) -> (String, String) {
+    let file = dir.join("G-1.toml");
+    let stations = dir.join("G-1.csv");
+    std::fs::write(&file, GRID_HOLE_FILE).unwrap();
+    std::fs::write(&stations, GRID_STATIONS).unwrap();
+    (file.display().to_string(), stations.display().to_string())
+}
+
+fn hole_output(args: &[&str]) -> String {
+    let out = northfinder(args);
+    assert!(out.status.success(), "{args:?}: {}", String::from_utf8_lossy(&out.stderr));
+    String::from_utf8(out.stdout).unwrap()
+}
+
+/// `hole --hole-file` with a collar on the grid: every format gives the closed form's
+/// collar-relative displacements, vertical section and closure from the collar, and the
+/// stations' grid easting, northing and elevation (JSON, CSV, LAS read by lasio, WITSML
+/// validated by komle-plus's bindings). Before the collar existed, vertical section and
+/// closure were measured from the grid's origin (5.1e6 m) and TVD was −283 m at 30 m.
+#[test]
+fn a_grid_collar_gives_collar_relative_positions_and_grid_coordinates_everywhere() {
+    let dir = tempfile::tempdir().unwrap();
+    let (file, stations) = write_grid_hole(dir.path());
+    let base = ["hole", "--hole", "G-1", "--hole-file", &file, "--stations", &stations];
+    let close = |what: &str, got: f64, want: f64, tol: f64| {
+        assert!((got - want).abs() <= tol, "{what}: {got} vs {want}");
+    };
+    let json: Value =
+        serde_json::from_str(&hole_output(&[&base[..], &["--format", "json"]].concat())).unwrap();
+    assert_eq!(json["collar"]["easting_m"].as_f64(), Some(512_345.0));
+    assert_eq!(json["tie_on_assumed"].as_bool(), Some(true));
+    let rows = json["stations"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    for s in rows {
+        let md = s["md_m"].as_f64().unwrap();
+        let want = straight_grid_hole(md);
+        for (k, key) in ["north_m", "east_m", "tvd_m", "easting_m", "northing_m", "elevation_m"]
+            .iter()
+            .enumerate()
+        {
+            close(key, s[key].as_f64().unwrap(), want[k], 1e-9);
+        }
+        let horizontal = md * 35f64.to_radians().sin();
+        close("vertical_section_m", s["vertical_section_m"].as_f64().unwrap(), horizontal, 1e-9);
+        close("closure_distance_m", s["closure_distance_m"].as_f64().unwrap(), horizontal, 1e-9);
+    }
+
+    // The CSV: the same numbers, after the tie-on row that says it was assumed.
+    let csv = hole_output(&[&base[..], &["--format", "csv"]].concat());
+    let mut lines = csv.lines();
+    let header: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| header.iter().position(|h| *h == name).unwrap();
+    let rows: Vec<Vec<&str>> = lines.map(|l| l.split(',').collect()).collect();
+    assert_eq!(rows[0][col("kind")], "tie_on_assumed");
+    assert_eq!(rows[0][col("elevation_m")], "312");
+    for row in &rows[1..] {
+        let want = straight_grid_hole(row[col("md_m")].parse().unwrap());
+        for (k, key) in ["north_m", "east_m", "tvd_m", "easting_m", "northing_m", "elevation_m"]
+            .iter()
+            .enumerate()
+        {
+            close(key, row[col(key)].parse().unwrap(), want[k], 1e-9);
+        }
+    }
+
+    let las = hole_output(&[&base[..], &["--format", "las"]].concat());
+    assert!(las.contains(" TISR.       ASSUMED AT THE COLLAR : TIE-ON SOURCE"), "{las}");
+    assert!(las.contains(" COMP.       Northern Gold : COMPANY"), "{las}");
+    if let Some(py) = python("lasio") {
+        let path = dir.path().join("G-1.las");
+        std::fs::write(&path, &las).unwrap();
+        let read = run_script(&py, "las_check.py", &path).unwrap();
+        let curves = &read["curves"];
+        for (k, name) in ["NORTH", "EAST", "TVD", "EASTING", "NORTHING", "ELEV"].iter().enumerate()
+        {
+            let data = curves[name]["data"].as_array().unwrap_or_else(|| panic!("no {name}"));
+            let depths = curves["DEPT"]["data"].as_array().unwrap();
+            assert_eq!(data.len(), 4, "{name}");
+            for (d, v) in depths.iter().zip(data) {
+                let want = straight_grid_hole(d.as_f64().unwrap())[k];
+                close(name, v.as_f64().unwrap(), want, 5e-7);
+            }
+        }
+        assert_eq!(curves["ELEV"]["unit"].as_str(), Some("M"));
+    }
+
+    let xml = hole_output(&[&base[..], &["--format", "witsml"]].concat());
+    if let Some(py) = python("komle.bindings.v1411.write.witsml") {
+        let path = dir.path().join("G-1.xml");
+        std::fs::write(&path, &xml).unwrap();
+        let doc = run_script(&py, "witsml_check.py", &path).unwrap();
+        assert!(doc["comments"].as_str().unwrap().contains("tie-on assumed"), "{doc}");
+        let stations = doc["stations"].as_array().unwrap();
+        assert_eq!(stations.len(), 5);
+        for st in stations {
+            let want = straight_grid_hole(st["md"][0].as_f64().unwrap());
+            close("dispNs", st["dispNs"][0].as_f64().unwrap(), want[0], 1e-9);
+            close("dispEw", st["dispEw"][0].as_f64().unwrap(), want[1], 1e-9);
+            close("tvd", st["tvd"][0].as_f64().unwrap(), want[2], 1e-9);
+            let location = &st["location"][0];
+            assert_eq!(location["crs"].as_str(), Some("grid"));
+            close("easting", location["easting"][0].as_f64().unwrap(), want[3], 1e-9);
+            close("northing", location["northing"][0].as_f64().unwrap(), want[4], 1e-9);
+            let elevation = &location["extensions"]["elevation"];
+            close("elevation", elevation[0].as_f64().unwrap(), want[5], 1e-9);
+            assert_eq!(elevation[1].as_str(), Some("m"));
+        }
+    }
+
+    // The same hole with the tie-on written on the map (the older hole-file form): the same.
+    let legacy = dir.path().join("legacy.toml");
+    std::fs::write(
+        &legacy,
+        "id = \"G-1\"\ngrid_convergence_deg = 2.5\n[tie_on]\nmd_m = 0\ninclination_deg = 35\n\
+         azimuth_deg = 60\neasting_m = 512345\nnorthing_m = 6712345\nelevation_m = 312\n",
+    )
+    .unwrap();
+    let legacy = legacy.display().to_string();
+    let args = ["hole", "--hole", "G-1", "--hole-file", &legacy, "--stations", &stations];
+    let again: Value =
+        serde_json::from_str(&hole_output(&[&args[..], &["--format", "json"]].concat())).unwrap();
+    assert_eq!(again["tie_on_assumed"].as_bool(), Some(false));
+    for (a, b) in
+        again["stations"].as_array().unwrap().iter().zip(json["stations"].as_array().unwrap())
+    {
+        for key in ["tvd_m", "easting_m", "northing_m", "elevation_m", "vertical_section_m"] {
+            close(key, a[key].as_f64().unwrap(), b[key].as_f64().unwrap(), 1e-9);
+        }
+    }
+    // A FIFO in place of the hole file is refused at once, not waited on.
+    let fifo = dir.path().join("fifo.toml");
+    nix::unistd::mkfifo(&fifo, nix::sys::stat::Mode::S_IRWXU).unwrap();
+    let fifo = fifo.display().to_string();
+    let out =
+        northfinder(&["hole", "--hole", "G-1", "--hole-file", &fifo, "--stations", &stations]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("it is a FIFO, not a regular file"));
+    // A hole file of another hole is refused, naming both ids.
+    let out =
+        northfinder(&["hole", "--hole", "G-2", "--hole-file", &file, "--stations", &stations]);
+    assert_eq!(out.status.code(), Some(2));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("defines hole \"G-1\", not --hole \"G-2\"")
+    );
+}
+
+/// No tie-on given: the hole starts at the collar (MD 0) straight toward the shallowest
+/// station, so a first station at 30 m inclined 20° is at TVD 30·cos 20°, not 0 (what the
+/// first-station-at-the-origin default made it); every format says the tie-on was assumed.
+#[test]
+fn the_assumed_tie_on_is_at_the_collar_and_every_format_says_so() {
+    let dir = tempfile::tempdir().unwrap();
+    let stations = dir.path().join("s.csv");
+    std::fs::write(&stations, "md_m,inclination_deg,azimuth_deg\n30,20,100\n60,22,101\n").unwrap();
+    let stations = stations.display().to_string();
+    let base = ["hole", "--hole", "H", "--stations", &stations];
+    let json: Value =
+        serde_json::from_str(&hole_output(&[&base[..], &["--format", "json"]].concat())).unwrap();
+    let first = &json["stations"][0];
+    let want = 30.0 * 20f64.to_radians().cos();
+    assert!((first["tvd_m"].as_f64().unwrap() - want).abs() < 1e-9, "{first}");
+    assert_eq!(json["tie_on"]["md_m"].as_f64(), Some(0.0));
+    assert!(json["collar"].is_null() && first.get("easting_m").is_none());
+    for format in ["json", "csv", "las", "witsml", "table", "html"] {
+        let text = hole_output(&[&base[..], &["--format", format]].concat()).to_lowercase();
+        assert!(
+            text.contains("tie-on assumed") || text.contains("tie_on_assumed"),
+            "{format} does not say the tie-on was assumed"
+        );
+    }
 }

@@ -173,6 +173,7 @@ fn in_out_comparison_flags_an_offset_run() {
         tie_on: None,
         grid_convergence_deg: None,
         vertical_section_azimuth_deg: None,
+        ..Hole::default()
     };
     let t = QcThresholds::default();
     let good = survey_hole(&hole, &[in_run.clone(), shifted(0.3)], &t).unwrap();

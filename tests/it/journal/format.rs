@@ -498,7 +498,7 @@ fn the_documented_fields_are_exactly_the_written_ones() {
 /// (its keys are `QcThresholds`'s, `docs/HOLE.md`); their insides are not listed again.
 #[test]
 fn the_documented_run_fields_are_exactly_the_written_ones() {
-    use northfinder::hole::{Hole, Position, RunDirection, TieOn};
+    use northfinder::hole::{Collar, Hole, Position, RunDirection, Site, TieOn};
     use northfinder::journal::{RunEvent, RunRecord};
     let documented = documented_fields_of("<!-- run-fields:");
     let names: BTreeSet<String> = documented.iter().map(|(name, _)| name.clone()).collect();
@@ -521,6 +521,16 @@ fn the_documented_run_fields_are_exactly_the_written_ones() {
             }),
             grid_convergence_deg: Some(1.0),
             vertical_section_azimuth_deg: Some(2.0),
+            collar: Some(Collar {
+                easting_m: 512_345.0,
+                northing_m: 6_712_345.0,
+                elevation_m: 312.0,
+            }),
+            site: Site {
+                operator: Some("Northern Gold".into()),
+                company: Some("Acme Drilling".into()),
+                rig: Some("UDR-650 #3".into()),
+            },
         },
         config_digest: "c".into(),
         calibration_digest: "k".into(),
@@ -538,7 +548,13 @@ fn the_documented_run_fields_are_exactly_the_written_ones() {
     assert!(never_written.is_empty(), "in docs/JOURNAL.md, never written: {never_written:?}");
     let minimal = RunRecord {
         run_event: RunEvent::Start,
-        hole: Hole { tie_on: None, grid_convergence_deg: None, ..full.hole.clone() },
+        hole: Hole {
+            tie_on: None,
+            grid_convergence_deg: None,
+            collar: None,
+            site: Site::default(),
+            ..full.hole.clone()
+        },
         device: None,
         qc: None,
         stations: None,

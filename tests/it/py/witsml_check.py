@@ -29,5 +29,18 @@ for st in traj.trajectoryStation:
         "dispEw": [float(st.dispEw.value()), st.dispEw.uom],
         "vertSect": [float(st.vertSect.value()), st.vertSect.uom],
         "dls": [float(st.dls.value()), st.dls.uom],
+        "dTimStn": None if st.dTimStn is None else st.dTimStn.isoformat(),
+        "location": [
+            {
+                "crs": None if loc.wellCRS is None else loc.wellCRS.uidRef,
+                "easting": [float(loc.easting.value()), loc.easting.uom],
+                "northing": [float(loc.northing.value()), loc.northing.uom],
+                "extensions": {
+                    e.name: [float(e.value_.value()), e.value_.uom] for e in loc.extensionNameValue
+                },
+            }
+            for loc in st.location
+        ],
     })
+out["comments"] = None if traj.commonData is None else traj.commonData.comments
 json.dump(out, sys.stdout)
