@@ -24,7 +24,7 @@ use crate::control::server::DEFAULT_SOCKET_PATH;
 use crate::control::{Event, Reply, ReplyBody};
 use crate::journal::Status;
 
-use super::live;
+use super::{live, replies};
 
 /// How long a request other than `survey --wait` waits for its reply unless `--timeout-s` says.
 const DEFAULT_TIMEOUT_S: f64 = 10.0;
@@ -32,9 +32,14 @@ const DEFAULT_TIMEOUT_S: f64 = 10.0;
 /// Arguments of `northfinder ctl`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct Args {
-    /// The daemon's control socket.
-    #[arg(long, value_name = "PATH", default_value = DEFAULT_SOCKET_PATH)]
-    pub(crate) socket: PathBuf,
+    /// The daemon's control socket [default: $NORTHFINDER_SOCKET, else --config's
+    /// control.socket_path, else /run/northfinder/control.sock].
+    #[arg(long, value_name = "PATH")]
+    pub(crate) socket: Option<PathBuf>,
+    /// The daemon's config file: its control.socket_path is the socket (when neither --socket
+    /// nor $NORTHFINDER_SOCKET is given).
+    #[arg(long, value_name = "FILE")]
+    pub(crate) config: Option<PathBuf>,
     /// Seconds to wait for the reply [default: 10; `survey --wait` waits for the survey to end
     /// however long it takes].
     #[arg(long, value_name = "S")]
@@ -164,6 +169,60 @@ pub(crate) enum CtlArgError {
     },
 }
 
+/// The environment variable naming the control socket when `--socket` is not given.
+pub(crate) const SOCKET_ENV: &str = "NORTHFINDER_SOCKET";
+
+/// Why the socket could not be found from `--config`.
+#[derive(Debug, thiserror::Error)]
+pub(crate) enum SocketConfigError {
+    /// The file cannot be read.
+    #[error("--config {}: cannot read it: {source}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not TOML, or its control.socket_path is not a string.
+    #[error("--config {}: {reason}", path.display())]
+    Parse {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        reason: String,
+    },
+}
+
+/// The socket `ctl` talks to: `--socket`, else `$NORTHFINDER_SOCKET` (`env`), else the
+/// `control.socket_path` of `--config FILE` (its default when the file leaves it out), else
+/// the packaged default. Only that one key is read: a config the daemon would refuse for
+/// another reason (a missing latitude) still names its socket.
+pub(crate) fn socket_path(
+    socket: Option<&std::path::Path>,
+    env: Option<std::ffi::OsString>,
+    config: Option<&std::path::Path>,
+) -> Result<PathBuf, SocketConfigError> {
+    if let Some(socket) = socket {
+        return Ok(socket.to_owned());
+    }
+    if let Some(env) = env.filter(|e| !e.is_empty()) {
+        return Ok(PathBuf::from(env));
+    }
+    let Some(path) = config else { return Ok(PathBuf::from(DEFAULT_SOCKET_PATH)) };
+    let text = std::fs::read_to_string(path)
+        .map_err(|source| SocketConfigError::Read { path: path.to_owned(), source })?;
+    let parse = |reason: String| SocketConfigError::Parse { path: path.to_owned(), reason };
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| parse(e.to_string()))?;
+    match table.get("control").and_then(|c| c.get("socket_path")) {
+        None => Ok(PathBuf::from(DEFAULT_SOCKET_PATH)),
+        Some(toml::Value::String(socket)) => Ok(PathBuf::from(socket)),
+        Some(other) => Err(parse(format!(
+            "control.socket_path must be a string (a path), not {}",
+            other.type_str()
+        ))),
+    }
+}
+
 /// Reads and checks a hole file as the daemon will (so its errors name the file's own lines).
 fn read_hole_file(
     path: &std::path::Path,
@@ -267,22 +326,43 @@ pub(crate) fn run(args: Args) -> ExitCode {
         None if waits => None,
         None => Some(Duration::from_secs_f64(DEFAULT_TIMEOUT_S)),
     };
+    let socket = match socket_path(
+        args.socket.as_deref(),
+        std::env::var_os(SOCKET_ENV),
+        args.config.as_deref(),
+    ) {
+        Ok(socket) => socket,
+        Err(error) => {
+            complain!("northfinder ctl: {error}");
+            return ExitCode::from(2);
+        }
+    };
     let terminal = std::io::stdout().is_terminal() && !args.json;
     match &request {
-        Request::Watch => return follow(&args.socket, timeout, terminal),
+        Request::Watch => return follow(&socket, timeout, terminal),
         Request::Survey(survey) if survey.wait && terminal && !args.compact => {
-            return live_survey(&args.socket, survey, timeout);
+            return live_survey(&socket, survey, timeout);
         }
         _ => {}
     }
-    let exchange = match client::request(&args.socket, &request, timeout) {
+    let exchange = match client::request(&socket, &request, timeout) {
         Ok(exchange) => exchange,
         Err(error) => {
             complain!("northfinder ctl: {error}");
             return ExitCode::from(3);
         }
     };
-    let printed = if args.compact {
+    let human = match &exchange.reply {
+        _ if !terminal || args.compact => None,
+        Reply::Ok(ReplyBody::Status(report)) => Some(replies::status(report)),
+        Reply::Ok(ReplyBody::Last { record }) => Some(replies::last(record.as_deref())),
+        Reply::Ok(ReplyBody::Run { record }) => Some(replies::run(record)),
+        Reply::Ok(ReplyBody::Cancelled { survey_ids }) => Some(replies::cancelled(survey_ids)),
+        _ => None,
+    };
+    let printed = if let Some(text) = human {
+        text.trim_end().to_owned()
+    } else if args.compact {
         exchange.raw.to_string()
     } else {
         serde_json::to_string_pretty(&exchange.raw).unwrap_or_else(|_| exchange.raw.to_string())
@@ -395,6 +475,11 @@ fn live_survey(
         }
         Err(error) => return fail(error),
     };
+    exit_on_interrupt(format!(
+        "\nnorthfinder ctl: stopped following; survey {survey_id} goes on in the daemon \
+         (`northfinder ctl watch` follows it, `northfinder ctl last` shows it once done, \
+         `northfinder ctl cancel` stops it)\n"
+    ));
     let mut display = live::Display::new(false);
     let mut summary = live::Summary::default();
     let mut out = std::io::stdout().lock();
@@ -429,6 +514,21 @@ fn live_survey(
             return if summary.accepted() { ExitCode::SUCCESS } else { ExitCode::from(4) };
         }
     }
+}
+
+/// On Ctrl-C, prints `note` on stderr and exits 130 (the shell's code for an interrupt): the
+/// survey is the daemon's, and leaving the terminal must say it runs on. A thread of its own
+/// waits for the signal, so the follower's blocking reads need no care.
+fn exit_on_interrupt(note: String) {
+    std::thread::spawn(move || {
+        let Ok(runtime) = tokio::runtime::Builder::new_current_thread().enable_io().build() else {
+            return;
+        };
+        if runtime.block_on(tokio::signal::ctrl_c()).is_ok() {
+            let _ = std::io::stderr().write_all(note.as_bytes());
+            std::process::exit(130);
+        }
+    });
 }
 
 /// After a lag: the summary of `survey_id` from its final record, if it is no longer running
@@ -472,7 +572,7 @@ mod tests {
     #[test]
     fn the_contract_flags_parse_into_requests() {
         let args = parse(&["survey", "--wait", "--label", "stn 4", "--depth-m", "1234.5"]).unwrap();
-        assert_eq!(args.socket, PathBuf::from(DEFAULT_SOCKET_PATH));
+        assert_eq!(args.socket, None);
         assert_eq!(
             args.command.to_request().unwrap(),
             Request::Survey(SurveyRequest {
@@ -484,7 +584,7 @@ mod tests {
             })
         );
         let args = parse(&["--socket", "/tmp/x.sock", "--compact", "status"]).unwrap();
-        assert_eq!(args.socket, PathBuf::from("/tmp/x.sock"));
+        assert_eq!(args.socket, Some(PathBuf::from("/tmp/x.sock")));
         assert!(args.compact);
         assert_eq!(args.command.to_request().unwrap(), Request::Status);
         assert_eq!(parse(&["last"]).unwrap().command.to_request().unwrap(), Request::Last);
@@ -500,6 +600,34 @@ mod tests {
         let args = parse(&["record-static", "--position", "0", "--duration-s", "0"]).unwrap();
         assert!(args.command.to_request().unwrap_err().to_string().contains("duration_s"));
         assert!(parse(&["record-static", "--duration-s", "10"]).is_err());
+    }
+
+    #[test]
+    fn the_socket_is_the_flag_else_the_environment_else_the_config_else_the_default() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = dir.path().join("northfinder.toml");
+        std::fs::write(&config, "[site]\n[control]\nsocket_path = \"/tmp/from-config.sock\"\n")
+            .unwrap();
+        let flag = Some(std::path::Path::new("/tmp/flag.sock"));
+        let env = || Some(std::ffi::OsString::from("/tmp/env.sock"));
+        let at = |p: &str| PathBuf::from(p);
+        assert_eq!(socket_path(flag, env(), Some(&config)).unwrap(), at("/tmp/flag.sock"));
+        assert_eq!(socket_path(None, env(), Some(&config)).unwrap(), at("/tmp/env.sock"));
+        assert_eq!(socket_path(None, None, Some(&config)).unwrap(), at("/tmp/from-config.sock"));
+        // An empty variable is no variable.
+        let empty = Some(std::ffi::OsString::new());
+        assert_eq!(socket_path(None, empty, Some(&config)).unwrap(), at("/tmp/from-config.sock"));
+        assert_eq!(socket_path(None, None, None).unwrap(), at(DEFAULT_SOCKET_PATH));
+        // A config without the key: the daemon's default, which is the packaged one.
+        std::fs::write(&config, "[site]\nlatitude_deg = 60\n").unwrap();
+        assert_eq!(socket_path(None, None, Some(&config)).unwrap(), at(DEFAULT_SOCKET_PATH));
+        assert_eq!(crate::config::ControlConfig::default().socket_path, at(DEFAULT_SOCKET_PATH));
+        std::fs::write(&config, "[control]\nsocket_path = 3\n").unwrap();
+        let error = socket_path(None, None, Some(&config)).unwrap_err().to_string();
+        assert!(error.contains("control.socket_path must be a string"), "{error}");
+        let missing = dir.path().join("missing.toml");
+        let error = socket_path(None, None, Some(&missing)).unwrap_err().to_string();
+        assert!(error.contains("missing.toml: cannot read it"), "{error}");
     }
 
     #[test]

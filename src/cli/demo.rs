@@ -183,13 +183,30 @@ async fn demo(args: &Args) -> Result<bool, Stop<DemoError>> {
     say!("")?;
     say!(
         "{:<16}{:>10}{:>10}{:>10}{:>10}{:>10}",
-        "",
+        last.hole_angles
+            .as_ref()
+            .map_or_else(|| "tool axis".to_owned(), |h| format!("hole, {}", h.tool_axis)),
         "truth",
         "measured",
         "error",
         "1-sigma",
         "error/σ"
     )?;
+    if let Some(hole) = &last.hole_angles {
+        // The hole's angles first (what a driller reads), the truth's from its DCM alone.
+        let (true_i, true_a) = true_hole_angles(&survey.truth, hole.tool_axis);
+        let e_a = crate::hole::angles::wrap_180(hole.hole_azimuth_deg - true_a);
+        let (s_i, s_a) = (hole.sigma_hole_inclination_deg, hole.sigma_hole_azimuth_deg);
+        let e_i = hole.hole_inclination_deg - true_i;
+        for (name, [t, m, e, s]) in [
+            ("inclination °", [true_i, hole.hole_inclination_deg, e_i, s_i]),
+            ("azimuth °", [true_a, hole.hole_azimuth_deg, e_a, s_a]),
+            ("dip °", [true_i - 90.0, hole.dip_deg, e_i, s_i]),
+        ] {
+            say!("{name:<16}{t:>10.3}{m:>10.3}{e:>10.3}{s:>10.3}{:>10.2}", e / s)?;
+        }
+        say!("tool axis (the sonde's +z, not the hole)")?;
+    }
     for (name, [t, m, e, s]) in [
         ("inclination °", comparison.inclination),
         ("azimuth °", comparison.azimuth),
@@ -230,6 +247,17 @@ async fn demo(args: &Args) -> Result<bool, Stop<DemoError>> {
         say!("error exceeds {MAX_ERROR_SIGMAS} sigma")?;
     }
     Ok(accepted && within)
+}
+
+/// The hole angles of the truth's attitude for a mounting, from its DCM by their definitions
+/// (`docs/CONVENTIONS.md`): the down-hole direction is −z (up-hole) or +z, row 2 of C_LB in
+/// North-West-Up; its angle from Down, its azimuth clockwise from North.
+fn true_hole_angles(truth: &crate::sim::Truth, axis: crate::hole::ToolAxis) -> (f64, f64) {
+    let z = truth.attitude.dcm_local_to_body[2];
+    let sign = if axis == crate::hole::ToolAxis::UpHole { -1.0 } else { 1.0 };
+    let (north, west, up) = (sign * z[0], sign * z[1], sign * z[2]);
+    let inclination = north.hypot(west).atan2(-up).to_degrees();
+    (inclination, (-west).atan2(north).to_degrees().rem_euclid(360.0))
 }
 
 /// `demo --hole` (`demo_hole.rs`, `harness::hole`), in `--keep` or a temporary directory.

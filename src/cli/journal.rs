@@ -57,8 +57,8 @@ pub(crate) struct Args {
 /// What `journal` shows.
 #[derive(Debug, Clone, PartialEq, Subcommand)]
 pub(crate) enum View {
-    /// One line per attempt: time, survey, attempt, status, label, depth, the tool axis's
-    /// inclination, azimuth and toolface, the azimuth's 1-sigma, S against the threshold.
+    /// One line per attempt: time, survey, attempt, status, label, hole, run, depth, the hole's
+    /// inclination, azimuth and dip, the azimuth's 1-sigma, S against the threshold.
     List,
     /// Every attempt of one survey in full: positions, solution, quality flags, files.
     Show {
@@ -169,53 +169,59 @@ pub(crate) fn run(args: Args) -> ExitCode {
     }
 }
 
-/// Column headers of `list`.
-const HEADERS: [&str; 11] = [
+/// Column headers of `list`: the hole's angles (`docs/CONVENTIONS.md`), not the tool's.
+const HEADERS: [&str; 13] = [
     "time (UTC)",
     "survey",
     "att",
     "status",
     "label",
+    "hole",
+    "run",
     "depth m",
-    "incl °",
-    "azim °",
-    "tface °",
+    "hole incl °",
+    "hole azim °",
+    "dip °",
     "σ azim °",
     "S / thr",
 ];
 
-fn cells(record: &Record) -> [String; 11] {
+fn cells(record: &Record) -> [String; 13] {
     let fixed = |value: Option<f64>, digits: usize| {
         value.map_or_else(|| "-".to_owned(), |v| format!("{v:.digits$}"))
     };
     let solution = record.solution.as_ref();
-    let angle = |angle: fn(&crate::solver::Solution) -> f64| fixed(solution.map(angle), 3);
+    let hole = record.hole_angles.as_ref();
+    let angle = |angle: fn(&crate::journal::HoleAngleFields) -> f64| fixed(hole.map(angle), 3);
     let s = solution.map_or_else(|| "-".into(), |s| format!("{:.2} / {:.2}", s.s, s.s_threshold));
+    let station = record.station.as_ref();
     [
         record.time_utc.chars().take(19).collect(),
         record.survey_id.clone(),
         record.attempt.to_string(),
         record.status.to_string(),
         record.label.clone().unwrap_or_else(|| "-".into()),
-        fixed(record.depth_m, 1),
-        angle(|s| s.angles.inclination_deg),
-        angle(|s| s.angles.azimuth_deg),
-        angle(|s| s.angles.toolface_deg),
-        angle(|s| s.sigma.azimuth_deg),
+        station.map_or_else(|| "-".into(), |s| s.hole_id.clone()),
+        station.map_or_else(|| "-".into(), |s| s.run_id.clone() + if s.repeat { " r" } else { "" }),
+        fixed(record.depth_m, 2),
+        angle(|h| h.hole_inclination_deg),
+        angle(|h| h.hole_azimuth_deg),
+        angle(|h| h.dip_deg),
+        angle(|h| h.sigma_hole_azimuth_deg),
         s,
     ]
 }
 
 /// The `list` table: columns as wide as their widest cell, numbers right-aligned.
 fn table(records: &[&Record]) -> String {
-    let rows: Vec<[String; 11]> = records.iter().map(|r| cells(r)).collect();
+    let rows: Vec<[String; 13]> = records.iter().map(|r| cells(r)).collect();
     let mut widths = HEADERS.map(|h| h.chars().count());
     for row in &rows {
         for (width, cell) in widths.iter_mut().zip(row) {
             *width = (*width).max(cell.chars().count());
         }
     }
-    let numeric = |column: usize| column == 2 || column >= 5;
+    let numeric = |column: usize| column == 2 || column >= 7;
     let line = |row: &[String]| {
         let mut out = String::new();
         for (column, cell) in row.iter().enumerate() {
@@ -237,6 +243,12 @@ fn table(records: &[&Record]) -> String {
     for row in &rows {
         out.push_str(&line(row));
     }
+    if records.iter().any(|r| r.solution.is_some() && r.hole_angles.is_none()) {
+        out.push_str(
+            "(- for hole angles: records written before they were journaled; `journal show` \
+             gives their tool angles)\n",
+        );
+    }
     out
 }
 
@@ -254,13 +266,15 @@ fn show(record: &Record) -> String {
     if let Some(error) = &record.error {
         out.push_str(&format!("  why: {error}\n"));
     }
-    for (name, value) in [("label", record.label.as_deref()), ("hole", hole_id(record))] {
-        if let Some(value) = value {
-            out.push_str(&format!("  {name}: {value}\n"));
-        }
+    let place = super::station::Place::of(record).describe();
+    if !place.is_empty() {
+        out.push_str(&format!("  station: {place}\n"));
     }
-    if let Some(depth) = record.depth_m {
-        out.push_str(&format!("  depth: {depth} m\n"));
+    if let Some(label) = &record.label {
+        out.push_str(&format!("  label: {label}\n"));
+    }
+    if let Some(hole) = super::station::hole_of(record) {
+        out.push_str(&super::station::hole_table(&hole, "  "));
     }
     out.push_str(&format!(
         "  device: {} on {}\n",
@@ -288,7 +302,9 @@ fn show(record: &Record) -> String {
     }
     if let Some(solution) = &record.solution {
         let (angles, sigma) = (&solution.angles, &solution.sigma);
-        out.push_str("  tool axis      value    1-sigma\n");
+        out.push_str(
+            "  tool axis (the sonde's +z, not the hole)\n  tool angle     value    1-sigma\n",
+        );
         for (name, value, sigma) in [
             ("inclination", angles.inclination_deg, sigma.tilt_deg),
             ("azimuth", angles.azimuth_deg, sigma.azimuth_deg),
@@ -337,6 +353,8 @@ mod tests {
         let mut r = Record::for_test("20261216T080000Z-0001", status);
         r.time_utc = time.into();
         r.config_digest = "ab".into();
+        r.hole_angles =
+            Some(crate::journal::HoleAngleFields::of(&solution, crate::hole::ToolAxis::UpHole, ""));
         r.solution = Some(solution);
         r.label = label.map(Into::into);
         r.station = hole.map(|hole| StationRun {
@@ -376,12 +394,45 @@ mod tests {
         let lines: Vec<&str> = text.lines().collect();
         assert_eq!(lines.len(), 3);
         assert!(lines[0].starts_with("time (UTC)") && lines[0].contains("S / thr"));
-        assert!(lines[1].contains("2026-12-16T08:00:00") && lines[1].contains("123.457"));
+        // The hole's azimuth (up-hole: the tool's 123.457° + 180°), not the tool's.
+        assert!(lines[1].contains("2026-12-16T08:00:00") && lines[1].contains("303.457"));
+        assert!(!text.contains("123.457"), "{text}");
+        assert!(lines[0].contains("hole azim °") && lines[0].contains("dip °"), "{text}");
         assert!(lines[1].contains("3.00 / 21.67"));
         // Same column, same place: the azimuth ends at the same character in every row.
-        let end = |line: &str| line.find("123.457").map(|i| i + 7);
+        let end = |line: &str| line.find("303.457").map(|i| i + 7);
         assert_eq!(end(lines[1]), end(lines[2]));
         assert!(parse_status("accepted").is_ok() && parse_status("fine").is_err());
         assert!(parse_time("yesterday").is_err());
+    }
+
+    #[test]
+    fn show_leads_with_the_station_and_the_hole_angles_of_either_mounting() {
+        let mut r = record("2026-12-16T08:00:00.000Z", Status::Accepted, None, Some("H-7"));
+        r.depth_m = Some(30.0);
+        let tool = r.solution.as_ref().unwrap().angles;
+        for (axis, inclination, azimuth) in [
+            (crate::hole::ToolAxis::UpHole, tool.inclination_deg, tool.azimuth_deg + 180.0),
+            (crate::hole::ToolAxis::DownHole, 180.0 - tool.inclination_deg, tool.azimuth_deg),
+        ] {
+            r.hole_angles =
+                Some(crate::journal::HoleAngleFields::of(r.solution.as_ref().unwrap(), axis, ""));
+            let text = show(&r);
+            let at = |needle: &str| text.find(needle).unwrap_or_else(|| panic!("{needle}: {text}"));
+            assert!(
+                at("station: hole H-7, run 1, depth 30 m") < at(&format!("hole ({axis} mounting)"))
+            );
+            let line = |name: &str| {
+                text.lines().find(|l| l.trim_start().starts_with(name)).unwrap().to_owned()
+            };
+            assert!(line("inclination").contains(&format!("{inclination:.3}°")), "{text}");
+            assert!(
+                line("azimuth").contains(&format!("{:.3}°", azimuth.rem_euclid(360.0))),
+                "{text}"
+            );
+            assert!(line("dip").contains(&format!("{:.3}°", inclination - 90.0)), "{text}");
+            // The tool's angles come after, under their own heading.
+            assert!(at(&format!("hole ({axis} mounting)")) < at("tool axis (the sonde's +z"));
+        }
     }
 }

@@ -2,6 +2,7 @@
 //! and dwelling line redrawn in place with a bar in device time, and the survey's summary.
 //! Pure text building (no IO), so the rendering is tested without a terminal.
 
+use super::station::{self, Place};
 use crate::control::events::{Event, LinkState, PositionPhase};
 use crate::journal::{Record, Status};
 
@@ -16,12 +17,15 @@ pub(crate) struct Display {
     name_surveys: bool,
     /// The (attempt, position, phase) of the line left open, if any.
     open: Option<(u32, usize, PositionPhase)>,
+    /// Settling and dwell of the survey started last, device seconds: the whole station's
+    /// progress and time left.
+    plan: Option<(f64, f64)>,
 }
 
 impl Display {
     /// A display; `name_surveys` prefixes lines with the survey id.
     pub(crate) fn new(name_surveys: bool) -> Self {
-        Self { name_surveys, open: None }
+        Self { name_surveys, open: None, plan: None }
     }
 
     /// The text for `event` (empty for events that show nothing).
@@ -30,9 +34,13 @@ impl Display {
             (true, Some(id)) => format!("[{id}] "),
             _ => String::new(),
         };
+        if let Event::SurveyStarted { settle_s, dwell_s, .. } = event {
+            self.plan = Some((*settle_s, *dwell_s));
+        }
         if let Event::Position { attempt, position, phase, .. } = event {
             let key = (*attempt, *position, *phase);
-            let text = format!("{prefix}{}", line(event));
+            let station = self.plan.map(|plan| station_progress(event, plan)).unwrap_or_default();
+            let text = format!("{prefix}{}{station}", line(event));
             if *phase == PositionPhase::Moving {
                 return format!("{}{text}\n", self.close());
             }
@@ -54,20 +62,55 @@ impl Display {
     }
 }
 
+/// ` | station 41 %, 5.6 s left` for a `position` event of a survey with `(settle_s,
+/// dwell_s)` per position: device time of the settling and dwells still to come in this attempt
+/// (the motor's moves, host time, are not in it).
+fn station_progress(event: &Event, (settle_s, dwell_s): (f64, f64)) -> String {
+    let Event::Position { position, positions, phase, elapsed_s, .. } = event else {
+        return String::new();
+    };
+    let per_position = settle_s + dwell_s;
+    let total = per_position * *positions as f64;
+    if total <= 0.0 {
+        return String::new();
+    }
+    let within = match phase {
+        PositionPhase::Moving => 0.0,
+        PositionPhase::Settling => elapsed_s.min(settle_s),
+        PositionPhase::Dwelling => settle_s + elapsed_s.min(dwell_s),
+    };
+    let done = (per_position * position.saturating_sub(1) as f64 + within).min(total);
+    format!(" | station {:3.0} %, {:.1} s left", 100.0 * done / total, total - done)
+}
+
 fn bar(fraction: f64) -> String {
     let filled = ((fraction.clamp(0.0, 1.0) * BAR_WIDTH as f64).round() as usize).min(BAR_WIDTH);
     format!("[{}{}]", "#".repeat(filled), ".".repeat(BAR_WIDTH - filled))
 }
 
-fn optional(label: &Option<String>, depth_m: Option<f64>) -> String {
+fn optional(label: &Option<String>, place: &Place) -> String {
     let mut parts = Vec::new();
     if let Some(label) = label {
         parts.push(format!("label \"{label}\""));
     }
-    if let Some(depth_m) = depth_m {
-        parts.push(format!("depth {depth_m} m"));
+    let place = place.describe();
+    if !place.is_empty() {
+        parts.push(place);
     }
     if parts.is_empty() { String::new() } else { format!(", {}", parts.join(", ")) }
+}
+
+/// Where the survey of a `survey_started` event is taken.
+fn place_of(event: &Event) -> Place {
+    match event {
+        Event::SurveyStarted { depth_m, hole_id, run_id, repeat, .. } => Place {
+            hole_id: hole_id.clone(),
+            run_id: run_id.clone(),
+            depth_m: *depth_m,
+            repeat: *repeat,
+        },
+        _ => Place::default(),
+    }
 }
 
 /// One event as one line of text (no newline; empty for nothing to show).
@@ -77,15 +120,15 @@ pub(crate) fn line(event: &Event) -> String {
             survey_id,
             trigger,
             label,
-            depth_m,
             positions,
             max_attempts,
             settle_s,
             dwell_s,
+            ..
         } => format!(
             "survey {survey_id} started ({trigger}{}): {positions} positions, {settle_s} s \
              settle + {dwell_s} s dwell each, up to {max_attempts} attempt(s)",
-            optional(label, *depth_m)
+            optional(label, &place_of(event))
         ),
         Event::AttemptStarted { attempt, max_attempts, .. } => {
             format!("attempt {attempt} of {max_attempts}")
@@ -132,13 +175,27 @@ pub(crate) fn line(event: &Event) -> String {
         } => format!(
             "  position {position} of {positions} (index {index}) done: board {board_angle_deg:.2}°, \
              {samples} samples, gyro {gyro_mean_rad_s:.4e} rad/s, accel x {accel_x_mean_m_s2:.5} \
-             y {accel_y_mean_m_s2:.5} m/s², still (scatter {stillness_ratio:.2} × nominal)"
+             y {accel_y_mean_m_s2:.5} m/s², still (worst sample scatter {stillness_ratio:.2} × \
+             a still sonde's)"
         ),
-        Event::Solution { inclination_deg, azimuth_deg, toolface_deg, s, s_threshold, .. } => {
-            format!(
-                "  solved: inclination {inclination_deg:.3}°, azimuth {azimuth_deg:.3}°, \
-                 toolface {toolface_deg:.3}°, S = {s:.2} (threshold {s_threshold:.2})"
-            )
+        Event::Solution {
+            inclination_deg,
+            azimuth_deg,
+            toolface_deg,
+            s,
+            s_threshold,
+            hole,
+            ..
+        } => {
+            let tool = station::tool_line(*inclination_deg, *azimuth_deg, *toolface_deg);
+            match hole {
+                Some(hole) => format!(
+                    "  solved: {} ({} mounting), S = {s:.2} (threshold {s_threshold:.2}); {tool}",
+                    station::hole_line(hole),
+                    hole.tool_axis
+                ),
+                None => format!("  solved: {tool}, S = {s:.2} (threshold {s_threshold:.2})"),
+            }
         }
         Event::CycleDone {
             cycles,
@@ -185,6 +242,7 @@ pub(crate) fn line(event: &Event) -> String {
 /// What the summary needs, gathered from one survey's events.
 #[derive(Debug, Default)]
 pub(crate) struct Summary {
+    place: Place,
     solution: Option<Event>,
     ended: Option<Event>,
 }
@@ -193,6 +251,7 @@ impl Summary {
     /// Takes note of one of the survey's events.
     pub(crate) fn note(&mut self, event: &Event) {
         match event {
+            Event::SurveyStarted { .. } => self.place = place_of(event),
             Event::Solution { .. } => self.solution = Some(event.clone()),
             Event::SurveyEnded { .. } => self.ended = Some(event.clone()),
             _ => {}
@@ -216,6 +275,7 @@ impl Summary {
             s: solution.s,
             s_threshold: solution.s_threshold,
             accepted: status == Status::Accepted,
+            hole: station::hole_of(record),
         });
         let ended = Event::SurveyEnded {
             survey_id: survey_id.clone(),
@@ -223,7 +283,7 @@ impl Summary {
             attempts: attempt,
             error: record.error.clone(),
         };
-        Self { solution, ended: Some(ended) }
+        Self { place: Place::of(record), solution, ended: Some(ended) }
     }
 
     /// Whether the survey has ended.
@@ -236,10 +296,15 @@ impl Summary {
         matches!(self.ended, Some(Event::SurveyEnded { status: Status::Accepted, .. }))
     }
 
-    /// The summary: the tool axis's angles with their 1-sigma, S against the threshold and
-    /// the verdict (with the reason when not accepted).
+    /// The summary: where the station is, the hole's angles with their 1-sigma (the tool's
+    /// own on a line of their own, labelled), S against the threshold and the verdict (with the
+    /// reason when not accepted).
     pub(crate) fn render(&self) -> String {
         let mut out = String::from("\n");
+        let place = self.place.describe();
+        if !place.is_empty() {
+            out.push_str(&format!("station: {place}\n"));
+        }
         if let Some(Event::Solution {
             inclination_deg,
             azimuth_deg,
@@ -251,16 +316,36 @@ impl Summary {
             s_threshold,
             accepted,
             attempt,
+            hole,
             ..
         }) = &self.solution
         {
-            out.push_str(&format!("{:<14}{:>11}{:>10}\n", "tool axis", "value", "1-sigma"));
-            for (name, value, sigma, what) in [
-                ("inclination", inclination_deg, sigma_inclination_deg, "from the vertical"),
-                ("azimuth", azimuth_deg, sigma_azimuth_deg, "from true North"),
-                ("toolface", toolface_deg, sigma_toolface_deg, "gravity toolface"),
-            ] {
-                out.push_str(&format!("{name:<14}{value:>10.3}°{sigma:>9.3}°  {what}\n"));
+            match hole {
+                Some(hole) => {
+                    out.push_str(&station::hole_table(hole, ""));
+                    out.push_str(&station::tool_line(
+                        *inclination_deg,
+                        *azimuth_deg,
+                        *toolface_deg,
+                    ));
+                    out.push('\n');
+                }
+                // A daemon that sent no hole angles: the tool's, headed as the tool's.
+                None => {
+                    out.push_str(&format!("{:<14}{:>11}{:>10}\n", "tool axis", "value", "1-sigma"));
+                    for (name, value, sigma, what) in [
+                        (
+                            "inclination",
+                            inclination_deg,
+                            sigma_inclination_deg,
+                            "from the vertical",
+                        ),
+                        ("azimuth", azimuth_deg, sigma_azimuth_deg, "from true North"),
+                        ("toolface", toolface_deg, sigma_toolface_deg, "gravity toolface"),
+                    ] {
+                        out.push_str(&format!("{name:<14}{value:>10.3}°{sigma:>9.3}°  {what}\n"));
+                    }
+                }
             }
             let within = if *accepted { "within" } else { "EXCEEDS" };
             out.push_str(&format!(
@@ -303,6 +388,27 @@ mod tests {
     }
 
     #[test]
+    fn the_station_progress_counts_every_position_settle_and_dwell() {
+        let mut display = Display::new(false);
+        let _ = display.show(&Event::SurveyStarted {
+            survey_id: "s-1".into(),
+            trigger: "control".into(),
+            label: None,
+            depth_m: Some(60.0),
+            positions: 4,
+            max_attempts: 3,
+            settle_s: 5.0,
+            dwell_s: 20.0,
+            hole_id: Some("H-1".into()),
+            run_id: Some("1".into()),
+            repeat: false,
+        });
+        // Position 2 half dwelled: 25 + 5 + 10 = 40 of 100 s done, 60 s left.
+        let text = display.show(&dwelling(2, 10.0));
+        assert!(text.contains("| station  40 %, 60.0 s left"), "{text}");
+    }
+
+    #[test]
     fn a_dwell_is_redrawn_in_place_and_closed_before_the_next_line() {
         let mut display = Display::new(false);
         let first = display.show(&dwelling(1, 0.0));
@@ -340,6 +446,7 @@ mod tests {
             s: 30.5,
             s_threshold: 21.67,
             accepted: false,
+            hole: None,
         });
         assert!(!summary.ended());
         summary.note(&Event::SurveyEnded {
@@ -373,6 +480,22 @@ mod tests {
         let text = summary.render();
         assert!(text.contains("azimuth          123.457°    2.701°  from true North"), "{text}");
         assert!(text.contains("survey s-1: ACCEPTED after 2 attempt(s)"), "{text}");
+        // A record with hole angles (an up-hole mounting) shows them first, the tool's labelled.
+        record.hole_angles = Some(crate::journal::HoleAngleFields::of(
+            record.solution.as_ref().unwrap(),
+            crate::hole::ToolAxis::UpHole,
+            "",
+        ));
+        record.depth_m = Some(30.0);
+        let text = Summary::from_record(&record).render();
+        let hole_at = text.find("hole (up-hole mounting)").expect(&text);
+        let tool_at = text.find("tool axis (the sonde's +z, not the hole)").expect(&text);
+        assert!(hole_at < tool_at, "{text}");
+        assert!(text.contains("depth 30 m"), "{text}");
+        // Up-hole: the hole azimuth is the tool's + 180°, its inclination the tool's.
+        assert!(text.contains(&format!("{:<24}{:>10}", "azimuth", "303.457°")), "{text}");
+        assert!(text.contains(&format!("{:<24}{:>10}", "inclination", "12.346°")), "{text}");
+        assert!(text.contains(&format!("{:<24}{:>10}", "dip", "-77.654°")), "{text}");
         let mut aborted = Record::for_test("s-2", Status::Aborted);
         aborted.error = Some("link lost".into());
         let text = Summary::from_record(&aborted).render();

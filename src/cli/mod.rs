@@ -14,9 +14,11 @@ pub(crate) mod journal;
 pub(crate) mod live;
 pub(crate) mod output;
 pub(crate) mod plan;
+pub(crate) mod replies;
 pub(crate) mod run;
 pub(crate) mod simulate;
 pub(crate) mod solve;
+pub(crate) mod station;
 
 /// North finding for an indexed FOG + accelerometer borehole sonde.
 #[derive(Debug, Parser)]

@@ -56,6 +56,38 @@ pub enum LinkState {
     Down,
 }
 
+/// A solution's hole angles (`docs/CONVENTIONS.md`, "Tool angles and hole angles"), as the
+/// `solution` event carries them.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HoleAngles {
+    /// The mounting they are for (`calibration.tool_axis`).
+    pub tool_axis: crate::hole::ToolAxis,
+    /// Hole inclination: 0 = vertically down, 90 = horizontal, up to 180 for an up-hole.
+    pub inclination_deg: f64,
+    /// Hole azimuth: the down-hole direction, clockwise from true North.
+    pub azimuth_deg: f64,
+    /// Mining dip: hole inclination − 90.
+    pub dip_deg: f64,
+    /// 1-sigma of the hole inclination, degrees.
+    pub sigma_inclination_deg: f64,
+    /// 1-sigma of the hole azimuth, degrees (180: undefined).
+    pub sigma_azimuth_deg: f64,
+}
+
+impl HoleAngles {
+    /// The event's form of a record's hole angles.
+    pub(crate) fn of(fields: &crate::journal::HoleAngleFields) -> Self {
+        Self {
+            tool_axis: fields.tool_axis,
+            inclination_deg: fields.hole_inclination_deg,
+            azimuth_deg: fields.hole_azimuth_deg,
+            dip_deg: fields.dip_deg,
+            sigma_inclination_deg: fields.sigma_hole_inclination_deg,
+            sigma_azimuth_deg: fields.sigma_hole_azimuth_deg,
+        }
+    }
+}
+
 /// One progress event. Positions are counted from 1 (`position` of `positions`); angles are
 /// the tool axis's (inclination from the upward vertical, azimuth from true North, gravity
 /// toolface), as in the journal.
@@ -80,6 +112,15 @@ pub enum Event {
         settle_s: f64,
         /// Dwell per position, device seconds.
         dwell_s: f64,
+        /// The hole of the open run this survey is a station of (absent outside a run).
+        #[serde(default)]
+        hole_id: Option<String>,
+        /// The run's id.
+        #[serde(default)]
+        run_id: Option<String>,
+        /// An intended repeat station.
+        #[serde(default)]
+        repeat: bool,
     },
     /// An attempt (capture pass) started.
     AttemptStarted {
@@ -183,6 +224,10 @@ pub enum Event {
         s_threshold: f64,
         /// `s <= s_threshold`.
         accepted: bool,
+        /// The same solution as the hole's angles for the sonde's mounting (what a driller
+        /// reads; absent from a daemon that did not send them).
+        #[serde(default)]
+        hole: Option<HoleAngles>,
     },
     /// A cycle of a survey to a target heading sigma ended short of the target; another
     /// cycle of the position sequence follows.

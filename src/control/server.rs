@@ -144,6 +144,21 @@ pub enum ServerError {
         /// Socket path.
         path: PathBuf,
     },
+    /// The socket's directory does not take it (missing, or not writable by this user).
+    #[error(
+        "control socket {path}: cannot create it in {}: {source}; choose a socket this user can \
+         create with --control-socket PATH (or control.socket_path in the config), and give ctl \
+         the same path (--socket PATH, $NORTHFINDER_SOCKET or ctl --config FILE)",
+        directory.display()
+    )]
+    Directory {
+        /// Socket path.
+        path: PathBuf,
+        /// Its directory.
+        directory: PathBuf,
+        /// The cause.
+        source: io::Error,
+    },
     /// A filesystem or socket operation failed.
     #[error("control socket {path}: cannot {action}: {source}")]
     Io {
@@ -202,8 +217,11 @@ impl ControlSocket {
             Some(dir) if !dir.as_os_str().is_empty() => dir.to_owned(),
             _ => std::path::PathBuf::from("."),
         };
-        let private = PrivateDir::create(&parent)
-            .map_err(io_error("create a private directory beside it"))?;
+        let private = PrivateDir::create(&parent).map_err(|source| ServerError::Directory {
+            path: path.clone(),
+            directory: parent.clone(),
+            source,
+        })?;
         let staged = private.0.join("control.sock");
         let listener = std::os::unix::net::UnixListener::bind(&staged).map_err(io_error("bind"))?;
         std::fs::set_permissions(&staged, std::fs::Permissions::from_mode(settings.socket_mode))

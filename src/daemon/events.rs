@@ -2,7 +2,7 @@
 //! [`Output`]s, the sequencer's [`StepProgress`] (device time) and the link's changes. Building
 //! and throttling are pure; only [`Publisher::publish`] touches the hub.
 
-use crate::control::events::{Event, EventHub, LinkState, PositionPhase};
+use crate::control::events::{Event, EventHub, HoleAngles, LinkState, PositionPhase};
 use crate::sequencer::{Action, Phase, PositionStats, StepProgress, StillnessLimits};
 use crate::solver::Solution;
 
@@ -148,11 +148,16 @@ fn position_done(
     }
 }
 
-/// The events of a finished attempt: its solution (if solved), then its end.
-pub(super) fn of_attempt(survey_id: &str, report: &AttemptReport) -> Vec<Event> {
+/// The events of a finished attempt: its solution (if solved; with its hole angles for the
+/// mounting `tool_axis`, as the record has them), then its end.
+pub(super) fn of_attempt(
+    survey_id: &str,
+    report: &AttemptReport,
+    tool_axis: crate::hole::ToolAxis,
+) -> Vec<Event> {
     let mut events = Vec::new();
     if let Some(solution) = &report.solution {
-        events.push(solution_event(survey_id, report.attempt, solution));
+        events.push(solution_event(survey_id, report.attempt, solution, tool_axis));
     }
     events.push(Event::AttemptEnded {
         survey_id: survey_id.to_owned(),
@@ -164,7 +169,13 @@ pub(super) fn of_attempt(survey_id: &str, report: &AttemptReport) -> Vec<Event> 
     events
 }
 
-fn solution_event(survey_id: &str, attempt: u32, s: &Solution) -> Event {
+fn solution_event(
+    survey_id: &str,
+    attempt: u32,
+    s: &Solution,
+    tool_axis: crate::hole::ToolAxis,
+) -> Event {
+    let hole = crate::journal::HoleAngleFields::of(s, tool_axis, "");
     Event::Solution {
         survey_id: survey_id.to_owned(),
         attempt,
@@ -178,6 +189,7 @@ fn solution_event(survey_id: &str, attempt: u32, s: &Solution) -> Event {
         s: s.s,
         s_threshold: s.s_threshold,
         accepted: s.accepted,
+        hole: Some(HoleAngles::of(&hole)),
     }
 }
 

@@ -133,6 +133,9 @@ impl Running {
             max_attempts: settings.max_attempts,
             settle_s: settings.plan.settle_s,
             dwell_s: settings.plan.dwell_s,
+            hole_id: job.station.as_ref().map(|s| s.hole_id.clone()),
+            run_id: job.station.as_ref().map(|s| s.run_id.clone()),
+            repeat: job.station.as_ref().is_some_and(|s| s.repeat),
         };
         survey.start(at);
         Ok((Self::new(job, survey, None), Some(started)))

@@ -454,7 +454,8 @@ impl Service {
                     if report.retrying {
                         self.counters.retries += 1;
                     }
-                    let ended = super::events::of_attempt(&running.job.id, &report);
+                    let tool_axis = self.settings.survey.tool_axis;
+                    let ended = super::events::of_attempt(&running.job.id, &report, tool_axis);
                     let device_path = self.settings.link.device_path();
                     let (survey, journal) = (&self.settings.survey, &self.settings.journal);
                     let record = running.attempt_record(*report, survey, journal, &device_path);

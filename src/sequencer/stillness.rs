@@ -19,6 +19,16 @@ pub enum Channel {
     AccelY,
 }
 
+impl Channel {
+    /// The unit of its readings (and of their scatter).
+    pub(crate) fn unit(self) -> &'static str {
+        match self {
+            Channel::Gyro => "rad/s",
+            Channel::AccelX | Channel::AccelY => "m/s²",
+        }
+    }
+}
+
 impl fmt::Display for Channel {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str(match self {
@@ -35,7 +45,7 @@ impl fmt::Display for Channel {
 pub enum DwellRejection {
     /// The scatter of one channel is too large for a still sonde.
     #[error(
-        "{channel} scatter {std:.3e} is {ratio:.1}x the expected {expected:.3e} of a still sonde (limit {limit:.1}x)"
+        "{channel} scatter {std:.3e} {unit} is {ratio:.1}x the expected {expected:.3e} {unit} of a still sonde (limit {limit:.1}x): the sonde moved during the dwell", unit = channel.unit()
     )]
     Shaken {
         /// The worst channel.

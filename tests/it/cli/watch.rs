@@ -134,8 +134,13 @@ fn tmux(socket: &Path, args: &[&str]) -> String {
     String::from_utf8_lossy(&out.stdout).into_owned()
 }
 
+/// A station surveyed on a real terminal (tmux): `run start`, `survey --wait` (progress of
+/// each position and of the whole station, then a summary led by the hole's angles, with the
+/// hole, run and depth), `last`, `status` (socket from $NORTHFINDER_SOCKET), `run end` (socket
+/// from `--config`) and `cancel` print human lines; Ctrl-C during a `survey --wait` says the
+/// survey goes on, and it does.
 #[test]
-fn ctl_survey_wait_on_a_terminal_shows_live_progress_and_a_summary() {
+fn ctl_on_a_terminal_shows_live_progress_a_hole_summary_and_human_replies() {
     if Command::new("tmux").arg("-V").output().is_err() {
         eprintln!("skipped: tmux is not installed (.ci/run installs it with apt-get)");
         return;
@@ -144,22 +149,31 @@ fn ctl_survey_wait_on_a_terminal_shows_live_progress_and_a_summary() {
     // Device time at 2× real time: a survey of ~8 s, long enough to be seen in progress.
     let sim = Sim::start_at(dir.path(), "2.0", "", 15);
     let daemon = Daemon::start(dir.path(), &daemon_config(dir.path(), &sim.link, FAST_SURVEY));
+    let hole_file = dir.path().join("hole.toml");
+    std::fs::write(&hole_file, "id = \"H-1\"\n").unwrap();
     let tmux_socket = dir.path().join("tmux.sock");
+    let (s, config) = (daemon.socket.display(), daemon.config.display());
     let command = format!(
-        "{BIN} ctl --socket {} survey --wait --label 'stand 12' --depth-m 1234.5; echo EXIT=$?; sleep 60",
-        daemon.socket.display()
+        "{BIN} ctl --socket {s} run start --hole H-1 --hole-file {}; \
+         {BIN} ctl --socket {s} survey --wait --label 'stand 12' --depth-m 1234.5; echo EXIT=$?; \
+         {BIN} ctl --socket {s} last; echo LAST=$?; \
+         NORTHFINDER_SOCKET={s} {BIN} ctl status; echo STATUS=$?; \
+         {BIN} ctl --config {config} run end; echo END=$?; \
+         {BIN} ctl --socket {s} cancel; echo DONE=$?; sleep 60",
+        hole_file.display()
     );
-    tmux(&tmux_socket, &["new-session", "-d", "-x", "160", "-y", "50", "-s", "nf", &command]);
-    let capture = || tmux(&tmux_socket, &["capture-pane", "-p", "-t", "nf"]);
+    tmux(&tmux_socket, &["new-session", "-d", "-x", "200", "-y", "50", "-s", "nf", &command]);
+    let capture = |target: &str| {
+        tmux(&tmux_socket, &["capture-pane", "-p", "-J", "-S", "-300", "-t", target])
+    };
     let during = wait_for("progress on the terminal", || {
-        let screen = capture();
+        let screen = capture("nf");
         (screen.contains("dwelling") && screen.contains("s left")).then_some(screen)
     });
     let after = wait_for("the summary", || {
-        let screen = capture();
-        screen.contains("EXIT=").then_some(screen)
+        let screen = capture("nf");
+        screen.contains("DONE=").then_some(screen)
     });
-    let _ = tmux(&tmux_socket, &["kill-server"]);
     std::fs::write(
         Path::new(env!("CARGO_MANIFEST_DIR")).join("target/ctl-survey-wait.txt"),
         format!("--- during ---\n{during}\n--- after ---\n{after}"),
@@ -167,12 +181,14 @@ fn ctl_survey_wait_on_a_terminal_shows_live_progress_and_a_summary() {
     .unwrap();
     assert!(during.contains("attempt 1 of 3"), "{during}");
     assert!(during.contains("[#") || during.contains("[."), "no progress bar: {during}");
+    assert!(during.contains("| station "), "no station progress: {during}");
     let journal = daemon.journal_records();
-    let record = journal.last().unwrap();
+    let record = journal.iter().rfind(|r| r["survey_id"].is_string()).unwrap();
     let id = record["survey_id"].as_str().unwrap();
+    assert!(after.contains("run 1 of hole H-1 started (in-run)"), "{after}");
     assert!(
         after.contains(&format!(
-            "survey {id} started (control, label \"stand 12\", depth 1234.5 m)"
+            "survey {id} started (control, label \"stand 12\", hole H-1, run 1, depth 1234.5 m)"
         )),
         "{after}"
     );
@@ -182,13 +198,59 @@ fn ctl_survey_wait_on_a_terminal_shows_live_progress_and_a_summary() {
             "{after}"
         );
     }
-    let azimuth = format!("{:.3}°", record["azimuth_deg"].as_f64().unwrap());
+    // The summary (and `ctl last`, which shows the same) leads with the hole's angles: the
+    // record's tool angles turned by the up-hole rule (the default mounting), computed here.
+    let tool = |k: &str| record[k].as_f64().unwrap();
+    let hole_i = format!("{:.3}°", tool("inclination_deg"));
+    let hole_a = format!("{:.3}°", (tool("azimuth_deg") + 180.0).rem_euclid(360.0));
+    let dip = format!("{:.3}°", tool("inclination_deg") - 90.0);
     let sigma = format!("{:.3}°", record["sigma_azimuth_deg"].as_f64().unwrap());
-    let summary_line = after.lines().find(|l| l.starts_with("azimuth")).expect(&after);
-    assert!(summary_line.contains(&azimuth) && summary_line.contains(&sigma), "{summary_line}");
-    assert!(
-        after.contains("tool axis") && after.contains("inclination") && after.contains("toolface")
-    );
+    let summaries: Vec<&str> = after.split("hole (up-hole mounting)").skip(1).collect();
+    assert_eq!(summaries.len(), 2, "the summary and `ctl last`: {after}");
+    for summary in summaries {
+        let line = |name: &str| summary.lines().find(|l| l.starts_with(name)).expect(summary);
+        assert!(line("inclination").contains(&hole_i), "{summary}");
+        assert!(line("azimuth").contains(&hole_a) && line("azimuth").contains(&sigma), "{summary}");
+        assert!(line("dip").contains(&dip), "{summary}");
+        assert!(line("tool axis (the sonde's +z, not the hole)").contains("azimuth"), "{summary}");
+    }
+    assert!(after.contains("station: hole H-1, run 1, depth 1234.5 m"), "{after}");
     assert!(after.contains(&format!("survey {id}: ACCEPTED after 1 attempt(s)")), "{after}");
-    assert!(after.contains("EXIT=0"), "{after}");
+    assert!(after.contains("EXIT=0") && after.contains("LAST=0"), "{after}");
+    assert!(
+        after.contains("daemon: idle")
+            && after.contains("open run: hole H-1, run 1 (in), 1 station(s)"),
+        "{after}"
+    );
+    assert!(after.contains("STATUS=0"), "$NORTHFINDER_SOCKET: {after}");
+    assert!(
+        after.contains("run 1 of hole H-1 ended") && after.contains("1 accepted station(s)"),
+        "{after}"
+    );
+    assert!(after.contains("END=0"), "--config: {after}");
+    assert!(after.contains("nothing to cancel") && after.contains("DONE=0"), "{after}");
+    assert!(!after.contains("\"reply\""), "JSON on a terminal: {after}");
+    let _ = tmux(&tmux_socket, &["kill-session", "-t", "nf"]);
+
+    // Ctrl-C while following: the survey goes on in the daemon, and the terminal says so.
+    let command = format!("{BIN} ctl --socket {s} survey --wait; echo EXIT=$?; sleep 60");
+    tmux(&tmux_socket, &["new-session", "-d", "-x", "200", "-y", "50", "-s", "cc", &command]);
+    wait_for("a dwell", || capture("cc").contains("dwelling").then_some(()));
+    let _ = tmux(&tmux_socket, &["send-keys", "-t", "cc", "C-c"]);
+    let screen = wait_for("the interrupt", || {
+        let screen = capture("cc");
+        screen.contains("EXIT=").then_some(screen)
+    });
+    let _ = tmux(&tmux_socket, &["kill-server"]);
+    assert!(screen.contains("goes on in the daemon"), "{screen}");
+    assert!(
+        screen.contains("northfinder ctl cancel` stops it") && screen.contains("EXIT=130"),
+        "{screen}"
+    );
+    let interrupted = wait_for("the interrupted survey's record", || {
+        daemon.journal_records().into_iter().rfind(|r| {
+            r["survey_id"].is_string() && r["survey_id"] != id && r["status"].is_string()
+        })
+    });
+    assert_eq!(interrupted["status"], "accepted", "{interrupted}");
 }

@@ -90,6 +90,50 @@ fn station_records_carry_hole_angles_of_both_mountings_against_the_truth() {
             assert!((c[1][1].as_f64().unwrap() - sa * sa).abs() < 1e-9 * sa * sa);
             assert_eq!(c[0][1], c[1][0]);
         }
+        // What a person reads: `journal list` and `journal show` print the hole's angles, which
+        // are the record's tool angles turned by the mounting rule (docs/CONVENTIONS.md),
+        // computed here on their own; the tool's azimuth is not in the list at all.
+        let record = &reply["record"];
+        let tool = |k: &str| record[k].as_f64().unwrap();
+        let (hole_i, hole_a) = match axis {
+            ToolAxis::UpHole => (tool("inclination_deg"), tool("azimuth_deg") + 180.0),
+            ToolAxis::DownHole => (180.0 - tool("inclination_deg"), tool("azimuth_deg")),
+        };
+        let hole_a = hole_a.rem_euclid(360.0);
+        let (i_text, a_text) = (format!("{hole_i:.3}"), format!("{hole_a:.3}"));
+        let dip_text = format!("{:.3}", hole_i - 90.0);
+        let journal = |args: &[&str]| {
+            let out = Command::new(BIN)
+                .arg("journal")
+                .arg("--journal")
+                .arg(&daemon.journal)
+                .args(args)
+                .output()
+                .unwrap();
+            assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+            String::from_utf8(out.stdout).unwrap()
+        };
+        let list = journal(&["list"]);
+        let row = list.lines().find(|l| l.contains("H-1")).expect(&list);
+        for text in [&i_text, &a_text, &dip_text] {
+            assert!(row.contains(text.as_str()), "{name}: {text} not in {row}");
+        }
+        let tool_a = format!("{:.3}", tool("azimuth_deg"));
+        if axis == ToolAxis::UpHole {
+            assert!(!row.contains(&tool_a), "{name}: the tool's azimuth {tool_a} in {row}");
+        }
+        let id = record["survey_id"].as_str().unwrap();
+        let show = journal(&["show", id]);
+        let first = |prefix: &str| {
+            show.lines().find(|l| l.trim_start().starts_with(prefix)).expect(&show).to_owned()
+        };
+        assert!(first("station:").contains("hole H-1, run 1, depth 100 m"), "{show}");
+        assert!(first(&format!("hole ({name} mounting)")).contains("value"), "{show}");
+        assert!(first("inclination").contains(&i_text), "{name}: {show}");
+        assert!(first("azimuth").contains(&a_text), "{name}: {show}");
+        assert!(first("dip").contains(&dip_text), "{name}: {show}");
+        let hole_at = show.find("hole (").unwrap();
+        assert!(hole_at < show.find("tool axis (the sonde's +z").expect(&show), "{show}");
         drop(daemon);
         drop(sim);
     }
