@@ -7,6 +7,8 @@ use std::process::ExitCode;
 use super::output::complain;
 use crate::config::LogFormat;
 use crate::logging::{self, LoggingError};
+use crate::sim::mover;
+use crate::sim::trajectory::{Trajectory, attitude_for};
 use crate::sim::{SimConfig, SimConfigError, SimError, Simulator, TimeScale, Truth};
 
 /// The log filter unless `RUST_LOG` says otherwise.
@@ -43,6 +45,18 @@ pub(crate) struct Args {
     /// Write the truth the simulator plays (attitude, biases, site) as JSON to this file.
     #[arg(long, value_name = "PATH")]
     pub(crate) truth: Option<PathBuf>,
+    /// Play this hole (TOML: tool_axis and [[station]] depth_m, inclination_deg, azimuth_deg in
+    /// hole angles; docs/HOLE.md, "Rehearsing a field day"): the sonde starts at its first
+    /// station and `--move-to-depth-m D` moves it along.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) trajectory: Option<PathBuf>,
+    /// The move socket of a simulator with a trajectory [default: the link path + `.move`].
+    #[arg(long, value_name = "PATH")]
+    pub(crate) move_socket: Option<PathBuf>,
+    /// Do not simulate: ask the simulator running at `--link` (with `--trajectory`) to move the
+    /// sonde to this depth of its trajectory, m (the winch of a rehearsal), then exit.
+    #[arg(long, value_name = "D")]
+    pub(crate) move_to_depth_m: Option<f64>,
 }
 
 /// Why `northfinder simulate` could not run.
@@ -79,6 +93,17 @@ pub(crate) enum SimulateError {
     /// The simulator failed.
     #[error(transparent)]
     Sim(#[from] SimError),
+    /// The trajectory file was refused.
+    #[error(transparent)]
+    Trajectory(#[from] crate::sim::trajectory::TrajectoryError),
+    /// The move socket could not be set up.
+    #[error("move socket {}: {source}", path.display())]
+    MoveSocket {
+        /// The socket.
+        path: PathBuf,
+        /// Why.
+        source: io::Error,
+    },
 }
 
 /// The config file (or the defaults) with the command-line overrides applied and validated.
@@ -130,6 +155,9 @@ pub(crate) fn run(args: Args) -> ExitCode {
         complain!("northfinder simulate: {err}; using {LOG_LEVEL}");
         let _ = logging::install(LogFormat::Human, "default", LOG_LEVEL);
     }
+    if let Some(depth_m) = args.move_to_depth_m {
+        return move_sonde(&args, depth_m);
+    }
     match simulate(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(err) => {
@@ -139,8 +167,53 @@ pub(crate) fn run(args: Args) -> ExitCode {
     }
 }
 
+/// `--move-to-depth-m D`: asks the running simulator to move the sonde; exit 0 moved, 1
+/// refused (a depth outside the trajectory), 3 no simulator with a trajectory answers.
+fn move_sonde(args: &Args, depth_m: f64) -> ExitCode {
+    let socket = args.move_socket.clone().unwrap_or_else(|| mover::default_socket(&args.link));
+    match mover::request_move(&socket, depth_m) {
+        Ok(reply) if reply.ok => {
+            let (i, a) =
+                (reply.inclination_deg.unwrap_or(f64::NAN), reply.azimuth_deg.unwrap_or(f64::NAN));
+            let axis = reply.tool_axis.unwrap_or_default();
+            let said = super::output::say!(
+                "sonde at {} m: hole inclination {i:.3}°, azimuth {a:.3}° ({axis} mounting; move {}, fresh noise)",
+                reply.depth_m.unwrap_or(depth_m),
+                reply.move_number.unwrap_or(0)
+            );
+            match said {
+                Ok(()) => ExitCode::SUCCESS,
+                Err(error) => error.exit("simulate"),
+            }
+        }
+        Ok(reply) => {
+            complain!(
+                "northfinder simulate: the sonde was not moved: {}",
+                reply.error.as_deref().unwrap_or("no reason given")
+            );
+            ExitCode::FAILURE
+        }
+        Err(error) => {
+            complain!(
+                "northfinder simulate: no simulator with a trajectory answers at {}: {error} \
+                 (start one with `northfinder simulate --link {} --trajectory FILE`)",
+                socket.display(),
+                args.link.display()
+            );
+            ExitCode::from(3)
+        }
+    }
+}
+
 fn simulate(args: &Args) -> Result<(), SimulateError> {
-    let config = build_config(args)?;
+    let mut config = build_config(args)?;
+    let trajectory = args.trajectory.as_deref().map(Trajectory::load).transpose()?;
+    if let Some(trajectory) = &trajectory {
+        // The sonde starts at the first station.
+        let first = trajectory.stations[0];
+        config.attitude =
+            attitude_for(first.inclination_deg, first.azimuth_deg, trajectory.tool_axis);
+    }
     let runtime = tokio::runtime::Builder::new_current_thread()
         .enable_all()
         .build()
@@ -151,6 +224,18 @@ fn simulate(args: &Args) -> Result<(), SimulateError> {
         if let Some(path) = &args.truth {
             write_truth(path, sim.truth())?;
         }
+        let _mover = match trajectory {
+            Some(trajectory) => {
+                let path =
+                    args.move_socket.clone().unwrap_or_else(|| mover::default_socket(&args.link));
+                let pose = sim.pose_handle();
+                let served = mover::serve(&path, trajectory, pose)
+                    .map_err(|source| SimulateError::MoveSocket { path: path.clone(), source })?;
+                tracing::info!(socket = %path.display(), "move socket listening (--move-to-depth-m)");
+                Some(served)
+            }
+            None => None,
+        };
         sim.run(shutdown).await?;
         Ok(())
     })

@@ -9,8 +9,8 @@
 //! The verdict (`docs/HOLE.md`, "The hole demo"): each station's hole angles against the true
 //! ones by χ² on their journaled 2×2 covariance, and each coordinate against a Monte Carlo of
 //! the true hole surveyed with those covariances, as a Gaussian-equivalent tail. Not the
-//! linearised position sigmas: with the demo's azimuth sigma (≈ 5° at 5 s dwells) and an
-//! inclination sigma of 0.002°, the TVD and along-hole errors are second order in the
+//! linearised position sigmas: with the demo's azimuth sigma (≈ 2.7° at its default 20 s
+//! dwells, 5.5° at 5 s) and an inclination sigma of 0.001°, the TVD and along-hole errors are second order in the
 //! azimuth error (cos ΔA − 1, the ratio factor), which a linear sigma evaluated at the
 //! estimate cannot carry; that, not the mounting, made stations of either mounting read 5-6 σ.
 
@@ -28,7 +28,6 @@ use crate::hole::{
 };
 use crate::journal::hole::FromJournalError;
 use crate::journal::{HoleAngleFields, JournalError, Status};
-use crate::sim::config::AttitudeConfig;
 use crate::sim::{SimConfig, SimError, Simulator};
 use crate::solver::ZAxis;
 
@@ -49,20 +48,7 @@ pub(crate) const DEMO_STATIONS: [(f64, f64, f64); 8] = [
     (240.0, 33.0, 20.0),
 ];
 
-/// The simulator's attitude (roll 0) whose +body z points along the hole's mounting: with
-/// roll 0 the tool axis has inclination = pitch and azimuth = −yaw (`docs/CONVENTIONS.md`);
-/// up-hole mounting points it opposite the down-hole direction.
-pub(crate) fn attitude_for(
-    inclination_deg: f64,
-    azimuth_deg: f64,
-    axis: ToolAxis,
-) -> AttitudeConfig {
-    let (pitch_deg, tool_azimuth_deg) = match axis {
-        ToolAxis::UpHole => (inclination_deg, azimuth_deg + 180.0),
-        ToolAxis::DownHole => (180.0 - inclination_deg, azimuth_deg),
-    };
-    AttitudeConfig { roll_deg: 0.0, pitch_deg, yaw_deg: -tool_azimuth_deg }
-}
+pub(crate) use crate::sim::trajectory::attitude_for;
 
 /// Monte Carlo trials of the truth behind each coordinate's verdict: the rarest tail it can
 /// tell is 1/(N+1), Gaussian-equivalent 4.3 σ, beyond the 4 σ bound.

@@ -4,6 +4,7 @@
 //! - [`physics`]: rotations, Earth rate and gravity on the indexed board, sensor errors;
 //! - [`motor`]: the indexing motor; [`faults`]: the injectable faults;
 //! - [`sonde`]: the sans-IO device ([`Sonde`]: commands and device time in, messages out);
+//! - [`trajectory`]: the hole a standalone simulator walks (depth → hole angles, mounting);
 //! - [`truth`]: the truth it plays ([`Truth`]); [`pty`]: the pseudo-terminal front, serving a
 //!   fresh pty once the last host closes the slave (`host_watch`: a killed host's exclusive
 //!   open must not lock the port).
@@ -32,9 +33,11 @@ pub mod config;
 pub(crate) mod faults;
 mod host_watch;
 pub(crate) mod motor;
+pub(crate) mod mover;
 pub mod physics;
 pub(crate) mod pty;
 pub mod sonde;
+pub mod trajectory;
 pub mod truth;
 
 pub(crate) use config::SimConfigError;

@@ -223,6 +223,12 @@ impl SensorModel {
         model
     }
 
+    /// Draws the noise from here on from `rng` (a station's own stream); the biases and their
+    /// wander go on as they were.
+    pub(crate) fn reseed(&mut self, rng: ChaCha8Rng) {
+        self.rng = rng;
+    }
+
     /// Turn-on biases (gyro, accel x, accel y) in the board frame at the reference temperature.
     pub(crate) fn turn_on_bias(&self) -> Reading {
         Reading {

@@ -189,21 +189,32 @@ pub struct Simulator {
 }
 
 /// Moves a running [`Simulator`]'s sonde to a new true attitude between surveys (the hole
-/// demo's stations): the attitude set here is taken before the next command the sonde
-/// handles, so a survey started after [`PoseHandle::set`] runs wholly at it.
+/// demo's stations, `simulate --trajectory`'s moves): the attitude set here is taken before the
+/// next command the sonde handles, so a survey started after [`PoseHandle::set`] runs wholly
+/// at it. Each move is counted: the sonde draws the `n`-th one's noise from its own stream.
 #[derive(Debug, Clone, Default)]
-pub(crate) struct PoseHandle(
-    std::sync::Arc<std::sync::Mutex<Option<super::config::AttitudeConfig>>>,
-);
+pub(crate) struct PoseHandle(std::sync::Arc<std::sync::Mutex<Pose>>);
+
+/// The attitude asked for and not taken yet, and the moves asked for so far.
+#[derive(Debug, Default)]
+struct Pose {
+    pending: Option<super::config::AttitudeConfig>,
+    moves: u64,
+}
 
 impl PoseHandle {
-    /// Asks for `attitude` (replaces one not taken yet).
-    pub(crate) fn set(&self, attitude: super::config::AttitudeConfig) {
-        *self.0.lock().unwrap_or_else(|p| p.into_inner()) = Some(attitude);
+    /// Asks for `attitude` (replaces one not taken yet); the number of this move, from 1.
+    pub(crate) fn set(&self, attitude: super::config::AttitudeConfig) -> u64 {
+        let mut pose = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        pose.pending = Some(attitude);
+        pose.moves += 1;
+        pose.moves
     }
 
-    fn take(&self) -> Option<super::config::AttitudeConfig> {
-        self.0.lock().unwrap_or_else(|p| p.into_inner()).take()
+    fn take(&self) -> Option<(super::config::AttitudeConfig, u64)> {
+        let mut pose = self.0.lock().unwrap_or_else(|p| p.into_inner());
+        let moves = pose.moves;
+        pose.pending.take().map(|attitude| (attitude, moves))
     }
 }
 
@@ -482,9 +493,9 @@ impl Simulator {
                         self.sonde.advance_into(capped, &mut messages);
                     }
                     while let Some(frame) = decoder.next_frame() {
-                        if let Some(attitude) = self.pose.take() {
-                            tracing::info!(?attitude, "sonde moved to a new attitude");
-                            self.sonde.set_attitude(attitude);
+                        if let Some((attitude, station)) = self.pose.take() {
+                            tracing::info!(?attitude, station, "sonde moved to a new attitude");
+                            self.sonde.set_attitude(attitude, station);
                         }
                         match frame {
                             Ok(command) => {

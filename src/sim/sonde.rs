@@ -48,8 +48,15 @@ pub enum RngStream {
 
 /// The seeded RNG of one subsystem.
 pub fn rng_for(seed: u64, stream: RngStream) -> ChaCha8Rng {
+    rng_for_station(seed, stream, 0)
+}
+
+/// The seeded RNG of one subsystem at the `station`-th station the sonde was moved to (0: as
+/// powered up): each station its own stream, so a repeat station draws fresh noise and the
+/// same seed still gives the same numbers station by station.
+pub(crate) fn rng_for_station(seed: u64, stream: RngStream, station: u64) -> ChaCha8Rng {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    rng.set_stream(stream as u64);
+    rng.set_stream(stream as u64 | (station << 8));
     rng
 }
 
@@ -148,10 +155,13 @@ impl Sonde {
         &self.truth
     }
 
-    /// Turns the sonde to a new true attitude (a sonde moved to the next station of a hole):
-    /// the Earth rate and specific force in the body frame follow, and [`Self::truth`] tells
-    /// the new attitude. The sensors' biases and noise go on as they were (the same turn-on).
-    pub(crate) fn set_attitude(&mut self, attitude: super::config::AttitudeConfig) {
+    /// Turns the sonde to a new true attitude, its `station`-th move (a sonde moved to the
+    /// next station of a hole): the Earth rate and specific force in the body frame follow,
+    /// and [`Self::truth`] tells the new attitude. The sensors' biases go on as they were (the
+    /// same turn-on); their noise is drawn from the station's own stream from here on
+    /// ([`rng_for_station`]), so two stations never share a noise sequence.
+    pub(crate) fn set_attitude(&mut self, attitude: super::config::AttitudeConfig, station: u64) {
+        self.sensors.reseed(rng_for_station(self.config.seed, RngStream::Sensors, station));
         self.config.attitude = attitude;
         let truth = Truth::new(&self.config, self.sensors.turn_on_bias());
         let c = Matrix3::from_fn(|r, k| truth.attitude.dcm_local_to_body[r][k]);
@@ -436,6 +446,26 @@ mod tests {
             .iter()
             .filter_map(|m| if let Message::Sample(s) = m { Some(*s) } else { None })
             .collect()
+    }
+
+    #[test]
+    fn each_station_draws_its_own_noise_and_the_same_seed_replays_it() {
+        let attitude = super::super::config::AttitudeConfig {
+            roll_deg: 0.0,
+            pitch_deg: 20.0,
+            yaw_deg: -170.0,
+        };
+        let at_station = |station: u64| {
+            let mut sonde = Sonde::new(&quiet_config()).unwrap();
+            sonde.set_attitude(attitude.clone(), station);
+            dwell(&mut sonde, 0, 100, 50)
+        };
+        let gyro = |samples: &[Sample]| samples.iter().map(|s| s.gyro_rad_s).collect::<Vec<_>>();
+        // The same station of the same seed: the same numbers (reproducible)...
+        assert_eq!(gyro(&at_station(1)), gyro(&at_station(1)));
+        // ... another station at the same place (a repeat): other numbers.
+        let (first, repeat) = (gyro(&at_station(1)), gyro(&at_station(3)));
+        assert!(first.iter().zip(&repeat).all(|(a, b)| a != b), "{first:?} {repeat:?}");
     }
 
     /// Indexes to `position`, waits for the lock, streams `n` samples at `rate_hz`, stops.

@@ -21,6 +21,8 @@ pub struct Sim {
     pub link: PathBuf,
     config: PathBuf,
     log: PathBuf,
+    /// More `simulate` arguments (e.g. `--trajectory FILE`).
+    args: Vec<std::ffi::OsString>,
 }
 
 impl Sim {
@@ -31,11 +33,27 @@ impl Sim {
 
     /// Starts the simulator with device time running at `time_scale` (TOML value).
     pub fn start_at(dir: &Path, time_scale: &str, faults: &str, seed: u64) -> Sim {
+        Sim::start_with(dir, time_scale, faults, seed, &[])
+    }
+
+    /// [`Sim::start_at`] with more `simulate` arguments.
+    pub fn start_with(
+        dir: &Path,
+        time_scale: &str,
+        faults: &str,
+        seed: u64,
+        args: &[&std::ffi::OsStr],
+    ) -> Sim {
         let config = dir.join("simulator.toml");
         std::fs::write(&config, format!("seed = {seed}\ntime_scale = {time_scale}\n{faults}\n"))
             .unwrap();
-        let mut sim =
-            Sim { child: None, link: dir.join("sonde"), config, log: dir.join("simulator.log") };
+        let mut sim = Sim {
+            child: None,
+            link: dir.join("sonde"),
+            config,
+            log: dir.join("simulator.log"),
+            args: args.iter().map(|a| a.to_os_string()).collect(),
+        };
         sim.restart();
         sim
     }
@@ -49,6 +67,7 @@ impl Sim {
             .arg(&self.link)
             .arg("--config")
             .arg(&self.config)
+            .args(&self.args)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(log)

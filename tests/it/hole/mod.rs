@@ -1,6 +1,7 @@
 //! Borehole surveys: the trajectory and its uncertainty ([`trajectory`]), the exports and the
 //! `hole` command ([`exports`]), both against reference software, and the daemon's runs and
-//! stations ([`daemon`]), and a big hole's bounded report ([`big`]).
+//! stations ([`daemon`]), a big hole's bounded report ([`big`]), and a field day rehearsed on
+//! the simulator with the real commands ([`rehearsal`]).
 //!
 //! The reference software is installed by `.ci/pyref.sh` and `.ci/chromium.sh` (called by
 //! `.ci/run`); a test whose reference is missing prints "skipped: ..." and returns.
@@ -8,6 +9,7 @@
 mod big;
 mod daemon;
 mod exports;
+mod rehearsal;
 mod trajectory;
 
 use std::path::{Path, PathBuf};
