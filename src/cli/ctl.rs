@@ -21,7 +21,7 @@ use super::output::{complain, say};
 use crate::control::client;
 use crate::control::request::{self, Request, StaticRequest, SurveyRequest};
 use crate::control::server::DEFAULT_SOCKET_PATH;
-use crate::control::{Event, Reply, ReplyBody};
+use crate::control::{ErrorCode, Event, Reply, ReplyBody};
 use crate::journal::Status;
 
 use super::{live, replies};
@@ -371,6 +371,11 @@ pub(crate) fn run(args: Args) -> ExitCode {
         return error.exit("ctl");
     }
     match &exchange.reply {
+        // The survey ran but its record is not on disk: not accepted, as for a rejected one.
+        Reply::Error { code: ErrorCode::NotJournaled, error: text } => {
+            complain!("northfinder ctl: {text}");
+            ExitCode::from(4)
+        }
         Reply::Error { error: text, .. } | Reply::Refused { error: text, .. } => {
             complain!("northfinder ctl: the daemon refused the request: {text}");
             ExitCode::FAILURE

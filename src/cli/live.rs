@@ -219,9 +219,10 @@ pub(crate) fn line(event: &Event) -> String {
             let next = if *retrying { "; measuring again" } else { "" };
             format!("attempt {attempt} {}{why}{next}", status)
         }
-        Event::SurveyEnded { survey_id, status, attempts, error } => {
+        Event::SurveyEnded { survey_id, status, attempts, error, journaled } => {
             let why = error.as_deref().map(|e| format!(": {e}")).unwrap_or_default();
-            format!("survey {survey_id} {} after {attempts} attempt(s){why}", status)
+            let kept = if *journaled { "" } else { " (NOT journaled)" };
+            format!("survey {survey_id} {status}{kept} after {attempts} attempt(s){why}")
         }
         Event::Link { state: LinkState::Up, device_path, device, .. } => match device {
             Some(d) => format!(
@@ -282,6 +283,8 @@ impl Summary {
             status,
             attempts: attempt,
             error: record.error.clone(),
+            // Read back from the journal: on disk.
+            journaled: true,
         };
         Self { place: Place::of(record), solution, ended: Some(ended) }
     }
@@ -291,9 +294,12 @@ impl Summary {
         self.ended.is_some()
     }
 
-    /// Whether it ended accepted.
+    /// Whether it ended accepted, its records on disk.
     pub(crate) fn accepted(&self) -> bool {
-        matches!(self.ended, Some(Event::SurveyEnded { status: Status::Accepted, .. }))
+        matches!(
+            self.ended,
+            Some(Event::SurveyEnded { status: Status::Accepted, journaled: true, .. })
+        )
     }
 
     /// The summary: where the station is, the hole's angles with their 1-sigma (the tool's
@@ -353,10 +359,16 @@ impl Summary {
             ));
         }
         match &self.ended {
+            Some(Event::SurveyEnded { survey_id, status, attempts, journaled: false, .. }) => out
+                .push_str(&format!(
+                    "survey {survey_id}: NOT accepted ({status} after {attempts} attempt(s)) \
+                     but not journaled: the journal cannot take its record (full disk?); the \
+                     daemon keeps it and writes it when it can (`ctl status`)\n"
+                )),
             Some(Event::SurveyEnded { survey_id, status: Status::Accepted, attempts, .. }) => {
                 out.push_str(&format!("survey {survey_id}: ACCEPTED after {attempts} attempt(s)\n"))
             }
-            Some(Event::SurveyEnded { survey_id, status, attempts, error }) => {
+            Some(Event::SurveyEnded { survey_id, status, attempts, error, .. }) => {
                 out.push_str(&format!(
                     "survey {survey_id}: NOT accepted ({} after {attempts} attempt(s)): {}\n",
                     status,
@@ -425,6 +437,7 @@ mod tests {
             status: Status::Aborted,
             attempts: 1,
             error: Some("cancelled by the operator".into()),
+            journaled: true,
         });
         assert_eq!(ended, "\nsurvey s-1 aborted after 1 attempt(s): cancelled by the operator\n");
         assert_eq!(display.close(), "");
@@ -454,6 +467,7 @@ mod tests {
             status: Status::Rejected,
             attempts: 2,
             error: Some("S = 30.50 exceeds the threshold 21.67".into()),
+            journaled: true,
         });
         assert!(summary.ended() && !summary.accepted());
         let text = summary.render();
@@ -501,5 +515,23 @@ mod tests {
         let text = Summary::from_record(&aborted).render();
         assert!(!text.contains("tool axis"), "{text}");
         assert!(text.contains("NOT accepted (aborted after 1 attempt(s)): link lost"), "{text}");
+    }
+
+    /// A survey the solver accepted whose record the journal could not take is not accepted
+    /// (`ctl survey --wait` on a terminal exits 4 with this summary).
+    #[test]
+    fn an_accepted_survey_not_journaled_is_not_accepted() {
+        let mut summary = Summary::default();
+        summary.note(&Event::SurveyEnded {
+            survey_id: "s-3".into(),
+            status: Status::Accepted,
+            attempts: 1,
+            error: None,
+            journaled: false,
+        });
+        assert!(summary.ended() && !summary.accepted());
+        let text = summary.render();
+        assert!(text.contains("survey s-3: NOT accepted (accepted after 1 attempt(s))"), "{text}");
+        assert!(text.contains("not journaled") && !text.contains("ACCEPTED"), "{text}");
     }
 }

@@ -136,6 +136,13 @@ pub(crate) fn run(args: Args) -> ExitCode {
             complain!("northfinder run: the survey ended {status}");
             ExitCode::from(EXIT_NOT_ACCEPTED)
         }
+        Ok(Outcome::NotJournaled(status)) => {
+            complain!(
+                "northfinder run: the survey ended {status} but is not journaled (the journal \
+                 could not take its record; the log holds it whole): not accepted"
+            );
+            ExitCode::from(EXIT_NOT_ACCEPTED)
+        }
         Ok(Outcome::Interrupted) => {
             complain!("northfinder run: stopped before the survey ended");
             ExitCode::from(EXIT_NOT_ACCEPTED)

@@ -248,7 +248,8 @@ pub enum Event {
         /// After the first cycle: the survey time predicted to remain, s.
         predicted_remaining_s: Option<f64>,
     },
-    /// An attempt ended (and was journaled).
+    /// An attempt ended (and was journaled, or kept to be when the journal cannot take it:
+    /// `survey_ended` then says `journaled: false`).
     AttemptEnded {
         /// Survey id.
         survey_id: String,
@@ -272,6 +273,11 @@ pub enum Event {
         attempts: u32,
         /// Why, when not accepted.
         error: Option<String>,
+        /// Whether its records are on disk. `false`: the journal could not take them (full
+        /// disk), so the survey is not accepted whatever `status` says; the daemon keeps them
+        /// and writes them when it can. `true` in events of a daemon before this field.
+        #[serde(default = "journaled_by_default")]
+        journaled: bool,
     },
     /// The link to the sonde came up or went down.
     Link {
@@ -289,6 +295,11 @@ pub enum Event {
         /// Events missed.
         missed: u64,
     },
+}
+
+/// What a `survey_ended` without `journaled` (an older daemon's) means: journaled.
+fn journaled_by_default() -> bool {
+    true
 }
 
 impl Event {
@@ -378,6 +389,7 @@ mod tests {
             status: Status::Accepted,
             attempts: n,
             error: None,
+            journaled: true,
         }
     }
 

@@ -77,8 +77,13 @@ pub enum ErrorCode {
     RepeatNeeded,
     /// A `repeat` station at a depth no earlier station of the run has.
     NothingToRepeat,
-    /// The journal write failed; nothing changed.
+    /// The journal write failed, or records wait to be written before this one (`status`'s
+    /// `journal.pending_records`); nothing changed.
     JournalWrite,
+    /// `survey --wait`, `record_static --wait`: the survey ended but its record is not on disk
+    /// (the journal cannot take it: full disk, read-only filesystem), so it is not accepted. The
+    /// daemon keeps the record and writes it, in order, when the journal can take it.
+    NotJournaled,
     /// The daemon could not carry out a valid request (a bug, or a configuration changed
     /// under it).
     Internal,
@@ -266,6 +271,10 @@ pub struct JournalHealth {
     pub write_errors: u64,
     /// The last write error, if any (kept after recovery, with `ok` back to `true`).
     pub last_error: Option<String>,
+    /// Survey records the journal could not take yet: kept in order and written, before
+    /// anything else, when it can (0 from a daemon before this field).
+    #[serde(default)]
+    pub pending_records: usize,
 }
 
 /// The headline of a journal record, for `status`.
@@ -456,6 +465,7 @@ mod tests {
                 records_written: 3,
                 write_errors: 1,
                 last_error: Some("No space left on device".into()),
+                pending_records: 1,
             },
             last_result: Some(ResultSummary {
                 survey_id: Some("s-6".into()),
@@ -614,6 +624,7 @@ mod tests {
             (ErrorCode::RepeatNeeded, "repeat_needed"),
             (ErrorCode::NothingToRepeat, "nothing_to_repeat"),
             (ErrorCode::JournalWrite, "journal_write"),
+            (ErrorCode::NotJournaled, "not_journaled"),
             (ErrorCode::Internal, "internal"),
         ] {
             assert_eq!(serde_json::to_value(code).unwrap(), spelt);

@@ -18,7 +18,7 @@ use time::OffsetDateTime;
 use tracing::{debug, info, warn};
 
 use super::hole_run::RunRefusal;
-use super::jobs::{Job, JobQueue, Trigger};
+use super::jobs::{Job, JobQueue, SurveyIds, Trigger};
 use super::settings::{Settings, TriggerSettings};
 use crate::control::{
     ErrorCode, Event as Published, Reply, ReplyBody, StaticRequest, SurveyRequest,
@@ -27,6 +27,10 @@ use crate::journal::{Record, StationRun, Status};
 
 /// Surveys that may wait in the queue behind the running one; more are refused.
 pub const MAX_QUEUED_SURVEYS: usize = 16;
+
+/// Why a survey gets no id: the reservation beside the journal could not be written.
+const NO_ID: &str = "no survey id is reserved: the survey id reservation beside the journal \
+    (`<journal>.ids.json`) cannot be written (see the log); free space on its filesystem";
 
 /// The interval when none is set (the trigger is then off and never due).
 const NO_INTERVAL: Duration = Duration::from_secs(3600);
@@ -54,11 +58,12 @@ pub(super) enum Event<W> {
     /// The loop's turn between wakes: `link_ready` (identified, no status poll in flight) and
     /// `awaiting_link` (the running survey lost its attempt to the link and waits for it).
     Turn { link_ready: bool, awaiting_link: bool },
-    /// The job just started could not run after all (its clients are told `why`).
-    StartRefused { why: String },
+    /// The job just started could not run after all (its clients are told `code` and `why`).
+    StartRefused { code: ErrorCode, why: String },
     /// The running job ended with `status`; `record` is its latest attempt's record (the
-    /// `survey --wait` answer).
-    SurveyEnded { status: Status, record: Option<Box<Record>> },
+    /// `survey --wait` answer); `not_journaled`: why its records are not all on disk, if not
+    /// (then it is not accepted, whatever its status).
+    SurveyEnded { status: Status, record: Option<Box<Record>>, not_journaled: Option<String> },
     /// The link went down (lost or refused).
     LinkDown,
     /// The daemon is stopping.
@@ -110,10 +115,11 @@ pub(super) struct Core<W> {
 
 impl<W> Core<W> {
     /// At `now`, with the first job queued (`--once`, or `trigger.at_start`) and the first
-    /// interval trigger one interval later; survey ids count on from `last_serial`.
-    pub(super) fn new(now: Now, once: bool, triggers: TriggerSettings, last_serial: u64) -> Self {
+    /// interval trigger one interval later; survey ids count on as `ids` says (the journal's,
+    /// as the loop reserved them).
+    pub(super) fn new(now: Now, once: bool, triggers: TriggerSettings, ids: SurveyIds) -> Self {
         let mut core = Self {
-            queue: JobQueue::new(last_serial),
+            queue: JobQueue::new(ids),
             running: None,
             triggers,
             next_interval: triggers.interval.map(|every| now.at + every),
@@ -124,11 +130,39 @@ impl<W> Core<W> {
             effects: VecDeque::new(),
         };
         if once {
-            core.queue.push(SurveyRequest::default(), Trigger::Once, None, now.utc);
+            if core.queue_triggered(Trigger::Once, now).is_none() {
+                // Nothing will run: `--once` is over.
+                core.once_result = Some(Status::Aborted);
+            }
         } else if triggers.at_start {
-            core.queue.push(SurveyRequest::default(), Trigger::Start, None, now.utc);
+            core.queue_triggered(Trigger::Start, now);
         }
         core
+    }
+
+    /// The counter to reserve survey ids through now, if the reservation runs low (the loop
+    /// reserves it durably, then calls [`Core::ids_reserved`]).
+    pub(super) fn ids_wanted(&self) -> Option<u64> {
+        self.queue.ids_wanted()
+    }
+
+    /// Survey counters up to `through` are durably reserved.
+    pub(super) fn ids_reserved(&mut self, through: u64) {
+        self.queue.ids_reserved(through);
+    }
+
+    /// The loop switched to another journal whose ids run up to `last` (a reload).
+    pub(super) fn ids_of_another_journal(&mut self, last: u64) {
+        self.queue.ids_of_another_journal(last);
+    }
+
+    /// Queues a survey of a trigger (not a client's); its id, `None` when no id is reserved.
+    fn queue_triggered(&mut self, trigger: Trigger, now: Now) -> Option<String> {
+        let id = self.queue.push(SurveyRequest::default(), trigger, None, now.utc);
+        if id.is_none() {
+            warn!(trigger = trigger.as_str(), "survey not queued: {NO_ID}");
+        }
+        id
     }
 
     /// What the loop must do next, if anything.
@@ -150,7 +184,7 @@ impl<W> Core<W> {
         }
         if self.queue.is_empty() && self.running.is_none() {
             info!(interval_s = every.as_secs_f64(), "interval trigger: survey");
-            self.queue.push(SurveyRequest::default(), Trigger::Interval, None, now.utc);
+            self.queue_triggered(Trigger::Interval, now);
         } else {
             debug!("interval trigger skipped: a survey is running or queued");
         }
@@ -161,7 +195,7 @@ impl<W> Core<W> {
         match event {
             Event::SurveySignal if self.triggers.on_sigusr1 => {
                 info!("SIGUSR1: survey requested");
-                self.queue.push(SurveyRequest::default(), Trigger::Sigusr1, None, now.utc);
+                self.queue_triggered(Trigger::Sigusr1, now);
             }
             Event::SurveySignal => info!("SIGUSR1 ignored (trigger.on_sigusr1 = false)"),
             Event::Survey { reply, .. } if self.queue.len() >= MAX_QUEUED_SURVEYS => {
@@ -181,7 +215,11 @@ impl<W> Core<W> {
             Event::Survey { request, station: Ok(station), reply } => {
                 let wait = request.wait;
                 let ahead = self.ahead();
-                let id = self.queue.push(request, Trigger::Control, station, now.utc);
+                let Some(id) = self.queue.push(request, Trigger::Control, station, now.utc) else {
+                    warn!("survey refused: {NO_ID}");
+                    let text = format!("survey refused: {NO_ID}");
+                    return self.reply(reply, Reply::error(ErrorCode::JournalWrite, text));
+                };
                 info!(survey_id = %id, ahead, "survey requested over the control socket");
                 self.answer_queued(wait, reply, id, ahead);
             }
@@ -193,7 +231,11 @@ impl<W> Core<W> {
                 let wait = request.wait;
                 let ahead = self.ahead();
                 let (position, duration_s) = (request.position, request.duration_s);
-                let id = self.queue.push_static(request, now.utc);
+                let Some(id) = self.queue.push_static(request, now.utc) else {
+                    warn!("static recording refused: {NO_ID}");
+                    let text = format!("static recording refused: {NO_ID}");
+                    return self.reply(reply, Reply::error(ErrorCode::JournalWrite, text));
+                };
                 info!(survey_id = %id, ahead, position, duration_s, "static recording requested");
                 self.answer_queued(wait, reply, id, ahead);
             }
@@ -211,19 +253,41 @@ impl<W> Core<W> {
                 self.effects.push_back(Effect::Flush);
             }
             Event::Turn { link_ready, awaiting_link } => self.turn(now, link_ready, awaiting_link),
-            Event::StartRefused { why } => {
+            Event::StartRefused { code, why } => {
                 if let Some(running) = self.running.take() {
+                    // A live `survey --wait` follows the events: it must see the end.
+                    self.effects.push_back(Effect::Publish(Published::SurveyEnded {
+                        survey_id: running.id.clone(),
+                        status: Status::Aborted,
+                        attempts: 0,
+                        error: Some(why.clone()),
+                        journaled: true,
+                    }));
                     for waiter in running.waiters {
-                        self.reply(waiter, Reply::error(ErrorCode::Internal, why.clone()));
+                        self.reply(waiter, Reply::error(code, why.clone()));
                     }
                 }
             }
-            Event::SurveyEnded { status, record } => {
+            Event::SurveyEnded { status, record, not_journaled } => {
                 let Some(running) = self.running.take() else { return };
                 for waiter in running.waiters {
-                    let body =
-                        ReplyBody::Survey { survey_id: running.id.clone(), record: record.clone() };
-                    self.reply(waiter, Reply::Ok(body));
+                    let reply = match &not_journaled {
+                        None => Reply::Ok(ReplyBody::Survey {
+                            survey_id: running.id.clone(),
+                            record: record.clone(),
+                        }),
+                        // Never "accepted" for a record that is not durable.
+                        Some(why) => Reply::error(
+                            ErrorCode::NotJournaled,
+                            format!(
+                                "survey {} ended {status} but is not journaled, so not accepted: \
+                                 {why}; the daemon keeps its record and writes it when the \
+                                 journal can take it (`ctl status`: journal.pending_records)",
+                                running.id
+                            ),
+                        ),
+                    };
+                    self.reply(waiter, reply);
                 }
                 if self.once && self.once_result.is_none() {
                     self.once_result = Some(status);
@@ -265,6 +329,16 @@ impl<W> Core<W> {
     /// `--once` is over: the status of its survey (or `Aborted`, lost before one ran).
     pub(super) fn once_over(&self) -> Option<Status> {
         if self.once { self.once_result } else { None }
+    }
+
+    /// `--once` is ending before its survey started (the link lost or refused, the port not
+    /// opened, a stop): its job, taken out of the queue so the loop journals it as never
+    /// started. `None` otherwise.
+    pub(super) fn take_unstarted_once(&mut self) -> Option<Job> {
+        if !self.once || self.running.is_some() {
+            return None;
+        }
+        self.queue.pop_front().map(|queued| queued.job)
     }
 
     /// Whether this is a `--once` run.
@@ -323,6 +397,7 @@ impl<W> Core<W> {
                 status: Status::Aborted,
                 attempts: 0,
                 error: Some(text.clone()),
+                journaled: true,
             }));
             for waiter in queued.waiters {
                 self.reply(waiter, Reply::error(code, text.clone()));
@@ -399,6 +474,11 @@ mod tests {
         }
     }
 
+    /// Ids counting on above `last`, plenty reserved.
+    fn ids(last: u64) -> SurveyIds {
+        SurveyIds { last, reserved_through: last + 100 }
+    }
+
     fn effects(core: &mut Core) -> Vec<Effect> {
         std::iter::from_fn(|| core.poll()).collect()
     }
@@ -436,13 +516,13 @@ mod tests {
     }
 
     fn ended(core: &mut Core, status: Status) -> Vec<Effect> {
-        core.handle(at(2), Event::SurveyEnded { status, record: None });
+        core.handle(at(2), Event::SurveyEnded { status, record: None, not_journaled: None });
         effects(core)
     }
 
     #[test]
     fn a_full_queue_refuses_the_next_survey_and_static_recording() {
-        let mut core = Core::new(at(0), false, triggers(false, None), 0);
+        let mut core = Core::new(at(0), false, triggers(false, None), ids(0));
         for _ in 0..MAX_QUEUED_SURVEYS {
             request(&mut core, false, "ok");
         }
@@ -476,7 +556,7 @@ mod tests {
 
     #[test]
     fn a_refused_station_is_answered_and_not_queued() {
-        let mut core = Core::new(at(0), false, triggers(false, None), 0);
+        let mut core = Core::new(at(0), false, triggers(false, None), ids(0));
         let refusal = RunRefusal::NoneOpen;
         core.handle(
             at(0),
@@ -493,7 +573,7 @@ mod tests {
 
     #[test]
     fn a_job_starts_only_when_the_link_is_ready_and_one_at_a_time() {
-        let mut core = Core::new(at(0), false, triggers(true, None), 7);
+        let mut core = Core::new(at(0), false, triggers(true, None), ids(7));
         assert!(turn(&mut core, false).is_empty(), "no start while the link is down");
         let first = turn(&mut core, true);
         assert_eq!(started(&first), ["19700101T000000Z-0008"]);
@@ -512,7 +592,7 @@ mod tests {
 
     #[test]
     fn a_reload_during_a_survey_waits_for_its_end_then_applies_before_the_next_job() {
-        let mut core = Core::new(at(0), false, triggers(true, None), 0);
+        let mut core = Core::new(at(0), false, triggers(true, None), ids(0));
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
         request(&mut core, false, "next");
         effects(&mut core);
@@ -537,7 +617,7 @@ mod tests {
 
     #[test]
     fn once_mode_ends_with_its_surveys_status_or_aborted_when_the_link_fails_first() {
-        let mut core = Core::new(at(0), true, triggers(true, Some(10)), 0);
+        let mut core = Core::new(at(0), true, triggers(true, Some(10)), ids(0));
         assert_eq!(core.queued(), 1, "--once queues one survey, at_start or not");
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
         core.handle(at(1), Event::LinkDown);
@@ -545,17 +625,17 @@ mod tests {
         ended(&mut core, Status::Rejected);
         assert_eq!(core.once_over(), Some(Status::Rejected));
 
-        let mut core = Core::new(at(0), true, triggers(false, None), 0);
+        let mut core = Core::new(at(0), true, triggers(false, None), ids(0));
         core.handle(at(1), Event::LinkDown);
         assert_eq!(core.once_over(), Some(Status::Aborted), "lost before the survey started");
-        let mut daemon = Core::new(at(0), false, triggers(false, None), 0);
+        let mut daemon = Core::new(at(0), false, triggers(false, None), ids(0));
         daemon.handle(at(1), Event::LinkDown);
         assert_eq!(daemon.once_over(), None, "a daemon waits for the link");
     }
 
     #[test]
     fn a_survey_that_lost_the_link_resumes_when_it_is_back() {
-        let mut core = Core::new(at(0), false, triggers(true, None), 0);
+        let mut core = Core::new(at(0), false, triggers(true, None), ids(0));
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
         core.handle(at(1), Event::LinkDown);
         core.handle(at(1), Event::Turn { link_ready: false, awaiting_link: true });
@@ -568,7 +648,7 @@ mod tests {
 
     #[test]
     fn the_interval_trigger_is_skipped_while_a_survey_runs_or_waits() {
-        let mut core = Core::new(at(0), false, triggers(false, Some(10)), 0);
+        let mut core = Core::new(at(0), false, triggers(false, Some(10)), ids(0));
         assert_eq!(core.poll_timeout(), Some(Duration::from_secs(10)));
         core.handle_timeout(at(9));
         assert_eq!(core.queued(), 0, "not yet due");
@@ -588,14 +668,14 @@ mod tests {
 
     #[test]
     fn sigusr1_queues_a_survey_only_when_configured() {
-        let mut core = Core::new(at(0), false, triggers(false, None), 0);
+        let mut core = Core::new(at(0), false, triggers(false, None), ids(0));
         core.handle(at(0), Event::SurveySignal);
         assert_eq!(core.queued(), 1);
         let mut core = Core::new(
             at(0),
             false,
             TriggerSettings { on_sigusr1: false, ..triggers(false, None) },
-            0,
+            ids(0),
         );
         core.handle(at(0), Event::SurveySignal);
         assert_eq!(core.queued(), 0);
@@ -603,7 +683,7 @@ mod tests {
 
     #[test]
     fn cancel_aborts_the_running_survey_and_drops_the_queue_with_its_clients_told() {
-        let mut core = Core::new(at(0), false, triggers(true, None), 0);
+        let mut core = Core::new(at(0), false, triggers(true, None), ids(0));
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
         request(&mut core, true, "waiter");
         core.handle(at(1), Event::Cancel { reply: "cancel" });
@@ -626,7 +706,7 @@ mod tests {
 
     #[test]
     fn shutdown_aborts_the_survey_then_drops_the_queued_jobs_and_starts_nothing() {
-        let mut core = Core::new(at(0), false, triggers(true, None), 0);
+        let mut core = Core::new(at(0), false, triggers(true, None), ids(0));
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
         request(&mut core, true, "waiter");
         core.handle(at(1), Event::Shutdown);
@@ -647,10 +727,13 @@ mod tests {
 
     #[test]
     fn a_refused_start_answers_its_waiters_and_frees_the_daemon() {
-        let mut core = Core::new(at(0), false, triggers(false, None), 0);
+        let mut core = Core::new(at(0), false, triggers(false, None), ids(0));
         request(&mut core, true, "waiter");
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
-        core.handle(at(1), Event::StartRefused { why: "refused".into() });
+        core.handle(
+            at(1),
+            Event::StartRefused { code: ErrorCode::Internal, why: "refused".into() },
+        );
         let done = effects(&mut core);
         let refused = replies(&done);
         assert!(
@@ -662,7 +745,7 @@ mod tests {
 
     #[test]
     fn queued_and_running_stations_of_the_open_run_count_as_taken() {
-        let mut core = Core::new(at(0), false, triggers(false, None), 0);
+        let mut core = Core::new(at(0), false, triggers(false, None), ids(0));
         let station = |run_id: &str| StationRun {
             hole_id: "A".into(),
             run_id: run_id.into(),
@@ -680,5 +763,48 @@ mod tests {
         assert_eq!(started(&turn(&mut core, true)).len(), 1);
         assert_eq!(core.station_depths("A", "r1"), [10.0, 20.0]);
         assert_eq!(core.station_depths("B", "r1"), Vec::<f64>::new());
+    }
+
+    /// No id is handed out beyond the durable reservation: the client is told why, a trigger
+    /// is skipped, `--once` is over; once reserved again, ids count on without a gap.
+    #[test]
+    fn no_survey_id_is_handed_out_beyond_the_reservation() {
+        let mut core = Core::new(
+            at(0),
+            false,
+            triggers(false, None),
+            SurveyIds { last: 5, reserved_through: 6 },
+        );
+        assert_eq!(core.ids_wanted(), Some(5 + crate::daemon::jobs::IDS_RESERVED_AHEAD));
+        request(&mut core, false, "first");
+        request(&mut core, false, "second");
+        core.handle(at(0), Event::SurveySignal);
+        let answers = effects(&mut core);
+        let [
+            ("first", Reply::Ok(ReplyBody::Queued { survey_id, .. })),
+            ("second", Reply::Error { code: ErrorCode::JournalWrite, error }),
+        ] = replies(&answers)[..]
+        else {
+            panic!("{answers:?}")
+        };
+        assert_eq!(survey_id, "19700101T000000Z-0006");
+        assert!(error.contains("no survey id is reserved"), "{error}");
+        assert_eq!(core.queued(), 1, "the signal's survey was not queued");
+        core.ids_reserved(20);
+        assert_eq!(core.ids_wanted(), None);
+        request(&mut core, false, "third");
+        let answers = effects(&mut core);
+        let [("third", Reply::Ok(ReplyBody::Queued { survey_id, .. }))] = replies(&answers)[..]
+        else {
+            panic!("{answers:?}")
+        };
+        assert_eq!(survey_id, "19700101T000000Z-0007");
+        let once = Core::new(
+            at(0),
+            true,
+            triggers(false, None),
+            SurveyIds { last: 3, reserved_through: 3 },
+        );
+        assert_eq!(once.once_over(), Some(Status::Aborted), "--once with no id runs nothing");
     }
 }

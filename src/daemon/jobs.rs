@@ -68,29 +68,66 @@ pub(super) struct Queued<W> {
     pub(super) waiters: Vec<W>,
 }
 
-/// Surveys waiting to start and the survey id counter. Pure: the id's time stamp is given.
+/// Survey counters reserved ahead of those handed out: a reservation is one durable write
+/// (`journal::ids`) for this many surveys.
+pub(super) const IDS_RESERVED_AHEAD: u64 = 16;
+
+/// Fewer counters left reserved than this: reserve more (one wake hands out at most one id, so
+/// the reservation never runs out while it can be written).
+const IDS_LOW_WATER: u64 = 8;
+
+/// The survey counters of a journal as a start finds them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(super) struct SurveyIds {
+    /// The highest counter that may have been handed out (the reservation, or the journal's
+    /// highest): ids count on above it.
+    pub(super) last: u64,
+    /// The highest counter durably reserved (`journal::ids`): ids beyond it are not handed out.
+    pub(super) reserved_through: u64,
+}
+
+/// Surveys waiting to start and the survey id counter. Pure: the id's time stamp is given,
+/// and the reservation made by the loop.
 pub(super) struct JobQueue<W> {
     jobs: VecDeque<Queued<W>>,
     serial: u64,
+    reserved: u64,
 }
 
 impl<W> JobQueue<W> {
-    /// Empty; survey ids count on from `last_serial` (the journal's newest), so they stay
-    /// unique across restarts.
-    pub(super) fn new(last_serial: u64) -> Self {
-        Self { jobs: VecDeque::new(), serial: last_serial }
+    /// Empty; survey ids count on above `ids.last`, as far as `ids.reserved_through`, so they
+    /// stay unique across restarts and crashes.
+    pub(super) fn new(ids: SurveyIds) -> Self {
+        Self { jobs: VecDeque::new(), serial: ids.last, reserved: ids.reserved_through }
+    }
+
+    /// The counter to reserve through now, if the reservation runs low.
+    pub(super) fn ids_wanted(&self) -> Option<u64> {
+        (self.reserved < self.serial + IDS_LOW_WATER).then_some(self.serial + IDS_RESERVED_AHEAD)
+    }
+
+    /// Counters up to `through` are durably reserved.
+    pub(super) fn ids_reserved(&mut self, through: u64) {
+        self.reserved = self.reserved.max(through);
+    }
+
+    /// Another journal is in use, whose ids run up to `last`: count on above them and the ones
+    /// handed out already; nothing is reserved in it yet.
+    pub(super) fn ids_of_another_journal(&mut self, last: u64) {
+        self.serial = self.serial.max(last);
+        self.reserved = self.serial;
     }
 
     /// Queues a survey requested at `utc`, at its place in the open run if a station; returns
-    /// its id.
+    /// its id, `None` (nothing queued) when no id is reserved.
     pub(super) fn push(
         &mut self,
         request: SurveyRequest,
         trigger: Trigger,
         station: Option<crate::journal::StationRun>,
         utc: OffsetDateTime,
-    ) -> String {
-        let id = self.new_survey_id(utc);
+    ) -> Option<String> {
+        let id = self.new_survey_id(utc)?;
         self.jobs.push_back(Queued {
             job: Job {
                 id: id.clone(),
@@ -103,12 +140,17 @@ impl<W> JobQueue<W> {
             },
             waiters: Vec::new(),
         });
-        id
+        Some(id)
     }
 
-    /// Queues a static recording (it takes a survey id and waits in line like a survey).
-    pub(super) fn push_static(&mut self, request: StaticRequest, utc: OffsetDateTime) -> String {
-        let id = self.new_survey_id(utc);
+    /// Queues a static recording (it takes a survey id and waits in line like a survey);
+    /// `None` when no id is reserved.
+    pub(super) fn push_static(
+        &mut self,
+        request: StaticRequest,
+        utc: OffsetDateTime,
+    ) -> Option<String> {
+        let id = self.new_survey_id(utc)?;
         self.jobs.push_back(Queued {
             job: Job {
                 id: id.clone(),
@@ -121,15 +163,19 @@ impl<W> JobQueue<W> {
             },
             waiters: Vec::new(),
         });
-        id
+        Some(id)
     }
 
-    fn new_survey_id(&mut self, utc: OffsetDateTime) -> String {
+    /// The next id, if its counter is reserved.
+    fn new_survey_id(&mut self, utc: OffsetDateTime) -> Option<String> {
+        if self.serial >= self.reserved {
+            return None;
+        }
         self.serial += 1;
         let format =
             time::macros::format_description!("[year][month][day]T[hour][minute][second]Z");
         let stamp = utc.format(&format).unwrap_or_else(|_| "unknown".into());
-        format!("{stamp}-{:04}", self.serial)
+        Some(format!("{stamp}-{:04}", self.serial))
     }
 
     pub(super) fn len(&self) -> usize {

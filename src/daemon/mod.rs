@@ -140,6 +140,9 @@ pub enum Outcome {
     Surveyed(Status),
     /// `--once`: stopped before the survey ended.
     Interrupted,
+    /// `--once`: the survey ended with this status, but its records never reached the journal
+    /// (logged whole instead): not accepted.
+    NotJournaled(Status),
 }
 
 /// Why the daemon could not run.

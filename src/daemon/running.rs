@@ -340,9 +340,13 @@ impl Running {
         self.survey.sequencer().progress()
     }
 
-    /// The survey ended with `status`: logged; its `survey_ended` event and its latest
-    /// record (the answer of its `--wait` clients).
-    pub(super) fn finish(self, status: Status) -> (Published, Option<Box<Record>>) {
+    /// The survey ended with `status`, its records `journaled` or not: logged; its
+    /// `survey_ended` event and its latest record (the answer of its `--wait` clients).
+    pub(super) fn finish(
+        self,
+        status: Status,
+        journaled: bool,
+    ) -> (Published, Option<Box<Record>>) {
         let elapsed = self.started.elapsed().as_secs_f64();
         let attempts = self.survey.attempt();
         match (&self.static_recording, status) {
@@ -358,6 +362,12 @@ impl Running {
                     "static recording ended"
                 )
             }
+            (None, Status::Accepted) if !journaled => warn!(
+                survey_id = %self.job.id,
+                attempts,
+                wall_s = elapsed,
+                "survey not accepted: solved, but its record is not journaled"
+            ),
             (None, Status::Accepted) => {
                 info!(survey_id = %self.job.id, attempts, wall_s = elapsed, "survey accepted")
             }
@@ -370,9 +380,48 @@ impl Running {
             ),
         }
         let error = self.last_record.as_ref().and_then(|r| r.error.clone());
-        let event = Published::SurveyEnded { survey_id: self.job.id, status, attempts, error };
+        let event =
+            Published::SurveyEnded { survey_id: self.job.id, status, attempts, error, journaled };
         (event, self.last_record.map(Box::new))
     }
+}
+
+/// The record of a survey that never started (`--once` whose port could not be opened or
+/// identified, or that was stopped first): its first attempt, `aborted`, nothing measured,
+/// `why` its error, so every attempt, even this one, is in the journal.
+pub(super) fn never_started(
+    job: &Job,
+    why: &str,
+    survey: &SurveySettings,
+    settings: &JournalSettings,
+    device_path: &str,
+) -> Record {
+    let meta = SurveyMeta {
+        survey_id: &job.id,
+        label: job.label.as_deref(),
+        depth_m: job.depth_m,
+        device: None,
+        device_path,
+        config_digest: &settings.config_digest,
+        max_attempts: survey.max_attempts,
+        expected_samples_per_dwell: survey.expected_samples_per_dwell,
+        stillness: &survey.plan.stillness,
+        station: job.station.as_ref(),
+        tool_axis: survey.tool_axis,
+        calibration_digest: &settings.calibration_digest,
+    };
+    let report = AttemptReport {
+        attempt: 1,
+        status: Status::Aborted,
+        error: Some(format!("never started: {why}")),
+        positions: Vec::new(),
+        capture: None,
+        solution: None,
+        retrying: false,
+        cycles: Default::default(),
+    };
+    let time_utc = journal::format_utc(time::OffsetDateTime::now_utc());
+    record::build(&meta, &report, &time_utc, None)
 }
 
 /// A [`super::attempts::Output::CycleDone`]'s fields.

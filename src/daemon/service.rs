@@ -82,7 +82,12 @@ pub(crate) async fn run(
     sink.refresh_index_after_start();
     let origin = Instant::now();
     let now = Now { at: Duration::ZERO, utc: time::OffsetDateTime::now_utc() };
-    let core = Core::new(now, options.once, settings.triggers, sink.last_survey_serial());
+    // Ids are reserved durably before any is handed out (the first with `--once`).
+    let last = sink.last_survey_serial();
+    let through = last + super::jobs::IDS_RESERVED_AHEAD;
+    let reserved_through = if sink.reserve_ids(through) { through } else { last };
+    let ids = super::jobs::SurveyIds { last, reserved_through };
+    let core = Core::new(now, options.once, settings.triggers, ids);
     let mut service = Service {
         sink,
         origin,
@@ -114,7 +119,11 @@ pub(crate) async fn run(
     let mut control = options.control.take();
 
     loop {
-        service.drive_link().await?;
+        if let Err(err) = service.drive_link().await {
+            // `--once` could not open the port: its survey never started, and says so.
+            service.journal_unstarted(&err.to_string());
+            return Err(err);
+        }
         service.turn().await;
         service.sync_probe();
         if service.core.once_over().is_some() {
@@ -145,8 +154,21 @@ pub(crate) async fn run(
             }
         }
     }
-    service.stop().await;
+    if service.core.is_once() {
+        let why = match (service.core.once_over(), service.connection.reason()) {
+            (Some(_), Some(reason)) => {
+                let device = service.settings.link.device_path();
+                format!("the port {device} could not be opened or identified: {reason}")
+            }
+            (Some(_), None) => "the link to the sonde was lost before the survey".to_owned(),
+            (None, _) => "stopped before the survey began".to_owned(),
+        };
+        service.journal_unstarted(&why);
+    }
+    let lost = service.stop().await;
     match (service.core.is_once(), service.core.once_over()) {
+        // Its record never reached the journal: not the survey's status, whatever it was.
+        (true, Some(status)) if lost > 0 => Ok(Outcome::NotJournaled(status)),
         (true, Some(status)) => Ok(Outcome::Surveyed(status)),
         (true, None) => Ok(Outcome::Interrupted),
         (false, _) => Ok(Outcome::Stopped),
@@ -242,6 +264,7 @@ impl Service {
     /// The loop's turn between wakes: the core starts the next job, resumes a survey the link
     /// lost, or applies a deferred reload (then decides again with the link as it is now).
     async fn turn(&mut self) {
+        self.reserve_ids();
         loop {
             let link_ready = self.connection.ready_for_survey();
             let awaiting_link = self.running.as_ref().is_some_and(|r| r.survey.awaiting_link());
@@ -253,8 +276,38 @@ impl Service {
         }
     }
 
-    /// Starts surveying `job`.
+    /// Journals `--once`'s survey as never started, for `why`, if it did not start.
+    fn journal_unstarted(&mut self, why: &str) {
+        let Some(job) = self.core.take_unstarted_once() else { return };
+        warn!(survey_id = %job.id, "survey never started: {why}");
+        let device_path = self.settings.link.device_path();
+        let (survey, journal) = (&self.settings.survey, &self.settings.journal);
+        let record = super::running::never_started(&job, why, survey, journal, &device_path);
+        // Not durable: the sink keeps it, and logs it whole at the stop if it must.
+        let _ = self.sink.append_attempt(&job.id, record);
+    }
+
+    /// Keeps survey ids reserved ahead of those the core hands out.
+    fn reserve_ids(&mut self) {
+        if let Some(through) = self.core.ids_wanted()
+            && self.sink.reserve_ids(through)
+        {
+            self.core.ids_reserved(through);
+        }
+    }
+
+    /// Starts surveying `job`, unless records wait for the journal: a survey whose records
+    /// could not be kept is not started (whatever triggered it).
     async fn start(&mut self, job: super::jobs::Job) {
+        if let Some(why) = self.journal_blocked() {
+            warn!(survey_id = %job.id, "survey not started: {why}");
+            let why = format!("survey {} not started: {why}", job.id);
+            self.core.handle(
+                self.now(),
+                core::Event::StartRefused { code: ErrorCode::JournalWrite, why },
+            );
+            return;
+        }
         let (survey, journal) = (&self.settings.survey, &self.settings.journal);
         match Running::start(job, survey, journal, self.core.is_once(), self.at()) {
             Ok((running, started)) => {
@@ -264,7 +317,10 @@ impl Service {
                 self.running = Some(running);
                 self.flush().await;
             }
-            Err(why) => self.core.handle(self.now(), core::Event::StartRefused { why }),
+            Err(why) => {
+                let refused = core::Event::StartRefused { code: ErrorCode::Internal, why };
+                self.core.handle(self.now(), refused);
+            }
         }
     }
 
@@ -351,6 +407,9 @@ impl Service {
         if let Some(watchdog) = &self.watchdog {
             consider(watchdog.due_at());
         }
+        if let Some(t) = self.sink.retry_at() {
+            consider(t);
+        }
         wake
     }
 
@@ -416,6 +475,7 @@ impl Service {
         if let Some(watchdog) = &mut self.watchdog {
             watchdog.pet_if_due(now);
         }
+        self.sink.retry_pending();
         let now = self.now();
         self.core.handle_timeout(now);
         if let Some(running) = &mut self.running {
@@ -459,7 +519,8 @@ impl Service {
                     let device_path = self.settings.link.device_path();
                     let (survey, journal) = (&self.settings.survey, &self.settings.journal);
                     let record = running.attempt_record(*report, survey, journal, &device_path);
-                    self.sink.append_attempt(&running.job.id, record);
+                    // Not durable: kept by the sink; the survey's end says so.
+                    let _ = self.sink.append_attempt(&running.job.id, record);
                     ended.iter().for_each(|event| self.events.publish(event));
                 }
                 Output::LinkLost(reason) => {
@@ -469,9 +530,13 @@ impl Service {
                 Output::Finished(status) => {
                     let Some(running) = self.running.take() else { break };
                     self.counters.surveys += 1;
-                    let (ended, record) = running.finish(status);
+                    // Records are written in order: any still waiting holds this survey's
+                    // last one back.
+                    let not_journaled = self.journal_blocked();
+                    let (ended, record) = running.finish(status, not_journaled.is_none());
                     self.events.publish(&ended);
-                    self.core.handle(self.now(), core::Event::SurveyEnded { status, record });
+                    let ended = core::Event::SurveyEnded { status, record, not_journaled };
+                    self.core.handle(self.now(), ended);
                 }
             }
         }
@@ -513,6 +578,8 @@ impl Service {
                     }
                 },
             }
+            self.core.ids_of_another_journal(self.sink.last_survey_serial());
+            self.reserve_ids();
         }
         let port_changed = settings.link.port != self.settings.link.port;
         self.settings = settings;
@@ -525,6 +592,11 @@ impl Service {
         debug!(command = request.command_name(), "control request");
         let now = self.now();
         match request {
+            Request::Survey(_) | Request::RecordStatic(_) if self.sink.pending() > 0 => {
+                let why = self.journal_blocked().unwrap_or_default();
+                let text = format!("survey refused: {why}");
+                let _ = reply.send(Reply::error(ErrorCode::JournalWrite, text));
+            }
             Request::Survey(survey) => {
                 let holes = self.sink.holes();
                 let pending = self.pending_station_depths();
@@ -590,16 +662,31 @@ impl Service {
         self.carry_out().await;
     }
 
+    /// Why nothing more can be journaled now: records wait that the journal could not take.
+    fn journal_blocked(&self) -> Option<String> {
+        let pending = self.sink.pending();
+        (pending > 0).then(|| {
+            let why = self.sink.health().last_error.as_deref().unwrap_or("unknown error");
+            format!(
+                "{pending} record(s) wait for the journal, which cannot take them ({why}); \
+                 free space on its filesystem: they are written, in order, as soon as it can"
+            )
+        })
+    }
+
     /// Depths of the open run's stations queued or running (they count as taken).
     fn pending_station_depths(&self) -> Vec<f64> {
         let Some(open) = self.sink.holes().open() else { return Vec::new() };
         self.core.station_depths(&open.hole.id, &open.run_id)
     }
 
-    async fn stop(&mut self) {
+    /// Stops; returns the records that never reached the journal (logged whole).
+    async fn stop(&mut self) -> usize {
         let _ = sd_notify::notify(&[sd_notify::NotifyState::Stopping]);
         self.core.handle(self.now(), core::Event::Shutdown);
         self.carry_out().await;
+        let lost = self.sink.give_up_pending();
         info!("northfinder daemon stopped");
+        lost
     }
 }

@@ -8,7 +8,8 @@
 //!
 //! Files: `mod.rs` (here) writes, [`record`] defines the record, [`run`] the run records of
 //! a hole, [`read`] reads, [`hole`] projects the records onto holes and runs, [`hole_book`]
-//! keeps the holes and the open run, [`hole_index`] caches that book beside the journal.
+//! keeps the holes and the open run, [`hole_index`] caches that book beside the journal,
+//! [`ids`] keeps the survey ids reserved for it.
 
 use std::fs::{DirBuilder, File, OpenOptions};
 use std::io::Write;
@@ -19,11 +20,12 @@ use std::sync::Mutex;
 pub(crate) mod hole;
 pub(crate) mod hole_book;
 pub(crate) mod hole_index;
+pub(crate) mod ids;
 pub(crate) mod read;
 pub(crate) mod record;
 pub(crate) mod run;
 
-pub(crate) use read::{JournalRead, not_a_regular_file, read_journal_from};
+pub(crate) use read::{JournalRead, max_survey_serial, not_a_regular_file, read_journal_from};
 pub use read::{TailRead, read_journal, read_last_record};
 pub(crate) use record::{HoleAngleFields, PositionRecord, format_utc};
 pub use record::{QcFlag, RECORD_VERSION, Record, StaticProgress, StationRun, Status};
@@ -119,9 +121,10 @@ impl Journal {
 
     /// Appends `record` as one line and syncs it to disk; `Ok` means it is durable.
     ///
-    /// On error the record is not durable (part of it may be in the file: readers skip such a
-    /// line) and the file is reopened on the next call, so appends resume once the disk
-    /// recovers (space freed, remounted read-write, file replaced).
+    /// On error the record is not durable: what of it reached the file is cut off again (if
+    /// that fails too, the part stays as a line of its own, which readers skip) and the file is
+    /// reopened on the next call, so appends resume once the disk recovers (space freed,
+    /// remounted read-write, file replaced) and a retried record is written whole.
     pub fn append(&self, record: &Record) -> Result<(), JournalError> {
         self.append_line(&record.to_line()?)
     }
@@ -156,9 +159,23 @@ impl Writer {
             self.check_tail = false;
         }
         buffer.extend_from_slice(line);
+        // Where this line starts: a failed write is cut back to it. Appends are serialised by
+        // the mutex, so nothing of anyone else's lies beyond.
+        let start = file.metadata().map_err(write_error)?.len();
         // One write_all of the whole line on an O_APPEND file: lines never interleave.
-        (&*file).write_all(&buffer).map_err(write_error)?;
-        file.sync_data().map_err(write_error)
+        let written = (&*file).write_all(&buffer).and_then(|()| file.sync_data());
+        if let Err(source) = written {
+            // A full disk takes part of the line (a short write, then ENOSPC); a failed sync
+            // leaves it undurable. Either way the line is not a record: remove what of it
+            // reached the file, so a retry appends it whole and no half line stays in the
+            // middle of the journal. If even that fails, the next append isolates the torn
+            // tail with a newline (`check_tail`) and readers skip it.
+            if file.set_len(start).and_then(|()| file.sync_data()).is_err() {
+                self.check_tail = true;
+            }
+            return Err(write_error(source));
+        }
+        Ok(())
     }
 }
 

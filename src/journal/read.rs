@@ -54,6 +54,37 @@ pub fn read_journal(path: &Path) -> Result<JournalRead, JournalError> {
     read_lines(BufReader::new(open_regular(path)?), 0, path)
 }
 
+/// The highest survey counter (`<stamp>-<counter>`) of any line of the journal at `path`, 0 if
+/// none: the whole journal read line by line in bounded memory, only each line's `survey_id`
+/// parsed. For a start that has neither an id reservation nor a record in the journal's tail.
+pub(crate) fn max_survey_serial(path: &Path) -> Result<u64, JournalError> {
+    #[derive(serde::Deserialize)]
+    struct SurveyId {
+        survey_id: Option<String>,
+    }
+    let read_error = |source| JournalError::Read { path: path.to_owned(), source };
+    let mut reader = BufReader::new(open_regular(path)?);
+    let mut line = Vec::new();
+    let mut max = 0;
+    loop {
+        line.clear();
+        let limit = (MAX_RECORD_LINE_BYTES + 1) as u64;
+        let n = Read::take(&mut reader, limit).read_until(b'\n', &mut line).map_err(read_error)?;
+        if n == 0 {
+            return Ok(max);
+        }
+        if line.last() != Some(&b'\n') && line.len() > MAX_RECORD_LINE_BYTES {
+            skip_rest_of_line(&mut reader).map_err(read_error)?;
+            continue;
+        }
+        if let Ok(SurveyId { survey_id: Some(id) }) = serde_json::from_slice(&line)
+            && let Some(serial) = super::ids::serial_of(&id)
+        {
+            max = max.max(serial);
+        }
+    }
+}
+
 /// Reads the records of the journal at `path` from byte `from` (the start of a line) to its
 /// end, if that is at most `max_bytes`: `Ok(None)` if there is more (nothing is read then).
 /// Line numbers in [`JournalRead::skipped`] count from `from`.

@@ -90,3 +90,46 @@ fn bad_configs_are_reported_naming_the_file_and_key_never_a_panic() {
     assert_eq!(output.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&output.stderr).contains("missing.toml"));
 }
+
+/// `run --once` one after another on the simulator's link, each started the moment the one
+/// before exits (the simulator hands a fresh pty out once the last host closes, so a run may
+/// find the old one going or the new one not yet there): every run leaves a journal record,
+/// one that never got to survey included (`aborted`, saying the port could not be opened or
+/// identified), whatever its exit status.
+#[test]
+fn every_run_once_is_journaled_even_one_that_never_got_the_port() {
+    use crate::common::daemon::{FAST_SURVEY, Sim, daemon_config};
+    let dir = tempfile::tempdir().unwrap();
+    let sim = Sim::start(dir.path(), "", 31);
+    let config = dir.path().join("northfinder.toml");
+    std::fs::write(&config, daemon_config(dir.path(), &sim.link, FAST_SURVEY)).unwrap();
+    let journal = dir.path().join("journal.jsonl");
+    let records = || -> Vec<serde_json::Value> {
+        std::fs::read_to_string(&journal)
+            .unwrap_or_default()
+            .lines()
+            .map(|line| serde_json::from_str(line).unwrap())
+            .collect()
+    };
+    let mut codes = Vec::new();
+    for trial in 0..4 {
+        let before = records().len();
+        let output =
+            Command::new(BIN).args(["run", "--once", "--config"]).arg(&config).output().unwrap();
+        let stderr = String::from_utf8_lossy(&output.stderr);
+        codes.push(output.status.code());
+        let after = records();
+        assert!(
+            after.len() > before,
+            "run {trial} exited {:?} without a journal record (exits so far {codes:?}): {stderr}",
+            output.status.code()
+        );
+        let newest = after.last().unwrap();
+        match output.status.code() {
+            Some(0) => assert_eq!(newest["status"], "accepted", "{newest}"),
+            Some(1 | 2) => assert_ne!(newest["status"], "accepted", "{newest}"),
+            other => panic!("run {trial} exited {other:?}: {stderr}"),
+        }
+    }
+    eprintln!("exit statuses of the back-to-back runs: {codes:?}");
+}

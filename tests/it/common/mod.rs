@@ -3,6 +3,7 @@
 
 pub mod daemon;
 pub mod sim_config;
+pub mod tmpfs;
 
 use std::time::{Duration, Instant};
 

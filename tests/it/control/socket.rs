@@ -50,6 +50,7 @@ fn status_report(survey_count: u64) -> StatusReport {
             records_written: survey_count,
             write_errors: 0,
             last_error: None,
+            pending_records: 0,
         },
         last_result: None,
         uptime_s: 1.0,

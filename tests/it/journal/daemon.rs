@@ -9,6 +9,7 @@ use std::process::{Command, Stdio};
 use std::time::Duration;
 
 use nix::sys::signal::Signal;
+use northfinder::control::{ErrorCode, Reply, Request, SurveyRequest};
 use serde_json::Value;
 
 use crate::common::daemon::{Daemon, FAST_SURVEY, Sim, ctl_ok, ctl_refused, daemon_config};
@@ -18,9 +19,10 @@ use crate::common::{BIN, wait_for};
 /// journal under a file-size limit 10 bytes above that journal's size (`prlimit`, which
 /// binds root too, unlike permissions; `ulimit -f` semantics: SIGXFSZ left at its default,
 /// which kills a process that does not ignore it), so the first append is torn after 10
-/// bytes and every later one fails. The daemon logs it, reports it on `status`, keeps
-/// surveying and answering, and loses nothing already written (the reader skips the torn
-/// line).
+/// bytes and every later one fails. The daemon cuts the torn bytes back, tells the survey's
+/// client it is not journaled, reports it on `status`, refuses further surveys while the record
+/// waits, keeps answering, loses nothing already written, and at its stop logs the record it
+/// could not write.
 #[test]
 fn a_failing_journal_is_reported_on_status_and_the_daemon_carries_on() {
     use std::os::unix::process::CommandExt;
@@ -67,24 +69,35 @@ fn a_failing_journal_is_reported_on_status_and_the_daemon_carries_on() {
         let _ = std::io::copy(&mut stderr, &mut file);
     });
     daemon.adopt(child);
-    let (_, second) = daemon.survey_wait("disk full");
-    assert_eq!(second["status"], "accepted", "the survey itself is fine: {second}");
+    // The survey runs; its record is torn at the limit, cut back, kept: not accepted.
+    let request = |wait| {
+        Request::Survey(SurveyRequest {
+            wait,
+            label: Some("disk full".into()),
+            ..Default::default()
+        })
+    };
+    let second = daemon.ask(request(true));
+    assert_eq!(second.error_code(), Some(ErrorCode::NotJournaled), "{second:?}");
+    assert!(
+        matches!(&second, Reply::Error { error, .. } if error.contains("not journaled")),
+        "{second:?}"
+    );
     let status = daemon.status();
     assert!(!status.journal.ok, "{:?}", status.journal);
-    assert_eq!(status.journal.write_errors, 1);
+    assert!(status.journal.write_errors >= 1);
+    assert!(status.journal.pending_records >= 1, "{:?}", status.journal);
     assert!(status.journal.last_error.is_some());
     // The log goes through a pipe and the copying thread: wait for it rather than race.
     wait_for("the journal failure in the log", || {
         daemon.log_text().contains("journal write failed").then_some(())
     });
-    // Still surveying and answering.
-    let (_, third) = daemon.survey_wait("still full");
-    assert_eq!(third["status"], "accepted");
-    assert_eq!(daemon.status().journal.write_errors, 2);
+    // Still answering; no survey is taken while a record waits for the journal.
+    let third = daemon.ask(request(false));
+    assert_eq!(third.error_code(), Some(ErrorCode::JournalWrite), "{third:?}");
     assert!(daemon.alive());
     let now = std::fs::read(&daemon.journal).unwrap();
-    assert!(now.starts_with(&written), "nothing written is lost");
-    assert!(now.len() <= written.len() + 10, "at most the torn 10 bytes were added");
+    assert_eq!(now, written, "nothing written is lost, the torn 10 bytes were cut back");
     // (The first survey may have taken more than one attempt: all of them are kept.)
     let before: Vec<Value> = String::from_utf8(written)
         .unwrap()
@@ -97,6 +110,8 @@ fn a_failing_journal_is_reported_on_status_and_the_daemon_carries_on() {
     assert_eq!(daemon.wait_exit(), Some(0));
     assert!(!daemon.socket.exists(), "no stale control socket");
     copier.join().unwrap();
+    // The record the journal never took is in the log, whole.
+    assert!(daemon.log_text().contains("record never journaled"), "{}", daemon.log_text());
 }
 
 /// A journal path that is not a regular file (a FIFO, which blocks an open for ever; a device

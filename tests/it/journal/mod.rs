@@ -3,3 +3,5 @@
 
 mod daemon;
 mod format;
+mod full_disk;
+mod ids;
