@@ -146,6 +146,11 @@ impl<W> Core<W> {
         self.queue.ids_wanted()
     }
 
+    /// The highest survey counter handed out.
+    pub(super) fn last_serial(&self) -> u64 {
+        self.queue.last_serial()
+    }
+
     /// Survey counters up to `through` are durably reserved.
     pub(super) fn ids_reserved(&mut self, through: u64) {
         self.queue.ids_reserved(through);

@@ -106,6 +106,11 @@ impl<W> JobQueue<W> {
         (self.reserved < self.serial + IDS_LOW_WATER).then_some(self.serial + IDS_RESERVED_AHEAD)
     }
 
+    /// The highest counter handed out.
+    pub(super) fn last_serial(&self) -> u64 {
+        self.serial
+    }
+
     /// Counters up to `through` are durably reserved.
     pub(super) fn ids_reserved(&mut self, through: u64) {
         self.reserved = self.reserved.max(through);

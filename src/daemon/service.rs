@@ -686,6 +686,9 @@ impl Service {
         self.core.handle(self.now(), core::Event::Shutdown);
         self.carry_out().await;
         let lost = self.sink.give_up_pending();
+        // A clean stop hands no id out any more: the counters reserved beyond the last one
+        // given go back, so only a crash leaves a gap in the ids.
+        self.sink.release_ids(self.core.last_serial());
         info!("northfinder daemon stopped");
         lost
     }

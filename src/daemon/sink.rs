@@ -287,6 +287,14 @@ impl JournalSink {
         self.last_serial
     }
 
+    /// At a clean stop: the reservation shrinks to `last`, the highest counter handed out (best
+    /// effort: a failure leaves the larger reservation, a gap in the ids, nothing worse).
+    pub(super) fn release_ids(&mut self, last: u64) {
+        if let Err(err) = ids::reserve(&self.path, last.max(self.last_serial)) {
+            debug!("{err}: the unused survey ids stay reserved");
+        }
+    }
+
     /// Reserves survey counters up to `through` for this journal, durably (`journal::ids`),
     /// before any of them is handed out. A failure is logged; it is not tried again for a
     /// second (the loop asks on every wake).
