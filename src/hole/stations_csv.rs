@@ -481,7 +481,17 @@ mod tests {
 
         /// Written stations read back exactly (Rust's shortest round-trip float format).
         #[test]
-        fn round_trips(values in proptest::collection::vec((0.0f64..5000.0, 0.0f64..180.0, 0.0f64..360.0, 0.0f64..5.0), 1..50)) {
+        // Depths on a 1 cm grid, each once: stations closer than the 1 mm depth resolution
+        // are refused, and 50 depths drawn freely in 5 km came that close in about one run in ten.
+        fn round_trips(
+            depth_cm in proptest::collection::btree_set(0u32..500_000, 1..50),
+            angles in proptest::collection::vec((0.0f64..180.0, 0.0f64..360.0, 0.0f64..5.0), 50),
+        ) {
+            let values: Vec<(f64, f64, f64, f64)> = depth_cm
+                .iter()
+                .zip(&angles)
+                .map(|(&cm, &(i, a, s))| (f64::from(cm) / 100.0, i, a, s))
+                .collect();
             let mut text = String::from("md_m,inclination_deg,azimuth_deg,sigma_azimuth_deg\n");
             for (md, i, a, s) in &values {
                 text.push_str(&format!("{md},{i},{a},{s}\n"));
