@@ -9,7 +9,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use northfinder::hole::export::{self, ExportOptions, Format, Rendered};
 use northfinder::hole::stations_csv::parse_stations;
 use northfinder::hole::{
-    BiasEstimate, Hole, QcThresholds, Run, RunDirection, Station, StationQcInputs, survey_hole,
+    BiasEstimate, CalibrationExpectation, Hole, QcThresholds, Run, RunDirection, Station,
+    StationQcInputs, survey_hole,
 };
 
 /// A hole with an in-run of `n_in` and an out-run of `n_out` stations at 0.5 m spacing,
@@ -22,6 +23,7 @@ fn runs(n_in: usize, n_out: usize) -> Vec<Run> {
             inclination_deg: (md / 100.0).min(60.0) + wobble,
             azimuth_deg: (md > 0.0).then(|| (30.0 + md / 50.0 + wobble).rem_euclid(360.0)),
             covariance_deg2: [[0.05f64.powi(2), 0.0], [0.0, 0.8f64.powi(2)]],
+            systematic_deg: vec![[0.01, 0.1], [0.02, -0.1]],
             toolface_deg: Some((k as f64 * 7.0) % 360.0),
             repeat: false,
             survey_id: Some(format!("s-{k}")),
@@ -70,16 +72,19 @@ fn hole() -> Hole {
 }
 
 fn thresholds() -> QcThresholds {
+    // The certificate in its units: °/h and µg.
+    let (dph, ug) = (northfinder::units::DEG_PER_HOUR_RAD_S, northfinder::units::MICRO_G_M_S2);
     let mut t = QcThresholds::default();
-    t.calibration.temperature_range_c = Some((-10.0, 85.0));
-    t.calibration.biases = Some(BiasEstimate {
-        gyro_rad_s: 1e-6,
-        sigma_gyro_rad_s: 5e-7,
-        sigma_accel_x_m_s2: 1e-4,
-        sigma_accel_y_m_s2: 1e-4,
-        accel_x_m_s2: 1e-3,
-        accel_y_m_s2: -1e-3,
-    });
+    t.calibration = CalibrationExpectation {
+        temperature_min_c: Some(-10.0),
+        temperature_max_c: Some(85.0),
+        gyro_bias_dph: Some(1e-6 / dph),
+        gyro_bias_sigma_dph: Some(5e-7 / dph),
+        accel_x_bias_ug: Some(1e-3 / ug),
+        accel_x_bias_sigma_ug: Some(1e-4 / ug),
+        accel_y_bias_ug: Some(-1e-3 / ug),
+        accel_y_bias_sigma_ug: Some(1e-4 / ug),
+    };
     t
 }
 

@@ -341,6 +341,7 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
         ("station_spacing", qc.station_spacing_m, "_m"),
         ("dls", qc.dls_deg_per_30m, "_deg_per_30m"),
         ("compare", qc.compare_sigma, "_sigma"),
+        ("offset", qc.offset_sigma, "_sigma"),
     ];
     for (name, Limits { warn, fail }, unit) in pairs {
         let warn_key = format!("qc.{name}_warn{unit}");
@@ -375,6 +376,83 @@ pub(crate) fn check(config: &Config) -> Vec<Issue> {
         ),
         ("qc.near_vertical_below_deg", qc.steep_below_deg, Within(0.0, 90.0, "°", "")),
     ]);
+    if c.finite("qc.dls_noise_false_alarm", qc.dls_noise_false_alarm) {
+        c.require(
+            "qc.dls_noise_false_alarm",
+            qc.dls_noise_false_alarm > 0.0 && qc.dls_noise_false_alarm < 1.0,
+            &format!("{} is not a probability in (0, 1)", number(qc.dls_noise_false_alarm)),
+        );
+    }
+    for (key, value) in [
+        ("qc.depth_sigma_m", qc.depth_sigma_m),
+        ("qc.depth_scale_sigma_ppm", qc.depth_scale_sigma_ppm),
+    ] {
+        if c.finite(key, value) {
+            c.require(key, value >= 0.0, &format!("{} is negative", number(value)));
+        }
+    }
+    let cal = &qc.calibration;
+    match (cal.temperature_min_c, cal.temperature_max_c) {
+        (Some(min), Some(max)) => {
+            if c.finite("qc.calibrated_temperature_min_c", min)
+                && c.finite("qc.calibrated_temperature_max_c", max)
+            {
+                c.require(
+                    "qc.calibrated_temperature_max_c",
+                    max > min,
+                    &format!(
+                        "{} °C is not above qc.calibrated_temperature_min_c = {} °C",
+                        number(max),
+                        number(min)
+                    ),
+                );
+            }
+        }
+        (None, None) => {}
+        (Some(_), None) => c.fail(
+            "qc.calibrated_temperature_min_c",
+            "give qc.calibrated_temperature_max_c too (the range needs both bounds)",
+        ),
+        (None, Some(_)) => c.fail(
+            "qc.calibrated_temperature_max_c",
+            "give qc.calibrated_temperature_min_c too (the range needs both bounds)",
+        ),
+    }
+    for (value_key, value, sigma_key, sigma) in [
+        (
+            "qc.expected_gyro_bias_dph",
+            cal.gyro_bias_dph,
+            "qc.expected_gyro_bias_sigma_dph",
+            cal.gyro_bias_sigma_dph,
+        ),
+        (
+            "qc.expected_accel_x_bias_ug",
+            cal.accel_x_bias_ug,
+            "qc.expected_accel_x_bias_sigma_ug",
+            cal.accel_x_bias_sigma_ug,
+        ),
+        (
+            "qc.expected_accel_y_bias_ug",
+            cal.accel_y_bias_ug,
+            "qc.expected_accel_y_bias_sigma_ug",
+            cal.accel_y_bias_sigma_ug,
+        ),
+    ] {
+        match (value, sigma) {
+            (Some(v), Some(s)) => {
+                c.finite(value_key, v);
+                if c.finite(sigma_key, s) {
+                    c.require(sigma_key, s >= 0.0, &format!("{} is negative", number(s)));
+                }
+            }
+            (None, None) => {}
+            (Some(_), None) => c.fail(
+                value_key,
+                &format!("give {sigma_key} too (a bias is checked against its sigma)"),
+            ),
+            (None, Some(_)) => c.fail(sigma_key, &format!("give {value_key} too")),
+        }
+    }
 
     checks.issues
 }

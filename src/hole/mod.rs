@@ -9,6 +9,7 @@ pub(crate) mod hole_file;
 pub(crate) mod interpolate;
 pub(crate) mod model;
 pub(crate) mod qc;
+
 pub mod stations_csv;
 pub(crate) mod survey;
 pub(crate) mod trajectory;
@@ -20,7 +21,7 @@ pub use model::{
     BiasEstimate, Collar, GridPoint, Hole, Position, Run, RunDirection, Site, Station,
     StationQcInputs, TieOn,
 };
-pub use qc::{QcResult, QcThresholds};
+pub use qc::{CalibrationExpectation, QcResult, QcThresholds, Verdict};
 pub(crate) use survey::SurveyError;
 pub use survey::{HoleSurvey, SurveyStation, survey_hole};
 pub use trajectory::minimum_curvature;

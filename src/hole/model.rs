@@ -206,8 +206,14 @@ pub struct Station {
     /// Hole azimuth, degrees clockwise from true North; `None` where it is undefined (a
     /// vertical station): the trajectory then carries the nearest defined azimuth.
     pub azimuth_deg: Option<f64>,
-    /// Covariance of (hole inclination, hole azimuth), deg², rows [inclination, azimuth].
+    /// Covariance of (hole inclination, hole azimuth), deg², rows [inclination, azimuth]: the
+    /// whole error budget, random and systematic.
     pub covariance_deg2: [[f64; 2]; 2],
+    /// The systematic part of that budget: the 1-sigma effect of each calibration term on
+    /// (inclination, azimuth), degrees, term k the same error at every station surveyed with
+    /// that calibration (so it cancels where two stations see it alike). Its outer products
+    /// sum to the systematic covariance; the rest of `covariance_deg2` is random.
+    pub systematic_deg: Vec<[f64; 2]>,
     /// Hole toolface (clockwise looking down-hole from the high side), degrees, if known.
     pub toolface_deg: Option<f64>,
     /// Taken on purpose at the depth of an earlier station of the run (a repeat station):
@@ -230,6 +236,35 @@ impl Station {
     /// 1-sigma of the hole azimuth, degrees.
     pub fn sigma_azimuth_deg(&self) -> f64 {
         self.covariance_deg2[1][1].max(0.0).sqrt()
+    }
+
+    /// The systematic covariance of (inclination, azimuth), deg².
+    pub(crate) fn systematic_covariance_deg2(&self) -> [[f64; 2]; 2] {
+        let mut c = [[0.0; 2]; 2];
+        for s in &self.systematic_deg {
+            for r in 0..2 {
+                for k in 0..2 {
+                    c[r][k] += s[r] * s[k];
+                }
+            }
+        }
+        c
+    }
+
+    /// The random covariance: the whole less the systematic part (variances kept ≥ 0, the
+    /// correlation within what they allow).
+    pub(crate) fn random_covariance_deg2(&self) -> [[f64; 2]; 2] {
+        let sys = self.systematic_covariance_deg2();
+        let v = [0, 1].map(|k| (self.covariance_deg2[k][k] - sys[k][k]).max(0.0));
+        let bound = (v[0] * v[1]).sqrt();
+        let c = (self.covariance_deg2[0][1] - sys[0][1]).clamp(-bound, bound);
+        [[v[0], c], [c, v[1]]]
+    }
+
+    /// 1-sigma (random, systematic) of the inclination and of the azimuth, degrees.
+    pub(crate) fn sigma_parts_deg(&self) -> [[f64; 2]; 2] {
+        let (r, s) = (self.random_covariance_deg2(), self.systematic_covariance_deg2());
+        [0, 1].map(|k| [r[k][k].sqrt(), s[k][k].max(0.0).sqrt()])
     }
 }
 

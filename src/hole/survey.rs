@@ -2,10 +2,10 @@
 //! QC, the in-run/out-run comparisons, and which run is the definitive one. What every
 //! export is written from.
 
-use super::angles::{ned_direction, wrap_360};
+use super::angles::{ned_direction, wrap_180, wrap_360};
 use super::interpolate::{Node, at_depth};
 use super::model::{GridPoint, Hole, Position, Run, RunDirection, Station, TieOn};
-use super::qc::{self, QcCheck, QcThresholds, Survey};
+use super::qc::{self, Direction, QcCheck, QcThresholds, Survey};
 use super::trajectory::{
     MIN_DEPTH_STEP_M, TrajectoryError, TrajectoryStation, interval, minimum_curvature,
 };
@@ -74,6 +74,8 @@ pub struct RunSurvey {
     /// Whether the tie-on was assumed (none given: at the collar, toward the shallowest
     /// station) rather than given by the hole's definition.
     pub(crate) tie_on_assumed: bool,
+    /// The run-wide systematic covariance (the same error at every station of the run), deg².
+    pub(crate) systematic_covariance_deg2: Option<[[f64; 2]; 2]>,
     /// The stations by depth.
     pub stations: Vec<SurveyStation>,
 }
@@ -91,12 +93,19 @@ pub struct HoleSurvey {
     pub(crate) vertical_section_azimuth_deg: f64,
     /// Hole-level checks (in-run against out-run, the worst of each comparison).
     pub qc: Vec<QcCheck>,
+    /// The worst of every check, station and hole level, with the checks that decided it.
+    verdict: qc::Verdict,
 }
 
 impl HoleSurvey {
     /// The definitive run.
     pub fn definitive_run(&self) -> &RunSurvey {
         &self.runs[self.definitive]
+    }
+
+    /// The hole's one verdict over every check of every station and the hole-level ones.
+    pub fn verdict(&self) -> &qc::Verdict {
+        &self.verdict
     }
 
     /// Every station of every run, run by run.
@@ -189,7 +198,7 @@ fn off_path_row(
     let upper = path.partition_point(|r| r.md_m <= md).max(1) - 1;
     let a = &path[upper];
     let direction = at_depth(nodes, md).map_or((a.inclination_deg, a.azimuth_deg), |s| {
-        (s.inclination_deg, s.azimuth_deg.unwrap_or(a.azimuth_deg))
+        (s.survey.inclination_deg, s.survey.azimuth_deg.unwrap_or(a.azimuth_deg))
     });
     let rad = |(i, z): (f64, f64)| (i.to_radians(), z.to_radians());
     let ((ia, za), (ip, zp)) = (rad((a.inclination_deg, a.azimuth_deg)), rad(direction));
@@ -294,12 +303,20 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
             inclination_deg: r.inclination_deg,
             azimuth_deg: r.azimuth_deg,
             azimuth_defined: true,
-            covariance_deg2: c,
+            random_deg2: c,
+            systematic_deg: Vec::new(),
         })
         .collect();
     // The tie-on is exact (as in the propagation): a repeat above the first path station.
     let exact = exact();
 
+    // The tie-on is exact: no noise of its own in the first interval's dogleg.
+    let mut previous = Direction {
+        inclination_deg: trajectory.tie_on.inclination_deg,
+        azimuth_deg: trajectory.tie_on.azimuth_deg,
+        random_deg2: [[0.0; 2]; 2],
+        systematic_deg: &[],
+    };
     let mut previous_md = tie_on.md_m;
     let mut stations = Vec::with_capacity(sorted.len());
     let mut k = 0; // the next path row
@@ -319,8 +336,19 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
             (row, if upper == 0 { exact } else { path_uncertainty[upper - 1] })
         };
         let mut qc = std::mem::take(&mut checks[sequence]);
-        qc.extend(qc::dls_check(row.dls_deg_per_30m, row.md_m - previous_md, t));
-        previous_md = row.md_m;
+        // The dogleg along the path (a repeat checks its station and does not bend the hole).
+        if on_path[p] {
+            let station = &sorted[p];
+            let here = Direction {
+                inclination_deg: row.inclination_deg,
+                azimuth_deg: row.azimuth_deg,
+                random_deg2: station.random_covariance_deg2(),
+                systematic_deg: &station.systematic_deg,
+            };
+            qc.extend(qc::dogleg_check(&previous, &here, row.md_m - previous_md, t));
+            previous = here;
+            previous_md = row.md_m;
+        }
         stations.push(SurveyStation {
             station: run.stations[sequence].clone(),
             sequence,
@@ -336,6 +364,7 @@ fn survey_run(hole: &Hole, run: &Run, t: &QcThresholds) -> Result<RunSurvey, Sur
         tie_on,
         tie_on_row: trajectory.tie_on,
         tie_on_assumed,
+        systematic_covariance_deg2: run.systematic_covariance_deg2,
         stations,
     })
 }
@@ -348,20 +377,97 @@ fn nodes(run: &RunSurvey) -> Vec<Node> {
             inclination_deg: s.trajectory.inclination_deg,
             azimuth_deg: s.trajectory.azimuth_deg,
             azimuth_defined: s.trajectory.azimuth_defined,
-            covariance_deg2: s.station.covariance_deg2,
+            random_deg2: s.station.random_covariance_deg2(),
+            systematic_deg: s.station.systematic_deg.clone(),
         })
         .collect()
 }
 
+/// The run-wide variances of (inclination, azimuth), deg².
+fn run_wide_deg2(run: &RunSurvey) -> [f64; 2] {
+    run.systematic_covariance_deg2.map_or([0.0; 2], |c| [c[0][0], c[1][1]])
+}
+
+/// One out-run station compared with the in-run, as the offset scan needs it.
+struct Difference {
+    /// In-run minus out-run, (inclination, azimuth), degrees (`None`: no azimuth to compare).
+    value_deg: [Option<f64>; 2],
+    /// The in-run nodes whose random errors the interpolated value carries, and weights.
+    weights: Vec<(usize, f64)>,
+    /// The out-run station's random variances, deg².
+    out_random_deg2: [f64; 2],
+    /// The shared terms that do not cancel, degrees.
+    systematic_deg: Vec<[f64; 2]>,
+    /// 1-sigma of what is taken as fully correlated from station to station (the arc's error,
+    /// both runs' depth errors and run-wide terms), degrees.
+    correlated_deg: [f64; 2],
+}
+
+/// Fewest stations an offset is averaged over (one station is the station comparison's).
+const MIN_OFFSET_STATIONS: usize = 3;
+
+/// The largest |mean difference| over its sigma among the runs of consecutive compared
+/// stations that start at the shallowest or end at the deepest (an offset of the whole
+/// out-run, or of the in-run from a depth on), for angle k.
+///
+/// The sigma of a run's sum is exact for the random parts (each in-run node's error enters
+/// with the sum of its weights) and the shared terms (summed term by term before squaring);
+/// the rest is added as if fully correlated (its sigmas summed), which overstates it.
+fn max_offset_sigma(rows: &[&Difference], k: usize, node_random_deg2: &[[f64; 2]]) -> Option<f64> {
+    let terms = rows.iter().map(|r| r.systematic_deg.len()).max().unwrap_or(0);
+    let mut best: Option<f64> = None;
+    let orders: [Box<dyn Iterator<Item = &&Difference>>; 2] =
+        [Box::new(rows.iter()), Box::new(rows.iter().rev())];
+    for order in orders {
+        let mut coefficient = vec![0.0; node_random_deg2.len()];
+        let (mut node_var, mut out_var, mut correlated, mut sum) = (0.0, 0.0, 0.0, 0.0);
+        let mut systematic = vec![0.0; terms];
+        for (n, row) in order.enumerate() {
+            let Some(value) = row.value_deg[k] else { continue };
+            sum += value;
+            for &(node, w) in &row.weights {
+                let c = coefficient[node];
+                node_var += node_random_deg2[node][k] * ((c + w) * (c + w) - c * c);
+                coefficient[node] = c + w;
+            }
+            out_var += row.out_random_deg2[k];
+            for (j, d) in row.systematic_deg.iter().enumerate() {
+                systematic[j] += d[k];
+            }
+            correlated += row.correlated_deg[k];
+            let var = node_var
+                + out_var
+                + systematic.iter().map(|x| x * x).sum::<f64>()
+                + correlated * correlated;
+            if n + 1 >= MIN_OFFSET_STATIONS && var > 0.0 {
+                let z = sum.abs() / var.sqrt();
+                best = Some(best.map_or(z, |b: f64| b.max(z)));
+            }
+        }
+    }
+    best
+}
+
 /// Compares every out-run station inside an in-run's depth range with the in-run
 /// interpolated there; the checks go on the out-run's stations, the worst of each kind into
-/// the returned hole-level list (named `<check>_max:<in-run>/<out-run>`).
+/// the returned hole-level list (named `<check>_max:<in-run>/<out-run>`), with the largest
+/// offset of the out-run from the in-run (`in_out_*_offset_sigma:<in-run>/<out-run>`).
 fn compare_in_out(in_run: &RunSurvey, out_run: &mut RunSurvey, t: &QcThresholds) -> Vec<QcCheck> {
     let reference = nodes(in_run);
+    let (in_wide, out_wide) = (run_wide_deg2(in_run), run_wide_deg2(out_run));
     let mut worst: Vec<QcCheck> = Vec::new();
+    let mut differences = Vec::new();
     for s in &mut out_run.stations {
         let Some(interpolated) = at_depth(&reference, s.station.md_m) else { continue };
-        let checks = qc::compare("in_out", &interpolated, &Survey::from(&s.station), t);
+        let mut a = interpolated.survey;
+        // Each run's depth error moves where its angles were taken: along the hole's rate.
+        let depth_var = 2.0 * t.depth_sigma_at_m(s.station.md_m).powi(2);
+        let mut b = Survey::from(&s.station);
+        for k in 0..2 {
+            a.extra_deg2[k] += interpolated.rate_deg_per_m[k].powi(2) * depth_var + in_wide[k];
+            b.extra_deg2[k] += out_wide[k];
+        }
+        let checks = qc::compare("in_out", &a, &b, t);
         for c in &checks {
             let name = format!("{}_max:{}/{}", c.name, in_run.id, out_run.id);
             // The worst verdict, and of equal verdicts the largest value.
@@ -372,6 +478,27 @@ fn compare_in_out(in_run: &RunSurvey, out_run: &mut RunSurvey, t: &QcThresholds)
             }
         }
         s.qc.extend(checks);
+        let azimuth = match (a.azimuth_deg, b.azimuth_deg) {
+            (Some(x), Some(y)) => Some(wrap_180(x - y)),
+            _ => None,
+        };
+        differences.push(Difference {
+            value_deg: [Some(a.inclination_deg - b.inclination_deg), azimuth],
+            weights: interpolated.weights,
+            out_random_deg2: [b.random_deg2[0][0], b.random_deg2[1][1]],
+            systematic_deg: qc::systematic_difference(&a.systematic_deg, &b.systematic_deg),
+            correlated_deg: [0, 1].map(|k| (a.extra_deg2[k] + b.extra_deg2[k]).sqrt()),
+        });
+    }
+    // The scan runs in depth order; the out-run's stations are sorted by depth already.
+    let rows: Vec<&Difference> = differences.iter().collect();
+    let node_random: Vec<[f64; 2]> =
+        reference.iter().map(|n| [n.random_deg2[0][0], n.random_deg2[1][1]]).collect();
+    for (k, angle) in ["inclination", "azimuth"].into_iter().enumerate() {
+        if let Some(z) = max_offset_sigma(&rows, k, &node_random) {
+            let name = format!("in_out_{angle}_offset_sigma:{}/{}", in_run.id, out_run.id);
+            worst.push(t.offset_sigma.judge(name, z));
+        }
     }
     worst
 }
@@ -420,12 +547,16 @@ pub fn survey_hole(hole: &Hole, runs: &[Run], t: &QcThresholds) -> Result<HoleSu
             }
         }
     }
+    let verdict = qc::Verdict::of(
+        surveyed.iter().flat_map(|r| r.stations.iter().flat_map(|s| s.qc.iter())).chain(&hole_qc),
+    );
     Ok(HoleSurvey {
         hole: hole.clone(),
         runs: surveyed,
         definitive,
         vertical_section_azimuth_deg,
         qc: hole_qc,
+        verdict,
     })
 }
 
@@ -547,6 +678,68 @@ mod tests {
         .sqrt();
         assert!((step - 0.02).abs() < 1e-9, "{step}");
         assert_eq!(near.dls_deg_per_30m, 0.0);
+    }
+
+    fn run(id: &str, direction: RunDirection, stations: Vec<Station>) -> Run {
+        Run { id: id.into(), direction, stations, ..Run::default() }
+    }
+
+    fn sigmas(s: Station, si: f64, sa: f64) -> Station {
+        Station { covariance_deg2: [[si * si, 0.0], [0.0, sa * sa]], ..s }
+    }
+
+    /// An honest hole whose build rate changes (I = 10 + 1e-4·s², I'' = 2e-4 °/m², DLS up to
+    /// 2 °/30 m), in-run every 30 m and out-run half-way between, noiseless, with the sigmas
+    /// of the paper's sensors' inclination (0.001°): the arc between in-run stations is off
+    /// the truth by 30²/8·2e-4 = 0.0225° at mid-span, which the interpolation without its
+    /// correction counted as 16σ (every comparison failed, as the 0.052° did); with
+    /// the change of curvature corrected and counted, every check passes.
+    #[test]
+    fn an_honest_curving_hole_passes_in_against_out() {
+        let truth = |s: f64| 10.0 + 1e-4 * s * s;
+        let at = |s: f64| sigmas(station(s, truth(s), 100.0), 0.001, 0.05);
+        let runs = [
+            run("1", RunDirection::In, (1..=11).map(|k| at(30.0 * k as f64)).collect()),
+            run(
+                "2",
+                RunDirection::Out,
+                (1..=10).rev().map(|k| at(30.0 * k as f64 + 15.0)).collect(),
+            ),
+        ];
+        let h = survey_hole(&hole(), &runs, &QcThresholds::default()).unwrap();
+        let v = h.verdict();
+        assert_eq!(v.result, QcResult::Pass, "{v:?} {:?}", h.qc);
+        let worst = h.qc.iter().find(|c| c.name == "in_out_inclination_sigma_max:1/2").unwrap();
+        assert!(worst.value < 1.0, "{worst:?}");
+    }
+
+    /// An out-run whose azimuth reads 1.5° high (3 sigmas of a station, 2.4 of a station's
+    /// difference: no station comparison reaches even a warning) is caught by the offset
+    /// over its ten stations (about 7σ); the same out-run without the bias passes it.
+    #[test]
+    fn an_out_run_azimuth_bias_is_caught_by_its_offset() {
+        let at = |s: f64, bias: f64| sigmas(station(s, 30.0, 100.0 + bias), 0.01, 0.5);
+        let in_run =
+            run("1", RunDirection::In, (1..=11).map(|k| at(30.0 * k as f64, 0.0)).collect());
+        let out = |bias| {
+            run(
+                "2",
+                RunDirection::Out,
+                (1..=10).rev().map(|k| at(30.0 * k as f64 + 15.0, bias)).collect(),
+            )
+        };
+        let t = QcThresholds::default();
+        let offset = |h: &HoleSurvey| {
+            h.qc.iter().find(|c| c.name == "in_out_azimuth_offset_sigma:1/2").unwrap().clone()
+        };
+        let h = survey_hole(&hole(), &[in_run.clone(), out(0.0)], &t).unwrap();
+        assert_eq!(offset(&h).result, QcResult::Pass);
+        let h = survey_hole(&hole(), &[in_run, out(1.5)], &t).unwrap();
+        let worst = h.qc.iter().find(|c| c.name == "in_out_azimuth_sigma_max:1/2").unwrap();
+        assert!(worst.value < 3.0, "{worst:?}");
+        assert_eq!(offset(&h).result, QcResult::Fail, "{:?}", offset(&h));
+        assert_eq!(h.verdict().result, QcResult::Fail);
+        assert_eq!(h.verdict().decided_by, vec!["in_out_azimuth_offset_sigma:1/2".to_string()]);
     }
 
     /// A repeat station is compared with the first survey of its depth; the station list

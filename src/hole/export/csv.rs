@@ -9,7 +9,7 @@ use crate::hole::qc::worst;
 use crate::hole::survey::HoleSurvey;
 
 /// The listing's columns, in order.
-const COLUMNS: [Column; 34] = [
+const COLUMNS: [Column; 40] = [
     ("hole_id", |r| field(&r.survey.hole.id)),
     ("run_id", |r| field(&r.run.id)),
     ("direction", |r| r.run.direction.to_string()),
@@ -51,6 +51,14 @@ const COLUMNS: [Column; 34] = [
     ("ellipse_semi_minor_m", |r| r.st.uncertainty.ellipse.semi_minor_m.to_string()),
     ("ellipse_major_azimuth_deg", |r| r.st.uncertainty.ellipse.major_azimuth_deg.to_string()),
     ("qc", |r| if r.tie_on { String::new() } else { worst(&r.st.qc).as_str().to_string() }),
+    ("board_temperature_c", |r| {
+        if r.tie_on { String::new() } else { optional(r.st.station.qc.board_temperature_c) }
+    }),
+    ("sigma_inclination_random_deg", |r| sigma_part(r, 0, 0)),
+    ("sigma_inclination_systematic_deg", |r| sigma_part(r, 0, 1)),
+    ("sigma_azimuth_random_deg", |r| sigma_part(r, 1, 0)),
+    ("sigma_azimuth_systematic_deg", |r| sigma_part(r, 1, 1)),
+    ("hole_verdict", |r| field(&r.survey.verdict().line())),
 ];
 
 /// The column appended on request.
@@ -64,6 +72,12 @@ pub(crate) fn field(text: &str) -> String {
     } else {
         text.to_string()
     }
+}
+
+/// One of a station's (random, systematic) sigmas of (inclination, azimuth); empty on the
+/// tie-on's row.
+fn sigma_part(r: &Row, angle: usize, part: usize) -> String {
+    if r.tie_on { String::new() } else { r.st.station.sigma_parts_deg()[angle][part].to_string() }
 }
 
 fn optional(v: Option<f64>) -> String {

@@ -8,14 +8,14 @@ use super::decimate::{self, PLOT_BUCKETS, TABLE_ROWS};
 use super::markup::html as escape;
 use super::{Column, ExportOptions, Row, header, plots};
 use crate::hole::angles::dip_deg;
-use crate::hole::qc::{QcResult, worst};
+use crate::hole::qc::{QcResult, label, worst};
 use crate::hole::survey::HoleSurvey;
 
 const STYLE: &str = "body{font-family:sans-serif;margin:1.5em;color:#222}h1{font-size:1.5em}\
 table{border-collapse:collapse;font-size:12px;margin-bottom:1em}td,th{border:1px solid #bbb;padding:2px 5px;text-align:right}\
 th{background:#eee}td.l,th.l{text-align:left}tr.pass td.qc{background:#d7f5d7}tr.warn td{background:#fff3c4}\
 tr.fail td{background:#f8c9c9}.plots{display:flex;flex-wrap:wrap;gap:12px}.plots svg{border:1px solid #ccc}\
-.summary span{margin-right:1.2em}body.flagged-only tr.pass{display:none}";
+.summary span{margin-right:1.2em}p.verdict{padding:4px 8px}p.verdict.pass{background:#d7f5d7}p.verdict.warn{background:#fff3c4}p.verdict.fail{background:#f8c9c9}body.flagged-only tr.pass{display:none}";
 
 /// The error hook comes first so that an error in any later script leaves a marker in the
 /// DOM (the browser test looks for it); the last script marks the page as fully run.
@@ -27,7 +27,7 @@ document.body.classList.toggle('flagged-only',e.target.checked);});\
 document.body.setAttribute('data-report-ready','yes');</script>";
 
 /// The station table's numeric columns, between the run and the QC verdict.
-const STATION_COLUMNS: [Column; 14] = [
+const STATION_COLUMNS: [Column; 15] = [
     ("MD m", |r| format!("{:.2}", r.st.trajectory.md_m)),
     ("incl °", |r| format!("{:.3}", r.st.trajectory.inclination_deg)),
     ("azi °", |r| {
@@ -45,6 +45,9 @@ const STATION_COLUMNS: [Column; 14] = [
     ("σN m", |r| format!("{:.3}", r.st.uncertainty.sigma_north_m)),
     ("σE m", |r| format!("{:.3}", r.st.uncertainty.sigma_east_m)),
     ("σTVD m", |r| format!("{:.3}", r.st.uncertainty.sigma_tvd_m)),
+    ("board °C", |r| {
+        r.st.station.qc.board_temperature_c.map_or("—".into(), |t| format!("{t:.1}"))
+    }),
 ];
 
 fn row(out: &mut String, name: &str, value: &str) {
@@ -130,16 +133,34 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
         count(QcResult::Warn),
         count(QcResult::Fail)
     );
+    let verdict = s.verdict();
+    let _ = writeln!(
+        out,
+        "<p class=\"verdict {0}\" id=\"hole-verdict\"><b>Hole QC verdict: {1}</b>{2}</p>",
+        verdict.result.as_str(),
+        verdict.result.as_str().to_uppercase(),
+        if verdict.decided_by.is_empty() {
+            " (every check passed)".to_string()
+        } else {
+            let names: Vec<String> = verdict
+                .decided_by
+                .iter()
+                .map(|n| format!("{} (<code>{}</code>)", escape(&label(n)), escape(n)))
+                .collect();
+            format!(", decided by: {}", names.join("; "))
+        }
+    );
     if !s.qc.is_empty() {
-        out.push_str("<h2>Hole QC</h2>\n<table><tr><th class=\"l\">check</th><th>value</th><th>threshold</th><th>result</th></tr>\n");
+        out.push_str("<h2>Hole QC</h2>\n<table><tr><th class=\"l\">check</th><th class=\"l\">what it checks</th><th>value</th><th>threshold</th><th>result</th></tr>\n");
         for c in &s.qc {
             let _ = writeln!(
                 out,
-                "<tr class=\"{0}\"><td class=\"l\">{1}</td><td>{2:.3}</td><td>{3:.3}</td><td class=\"qc\">{0}</td></tr>",
+                "<tr class=\"{0}\"><td class=\"l\">{1}</td><td class=\"l\">{4}</td><td>{2:.3}</td><td>{3:.3}</td><td class=\"qc\">{0}</td></tr>",
                 c.result.as_str(),
                 escape(&c.name),
                 c.value,
-                c.threshold
+                c.threshold,
+                escape(&label(&c.name))
             );
         }
         out.push_str("</table>\n");
@@ -184,8 +205,9 @@ pub fn html(s: &HoleSurvey, options: &ExportOptions) -> String {
             .filter(|c| c.result != QcResult::Pass)
             .map(|c| {
                 format!(
-                    "{} {:.3} (threshold {:.3}): {}",
+                    "<span title=\"{}\">{} {:.3} (threshold {:.3}): {}</span>",
                     escape(&c.name),
+                    escape(&label(&c.name)),
                     c.value,
                     c.threshold,
                     c.result.as_str()
@@ -260,7 +282,8 @@ mod tests {
         assert_eq!(page.matches("<svg").count(), 5);
         assert!(
             page.contains("<tr class=\"fail\">")
-                && page.contains("s_chi2 40.000 (threshold 21.670): fail")
+                && page.contains("title=\"s_chi2\">survey fit")
+                && page.contains("40.000 (threshold 21.670): fail")
         );
         assert!(page.contains("&lt;b&gt;&amp;") && !page.contains("<b>&"));
         assert!(page.contains("r&quot;1"));

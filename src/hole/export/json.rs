@@ -6,7 +6,7 @@ use serde::Serialize;
 
 use super::ExportOptions;
 use crate::hole::model::{Collar, GridPoint, RunDirection, Site, TieOn};
-use crate::hole::qc::QcCheck;
+use crate::hole::qc::{QcCheck, Verdict};
 use crate::hole::survey::HoleSurvey;
 use crate::hole::uncertainty::HorizontalEllipse;
 
@@ -25,6 +25,7 @@ struct Document<'a> {
     tie_on_note: String,
     stations: Vec<JsonStation<'a>>,
     qc: &'a [QcCheck],
+    verdict: &'a Verdict,
 }
 
 #[derive(Serialize)]
@@ -56,7 +57,12 @@ struct JsonStation<'a> {
     dls_deg_per_100ft: Option<f64>,
     sigma_inclination_deg: f64,
     sigma_azimuth_deg: f64,
+    sigma_inclination_random_deg: f64,
+    sigma_inclination_systematic_deg: f64,
+    sigma_azimuth_random_deg: f64,
+    sigma_azimuth_systematic_deg: f64,
     hole_angle_covariance_deg2: [[f64; 2]; 2],
+    board_temperature_c: Option<f64>,
     sigma_north_m: f64,
     sigma_east_m: f64,
     sigma_tvd_m: f64,
@@ -71,6 +77,7 @@ pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
         .map(|(run, st)| {
             let r = &st.trajectory;
             let u = &st.uncertainty;
+            let parts = st.station.sigma_parts_deg();
             JsonStation {
                 run_id: &run.id,
                 direction: run.direction,
@@ -96,7 +103,12 @@ pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
                 dls_deg_per_100ft: options.dls_per_100ft.then(|| r.dls_deg_per_100ft()),
                 sigma_inclination_deg: st.station.sigma_inclination_deg(),
                 sigma_azimuth_deg: st.station.sigma_azimuth_deg(),
+                sigma_inclination_random_deg: parts[0][0],
+                sigma_inclination_systematic_deg: parts[0][1],
+                sigma_azimuth_random_deg: parts[1][0],
+                sigma_azimuth_systematic_deg: parts[1][1],
                 hole_angle_covariance_deg2: st.station.covariance_deg2,
+                board_temperature_c: st.station.qc.board_temperature_c,
                 sigma_north_m: u.sigma_north_m,
                 sigma_east_m: u.sigma_east_m,
                 sigma_tvd_m: u.sigma_tvd_m,
@@ -118,6 +130,7 @@ pub fn json(s: &HoleSurvey, options: &ExportOptions) -> String {
         tie_on_note: s.tie_on_statement(),
         stations,
         qc: &s.qc,
+        verdict: s.verdict(),
     };
     // Serialising plain numbers and strings cannot fail.
     serde_json::to_string(&doc).unwrap_or_default()

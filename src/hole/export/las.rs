@@ -146,6 +146,11 @@ pub fn las(s: &HoleSurvey, options: &ExportOptions) -> String {
             let _ = writeln!(out, " {mnemonic}.       {} : {description}", clean(v));
         }
     }
+    let _ = writeln!(
+        out,
+        " HQC .       {} : HOLE QC VERDICT (WORST CHECK OF EVERY RUN)",
+        clean(&s.verdict().line())
+    );
     out.push_str("~OTHER\n");
     out.push_str(
         " Hole angles: inclination and azimuth of the down-hole direction. Minimum curvature.\n",

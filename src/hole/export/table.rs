@@ -4,7 +4,7 @@ use std::fmt::Write;
 
 use super::{Column, ExportOptions, Row, header};
 use crate::hole::angles::dip_deg;
-use crate::hole::qc::{QcResult, worst};
+use crate::hole::qc::{QcResult, label, worst};
 use crate::hole::survey::HoleSurvey;
 
 /// The table's columns, each right-aligned in its width, before the QC verdict.
@@ -94,12 +94,18 @@ pub fn table(s: &HoleSurvey, options: &ExportOptions) -> String {
     for c in &s.qc {
         let _ = writeln!(
             out,
-            "hole qc {}: {:.3} (threshold {:.3}) {}",
+            "hole qc {}: {:.3} (threshold {:.3}) {} — {}",
             c.name,
             c.value,
             c.threshold,
-            c.result.as_str()
+            c.result.as_str(),
+            label(&c.name)
         );
+    }
+    let verdict = s.verdict();
+    let _ = writeln!(out, "hole verdict: {}", verdict.result.as_str().to_uppercase());
+    for name in &verdict.decided_by {
+        let _ = writeln!(out, "  decided by {name}: {}", label(name));
     }
     out
 }

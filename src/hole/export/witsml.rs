@@ -116,6 +116,7 @@ pub fn witsml(s: &HoleSurvey, options: &ExportOptions) -> String {
             c.easting_m, c.northing_m, c.elevation_m
         );
     }
+    let _ = write!(comments, "; hole QC verdict: {}", s.verdict().line());
     let _ = writeln!(out, "      <comments>{}</comments>", xml(&comments));
     out.push_str("    </commonData>\n");
     out.push_str("  </trajectory>\n</trajectorys>\n");
