@@ -9,6 +9,7 @@ pub(crate) mod hole_file;
 pub(crate) mod interpolate;
 pub(crate) mod model;
 pub(crate) mod qc;
+pub mod qc_rates;
 
 pub mod stations_csv;
 pub(crate) mod survey;
