@@ -244,7 +244,7 @@ fn runs_are_journaled_refuse_bad_stations_and_survive_a_restart() {
             .unwrap()
             .iter()
             .flat_map(|s| s["qc"].as_array().unwrap().clone())
-            .filter(|c| c["name"] == "dls_deg_per_30m" && c["result"] != "fail")
+            .filter(|c| c["name"] == "dls_beyond_noise_deg_per_30m" && c["result"] != "fail")
             .map(|c| c["threshold"].as_f64().unwrap())
             .collect()
     };

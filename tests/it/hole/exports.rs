@@ -270,6 +270,12 @@ fn hole_command_formats() {
     for key in STATION_KEYS {
         assert!(stations.iter().all(|s| s[key].is_f64()), "{key}");
     }
+    // The sigmas split into random and systematic; one verdict for the hole.
+    for key in ["sigma_inclination_random_deg", "sigma_azimuth_systematic_deg"] {
+        assert!(stations.iter().all(|s| s[key].is_f64()), "{key}");
+    }
+    assert!(["pass", "warn", "fail"].contains(&json["verdict"]["result"].as_str().unwrap()));
+    assert!(json["verdict"]["decided_by"].is_array());
     assert!(stations.iter().all(|s| s["qc"].as_array().unwrap().iter().all(
         |c| c["name"].is_string()
             && c["value"].is_number()

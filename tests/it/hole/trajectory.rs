@@ -146,9 +146,9 @@ fn minimum_curvature_matches_wellpathpy_over_2_km() {
     assert!(last.closure_distance_m > 800.0, "the hole really deviates");
 }
 
-/// One in-run and one out-run built from the same truth with small offsets pass the
-/// in/out comparison; an out-run with a 2° azimuth offset is flagged by both the sigma test
-/// and the absolute tolerance.
+/// One in-run and one out-run built from the same truth with a 0.3° azimuth offset pass the
+/// in/out comparison; one with a 3° offset (2.65σ at each station) fails by its offset over
+/// all the stations.
 #[test]
 fn in_out_comparison_flags_an_offset_run() {
     let truth = two_km_hole(30.0);
@@ -180,17 +180,20 @@ fn in_out_comparison_flags_an_offset_run() {
     let find = |s: &northfinder::hole::HoleSurvey, name: &str| {
         s.qc.iter().find(|c| c.name == name).cloned().unwrap()
     };
-    assert_eq!(
-        find(&good, "in_out_azimuth_sigma_max:in/out").result,
-        northfinder::hole::QcResult::Pass
-    );
+    use northfinder::hole::QcResult;
+    assert_eq!(find(&good, "in_out_azimuth_sigma_max:in/out").result, QcResult::Pass);
+    assert_eq!(find(&good, "in_out_azimuth_offset_sigma:in/out").result, QcResult::Pass);
     let bad = survey_hole(&hole, &[in_run, shifted(3.0)], &t).unwrap();
     let sigma = find(&bad, "in_out_azimuth_sigma_max:in/out");
-    // 3° over the combined 0.8·√2 = 1.13°: 2.65σ, a pass by the sigma test (honest: the
-    // survey is noisy) but beyond the 1° industry tolerance, which warns.
-    assert!((sigma.value - 3.0 / (0.8 * 2f64.sqrt())).abs() < 1e-6, "{sigma:?}");
-    assert_eq!(
-        find(&bad, "in_out_azimuth_deg_max:in/out").result,
-        northfinder::hole::QcResult::Warn
-    );
+    // 3° over the combined 0.8·√2 = 1.13° at most (the depth errors through the hole's turn
+    // only add): 2.65σ, a pass by the station's test (honest: the survey is noisy), and
+    // within the 1° industry tolerance widened by 3σ of the difference; but the same 3° at
+    // every one of the out-run's stations is an offset far beyond noise, which fails.
+    assert!(sigma.value <= 3.0 / (0.8 * 2f64.sqrt()) + 1e-9, "{sigma:?}");
+    assert!(sigma.value > 0.9 * 3.0 / (0.8 * 2f64.sqrt()), "{sigma:?}");
+    assert_eq!(sigma.result, QcResult::Pass);
+    assert_eq!(find(&bad, "in_out_azimuth_deg_max:in/out").result, QcResult::Pass);
+    let offset = find(&bad, "in_out_azimuth_offset_sigma:in/out");
+    assert_eq!(offset.result, QcResult::Fail, "{offset:?}");
+    assert_eq!(bad.verdict().result, QcResult::Fail);
 }
