@@ -10,7 +10,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 
-use super::model::{Hole, Run, RunDirection, Station};
+use super::model::{Hole, Run, RunDirection, Site, Station};
 use super::qc::{QcResult, QcThresholds, worst};
 use super::survey::survey_hole;
 
@@ -217,6 +217,8 @@ pub fn measure_with(holes: usize, seed: u64, fault: Fault, t: &QcThresholds) -> 
         tie_on: None,
         grid_convergence_deg: None,
         vertical_section_azimuth_deg: None,
+        collar: None,
+        site: Site::default(),
     };
     let mut rates = Rates::default();
     for _ in 0..holes {
